@@ -1,0 +1,215 @@
+//! One step of the game (paper eq. 1): single integrators with bounded speed.
+//!
+//! A velocity command is a vector in the unit disk, scaled by the team's
+//! maximum step length: the same set as a speed in `[0, v_max]` with a heading,
+//! without trigonometry. Motion slides along obstacle surfaces (swept, so a
+//! fast agent cannot tunnel through a thin one) and is clamped to the arena.
+
+use crate::evader::EvaderStrategy;
+use crate::game::State;
+use crate::math::{Vec2, clamp_to_unit_disk};
+use crate::scenario::{MAX_EVADERS, Scenario};
+use core::fmt;
+
+/// Gap kept between an agent and a surface it slid against, so the next
+/// step starts strictly outside.
+const SKIN: f32 = 1e-4;
+/// Contacts resolved per move; motion left after that is dropped (a crevice).
+const MAX_CONTACTS: usize = 3;
+
+/// What happened during one step. Masks hold bit `i` for agent `i`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StepInfo {
+    /// Evaders captured during this step.
+    pub captured_now: u8,
+    /// Pursuers whose motion was stopped by the arena wall.
+    pub pursuer_wall: u8,
+    /// Pursuers that touched an obstacle.
+    pub pursuer_obstacle: u8,
+    /// Evaders whose motion was stopped by the arena wall.
+    pub evader_wall: u8,
+    /// Evaders that touched an obstacle.
+    pub evader_obstacle: u8,
+    /// Pursuers ending the step closer than twice the agent radius to a teammate.
+    pub teammate_contact: u8,
+    /// The episode ended with this step.
+    pub done: bool,
+    /// Every evader has been captured.
+    pub success: bool,
+}
+
+impl StepInfo {
+    /// Whether bit `i` of `mask` is set.
+    #[must_use]
+    pub fn has(mask: u8, i: usize) -> bool {
+        i < 8 && mask & (1 << i) != 0
+    }
+}
+
+/// A step that could not be played.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum StepError {
+    /// The episode has already ended; reset first.
+    EpisodeOver,
+    /// The number of actions differs from the number of pursuers.
+    ActionCount {
+        /// Pursuers in the scenario.
+        expected: usize,
+        /// Actions given.
+        got: usize,
+    },
+    /// A pursuer's command is NaN or infinite.
+    NonFiniteAction {
+        /// The pursuer.
+        pursuer: usize,
+    },
+    /// The evader strategy returned a NaN or infinite command.
+    NonFiniteEvaderCommand {
+        /// The evader.
+        evader: usize,
+    },
+}
+
+impl fmt::Display for StepError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::EpisodeOver => f.write_str("the episode is over; reset the game first"),
+            Self::ActionCount { expected, got } => {
+                write!(f, "expected one action per pursuer ({expected}), got {got}")
+            }
+            Self::NonFiniteAction { pursuer } => {
+                write!(f, "the action of pursuer {pursuer} is not a finite vector")
+            }
+            Self::NonFiniteEvaderCommand { evader } => {
+                write!(f, "the evader strategy gave evader {evader} a non-finite command")
+            }
+        }
+    }
+}
+
+impl core::error::Error for StepError {}
+
+/// Where an agent at `from` ends up after trying to move by `motion`.
+pub(crate) struct Moved {
+    pub(crate) pos: Vec2,
+    pub(crate) wall: bool,
+    pub(crate) obstacle: bool,
+}
+
+/// Moves a point by `motion`, sliding along obstacles and clamping to the arena.
+pub(crate) fn move_agent(scenario: &Scenario, from: Vec2, motion: Vec2) -> Moved {
+    let mut pos = from;
+    let mut rest = motion;
+    let mut obstacle = false;
+    for _ in 0..MAX_CONTACTS {
+        if rest == Vec2::ZERO {
+            break;
+        }
+        let first = scenario
+            .obstacles()
+            .iter()
+            .filter_map(|o| o.cast(pos, rest))
+            .reduce(|a, b| if b.fraction < a.fraction { b } else { a });
+        match first {
+            None => {
+                pos += rest;
+                rest = Vec2::ZERO;
+            }
+            Some(hit) => {
+                obstacle = true;
+                pos += rest * hit.fraction + hit.normal * SKIN;
+                rest *= 1.0 - hit.fraction;
+                let into = rest.dot(hit.normal);
+                if into < 0.0 {
+                    rest -= hit.normal * into; // keep only the tangential part
+                }
+            }
+        }
+    }
+    let half = scenario.half_extent();
+    let clamped = pos.clamp(-half, half);
+    let wall = clamped != pos;
+    if wall && scenario.obstacles().iter().any(|o| o.contains(clamped)) {
+        // An obstacle touching the wall: the clamp pushed into it, stay put.
+        return Moved { pos: from, wall, obstacle: true };
+    }
+    Moved { pos: clamped, wall, obstacle }
+}
+
+/// Plays one step: evaders choose from the state before anyone moves, then
+/// every agent moves, captures are checked at the new positions, and the
+/// episode ends when all evaders are captured or the step limit is reached.
+/// Captured evaders stay where they were caught.
+pub fn step<E: EvaderStrategy + ?Sized>(
+    scenario: &Scenario,
+    state: &mut State,
+    evaders: &mut E,
+    actions: &[Vec2],
+) -> Result<StepInfo, StepError> {
+    if state.done {
+        return Err(StepError::EpisodeOver);
+    }
+    let (n, m) = (scenario.pursuers(), scenario.evaders());
+    if actions.len() != n {
+        return Err(StepError::ActionCount { expected: n, got: actions.len() });
+    }
+    if let Some(pursuer) = actions.iter().position(|a| !a.is_finite()) {
+        return Err(StepError::NonFiniteAction { pursuer });
+    }
+    let mut commands = [Vec2::ZERO; MAX_EVADERS];
+    for (j, cmd) in commands.iter_mut().enumerate().take(m) {
+        if !state.captured[j] {
+            let c = evaders.command(scenario, state, j);
+            if !c.is_finite() {
+                return Err(StepError::NonFiniteEvaderCommand { evader: j });
+            }
+            *cmd = clamp_to_unit_disk(c);
+        }
+    }
+
+    let mut info = StepInfo::default();
+    state.prev_pursuers = state.pursuers;
+    state.prev_evaders = state.evaders;
+    let p_step = scenario.pursuer_step();
+    for (i, a) in actions.iter().enumerate() {
+        let moved = move_agent(scenario, state.pursuers[i], clamp_to_unit_disk(*a) * p_step);
+        state.pursuers[i] = moved.pos;
+        info.pursuer_wall |= u8::from(moved.wall) << i;
+        info.pursuer_obstacle |= u8::from(moved.obstacle) << i;
+    }
+    let e_step = scenario.evader_step();
+    for j in 0..m {
+        if state.captured[j] {
+            continue;
+        }
+        let moved = move_agent(scenario, state.evaders[j], commands[j] * e_step);
+        state.evaders[j] = moved.pos;
+        info.evader_wall |= u8::from(moved.wall) << j;
+        info.evader_obstacle |= u8::from(moved.obstacle) << j;
+    }
+
+    state.step += 1;
+    let r_sq = scenario.params().capture_radius * scenario.params().capture_radius;
+    for j in 0..m {
+        let e = state.evaders[j];
+        if !state.captured[j] && state.pursuers().iter().any(|p| (*p - e).length_squared() <= r_sq)
+        {
+            state.captured[j] = true;
+            state.capture_step[j] = state.step;
+            info.captured_now |= 1 << j;
+        }
+    }
+    let contact = 2.0 * scenario.params().agent_radius;
+    for a in 0..n {
+        for b in a + 1..n {
+            if (state.pursuers[a] - state.pursuers[b]).length_squared() < contact * contact {
+                info.teammate_contact |= (1 << a) | (1 << b);
+            }
+        }
+    }
+    info.success = state.success();
+    info.done = info.success || state.step() >= scenario.params().step_limit;
+    state.done = info.done;
+    Ok(info)
+}

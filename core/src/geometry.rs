@@ -1,0 +1,296 @@
+//! Static obstacle shapes and the three queries the game needs of them: does a
+//! point lie inside, where is the nearest surface point, and where does a moving
+//! point first touch the surface.
+//!
+//! Own code rather than parry2d: parry's convex polygon keeps its vertices in a
+//! `Vec` (an allocator the firmware does not have) and is f32-only, while these
+//! queries are a few lines of arithmetic that a fixed-point game can share.
+
+use crate::math::{Vec2, sqrt, unit};
+use core::fmt;
+
+/// Most vertices a convex polygon obstacle may have.
+pub const MAX_POLYGON_VERTICES: usize = 8;
+
+/// Why a shape could not be built.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum GeometryError {
+    /// A coordinate or radius is NaN or infinite.
+    NotFinite,
+    /// A circle's radius is zero or negative.
+    NonPositiveRadius,
+    /// A polygon has fewer than 3 or more than [`MAX_POLYGON_VERTICES`] vertices.
+    VertexCount,
+    /// A polygon's vertices do not go round a convex shape of positive area.
+    NotConvex,
+}
+
+impl fmt::Display for GeometryError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::NotFinite => "a coordinate or radius is not a finite number",
+            Self::NonPositiveRadius => "the radius must be positive",
+            Self::VertexCount => "a polygon needs between 3 and 8 vertices",
+            Self::NotConvex => {
+                "the vertices must go round a convex polygon of positive area, without repeats"
+            }
+        })
+    }
+}
+
+impl core::error::Error for GeometryError {}
+
+/// A disc obstacle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Circle {
+    /// Centre, in arena units.
+    pub center: Vec2,
+    /// Radius, in arena units.
+    pub radius: f32,
+}
+
+/// A convex polygon obstacle, stored counter-clockwise with its outward edge
+/// normals precomputed so queries need no square roots.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ConvexPolygon {
+    vertices: [Vec2; MAX_POLYGON_VERTICES],
+    normals: [Vec2; MAX_POLYGON_VERTICES],
+    len: u8,
+}
+
+impl ConvexPolygon {
+    /// A polygon from its vertices in either winding order.
+    pub fn new(points: &[Vec2]) -> Result<Self, GeometryError> {
+        if !(3..=MAX_POLYGON_VERTICES).contains(&points.len()) {
+            return Err(GeometryError::VertexCount);
+        }
+        if points.iter().any(|p| !p.is_finite()) {
+            return Err(GeometryError::NotFinite);
+        }
+        let n = points.len();
+        let mut vertices = [Vec2::ZERO; MAX_POLYGON_VERTICES];
+        vertices[..n].copy_from_slice(points);
+        // Shoelace area: positive for counter-clockwise.
+        let area: f32 = (0..n).map(|i| points[i].perp_dot(points[(i + 1) % n])).sum();
+        if area < 0.0 {
+            vertices[..n].reverse();
+        }
+        let mut normals = [Vec2::ZERO; MAX_POLYGON_VERTICES];
+        for i in 0..n {
+            let (a, b, c) = (vertices[i], vertices[(i + 1) % n], vertices[(i + 2) % n]);
+            // Every turn must be strictly to the left for a convex CCW polygon.
+            if (b - a).perp_dot(c - b) <= 1e-9 {
+                return Err(GeometryError::NotConvex);
+            }
+            let edge = unit(b - a).ok_or(GeometryError::NotConvex)?;
+            normals[i] = Vec2::new(edge.y, -edge.x);
+        }
+        Ok(Self { vertices, normals, len: n as u8 })
+    }
+
+    /// The vertices, counter-clockwise.
+    #[must_use]
+    pub fn vertices(&self) -> &[Vec2] {
+        &self.vertices[..usize::from(self.len)]
+    }
+
+    fn edges(&self) -> impl Iterator<Item = (Vec2, Vec2, Vec2)> + '_ {
+        let n = usize::from(self.len);
+        (0..n).map(move |i| (self.vertices[i], self.vertices[(i + 1) % n], self.normals[i]))
+    }
+}
+
+/// A static obstacle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Obstacle {
+    /// A disc.
+    Circle(Circle),
+    /// A convex polygon.
+    Polygon(ConvexPolygon),
+}
+
+/// Where a moving point first touches an obstacle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Hit {
+    /// Fraction of the motion travelled before contact, in `[0, 1]`.
+    pub(crate) fraction: f32,
+    /// Outward unit normal of the surface at the contact.
+    pub(crate) normal: Vec2,
+}
+
+impl Obstacle {
+    /// A disc obstacle.
+    pub fn circle(center: Vec2, radius: f32) -> Result<Self, GeometryError> {
+        if !center.is_finite() || !radius.is_finite() {
+            return Err(GeometryError::NotFinite);
+        }
+        if radius <= 0.0 {
+            return Err(GeometryError::NonPositiveRadius);
+        }
+        Ok(Self::Circle(Circle { center, radius }))
+    }
+
+    /// A convex polygon obstacle from its vertices.
+    pub fn polygon(points: &[Vec2]) -> Result<Self, GeometryError> {
+        ConvexPolygon::new(points).map(Self::Polygon)
+    }
+
+    /// Whether `p` lies strictly inside.
+    #[must_use]
+    pub fn contains(&self, p: Vec2) -> bool {
+        match self {
+            Self::Circle(c) => (p - c.center).length_squared() < c.radius * c.radius,
+            Self::Polygon(poly) => poly.edges().all(|(a, _, n)| n.dot(p - a) < 0.0),
+        }
+    }
+
+    /// The nearest point of the obstacle's surface to `p` (`p` itself for a
+    /// point on the surface).
+    #[must_use]
+    pub fn closest_surface_point(&self, p: Vec2) -> Vec2 {
+        match self {
+            Self::Circle(c) => match unit(p - c.center) {
+                Some(dir) => c.center + dir * c.radius,
+                None => c.center + Vec2::new(c.radius, 0.0),
+            },
+            Self::Polygon(poly) => {
+                let mut best = poly.vertices[0];
+                let mut best_d = f32::INFINITY;
+                for (a, b, _) in poly.edges() {
+                    let ab = b - a;
+                    let t = ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
+                    let q = a + ab * t;
+                    let d = (p - q).length_squared();
+                    if d < best_d {
+                        best_d = d;
+                        best = q;
+                    }
+                }
+                best
+            }
+        }
+    }
+
+    /// Distance from `p` to the obstacle: zero inside.
+    #[must_use]
+    pub fn distance(&self, p: Vec2) -> f32 {
+        if self.contains(p) { 0.0 } else { (self.closest_surface_point(p) - p).length() }
+    }
+
+    /// The first contact of the point moving from `p` by `motion`, if it enters
+    /// the obstacle during that motion. `p` itself must be outside.
+    #[must_use]
+    pub(crate) fn cast(&self, p: Vec2, motion: Vec2) -> Option<Hit> {
+        match self {
+            Self::Circle(c) => {
+                let a = motion.length_squared();
+                let rel = p - c.center;
+                let half_b = rel.dot(motion);
+                if a == 0.0 || half_b >= 0.0 {
+                    return None; // not moving, or moving away from the centre
+                }
+                let k = rel.length_squared() - c.radius * c.radius;
+                let disc = half_b * half_b - a * k;
+                if disc < 0.0 {
+                    return None;
+                }
+                let t = ((-half_b - sqrt(disc)) / a).max(0.0);
+                (t <= 1.0).then(|| Hit { fraction: t, normal: (rel + motion * t) / c.radius })
+            }
+            Self::Polygon(poly) => {
+                // Cyrus-Beck clipping of the segment against the edge half-planes.
+                let (mut t_in, mut t_out) = (0.0f32, 1.0f32);
+                let mut normal = Vec2::ZERO;
+                for (a, _, n) in poly.edges() {
+                    let dist = n.dot(p - a); // > 0 outside this edge
+                    let rate = n.dot(motion);
+                    if rate == 0.0 {
+                        if dist >= 0.0 {
+                            return None;
+                        }
+                    } else {
+                        let t = -dist / rate;
+                        if rate < 0.0 {
+                            if t > t_in || normal == Vec2::ZERO {
+                                t_in = t_in.max(t);
+                                normal = n;
+                            }
+                        } else {
+                            t_out = t_out.min(t);
+                        }
+                    }
+                }
+                (normal != Vec2::ZERO && t_in <= t_out && t_in <= 1.0)
+                    .then_some(Hit { fraction: t_in, normal })
+            }
+        }
+    }
+
+    /// Smallest and largest corner of the obstacle's bounding box.
+    #[must_use]
+    pub fn bounds(&self) -> (Vec2, Vec2) {
+        match self {
+            Self::Circle(c) => (c.center - c.radius, c.center + c.radius),
+            Self::Polygon(poly) => poly
+                .vertices()
+                .iter()
+                .fold((Vec2::INFINITY, Vec2::NEG_INFINITY), |(lo, hi), v| (lo.min(*v), hi.max(*v))),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn square() -> Obstacle {
+        Obstacle::polygon(&[
+            Vec2::new(-0.5, -0.5),
+            Vec2::new(-0.5, 0.5),
+            Vec2::new(0.5, 0.5),
+            Vec2::new(0.5, -0.5),
+        ])
+        .unwrap()
+    }
+
+    #[test]
+    fn polygon_accepts_either_winding_and_rejects_bad_shapes() {
+        assert!(matches!(square(), Obstacle::Polygon(_)));
+        let collinear = [Vec2::ZERO, Vec2::X, Vec2::X * 2.0];
+        assert_eq!(Obstacle::polygon(&collinear), Err(GeometryError::NotConvex));
+        let bowtie = [Vec2::ZERO, Vec2::new(1.0, 1.0), Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0)];
+        assert_eq!(Obstacle::polygon(&bowtie), Err(GeometryError::NotConvex));
+        assert_eq!(Obstacle::polygon(&[Vec2::ZERO, Vec2::X]), Err(GeometryError::VertexCount));
+        let nan = [Vec2::ZERO, Vec2::X, Vec2::new(f32::NAN, 1.0)];
+        assert_eq!(Obstacle::polygon(&nan), Err(GeometryError::NotFinite));
+        assert_eq!(Obstacle::circle(Vec2::ZERO, 0.0), Err(GeometryError::NonPositiveRadius));
+    }
+
+    #[test]
+    fn contains_and_distance() {
+        let sq = square();
+        assert!(sq.contains(Vec2::ZERO));
+        assert!(!sq.contains(Vec2::new(0.6, 0.0)));
+        assert!((sq.distance(Vec2::new(1.0, 0.0)) - 0.5).abs() < 1e-6);
+        assert!((sq.distance(Vec2::new(1.5, 1.5)) - 2f32.sqrt()).abs() < 1e-6);
+        let c = Obstacle::circle(Vec2::new(1.0, 1.0), 0.5).unwrap();
+        assert!((c.distance(Vec2::new(1.0, 2.0)) - 0.5).abs() < 1e-6);
+        assert_eq!(c.distance(Vec2::new(1.1, 1.0)), 0.0);
+    }
+
+    #[test]
+    fn casts_find_the_first_contact_and_its_normal() {
+        let sq = square();
+        let hit = sq.cast(Vec2::new(-1.0, 0.0), Vec2::new(1.0, 0.0)).unwrap();
+        assert!((hit.fraction - 0.5).abs() < 1e-6);
+        assert_eq!(hit.normal, Vec2::new(-1.0, 0.0));
+        assert!(sq.cast(Vec2::new(-1.0, 0.0), Vec2::new(0.4, 0.0)).is_none());
+        assert!(sq.cast(Vec2::new(-1.0, 1.0), Vec2::new(2.0, 0.0)).is_none());
+        let c = Obstacle::circle(Vec2::ZERO, 0.5).unwrap();
+        let hit = c.cast(Vec2::new(0.0, 1.0), Vec2::new(0.0, -1.0)).unwrap();
+        assert!((hit.fraction - 0.5).abs() < 1e-6);
+        assert!((hit.normal - Vec2::Y).length() < 1e-6);
+        assert!(c.cast(Vec2::new(0.0, 1.0), Vec2::new(0.0, 1.0)).is_none());
+    }
+}

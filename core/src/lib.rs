@@ -1,0 +1,54 @@
+//! The part of Corral that runs on a pursuer.
+//!
+//! Everything here is `no_std` and allocation-free: the pursuit-evasion game
+//! (scenario, dynamics, evader strategies), the observation builder shared by
+//! training and firmware, the greedy pursuit policy, and compact actor inference
+//! over the versioned actor file format. Callers pass every buffer; running out of
+//! room is an error value, never a panic.
+//!
+//! A game in brief:
+//!
+//! ```
+//! use corral_core::{EvaderKind, Game, GreedyPursuit, Scenario, ScenarioParams, Vec2};
+//!
+//! let scenario = Scenario::new(&ScenarioParams::new(3, 1, EvaderKind::Greedy), &[]).unwrap();
+//! let mut game = Game::new(&scenario, 7).unwrap();
+//! let mut actions = [Vec2::ZERO; 3];
+//! while !game.state().done() {
+//!     GreedyPursuit::default().act(&scenario, game.state(), &mut actions).unwrap();
+//!     game.step(&actions).unwrap();
+//! }
+//! assert!(game.state().success());
+//! ```
+#![cfg_attr(not(test), no_std)]
+
+mod actor;
+mod actor_format;
+mod crc32;
+mod dynamics;
+mod evader;
+mod game;
+mod geometry;
+mod math;
+mod observation;
+mod pursuit;
+mod rng;
+mod scenario;
+
+pub use actor::{Actor, InferenceError};
+pub use actor_format::{
+    ACTOR_FORMAT_VERSION, ActorError, ActorMeta, Activation, LayerSpec, LayerView, ScenarioSummary,
+    WeightType, encoded_len, write_actor,
+};
+pub use dynamics::{StepError, StepInfo, step};
+pub use evader::{Evaders, EvaderStrategy, GreedyEscape, NonlinearPath};
+pub use game::{Game, PlacementError, State};
+pub use geometry::{Circle, ConvexPolygon, GeometryError, MAX_POLYGON_VERTICES, Obstacle};
+pub use math::Vec2;
+pub use observation::{ObservationError, ObservationLayout, observe};
+pub use pursuit::{Assignment, GreedyPursuit, PursuitError};
+pub use rng::Rng;
+pub use scenario::{
+    EvaderKind, MAX_EVADERS, MAX_OBSTACLE_SLOTS, MAX_OBSTACLES, MAX_PURSUERS, MAX_STEPS, Scenario,
+    ScenarioError, ScenarioParams,
+};

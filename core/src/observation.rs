@@ -1,0 +1,175 @@
+//! The one observation builder, used by training and by the firmware.
+//!
+//! Pursuer `i` sees, in this order (all lengths divided by the arena's half
+//! extent on each axis, so positions lie in `[-1, 1]`):
+//!
+//! | offset | values | meaning |
+//! |---|---|---|
+//! | 0 | 2 | own position |
+//! | 2 + 5j | 2 | evader `j` relative to the pursuer |
+//! | 4 + 5j | 2 | evader `j`'s last displacement, divided by its max step (unit disk) |
+//! | 6 + 5j | 1 | evader `j` captured (1) or free (0) |
+//! | 2 + 5M + 2k | 2 | teammate `k` relative to the pursuer (teammates in index order, self skipped) |
+//! | 2 + 5M + 2(N-1) + 2s | 2 | nearest surface point of the `s`-th closest obstacle, relative |
+//!
+//! The length is fixed for a scenario: `2 + 5M + 2(N-1) + 2S` with
+//! `S = min(obstacles, 4)` slots.
+
+use crate::game::State;
+use crate::math::Vec2;
+use crate::scenario::{MAX_EVADERS, MAX_OBSTACLE_SLOTS, MAX_PURSUERS, Scenario};
+use core::fmt;
+
+/// The shape of an observation: what an actor file records so it is only run
+/// where its inputs mean what they meant in training.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ObservationLayout {
+    /// Pursuers in the team.
+    pub pursuers: u8,
+    /// Evaders in the game.
+    pub evaders: u8,
+    /// Obstacles observed.
+    pub obstacle_slots: u8,
+}
+
+impl ObservationLayout {
+    /// Version of the layout described in this module; stored in actor files.
+    pub const VERSION: u8 = 1;
+
+    /// The layout a scenario's observations have.
+    #[must_use]
+    pub fn for_scenario(scenario: &Scenario) -> Self {
+        Self {
+            pursuers: scenario.pursuers() as u8,
+            evaders: scenario.evaders() as u8,
+            obstacle_slots: scenario.obstacle_slots() as u8,
+        }
+    }
+
+    /// Whether the counts are within the core's limits.
+    #[must_use]
+    pub fn is_valid(&self) -> bool {
+        (1..=MAX_PURSUERS).contains(&usize::from(self.pursuers))
+            && (1..=MAX_EVADERS).contains(&usize::from(self.evaders))
+            && usize::from(self.obstacle_slots) <= MAX_OBSTACLE_SLOTS
+    }
+
+    /// Number of values in one observation.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        let (n, m, s) =
+            (usize::from(self.pursuers), usize::from(self.evaders), usize::from(self.obstacle_slots));
+        2 + 5 * m + 2 * n.saturating_sub(1) + 2 * s
+    }
+
+    /// Whether an observation has no values (never, for a valid layout).
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// An observation that could not be built.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum ObservationError {
+    /// The pursuer index is out of range.
+    NoSuchPursuer {
+        /// The index asked for.
+        pursuer: usize,
+        /// Pursuers in the scenario.
+        pursuers: usize,
+    },
+    /// The output buffer is too short.
+    BufferTooSmall {
+        /// Values needed.
+        needed: usize,
+        /// Values available.
+        got: usize,
+    },
+}
+
+impl fmt::Display for ObservationError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::NoSuchPursuer { pursuer, pursuers } => {
+                write!(f, "pursuer {pursuer} does not exist (the scenario has {pursuers})")
+            }
+            Self::BufferTooSmall { needed, got } => {
+                write!(f, "an observation needs {needed} values, the buffer holds {got}")
+            }
+        }
+    }
+}
+
+impl core::error::Error for ObservationError {}
+
+/// Writes pursuer `i`'s observation into the start of `out` and returns its
+/// length.
+pub fn observe(
+    scenario: &Scenario,
+    state: &State,
+    i: usize,
+    out: &mut [f32],
+) -> Result<usize, ObservationError> {
+    let n = scenario.pursuers();
+    if i >= n {
+        return Err(ObservationError::NoSuchPursuer { pursuer: i, pursuers: n });
+    }
+    let len = ObservationLayout::for_scenario(scenario).len();
+    if out.len() < len {
+        return Err(ObservationError::BufferTooSmall { needed: len, got: out.len() });
+    }
+    let inv_half = scenario.half_extent().recip();
+    let e_step = scenario.evader_step();
+    let inv_step = if e_step > 0.0 { 1.0 / e_step } else { 0.0 };
+    let me = state.pursuers[i];
+    let mut w = Writer { out, at: 0 };
+    w.pair(me * inv_half);
+    for j in 0..scenario.evaders() {
+        w.pair((state.evaders[j] - me) * inv_half);
+        w.pair((state.evaders[j] - state.prev_evaders[j]) * inv_step);
+        w.one(if state.captured[j] { 1.0 } else { 0.0 });
+    }
+    for (k, mate) in state.pursuers().iter().enumerate() {
+        if k != i {
+            w.pair((*mate - me) * inv_half);
+        }
+    }
+    // The nearest obstacles by distance to their surface (ties: lowest index),
+    // kept sorted in a fixed array: at most 16 candidates for at most 4 slots.
+    let slots = scenario.obstacle_slots();
+    let mut nearest = [(f32::INFINITY, Vec2::ZERO); MAX_OBSTACLE_SLOTS];
+    for o in scenario.obstacles() {
+        let rel = o.closest_surface_point(me) - me;
+        let d = rel.length_squared();
+        if let Some(at) = nearest[..slots].iter().position(|(best, _)| d < *best) {
+            nearest.copy_within(at..slots - 1, at + 1);
+            nearest[at] = (d, rel);
+        }
+    }
+    for (_, rel) in &nearest[..slots] {
+        w.pair(*rel * inv_half);
+    }
+    debug_assert_eq!(w.at, len);
+    Ok(len)
+}
+
+/// Appends values to an observation buffer already checked to be long enough.
+struct Writer<'a> {
+    out: &'a mut [f32],
+    at: usize,
+}
+
+impl Writer<'_> {
+    fn pair(&mut self, v: Vec2) {
+        self.out[self.at] = v.x;
+        self.out[self.at + 1] = v.y;
+        self.at += 2;
+    }
+
+    fn one(&mut self, v: f32) {
+        self.out[self.at] = v;
+        self.at += 1;
+    }
+}

@@ -1,0 +1,108 @@
+//! Greedy pursuit (paper eq. 9): every pursuer runs at full speed straight at
+//! its assigned evader. The paper's first baseline, and a policy a pursuer can
+//! fly onboard without a network.
+
+use crate::game::State;
+use crate::math::{Vec2, unit};
+use crate::scenario::{MAX_PURSUERS, Scenario};
+use core::fmt;
+
+/// Which evader each pursuer chases.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Assignment {
+    /// The nearest evader not yet captured (ties: lowest index).
+    #[default]
+    Nearest,
+    /// A fixed evader per pursuer; once it is captured, the nearest free one.
+    Fixed([u8; MAX_PURSUERS]),
+}
+
+/// A pursuit policy call that could not be served.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum PursuitError {
+    /// The action buffer does not hold one entry per pursuer.
+    ActionBuffer {
+        /// Pursuers in the scenario.
+        expected: usize,
+        /// Entries in the buffer.
+        got: usize,
+    },
+    /// A fixed assignment names an evader the scenario does not have.
+    NoSuchEvader {
+        /// The pursuer whose assignment is wrong.
+        pursuer: usize,
+        /// The evader it names.
+        evader: usize,
+    },
+}
+
+impl fmt::Display for PursuitError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::ActionBuffer { expected, got } => {
+                write!(f, "the action buffer needs {expected} entries, one per pursuer, got {got}")
+            }
+            Self::NoSuchEvader { pursuer, evader } => {
+                write!(f, "pursuer {pursuer} is assigned evader {evader}, which does not exist")
+            }
+        }
+    }
+}
+
+impl core::error::Error for PursuitError {}
+
+/// Eq. 9: `a_p = v_max * (p_e - p_p) / |p_e - p_p|`, as a unit-disk command.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct GreedyPursuit {
+    /// Which evader each pursuer chases.
+    pub assignment: Assignment,
+}
+
+impl GreedyPursuit {
+    /// The evader pursuer `i` chases now, if any is still free.
+    pub fn target(&self, scenario: &Scenario, state: &State, i: usize) -> Option<usize> {
+        if let Assignment::Fixed(map) = self.assignment {
+            let j = usize::from(map[i]);
+            if j < scenario.evaders() && !state.captured()[j] {
+                return Some(j);
+            }
+        }
+        let p = state.pursuers()[i];
+        let mut best = None;
+        let mut best_d = f32::INFINITY;
+        for (j, e) in state.evaders().iter().enumerate() {
+            let d = (*e - p).length_squared();
+            if !state.captured()[j] && d < best_d {
+                best_d = d;
+                best = Some(j);
+            }
+        }
+        best
+    }
+
+    /// Writes one command per pursuer into `actions`.
+    pub fn act(
+        &self,
+        scenario: &Scenario,
+        state: &State,
+        actions: &mut [Vec2],
+    ) -> Result<(), PursuitError> {
+        let n = scenario.pursuers();
+        if actions.len() != n {
+            return Err(PursuitError::ActionBuffer { expected: n, got: actions.len() });
+        }
+        if let Assignment::Fixed(map) = self.assignment {
+            if let Some(i) = (0..n).find(|i| usize::from(map[*i]) >= scenario.evaders()) {
+                return Err(PursuitError::NoSuchEvader { pursuer: i, evader: usize::from(map[i]) });
+            }
+        }
+        for (i, a) in actions.iter_mut().enumerate() {
+            *a = match self.target(scenario, state, i) {
+                Some(j) => unit(state.evaders()[j] - state.pursuers()[i]).unwrap_or(Vec2::ZERO),
+                None => Vec2::ZERO,
+            };
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,364 @@
+//! What game is played: team sizes, arena, speeds, timing, capture rule and
+//! obstacles. A [`Scenario`] only exists once its values have been checked, so
+//! the step path never meets an unplayable game.
+
+use crate::game::place_agents;
+use crate::geometry::{Circle, Obstacle};
+use crate::math::Vec2;
+use crate::rng::Rng;
+use core::f32::consts::PI;
+use core::fmt;
+
+/// Most pursuers in a scenario.
+pub const MAX_PURSUERS: usize = 8;
+/// Most evaders in a scenario.
+pub const MAX_EVADERS: usize = 8;
+/// Most static obstacles in a scenario.
+pub const MAX_OBSTACLES: usize = 16;
+/// Most obstacles a pursuer observes (the nearest ones).
+pub const MAX_OBSTACLE_SLOTS: usize = 4;
+/// Longest episode, in steps (the nonlinear path is tabulated up to here).
+pub const MAX_STEPS: usize = 512;
+
+/// How the evaders move.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EvaderKind {
+    /// The time-varying path of the paper's eq. 8, ignoring the pursuers.
+    Nonlinear,
+    /// Full speed straight away from the nearest pursuer.
+    Greedy,
+}
+
+/// The scenario's values before validation. Units: the arena is centred on the
+/// origin; lengths are arena units, speeds are arena units per second and
+/// `dt` is seconds per step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ScenarioParams {
+    /// Number of pursuers, 1 to [`MAX_PURSUERS`].
+    pub pursuers: usize,
+    /// Number of evaders, 1 to [`MAX_EVADERS`].
+    pub evaders: usize,
+    /// Arena width (x extent).
+    pub arena_width: f32,
+    /// Arena height (y extent).
+    pub arena_height: f32,
+    /// Pursuers' maximum speed.
+    pub pursuer_speed: f32,
+    /// Evaders' maximum speed (zero gives static targets).
+    pub evader_speed: f32,
+    /// Length of one step in seconds.
+    pub dt: f32,
+    /// An evader is captured when a pursuer ends a step within this distance.
+    pub capture_radius: f32,
+    /// The episode ends after this many steps.
+    pub step_limit: usize,
+    /// How the evaders move.
+    pub evader: EvaderKind,
+    /// Smallest distance between any two agents at the start.
+    pub min_separation: f32,
+    /// Smallest distance between an evader and any pursuer at the start.
+    pub min_start_distance: f32,
+    /// Two pursuers closer than twice this are reported as colliding; agents
+    /// also start at least this far from obstacles.
+    pub agent_radius: f32,
+}
+
+impl ScenarioParams {
+    /// The defaults for `pursuers` vs `evaders`: a 2 x 2 arena, pursuers at
+    /// 0.5 and evaders at 0.35 units/s (speed ratio 0.7), dt 0.1 s, capture
+    /// radius 0.1 and 50 steps.
+    #[must_use]
+    pub const fn new(pursuers: usize, evaders: usize, evader: EvaderKind) -> Self {
+        Self {
+            pursuers,
+            evaders,
+            arena_width: 2.0,
+            arena_height: 2.0,
+            pursuer_speed: 0.5,
+            evader_speed: 0.35,
+            dt: 0.1,
+            capture_radius: 0.1,
+            step_limit: 50,
+            evader,
+            min_separation: 0.05,
+            min_start_distance: 0.2,
+            agent_radius: 0.025,
+        }
+    }
+}
+
+/// A scenario value that cannot be played, naming the field.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ScenarioError {
+    /// The offending field, as spelled in [`ScenarioParams`] (or `obstacles`).
+    pub field: &'static str,
+    /// Index into the obstacle list, when the field is `obstacles`.
+    pub index: Option<usize>,
+    /// What is wrong with it.
+    pub reason: &'static str,
+}
+
+impl fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.index {
+            Some(i) => write!(f, "invalid scenario field `{}[{i}]`: {}", self.field, self.reason),
+            None => write!(f, "invalid scenario field `{}`: {}", self.field, self.reason),
+        }
+    }
+}
+
+impl core::error::Error for ScenarioError {}
+
+/// A validated, playable scenario.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario {
+    params: ScenarioParams,
+    obstacles: [Obstacle; MAX_OBSTACLES],
+    obstacle_count: usize,
+    /// cos and sin of eq. 8's time offset at each step: the offset depends only
+    /// on the step index, so tabulating it keeps trigonometry off the step path.
+    path_rotation: [Vec2; MAX_STEPS],
+}
+
+const NO_OBSTACLE: Obstacle = Obstacle::Circle(Circle { center: Vec2::ZERO, radius: 0.0 });
+
+/// Seeds on which validation checks that every agent can be placed.
+const PLACEMENT_PROBES: u64 = 8;
+
+fn check(ok: bool, field: &'static str, reason: &'static str) -> Result<(), ScenarioError> {
+    if ok { Ok(()) } else { Err(ScenarioError { field, index: None, reason }) }
+}
+
+/// Eq. 8's heading offset at time `t`: pi/4 * delta(t) + Phi(t).
+#[must_use]
+pub fn path_offset(t: f32) -> f32 {
+    use libm::{cosf, sinf};
+    let delta = 0.6 * sinf(0.5 * t) + 0.4 * cosf(1.2 * t) + 0.3 * sinf(3.0 * t) * cosf(2.5 * t);
+    let phi = 0.1 * sinf(0.3 * t) * PI;
+    PI / 4.0 * delta + phi
+}
+
+impl Scenario {
+    /// Checks `params` and `obstacles` and builds the scenario, or names the
+    /// first field that makes it unplayable.
+    pub fn new(params: &ScenarioParams, obstacles: &[Obstacle]) -> Result<Self, ScenarioError> {
+        let p = params;
+        let pos = |v: f32| v.is_finite() && v > 0.0;
+        check((1..=MAX_PURSUERS).contains(&p.pursuers), "pursuers", "must be between 1 and 8")?;
+        check((1..=MAX_EVADERS).contains(&p.evaders), "evaders", "must be between 1 and 8")?;
+        check(pos(p.arena_width), "arena_width", "must be a positive number")?;
+        check(pos(p.arena_height), "arena_height", "must be a positive number")?;
+        check(pos(p.pursuer_speed), "pursuer_speed", "must be a positive number")?;
+        check(
+            p.evader_speed.is_finite() && p.evader_speed >= 0.0,
+            "evader_speed",
+            "must be zero or a positive number",
+        )?;
+        check(pos(p.dt), "dt", "must be a positive number of seconds")?;
+        let short_side = p.arena_width.min(p.arena_height);
+        check(pos(p.capture_radius), "capture_radius", "must be a positive number")?;
+        check(
+            p.capture_radius < short_side / 2.0,
+            "capture_radius",
+            "must be smaller than half the arena's shorter side",
+        )?;
+        check((1..=MAX_STEPS).contains(&p.step_limit), "step_limit", "must be between 1 and 512")?;
+        check(
+            p.min_separation.is_finite() && p.min_separation >= 0.0,
+            "min_separation",
+            "must be zero or a positive number",
+        )?;
+        check(
+            p.min_start_distance.is_finite() && p.min_start_distance >= p.capture_radius,
+            "min_start_distance",
+            "must be at least the capture radius, or evaders would start captured",
+        )?;
+        check(
+            p.agent_radius.is_finite() && p.agent_radius >= 0.0,
+            "agent_radius",
+            "must be zero or a positive number",
+        )?;
+        if obstacles.len() > MAX_OBSTACLES {
+            return Err(ScenarioError {
+                field: "obstacles",
+                index: None,
+                reason: "at most 16 obstacles are supported",
+            });
+        }
+        let half = Vec2::new(p.arena_width, p.arena_height) / 2.0;
+        let mut stored = [NO_OBSTACLE; MAX_OBSTACLES];
+        for (i, o) in obstacles.iter().enumerate() {
+            let (lo, hi) = o.bounds();
+            // Circles have public fields, so one may arrive unchecked.
+            if let Obstacle::Circle(c) = o {
+                if Obstacle::circle(c.center, c.radius).is_err() {
+                    return Err(ScenarioError {
+                        field: "obstacles",
+                        index: Some(i),
+                        reason: "a circle needs a finite centre and a positive radius",
+                    });
+                }
+            }
+            if lo.cmplt(-half).all() && hi.cmpgt(half).all() {
+                return Err(ScenarioError {
+                    field: "obstacles",
+                    index: Some(i),
+                    reason: "covers the whole arena",
+                });
+            }
+            if hi.cmplt(-half).any() || lo.cmpgt(half).any() {
+                return Err(ScenarioError {
+                    field: "obstacles",
+                    index: Some(i),
+                    reason: "lies entirely outside the arena",
+                });
+            }
+            stored[i] = *o;
+        }
+        let mut path_rotation = [Vec2::ZERO; MAX_STEPS];
+        for (k, rot) in path_rotation.iter_mut().enumerate() {
+            let off = path_offset(k as f32 * p.dt);
+            *rot = Vec2::new(libm::cosf(off), libm::sinf(off));
+        }
+        let scenario =
+            Self { params: *p, obstacles: stored, obstacle_count: obstacles.len(), path_rotation };
+        for seed in 0..PLACEMENT_PROBES {
+            if place_agents(&scenario, &mut Rng::new(seed)).is_err() {
+                return Err(ScenarioError {
+                    field: if obstacles.is_empty() { "min_separation" } else { "obstacles" },
+                    index: None,
+                    reason: "agents cannot be placed apart from each other and out of obstacles; \
+                             use fewer or smaller obstacles or smaller separations",
+                });
+            }
+        }
+        Ok(scenario)
+    }
+
+    /// The validated values.
+    #[must_use]
+    pub fn params(&self) -> &ScenarioParams {
+        &self.params
+    }
+
+    /// Number of pursuers.
+    #[must_use]
+    pub fn pursuers(&self) -> usize {
+        self.params.pursuers
+    }
+
+    /// Number of evaders.
+    #[must_use]
+    pub fn evaders(&self) -> usize {
+        self.params.evaders
+    }
+
+    /// The static obstacles.
+    #[must_use]
+    pub fn obstacles(&self) -> &[Obstacle] {
+        &self.obstacles[..self.obstacle_count]
+    }
+
+    /// Half the arena's width and height: the arena is `[-x, x] x [-y, y]`.
+    #[must_use]
+    pub fn half_extent(&self) -> Vec2 {
+        Vec2::new(self.params.arena_width, self.params.arena_height) / 2.0
+    }
+
+    /// Longest distance a pursuer moves in one step.
+    #[must_use]
+    pub fn pursuer_step(&self) -> f32 {
+        self.params.pursuer_speed * self.params.dt
+    }
+
+    /// Longest distance an evader moves in one step.
+    #[must_use]
+    pub fn evader_step(&self) -> f32 {
+        self.params.evader_speed * self.params.dt
+    }
+
+    /// Number of obstacles each pursuer observes.
+    #[must_use]
+    pub fn obstacle_slots(&self) -> usize {
+        self.obstacle_count.min(MAX_OBSTACLE_SLOTS)
+    }
+
+    /// cos and sin of eq. 8's offset at `step` (clamped to the table).
+    #[must_use]
+    pub(crate) fn path_rotation(&self, step: usize) -> Vec2 {
+        self.path_rotation[step.min(MAX_STEPS - 1)]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn err(p: ScenarioParams, obstacles: &[Obstacle]) -> ScenarioError {
+        Scenario::new(&p, obstacles).unwrap_err()
+    }
+
+    #[test]
+    fn defaults_are_playable() {
+        for (n, m) in [(1, 1), (3, 1), (4, 2), (8, 8)] {
+            for kind in [EvaderKind::Greedy, EvaderKind::Nonlinear] {
+                Scenario::new(&ScenarioParams::new(n, m, kind), &[]).unwrap();
+            }
+        }
+    }
+
+    #[test]
+    fn each_bad_field_is_named() {
+        let base = ScenarioParams::new(3, 1, EvaderKind::Greedy);
+        let cases: [(ScenarioParams, &str); 10] = [
+            (ScenarioParams { pursuers: 0, ..base }, "pursuers"),
+            (ScenarioParams { evaders: 9, ..base }, "evaders"),
+            (ScenarioParams { arena_width: -1.0, ..base }, "arena_width"),
+            (ScenarioParams { arena_height: f32::NAN, ..base }, "arena_height"),
+            (ScenarioParams { pursuer_speed: -0.1, ..base }, "pursuer_speed"),
+            (ScenarioParams { evader_speed: -0.1, ..base }, "evader_speed"),
+            (ScenarioParams { dt: 0.0, ..base }, "dt"),
+            (ScenarioParams { capture_radius: 1.5, ..base }, "capture_radius"),
+            (ScenarioParams { step_limit: 0, ..base }, "step_limit"),
+            (ScenarioParams { min_start_distance: 0.05, ..base }, "min_start_distance"),
+        ];
+        for (p, field) in cases {
+            let e = err(p, &[]);
+            assert_eq!(e.field, field, "{e}");
+            assert!(e.to_string().contains(field));
+        }
+    }
+
+    #[test]
+    fn unplaceable_and_bad_obstacles_are_errors() {
+        let base = ScenarioParams::new(8, 8, EvaderKind::Greedy);
+        let crowded = ScenarioParams { min_separation: 1.5, ..base };
+        assert_eq!(err(crowded, &[]).field, "min_separation");
+        let wall = Obstacle::polygon(&[
+            Vec2::new(-1.0, -1.0),
+            Vec2::new(0.99, -1.0),
+            Vec2::new(0.99, 1.0),
+            Vec2::new(-1.0, 1.0),
+        ])
+        .unwrap();
+        assert_eq!(err(base, &[wall]).field, "obstacles");
+        let outside = Obstacle::circle(Vec2::new(5.0, 0.0), 0.5).unwrap();
+        assert_eq!(err(base, &[outside]).index, Some(0));
+        let huge = Obstacle::circle(Vec2::ZERO, 5.0).unwrap();
+        assert_eq!(err(base, &[huge]).reason, "covers the whole arena");
+    }
+
+    #[test]
+    fn path_offset_matches_eq_8_by_hand() {
+        // delta(t) and Phi(t) evaluated by hand (calculator, double precision).
+        let cases = [
+            (0.0, core::f32::consts::PI * 0.1),
+            (1.0, 0.405_963_9),
+            (2.5, 0.571_215_6),
+            (4.0, 0.854_875_0),
+        ];
+        for (t, expected) in cases {
+            assert!((path_offset(t) - expected).abs() < 1e-5, "t={t}: {}", path_offset(t));
+        }
+    }
+}

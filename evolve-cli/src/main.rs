@@ -1,0 +1,92 @@
+//! `corral`: the command line.
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand, ValueEnum};
+use corral_core::{EvaderKind, Scenario, ScenarioParams};
+use corral_evolve::demo;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "corral", version, about = "Automated reward design for multi-agent pursuit")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Play the greedy pursuit baseline: trace one episode, then summarise many.
+    Demo {
+        /// Pursuers.
+        #[arg(long, default_value_t = 3)]
+        pursuers: usize,
+        /// Evaders.
+        #[arg(long, default_value_t = 1)]
+        evaders: usize,
+        /// Evader strategy.
+        #[arg(long, value_enum, default_value_t = Evader::Greedy)]
+        evader: Evader,
+        /// Seed of the first episode.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Episodes in the summary.
+        #[arg(long, default_value_t = 1000)]
+        episodes: usize,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Evader {
+    Greedy,
+    Nonlinear,
+}
+
+fn run() -> Result<()> {
+    match Cli::parse().command {
+        Command::Demo { pursuers, evaders, evader, seed, episodes } => {
+            let kind = match evader {
+                Evader::Greedy => EvaderKind::Greedy,
+                Evader::Nonlinear => EvaderKind::Nonlinear,
+            };
+            let scenario = Scenario::new(&ScenarioParams::new(pursuers, evaders, kind), &[])
+                .context("building the scenario")?;
+            println!("{pursuers}v{evaders}, {kind:?} evaders, greedy pursuit, seed {seed}");
+            let outcome = demo::play(&scenario, seed, |game| {
+                let s = game.state();
+                let fmt = |ps: &[corral_core::Vec2]| {
+                    ps.iter().map(|p| format!("({:+.3},{:+.3})", p.x, p.y)).collect::<Vec<_>>()
+                };
+                println!(
+                    "step {:2}  pursuers {}  evaders {}  captured {:?}",
+                    s.step(),
+                    fmt(s.pursuers()).join(" "),
+                    fmt(s.evaders()).join(" "),
+                    s.captured()
+                );
+            })?;
+            println!(
+                "episode: {} after {} steps",
+                if outcome.success { "all captured" } else { "not captured" },
+                outcome.steps
+            );
+            let sum = demo::summarise(&scenario, seed, episodes)?;
+            println!(
+                "{} episodes: success {:.1}% , mean capture steps {:.2}",
+                sum.episodes,
+                100.0 * sum.successes as f64 / sum.episodes.max(1) as f64,
+                sum.mean_capture_steps
+            );
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("corral: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
