@@ -6,7 +6,7 @@
 //! bits; looping over inputs outermost keeps that order while letting the
 //! compiler vectorise across outputs.
 
-use crate::actor_format::{self, ActorError, ActorMeta, LayerView, Activation, Parsed};
+use crate::actor_format::{self, Activation, ActorError, ActorMeta, LayerView, Parsed};
 use crate::math::{Vec2, clamp_to_unit_disk};
 use crate::observation::ObservationLayout;
 use crate::scenario::Scenario;
@@ -43,7 +43,10 @@ impl fmt::Display for InferenceError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::ObservationLength { expected, got } => {
-                write!(f, "the actor reads observations of {expected} values, got {got}")
+                write!(
+                    f,
+                    "the actor reads observations of {expected} values, got {got}"
+                )
             }
             Self::ScratchTooSmall { needed, got } => {
                 write!(f, "inference needs {needed} scratch values, got {got}")
@@ -75,7 +78,11 @@ impl<'a> Actor<'a> {
     /// Layer `k` (panics if `k >= layer_count()`).
     #[must_use]
     pub fn layer(&self, k: usize) -> LayerView<'a> {
-        assert!(k < self.parsed.layers, "layer {k} of {}", self.parsed.layers);
+        assert!(
+            k < self.parsed.layers,
+            "layer {k} of {}",
+            self.parsed.layers
+        );
         actor_format::layer(self.blob, self.parsed.layers, k)
     }
 
@@ -103,7 +110,10 @@ impl<'a> Actor<'a> {
         if expected == self.parsed.meta.layout {
             Ok(())
         } else {
-            Err(ActorError::LayoutMismatch { scenario: expected, actor: self.parsed.meta.layout })
+            Err(ActorError::LayoutMismatch {
+                scenario: expected,
+                actor: self.parsed.meta.layout,
+            })
         }
     }
 
@@ -111,11 +121,17 @@ impl<'a> Actor<'a> {
     pub fn forward(&self, obs: &[f32], scratch: &mut [f32]) -> Result<[f32; 2], InferenceError> {
         let expected = self.observation_len();
         if obs.len() != expected {
-            return Err(InferenceError::ObservationLength { expected, got: obs.len() });
+            return Err(InferenceError::ObservationLength {
+                expected,
+                got: obs.len(),
+            });
         }
         let width = self.parsed.max_width;
         if scratch.len() < 2 * width {
-            return Err(InferenceError::ScratchTooSmall { needed: 2 * width, got: scratch.len() });
+            return Err(InferenceError::ScratchTooSmall {
+                needed: 2 * width,
+                got: scratch.len(),
+            });
         }
         let (mut a, mut b) = scratch[..2 * width].split_at_mut(width);
         for k in 0..self.parsed.layers {

@@ -56,7 +56,9 @@ pub enum Activation {
 
 impl Activation {
     fn from_code(code: u8) -> Option<Self> {
-        [Self::Identity, Self::Relu, Self::Tanh].into_iter().find(|a| *a as u8 == code)
+        [Self::Identity, Self::Relu, Self::Tanh]
+            .into_iter()
+            .find(|a| *a as u8 == code)
     }
 }
 
@@ -257,7 +259,10 @@ impl fmt::Display for ActorError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::Truncated { needed, got } => {
-                write!(f, "actor file truncated: {got} bytes, its header implies {needed}")
+                write!(
+                    f,
+                    "actor file truncated: {got} bytes, its header implies {needed}"
+                )
             }
             Self::BadMagic => f.write_str("not a Corral actor file (bad magic)"),
             Self::UnsupportedVersion { found } => write!(
@@ -265,23 +270,35 @@ impl fmt::Display for ActorError {
                 "actor format version {found} is not supported (this core reads {ACTOR_FORMAT_VERSION})"
             ),
             Self::TrailingBytes { expected, got } => {
-                write!(f, "actor file has {got} bytes, its header implies {expected}")
+                write!(
+                    f,
+                    "actor file has {got} bytes, its header implies {expected}"
+                )
             }
             Self::ChecksumMismatch { stored, computed } => write!(
                 f,
                 "actor file is corrupt: checksum {stored:#010x} stored, {computed:#010x} computed"
             ),
             Self::ReservedNotZero { offset } => {
-                write!(f, "actor file: reserved byte at offset {offset} is not zero")
+                write!(
+                    f,
+                    "actor file: reserved byte at offset {offset} is not zero"
+                )
             }
             Self::LayerCount { count } => {
                 write!(f, "actor file: {count} layers, expected 1 to {MAX_LAYERS}")
             }
             Self::BadActivation { layer, code } => {
-                write!(f, "actor file: layer {layer} has unknown activation code {code}")
+                write!(
+                    f,
+                    "actor file: layer {layer} has unknown activation code {code}"
+                )
             }
             Self::UnsupportedWeightType { layer, code } => {
-                write!(f, "actor file: layer {layer} has unsupported weight type {code}")
+                write!(
+                    f,
+                    "actor file: layer {layer} has unsupported weight type {code}"
+                )
             }
             Self::LayerShape { layer, reason } => write!(f, "actor file: layer {layer} {reason}"),
             Self::ParameterBytes { declared, implied } => write!(
@@ -289,18 +306,29 @@ impl fmt::Display for ActorError {
                 "actor file: header declares {declared} parameter bytes, the layers need {implied}"
             ),
             Self::NonFiniteParameter { layer } => {
-                write!(f, "actor file: layer {layer} holds a NaN or infinite parameter")
+                write!(
+                    f,
+                    "actor file: layer {layer} holds a NaN or infinite parameter"
+                )
             }
-            Self::BadLayout => f.write_str("actor file: observation layout outside the core's limits"),
-            Self::BadScenario => {
-                f.write_str("actor file: recorded scenario has an unknown strategy or non-finite value")
+            Self::BadLayout => {
+                f.write_str("actor file: observation layout outside the core's limits")
             }
-            Self::InputMismatch { observation, inputs } => write!(
+            Self::BadScenario => f.write_str(
+                "actor file: recorded scenario has an unknown strategy or non-finite value",
+            ),
+            Self::InputMismatch {
+                observation,
+                inputs,
+            } => write!(
                 f,
                 "actor file: first layer reads {inputs} inputs, the observation has {observation}"
             ),
             Self::OutputNotVelocity { outputs } => {
-                write!(f, "actor file: last layer gives {outputs} outputs, a velocity needs 2")
+                write!(
+                    f,
+                    "actor file: last layer gives {outputs} outputs, a velocity needs 2"
+                )
             }
             Self::LayoutMismatch { scenario, actor } => write!(
                 f,
@@ -390,10 +418,16 @@ pub(crate) fn layer(blob: &[u8], layers: usize, k: usize) -> LayerView<'_> {
     let mut offset = HEADER + LAYER_ENTRY * layers;
     for j in 0..k {
         let e = HEADER + LAYER_ENTRY * j;
-        offset += param_bytes(usize::from(u16_at(blob, e)), usize::from(u16_at(blob, e + 2)));
+        offset += param_bytes(
+            usize::from(u16_at(blob, e)),
+            usize::from(u16_at(blob, e + 2)),
+        );
     }
     let e = HEADER + LAYER_ENTRY * k;
-    let (inputs, outputs) = (usize::from(u16_at(blob, e)), usize::from(u16_at(blob, e + 2)));
+    let (inputs, outputs) = (
+        usize::from(u16_at(blob, e)),
+        usize::from(u16_at(blob, e + 2)),
+    );
     LayerView {
         inputs,
         outputs,
@@ -406,7 +440,10 @@ pub(crate) fn layer(blob: &[u8], layers: usize, k: usize) -> LayerView<'_> {
 /// Checks every byte of `blob` and returns its header values.
 pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
     if blob.len() < HEADER + CRC {
-        return Err(ActorError::Truncated { needed: HEADER + CRC, got: blob.len() });
+        return Err(ActorError::Truncated {
+            needed: HEADER + CRC,
+            got: blob.len(),
+        });
     }
     if blob[..4] != MAGIC {
         return Err(ActorError::BadMagic);
@@ -422,10 +459,16 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
     let declared = u32_at(blob, 48) as usize;
     let total = HEADER + LAYER_ENTRY * layers + declared + CRC;
     if blob.len() < total {
-        return Err(ActorError::Truncated { needed: total, got: blob.len() });
+        return Err(ActorError::Truncated {
+            needed: total,
+            got: blob.len(),
+        });
     }
     if blob.len() > total {
-        return Err(ActorError::TrailingBytes { expected: total, got: blob.len() });
+        return Err(ActorError::TrailingBytes {
+            expected: total,
+            got: blob.len(),
+        });
     }
     let stored = u32_at(blob, total - CRC);
     let computed = crc32(&blob[..total - CRC]);
@@ -433,12 +476,14 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
         return Err(ActorError::ChecksumMismatch { stored, computed });
     }
     // From here the content is what its writer wrote: check that it makes sense.
-    for offset in 52..56 {
-        if blob[offset] != 0 {
-            return Err(ActorError::ReservedNotZero { offset });
-        }
+    if let Some(k) = blob[52..56].iter().position(|b| *b != 0) {
+        return Err(ActorError::ReservedNotZero { offset: 52 + k });
     }
-    let layout = ObservationLayout { pursuers: blob[9], evaders: blob[10], obstacle_slots: blob[11] };
+    let layout = ObservationLayout {
+        pursuers: blob[9],
+        evaders: blob[10],
+        obstacle_slots: blob[11],
+    };
     if blob[8] != ObservationLayout::VERSION || !layout.is_valid() {
         return Err(ActorError::BadLayout);
     }
@@ -447,7 +492,14 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
         1 => EvaderKind::Greedy,
         _ => return Err(ActorError::BadScenario),
     };
-    let f = |k: usize| f32::from_le_bytes([blob[16 + 4 * k], blob[17 + 4 * k], blob[18 + 4 * k], blob[19 + 4 * k]]);
+    let f = |k: usize| {
+        f32::from_le_bytes([
+            blob[16 + 4 * k],
+            blob[17 + 4 * k],
+            blob[18 + 4 * k],
+            blob[19 + 4 * k],
+        ])
+    };
     let scenario = ScenarioSummary {
         evader,
         step_limit: u16_at(blob, 14),
@@ -466,24 +518,42 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
     let mut prev_outputs = layout.len();
     for k in 0..layers {
         let e = HEADER + LAYER_ENTRY * k;
-        let (inputs, outputs) = (usize::from(u16_at(blob, e)), usize::from(u16_at(blob, e + 2)));
+        let (inputs, outputs) = (
+            usize::from(u16_at(blob, e)),
+            usize::from(u16_at(blob, e + 2)),
+        );
         if Activation::from_code(blob[e + 4]).is_none() {
-            return Err(ActorError::BadActivation { layer: k, code: blob[e + 4] });
+            return Err(ActorError::BadActivation {
+                layer: k,
+                code: blob[e + 4],
+            });
         }
         if blob[e + 5] != WeightType::F32 as u8 {
-            return Err(ActorError::UnsupportedWeightType { layer: k, code: blob[e + 5] });
+            return Err(ActorError::UnsupportedWeightType {
+                layer: k,
+                code: blob[e + 5],
+            });
         }
         if blob[e + 6] != 0 || blob[e + 7] != 0 {
             return Err(ActorError::ReservedNotZero { offset: e + 6 });
         }
         if inputs == 0 || outputs == 0 {
-            return Err(ActorError::LayerShape { layer: k, reason: "has zero inputs or outputs" });
+            return Err(ActorError::LayerShape {
+                layer: k,
+                reason: "has zero inputs or outputs",
+            });
         }
         if inputs > MAX_WIDTH || outputs > MAX_WIDTH {
-            return Err(ActorError::LayerShape { layer: k, reason: "is wider than 1024" });
+            return Err(ActorError::LayerShape {
+                layer: k,
+                reason: "is wider than 1024",
+            });
         }
         if k == 0 && inputs != layout.len() {
-            return Err(ActorError::InputMismatch { observation: layout.len(), inputs });
+            return Err(ActorError::InputMismatch {
+                observation: layout.len(),
+                inputs,
+            });
         }
         if k > 0 && inputs != prev_outputs {
             return Err(ActorError::LayerShape {
@@ -499,11 +569,17 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
         return Err(ActorError::ParameterBytes { declared, implied });
     }
     if prev_outputs != 2 {
-        return Err(ActorError::OutputNotVelocity { outputs: prev_outputs });
+        return Err(ActorError::OutputNotVelocity {
+            outputs: prev_outputs,
+        });
     }
     for k in 0..layers {
         let view = layer(blob, layers, k);
-        if view.params.chunks_exact(4).any(|c| !f32::from_le_bytes([c[0], c[1], c[2], c[3]]).is_finite()) {
+        if view
+            .params
+            .chunks_exact(4)
+            .any(|c| !f32::from_le_bytes([c[0], c[1], c[2], c[3]]).is_finite())
+        {
             return Err(ActorError::NonFiniteParameter { layer: k });
         }
     }
@@ -511,7 +587,16 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
     let run_id = u64::from_le_bytes([
         blob[40], blob[41], blob[42], blob[43], blob[44], blob[45], blob[46], blob[47],
     ]);
-    Ok(Parsed { meta: ActorMeta { layout, agent, scenario, run_id }, layers, max_width })
+    Ok(Parsed {
+        meta: ActorMeta {
+            layout,
+            agent,
+            scenario,
+            run_id,
+        },
+        layers,
+        max_width,
+    })
 }
 
 /// Bytes an actor with these layers takes.
@@ -519,7 +604,10 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
 pub fn encoded_len(layers: &[LayerSpec<'_>]) -> usize {
     HEADER
         + LAYER_ENTRY * layers.len()
-        + layers.iter().map(|l| param_bytes(l.inputs, l.outputs)).sum::<usize>()
+        + layers
+            .iter()
+            .map(|l| param_bytes(l.inputs, l.outputs))
+            .sum::<usize>()
         + CRC
 }
 
@@ -531,11 +619,16 @@ pub fn write_actor(
     out: &mut [u8],
 ) -> Result<usize, ActorError> {
     if !(1..=MAX_LAYERS).contains(&layers.len()) {
-        return Err(ActorError::LayerCount { count: layers.len() });
+        return Err(ActorError::LayerCount {
+            count: layers.len(),
+        });
     }
     for (k, l) in layers.iter().enumerate() {
         if l.inputs > MAX_WIDTH || l.outputs > MAX_WIDTH {
-            return Err(ActorError::LayerShape { layer: k, reason: "is wider than 1024" });
+            return Err(ActorError::LayerShape {
+                layer: k,
+                reason: "is wider than 1024",
+            });
         }
         if l.weights.len() != l.inputs * l.outputs || l.biases.len() != l.outputs {
             return Err(ActorError::LayerShape {
@@ -546,7 +639,10 @@ pub fn write_actor(
     }
     let total = encoded_len(layers);
     if out.len() < total {
-        return Err(ActorError::BufferTooSmall { needed: total, got: out.len() });
+        return Err(ActorError::BufferTooSmall {
+            needed: total,
+            got: out.len(),
+        });
     }
     let out = &mut out[..total];
     out.fill(0);

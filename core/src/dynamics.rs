@@ -82,7 +82,10 @@ impl fmt::Display for StepError {
                 write!(f, "the action of pursuer {pursuer} is not a finite vector")
             }
             Self::NonFiniteEvaderCommand { evader } => {
-                write!(f, "the evader strategy gave evader {evader} a non-finite command")
+                write!(
+                    f,
+                    "the evader strategy gave evader {evader} a non-finite command"
+                )
             }
         }
     }
@@ -132,9 +135,17 @@ pub(crate) fn move_agent(scenario: &Scenario, from: Vec2, motion: Vec2) -> Moved
     let wall = clamped != pos;
     if wall && scenario.obstacles().iter().any(|o| o.contains(clamped)) {
         // An obstacle touching the wall: the clamp pushed into it, stay put.
-        return Moved { pos: from, wall, obstacle: true };
+        return Moved {
+            pos: from,
+            wall,
+            obstacle: true,
+        };
     }
-    Moved { pos: clamped, wall, obstacle }
+    Moved {
+        pos: clamped,
+        wall,
+        obstacle,
+    }
 }
 
 /// Plays one step: evaders choose from the state before anyone moves, then
@@ -152,7 +163,10 @@ pub fn step<E: EvaderStrategy + ?Sized>(
     }
     let (n, m) = (scenario.pursuers(), scenario.evaders());
     if actions.len() != n {
-        return Err(StepError::ActionCount { expected: n, got: actions.len() });
+        return Err(StepError::ActionCount {
+            expected: n,
+            got: actions.len(),
+        });
     }
     if let Some(pursuer) = actions.iter().position(|a| !a.is_finite()) {
         return Err(StepError::NonFiniteAction { pursuer });
@@ -179,11 +193,11 @@ pub fn step<E: EvaderStrategy + ?Sized>(
         info.pursuer_obstacle |= u8::from(moved.obstacle) << i;
     }
     let e_step = scenario.evader_step();
-    for j in 0..m {
+    for (j, cmd) in commands.iter().enumerate().take(m) {
         if state.captured[j] {
             continue;
         }
-        let moved = move_agent(scenario, state.evaders[j], commands[j] * e_step);
+        let moved = move_agent(scenario, state.evaders[j], *cmd * e_step);
         state.evaders[j] = moved.pos;
         info.evader_wall |= u8::from(moved.wall) << j;
         info.evader_obstacle |= u8::from(moved.obstacle) << j;
@@ -193,7 +207,11 @@ pub fn step<E: EvaderStrategy + ?Sized>(
     let r_sq = scenario.params().capture_radius * scenario.params().capture_radius;
     for j in 0..m {
         let e = state.evaders[j];
-        if !state.captured[j] && state.pursuers().iter().any(|p| (*p - e).length_squared() <= r_sq)
+        if !state.captured[j]
+            && state
+                .pursuers()
+                .iter()
+                .any(|p| (*p - e).length_squared() <= r_sq)
         {
             state.captured[j] = true;
             state.capture_step[j] = state.step;

@@ -126,7 +126,11 @@ fn slide(scenario: &Scenario, pos: Vec2, dir: Vec2, reach: f32) -> (Vec2, [Vec2;
 }
 
 fn nearest_pursuer_distance_sq(state: &State, p: Vec2) -> f32 {
-    state.pursuers().iter().map(|q| (*q - p).length_squared()).fold(f32::INFINITY, f32::min)
+    state
+        .pursuers()
+        .iter()
+        .map(|q| (*q - p).length_squared())
+        .fold(f32::INFINITY, f32::min)
 }
 
 impl EvaderStrategy for GreedyEscape {

@@ -59,7 +59,10 @@ impl State {
     /// Step (1-based) at which evader `j` was captured, if it was.
     #[must_use]
     pub fn capture_step(&self, j: usize) -> Option<usize> {
-        self.capture_step.get(j).filter(|s| **s > 0).map(|s| usize::from(*s))
+        self.capture_step
+            .get(j)
+            .filter(|s| **s > 0)
+            .map(|s| usize::from(*s))
     }
 
     /// Steps played so far.
@@ -134,7 +137,10 @@ pub(crate) fn place_agents(scenario: &Scenario, rng: &mut Rng) -> Result<State, 
         let mut found = None;
         for _ in 0..PLACEMENT_ATTEMPTS {
             let c = Vec2::new(rng.range(-half.x, half.x), rng.range(-half.y, half.y));
-            let free = scenario.obstacles().iter().all(|o| o.distance(c) >= clearance);
+            let free = scenario
+                .obstacles()
+                .iter()
+                .all(|o| o.distance(c) >= clearance);
             let placed_p = &state.pursuers[..agent.min(p.pursuers)];
             let placed_e = &state.evaders[..agent.saturating_sub(p.pursuers)];
             let near_p = placed_p.iter().any(|q| {
@@ -149,9 +155,17 @@ pub(crate) fn place_agents(scenario: &Scenario, rng: &mut Rng) -> Result<State, 
         }
         let Some(c) = found else {
             return Err(if is_evader {
-                PlacementError { team: "evader", index: agent - p.pursuers, reason: NO_FREE_SPOT }
+                PlacementError {
+                    team: "evader",
+                    index: agent - p.pursuers,
+                    reason: NO_FREE_SPOT,
+                }
             } else {
-                PlacementError { team: "pursuer", index: agent, reason: NO_FREE_SPOT }
+                PlacementError {
+                    team: "pursuer",
+                    index: agent,
+                    reason: NO_FREE_SPOT,
+                }
             });
         };
         if is_evader {
@@ -176,9 +190,10 @@ impl State {
         evaders: &[Vec2],
     ) -> Result<Self, PlacementError> {
         let half = scenario.half_extent();
-        for (team, given, want) in
-            [("pursuer", pursuers, scenario.pursuers()), ("evader", evaders, scenario.evaders())]
-        {
+        for (team, given, want) in [
+            ("pursuer", pursuers, scenario.pursuers()),
+            ("evader", evaders, scenario.evaders()),
+        ] {
             if given.len() != want {
                 return Err(PlacementError {
                     team,
@@ -190,7 +205,11 @@ impl State {
                 let inside = p.is_finite() && p.abs().cmple(half).all();
                 if !inside || scenario.obstacles().iter().any(|o| o.contains(*p)) {
                     let reason = "position is not finite, outside the arena or inside an obstacle";
-                    return Err(PlacementError { team, index, reason });
+                    return Err(PlacementError {
+                        team,
+                        index,
+                        reason,
+                    });
                 }
             }
         }
@@ -239,7 +258,11 @@ impl<'s, E: EvaderStrategy> Game<'s, E> {
         seed: u64,
     ) -> Result<Self, PlacementError> {
         let state = State::reset(scenario, &mut evaders, seed)?;
-        Ok(Self { scenario, state, evaders })
+        Ok(Self {
+            scenario,
+            state,
+            evaders,
+        })
     }
 
     /// Starts a new episode from `seed`.

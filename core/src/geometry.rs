@@ -72,7 +72,9 @@ impl ConvexPolygon {
         let mut vertices = [Vec2::ZERO; MAX_POLYGON_VERTICES];
         vertices[..n].copy_from_slice(points);
         // Shoelace area: positive for counter-clockwise.
-        let area: f32 = (0..n).map(|i| points[i].perp_dot(points[(i + 1) % n])).sum();
+        let area: f32 = (0..n)
+            .map(|i| points[i].perp_dot(points[(i + 1) % n]))
+            .sum();
         if area < 0.0 {
             vertices[..n].reverse();
         }
@@ -86,7 +88,11 @@ impl ConvexPolygon {
             let edge = unit(b - a).ok_or(GeometryError::NotConvex)?;
             normals[i] = Vec2::new(edge.y, -edge.x);
         }
-        Ok(Self { vertices, normals, len: n as u8 })
+        Ok(Self {
+            vertices,
+            normals,
+            len: n as u8,
+        })
     }
 
     /// The vertices, counter-clockwise.
@@ -97,7 +103,13 @@ impl ConvexPolygon {
 
     fn edges(&self) -> impl Iterator<Item = (Vec2, Vec2, Vec2)> + '_ {
         let n = usize::from(self.len);
-        (0..n).map(move |i| (self.vertices[i], self.vertices[(i + 1) % n], self.normals[i]))
+        (0..n).map(move |i| {
+            (
+                self.vertices[i],
+                self.vertices[(i + 1) % n],
+                self.normals[i],
+            )
+        })
     }
 }
 
@@ -175,7 +187,11 @@ impl Obstacle {
     /// Distance from `p` to the obstacle: zero inside.
     #[must_use]
     pub fn distance(&self, p: Vec2) -> f32 {
-        if self.contains(p) { 0.0 } else { (self.closest_surface_point(p) - p).length() }
+        if self.contains(p) {
+            0.0
+        } else {
+            (self.closest_surface_point(p) - p).length()
+        }
     }
 
     /// The first contact of the point moving from `p` by `motion`, if it enters
@@ -196,7 +212,10 @@ impl Obstacle {
                     return None;
                 }
                 let t = ((-half_b - sqrt(disc)) / a).max(0.0);
-                (t <= 1.0).then(|| Hit { fraction: t, normal: (rel + motion * t) / c.radius })
+                (t <= 1.0).then(|| Hit {
+                    fraction: t,
+                    normal: (rel + motion * t) / c.radius,
+                })
             }
             Self::Polygon(poly) => {
                 // Cyrus-Beck clipping of the segment against the edge half-planes.
@@ -221,8 +240,10 @@ impl Obstacle {
                         }
                     }
                 }
-                (normal != Vec2::ZERO && t_in <= t_out && t_in <= 1.0)
-                    .then_some(Hit { fraction: t_in, normal })
+                (normal != Vec2::ZERO && t_in <= t_out && t_in <= 1.0).then_some(Hit {
+                    fraction: t_in,
+                    normal,
+                })
             }
         }
     }
@@ -235,7 +256,9 @@ impl Obstacle {
             Self::Polygon(poly) => poly
                 .vertices()
                 .iter()
-                .fold((Vec2::INFINITY, Vec2::NEG_INFINITY), |(lo, hi), v| (lo.min(*v), hi.max(*v))),
+                .fold((Vec2::INFINITY, Vec2::NEG_INFINITY), |(lo, hi), v| {
+                    (lo.min(*v), hi.max(*v))
+                }),
         }
     }
 }
@@ -259,12 +282,23 @@ mod tests {
         assert!(matches!(square(), Obstacle::Polygon(_)));
         let collinear = [Vec2::ZERO, Vec2::X, Vec2::X * 2.0];
         assert_eq!(Obstacle::polygon(&collinear), Err(GeometryError::NotConvex));
-        let bowtie = [Vec2::ZERO, Vec2::new(1.0, 1.0), Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0)];
+        let bowtie = [
+            Vec2::ZERO,
+            Vec2::new(1.0, 1.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(0.0, 1.0),
+        ];
         assert_eq!(Obstacle::polygon(&bowtie), Err(GeometryError::NotConvex));
-        assert_eq!(Obstacle::polygon(&[Vec2::ZERO, Vec2::X]), Err(GeometryError::VertexCount));
+        assert_eq!(
+            Obstacle::polygon(&[Vec2::ZERO, Vec2::X]),
+            Err(GeometryError::VertexCount)
+        );
         let nan = [Vec2::ZERO, Vec2::X, Vec2::new(f32::NAN, 1.0)];
         assert_eq!(Obstacle::polygon(&nan), Err(GeometryError::NotFinite));
-        assert_eq!(Obstacle::circle(Vec2::ZERO, 0.0), Err(GeometryError::NonPositiveRadius));
+        assert_eq!(
+            Obstacle::circle(Vec2::ZERO, 0.0),
+            Err(GeometryError::NonPositiveRadius)
+        );
     }
 
     #[test]

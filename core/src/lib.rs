@@ -37,11 +37,11 @@ mod scenario;
 
 pub use actor::{Actor, InferenceError};
 pub use actor_format::{
-    ACTOR_FORMAT_VERSION, ActorError, ActorMeta, Activation, LayerSpec, LayerView, ScenarioSummary,
+    ACTOR_FORMAT_VERSION, Activation, ActorError, ActorMeta, LayerSpec, LayerView, ScenarioSummary,
     WeightType, encoded_len, write_actor,
 };
 pub use dynamics::{StepError, StepInfo, step};
-pub use evader::{Evaders, EvaderStrategy, GreedyEscape, NonlinearPath};
+pub use evader::{EvaderStrategy, Evaders, GreedyEscape, NonlinearPath};
 pub use game::{Game, PlacementError, State};
 pub use geometry::{Circle, ConvexPolygon, GeometryError, MAX_POLYGON_VERTICES, Obstacle};
 pub use math::Vec2;

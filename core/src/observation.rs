@@ -57,8 +57,11 @@ impl ObservationLayout {
     /// Number of values in one observation.
     #[must_use]
     pub fn len(&self) -> usize {
-        let (n, m, s) =
-            (usize::from(self.pursuers), usize::from(self.evaders), usize::from(self.obstacle_slots));
+        let (n, m, s) = (
+            usize::from(self.pursuers),
+            usize::from(self.evaders),
+            usize::from(self.obstacle_slots),
+        );
         2 + 5 * m + 2 * n.saturating_sub(1) + 2 * s
     }
 
@@ -93,10 +96,16 @@ impl fmt::Display for ObservationError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::NoSuchPursuer { pursuer, pursuers } => {
-                write!(f, "pursuer {pursuer} does not exist (the scenario has {pursuers})")
+                write!(
+                    f,
+                    "pursuer {pursuer} does not exist (the scenario has {pursuers})"
+                )
             }
             Self::BufferTooSmall { needed, got } => {
-                write!(f, "an observation needs {needed} values, the buffer holds {got}")
+                write!(
+                    f,
+                    "an observation needs {needed} values, the buffer holds {got}"
+                )
             }
         }
     }
@@ -114,11 +123,17 @@ pub fn observe(
 ) -> Result<usize, ObservationError> {
     let n = scenario.pursuers();
     if i >= n {
-        return Err(ObservationError::NoSuchPursuer { pursuer: i, pursuers: n });
+        return Err(ObservationError::NoSuchPursuer {
+            pursuer: i,
+            pursuers: n,
+        });
     }
     let len = ObservationLayout::for_scenario(scenario).len();
     if out.len() < len {
-        return Err(ObservationError::BufferTooSmall { needed: len, got: out.len() });
+        return Err(ObservationError::BufferTooSmall {
+            needed: len,
+            got: out.len(),
+        });
     }
     let inv_half = scenario.half_extent().recip();
     let e_step = scenario.evader_step();

@@ -41,10 +41,16 @@ impl fmt::Display for PursuitError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::ActionBuffer { expected, got } => {
-                write!(f, "the action buffer needs {expected} entries, one per pursuer, got {got}")
+                write!(
+                    f,
+                    "the action buffer needs {expected} entries, one per pursuer, got {got}"
+                )
             }
             Self::NoSuchEvader { pursuer, evader } => {
-                write!(f, "pursuer {pursuer} is assigned evader {evader}, which does not exist")
+                write!(
+                    f,
+                    "pursuer {pursuer} is assigned evader {evader}, which does not exist"
+                )
             }
         }
     }
@@ -90,12 +96,18 @@ impl GreedyPursuit {
     ) -> Result<(), PursuitError> {
         let n = scenario.pursuers();
         if actions.len() != n {
-            return Err(PursuitError::ActionBuffer { expected: n, got: actions.len() });
+            return Err(PursuitError::ActionBuffer {
+                expected: n,
+                got: actions.len(),
+            });
         }
-        if let Assignment::Fixed(map) = self.assignment {
-            if let Some(i) = (0..n).find(|i| usize::from(map[*i]) >= scenario.evaders()) {
-                return Err(PursuitError::NoSuchEvader { pursuer: i, evader: usize::from(map[i]) });
-            }
+        if let Assignment::Fixed(map) = self.assignment
+            && let Some(i) = (0..n).find(|i| usize::from(map[*i]) >= scenario.evaders())
+        {
+            return Err(PursuitError::NoSuchEvader {
+                pursuer: i,
+                evader: usize::from(map[i]),
+            });
         }
         for (i, a) in actions.iter_mut().enumerate() {
             *a = match self.target(scenario, state, i) {

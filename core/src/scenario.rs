@@ -101,8 +101,16 @@ pub struct ScenarioError {
 impl fmt::Display for ScenarioError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self.index {
-            Some(i) => write!(f, "invalid scenario field `{}[{i}]`: {}", self.field, self.reason),
-            None => write!(f, "invalid scenario field `{}`: {}", self.field, self.reason),
+            Some(i) => write!(
+                f,
+                "invalid scenario field `{}[{i}]`: {}",
+                self.field, self.reason
+            ),
+            None => write!(
+                f,
+                "invalid scenario field `{}`: {}",
+                self.field, self.reason
+            ),
         }
     }
 }
@@ -120,13 +128,24 @@ pub struct Scenario {
     path_rotation: [Vec2; MAX_STEPS],
 }
 
-const NO_OBSTACLE: Obstacle = Obstacle::Circle(Circle { center: Vec2::ZERO, radius: 0.0 });
+const NO_OBSTACLE: Obstacle = Obstacle::Circle(Circle {
+    center: Vec2::ZERO,
+    radius: 0.0,
+});
 
 /// Seeds on which validation checks that every agent can be placed.
 const PLACEMENT_PROBES: u64 = 8;
 
 fn check(ok: bool, field: &'static str, reason: &'static str) -> Result<(), ScenarioError> {
-    if ok { Ok(()) } else { Err(ScenarioError { field, index: None, reason }) }
+    if ok {
+        Ok(())
+    } else {
+        Err(ScenarioError {
+            field,
+            index: None,
+            reason,
+        })
+    }
 }
 
 /// Eq. 8's heading offset at time `t`: pi/4 * delta(t) + Phi(t).
@@ -144,11 +163,31 @@ impl Scenario {
     pub fn new(params: &ScenarioParams, obstacles: &[Obstacle]) -> Result<Self, ScenarioError> {
         let p = params;
         let pos = |v: f32| v.is_finite() && v > 0.0;
-        check((1..=MAX_PURSUERS).contains(&p.pursuers), "pursuers", "must be between 1 and 8")?;
-        check((1..=MAX_EVADERS).contains(&p.evaders), "evaders", "must be between 1 and 8")?;
-        check(pos(p.arena_width), "arena_width", "must be a positive number")?;
-        check(pos(p.arena_height), "arena_height", "must be a positive number")?;
-        check(pos(p.pursuer_speed), "pursuer_speed", "must be a positive number")?;
+        check(
+            (1..=MAX_PURSUERS).contains(&p.pursuers),
+            "pursuers",
+            "must be between 1 and 8",
+        )?;
+        check(
+            (1..=MAX_EVADERS).contains(&p.evaders),
+            "evaders",
+            "must be between 1 and 8",
+        )?;
+        check(
+            pos(p.arena_width),
+            "arena_width",
+            "must be a positive number",
+        )?;
+        check(
+            pos(p.arena_height),
+            "arena_height",
+            "must be a positive number",
+        )?;
+        check(
+            pos(p.pursuer_speed),
+            "pursuer_speed",
+            "must be a positive number",
+        )?;
         check(
             p.evader_speed.is_finite() && p.evader_speed >= 0.0,
             "evader_speed",
@@ -156,13 +195,21 @@ impl Scenario {
         )?;
         check(pos(p.dt), "dt", "must be a positive number of seconds")?;
         let short_side = p.arena_width.min(p.arena_height);
-        check(pos(p.capture_radius), "capture_radius", "must be a positive number")?;
+        check(
+            pos(p.capture_radius),
+            "capture_radius",
+            "must be a positive number",
+        )?;
         check(
             p.capture_radius < short_side / 2.0,
             "capture_radius",
             "must be smaller than half the arena's shorter side",
         )?;
-        check((1..=MAX_STEPS).contains(&p.step_limit), "step_limit", "must be between 1 and 512")?;
+        check(
+            (1..=MAX_STEPS).contains(&p.step_limit),
+            "step_limit",
+            "must be between 1 and 512",
+        )?;
         check(
             p.min_separation.is_finite() && p.min_separation >= 0.0,
             "min_separation",
@@ -190,14 +237,14 @@ impl Scenario {
         for (i, o) in obstacles.iter().enumerate() {
             let (lo, hi) = o.bounds();
             // Circles have public fields, so one may arrive unchecked.
-            if let Obstacle::Circle(c) = o {
-                if Obstacle::circle(c.center, c.radius).is_err() {
-                    return Err(ScenarioError {
-                        field: "obstacles",
-                        index: Some(i),
-                        reason: "a circle needs a finite centre and a positive radius",
-                    });
-                }
+            if let Obstacle::Circle(c) = o
+                && Obstacle::circle(c.center, c.radius).is_err()
+            {
+                return Err(ScenarioError {
+                    field: "obstacles",
+                    index: Some(i),
+                    reason: "a circle needs a finite centre and a positive radius",
+                });
             }
             if lo.cmplt(-half).all() && hi.cmpgt(half).all() {
                 return Err(ScenarioError {
@@ -220,12 +267,20 @@ impl Scenario {
             let off = path_offset(k as f32 * p.dt);
             *rot = Vec2::new(libm::cosf(off), libm::sinf(off));
         }
-        let scenario =
-            Self { params: *p, obstacles: stored, obstacle_count: obstacles.len(), path_rotation };
+        let scenario = Self {
+            params: *p,
+            obstacles: stored,
+            obstacle_count: obstacles.len(),
+            path_rotation,
+        };
         for seed in 0..PLACEMENT_PROBES {
             if place_agents(&scenario, &mut Rng::new(seed)).is_err() {
                 return Err(ScenarioError {
-                    field: if obstacles.is_empty() { "min_separation" } else { "obstacles" },
+                    field: if obstacles.is_empty() {
+                        "min_separation"
+                    } else {
+                        "obstacles"
+                    },
                     index: None,
                     reason: "agents cannot be placed apart from each other and out of obstacles; \
                              use fewer or smaller obstacles or smaller separations",
@@ -311,16 +366,64 @@ mod tests {
     fn each_bad_field_is_named() {
         let base = ScenarioParams::new(3, 1, EvaderKind::Greedy);
         let cases: [(ScenarioParams, &str); 10] = [
-            (ScenarioParams { pursuers: 0, ..base }, "pursuers"),
+            (
+                ScenarioParams {
+                    pursuers: 0,
+                    ..base
+                },
+                "pursuers",
+            ),
             (ScenarioParams { evaders: 9, ..base }, "evaders"),
-            (ScenarioParams { arena_width: -1.0, ..base }, "arena_width"),
-            (ScenarioParams { arena_height: f32::NAN, ..base }, "arena_height"),
-            (ScenarioParams { pursuer_speed: -0.1, ..base }, "pursuer_speed"),
-            (ScenarioParams { evader_speed: -0.1, ..base }, "evader_speed"),
+            (
+                ScenarioParams {
+                    arena_width: -1.0,
+                    ..base
+                },
+                "arena_width",
+            ),
+            (
+                ScenarioParams {
+                    arena_height: f32::NAN,
+                    ..base
+                },
+                "arena_height",
+            ),
+            (
+                ScenarioParams {
+                    pursuer_speed: -0.1,
+                    ..base
+                },
+                "pursuer_speed",
+            ),
+            (
+                ScenarioParams {
+                    evader_speed: -0.1,
+                    ..base
+                },
+                "evader_speed",
+            ),
             (ScenarioParams { dt: 0.0, ..base }, "dt"),
-            (ScenarioParams { capture_radius: 1.5, ..base }, "capture_radius"),
-            (ScenarioParams { step_limit: 0, ..base }, "step_limit"),
-            (ScenarioParams { min_start_distance: 0.05, ..base }, "min_start_distance"),
+            (
+                ScenarioParams {
+                    capture_radius: 1.5,
+                    ..base
+                },
+                "capture_radius",
+            ),
+            (
+                ScenarioParams {
+                    step_limit: 0,
+                    ..base
+                },
+                "step_limit",
+            ),
+            (
+                ScenarioParams {
+                    min_start_distance: 0.05,
+                    ..base
+                },
+                "min_start_distance",
+            ),
         ];
         for (p, field) in cases {
             let e = err(p, &[]);
@@ -332,7 +435,10 @@ mod tests {
     #[test]
     fn unplaceable_and_bad_obstacles_are_errors() {
         let base = ScenarioParams::new(8, 8, EvaderKind::Greedy);
-        let crowded = ScenarioParams { min_separation: 1.5, ..base };
+        let crowded = ScenarioParams {
+            min_separation: 1.5,
+            ..base
+        };
         assert_eq!(err(crowded, &[]).field, "min_separation");
         let wall = Obstacle::polygon(&[
             Vec2::new(-1.0, -1.0),
@@ -355,10 +461,14 @@ mod tests {
             (0.0, core::f32::consts::PI * 0.1),
             (1.0, 0.405_963_9),
             (2.5, 0.571_215_6),
-            (4.0, 0.854_875_0),
+            (4.0, 0.854_875),
         ];
         for (t, expected) in cases {
-            assert!((path_offset(t) - expected).abs() < 1e-5, "t={t}: {}", path_offset(t));
+            assert!(
+                (path_offset(t) - expected).abs() < 1e-5,
+                "t={t}: {}",
+                path_offset(t)
+            );
         }
     }
 }

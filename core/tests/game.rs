@@ -37,12 +37,20 @@ fn scenario(n: usize, m: usize, kind: EvaderKind, with_obstacles: bool, fast: bo
         p.evader_speed = 1.2;
     }
     p.step_limit = 120;
-    let obs = if with_obstacles { obstacles() } else { Vec::new() };
+    let obs = if with_obstacles {
+        obstacles()
+    } else {
+        Vec::new()
+    };
     Scenario::new(&p, &obs).unwrap()
 }
 
 fn kind(greedy: bool) -> EvaderKind {
-    if greedy { EvaderKind::Greedy } else { EvaderKind::Nonlinear }
+    if greedy {
+        EvaderKind::Greedy
+    } else {
+        EvaderKind::Nonlinear
+    }
 }
 
 proptest! {
@@ -125,13 +133,21 @@ fn placement_keeps_agents_apart_and_out_of_obstacles() {
         let s = g.state();
         let all: Vec<Vec2> = s.pursuers().iter().chain(s.evaders()).copied().collect();
         for (a, pa) in all.iter().enumerate() {
-            assert!(sc.obstacles().iter().all(|o| o.distance(*pa) >= p.agent_radius));
+            assert!(
+                sc.obstacles()
+                    .iter()
+                    .all(|o| o.distance(*pa) >= p.agent_radius)
+            );
             for pb in &all[a + 1..] {
                 assert!((*pa - *pb).length() >= p.min_separation);
             }
         }
         for e in s.evaders() {
-            assert!(s.pursuers().iter().all(|q| (*q - *e).length() >= p.min_start_distance));
+            assert!(
+                s.pursuers()
+                    .iter()
+                    .all(|q| (*q - *e).length() >= p.min_start_distance)
+            );
         }
     }
 }
@@ -163,7 +179,10 @@ fn capture_freezes_the_evader_and_ends_the_episode() {
     assert!(last.success && last.done);
     let d = (1.6f32 * 2f32.sqrt() - 0.1) / 0.05;
     assert_eq!(state.step(), d.ceil() as usize + 1);
-    assert_eq!(step(&sc, &mut state, &mut ev, &[Vec2::ZERO; 2]), Err(StepError::EpisodeOver));
+    assert_eq!(
+        step(&sc, &mut state, &mut ev, &[Vec2::ZERO; 2]),
+        Err(StepError::EpisodeOver)
+    );
 }
 
 #[test]
@@ -186,7 +205,13 @@ fn bad_actions_are_errors_that_change_nothing() {
     let sc = scenario(3, 1, EvaderKind::Greedy, false, false);
     let mut g = Game::new(&sc, 0).unwrap();
     let before = g.state().clone();
-    assert_eq!(g.step(&[Vec2::ZERO; 2]), Err(StepError::ActionCount { expected: 3, got: 2 }));
+    assert_eq!(
+        g.step(&[Vec2::ZERO; 2]),
+        Err(StepError::ActionCount {
+            expected: 3,
+            got: 2
+        })
+    );
     let nan = [Vec2::ZERO, Vec2::new(f32::NAN, 0.0), Vec2::ZERO];
     assert_eq!(g.step(&nan), Err(StepError::NonFiniteAction { pursuer: 1 }));
     assert_eq!(g.state(), &before);
@@ -197,11 +222,21 @@ fn teammate_contacts_are_reported() {
     let sc = scenario(3, 1, EvaderKind::Greedy, false, false);
     let mut state = State::from_positions(
         &sc,
-        &[Vec2::new(0.0, 0.0), Vec2::new(0.03, 0.0), Vec2::new(0.5, 0.5)],
+        &[
+            Vec2::new(0.0, 0.0),
+            Vec2::new(0.03, 0.0),
+            Vec2::new(0.5, 0.5),
+        ],
         &[Vec2::new(-0.8, 0.8)],
     )
     .unwrap();
-    let info = step(&sc, &mut state, &mut Evaders::for_scenario(&sc), &[Vec2::ZERO; 3]).unwrap();
+    let info = step(
+        &sc,
+        &mut state,
+        &mut Evaders::for_scenario(&sc),
+        &[Vec2::ZERO; 3],
+    )
+    .unwrap();
     assert_eq!(info.teammate_contact, 0b011);
 }
 
@@ -211,11 +246,17 @@ fn state_positions_are_checked() {
     let bad = State::from_positions(&sc, &[Vec2::ZERO; 2], &[Vec2::ZERO]).unwrap_err();
     assert_eq!(bad.team, "pursuer");
     let inside = Vec2::new(0.3, 0.2); // the circle's centre
-    let e = State::from_positions(&sc, &[Vec2::ZERO, Vec2::ONE * 0.9, -Vec2::ONE * 0.9], &[inside])
-        .unwrap_err();
+    let e = State::from_positions(
+        &sc,
+        &[Vec2::ZERO, Vec2::ONE * 0.9, -Vec2::ONE * 0.9],
+        &[inside],
+    )
+    .unwrap_err();
     assert_eq!((e.team, e.index), ("evader", 0));
     let out = Vec2::new(1.5, 0.0);
-    assert!(State::from_positions(&sc, &[out, Vec2::ZERO, Vec2::ZERO], &[Vec2::ONE * 0.9]).is_err());
+    assert!(
+        State::from_positions(&sc, &[out, Vec2::ZERO, Vec2::ZERO], &[Vec2::ONE * 0.9]).is_err()
+    );
 }
 
 #[test]
@@ -232,7 +273,11 @@ fn greedy_pursuit_heads_straight_for_the_nearest_free_evader() {
     assert!((a[0] - Vec2::Y).length() < 1e-6);
     assert!((a[1] - (Vec2::new(0.0, 0.5) - Vec2::new(0.9, 0.9)).normalize()).length() < 1e-6);
     let mut short = [Vec2::ZERO; 1];
-    assert!(GreedyPursuit::default().act(&sc, &state, &mut short).is_err());
+    assert!(
+        GreedyPursuit::default()
+            .act(&sc, &state, &mut short)
+            .is_err()
+    );
 }
 
 #[test]
@@ -247,7 +292,9 @@ fn greedy_pursuit_captures_in_open_arenas() {
                 let mut g = Game::new(&sc, seed).unwrap();
                 let mut a = vec![Vec2::ZERO; n];
                 while !g.state().done() {
-                    GreedyPursuit::default().act(&sc, g.state(), &mut a).unwrap();
+                    GreedyPursuit::default()
+                        .act(&sc, g.state(), &mut a)
+                        .unwrap();
                     g.step(&a).unwrap();
                 }
                 if g.state().success() {
@@ -279,5 +326,8 @@ fn users_can_plug_in_their_own_strategy() {
     let moved = g.state().evaders()[0] - start;
     assert!(moved.y == 0.0 && (moved.x - sc.evader_step()).abs() < 1e-6 || start.x > 0.95);
     let mut bad = Game::with_strategy(&sc, Drift(Vec2::NAN), 5).unwrap();
-    assert_eq!(bad.step(&[Vec2::ZERO]), Err(StepError::NonFiniteEvaderCommand { evader: 0 }));
+    assert_eq!(
+        bad.step(&[Vec2::ZERO]),
+        Err(StepError::NonFiniteEvaderCommand { evader: 0 })
+    );
 }

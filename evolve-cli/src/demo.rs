@@ -25,7 +25,10 @@ pub fn play(scenario: &Scenario, seed: u64, mut trace: impl FnMut(&Game<'_>)) ->
         game.step(actions)?;
         trace(&game);
     }
-    Ok(Outcome { success: game.state().success(), steps: game.state().step() })
+    Ok(Outcome {
+        success: game.state().success(),
+        steps: game.state().step(),
+    })
 }
 
 /// Success rate and capture time over many episodes.
@@ -50,6 +53,14 @@ pub fn summarise(scenario: &Scenario, seed: u64, episodes: usize) -> Result<Summ
             steps += outcome.steps;
         }
     }
-    let mean_capture_steps = if successes > 0 { steps as f64 / successes as f64 } else { f64::NAN };
-    Ok(Summary { episodes, successes, mean_capture_steps })
+    let mean_capture_steps = if successes > 0 {
+        steps as f64 / successes as f64
+    } else {
+        f64::NAN
+    };
+    Ok(Summary {
+        episodes,
+        successes,
+        mean_capture_steps,
+    })
 }

@@ -7,7 +7,11 @@ use corral_evolve::demo;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "corral", version, about = "Automated reward design for multi-agent pursuit")]
+#[command(
+    name = "corral",
+    version,
+    about = "Automated reward design for multi-agent pursuit"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -43,7 +47,13 @@ enum Evader {
 
 fn run() -> Result<()> {
     match Cli::parse().command {
-        Command::Demo { pursuers, evaders, evader, seed, episodes } => {
+        Command::Demo {
+            pursuers,
+            evaders,
+            evader,
+            seed,
+            episodes,
+        } => {
             let kind = match evader {
                 Evader::Greedy => EvaderKind::Greedy,
                 Evader::Nonlinear => EvaderKind::Nonlinear,
@@ -54,7 +64,9 @@ fn run() -> Result<()> {
             let outcome = demo::play(&scenario, seed, |game| {
                 let s = game.state();
                 let fmt = |ps: &[corral_core::Vec2]| {
-                    ps.iter().map(|p| format!("({:+.3},{:+.3})", p.x, p.y)).collect::<Vec<_>>()
+                    ps.iter()
+                        .map(|p| format!("({:+.3},{:+.3})", p.x, p.y))
+                        .collect::<Vec<_>>()
                 };
                 println!(
                     "step {:2}  pursuers {}  evaders {}  captured {:?}",
@@ -66,7 +78,11 @@ fn run() -> Result<()> {
             })?;
             println!(
                 "episode: {} after {} steps",
-                if outcome.success { "all captured" } else { "not captured" },
+                if outcome.success {
+                    "all captured"
+                } else {
+                    "not captured"
+                },
                 outcome.steps
             );
             let sum = demo::summarise(&scenario, seed, episodes)?;

@@ -1,0 +1,319 @@
+//! The actor file format and inference: round trips, agreement with a plain
+//! reference MLP, and a typed error for every malformed blob.
+
+use corral_core::{
+    ACTOR_FORMAT_VERSION, Activation, Actor, ActorError, ActorMeta, EvaderKind, InferenceError,
+    LayerSpec, ObservationLayout, Rng, Scenario, ScenarioParams, ScenarioSummary, encoded_len,
+    write_actor,
+};
+
+/// Weights and biases of one layer, input-major.
+struct Dense {
+    inputs: usize,
+    outputs: usize,
+    activation: Activation,
+    weights: Vec<f32>,
+    biases: Vec<f32>,
+}
+
+fn random_mlp(sizes: &[usize], seed: u64) -> Vec<Dense> {
+    let mut rng = Rng::new(seed);
+    sizes
+        .windows(2)
+        .enumerate()
+        .map(|(k, w)| Dense {
+            inputs: w[0],
+            outputs: w[1],
+            activation: if k + 2 == sizes.len() {
+                Activation::Tanh
+            } else {
+                Activation::Relu
+            },
+            weights: (0..w[0] * w[1]).map(|_| rng.range(-0.5, 0.5)).collect(),
+            biases: (0..w[1]).map(|_| rng.range(-0.1, 0.1)).collect(),
+        })
+        .collect()
+}
+
+fn scenario_3v1() -> Scenario {
+    Scenario::new(&ScenarioParams::new(3, 1, EvaderKind::Greedy), &[]).unwrap()
+}
+
+fn meta(sc: &Scenario) -> ActorMeta {
+    ActorMeta {
+        layout: ObservationLayout::for_scenario(sc),
+        agent: Some(1),
+        scenario: ScenarioSummary::of(sc),
+        run_id: 0x0123_4567_89AB_CDEF,
+    }
+}
+
+fn specs(layers: &[Dense]) -> Vec<LayerSpec<'_>> {
+    layers
+        .iter()
+        .map(|l| LayerSpec {
+            inputs: l.inputs,
+            outputs: l.outputs,
+            activation: l.activation,
+            weights: &l.weights,
+            biases: &l.biases,
+        })
+        .collect()
+}
+
+fn encode(layers: &[Dense], sc: &Scenario) -> Vec<u8> {
+    let specs = specs(layers);
+    let mut blob = vec![0u8; encoded_len(&specs)];
+    let n = write_actor(&meta(sc), &specs, &mut blob).unwrap();
+    assert_eq!(n, blob.len());
+    blob
+}
+
+/// The plain reference: bias first, then inputs in order, in f32.
+fn reference(layers: &[Dense], obs: &[f32]) -> Vec<f32> {
+    let mut x = obs.to_vec();
+    for l in layers {
+        let mut y: Vec<f32> = l.biases.clone();
+        for (i, xi) in x.iter().enumerate() {
+            for (o, yo) in y.iter_mut().enumerate() {
+                *yo += l.weights[i * l.outputs + o] * xi;
+            }
+        }
+        for v in &mut y {
+            *v = match l.activation {
+                Activation::Identity => *v,
+                Activation::Relu => v.max(0.0),
+                Activation::Tanh => v.tanh(),
+            };
+        }
+        x = y;
+    }
+    x
+}
+
+/// An independent bitwise CRC-32, to re-seal blobs edited on purpose.
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut c = !0u32;
+    for b in bytes {
+        c ^= u32::from(*b);
+        for _ in 0..8 {
+            c = if c & 1 == 1 {
+                (c >> 1) ^ 0xEDB8_8320
+            } else {
+                c >> 1
+            };
+        }
+    }
+    !c
+}
+
+fn reseal(mut blob: Vec<u8>) -> Vec<u8> {
+    let n = blob.len();
+    let crc = crc32(&blob[..n - 4]);
+    blob[n - 4..].copy_from_slice(&crc.to_le_bytes());
+    blob
+}
+
+#[test]
+fn round_trip_keeps_meta_and_every_parameter() {
+    let sc = scenario_3v1();
+    let layers = random_mlp(&[11, 64, 64, 2], 1);
+    let blob = encode(&layers, &sc);
+    let actor = Actor::parse(&blob).unwrap();
+    assert_eq!(actor.meta(), &meta(&sc));
+    assert_eq!(actor.layer_count(), 3);
+    actor.check_scenario(&sc).unwrap();
+    for (k, l) in layers.iter().enumerate() {
+        let v = actor.layer(k);
+        assert_eq!(
+            (v.inputs, v.outputs, v.activation),
+            (l.inputs, l.outputs, l.activation)
+        );
+        for i in 0..l.inputs {
+            for o in 0..l.outputs {
+                assert_eq!(
+                    v.weight(i, o).to_bits(),
+                    l.weights[i * l.outputs + o].to_bits()
+                );
+            }
+        }
+        for o in 0..l.outputs {
+            assert_eq!(v.bias(o).to_bits(), l.biases[o].to_bits());
+        }
+    }
+}
+
+#[test]
+fn inference_matches_the_reference_bit_for_bit() {
+    let sc = scenario_3v1();
+    let layers = random_mlp(&[11, 64, 64, 2], 2);
+    let blob = encode(&layers, &sc);
+    let actor = Actor::parse(&blob).unwrap();
+    let mut scratch = vec![0.0; actor.scratch_len()];
+    let mut rng = Rng::new(3);
+    for _ in 0..2000 {
+        let obs: Vec<f32> = (0..11).map(|_| rng.range(-2.0, 2.0)).collect();
+        let out = actor.forward(&obs, &mut scratch).unwrap();
+        let want = reference(&layers, &obs);
+        // Host std tanh and libm's may differ in the last bit; everything else is exact.
+        for (a, b) in out.iter().zip(&want) {
+            assert!((a - b).abs() <= 2.0 * f32::EPSILON, "{a} vs {b}");
+        }
+        let cmd = actor.act(&obs, &mut scratch).unwrap();
+        assert!(cmd.length() <= 1.0 + 1e-6);
+    }
+}
+
+#[test]
+fn inference_errors_are_typed() {
+    let sc = scenario_3v1();
+    let blob = encode(&random_mlp(&[11, 16, 2], 4), &sc);
+    let actor = Actor::parse(&blob).unwrap();
+    let mut scratch = vec![0.0; actor.scratch_len()];
+    assert_eq!(
+        actor.forward(&[0.0; 10], &mut scratch),
+        Err(InferenceError::ObservationLength {
+            expected: 11,
+            got: 10
+        })
+    );
+    assert_eq!(
+        actor.forward(&[0.0; 11], &mut scratch[..3]),
+        Err(InferenceError::ScratchTooSmall { needed: 32, got: 3 })
+    );
+    let sc_4v2 = Scenario::new(&ScenarioParams::new(4, 2, EvaderKind::Greedy), &[]).unwrap();
+    assert!(matches!(
+        actor.check_scenario(&sc_4v2),
+        Err(ActorError::LayoutMismatch { .. })
+    ));
+}
+
+#[test]
+fn every_single_byte_corruption_is_rejected() {
+    let sc = scenario_3v1();
+    let blob = encode(&random_mlp(&[11, 8, 8, 2], 5), &sc);
+    for at in 0..blob.len() {
+        for flip in [0x01u8, 0x10, 0x80, 0xFF] {
+            let mut bad = blob.clone();
+            bad[at] ^= flip;
+            assert!(
+                Actor::parse(&bad).is_err(),
+                "byte {at} ^ {flip:#x} accepted"
+            );
+        }
+    }
+    // A real-sized actor, sampled.
+    let big = encode(&random_mlp(&[11, 64, 64, 2], 6), &sc);
+    for at in (0..big.len()).step_by(7) {
+        let mut bad = big.clone();
+        bad[at] ^= 0x40;
+        assert!(Actor::parse(&bad).is_err(), "byte {at} accepted");
+    }
+}
+
+#[test]
+fn truncated_and_padded_blobs_are_rejected() {
+    let sc = scenario_3v1();
+    let blob = encode(&random_mlp(&[11, 8, 2], 7), &sc);
+    for len in 0..blob.len() {
+        match Actor::parse(&blob[..len]) {
+            Err(ActorError::Truncated { got, .. }) => assert_eq!(got, len),
+            other => panic!("length {len}: {other:?}"),
+        }
+    }
+    let mut padded = blob.clone();
+    padded.push(0);
+    assert!(matches!(
+        Actor::parse(&padded),
+        Err(ActorError::TrailingBytes { .. })
+    ));
+}
+
+#[test]
+fn resealed_but_inconsistent_blobs_get_the_right_error() {
+    let sc = scenario_3v1();
+    let blob = encode(&random_mlp(&[11, 8, 2], 8), &sc);
+    let table = 56;
+    let params = table + 8 * 2;
+    let edit = |at: usize, bytes: &[u8]| {
+        let mut b = blob.clone();
+        b[at..at + bytes.len()].copy_from_slice(bytes);
+        Actor::parse(&reseal(b)).map(|_| ())
+    };
+    let mut magic = blob.clone();
+    magic[0] = b'X';
+    assert_eq!(Actor::parse(&magic).unwrap_err(), ActorError::BadMagic);
+    assert_eq!(
+        edit(4, &(ACTOR_FORMAT_VERSION + 1).to_le_bytes()).unwrap_err(),
+        ActorError::UnsupportedVersion {
+            found: ACTOR_FORMAT_VERSION + 1
+        }
+    );
+    assert_eq!(
+        edit(table + 4, &[9]).unwrap_err(),
+        ActorError::BadActivation { layer: 0, code: 9 }
+    );
+    assert_eq!(
+        edit(table + 5, &[1]).unwrap_err(),
+        ActorError::UnsupportedWeightType { layer: 0, code: 1 }
+    );
+    assert_eq!(
+        edit(table + 6, &[1]).unwrap_err(),
+        ActorError::ReservedNotZero { offset: table + 6 }
+    );
+    assert_eq!(
+        edit(params, &f32::NAN.to_le_bytes()).unwrap_err(),
+        ActorError::NonFiniteParameter { layer: 0 }
+    );
+    // A layout that the first layer does not read.
+    assert!(matches!(
+        edit(10, &[2]).unwrap_err(),
+        ActorError::InputMismatch { .. }
+    ));
+    assert_eq!(edit(9, &[0]).unwrap_err(), ActorError::BadLayout);
+    assert_eq!(edit(13, &[7]).unwrap_err(), ActorError::BadScenario);
+    assert_eq!(
+        edit(16, &f32::INFINITY.to_le_bytes()).unwrap_err(),
+        ActorError::BadScenario
+    );
+    // Swap the layer sizes so they no longer chain, keeping the byte count.
+    let swapped = edit(table + 8, &[2, 0, 8, 0]).unwrap_err();
+    assert!(
+        matches!(swapped, ActorError::LayerShape { layer: 1, .. }),
+        "{swapped:?}"
+    );
+    // Every error explains itself.
+    for e in [
+        swapped,
+        ActorError::BadMagic,
+        ActorError::Truncated { needed: 9, got: 3 },
+    ] {
+        assert!(!e.to_string().is_empty());
+    }
+}
+
+#[test]
+fn writing_checks_its_inputs() {
+    let sc = scenario_3v1();
+    let layers = random_mlp(&[11, 8, 2], 9);
+    let mut specs = specs(&layers);
+    let mut small = vec![0u8; 10];
+    assert!(matches!(
+        write_actor(&meta(&sc), &specs, &mut small),
+        Err(ActorError::BufferTooSmall { .. })
+    ));
+    let mut buf = vec![0u8; encoded_len(&specs)];
+    specs[0].biases = &layers[0].biases[..3];
+    assert!(matches!(
+        write_actor(&meta(&sc), &specs, &mut buf),
+        Err(ActorError::LayerShape { .. })
+    ));
+    // A network whose output is not a velocity.
+    let three = random_mlp(&[11, 8, 3], 10);
+    let specs = self::specs(&three);
+    let mut buf = vec![0u8; encoded_len(&specs)];
+    assert_eq!(
+        write_actor(&meta(&sc), &specs, &mut buf),
+        Err(ActorError::OutputNotVelocity { outputs: 3 })
+    );
+}

@@ -1,0 +1,132 @@
+//! The observation layout: exact values for a hand-made state, obstacle slot
+//! order, fixed length, and errors for bad calls.
+
+use corral_core::{
+    EvaderKind, Evaders, Game, ObservationError, ObservationLayout, Obstacle, Scenario,
+    ScenarioParams, State, Vec2, observe, step,
+};
+
+#[test]
+fn values_follow_the_documented_layout() {
+    let mut p = ScenarioParams::new(3, 2, EvaderKind::Greedy);
+    p.arena_width = 4.0; // half extent 2 on x, 1 on y
+    p.evader_speed = 0.0;
+    let sc = Scenario::new(&p, &[]).unwrap();
+    let state = State::from_positions(
+        &sc,
+        &[
+            Vec2::new(1.0, 0.5),
+            Vec2::new(0.0, 0.0),
+            Vec2::new(-1.0, -0.5),
+        ],
+        &[Vec2::new(1.5, 0.5), Vec2::new(-2.0, 1.0)],
+    )
+    .unwrap();
+    let layout = ObservationLayout::for_scenario(&sc);
+    assert_eq!(layout.len(), 2 + 5 * 2 + 2 * 2);
+    let mut out = vec![f32::NAN; layout.len() + 3];
+    assert_eq!(observe(&sc, &state, 0, &mut out), Ok(layout.len()));
+    let want = [
+        0.5, 0.5, // own position / (2, 1)
+        0.25, 0.0, 0.0, 0.0, 0.0, // evader 0: relative, displacement, captured
+        -1.5, 0.5, 0.0, 0.0, 0.0, // evader 1
+        -0.5, -0.5, // teammate 1
+        -1.0, -1.0, // teammate 2
+    ];
+    assert_eq!(&out[..layout.len()], &want);
+    assert!(
+        out[layout.len()..].iter().all(|v| v.is_nan()),
+        "wrote past the observation"
+    );
+}
+
+#[test]
+fn displacement_and_capture_flags_update() {
+    let sc = Scenario::new(&ScenarioParams::new(1, 1, EvaderKind::Greedy), &[]).unwrap();
+    let mut state =
+        State::from_positions(&sc, &[Vec2::new(-0.5, 0.0)], &[Vec2::new(0.0, 0.0)]).unwrap();
+    step(
+        &sc,
+        &mut state,
+        &mut Evaders::for_scenario(&sc),
+        &[Vec2::ZERO],
+    )
+    .unwrap();
+    let mut out = [0.0; 7];
+    observe(&sc, &state, 0, &mut out).unwrap();
+    // The greedy evader fled along +x at full speed: displacement (1, 0) in step units.
+    assert!((out[4] - 1.0).abs() < 1e-6 && out[5].abs() < 1e-6);
+    assert_eq!(out[6], 0.0);
+}
+
+#[test]
+fn obstacles_fill_slots_nearest_first() {
+    let obstacles: Vec<Obstacle> = (0..6)
+        .map(|k| Obstacle::circle(Vec2::new(-0.8 + 0.3 * k as f32, 0.8), 0.05).unwrap())
+        .collect();
+    let sc = Scenario::new(&ScenarioParams::new(1, 1, EvaderKind::Greedy), &obstacles).unwrap();
+    assert_eq!(sc.obstacle_slots(), 4);
+    let layout = ObservationLayout::for_scenario(&sc);
+    assert_eq!(layout.len(), 2 + 5 + 4 * 2);
+    // Right under obstacle 3 (x = 0.1): then 2 and 4 (equal distance, index order), then 1 or 5.
+    let me = Vec2::new(0.1, 0.0);
+    let state = State::from_positions(&sc, &[me], &[Vec2::new(-0.9, -0.9)]).unwrap();
+    let mut out = vec![0.0; layout.len()];
+    observe(&sc, &state, 0, &mut out).unwrap();
+    let slot = |s: usize| Vec2::new(out[7 + 2 * s], out[8 + 2 * s]);
+    let rel = |k: usize| obstacles[k].distance(me);
+    let dists: Vec<f32> = (0..4).map(|s| slot(s).length()).collect();
+    assert!(dists.windows(2).all(|w| w[0] <= w[1] + 1e-6), "{dists:?}");
+    assert!((dists[0] - rel(3)).abs() < 1e-5);
+    assert!(
+        slot(1).x < 0.0,
+        "tie between 2 and 4 goes to the lower index"
+    );
+}
+
+#[test]
+fn bad_calls_are_errors() {
+    let sc = Scenario::new(&ScenarioParams::new(3, 1, EvaderKind::Greedy), &[]).unwrap();
+    let g = Game::new(&sc, 0).unwrap();
+    let mut out = [0.0; 5];
+    assert_eq!(
+        g.observe(0, &mut out),
+        Err(ObservationError::BufferTooSmall { needed: 11, got: 5 })
+    );
+    let mut out = [0.0; 11];
+    assert_eq!(
+        g.observe(3, &mut out),
+        Err(ObservationError::NoSuchPursuer {
+            pursuer: 3,
+            pursuers: 3
+        })
+    );
+}
+
+#[test]
+fn observations_stay_bounded_over_whole_games() {
+    let obstacles = [Obstacle::circle(Vec2::new(0.2, -0.3), 0.25).unwrap()];
+    for kind in [EvaderKind::Greedy, EvaderKind::Nonlinear] {
+        let sc = Scenario::new(&ScenarioParams::new(4, 2, kind), &obstacles).unwrap();
+        let len = ObservationLayout::for_scenario(&sc).len();
+        let mut out = vec![0.0; len];
+        for seed in 0..50 {
+            let mut g = Game::new(&sc, seed).unwrap();
+            let mut k = 0u64;
+            while !g.state().done() {
+                for i in 0..4 {
+                    assert_eq!(g.observe(i, &mut out), Ok(len));
+                    assert!(
+                        out.iter().all(|v| v.is_finite() && v.abs() <= 2.0 + 1e-5),
+                        "{out:?}"
+                    );
+                }
+                let a: Vec<Vec2> = (0..4)
+                    .map(|i| Vec2::new((k + i) as f32, 1.0).normalize())
+                    .collect();
+                g.step(&a).unwrap();
+                k += 1;
+            }
+        }
+    }
+}
