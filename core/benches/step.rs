@@ -7,8 +7,9 @@
 //! games in turn, the shape of a vectorised peer.
 
 use corral_core::{
-    Activation, Actor, ActorMeta, EvaderKind, Evaders, LayerSpec, ObservationLayout, Rng, Scenario,
-    ScenarioParams, ScenarioSummary, State, Vec2, encoded_len, observe, step, write_actor,
+    Activation, Actor, ActorMeta, EvaderKind, Evaders, LayerSpec, ObservationLayout, Obstacle, Rng,
+    Scenario, ScenarioParams, ScenarioSummary, State, Vec2, encoded_len, observe, step,
+    write_actor,
 };
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
@@ -53,13 +54,25 @@ fn random_actions(n: usize) -> Vec<Vec2> {
 
 fn env_steps(c: &mut Criterion) {
     let mut group = c.benchmark_group("env_step");
-    for (n, m, kind, name) in [
-        (3, 1, EvaderKind::Greedy, "3v1_greedy"),
-        (3, 1, EvaderKind::Nonlinear, "3v1_nonlinear"),
-        (4, 2, EvaderKind::Greedy, "4v2_greedy"),
-        (4, 2, EvaderKind::Nonlinear, "4v2_nonlinear"),
+    // simple_tag, the peers' game, has two landmarks: `3v1_greedy_2obstacles` matches it.
+    let landmarks = [
+        Obstacle::circle(Vec2::new(-0.4, 0.3), 0.2).unwrap(),
+        Obstacle::circle(Vec2::new(0.5, -0.4), 0.2).unwrap(),
+    ];
+    for (n, m, kind, obstacles, name) in [
+        (3, 1, EvaderKind::Greedy, &[][..], "3v1_greedy"),
+        (3, 1, EvaderKind::Nonlinear, &[][..], "3v1_nonlinear"),
+        (
+            3,
+            1,
+            EvaderKind::Greedy,
+            &landmarks[..],
+            "3v1_greedy_2obstacles",
+        ),
+        (4, 2, EvaderKind::Greedy, &[][..], "4v2_greedy"),
+        (4, 2, EvaderKind::Nonlinear, &[][..], "4v2_nonlinear"),
     ] {
-        let sc = Scenario::new(&ScenarioParams::new(n, m, kind), &[]).unwrap();
+        let sc = Scenario::new(&ScenarioParams::new(n, m, kind), obstacles).unwrap();
         let stride = ObservationLayout::for_scenario(&sc).len();
         let actions = random_actions(n);
         let mut obs = vec![0.0f32; n * stride];

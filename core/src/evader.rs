@@ -150,6 +150,9 @@ impl EvaderStrategy for GreedyEscape {
         let away = unit(pos - nearest).unwrap_or(Vec2::X);
         let reach = scenario.evader_step();
         let (d, normals, count) = slide(scenario, pos, away, reach);
+        if count == 0 {
+            return away; // open space: the common case, no second square root
+        }
         if d.length() > HEAD_ON {
             return d.normalize();
         }

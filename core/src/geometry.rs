@@ -150,6 +150,7 @@ impl Obstacle {
 
     /// Whether `p` lies strictly inside.
     #[must_use]
+    #[inline]
     pub fn contains(&self, p: Vec2) -> bool {
         match self {
             Self::Circle(c) => (p - c.center).length_squared() < c.radius * c.radius,
@@ -160,6 +161,7 @@ impl Obstacle {
     /// The nearest point of the obstacle's surface to `p` (`p` itself for a
     /// point on the surface).
     #[must_use]
+    #[inline]
     pub fn closest_surface_point(&self, p: Vec2) -> Vec2 {
         match self {
             Self::Circle(c) => match unit(p - c.center) {
@@ -197,6 +199,7 @@ impl Obstacle {
     /// The first contact of the point moving from `p` by `motion`, if it enters
     /// the obstacle during that motion. `p` itself must be outside.
     #[must_use]
+    #[inline]
     pub(crate) fn cast(&self, p: Vec2, motion: Vec2) -> Option<Hit> {
         match self {
             Self::Circle(c) => {

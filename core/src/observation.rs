@@ -135,9 +135,8 @@ pub fn observe(
             got: out.len(),
         });
     }
-    let inv_half = scenario.half_extent().recip();
-    let e_step = scenario.evader_step();
-    let inv_step = if e_step > 0.0 { 1.0 / e_step } else { 0.0 };
+    let inv_half = scenario.inv_half_extent();
+    let inv_step = scenario.inv_evader_step();
     let me = state.pursuers[i];
     let mut w = Writer { out, at: 0 };
     w.pair(me * inv_half);

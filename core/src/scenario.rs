@@ -126,6 +126,9 @@ pub struct Scenario {
     /// cos and sin of eq. 8's time offset at each step: the offset depends only
     /// on the step index, so tabulating it keeps trigonometry off the step path.
     path_rotation: [Vec2; MAX_STEPS],
+    /// Reciprocals the observation builder multiplies by, computed once.
+    inv_half_extent: Vec2,
+    inv_evader_step: f32,
 }
 
 const NO_OBSTACLE: Obstacle = Obstacle::Circle(Circle {
@@ -267,11 +270,14 @@ impl Scenario {
             let off = path_offset(k as f32 * p.dt);
             *rot = Vec2::new(libm::cosf(off), libm::sinf(off));
         }
+        let e_step = p.evader_speed * p.dt;
         let scenario = Self {
             params: *p,
             obstacles: stored,
             obstacle_count: obstacles.len(),
             path_rotation,
+            inv_half_extent: half.recip(),
+            inv_evader_step: if e_step > 0.0 { 1.0 / e_step } else { 0.0 },
         };
         for seed in 0..PLACEMENT_PROBES {
             if place_agents(&scenario, &mut Rng::new(seed)).is_err() {
@@ -336,6 +342,18 @@ impl Scenario {
     #[must_use]
     pub fn obstacle_slots(&self) -> usize {
         self.obstacle_count.min(MAX_OBSTACLE_SLOTS)
+    }
+
+    /// `1 / half_extent()`, per axis.
+    #[must_use]
+    pub(crate) fn inv_half_extent(&self) -> Vec2 {
+        self.inv_half_extent
+    }
+
+    /// `1 / evader_step()`, or 0 for static evaders.
+    #[must_use]
+    pub(crate) fn inv_evader_step(&self) -> f32 {
+        self.inv_evader_step
     }
 
     /// cos and sin of eq. 8's offset at `step` (clamped to the table).
