@@ -11,7 +11,7 @@ mkdir -p target/bench
 # One thread for XLA as well as one core for the process.
 export XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 taskset -c "$core" target/peer-venv/bin/python bench/peers/peers.py 2>/dev/null | tee target/bench/peers.jsonl
-taskset -c "$core" cargo bench -p corral-core --bench step -- env_step actor
+taskset -c "$core" cargo bench -p corral-core --bench step
 {
   echo "Measured $(date -u +%Y-%m-%d) on $(nproc) cores ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)), pinned to core $core, commit $(git rev-parse --short HEAD 2>/dev/null || echo unknown)."
   echo

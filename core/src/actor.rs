@@ -75,15 +75,10 @@ impl<'a> Actor<'a> {
         self.parsed.layers
     }
 
-    /// Layer `k` (panics if `k >= layer_count()`).
+    /// Layer `k`, if the actor has that many.
     #[must_use]
-    pub fn layer(&self, k: usize) -> LayerView<'a> {
-        assert!(
-            k < self.parsed.layers,
-            "layer {k} of {}",
-            self.parsed.layers
-        );
-        actor_format::layer(self.blob, self.parsed.layers, k)
+    pub fn layer(&self, k: usize) -> Option<LayerView<'a>> {
+        (k < self.parsed.layers).then(|| actor_format::layer(self.blob, self.parsed.layers, k))
     }
 
     /// Values an observation has.
@@ -135,7 +130,7 @@ impl<'a> Actor<'a> {
         }
         let (mut a, mut b) = scratch[..2 * width].split_at_mut(width);
         for k in 0..self.parsed.layers {
-            let layer = self.layer(k);
+            let layer = actor_format::layer(self.blob, self.parsed.layers, k);
             let input: &[f32] = if k == 0 { obs } else { &a[..layer.inputs] };
             dense(&layer, input, &mut b[..layer.outputs]);
             core::mem::swap(&mut a, &mut b);

@@ -66,15 +66,15 @@ pub struct GreedyPursuit {
 }
 
 impl GreedyPursuit {
-    /// The evader pursuer `i` chases now, if any is still free.
+    /// The evader pursuer `i` chases now, if `i` exists and an evader is free.
     pub fn target(&self, scenario: &Scenario, state: &State, i: usize) -> Option<usize> {
+        let p = *state.pursuers().get(i)?;
         if let Assignment::Fixed(map) = self.assignment {
             let j = usize::from(map[i]);
             if j < scenario.evaders() && !state.captured()[j] {
                 return Some(j);
             }
         }
-        let p = state.pursuers()[i];
         let mut best = None;
         let mut best_d = f32::INFINITY;
         for (j, e) in state.evaders().iter().enumerate() {

@@ -123,8 +123,9 @@ fn round_trip_keeps_meta_and_every_parameter() {
     assert_eq!(actor.meta(), &meta(&sc));
     assert_eq!(actor.layer_count(), 3);
     actor.check_scenario(&sc).unwrap();
+    assert!(actor.layer(3).is_none());
     for (k, l) in layers.iter().enumerate() {
-        let v = actor.layer(k);
+        let v = actor.layer(k).unwrap();
         assert_eq!(
             (v.inputs, v.outputs, v.activation),
             (l.inputs, l.outputs, l.activation)

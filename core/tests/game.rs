@@ -331,3 +331,44 @@ fn users_can_plug_in_their_own_strategy() {
         Err(StepError::NonFiniteEvaderCommand { evader: 0 })
     );
 }
+
+#[test]
+fn fixed_assignments_are_followed_then_fall_back_to_the_nearest() {
+    use corral_core::{Assignment, PursuitError};
+    let mut p = ScenarioParams::new(2, 2, EvaderKind::Greedy);
+    p.evader_speed = 0.0;
+    let sc = Scenario::new(&p, &[]).unwrap();
+    let mut map = [0u8; 8];
+    map[0] = 1; // pursuer 0 chases the far evader 1
+    let policy = GreedyPursuit {
+        assignment: Assignment::Fixed(map),
+    };
+    let mut state = State::from_positions(
+        &sc,
+        &[Vec2::new(0.0, 0.0), Vec2::new(0.5, -0.5)],
+        &[Vec2::new(0.2, 0.0), Vec2::new(-0.8, 0.0)],
+    )
+    .unwrap();
+    let mut a = [Vec2::ZERO; 2];
+    policy.act(&sc, &state, &mut a).unwrap();
+    assert!((a[0] + Vec2::X).length() < 1e-6, "{}", a[0]);
+    // Once evader 1 is captured, pursuer 0 takes the nearest free one.
+    let mut ev = Evaders::for_scenario(&sc);
+    while !state.captured()[1] {
+        policy.act(&sc, &state, &mut a).unwrap();
+        step(&sc, &mut state, &mut ev, &[a[0], Vec2::ZERO]).unwrap();
+    }
+    assert_eq!(policy.target(&sc, &state, 0), Some(0));
+    assert_eq!(policy.target(&sc, &state, 5), None);
+    map[1] = 7;
+    let bad = GreedyPursuit {
+        assignment: Assignment::Fixed(map),
+    };
+    assert_eq!(
+        bad.act(&sc, &state, &mut a),
+        Err(PursuitError::NoSuchEvader {
+            pursuer: 1,
+            evader: 7
+        })
+    );
+}

@@ -87,7 +87,7 @@ fn run() -> Result<()> {
             );
             let sum = demo::summarise(&scenario, seed, episodes)?;
             println!(
-                "{} episodes: success {:.1}% , mean capture steps {:.2}",
+                "{} episodes: success {:.1}%, mean capture steps {:.2}",
                 sum.episodes,
                 100.0 * sum.successes as f64 / sum.episodes.max(1) as f64,
                 sum.mean_capture_steps
