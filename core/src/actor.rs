@@ -30,6 +30,11 @@ pub enum InferenceError {
         /// Length given.
         got: usize,
     },
+    /// The observation holds a NaN or infinite value.
+    NonFiniteObservation {
+        /// Index of the first such value.
+        index: usize,
+    },
     /// The scratch buffer is too short (see [`Actor::scratch_len`]).
     ScratchTooSmall {
         /// Values needed.
@@ -47,6 +52,9 @@ impl fmt::Display for InferenceError {
                     f,
                     "the actor reads observations of {expected} values, got {got}"
                 )
+            }
+            Self::NonFiniteObservation { index } => {
+                write!(f, "observation value {index} is not a finite number")
             }
             Self::ScratchTooSmall { needed, got } => {
                 write!(f, "inference needs {needed} scratch values, got {got}")
@@ -120,6 +128,9 @@ impl<'a> Actor<'a> {
                 expected,
                 got: obs.len(),
             });
+        }
+        if let Some(index) = obs.iter().position(|v| !v.is_finite()) {
+            return Err(InferenceError::NonFiniteObservation { index });
         }
         let width = self.parsed.max_width;
         if scratch.len() < 2 * width {

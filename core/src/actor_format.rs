@@ -125,7 +125,8 @@ impl ScenarioSummary {
 pub struct ActorMeta {
     /// The observation layout the actor reads.
     pub layout: ObservationLayout,
-    /// The pursuer it was trained for; `None` when the team shares it.
+    /// The pursuer it was trained for; `None` when the team shares it (stored
+    /// as 255, so `Some(255)` is not representable).
     pub agent: Option<u8>,
     /// The scenario it was trained in.
     pub scenario: ScenarioSummary,
@@ -225,8 +226,14 @@ pub enum ActorError {
     },
     /// The recorded observation layout is outside the core's limits.
     BadLayout,
-    /// The recorded scenario holds an unknown strategy or a non-finite value.
+    /// The recorded scenario holds an unknown strategy, a step limit outside
+    /// 1 to 512 or a non-finite value.
     BadScenario,
+    /// The recorded pursuer index is not in the team (255 means any pursuer).
+    BadAgent {
+        /// The index in the file.
+        agent: u8,
+    },
     /// The first layer does not read an observation of the recorded layout.
     InputMismatch {
         /// Observation length of the layout.
@@ -313,6 +320,12 @@ impl fmt::Display for ActorError {
             }
             Self::BadLayout => {
                 f.write_str("actor file: observation layout outside the core's limits")
+            }
+            Self::BadAgent { agent } => {
+                write!(
+                    f,
+                    "actor file: trained for pursuer {agent}, which the team does not have"
+                )
             }
             Self::BadScenario => f.write_str(
                 "actor file: recorded scenario has an unknown strategy or non-finite value",
@@ -457,7 +470,8 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
         return Err(ActorError::LayerCount { count: layers });
     }
     let declared = u32_at(blob, 48) as usize;
-    let total = HEADER + LAYER_ENTRY * layers + declared + CRC;
+    // Checked: on a 32-bit target a forged size must not wrap round.
+    let total = (HEADER + LAYER_ENTRY * layers + CRC).saturating_add(declared);
     if blob.len() < total {
         return Err(ActorError::Truncated {
             needed: total,
@@ -510,8 +524,12 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
         dt: f(4),
         capture_radius: f(5),
     };
-    if scenario.floats().iter().any(|v| !v.is_finite()) {
+    let steps_ok = (1..=crate::scenario::MAX_STEPS).contains(&usize::from(scenario.step_limit));
+    if !steps_ok || scenario.floats().iter().any(|v| !v.is_finite()) {
         return Err(ActorError::BadScenario);
+    }
+    if blob[12] != ANY_AGENT && blob[12] >= layout.pursuers {
+        return Err(ActorError::BadAgent { agent: blob[12] });
     }
     let mut implied = 0usize;
     let mut max_width = 0usize;
@@ -602,13 +620,11 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
 /// Bytes an actor with these layers takes.
 #[must_use]
 pub fn encoded_len(layers: &[LayerSpec<'_>]) -> usize {
-    HEADER
-        + LAYER_ENTRY * layers.len()
-        + layers
-            .iter()
-            .map(|l| param_bytes(l.inputs, l.outputs))
-            .sum::<usize>()
-        + CRC
+    let params = layers.iter().fold(0usize, |sum, l| {
+        let weights = l.inputs.saturating_mul(l.outputs).saturating_add(l.outputs);
+        sum.saturating_add(weights.saturating_mul(4))
+    });
+    (HEADER + LAYER_ENTRY * layers.len() + CRC).saturating_add(params)
 }
 
 /// Encodes an actor into the start of `out` and returns its length. The result

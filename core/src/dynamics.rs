@@ -64,6 +64,8 @@ pub enum StepError {
         /// The pursuer.
         pursuer: usize,
     },
+    /// The state was made for a scenario with other team sizes.
+    StateMismatch,
     /// The evader strategy returned a NaN or infinite command.
     NonFiniteEvaderCommand {
         /// The evader.
@@ -78,6 +80,7 @@ impl fmt::Display for StepError {
             Self::ActionCount { expected, got } => {
                 write!(f, "expected one action per pursuer ({expected}), got {got}")
             }
+            Self::StateMismatch => f.write_str("the state's team sizes differ from the scenario's"),
             Self::NonFiniteAction { pursuer } => {
                 write!(f, "the action of pursuer {pursuer} is not a finite vector")
             }
@@ -133,8 +136,9 @@ pub(crate) fn move_agent(scenario: &Scenario, from: Vec2, motion: Vec2) -> Moved
     let half = scenario.half_extent();
     let clamped = pos.clamp(-half, half);
     let wall = clamped != pos;
-    if wall && scenario.obstacles().iter().any(|o| o.contains(clamped)) {
-        // An obstacle touching the wall: the clamp pushed into it, stay put.
+    if (wall || obstacle) && scenario.obstacles().iter().any(|o| o.contains(clamped)) {
+        // The clamp or a slide pushed into an obstacle (one touching the wall,
+        // or a neighbour): stay put rather than end inside.
         return Moved {
             pos: from,
             wall,
@@ -162,6 +166,9 @@ pub fn step<E: EvaderStrategy + ?Sized>(
         return Err(StepError::EpisodeOver);
     }
     let (n, m) = (scenario.pursuers(), scenario.evaders());
+    if !state.fits(scenario) {
+        return Err(StepError::StateMismatch);
+    }
     if actions.len() != n {
         return Err(StepError::ActionCount {
             expected: n,

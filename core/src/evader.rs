@@ -27,10 +27,19 @@ pub trait EvaderStrategy {
 
 /// Eq. 8: `theta(t) = theta_base + pi/4 * delta(t) + Phi(t)` at full speed,
 /// with `t = step * dt` and `theta_base` drawn per evader at reset.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct NonlinearPath {
     /// Unit vector of each evader's `theta_base`.
     base: [Vec2; MAX_EVADERS],
+}
+
+impl Default for NonlinearPath {
+    /// Every base direction along +x until [`EvaderStrategy::reset`] draws them.
+    fn default() -> Self {
+        Self {
+            base: [Vec2::X; MAX_EVADERS],
+        }
+    }
 }
 
 impl NonlinearPath {

@@ -77,6 +77,12 @@ impl State {
         self.done
     }
 
+    /// Whether the state has the scenario's team sizes.
+    #[must_use]
+    pub fn fits(&self, scenario: &Scenario) -> bool {
+        self.pursuers().len() == scenario.pursuers() && self.evaders().len() == scenario.evaders()
+    }
+
     /// Whether every evader has been captured.
     #[must_use]
     pub fn success(&self) -> bool {

@@ -80,9 +80,13 @@ impl ConvexPolygon {
         }
         let mut normals = [Vec2::ZERO; MAX_POLYGON_VERTICES];
         for i in 0..n {
-            let (a, b, c) = (vertices[i], vertices[(i + 1) % n], vertices[(i + 2) % n]);
-            // Every turn must be strictly to the left for a convex CCW polygon.
-            if (b - a).perp_dot(c - b) <= 1e-9 {
+            let (a, b) = (vertices[i], vertices[(i + 1) % n]);
+            // Every other vertex strictly left of every edge: convex, simple
+            // (a star turns left everywhere but fails this) and not degenerate.
+            // Written as `!(x > 0)` so a NaN from huge coordinates is rejected.
+            let left = |v: Vec2| (b - a).perp_dot(v - a) > 0.0;
+            let mut others = (0..n).filter(|k| *k != i && *k != (i + 1) % n);
+            if !others.all(|k| left(vertices[k])) {
                 return Err(GeometryError::NotConvex);
             }
             let edge = unit(b - a).ok_or(GeometryError::NotConvex)?;
@@ -210,6 +214,13 @@ impl Obstacle {
                     return None; // not moving, or moving away from the centre
                 }
                 let k = rel.length_squared() - c.radius * c.radius;
+                if k < 0.0 {
+                    // Already inside (never after a valid step): push out radially.
+                    return unit(rel).map(|normal| Hit {
+                        fraction: 0.0,
+                        normal,
+                    });
+                }
                 let disc = half_b * half_b - a * k;
                 if disc < 0.0 {
                     return None;
@@ -221,8 +232,9 @@ impl Obstacle {
                 })
             }
             Self::Polygon(poly) => {
-                // Cyrus-Beck clipping of the segment against the edge half-planes.
-                let (mut t_in, mut t_out) = (0.0f32, 1.0f32);
+                // Cyrus-Beck clipping of the segment against the edge half-planes;
+                // the entry is the latest crossing into an edge's half-plane.
+                let (mut t_in, mut t_out) = (f32::NEG_INFINITY, f32::INFINITY);
                 let mut normal = Vec2::ZERO;
                 for (a, _, n) in poly.edges() {
                     let dist = n.dot(p - a); // > 0 outside this edge
@@ -234,8 +246,8 @@ impl Obstacle {
                     } else {
                         let t = -dist / rate;
                         if rate < 0.0 {
-                            if t > t_in || normal == Vec2::ZERO {
-                                t_in = t_in.max(t);
+                            if t > t_in {
+                                t_in = t;
                                 normal = n;
                             }
                         } else {
@@ -243,10 +255,12 @@ impl Obstacle {
                         }
                     }
                 }
-                (normal != Vec2::ZERO && t_in <= t_out && t_in <= 1.0).then_some(Hit {
-                    fraction: t_in,
-                    normal,
-                })
+                (normal != Vec2::ZERO && t_in <= t_out && t_in <= 1.0 && t_out >= 0.0).then_some(
+                    Hit {
+                        fraction: t_in.max(0.0),
+                        normal,
+                    },
+                )
             }
         }
     }
@@ -292,6 +306,17 @@ mod tests {
             Vec2::new(0.0, 1.0),
         ];
         assert_eq!(Obstacle::polygon(&bowtie), Err(GeometryError::NotConvex));
+        // A pentagram turns left at every vertex and has positive area.
+        let star: Vec<Vec2> = [0, 2, 4, 1, 3]
+            .iter()
+            .map(|k| {
+                let a = core::f32::consts::TAU * *k as f32 / 5.0;
+                Vec2::new(a.cos(), a.sin())
+            })
+            .collect();
+        assert_eq!(Obstacle::polygon(&star), Err(GeometryError::NotConvex));
+        let huge = [Vec2::ZERO, Vec2::new(3e38, 0.0), Vec2::new(-3e38, 3e38)];
+        assert_eq!(Obstacle::polygon(&huge), Err(GeometryError::NotConvex));
         assert_eq!(
             Obstacle::polygon(&[Vec2::ZERO, Vec2::X]),
             Err(GeometryError::VertexCount)

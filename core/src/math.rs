@@ -14,7 +14,15 @@ pub fn sqrt(x: f32) -> f32 {
 #[must_use]
 pub fn clamp_to_unit_disk(v: Vec2) -> Vec2 {
     let len_sq = v.length_squared();
-    if len_sq > 1.0 { v / sqrt(len_sq) } else { v }
+    if len_sq <= 1.0 {
+        v
+    } else if len_sq.is_finite() {
+        v / sqrt(len_sq)
+    } else {
+        // So long that its square overflows: scale down first, keep the direction.
+        let u = v / v.abs().max_element();
+        u / sqrt(u.length_squared())
+    }
 }
 
 /// `v` rotated by the angle whose cosine and sine are `rot.x` and `rot.y`.

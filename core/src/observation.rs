@@ -1,7 +1,8 @@
 //! The one observation builder, used by training and by the firmware.
 //!
-//! Pursuer `i` sees, in this order (all lengths divided by the arena's half
-//! extent on each axis, so positions lie in `[-1, 1]`):
+//! Pursuer `i` sees, in this order (lengths divided by the arena's half extent
+//! on each axis, so its own position lies in `[-1, 1]` and relative vectors in
+//! `[-2, 2]`):
 //!
 //! | offset | values | meaning |
 //! |---|---|---|
@@ -83,6 +84,8 @@ pub enum ObservationError {
         /// Pursuers in the scenario.
         pursuers: usize,
     },
+    /// The state was made for a scenario with other team sizes.
+    StateMismatch,
     /// The output buffer is too short.
     BufferTooSmall {
         /// Values needed.
@@ -101,6 +104,7 @@ impl fmt::Display for ObservationError {
                     "pursuer {pursuer} does not exist (the scenario has {pursuers})"
                 )
             }
+            Self::StateMismatch => f.write_str("the state's team sizes differ from the scenario's"),
             Self::BufferTooSmall { needed, got } => {
                 write!(
                     f,
@@ -127,6 +131,9 @@ pub fn observe(
             pursuer: i,
             pursuers: n,
         });
+    }
+    if !state.fits(scenario) {
+        return Err(ObservationError::StateMismatch);
     }
     let len = ObservationLayout::for_scenario(scenario).len();
     if out.len() < len {

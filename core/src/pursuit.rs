@@ -28,6 +28,8 @@ pub enum PursuitError {
         /// Entries in the buffer.
         got: usize,
     },
+    /// The state was made for a scenario with other team sizes.
+    StateMismatch,
     /// A fixed assignment names an evader the scenario does not have.
     NoSuchEvader {
         /// The pursuer whose assignment is wrong.
@@ -46,6 +48,7 @@ impl fmt::Display for PursuitError {
                     "the action buffer needs {expected} entries, one per pursuer, got {got}"
                 )
             }
+            Self::StateMismatch => f.write_str("the state's team sizes differ from the scenario's"),
             Self::NoSuchEvader { pursuer, evader } => {
                 write!(
                     f,
@@ -68,6 +71,9 @@ pub struct GreedyPursuit {
 impl GreedyPursuit {
     /// The evader pursuer `i` chases now, if `i` exists and an evader is free.
     pub fn target(&self, scenario: &Scenario, state: &State, i: usize) -> Option<usize> {
+        if !state.fits(scenario) {
+            return None;
+        }
         let p = *state.pursuers().get(i)?;
         if let Assignment::Fixed(map) = self.assignment {
             let j = usize::from(map[i]);
@@ -95,6 +101,9 @@ impl GreedyPursuit {
         actions: &mut [Vec2],
     ) -> Result<(), PursuitError> {
         let n = scenario.pursuers();
+        if !state.fits(scenario) {
+            return Err(PursuitError::StateMismatch);
+        }
         if actions.len() != n {
             return Err(PursuitError::ActionBuffer {
                 expected: n,

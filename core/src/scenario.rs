@@ -1,6 +1,7 @@
 //! What game is played: team sizes, arena, speeds, timing, capture rule and
-//! obstacles. A [`Scenario`] only exists once its values have been checked, so
-//! the step path never meets an unplayable game.
+//! obstacles. A [`Scenario`] only exists once its values have been checked
+//! (placement is tried on 8 seeds), so the step path never meets an unplayable
+//! game; a crowded arena may still refuse a rare seed with a `PlacementError`.
 
 use crate::game::place_agents;
 use crate::geometry::{Circle, Obstacle};
@@ -197,6 +198,16 @@ impl Scenario {
             "must be zero or a positive number",
         )?;
         check(pos(p.dt), "dt", "must be a positive number of seconds")?;
+        check(
+            (p.pursuer_speed * p.dt).is_finite() && (p.evader_speed * p.dt).is_finite(),
+            "dt",
+            "times the speeds must give a finite step length",
+        )?;
+        check(
+            (2.0 / p.arena_width).is_finite() && (2.0 / p.arena_height).is_finite(),
+            "arena_width",
+            "the arena is too small to normalise observations",
+        )?;
         let short_side = p.arena_width.min(p.arena_height);
         check(
             pos(p.capture_radius),
@@ -247,13 +258,6 @@ impl Scenario {
                     field: "obstacles",
                     index: Some(i),
                     reason: "a circle needs a finite centre and a positive radius",
-                });
-            }
-            if lo.cmplt(-half).all() && hi.cmpgt(half).all() {
-                return Err(ScenarioError {
-                    field: "obstacles",
-                    index: Some(i),
-                    reason: "covers the whole arena",
                 });
             }
             if hi.cmplt(-half).any() || lo.cmpgt(half).any() {
@@ -469,7 +473,13 @@ mod tests {
         let outside = Obstacle::circle(Vec2::new(5.0, 0.0), 0.5).unwrap();
         assert_eq!(err(base, &[outside]).index, Some(0));
         let huge = Obstacle::circle(Vec2::ZERO, 5.0).unwrap();
-        assert_eq!(err(base, &[huge]).reason, "covers the whole arena");
+        assert_eq!(err(base, &[huge]).field, "obstacles");
+        let fast = ScenarioParams {
+            pursuer_speed: 1e30,
+            dt: 1e30,
+            ..base
+        };
+        assert_eq!(err(fast, &[]).field, "dt");
     }
 
     #[test]

@@ -178,6 +178,12 @@ fn inference_errors_are_typed() {
             got: 10
         })
     );
+    let mut nan = [0.0; 11];
+    nan[4] = f32::NAN;
+    assert_eq!(
+        actor.forward(&nan, &mut scratch),
+        Err(InferenceError::NonFiniteObservation { index: 4 })
+    );
     assert_eq!(
         actor.forward(&[0.0; 11], &mut scratch[..3]),
         Err(InferenceError::ScratchTooSmall { needed: 32, got: 3 })
@@ -273,6 +279,16 @@ fn resealed_but_inconsistent_blobs_get_the_right_error() {
     ));
     assert_eq!(edit(9, &[0]).unwrap_err(), ActorError::BadLayout);
     assert_eq!(edit(13, &[7]).unwrap_err(), ActorError::BadScenario);
+    assert_eq!(edit(14, &[0, 0]).unwrap_err(), ActorError::BadScenario);
+    assert_eq!(
+        edit(12, &[3]).unwrap_err(),
+        ActorError::BadAgent { agent: 3 }
+    );
+    // A forged parameter size that would wrap a 32-bit length stays an error.
+    assert!(matches!(
+        edit(48, &u32::MAX.to_le_bytes()).unwrap_err(),
+        ActorError::Truncated { .. }
+    ));
     assert_eq!(
         edit(16, &f32::INFINITY.to_le_bytes()).unwrap_err(),
         ActorError::BadScenario

@@ -372,3 +372,40 @@ fn fixed_assignments_are_followed_then_fall_back_to_the_nearest() {
         })
     );
 }
+
+#[test]
+fn a_state_from_another_scenario_is_refused() {
+    use corral_core::{ObservationError, PursuitError, observe};
+    let sc3 = scenario(3, 1, EvaderKind::Greedy, false, false);
+    let sc4 = scenario(4, 2, EvaderKind::Greedy, false, false);
+    let mut state = Game::new(&sc4, 0).unwrap().state().clone();
+    let mut ev = Evaders::for_scenario(&sc3);
+    assert_eq!(
+        step(&sc3, &mut state, &mut ev, &[Vec2::ZERO; 3]),
+        Err(StepError::StateMismatch)
+    );
+    let mut out = [0.0; 64];
+    assert_eq!(
+        observe(&sc3, &state, 0, &mut out),
+        Err(ObservationError::StateMismatch)
+    );
+    let mut a = [Vec2::ZERO; 3];
+    assert_eq!(
+        GreedyPursuit::default().act(&sc3, &state, &mut a),
+        Err(PursuitError::StateMismatch)
+    );
+}
+
+#[test]
+fn huge_commands_keep_their_direction_at_full_speed() {
+    let sc = scenario(1, 1, EvaderKind::Greedy, false, false);
+    let mut state = State::from_positions(&sc, &[Vec2::ZERO], &[Vec2::new(0.9, 0.9)]).unwrap();
+    step(
+        &sc,
+        &mut state,
+        &mut Evaders::for_scenario(&sc),
+        &[Vec2::new(3e30, 0.0)],
+    )
+    .unwrap();
+    assert!((state.pursuers()[0] - Vec2::new(sc.pursuer_step(), 0.0)).length() < 1e-7);
+}
