@@ -1,4 +1,5 @@
-//! Corral's host side. For now it holds the demo: episodes of the core's game
-//! played by the greedy pursuit baseline (paper eq. 9).
+//! Corral's host side: the `corral` command's stages. For now the demo
+//! (greedy pursuit on the core's game) and the training run (`run`).
 
 pub mod demo;
+pub mod run;

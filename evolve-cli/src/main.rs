@@ -2,8 +2,12 @@
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
-use corral_core::{EvaderKind, Scenario, ScenarioParams};
-use corral_evolve::demo;
+use corral_core::{Actor, EvaderKind, Scenario, ScenarioParams};
+use corral_evolve::{demo, run};
+use corral_trainer::eval::{EvalResult, Policy};
+use corral_trainer::scenario_file;
+use corral_trainer::train::TrainConfig;
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -37,6 +41,94 @@ enum Command {
         #[arg(long, default_value_t = 1000)]
         episodes: usize,
     },
+    /// Train pursuers with MADDPG and the expert reward, export and evaluate them.
+    Train {
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// Reward: only the built-in expert reward for now.
+        #[arg(long, default_value = "expert")]
+        reward: String,
+        /// Seed of the whole run.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Transitions to train for (default: the config's).
+        #[arg(long)]
+        env_steps: Option<u64>,
+        /// TOML file overriding training settings (fields of TrainConfig).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Run directory (default runs/{scenario}__maddpg__{seed}__{time}).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Evaluation trials after training.
+        #[arg(long, default_value_t = 1000)]
+        trials: usize,
+        /// Print the result as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Evaluate exported actors or the greedy baseline over many seeded trials.
+    Eval {
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// Actor file: one shared by the team, or one per pursuer in order.
+        #[arg(long, required_unless_present = "baseline")]
+        actor: Vec<PathBuf>,
+        /// A baseline in place of an actor.
+        #[arg(long, value_enum, conflicts_with = "actor")]
+        baseline: Option<Baseline>,
+        /// Trials.
+        #[arg(long, default_value_t = 1000)]
+        trials: usize,
+        /// Print the result as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(clap::Args)]
+struct ScenarioArgs {
+    /// A preset (3v1, 4v2, 4v2-obstacles, ...) or a scenario TOML file.
+    #[arg(long, default_value = "3v1")]
+    scenario: String,
+    /// Evader strategy, for the short preset names.
+    #[arg(long, value_enum)]
+    evader: Option<Evader>,
+}
+
+impl ScenarioArgs {
+    fn load(&self) -> Result<scenario_file::NamedScenario> {
+        let evader = self.evader.map(|e| match e {
+            Evader::Greedy => "greedy",
+            Evader::Nonlinear => "nonlinear",
+        });
+        let evader = evader.or((!self.scenario.contains('-') && !self.scenario.ends_with(".toml")).then_some("greedy"));
+        scenario_file::load(&self.scenario, evader)
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Baseline {
+    Greedy,
+}
+
+fn print_eval(what: &str, r: &EvalResult, json: bool) -> Result<()> {
+    if json {
+        println!("{}", serde_json::to_string(r)?);
+    } else {
+        println!(
+            "{what}: success {:.1}% [{:.1}, {:.1}] over {} trials, mean capture steps {:.2} [{:.2}, {:.2}], seed {}",
+            100.0 * r.success_rate,
+            100.0 * r.success_ci[0],
+            100.0 * r.success_ci[1],
+            r.trials,
+            r.mean_capture_steps,
+            r.capture_steps_ci[0],
+            r.capture_steps_ci[1],
+            r.seed
+        );
+    }
+    Ok(())
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -92,6 +184,59 @@ fn run() -> Result<()> {
                 100.0 * sum.successes as f64 / sum.episodes.max(1) as f64,
                 sum.mean_capture_steps
             );
+        }
+        Command::Train { scenario, reward, seed, env_steps, config, out, trials, json } => {
+            anyhow::ensure!(reward == "expert", "unknown reward `{reward}`: only `expert` is built in");
+            let named = scenario.load()?;
+            let mut cfg: TrainConfig = match &config {
+                Some(path) => toml::from_str(
+                    &std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?,
+                )
+                .with_context(|| format!("reading training config {}", path.display()))?,
+                None => TrainConfig::default(),
+            };
+            cfg.seed = seed;
+            if let Some(s) = env_steps {
+                cfg.env_steps = s;
+            }
+            let time = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs());
+            let dir = out.unwrap_or_else(|| {
+                PathBuf::from(format!("runs/{}__maddpg__{seed}__{time}", named.name))
+            });
+            let outcome = run::train_run(&named, &cfg, &dir, trials, json)?;
+            if json {
+                let v = serde_json::json!({
+                    "run": outcome.dir, "actors": outcome.actors,
+                    "train_seconds": outcome.train_seconds, "eval": outcome.eval,
+                });
+                println!("{v}");
+            } else {
+                println!("run {} ({:.0} s of training)", outcome.dir.display(), outcome.train_seconds);
+                for a in &outcome.actors {
+                    println!("actor {}", a.display());
+                }
+                print_eval("trained actor", &outcome.eval, false)?;
+            }
+        }
+        Command::Eval { scenario, actor, baseline, trials, json } => {
+            let named = scenario.load()?;
+            let result = if baseline.is_some() {
+                run::evaluate(&named, Policy::Greedy, trials, json)?
+            } else {
+                let blobs: Vec<Vec<u8>> = actor
+                    .iter()
+                    .map(|p| std::fs::read(p).with_context(|| format!("reading actor {}", p.display())))
+                    .collect::<Result<_>>()?;
+                let actors: Vec<Actor<'_>> = blobs
+                    .iter()
+                    .zip(&actor)
+                    .map(|(b, p)| Actor::parse(b).map_err(|e| anyhow::anyhow!("actor {}: {e}", p.display())))
+                    .collect::<Result<_>>()?;
+                run::evaluate(&named, Policy::Actors(&actors), trials, json)?
+            };
+            print_eval(if baseline.is_some() { "greedy pursuit" } else { "actor" }, &result, json)?;
         }
     }
     Ok(())

@@ -1,0 +1,136 @@
+//! `corral train` and `corral eval`: a training run in its own directory with
+//! its manifest, records, exported actor and evaluation.
+
+use anyhow::{Context, Result};
+use corral_core::Actor;
+use corral_trainer::eval::{self, EvalResult, Policy};
+use corral_trainer::export::actor_bytes;
+use corral_trainer::reward::ExpertReward;
+use corral_trainer::scenario_file::NamedScenario;
+use corral_trainer::sim::Episode;
+use corral_trainer::train::{Progress, Recorder, TrainConfig, train};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde_json::json;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// Writes `bytes` to `path` atomically (temporary file, then rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
+}
+
+fn bar(len: u64, what: &str) -> ProgressBar {
+    let pb = ProgressBar::new(len);
+    pb.set_style(
+        ProgressStyle::with_template(&format!("{what} {{bar:40}} {{pos}}/{{len}} {{msg}} [{{elapsed}}<{{eta}}]"))
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    pb
+}
+
+struct Records {
+    episodes: BufWriter<File>,
+    progress: BufWriter<File>,
+    bar: ProgressBar,
+}
+
+impl Recorder for Records {
+    fn episode(&mut self, env_steps: u64, e: &Episode) -> Result<()> {
+        let line = json!({
+            "env_steps": env_steps, "seed": e.seed, "steps": e.steps, "captures": e.captures,
+            "success": e.success, "returns": e.returns, "components": e.components,
+        });
+        writeln!(self.episodes, "{line}")?;
+        Ok(())
+    }
+
+    fn progress(&mut self, p: &Progress) -> Result<()> {
+        writeln!(self.progress, "{}", serde_json::to_string(p)?)?;
+        self.progress.flush()?;
+        self.bar.set_position(p.env_steps);
+        self.bar.set_message(format!(
+            "success {:.0}% critic {:.3} {:.0} steps/s",
+            100.0 * p.success_rate,
+            p.losses.critic,
+            p.env_steps_per_s
+        ));
+        Ok(())
+    }
+}
+
+/// What `corral train` leaves behind.
+pub struct TrainOutcome {
+    /// The run directory.
+    pub dir: PathBuf,
+    /// The exported actor files.
+    pub actors: Vec<PathBuf>,
+    /// The evaluation of the exported actors.
+    pub eval: EvalResult,
+    /// Seconds spent training.
+    pub train_seconds: f64,
+}
+
+/// Trains with the expert reward, exports, evaluates; everything in `dir`.
+pub fn train_run(
+    scenario: &NamedScenario,
+    cfg: &TrainConfig,
+    dir: &Path,
+    trials: usize,
+    quiet: bool,
+) -> Result<TrainOutcome> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let manifest = json!({
+        "command": std::env::args().collect::<Vec<_>>(),
+        "corral_version": env!("CARGO_PKG_VERSION"),
+        "target": std::env::consts::ARCH,
+        "scenario_name": scenario.name,
+        "scenario_toml": scenario.source,
+        "reward": "expert",
+        "train": cfg,
+    });
+    write_atomic(&dir.join("manifest.json"), serde_json::to_string_pretty(&manifest)?.as_bytes())?;
+    let open = |name: &str| -> Result<BufWriter<File>> {
+        Ok(BufWriter::new(File::create(dir.join(name)).with_context(|| format!("creating {name}"))?))
+    };
+    let pb = if quiet { ProgressBar::hidden() } else { bar(cfg.env_steps, "train") };
+    let mut records = Records { episodes: open("episodes.jsonl")?, progress: open("progress.jsonl")?, bar: pb };
+    let mut reward = ExpertReward::default();
+    let start = std::time::Instant::now();
+    let learner = train(&scenario.scenario, &mut reward, cfg, &mut records)?;
+    let train_seconds = start.elapsed().as_secs_f64();
+    records.episodes.flush()?;
+    records.bar.finish_and_clear();
+
+    let run_id = cfg.seed;
+    let mut actors = Vec::new();
+    let mut blobs = Vec::new();
+    for i in 0..learner.actor_count() {
+        let shared = learner.actor_count() == 1;
+        let agent = (!shared).then_some(i as u8);
+        let blob = actor_bytes(learner.actor(i), &scenario.scenario, agent, run_id)?;
+        let path = dir.join(if shared { "actor.crla".to_string() } else { format!("actor-{i}.crla") });
+        write_atomic(&path, &blob)?;
+        actors.push(path);
+        blobs.push(blob);
+    }
+    let parsed: Vec<Actor<'_>> = blobs.iter().map(|b| Actor::parse(b)).collect::<Result<_, _>>()
+        .map_err(|e| anyhow::anyhow!("re-reading the exported actor: {e}"))?;
+    let eval = evaluate(scenario, Policy::Actors(&parsed), trials, quiet)?;
+    write_atomic(&dir.join("eval.json"), serde_json::to_string_pretty(&eval)?.as_bytes())?;
+    Ok(TrainOutcome { dir: dir.to_path_buf(), actors, eval, train_seconds })
+}
+
+/// Seed of the first evaluation trial: apart from training's episode seeds.
+pub const EVAL_SEED: u64 = 1 << 40;
+
+/// Evaluates with a progress bar on all cores.
+pub fn evaluate(scenario: &NamedScenario, policy: Policy<'_>, trials: usize, quiet: bool) -> Result<EvalResult> {
+    let pb = if quiet { ProgressBar::hidden() } else { bar(trials as u64, "eval ") };
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let r = eval::evaluate(&scenario.scenario, policy, trials, EVAL_SEED, threads, &|k| pb.inc(k as u64))?;
+    pb.finish_and_clear();
+    Ok(r)
+}

@@ -1,0 +1,32 @@
+//! Trained actors written in the core's actor format.
+
+use crate::nn::Mlp;
+use anyhow::Result;
+use corral_core::{ActorMeta, LayerSpec, ObservationLayout, Scenario, ScenarioSummary, encoded_len, write_actor};
+
+/// Encodes `mlp` as an actor file for `scenario`; `agent` is `None` for an
+/// actor shared by the team.
+pub fn actor_bytes(mlp: &Mlp, scenario: &Scenario, agent: Option<u8>, run_id: u64) -> Result<Vec<u8>> {
+    let specs: Vec<LayerSpec<'_>> = (0..mlp.activations().len())
+        .map(|k| {
+            let (w, b) = mlp.layer_offsets(k);
+            let (inputs, outputs) = (mlp.sizes()[k], mlp.sizes()[k + 1]);
+            LayerSpec {
+                inputs,
+                outputs,
+                activation: mlp.activations()[k],
+                weights: &mlp.params[w..b],
+                biases: &mlp.params[b..b + outputs],
+            }
+        })
+        .collect();
+    let meta = ActorMeta {
+        layout: ObservationLayout::for_scenario(scenario),
+        agent,
+        scenario: ScenarioSummary::of(scenario),
+        run_id,
+    };
+    let mut blob = vec![0u8; encoded_len(&specs)];
+    write_actor(&meta, &specs, &mut blob).map_err(|e| anyhow::anyhow!("exporting the actor: {e}"))?;
+    Ok(blob)
+}

@@ -1,0 +1,18 @@
+//! Corral's trainer: turns a reward into a trained, exported and evaluated
+//! team of pursuers on the core's game.
+//!
+//! One module per stage: `sim` (many games at once), `reward` (the reward
+//! interface and the expert reward), `nn` (small MLPs with explicit
+//! backward), `replay`, `maddpg` (the learner), `train` (the loop), `eval`
+//! (trials on fixed seeds), `export` (actor files) and `scenario_file`
+//! (TOML scenarios and presets).
+
+pub mod eval;
+pub mod export;
+pub mod maddpg;
+pub mod nn;
+pub mod replay;
+pub mod reward;
+pub mod scenario_file;
+pub mod sim;
+pub mod train;
