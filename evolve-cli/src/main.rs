@@ -102,7 +102,9 @@ impl ScenarioArgs {
             Evader::Greedy => "greedy",
             Evader::Nonlinear => "nonlinear",
         });
-        let evader = evader.or((!self.scenario.contains('-') && !self.scenario.ends_with(".toml")).then_some("greedy"));
+        let evader = evader.or(
+            (!self.scenario.contains('-') && !self.scenario.ends_with(".toml")).then_some("greedy"),
+        );
         scenario_file::load(&self.scenario, evader)
     }
 }
@@ -185,12 +187,25 @@ fn run() -> Result<()> {
                 sum.mean_capture_steps
             );
         }
-        Command::Train { scenario, reward, seed, env_steps, config, out, trials, json } => {
-            anyhow::ensure!(reward == "expert", "unknown reward `{reward}`: only `expert` is built in");
+        Command::Train {
+            scenario,
+            reward,
+            seed,
+            env_steps,
+            config,
+            out,
+            trials,
+            json,
+        } => {
+            anyhow::ensure!(
+                reward == "expert",
+                "unknown reward `{reward}`: only `expert` is built in"
+            );
             let named = scenario.load()?;
             let mut cfg: TrainConfig = match &config {
                 Some(path) => toml::from_str(
-                    &std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?,
+                    &std::fs::read_to_string(path)
+                        .with_context(|| format!("reading {}", path.display()))?,
                 )
                 .with_context(|| format!("reading training config {}", path.display()))?,
                 None => TrainConfig::default(),
@@ -213,30 +228,52 @@ fn run() -> Result<()> {
                 });
                 println!("{v}");
             } else {
-                println!("run {} ({:.0} s of training)", outcome.dir.display(), outcome.train_seconds);
+                println!(
+                    "run {} ({:.0} s of training)",
+                    outcome.dir.display(),
+                    outcome.train_seconds
+                );
                 for a in &outcome.actors {
                     println!("actor {}", a.display());
                 }
                 print_eval("trained actor", &outcome.eval, false)?;
             }
         }
-        Command::Eval { scenario, actor, baseline, trials, json } => {
+        Command::Eval {
+            scenario,
+            actor,
+            baseline,
+            trials,
+            json,
+        } => {
             let named = scenario.load()?;
             let result = if baseline.is_some() {
                 run::evaluate(&named, Policy::Greedy, trials, json)?
             } else {
                 let blobs: Vec<Vec<u8>> = actor
                     .iter()
-                    .map(|p| std::fs::read(p).with_context(|| format!("reading actor {}", p.display())))
+                    .map(|p| {
+                        std::fs::read(p).with_context(|| format!("reading actor {}", p.display()))
+                    })
                     .collect::<Result<_>>()?;
                 let actors: Vec<Actor<'_>> = blobs
                     .iter()
                     .zip(&actor)
-                    .map(|(b, p)| Actor::parse(b).map_err(|e| anyhow::anyhow!("actor {}: {e}", p.display())))
+                    .map(|(b, p)| {
+                        Actor::parse(b).map_err(|e| anyhow::anyhow!("actor {}: {e}", p.display()))
+                    })
                     .collect::<Result<_>>()?;
                 run::evaluate(&named, Policy::Actors(&actors), trials, json)?
             };
-            print_eval(if baseline.is_some() { "greedy pursuit" } else { "actor" }, &result, json)?;
+            print_eval(
+                if baseline.is_some() {
+                    "greedy pursuit"
+                } else {
+                    "actor"
+                },
+                &result,
+                json,
+            )?;
         }
     }
     Ok(())

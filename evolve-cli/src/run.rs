@@ -25,8 +25,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 fn bar(len: u64, what: &str) -> ProgressBar {
     let pb = ProgressBar::new(len);
     pb.set_style(
-        ProgressStyle::with_template(&format!("{what} {{bar:40}} {{pos}}/{{len}} {{msg}} [{{elapsed}}<{{eta}}]"))
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        ProgressStyle::with_template(&format!(
+            "{what} {{bar:40}} {{pos}}/{{len}} {{msg}} [{{elapsed}}<{{eta}}]"
+        ))
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     pb
 }
@@ -91,12 +93,25 @@ pub fn train_run(
         "reward": "expert",
         "train": cfg,
     });
-    write_atomic(&dir.join("manifest.json"), serde_json::to_string_pretty(&manifest)?.as_bytes())?;
+    write_atomic(
+        &dir.join("manifest.json"),
+        serde_json::to_string_pretty(&manifest)?.as_bytes(),
+    )?;
     let open = |name: &str| -> Result<BufWriter<File>> {
-        Ok(BufWriter::new(File::create(dir.join(name)).with_context(|| format!("creating {name}"))?))
+        Ok(BufWriter::new(
+            File::create(dir.join(name)).with_context(|| format!("creating {name}"))?,
+        ))
     };
-    let pb = if quiet { ProgressBar::hidden() } else { bar(cfg.env_steps, "train") };
-    let mut records = Records { episodes: open("episodes.jsonl")?, progress: open("progress.jsonl")?, bar: pb };
+    let pb = if quiet {
+        ProgressBar::hidden()
+    } else {
+        bar(cfg.env_steps, "train")
+    };
+    let mut records = Records {
+        episodes: open("episodes.jsonl")?,
+        progress: open("progress.jsonl")?,
+        bar: pb,
+    };
     let mut reward = ExpertReward::default();
     let start = std::time::Instant::now();
     let learner = train(&scenario.scenario, &mut reward, cfg, &mut records)?;
@@ -111,26 +126,57 @@ pub fn train_run(
         let shared = learner.actor_count() == 1;
         let agent = (!shared).then_some(i as u8);
         let blob = actor_bytes(learner.actor(i), &scenario.scenario, agent, run_id)?;
-        let path = dir.join(if shared { "actor.crla".to_string() } else { format!("actor-{i}.crla") });
+        let path = dir.join(if shared {
+            "actor.crla".to_string()
+        } else {
+            format!("actor-{i}.crla")
+        });
         write_atomic(&path, &blob)?;
         actors.push(path);
         blobs.push(blob);
     }
-    let parsed: Vec<Actor<'_>> = blobs.iter().map(|b| Actor::parse(b)).collect::<Result<_, _>>()
+    let parsed: Vec<Actor<'_>> = blobs
+        .iter()
+        .map(|b| Actor::parse(b))
+        .collect::<Result<_, _>>()
         .map_err(|e| anyhow::anyhow!("re-reading the exported actor: {e}"))?;
     let eval = evaluate(scenario, Policy::Actors(&parsed), trials, quiet)?;
-    write_atomic(&dir.join("eval.json"), serde_json::to_string_pretty(&eval)?.as_bytes())?;
-    Ok(TrainOutcome { dir: dir.to_path_buf(), actors, eval, train_seconds })
+    write_atomic(
+        &dir.join("eval.json"),
+        serde_json::to_string_pretty(&eval)?.as_bytes(),
+    )?;
+    Ok(TrainOutcome {
+        dir: dir.to_path_buf(),
+        actors,
+        eval,
+        train_seconds,
+    })
 }
 
 /// Seed of the first evaluation trial: apart from training's episode seeds.
 pub const EVAL_SEED: u64 = 1 << 40;
 
 /// Evaluates with a progress bar on all cores.
-pub fn evaluate(scenario: &NamedScenario, policy: Policy<'_>, trials: usize, quiet: bool) -> Result<EvalResult> {
-    let pb = if quiet { ProgressBar::hidden() } else { bar(trials as u64, "eval ") };
+pub fn evaluate(
+    scenario: &NamedScenario,
+    policy: Policy<'_>,
+    trials: usize,
+    quiet: bool,
+) -> Result<EvalResult> {
+    let pb = if quiet {
+        ProgressBar::hidden()
+    } else {
+        bar(trials as u64, "eval ")
+    };
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let r = eval::evaluate(&scenario.scenario, policy, trials, EVAL_SEED, threads, &|k| pb.inc(k as u64))?;
+    let r = eval::evaluate(
+        &scenario.scenario,
+        policy,
+        trials,
+        EVAL_SEED,
+        threads,
+        &|k| pb.inc(k as u64),
+    )?;
     pb.finish_and_clear();
     Ok(r)
 }

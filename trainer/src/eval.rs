@@ -43,7 +43,8 @@ fn check_actors(scenario: &Scenario, actors: &[Actor<'_>]) -> Result<()> {
         );
     }
     for a in actors {
-        a.check_scenario(scenario).context("the actor does not fit the scenario")?;
+        a.check_scenario(scenario)
+            .context("the actor does not fit the scenario")?;
     }
     Ok(())
 }
@@ -54,14 +55,20 @@ pub fn trial(scenario: &Scenario, policy: Policy<'_>, seed: u64) -> Result<(bool
     let mut game = Game::new(scenario, seed)?;
     let mut actions = [Vec2::ZERO; MAX_PURSUERS];
     let width = match policy {
-        Policy::Actors(a) => a.iter().map(|a| a.scratch_len().max(a.observation_len())).max().unwrap_or(0),
+        Policy::Actors(a) => a
+            .iter()
+            .map(|a| a.scratch_len().max(a.observation_len()))
+            .max()
+            .unwrap_or(0),
         Policy::Greedy => 0,
     };
     let mut scratch = vec![0.0; width];
     let mut obs = vec![0.0; width];
     while !game.state().done() {
         match policy {
-            Policy::Greedy => GreedyPursuit::default().act(scenario, game.state(), &mut actions[..n])?,
+            Policy::Greedy => {
+                GreedyPursuit::default().act(scenario, game.state(), &mut actions[..n])?
+            }
             Policy::Actors(actors) => {
                 for (i, a) in actions[..n].iter_mut().enumerate() {
                     let actor = &actors[if actors.len() == 1 { 0 } else { i }];
@@ -104,7 +111,10 @@ pub fn evaluate(
                 })
             })
             .collect();
-        handles.into_iter().map(|h| h.join().expect("evaluation thread panicked")).collect()
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("evaluation thread panicked"))
+            .collect()
     });
     let mut steps = Vec::new();
     for part in outcomes {
@@ -127,7 +137,11 @@ fn summarise(trials: usize, steps: &[f64], seed: u64) -> EvalResult {
     let centre = (p + z * z / (2.0 * n)) / denom;
     let half = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / denom;
     let k = successes as f64;
-    let mean = if successes > 0 { steps.iter().sum::<f64>() / k } else { f64::NAN };
+    let mean = if successes > 0 {
+        steps.iter().sum::<f64>() / k
+    } else {
+        f64::NAN
+    };
     let var = if successes > 1 {
         steps.iter().map(|s| (s - mean).powi(2)).sum::<f64>() / (k - 1.0)
     } else {

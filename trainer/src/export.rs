@@ -2,11 +2,18 @@
 
 use crate::nn::Mlp;
 use anyhow::Result;
-use corral_core::{ActorMeta, LayerSpec, ObservationLayout, Scenario, ScenarioSummary, encoded_len, write_actor};
+use corral_core::{
+    ActorMeta, LayerSpec, ObservationLayout, Scenario, ScenarioSummary, encoded_len, write_actor,
+};
 
 /// Encodes `mlp` as an actor file for `scenario`; `agent` is `None` for an
 /// actor shared by the team.
-pub fn actor_bytes(mlp: &Mlp, scenario: &Scenario, agent: Option<u8>, run_id: u64) -> Result<Vec<u8>> {
+pub fn actor_bytes(
+    mlp: &Mlp,
+    scenario: &Scenario,
+    agent: Option<u8>,
+    run_id: u64,
+) -> Result<Vec<u8>> {
     let specs: Vec<LayerSpec<'_>> = (0..mlp.activations().len())
         .map(|k| {
             let (w, b) = mlp.layer_offsets(k);
@@ -27,6 +34,7 @@ pub fn actor_bytes(mlp: &Mlp, scenario: &Scenario, agent: Option<u8>, run_id: u6
         run_id,
     };
     let mut blob = vec![0u8; encoded_len(&specs)];
-    write_actor(&meta, &specs, &mut blob).map_err(|e| anyhow::anyhow!("exporting the actor: {e}"))?;
+    write_actor(&meta, &specs, &mut blob)
+        .map_err(|e| anyhow::anyhow!("exporting the actor: {e}"))?;
     Ok(blob)
 }

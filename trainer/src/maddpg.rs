@@ -43,7 +43,7 @@ impl Default for MaddpgConfig {
             hidden: 64,
             actor_lr: 1e-3,
             critic_lr: 1e-3,
-            gamma: 0.95,
+            gamma: 0.9,
             tau: 0.01,
             batch: 256,
             replay: 200_000,
@@ -76,7 +76,12 @@ impl Net {
         acts.push(last);
         let net = Mlp::new(sizes, &acts, rng);
         let len = net.params.len();
-        Self { target: net.clone(), net, adam: Adam::new(len, lr), grads: vec![0.0; len] }
+        Self {
+            target: net.clone(),
+            net,
+            adam: Adam::new(len, lr),
+            grads: vec![0.0; len],
+        }
     }
 
     fn apply(&mut self, clip: f32, tau: f32) {
@@ -190,7 +195,13 @@ impl Maddpg {
 
     /// Actions of the actors (or target actors) for agent-major observations,
     /// written agent-major into `out`.
-    fn agent_actions(&mut self, target: bool, agent_major: &[f32], batch: usize, out: &mut Vec<f32>) {
+    fn agent_actions(
+        &mut self,
+        target: bool,
+        agent_major: &[f32],
+        batch: usize,
+        out: &mut Vec<f32>,
+    ) {
         out.resize(self.agents * batch * 2, 0.0);
         let d = self.obs_dim;
         if self.cfg.share_actor {
@@ -202,7 +213,11 @@ impl Maddpg {
         for i in 0..self.agents {
             let a = &self.actors[i];
             let net = if target { &a.target } else { &a.net };
-            let y = net.forward(&agent_major[i * batch * d..(i + 1) * batch * d], batch, &mut self.tape);
+            let y = net.forward(
+                &agent_major[i * batch * d..(i + 1) * batch * d],
+                batch,
+                &mut self.tape,
+            );
             out[i * batch * 2..(i + 1) * batch * 2].copy_from_slice(y);
         }
     }
@@ -239,17 +254,29 @@ impl Maddpg {
         self.dq.resize(bsz, 0.0);
         for i in 0..n {
             let c = &mut self.critics[i];
-            let q_next = c.target.forward(&self.x_next, bsz, &mut self.critic_tape).to_vec();
+            let q_next = c
+                .target
+                .forward(&self.x_next, bsz, &mut self.critic_tape)
+                .to_vec();
             let q = c.net.forward(&self.x, bsz, &mut self.critic_tape);
             let mut loss = 0.0;
             for b in 0..bsz {
-                let y = batch.rewards[b * n + i] + self.cfg.gamma * (1.0 - batch.terminal[b]) * q_next[b];
+                let y = batch.rewards[b * n + i]
+                    + self.cfg.gamma * (1.0 - batch.terminal[b]) * q_next[b];
                 let err = q[b] - y;
                 loss += err * err;
                 self.dq[b] = 2.0 * err / bsz as f32;
             }
             losses.critic += loss / bsz as f32 / n as f32;
-            c.net.backward(&self.x, bsz, &mut self.critic_tape, &self.dq, Some(&mut c.grads), false, None);
+            c.net.backward(
+                &self.x,
+                bsz,
+                &mut self.critic_tape,
+                &self.dq,
+                Some(&mut c.grads),
+                false,
+                None,
+            );
             c.apply(self.cfg.grad_clip, self.cfg.tau);
         }
 
@@ -269,12 +296,21 @@ impl Maddpg {
             let c = &self.critics[i];
             let q = c.net.forward(&xi, bsz, &mut self.critic_tape);
             losses.actor -= q.iter().sum::<f32>() / bsz as f32 / n as f32;
-            c.net.backward(&xi, bsz, &mut self.critic_tape, &self.dq, None, false, Some(&mut self.dx));
+            c.net.backward(
+                &xi,
+                bsz,
+                &mut self.critic_tape,
+                &self.dq,
+                None,
+                false,
+                Some(&mut self.dx),
+            );
             let reg = 2.0 * self.cfg.action_reg / (bsz * 2) as f32;
             for b in 0..bsz {
                 for k in 0..2 {
                     let a = new_actions[(i * bsz + b) * 2 + k];
-                    self.da[(i * bsz + b) * 2 + k] = self.dx[b * joint + n * d + 2 * i + k] + reg * a;
+                    self.da[(i * bsz + b) * 2 + k] =
+                        self.dx[b * joint + n * d + 2 * i + k] + reg * a;
                 }
             }
             self.x_next = xi;
@@ -282,7 +318,15 @@ impl Maddpg {
         if self.cfg.share_actor {
             // The tape still holds the shared actor's forward pass over `agent_obs`.
             let a = &mut self.actors[0];
-            a.net.backward(&agent_obs, n * bsz, &mut self.tape, &self.da, Some(&mut a.grads), false, None);
+            a.net.backward(
+                &agent_obs,
+                n * bsz,
+                &mut self.tape,
+                &self.da,
+                Some(&mut a.grads),
+                false,
+                None,
+            );
             a.apply(self.cfg.grad_clip, self.cfg.tau);
         } else {
             for i in 0..n {
@@ -290,7 +334,8 @@ impl Maddpg {
                 let x = &agent_obs[i * bsz * d..(i + 1) * bsz * d];
                 a.net.forward(x, bsz, &mut self.tape);
                 let g = &self.da[i * bsz * 2..(i + 1) * bsz * 2];
-                a.net.backward(x, bsz, &mut self.tape, g, Some(&mut a.grads), false, None);
+                a.net
+                    .backward(x, bsz, &mut self.tape, g, Some(&mut a.grads), false, None);
                 a.apply(self.cfg.grad_clip, self.cfg.tau);
             }
         }

@@ -67,14 +67,25 @@ impl Mlp {
     /// layer. Weights start uniform in `±1/sqrt(fan_in)` (PyTorch's default),
     /// the last layer in `±3e-3` so a fresh actor or critic starts near zero.
     pub fn new(sizes: &[usize], activations: &[Activation], rng: &mut Rng) -> Self {
-        assert_eq!(sizes.len(), activations.len() + 1, "one activation per layer");
+        assert_eq!(
+            sizes.len(),
+            activations.len() + 1,
+            "one activation per layer"
+        );
         let mut params = Vec::new();
         for (k, w) in sizes.windows(2).enumerate() {
-            let bound =
-                if k + 2 == sizes.len() { 3e-3 } else { 1.0 / (w[0] as f32).sqrt() };
+            let bound = if k + 2 == sizes.len() {
+                3e-3
+            } else {
+                1.0 / (w[0] as f32).sqrt()
+            };
             params.extend((0..w[0] * w[1] + w[1]).map(|_| rng.range(-bound, bound)));
         }
-        Self { sizes: sizes.to_vec(), activations: activations.to_vec(), params }
+        Self {
+            sizes: sizes.to_vec(),
+            activations: activations.to_vec(),
+            params,
+        }
     }
 
     /// Layer widths, input first.
@@ -123,7 +134,17 @@ impl Mlp {
                 out.extend_from_slice(&self.params[b..b + outputs]);
             }
             let weights = &self.params[w..b];
-            gemm(batch, inputs, outputs, input, (inputs, 1), weights, (outputs, 1), 1.0, out);
+            gemm(
+                batch,
+                inputs,
+                outputs,
+                input,
+                (inputs, 1),
+                weights,
+                (outputs, 1),
+                1.0,
+                out,
+            );
             match self.activations[k] {
                 Activation::Identity => {}
                 Activation::Relu => out.iter_mut().for_each(|v| *v = v.max(0.0)),
@@ -160,17 +181,31 @@ impl Mlp {
             let out = &tape.outs[k];
             match self.activations[k] {
                 Activation::Identity => {}
-                Activation::Relu => {
-                    delta.iter_mut().zip(out).for_each(|(d, o)| *d = if *o > 0.0 { *d } else { 0.0 })
-                }
-                Activation::Tanh => delta.iter_mut().zip(out).for_each(|(d, o)| *d *= 1.0 - o * o),
+                Activation::Relu => delta
+                    .iter_mut()
+                    .zip(out)
+                    .for_each(|(d, o)| *d = if *o > 0.0 { *d } else { 0.0 }),
+                Activation::Tanh => delta
+                    .iter_mut()
+                    .zip(out)
+                    .for_each(|(d, o)| *d *= 1.0 - o * o),
             }
             let input: &[f32] = if k == 0 { x } else { &tape.outs[k - 1] };
             if let Some(grads) = grads.as_deref_mut() {
                 let beta = if accumulate { 1.0 } else { 0.0 };
                 // dW = X^T D, db = column sums of D.
                 let dw = &mut grads[w..b];
-                gemm(inputs, batch, outputs, input, (1, inputs), delta, (outputs, 1), beta, dw);
+                gemm(
+                    inputs,
+                    batch,
+                    outputs,
+                    input,
+                    (1, inputs),
+                    delta,
+                    (outputs, 1),
+                    beta,
+                    dw,
+                );
                 let db = &mut grads[b..b + outputs];
                 if !accumulate {
                     db.fill(0.0);
@@ -189,7 +224,17 @@ impl Mlp {
                 grad_x.take()
             };
             if let Some(dx) = target {
-                gemm(batch, outputs, inputs, delta, (outputs, 1), weights, (1, outputs), 0.0, dx);
+                gemm(
+                    batch,
+                    outputs,
+                    inputs,
+                    delta,
+                    (outputs, 1),
+                    weights,
+                    (1, outputs),
+                    0.0,
+                    dx,
+                );
             }
         }
     }
@@ -208,7 +253,12 @@ pub struct Adam {
 impl Adam {
     /// An optimiser for `len` parameters.
     pub fn new(len: usize, lr: f32) -> Self {
-        Self { lr, m: vec![0.0; len], v: vec![0.0; len], t: 0 }
+        Self {
+            lr,
+            m: vec![0.0; len],
+            v: vec![0.0; len],
+            t: 0,
+        }
     }
 
     /// One step: `params -= lr * m_hat / (sqrt(v_hat) + eps)`.
@@ -220,7 +270,11 @@ impl Adam {
         let c1 = 1.0 - B1.powi(self.t);
         let c2 = 1.0 - B2.powi(self.t);
         let step = self.lr * c2.sqrt() / c1;
-        for ((p, g), (m, v)) in params.iter_mut().zip(grads).zip(self.m.iter_mut().zip(&mut self.v)) {
+        for ((p, g), (m, v)) in params
+            .iter_mut()
+            .zip(grads)
+            .zip(self.m.iter_mut().zip(&mut self.v))
+        {
             *m = B1 * *m + (1.0 - B1) * g;
             *v = B2 * *v + (1.0 - B2) * g * g;
             *p -= step * *m / (v.sqrt() + EPS * c2.sqrt());

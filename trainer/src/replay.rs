@@ -59,7 +59,14 @@ impl Replay {
     }
 
     /// Stores one transition, overwriting the oldest when full.
-    pub fn push(&mut self, obs: &[f32], actions: &[f32], rewards: &[f32], next_obs: &[f32], terminal: bool) {
+    pub fn push(
+        &mut self,
+        obs: &[f32],
+        actions: &[f32],
+        rewards: &[f32],
+        next_obs: &[f32],
+        terminal: bool,
+    ) {
         let (w, n, k) = (self.obs_width, self.agents, self.next);
         self.data.obs[k * w..(k + 1) * w].copy_from_slice(obs);
         self.data.actions[k * n * 2..(k + 1) * n * 2].copy_from_slice(actions);
@@ -84,7 +91,8 @@ impl Replay {
             out.actions[b * n * 2..(b + 1) * n * 2]
                 .copy_from_slice(&self.data.actions[k * n * 2..(k + 1) * n * 2]);
             out.rewards[b * n..(b + 1) * n].copy_from_slice(&self.data.rewards[k * n..(k + 1) * n]);
-            out.next_obs[b * w..(b + 1) * w].copy_from_slice(&self.data.next_obs[k * w..(k + 1) * w]);
+            out.next_obs[b * w..(b + 1) * w]
+                .copy_from_slice(&self.data.next_obs[k * w..(k + 1) * w]);
             out.terminal[b] = self.data.terminal[k];
         }
     }

@@ -61,7 +61,7 @@ impl Default for ExpertReward {
         Self {
             names: ["distance", "capture", "time"].map(String::from).to_vec(),
             distance_weight: 1.0,
-            capture_bonus: 10.0,
+            capture_bonus: 2.0,
             step_cost: 0.1,
         }
     }

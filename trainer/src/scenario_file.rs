@@ -10,10 +10,19 @@ use std::path::Path;
 /// The presets shipped with Corral, by name.
 pub const PRESETS: [(&str, &str); 5] = [
     ("3v1-greedy", include_str!("../scenarios/3v1-greedy.toml")),
-    ("3v1-nonlinear", include_str!("../scenarios/3v1-nonlinear.toml")),
+    (
+        "3v1-nonlinear",
+        include_str!("../scenarios/3v1-nonlinear.toml"),
+    ),
     ("4v2-greedy", include_str!("../scenarios/4v2-greedy.toml")),
-    ("4v2-nonlinear", include_str!("../scenarios/4v2-nonlinear.toml")),
-    ("4v2-obstacles", include_str!("../scenarios/4v2-obstacles.toml")),
+    (
+        "4v2-nonlinear",
+        include_str!("../scenarios/4v2-nonlinear.toml"),
+    ),
+    (
+        "4v2-obstacles",
+        include_str!("../scenarios/4v2-obstacles.toml"),
+    ),
 ];
 
 #[derive(Debug, Deserialize)]
@@ -108,7 +117,11 @@ pub fn parse(text: &str, origin: &str) -> Result<NamedScenario> {
     let scenario =
         Scenario::new(&p, &obstacles).map_err(|e| anyhow::anyhow!("scenario {origin}: {e}"))?;
     let name = file.name.unwrap_or_else(|| origin.to_string());
-    Ok(NamedScenario { name, source: text.to_string(), scenario })
+    Ok(NamedScenario {
+        name,
+        source: text.to_string(),
+        scenario,
+    })
 }
 
 /// A preset by name (`3v1-greedy`), the short form `3v1` with `evader`, or a
@@ -127,14 +140,26 @@ pub fn load(spec: &str, evader: Option<&str>) -> Result<NamedScenario> {
             .with_context(|| format!("reading scenario file {}", path.display()))?;
         let mut named = parse(&text, &path.display().to_string())?;
         if let Some(e) = evader {
-            let wanted = if e == "greedy" { EvaderKind::Greedy } else { EvaderKind::Nonlinear };
+            let wanted = if e == "greedy" {
+                EvaderKind::Greedy
+            } else {
+                EvaderKind::Nonlinear
+            };
             if named.scenario.params().evader != wanted {
-                bail!("scenario file {} sets another evader than --evader {e}", path.display());
+                bail!(
+                    "scenario file {} sets another evader than --evader {e}",
+                    path.display()
+                );
             }
         }
-        named.name = path.file_stem().map_or(named.name, |s| s.to_string_lossy().into_owned());
+        named.name = path
+            .file_stem()
+            .map_or(named.name, |s| s.to_string_lossy().into_owned());
         return Ok(named);
     }
     let names: Vec<&str> = PRESETS.iter().map(|(n, _)| *n).collect();
-    bail!("unknown scenario `{preset_name}`: use a TOML file or one of {}", names.join(", "))
+    bail!(
+        "unknown scenario `{preset_name}`: use a TOML file or one of {}",
+        names.join(", ")
+    )
 }

@@ -61,7 +61,12 @@ pub struct StepBatch {
 
 impl VecEnv {
     /// `envs` games of `scenario`, reset with seeds `seed, seed + 1, ...`.
-    pub fn new(scenario: Scenario, envs: usize, seed: u64, components: usize) -> anyhow::Result<Self> {
+    pub fn new(
+        scenario: Scenario,
+        envs: usize,
+        seed: u64,
+        components: usize,
+    ) -> anyhow::Result<Self> {
         let layout = ObservationLayout::for_scenario(&scenario);
         let n = scenario.pursuers();
         let mut env = Self {
@@ -126,7 +131,11 @@ impl VecEnv {
         reward: &mut dyn Reward,
         out: &mut StepBatch,
     ) -> anyhow::Result<()> {
-        let (n, d, envs) = (self.scenario.pursuers(), self.layout.len(), self.slots.len());
+        let (n, d, envs) = (
+            self.scenario.pursuers(),
+            self.layout.len(),
+            self.slots.len(),
+        );
         let c = reward.components().len();
         out.next_obs.resize(self.obs.len(), 0.0);
         out.rewards.resize(envs * n, 0.0);
@@ -139,9 +148,16 @@ impl VecEnv {
             let slot = &mut self.slots[k];
             let info: StepInfo =
                 corral_core::step(&self.scenario, &mut slot.state, &mut slot.evaders, a)?;
-            let input = RewardInput { scenario: &self.scenario, state: &slot.state, info: &info, actions: a };
+            let input = RewardInput {
+                scenario: &self.scenario,
+                state: &slot.state,
+                info: &info,
+                actions: a,
+            };
             self.values.fill(0.0);
-            reward.evaluate(&input, &mut self.values).map_err(|e: RewardError| anyhow::anyhow!(e))?;
+            reward
+                .evaluate(&input, &mut self.values)
+                .map_err(|e: RewardError| anyhow::anyhow!(e))?;
             let mut totals = [0.0f32; MAX_PURSUERS];
             for ci in 0..c {
                 let row = &self.values[ci * n..(ci + 1) * n];
@@ -175,7 +191,8 @@ impl VecEnv {
                 self.episode_seeds[k] = s;
                 slot.state = State::reset(&self.scenario, &mut slot.evaders, s)?;
             }
-            self.obs[k * n * d..(k + 1) * n * d].copy_from_slice(&out.next_obs[k * n * d..(k + 1) * n * d]);
+            self.obs[k * n * d..(k + 1) * n * d]
+                .copy_from_slice(&out.next_obs[k * n * d..(k + 1) * n * d]);
             if info.done {
                 self.write_obs(k);
             }

@@ -39,9 +39,9 @@ impl Default for TrainConfig {
         Self {
             seed: 0,
             envs: 32,
-            env_steps: 400_000,
+            env_steps: 300_000,
             warmup: 5_000,
-            update_every: 32,
+            update_every: 8,
             noise_start: 0.5,
             noise_end: 0.05,
             noise_decay: 0.6,
@@ -93,7 +93,12 @@ pub fn train(
 ) -> Result<Maddpg> {
     let n = scenario.pursuers();
     let mut rng = Rng::new(cfg.seed);
-    let mut env = VecEnv::new(scenario.clone(), cfg.envs, cfg.seed.wrapping_mul(1_000_003), reward.components().len())?;
+    let mut env = VecEnv::new(
+        scenario.clone(),
+        cfg.envs,
+        cfg.seed.wrapping_mul(1_000_003),
+        reward.components().len(),
+    )?;
     let d = env.obs_dim();
     let mut learner = Maddpg::new(cfg.maddpg.clone(), n, d, &mut rng);
     let mut replay = Replay::new(cfg.maddpg.replay, n, d);
@@ -157,7 +162,10 @@ pub fn train(
             recorder.progress(&Progress {
                 env_steps: steps,
                 updates,
-                losses: Losses { critic: loss_sum.critic / c, actor: loss_sum.actor / c },
+                losses: Losses {
+                    critic: loss_sum.critic / c,
+                    actor: loss_sum.actor / c,
+                },
                 noise,
                 env_steps_per_s: steps as f64 / (secs - update_time).max(1e-9),
                 updates_per_s: updates as f64 / update_time.max(1e-9),
