@@ -17,25 +17,26 @@ def median_s(name):
     est = json.loads((crit / name / "new/estimates.json").read_text())
     return est["median"]["point_estimate"] * 1e-9
 torch = {r["batch"]: r for r in map(json.loads, open("target/bench/torch.jsonl"))}
-# FLOPs of one round: per agent, target critic forward, critic forward and
-# backward, critic forward and input-backward for the actor loss, actor
-# forward and backward, plus the target actors; 2 flops per multiply-add.
+# Estimated FLOPs of one round, per agent and sample: the critic's target
+# forward (1 pass), its loss forward and backward (3: forward, dW, dX), the
+# actor loss through it (2: forward, dX); the actor's forward and backward (3)
+# and the target actor's forward (1). Two flops per multiply-add.
 def mlp_macs(sizes):
     return sum(a * b for a, b in zip(sizes, sizes[1:]))
 n, obs, h = 3, 12, 64
 critic = mlp_macs([n * (obs + 2), h, h, 1])
 actor = mlp_macs([obs, h, h, 2])
-peak_s = median_s("sgemm_peak/512")
+peak_s = median_s("sgemm_peak_512")
 peak = 2 * 512**3 / peak_s
-print(f"single-core SGEMM peak (matrixmultiply, 512^3): {peak / 1e9:.1f} GFLOP/s")
+print(f"single-core SGEMM peak (gemm crate, 512^3): {peak / 1e9:.1f} GFLOP/s")
 print()
-print("| batch | PyTorch rounds/s | Corral rounds/s (per-agent actors) | ratio | Corral GFLOP/s | % of SGEMM peak | Corral shared actor rounds/s |")
+print("| batch | PyTorch rounds/s | Corral rounds/s (per-agent actors) | ratio | Corral GFLOP/s (est.) | of SGEMM peak | Corral shared actor rounds/s |")
 print("|---|---|---|---|---|---|---|")
 for b in (1024, 256):
     t = torch[b]["rounds_per_s"]
     ours = 1 / median_s(f"maddpg_update/per_agent_actors_batch{b}")
     shared = 1 / median_s(f"maddpg_update/shared_actor_batch{b}")
-    macs = b * n * (critic + 3 * critic + 3 * actor + actor)  # tgt Q, Q fwd+bwd(2x), actor loss fwd+bwd, actors
+    macs = b * n * (6 * critic + 4 * actor)
     flops = 2 * macs * ours
     print(f"| {b} | {t:,.0f} | {ours:,.0f} | {ours / t:.1f}x | {flops / 1e9:.1f} | {100 * flops / peak:.0f}% | {shared:,.0f} |")
 PY

@@ -35,3 +35,183 @@ fn an_unplayable_scenario_names_its_field() {
     let out = corral(&["demo", "--evaders", "9"]);
     assert!(String::from_utf8(out.stderr).unwrap().contains("`evaders`"));
 }
+
+fn temp_dir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("corral-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn train_then_eval_the_exported_actor() {
+    let dir = temp_dir("train");
+    let config = dir.join("small.toml");
+    std::fs::write(
+        &config,
+        "env_steps = 6000\nwarmup = 1000\nenvs = 8\n[maddpg]\nbatch = 32\nhidden = 16\n",
+    )
+    .unwrap();
+    let run = dir.join("run");
+    let out = corral(&[
+        "train",
+        "--scenario",
+        "3v1",
+        "--evader",
+        "nonlinear",
+        "--seed",
+        "3",
+        "--trials",
+        "40",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["eval"]["trials"], 40);
+    for file in [
+        "manifest.json",
+        "episodes.jsonl",
+        "progress.jsonl",
+        "actor.crla",
+        "eval.json",
+    ] {
+        assert!(run.join(file).exists(), "{file} missing");
+    }
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["train"]["seed"], 3);
+    assert_eq!(manifest["train"]["env_steps"], 6000);
+    assert!(
+        manifest["scenario_toml"]
+            .as_str()
+            .unwrap()
+            .contains("nonlinear")
+    );
+    let episodes = std::fs::read_to_string(run.join("episodes.jsonl")).unwrap();
+    let first: serde_json::Value = serde_json::from_str(episodes.lines().next().unwrap()).unwrap();
+    assert_eq!(first["returns"].as_array().unwrap().len(), 3);
+
+    // The same actor evaluated on its own gives the same figures.
+    let actor = run.join("actor.crla");
+    let eval = corral(&[
+        "eval",
+        "--actor",
+        actor.to_str().unwrap(),
+        "--scenario",
+        "3v1",
+        "--evader",
+        "nonlinear",
+        "--trials",
+        "40",
+        "--json",
+    ]);
+    assert!(
+        eval.status.success(),
+        "{}",
+        String::from_utf8_lossy(&eval.stderr)
+    );
+    let e: serde_json::Value = serde_json::from_slice(&eval.stdout).unwrap();
+    assert_eq!(e, v["eval"]);
+
+    // In a scenario it was not trained for, the error says why.
+    let wrong = corral(&[
+        "eval",
+        "--actor",
+        actor.to_str().unwrap(),
+        "--scenario",
+        "4v2",
+        "--trials",
+        "5",
+    ]);
+    assert!(!wrong.status.success());
+    assert!(String::from_utf8_lossy(&wrong.stderr).contains("cannot run in a 4v2"));
+
+    // A corrupt actor file is named and explained.
+    let mut bytes = std::fs::read(&actor).unwrap();
+    bytes[100] ^= 0x20;
+    let corrupt = dir.join("corrupt.crla");
+    std::fs::write(&corrupt, &bytes).unwrap();
+    let bad = corral(&[
+        "eval",
+        "--actor",
+        corrupt.to_str().unwrap(),
+        "--trials",
+        "5",
+    ]);
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        !bad.status.success() && err.contains("corrupt.crla") && err.contains("checksum"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn eval_the_greedy_baseline_as_json() {
+    let out = corral(&[
+        "eval",
+        "--baseline",
+        "greedy",
+        "--scenario",
+        "4v2-nonlinear",
+        "--trials",
+        "100",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["trials"], 100);
+    assert!(v["success_rate"].as_f64().unwrap() > 0.9);
+    assert!(v["mean_capture_steps"].as_f64().unwrap() > 5.0);
+    assert!(v["seed"].is_u64());
+}
+
+#[test]
+fn a_bad_scenario_file_names_its_field() {
+    let dir = temp_dir("scenario");
+    let file = dir.join("bad.toml");
+    std::fs::write(
+        &file,
+        "pursuers = 3\nevaders = 1\nevader = \"greedy\"\ncapture_radius = -1.0\n",
+    )
+    .unwrap();
+    let out = corral(&[
+        "eval",
+        "--baseline",
+        "greedy",
+        "--scenario",
+        file.to_str().unwrap(),
+        "--trials",
+        "5",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("`capture_radius`"));
+    std::fs::write(
+        &file,
+        "pursuers = 3\nevaders = 1\nevader = \"greedy\"\ncapture_raduis = 0.1\n",
+    )
+    .unwrap();
+    let out = corral(&[
+        "eval",
+        "--baseline",
+        "greedy",
+        "--scenario",
+        file.to_str().unwrap(),
+        "--trials",
+        "5",
+    ]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("capture_raduis"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -1,6 +1,7 @@
 //! MADDPG update rounds per second (3 agents, observation 12, 2x64 actors
 //! and critics, the shapes of `bench/peers/maddpg_torch.py`) and the
-//! machine's single-core SGEMM peak through the same matrix-multiply crate.
+//! machine's single-core SGEMM peak through the same matrix-multiply crate
+//! (`gemm`, one thread, 512^3).
 
 use corral_core::Rng;
 use corral_trainer::maddpg::{Maddpg, MaddpgConfig};

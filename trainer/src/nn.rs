@@ -1,4 +1,4 @@
-//! Small MLPs with an explicit backward pass over `matrixmultiply`'s sgemm,
+//! Small MLPs with an explicit backward pass over the `gemm` crate's sgemm,
 //! Adam, gradient clipping and soft updates. Parameters live in one flat
 //! vector per network, so optimiser, clipping and target updates are loops.
 //!
@@ -24,7 +24,10 @@ pub struct Tape {
     deltas: Vec<Vec<f32>>,
 }
 
-/// `C = alpha * A B + beta * C` with explicit strides (A is m x k, B is k x n).
+/// `C = A B + beta * C` with explicit row and column strides (A is m x k,
+/// B is k x n, C is m x n row-major). The `gemm` crate won the benchmark
+/// against `matrixmultiply` on every product an update makes
+/// (`benches/gemm_choice.rs`).
 #[allow(clippy::too_many_arguments)]
 fn gemm(
     m: usize,
@@ -37,27 +40,32 @@ fn gemm(
     beta: f32,
     c: &mut [f32],
 ) {
-    // The bounds sgemm will touch, checked here so the unsafe call is sound.
+    // The bounds the kernel will touch, checked here so the unsafe call is sound.
     assert!(m == 0 || k == 0 || (m - 1) * rsa + (k - 1) * csa < a.len());
     assert!(k == 0 || n == 0 || (k - 1) * rsb + (n - 1) * csb < b.len());
     assert!(c.len() >= m * n);
-    // SAFETY: the asserts above keep every index sgemm reads or writes in bounds.
+    // SAFETY: the asserts above keep every index the kernel reads or writes in bounds.
     unsafe {
-        matrixmultiply::sgemm(
+        gemm::gemm(
             m,
-            k,
             n,
-            1.0,
-            a.as_ptr(),
-            rsa as isize,
-            csa as isize,
-            b.as_ptr(),
-            rsb as isize,
-            csb as isize,
-            beta,
+            k,
             c.as_mut_ptr(),
-            n as isize,
             1,
+            n as isize,
+            beta != 0.0,
+            a.as_ptr(),
+            csa as isize,
+            rsa as isize,
+            b.as_ptr(),
+            csb as isize,
+            rsb as isize,
+            beta,
+            1.0,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
         );
     }
 }

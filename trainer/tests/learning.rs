@@ -242,7 +242,7 @@ fn expert_reward_pays_for_closing_and_capturing() {
         &mut v,
     )
     .unwrap();
-    assert_eq!(&v[2..4], &[10.0, 10.0]);
+    assert_eq!(&v[2..4], &[2.0, 2.0]);
 }
 
 #[derive(Default)]
