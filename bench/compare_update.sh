@@ -26,9 +26,9 @@ def mlp_macs(sizes):
 n, obs, h = 3, 12, 64
 critic = mlp_macs([n * (obs + 2), h, h, 1])
 actor = mlp_macs([obs, h, h, 2])
-peak_s = median_s("sgemm_peak_512")
+peak_s = min(median_s("sgemm_peak_gemm_512"), median_s("sgemm_peak_matrixmultiply_512"))
 peak = 2 * 512**3 / peak_s
-print(f"single-core SGEMM peak (gemm crate, 512^3): {peak / 1e9:.1f} GFLOP/s")
+print(f"single-core SGEMM peak (best of gemm and matrixmultiply, 512^3): {peak / 1e9:.1f} GFLOP/s")
 print()
 print("| batch | PyTorch rounds/s | Corral rounds/s (per-agent actors) | ratio | Corral GFLOP/s (est.) | of SGEMM peak | Corral shared actor rounds/s |")
 print("|---|---|---|---|---|---|---|")
