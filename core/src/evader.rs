@@ -158,10 +158,13 @@ impl EvaderStrategy for GreedyEscape {
         }
         let away = unit(pos - nearest).unwrap_or(Vec2::X);
         let reach = scenario.evader_step();
-        let (d, normals, count) = slide(scenario, pos, away, reach);
-        if count == 0 {
-            return away; // open space: the common case, no second square root
+        // Open space, the common case: nothing blocks the escape.
+        if leaves_arena(scenario, pos, away * reach) == (false, false)
+            && obstacle_normal(scenario, pos, away * reach).is_none()
+        {
+            return away;
         }
+        let (d, normals, count) = slide(scenario, pos, away, reach);
         if d.length() > HEAD_ON {
             return d.normalize();
         }

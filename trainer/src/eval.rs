@@ -92,6 +92,9 @@ pub fn evaluate(
     threads: usize,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<EvalResult> {
+    if trials == 0 {
+        bail!("evaluation needs at least one trial");
+    }
     if let Policy::Actors(a) = policy {
         check_actors(scenario, a)?;
     }

@@ -50,6 +50,77 @@ impl Default for TrainConfig {
     }
 }
 
+impl TrainConfig {
+    /// Checks every setting, naming the first one that cannot work.
+    pub fn validate(&self) -> Result<()> {
+        let m = &self.maddpg;
+        let checks: [(bool, &str, &str); 14] = [
+            (self.envs >= 1, "envs", "must be at least 1"),
+            (self.env_steps >= 1, "env_steps", "must be at least 1"),
+            (self.update_every >= 1, "update_every", "must be at least 1"),
+            (
+                self.noise_start.is_finite() && self.noise_start >= 0.0,
+                "noise_start",
+                "must be zero or positive",
+            ),
+            (
+                self.noise_end.is_finite() && self.noise_end >= 0.0,
+                "noise_end",
+                "must be zero or positive",
+            ),
+            (
+                self.noise_decay > 0.0 && self.noise_decay <= 1.0,
+                "noise_decay",
+                "must be in (0, 1]",
+            ),
+            (
+                m.hidden >= 1 && m.hidden <= 1024,
+                "maddpg.hidden",
+                "must be between 1 and 1024",
+            ),
+            (
+                m.actor_lr.is_finite() && m.actor_lr > 0.0,
+                "maddpg.actor_lr",
+                "must be positive",
+            ),
+            (
+                m.critic_lr.is_finite() && m.critic_lr > 0.0,
+                "maddpg.critic_lr",
+                "must be positive",
+            ),
+            (
+                (0.0..=1.0).contains(&m.gamma),
+                "maddpg.gamma",
+                "must be in [0, 1]",
+            ),
+            (
+                m.tau > 0.0 && m.tau <= 1.0,
+                "maddpg.tau",
+                "must be in (0, 1]",
+            ),
+            (
+                m.batch >= 1 && m.replay >= m.batch,
+                "maddpg.batch",
+                "must be at least 1 and at most maddpg.replay",
+            ),
+            (
+                m.grad_clip.is_finite() && m.grad_clip > 0.0,
+                "maddpg.grad_clip",
+                "must be positive",
+            ),
+            (
+                m.action_reg.is_finite() && m.action_reg >= 0.0,
+                "maddpg.action_reg",
+                "must be zero or positive",
+            ),
+        ];
+        match checks.iter().find(|(ok, _, _)| !ok) {
+            Some((_, field, why)) => anyhow::bail!("invalid training setting `{field}`: {why}"),
+            None => Ok(()),
+        }
+    }
+}
+
 /// Throughput and losses over a stretch of training.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct Progress {
@@ -91,6 +162,7 @@ pub fn train(
     cfg: &TrainConfig,
     recorder: &mut dyn Recorder,
 ) -> Result<Maddpg> {
+    cfg.validate()?;
     let n = scenario.pursuers();
     let mut rng = Rng::new(cfg.seed);
     let mut env = VecEnv::new(
