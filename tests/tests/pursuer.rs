@@ -1,52 +1,29 @@
-//! A pursuer team as the firmware will fly it: an actor file written to disk,
-//! read back as bytes, parsed in place and driving every pursuer through whole
-//! games of the core, next to the host demo's greedy baseline.
+//! A pursuer team as the firmware will fly it: an actor file exported by the
+//! trainer, written to disk, read back as bytes, parsed in place and driving
+//! every pursuer through whole games of the core; and the host demo's greedy
+//! baseline against the core played directly.
 
 use corral_core::{
-    Activation, Actor, ActorMeta, EvaderKind, Game, LayerSpec, MAX_PURSUERS, ObservationLayout,
-    Rng, Scenario, ScenarioParams, ScenarioSummary, Vec2, encoded_len, write_actor,
+    Activation, Actor, EvaderKind, Game, MAX_PURSUERS, ObservationLayout, Rng, Scenario,
+    ScenarioParams, Vec2,
 };
 use corral_evolve::demo;
+use corral_trainer::export::actor_bytes;
+use corral_trainer::nn::Mlp;
 
+/// An untrained (random) actor written by the trainer's exporter.
 fn random_actor_file(sc: &Scenario, dir: &std::path::Path) -> std::path::PathBuf {
-    let layout = ObservationLayout::for_scenario(sc);
-    let sizes = [layout.len(), 32, 2];
-    let mut rng = Rng::new(17);
-    let params: Vec<(Vec<f32>, Vec<f32>)> = sizes
-        .windows(2)
-        .map(|w| {
-            (
-                (0..w[0] * w[1]).map(|_| rng.range(-0.5, 0.5)).collect(),
-                vec![0.0; w[1]],
-            )
-        })
-        .collect();
-    let specs: Vec<LayerSpec<'_>> = sizes
-        .windows(2)
-        .zip(&params)
-        .enumerate()
-        .map(|(k, (w, (weights, biases)))| LayerSpec {
-            inputs: w[0],
-            outputs: w[1],
-            activation: if k == 0 {
-                Activation::Relu
-            } else {
-                Activation::Tanh
-            },
-            weights,
-            biases,
-        })
-        .collect();
-    let meta = ActorMeta {
-        layout,
-        agent: None,
-        scenario: ScenarioSummary::of(sc),
-        run_id: 42,
-    };
-    let mut blob = vec![0u8; encoded_len(&specs)];
-    write_actor(&meta, &specs, &mut blob).unwrap();
+    let sizes = [ObservationLayout::for_scenario(sc).len(), 32, 2];
+    let mut net = Mlp::new(
+        &sizes,
+        &[Activation::Relu, Activation::Tanh],
+        &mut Rng::new(17),
+    );
+    for p in &mut net.params {
+        *p *= 20.0; // far from the near-zero init, so the pursuers really move
+    }
     let path = dir.join("actor.bin");
-    std::fs::write(&path, &blob).unwrap();
+    std::fs::write(&path, actor_bytes(&net, sc, None, 42).unwrap()).unwrap();
     path
 }
 
