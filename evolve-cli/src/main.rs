@@ -41,11 +41,11 @@ enum Command {
         #[arg(long, default_value_t = 1000)]
         episodes: usize,
     },
-    /// Train pursuers with MADDPG and the expert reward, export and evaluate them.
+    /// Train pursuers with MADDPG and a reward, export and evaluate them.
     Train {
         #[command(flatten)]
         scenario: ScenarioArgs,
-        /// Reward: only the built-in expert reward for now.
+        /// Reward: `expert` (built in) or a reward program file (.rhai).
         #[arg(long, default_value = "expert")]
         reward: String,
         /// Seed of the whole run.
@@ -67,6 +67,11 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Reward programs.
+    Reward {
+        #[command(subcommand)]
+        command: RewardCommand,
+    },
     /// Evaluate exported actors or the greedy baseline over many seeded trials.
     Eval {
         #[command(flatten)]
@@ -83,6 +88,21 @@ enum Command {
         /// Print the result as JSON.
         #[arg(long)]
         json: bool,
+    },
+}
+
+#[derive(Subcommand)]
+enum RewardCommand {
+    /// Run a reward program's contract checks on sampled states and print
+    /// each component's range; exits non-zero on failure.
+    Check {
+        /// The program (.rhai).
+        file: PathBuf,
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// Episodes to sample states from (greedy and random pursuers).
+        #[arg(long, default_value_t = 20)]
+        episodes: usize,
     },
 }
 
@@ -197,10 +217,7 @@ fn run() -> Result<()> {
             trials,
             json,
         } => {
-            anyhow::ensure!(
-                reward == "expert",
-                "unknown reward `{reward}`: only `expert` is built in"
-            );
+            let reward = run::RewardChoice::parse(&reward)?;
             let named = scenario.load()?;
             let mut cfg: TrainConfig = match &config {
                 Some(path) => toml::from_str(
@@ -220,7 +237,7 @@ fn run() -> Result<()> {
             let dir = out.unwrap_or_else(|| {
                 PathBuf::from(format!("runs/{}__maddpg__{seed}__{time}", named.name))
             });
-            let outcome = run::train_run(&named, &cfg, &dir, trials, json)?;
+            let outcome = run::train_run(&named, &reward, &cfg, &dir, trials, json)?;
             if json {
                 let v = serde_json::json!({
                     "run": outcome.dir, "actors": outcome.actors,
@@ -237,6 +254,40 @@ fn run() -> Result<()> {
                     println!("actor {}", a.display());
                 }
                 print_eval("trained actor", &outcome.eval, false)?;
+            }
+        }
+        Command::Reward {
+            command:
+                RewardCommand::Check {
+                    file,
+                    scenario,
+                    episodes,
+                },
+        } => {
+            use corral_trainer::program::{Limits, Program, check, sample_states};
+            let named = scenario.load()?;
+            let source = std::fs::read_to_string(&file)
+                .with_context(|| format!("reading reward program {}", file.display()))?;
+            let states = sample_states(&named.scenario, episodes, 0)?;
+            let result =
+                Program::compile(&source, Limits::default()).and_then(|p| check(&p, &states));
+            match result {
+                Ok(stats) => {
+                    println!(
+                        "{}: ok on {} sampled states of {}",
+                        file.display(),
+                        states.len(),
+                        named.name
+                    );
+                    println!(
+                        "{:<24} {:>12} {:>12} {:>12}",
+                        "component", "min", "mean", "max"
+                    );
+                    for (name, [lo, mean, hi]) in stats {
+                        println!("{name:<24} {lo:>12.4} {mean:>12.4} {hi:>12.4}");
+                    }
+                }
+                Err(e) => anyhow::bail!("{}: {e}", file.display()),
             }
         }
         Command::Eval {

@@ -5,7 +5,8 @@ use anyhow::{Context, Result};
 use corral_core::Actor;
 use corral_trainer::eval::{self, EvalResult, Policy};
 use corral_trainer::export::actor_bytes;
-use corral_trainer::reward::ExpertReward;
+use corral_trainer::program::{Limits, ProgramReward};
+use corral_trainer::reward::{ExpertReward, Reward};
 use corral_trainer::scenario_file::NamedScenario;
 use corral_trainer::sim::Episode;
 use corral_trainer::train::{Progress, Recorder, TrainConfig, train};
@@ -75,22 +76,62 @@ pub struct TrainOutcome {
     pub train_seconds: f64,
 }
 
-/// Trains with the expert reward, exports, evaluates; everything in `dir`.
+/// The reward a run trains with: the built-in expert or a program file.
+pub enum RewardChoice {
+    /// [`ExpertReward`].
+    Expert,
+    /// A reward program's path and source.
+    Program(PathBuf, String),
+}
+
+impl RewardChoice {
+    /// `expert`, or a path to a reward program.
+    pub fn parse(spec: &str) -> Result<Self> {
+        if spec == "expert" {
+            return Ok(Self::Expert);
+        }
+        let path = PathBuf::from(spec);
+        let source = std::fs::read_to_string(&path)
+            .with_context(|| format!("reading reward program {spec} (or use `expert`)"))?;
+        Ok(Self::Program(path, source))
+    }
+
+    fn build(&self, scenario: &NamedScenario) -> Result<Box<dyn Reward>> {
+        Ok(match self {
+            Self::Expert => Box::new(ExpertReward::default()),
+            Self::Program(path, source) => Box::new(
+                ProgramReward::new(source, &scenario.scenario, Limits::default())
+                    .map_err(|e| anyhow::anyhow!("reward program {}: {e}", path.display()))?,
+            ),
+        })
+    }
+}
+
+/// Trains with `reward`, exports, evaluates; everything in `dir`.
 pub fn train_run(
     scenario: &NamedScenario,
+    reward: &RewardChoice,
     cfg: &TrainConfig,
     dir: &Path,
     trials: usize,
     quiet: bool,
 ) -> Result<TrainOutcome> {
+    let mut reward_fn = reward.build(scenario)?;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let reward_name = match reward {
+        RewardChoice::Expert => "expert".to_string(),
+        RewardChoice::Program(path, source) => {
+            write_atomic(&dir.join("reward.rhai"), source.as_bytes())?;
+            path.display().to_string()
+        }
+    };
     let manifest = json!({
         "command": std::env::args().collect::<Vec<_>>(),
         "corral_version": env!("CARGO_PKG_VERSION"),
         "target": std::env::consts::ARCH,
         "scenario_name": scenario.name,
         "scenario_toml": scenario.source,
-        "reward": "expert",
+        "reward": reward_name,
         "train": cfg,
     });
     write_atomic(
@@ -112,11 +153,13 @@ pub fn train_run(
         progress: open("progress.jsonl")?,
         bar: pb,
     };
-    let mut reward = ExpertReward::default();
     let start = std::time::Instant::now();
-    let learner = train(&scenario.scenario, &mut reward, cfg, &mut records)?;
-    let train_seconds = start.elapsed().as_secs_f64();
+    let trained = train(&scenario.scenario, reward_fn.as_mut(), cfg, &mut records);
+    // Whatever happened, keep every record written so far.
     records.episodes.flush()?;
+    records.progress.flush()?;
+    let learner = trained?;
+    let train_seconds = start.elapsed().as_secs_f64();
     records.bar.finish_and_clear();
 
     let run_id = cfg.seed;

@@ -215,3 +215,57 @@ fn a_bad_scenario_file_names_its_field() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("capture_raduis"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn reward_check_prints_ranges_or_the_error() {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../knowledge/rewards/");
+    let ok = corral(&[
+        "reward",
+        "check",
+        &format!("{root}final_3v1.rhai"),
+        "--scenario",
+        "3v1",
+        "--episodes",
+        "4",
+    ]);
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    let text = String::from_utf8(ok.stdout).unwrap();
+    for component in ["distance", "surround", "capture", "time"] {
+        assert!(
+            text.lines().any(|l| l.starts_with(component)),
+            "{component} missing: {text}"
+        );
+    }
+    let dir = temp_dir("reward");
+    let bad = dir.join("bad.rhai");
+    std::fs::write(&bad, "fn reward(s) {\n  #{x: s.evader(3).x}\n}\n").unwrap();
+    let out = corral(&[
+        "reward",
+        "check",
+        bad.to_str().unwrap(),
+        "--scenario",
+        "3v1",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("line 2, column") && err.contains("evader index 3 is out of range"),
+        "{err}"
+    );
+    // Training refuses a broken program before it starts, naming it.
+    let run = dir.join("run");
+    let out = corral(&[
+        "train",
+        "--reward",
+        bad.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("bad.rhai"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -3,14 +3,17 @@
 //!
 //! One module per stage: `sim` (many games at once), `reward` (the reward
 //! interface and the expert reward), `nn` (small MLPs with explicit
-//! backward), `replay`, `maddpg` (the learner), `train` (the loop), `eval`
+//! backward), `program` (sandboxed reward programs) with `apollonius`,
+//! `replay`, `maddpg` (the learner), `train` (the loop), `eval`
 //! (trials on fixed seeds), `export` (actor files) and `scenario_file`
 //! (TOML scenarios and presets).
 
+pub mod apollonius;
 pub mod eval;
 pub mod export;
 pub mod maddpg;
 pub mod nn;
+pub mod program;
 pub mod replay;
 pub mod reward;
 pub mod scenario_file;

@@ -40,6 +40,8 @@ pub struct VecEnv {
     /// Current observations: env-major, then pursuer, then value.
     pub obs: Vec<f32>,
     values: Vec<f32>,
+    /// Seconds spent inside the reward so far.
+    pub reward_seconds: f64,
 }
 
 /// What one batched step produced, env-major.
@@ -76,6 +78,7 @@ impl VecEnv {
             episode_seeds: vec![0; envs],
             obs: vec![0.0; envs * n * layout.len()],
             values: vec![0.0; components * n],
+            reward_seconds: 0.0,
             scenario,
         };
         for k in 0..envs {
@@ -155,9 +158,10 @@ impl VecEnv {
                 actions: a,
             };
             self.values.fill(0.0);
-            reward
-                .evaluate(&input, &mut self.values)
-                .map_err(|e: RewardError| anyhow::anyhow!(e))?;
+            let t = std::time::Instant::now();
+            let scored = reward.evaluate(&input, &mut self.values);
+            self.reward_seconds += t.elapsed().as_secs_f64();
+            scored.map_err(|e: RewardError| anyhow::anyhow!(e))?;
             let mut totals = [0.0f32; MAX_PURSUERS];
             for ci in 0..c {
                 let row = &self.values[ci * n..(ci + 1) * n];

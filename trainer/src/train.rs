@@ -138,6 +138,8 @@ pub struct Progress {
     pub updates_per_s: f64,
     /// Success rate of the episodes finished since the last report.
     pub success_rate: f64,
+    /// Fraction of the wall time so far spent computing rewards.
+    pub reward_share: f64,
 }
 
 /// Receives what training produces.
@@ -242,6 +244,7 @@ pub fn train(
                 env_steps_per_s: steps as f64 / (secs - update_time).max(1e-9),
                 updates_per_s: updates as f64 / update_time.max(1e-9),
                 success_rate: done_ok as f64 / done_eps.max(1) as f64,
+                reward_share: env.reward_seconds / secs.max(1e-9),
             })?;
             (loss_sum, loss_count, done_eps, done_ok) = (Losses::default(), 0, 0, 0);
         }
