@@ -16,7 +16,7 @@ fn nearest_free_before(s, i) {
     let best_d = 1e9;
     for j in 0..s.n_evaders {
         if !s.captured(j) || s.captured_now(j) {
-            let d = dist(s.prev_pursuer(i), s.prev_evader(j));
+            let d = s.prev_distance(i, j);
             if d < best_d {
                 best_d = d;
                 best = j;
@@ -37,14 +37,13 @@ fn reward(s) {
             surround.push(0.0);
             continue;
         }
-        let before = dist(s.prev_pursuer(i), s.prev_evader(j));
-        let after = dist(s.pursuer(i), s.evader(j));
-        distance.push(5.0 * (before - after));
+        distance.push(5.0 * s.closing(i, j));
         // Angular gap to the nearest teammate around evader j, in [0, 1].
+        let mine = s.angle_around(j, i);
         let gap = 1.0;
         for k in 0..n {
             if k != i {
-                let d = abs(wrap_angle(angle_around(s, j, i) - angle_around(s, j, k))) / PI();
+                let d = abs(wrap_angle(mine - s.angle_around(j, k))) / PI();
                 if d < gap { gap = d; }
             }
         }
