@@ -508,7 +508,22 @@ fn number(v: &Dynamic) -> Option<f64> {
 impl Program {
     /// Compiles `source`, checking that it defines `fn reward(s)`.
     pub fn compile(source: &str, limits: Limits) -> Result<Self, ProgramError> {
-        let mut engine = Engine::new();
+        // Only the packages a reward needs: arithmetic, logic, maths, ranges,
+        // arrays, maps and strings (for error-free string building).
+        let mut engine = Engine::new_raw();
+        {
+            use rhai::packages::{
+                ArithmeticPackage, BasicArrayPackage, BasicIteratorPackage, BasicMapPackage,
+                BasicMathPackage, BasicStringPackage, LogicPackage, Package,
+            };
+            engine.register_global_module(ArithmeticPackage::new().as_shared_module());
+            engine.register_global_module(LogicPackage::new().as_shared_module());
+            engine.register_global_module(BasicMathPackage::new().as_shared_module());
+            engine.register_global_module(BasicArrayPackage::new().as_shared_module());
+            engine.register_global_module(BasicMapPackage::new().as_shared_module());
+            engine.register_global_module(BasicIteratorPackage::new().as_shared_module());
+            engine.register_global_module(BasicStringPackage::new().as_shared_module());
+        }
         engine.set_max_operations(limits.operations);
         engine.set_max_call_levels(limits.call_depth);
         engine.set_max_expr_depths(limits.expr_depth, limits.expr_depth);
