@@ -48,9 +48,9 @@ enum Command {
         /// Reward: `expert` (built in) or a reward program file (.rhai).
         #[arg(long, default_value = "expert")]
         reward: String,
-        /// Seed of the whole run.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
+        /// Seed of the whole run (default: the config's, else 0).
+        #[arg(long)]
+        seed: Option<u64>,
         /// Transitions to train for (default: the config's).
         #[arg(long)]
         env_steps: Option<u64>,
@@ -227,7 +227,10 @@ fn run() -> Result<()> {
                 .with_context(|| format!("reading training config {}", path.display()))?,
                 None => TrainConfig::default(),
             };
-            cfg.seed = seed;
+            if let Some(seed) = seed {
+                cfg.seed = seed;
+            }
+            let seed = cfg.seed;
             if let Some(s) = env_steps {
                 cfg.env_steps = s;
             }

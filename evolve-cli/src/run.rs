@@ -117,6 +117,12 @@ pub fn train_run(
     quiet: bool,
 ) -> Result<TrainOutcome> {
     let mut reward_fn = reward.build(scenario)?;
+    anyhow::ensure!(trials >= 1, "evaluation needs at least one trial");
+    anyhow::ensure!(
+        !dir.join("manifest.json").exists(),
+        "{} already holds a run: choose another --out",
+        dir.display()
+    );
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let reward_name = match reward {
         RewardChoice::Expert => "expert".to_string(),
@@ -155,10 +161,11 @@ pub fn train_run(
     };
     let start = std::time::Instant::now();
     let trained = train(&scenario.scenario, reward_fn.as_mut(), cfg, &mut records);
-    // Whatever happened, keep every record written so far.
-    records.episodes.flush()?;
-    records.progress.flush()?;
+    // Whatever happened, keep every record written so far; a training error
+    // is reported before a flush error.
+    let flushed = records.episodes.flush().and(records.progress.flush());
     let learner = trained?;
+    flushed?;
     let train_seconds = start.elapsed().as_secs_f64();
     records.bar.finish_and_clear();
 

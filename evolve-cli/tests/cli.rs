@@ -99,6 +99,17 @@ fn train_then_eval_the_exported_actor() {
     let first: serde_json::Value = serde_json::from_str(episodes.lines().next().unwrap()).unwrap();
     assert_eq!(first["returns"].as_array().unwrap().len(), 3);
 
+    // A second run into the same directory is refused, not mixed in.
+    let again = corral(&[
+        "train",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(!again.status.success());
+    assert!(String::from_utf8_lossy(&again.stderr).contains("already holds a run"));
+
     // The same actor evaluated on its own gives the same figures.
     let actor = run.join("actor.crla");
     let eval = corral(&[

@@ -44,6 +44,10 @@ pub fn intersection_area(disks: &[Disk]) -> f64 {
         if di.radius <= 0.0 {
             return 0.0;
         }
+        // Identical disks share one boundary: count it once.
+        if disks[..i].contains(di) {
+            continue;
+        }
         // Angles on circle i where it crosses another circle.
         let mut cuts = vec![0.0, TAU];
         for (j, dj) in disks.iter().enumerate() {
@@ -104,6 +108,10 @@ mod tests {
         // A disk inside another: the smaller one.
         assert!(
             (intersection_area(&[disk(0.0, 0.0, 2.0), disk(0.5, 0.0, 1.0)]) - PI).abs() < 1e-12
+        );
+        // The same disk twice (two pursuers in one place): counted once.
+        assert!(
+            (intersection_area(&[disk(0.2, 0.1, 1.0), disk(0.2, 0.1, 1.0)]) - PI).abs() < 1e-12
         );
         // Disjoint disks: nothing.
         assert_eq!(

@@ -42,9 +42,20 @@ fn check_actors(scenario: &Scenario, actors: &[Actor<'_>]) -> Result<()> {
             actors.len()
         );
     }
-    for a in actors {
+    for (i, a) in actors.iter().enumerate() {
         a.check_scenario(scenario)
             .context("the actor does not fit the scenario")?;
+        match (actors.len(), a.meta().agent) {
+            (1, Some(k)) if scenario.pursuers() > 1 => bail!(
+                "the actor was trained for pursuer {k} alone: give one actor per pursuer, in order"
+            ),
+            (n, Some(k)) if n > 1 && usize::from(k) != i => {
+                bail!(
+                    "actor {i} in the list was trained for pursuer {k}: give them in pursuer order"
+                )
+            }
+            _ => {}
+        }
     }
     Ok(())
 }

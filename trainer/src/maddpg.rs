@@ -59,7 +59,7 @@ impl Default for MaddpgConfig {
 pub struct Losses {
     /// Mean squared TD error.
     pub critic: f32,
-    /// Minus the mean Q of the actors' actions (plus the action penalty).
+    /// Minus the mean Q of the actors' actions.
     pub actor: f32,
 }
 

@@ -6,9 +6,10 @@
 //! The sandbox: no file, network, module import or `eval`; `print` and
 //! `debug` go nowhere; limits on operations, call depth, expression depth,
 //! string, array and map sizes and wall time per call; results that are NaN,
-//! infinite or larger than [`MAX_MAGNITUDE`] are errors. Every error names
-//! the line and column and says what went wrong, fit to be fed back to the
-//! designer verbatim.
+//! infinite or larger than [`MAX_MAGNITUDE`] are errors. Every error says
+//! what went wrong, fit to be fed back to the designer verbatim: compile and
+//! runtime errors name the line and column, errors in the returned map name
+//! the component.
 //!
 //! What a program sees, `s` (after the step; "prev" is one step before):
 //!
@@ -80,7 +81,9 @@ impl Default for Limits {
             string_len: 4096,
             array_len: 4096,
             map_len: 64,
-            wall_time: Duration::from_millis(20),
+            // Generous: the operation limit bounds the work; this only
+            // catches slow native calls, and must not trip on a busy machine.
+            wall_time: Duration::from_millis(100),
         }
     }
 }
