@@ -24,7 +24,7 @@
 //! | `s.evader(j)`, `s.prev_evader(j)` | evader position |
 //! | `s.pursuer_velocity(i)`, `s.evader_velocity(j)` | last displacement / dt |
 //! | `s.pursuer_heading(i)`, `s.evader_heading(j)` | angle of the last displacement (radians) |
-//! | `s.action(i)` | pursuer `i`'s command (unit disk) |
+//! | `s.action(i)` | pursuer `i`'s command as given (components in [-1, 1]; the game limits it to the unit disk) |
 //! | `s.captured(j)`, `s.captured_now(j)` | evader captured at all / during this step |
 //! | `s.hit_wall(i)`, `s.hit_obstacle(i)`, `s.teammate_contact(i)` | pursuer contacts this step |
 //! | `s.obstacle_distance(i)` | distance from pursuer `i` to the nearest obstacle (1e9 without) |
