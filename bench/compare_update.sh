@@ -10,6 +10,7 @@ target/peer-venv/bin/python -c 'import torch' 2>/dev/null || target/peer-venv/bi
 mkdir -p target/bench
 taskset -c "$core" target/peer-venv/bin/python bench/peers/maddpg_torch.py | tee target/bench/torch.jsonl
 taskset -c "$core" cargo bench -p corral-trainer --bench update
+taskset -c "$core" cargo bench -p corral-trainer --bench gemm_choice -- peak_512
 python3 - <<'PY' | tee target/bench/update.md
 import json, pathlib
 crit = pathlib.Path("target/criterion")
@@ -26,7 +27,7 @@ def mlp_macs(sizes):
 n, obs, h = 3, 12, 64
 critic = mlp_macs([n * (obs + 2), h, h, 1])
 actor = mlp_macs([obs, h, h, 2])
-peak_s = min(median_s("sgemm_peak_gemm_512"), median_s("sgemm_peak_matrixmultiply_512"))
+peak_s = min(median_s("gemm_choice/gemm_peak_512"), median_s("gemm_choice/matrixmultiply_peak_512"))
 peak = 2 * 512**3 / peak_s
 print(f"single-core SGEMM peak (best of gemm and matrixmultiply, 512^3): {peak / 1e9:.1f} GFLOP/s")
 print()

@@ -193,37 +193,28 @@ fn eval_the_greedy_baseline_as_json() {
 fn a_bad_scenario_file_names_its_field() {
     let dir = temp_dir("scenario");
     let file = dir.join("bad.toml");
-    std::fs::write(
-        &file,
-        "pursuers = 3\nevaders = 1\nevader = \"greedy\"\ncapture_radius = -1.0\n",
-    )
-    .unwrap();
-    let out = corral(&[
-        "eval",
-        "--baseline",
-        "greedy",
-        "--scenario",
-        file.to_str().unwrap(),
-        "--trials",
-        "5",
-    ]);
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("`capture_radius`"));
-    std::fs::write(
-        &file,
-        "pursuers = 3\nevaders = 1\nevader = \"greedy\"\ncapture_raduis = 0.1\n",
-    )
-    .unwrap();
-    let out = corral(&[
-        "eval",
-        "--baseline",
-        "greedy",
-        "--scenario",
-        file.to_str().unwrap(),
-        "--trials",
-        "5",
-    ]);
-    assert!(String::from_utf8_lossy(&out.stderr).contains("capture_raduis"));
+    let base = "pursuers = 3\nevaders = 1\nevader = \"greedy\"\n";
+    for (line, named) in [
+        ("capture_radius = -1.0", "`capture_radius`"),
+        ("capture_raduis = 0.1", "capture_raduis"),
+    ] {
+        std::fs::write(&file, format!("{base}{line}\n")).unwrap();
+        let path = file.to_str().unwrap();
+        let out = corral(&[
+            "eval",
+            "--baseline",
+            "greedy",
+            "--scenario",
+            path,
+            "--trials",
+            "5",
+        ]);
+        assert!(!out.status.success());
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains(named),
+            "{line}"
+        );
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -1,11 +1,13 @@
 //! Which matrix-multiply crate: `matrixmultiply` against `gemm` (with its
-//! AVX-512 kernels) on the products one MADDPG update makes, single-threaded.
+//! AVX-512 kernels) on the products one MADDPG update makes, single-threaded;
+//! and both at 512^3, where the better is the machine's single-core SGEMM peak.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 
 /// (name, m, k, n, A row stride, A column stride): C (m x n) = A (m x k) B (k x n).
-const SHAPES: [(&str, usize, usize, usize, usize, usize); 4] = [
+const SHAPES: [(&str, usize, usize, usize, usize, usize); 5] = [
+    ("peak_512", 512, 512, 512, 512, 1),
     ("critic_in_1024x42x64", 1024, 42, 64, 42, 1),
     ("hidden_1024x64x64", 1024, 64, 64, 64, 1),
     ("grad_w_64x1024x64_transposed", 64, 1024, 64, 1, 64),

@@ -1,7 +1,5 @@
 //! MADDPG update rounds per second (3 agents, observation 12, 2x64 actors
-//! and critics, the shapes of `bench/peers/maddpg_torch.py`) and the
-//! machine's single-core SGEMM peak (the better of `gemm` and
-//! `matrixmultiply` on one thread at 512^3).
+//! and critics, the shapes of `bench/peers/maddpg_torch.py`).
 
 use corral_core::Rng;
 use corral_trainer::maddpg::{Maddpg, MaddpgConfig};
@@ -48,60 +46,5 @@ fn update_rounds(c: &mut Criterion) {
     group.finish();
 }
 
-fn sgemm_peak(c: &mut Criterion) {
-    let n = 512;
-    let a = vec![0.5f32; n * n];
-    let b = vec![0.25f32; n * n];
-    let mut out = vec![0.0f32; n * n];
-    c.bench_function("sgemm_peak/matrixmultiply_512", |bench| {
-        bench.iter(|| {
-            // SAFETY: all three buffers hold n * n values with row stride n.
-            unsafe {
-                matrixmultiply::sgemm(
-                    n,
-                    n,
-                    n,
-                    1.0,
-                    a.as_ptr(),
-                    n as isize,
-                    1,
-                    b.as_ptr(),
-                    n as isize,
-                    1,
-                    0.0,
-                    out.as_mut_ptr(),
-                    n as isize,
-                    1,
-                );
-            }
-            black_box(&out);
-        });
-    });
-    c.bench_function("sgemm_peak/gemm_512", |bench| {
-        bench.iter(|| {
-            // SAFETY: all three buffers hold n * n values with row stride n.
-            unsafe {
-                matrixmultiply::sgemm(
-                    n,
-                    n,
-                    n,
-                    1.0,
-                    a.as_ptr(),
-                    n as isize,
-                    1,
-                    b.as_ptr(),
-                    n as isize,
-                    1,
-                    0.0,
-                    out.as_mut_ptr(),
-                    n as isize,
-                    1,
-                );
-            }
-            black_box(&out);
-        });
-    });
-}
-
-criterion_group!(benches, update_rounds, sgemm_peak);
+criterion_group!(benches, update_rounds);
 criterion_main!(benches);

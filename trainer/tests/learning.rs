@@ -10,8 +10,10 @@ use corral_trainer::export::actor_bytes;
 use corral_trainer::nn::{Adam, Mlp, Tape, clip_grad_norm, soft_update};
 use corral_trainer::replay::{Replay, Transitions};
 use corral_trainer::reward::{ExpertReward, Reward, RewardInput};
-use corral_trainer::sim::Episode;
-use corral_trainer::train::{Progress, Recorder, TrainConfig, train};
+use corral_trainer::train::{TrainConfig, train};
+
+mod common;
+use common::Collect;
 
 fn loss(net: &Mlp, x: &[f32], batch: usize, w: &[f32]) -> f64 {
     let mut tape = Tape::default();
@@ -245,34 +247,8 @@ fn expert_reward_pays_for_closing_and_capturing() {
     assert_eq!(&v[2..4], &[2.0, 2.0]);
 }
 
-#[derive(Default)]
-struct Collect {
-    episodes: Vec<Episode>,
-    progress: Vec<Progress>,
-}
-
-impl Recorder for Collect {
-    fn episode(&mut self, _: u64, e: &Episode) -> anyhow::Result<()> {
-        self.episodes.push(e.clone());
-        Ok(())
-    }
-    fn progress(&mut self, p: &Progress) -> anyhow::Result<()> {
-        self.progress.push(*p);
-        Ok(())
-    }
-}
-
 fn small_config(seed: u64) -> TrainConfig {
-    let mut cfg = TrainConfig {
-        seed,
-        env_steps: 20_000,
-        warmup: 2_000,
-        envs: 16,
-        ..TrainConfig::default()
-    };
-    cfg.maddpg.batch = 64;
-    cfg.maddpg.hidden = 16;
-    cfg
+    common::small_config(seed, 20_000)
 }
 
 #[test]

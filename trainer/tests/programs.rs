@@ -5,9 +5,11 @@
 use corral_core::{EvaderKind, Evaders, Rng, Scenario, ScenarioParams, State, Vec2};
 use corral_trainer::program::{Limits, Program, ProgramReward, ProgramState, check, sample_states};
 use corral_trainer::reward::RewardInput;
-use corral_trainer::sim::Episode;
-use corral_trainer::train::{Progress, Recorder, TrainConfig, train};
+use corral_trainer::train::train;
 use std::time::{Duration, Instant};
+
+mod common;
+use common::{Collect, small_config};
 
 fn example(name: &str) -> String {
     std::fs::read_to_string(format!(
@@ -176,32 +178,6 @@ fn hostile_programs_end_in_bounded_time_with_clear_errors() {
     assert!(err.contains("wall time"), "{err}");
 }
 
-#[derive(Default)]
-struct Collect(Vec<Episode>);
-
-impl Recorder for Collect {
-    fn episode(&mut self, _: u64, e: &Episode) -> anyhow::Result<()> {
-        self.0.push(e.clone());
-        Ok(())
-    }
-    fn progress(&mut self, _: &Progress) -> anyhow::Result<()> {
-        Ok(())
-    }
-}
-
-fn small(seed: u64) -> TrainConfig {
-    let mut cfg = TrainConfig {
-        seed,
-        env_steps: 8_000,
-        warmup: 1_000,
-        envs: 8,
-        ..TrainConfig::default()
-    };
-    cfg.maddpg.batch = 32;
-    cfg.maddpg.hidden = 16;
-    cfg
-}
-
 #[test]
 fn training_survives_a_program_that_fails_midway() {
     // Fast pursuers, a static evader and a wide capture radius: some episodes
@@ -217,7 +193,7 @@ fn training_survives_a_program_that_fails_midway() {
     let src = "fn reward(s) { if s.step == 45 { loop { } } #{d: 5.0 * (dist(s.prev_pursuer(0), s.prev_evader(0)) - dist(s.pursuer(0), s.evader(0))), c: 10.0 * s.captures_now} }";
     let mut reward = ProgramReward::new(src, &sc, Limits::default()).unwrap();
     let mut rec = Collect::default();
-    let err = train(&sc, &mut reward, &small(1), &mut rec)
+    let err = train(&sc, &mut reward, &small_config(1, 8_000), &mut rec)
         .err()
         .expect("the program fails");
     assert!(
@@ -225,7 +201,7 @@ fn training_survives_a_program_that_fails_midway() {
         "{err:#}"
     );
     assert!(
-        !rec.0.is_empty(),
+        !rec.episodes.is_empty(),
         "episodes finished before the failure are kept"
     );
 }
@@ -236,8 +212,8 @@ fn the_examples_train() {
         let sc = scenario(n, m);
         let mut reward = ProgramReward::new(&example(name), &sc, Limits::default()).unwrap();
         let mut rec = Collect::default();
-        train(&sc, &mut reward, &small(2), &mut rec).unwrap();
-        assert!(!rec.0.is_empty());
-        assert_eq!(rec.0[0].components.len(), 4, "{name}");
+        train(&sc, &mut reward, &small_config(2, 8_000), &mut rec).unwrap();
+        assert!(!rec.episodes.is_empty());
+        assert_eq!(rec.episodes[0].components.len(), 4, "{name}");
     }
 }

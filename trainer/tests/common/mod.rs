@@ -1,0 +1,38 @@
+//! Pieces shared by the trainer's test files.
+
+use corral_trainer::sim::Episode;
+use corral_trainer::train::{Progress, Recorder, TrainConfig};
+
+/// Keeps everything training reports.
+#[derive(Default)]
+pub struct Collect {
+    /// Finished episodes.
+    pub episodes: Vec<Episode>,
+    /// Progress reports.
+    pub progress: Vec<Progress>,
+}
+
+impl Recorder for Collect {
+    fn episode(&mut self, _: u64, e: &Episode) -> anyhow::Result<()> {
+        self.episodes.push(e.clone());
+        Ok(())
+    }
+    fn progress(&mut self, p: &Progress) -> anyhow::Result<()> {
+        self.progress.push(*p);
+        Ok(())
+    }
+}
+
+/// A training run small enough for a test.
+pub fn small_config(seed: u64, env_steps: u64) -> TrainConfig {
+    let mut cfg = TrainConfig {
+        seed,
+        env_steps,
+        warmup: 1_000,
+        envs: 8,
+        ..TrainConfig::default()
+    };
+    cfg.maddpg.batch = 32;
+    cfg.maddpg.hidden = 16;
+    cfg
+}
