@@ -134,6 +134,7 @@ pub fn train_run(
     let manifest = json!({
         "command": std::env::args().collect::<Vec<_>>(),
         "corral_version": env!("CARGO_PKG_VERSION"),
+        "rustc": env!("CORRAL_RUSTC_VERSION"),
         "target": std::env::consts::ARCH,
         "scenario_name": scenario.name,
         "scenario_toml": scenario.source,

@@ -88,6 +88,7 @@ fn train_then_eval_the_exported_actor() {
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest["train"]["seed"], 3);
+    assert!(manifest["rustc"].as_str().unwrap().starts_with("rustc "));
     assert_eq!(manifest["train"]["env_steps"], 6000);
     assert!(
         manifest["scenario_toml"]
