@@ -17,22 +17,14 @@
 // - time (team, -0.1 per step): finish sooner.
 
 fn reward(s) {
-    let n = s.n_pursuers;
-    let distance = [];
-    let theta = [];
-    for i in 0..n {
-        distance.push(5.0 * s.closing(i, 0));
-        theta.push(s.angle_around(0, i));
-    }
-    let target = cos(2.0 * PI() / 3.0);
+    let target = -0.5; // cos(2 pi / 3)
     let lambda = 0.0;
-    for i in 0..n {
-        for j in (i + 1)..n {
-            lambda += abs(cos(abs(theta[i] - theta[j])) - target);
-        }
+    // |theta_i - theta_j| for every pair i < j.
+    for gap in s.pair_gaps(0) {
+        lambda += abs(cos(gap) - target);
     }
     #{
-        distance: distance,
+        distance: 5.0 * s.closings(0),
         surround: 20.0 * exp(-2.0 * lambda),
         capture: 250.0 * s.captures_now,
         time: -0.1,

@@ -30,8 +30,11 @@
 //! | `s.obstacle_distance(i)` | distance from pursuer `i` to the nearest obstacle (1e9 without) |
 //! | `s.distance(i, j)`, `s.prev_distance(i, j)` | pursuer `i` to evader `j`, now and one step before |
 //! | `s.closing(i, j)` | `prev_distance - distance`: how much pursuer `i` closed on evader `j` |
+//! | `s.closings(j)`, `s.angles_around(j)` | arrays over all pursuers of `closing(i, j)` and `angle_around(j, i)` |
+//! | `s.pair_gaps(j)` | `abs(angle_around(j, a) - angle_around(j, b))` for every pursuer pair `a < b`, in order |
 //!
-//! Helpers: `vec(x, y)`, `+ - *` on vectors, `length(v)`, `dot(a, b)`,
+//! Helpers: `vec(x, y)`, `+ - *` on vectors, `number * array` (elementwise),
+//! `length(v)`, `dot(a, b)`,
 //! `dist(a, b)`, `bearing(from, to)`, `wrap_angle(a)` (to `(-pi, pi]`),
 //! `s.angle_around(j, i)` (bearing from evader `j` to pursuer `i`, eq. 10's
 //! angle), `s.apollonius_area(j)` (area of evader `j`'s dominance region,
@@ -332,6 +335,24 @@ fn register_api(engine: &mut Engine) {
         }
     });
     engine.register_fn("to_string", |v: &mut V2| format!("vec({}, {})", v.x, v.y));
+    // Arrays of numbers times a number, elementwise (per-pursuer weights).
+    fn scale(a: rhai::Array, k: FLOAT) -> Res<rhai::Array> {
+        a.into_iter()
+            .map(|v| {
+                number(&v)
+                    .map(|x| Dynamic::from_float(x * k))
+                    .ok_or_else(|| {
+                        format!(
+                            "only arrays of numbers can be scaled, not one holding a {}",
+                            v.type_name()
+                        )
+                        .into()
+                    })
+            })
+            .collect()
+    }
+    engine.register_fn("*", scale);
+    engine.register_fn("*", |k: FLOAT, a: rhai::Array| scale(a, k));
 
     engine.register_type_with_name::<ProgramState>("State");
     engine.register_get("n_pursuers", |s: &mut ProgramState| s.n as INT);
@@ -475,6 +496,45 @@ fn register_api(engine: &mut Engine) {
             Ok(s.angle_around(j, i))
         },
     );
+    // Whole-team forms: one call instead of one per pursuer (calls into the
+    // host are the dearest thing a script does).
+    engine.register_fn(
+        "angles_around",
+        |s: &mut ProgramState, j: INT| -> Res<rhai::Array> {
+            let j = s.evader_index(j)?;
+            Ok((0..s.n)
+                .map(|i| Dynamic::from_float(s.angle_around(j, i)))
+                .collect())
+        },
+    );
+    engine.register_fn(
+        "pair_gaps",
+        |s: &mut ProgramState, j: INT| -> Res<rhai::Array> {
+            let j = s.evader_index(j)?;
+            let theta: Vec<FLOAT> = (0..s.n).map(|i| s.angle_around(j, i)).collect();
+            let mut out = rhai::Array::with_capacity(s.n * s.n.saturating_sub(1) / 2);
+            for a in 0..s.n {
+                for b in a + 1..s.n {
+                    out.push(Dynamic::from_float((theta[a] - theta[b]).abs()));
+                }
+            }
+            Ok(out)
+        },
+    );
+    engine.register_fn(
+        "closings",
+        |s: &mut ProgramState, j: INT| -> Res<rhai::Array> {
+            let j = s.evader_index(j)?;
+            let e = (s.prev_evaders[j], s.evaders[j]);
+            Ok((0..s.n)
+                .map(|i| {
+                    let before = (s.prev_pursuers[i].x - e.0.x).hypot(s.prev_pursuers[i].y - e.0.y);
+                    let after = (s.pursuers[i].x - e.1.x).hypot(s.pursuers[i].y - e.1.y);
+                    Dynamic::from_float(before - after)
+                })
+                .collect())
+        },
+    );
     engine.register_fn(
         "apollonius_area",
         |s: &mut ProgramState, j: INT| -> Res<FLOAT> {
@@ -570,8 +630,8 @@ impl Program {
         })
     }
 
-    /// Runs `reward(s)` on one state and checks the result's shape and values.
-    pub fn call(&self, state: &ProgramState) -> Result<Components, ProgramError> {
+    /// Runs `reward(s)` and returns its map, checked to be a non-empty map.
+    fn run(&self, state: &ProgramState) -> Result<rhai::Map, ProgramError> {
         let start = self.epoch.elapsed() + self.limits.wall_time;
         self.deadline
             .store(start.as_nanos() as u64, Ordering::Relaxed);
@@ -588,63 +648,104 @@ impl Program {
                 (state.clone(),),
             )
             .map_err(|e| runtime_error(&e))?;
-        let n = state.n;
-        let Some(map) = out.clone().try_cast::<rhai::Map>() else {
-            return Err(ProgramError::plain(format!(
-                "`reward` must return a map of component names to numbers or arrays, it returned a {}",
-                out.type_name()
-            )));
-        };
+        let type_name = out.type_name();
+        let map = out.try_cast::<rhai::Map>().ok_or_else(|| {
+            ProgramError::plain(format!(
+                "`reward` must return a map of component names to numbers or arrays, it returned a {type_name}"
+            ))
+        })?;
         if map.is_empty() {
             return Err(ProgramError::plain(
                 "`reward` returned an empty map: name at least one component",
             ));
         }
-        let mut names = Vec::with_capacity(map.len());
-        let mut values = Vec::with_capacity(map.len() * n);
-        for (name, v) in &map {
-            let check = |x: f64| -> Result<f64, ProgramError> {
-                if !x.is_finite() {
-                    return Err(ProgramError::plain(format!(
-                        "component `{name}` is {x}, not a finite number"
-                    )));
-                }
-                if x.abs() > MAX_MAGNITUDE {
-                    return Err(ProgramError::plain(format!(
-                        "component `{name}` is {x}, beyond the limit of {MAX_MAGNITUDE:e}"
-                    )));
-                }
-                Ok(x)
-            };
-            if let Some(x) = number(v) {
-                let x = check(x)?;
-                values.extend(std::iter::repeat_n(x, n));
-            } else if let Some(arr) = v.read_lock::<rhai::Array>() {
-                if arr.len() != n {
-                    return Err(ProgramError::plain(format!(
-                        "component `{name}` has {} values, one per pursuer ({n}) expected",
-                        arr.len()
-                    )));
-                }
-                for (i, item) in arr.iter().enumerate() {
-                    let x = number(item).ok_or_else(|| {
-                        ProgramError::plain(format!(
-                            "component `{name}`[{i}] is a {}, not a number",
-                            item.type_name()
-                        ))
-                    })?;
-                    values.push(check(x)?);
-                }
-            } else {
-                return Err(ProgramError::plain(format!(
-                    "component `{name}` is a {}, expected a number or an array of {n} numbers",
-                    v.type_name()
-                )));
-            }
-            names.push(name.to_string());
-        }
-        Ok(Components { names, values })
+        Ok(map)
     }
+
+    /// Runs `reward(s)` on one state and checks the result's shape and values.
+    pub fn call(&self, state: &ProgramState) -> Result<Components, ProgramError> {
+        let map = self.run(state)?;
+        let mut values = Vec::with_capacity(map.len() * state.n);
+        for (name, v) in &map {
+            push_component(name, v, state.n, &mut values)?;
+        }
+        Ok(Components {
+            names: map.keys().map(|k| k.to_string()).collect(),
+            values,
+        })
+    }
+
+    /// [`Program::call`] for training: the component names must be `names`,
+    /// and the values go to `values` (`values[c * n + i]`) without allocating.
+    pub fn call_into(
+        &self,
+        state: &ProgramState,
+        names: &[String],
+        values: &mut Vec<f64>,
+    ) -> Result<(), ProgramError> {
+        let map = self.run(state)?;
+        if map.len() != names.len() || map.keys().zip(names).any(|(k, n)| k.as_str() != n) {
+            let got: Vec<&str> = map.keys().map(|k| k.as_str()).collect();
+            return Err(ProgramError::plain(format!(
+                "`reward` returned components {got:?} after {names:?}: return the same names at every step"
+            )));
+        }
+        values.clear();
+        for (name, v) in &map {
+            push_component(name, v, state.n, values)?;
+        }
+        Ok(())
+    }
+}
+
+/// Appends component `name`'s value for each of `n` pursuers, or says why it
+/// is not a finite number or an array of `n` of them.
+fn push_component(
+    name: &str,
+    v: &Dynamic,
+    n: usize,
+    values: &mut Vec<f64>,
+) -> Result<(), ProgramError> {
+    let check = |x: f64| -> Result<f64, ProgramError> {
+        if !x.is_finite() {
+            return Err(ProgramError::plain(format!(
+                "component `{name}` is {x}, not a finite number"
+            )));
+        }
+        if x.abs() > MAX_MAGNITUDE {
+            return Err(ProgramError::plain(format!(
+                "component `{name}` is {x}, beyond the limit of {MAX_MAGNITUDE:e}"
+            )));
+        }
+        Ok(x)
+    };
+    if let Some(x) = number(v) {
+        let x = check(x)?;
+        values.extend(std::iter::repeat_n(x, n));
+        return Ok(());
+    }
+    let Some(arr) = v.read_lock::<rhai::Array>() else {
+        return Err(ProgramError::plain(format!(
+            "component `{name}` is a {}, expected a number or an array of {n} numbers",
+            v.type_name()
+        )));
+    };
+    if arr.len() != n {
+        return Err(ProgramError::plain(format!(
+            "component `{name}` has {} values, one per pursuer ({n}) expected",
+            arr.len()
+        )));
+    }
+    for (i, item) in arr.iter().enumerate() {
+        let x = number(item).ok_or_else(|| {
+            ProgramError::plain(format!(
+                "component `{name}`[{i}] is a {}, not a number",
+                item.type_name()
+            ))
+        })?;
+        values.push(check(x)?);
+    }
+    Ok(())
 }
 
 /// States to check a program on: whole episodes of `scenario` flown by
@@ -733,6 +834,7 @@ pub fn check(
 pub struct ProgramReward {
     program: Program,
     names: Vec<String>,
+    scratch: Vec<f64>,
 }
 
 impl ProgramReward {
@@ -745,7 +847,11 @@ impl ProgramReward {
             .first()
             .ok_or_else(|| ProgramError::plain("the scenario gave no state"))?;
         let names = program.call(first)?.names;
-        Ok(Self { program, names })
+        Ok(Self {
+            program,
+            names,
+            scratch: Vec::new(),
+        })
     }
 }
 
@@ -755,17 +861,10 @@ impl Reward for ProgramReward {
     }
 
     fn evaluate(&mut self, input: &RewardInput<'_>, values: &mut [f32]) -> Result<(), RewardError> {
-        let c = self
-            .program
-            .call(&ProgramState::of(input))
+        self.program
+            .call_into(&ProgramState::of(input), &self.names, &mut self.scratch)
             .map_err(|e| RewardError(e.to_string()))?;
-        if c.names != self.names {
-            return Err(RewardError(format!(
-                "`reward` returned components {:?} after {:?}: return the same names at every step",
-                c.names, self.names
-            )));
-        }
-        for (v, x) in values.iter_mut().zip(&c.values) {
+        for (v, x) in values.iter_mut().zip(&self.scratch) {
             *v = *x as f32;
         }
         Ok(())

@@ -119,7 +119,7 @@ fn failure(src: &str, limits: Limits) -> String {
 #[test]
 fn hostile_programs_end_in_bounded_time_with_clear_errors() {
     let d = Limits::default();
-    let cases: [(&str, &str); 17] = [
+    let cases: [(&str, &str); 18] = [
         ("fn reward(s) { loop { } }", "too many operations"),
         (
             "fn f(x) { f(x + 1) }\nfn reward(s) { f(0) }",
@@ -152,6 +152,10 @@ fn hostile_programs_end_in_bounded_time_with_clear_errors() {
             "same names",
         ),
         ("fn helper(s) { 1 }", "must define `fn reward(s)`"),
+        (
+            "fn reward(s) { #{x: 2.0 * [1.0, \"a\", 3.0]} }",
+            "only arrays of numbers",
+        ),
     ];
     for (src, want) in cases {
         let err = failure(src, d);
@@ -215,5 +219,30 @@ fn the_examples_train() {
         train(&sc, &mut reward, &small_config(2, 8_000), &mut rec).unwrap();
         assert!(!rec.episodes.is_empty());
         assert_eq!(rec.episodes[0].components.len(), 4, "{name}");
+    }
+}
+
+#[test]
+fn team_helpers_agree_with_the_per_pursuer_ones() {
+    let src = "fn reward(s) {
+        let d = 0.0;
+        let a = s.angles_around(0);
+        let c = s.closings(0);
+        let g = s.pair_gaps(0);
+        let k = 0;
+        for i in 0..s.n_pursuers {
+            d += abs(a[i] - s.angle_around(0, i)) + abs(c[i] - s.closing(i, 0));
+            for j in (i + 1)..s.n_pursuers {
+                d += abs(g[k] - abs(s.angle_around(0, i) - s.angle_around(0, j)));
+                k += 1;
+            }
+        }
+        #{ diff: d, scaled: 2.0 * c }
+    }";
+    let program = Program::compile(src, Limits::default()).unwrap();
+    for state in sample_states(&scenario(4, 2), 3, 5).unwrap() {
+        let out = program.call(&state).unwrap();
+        assert_eq!(out.names, ["diff", "scaled"]);
+        assert_eq!(out.values[0], 0.0);
     }
 }
