@@ -272,3 +272,30 @@ fn reward_check_prints_ranges_or_the_error() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("bad.rhai"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_bad_training_config_names_its_field() {
+    let dir = temp_dir("config");
+    let file = dir.join("bad.toml");
+    for (text, named) in [
+        ("update_every = 0\n", "`update_every`"),
+        ("batchsize = 3\n", "batchsize"),
+    ] {
+        std::fs::write(&file, text).unwrap();
+        let run = dir.join("run");
+        let out = corral(&[
+            "train",
+            "--config",
+            file.to_str().unwrap(),
+            "--out",
+            run.to_str().unwrap(),
+        ]);
+        assert!(!out.status.success());
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains(named),
+            "{text}"
+        );
+        assert!(!run.join("actor.crla").exists());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

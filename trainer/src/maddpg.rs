@@ -274,7 +274,6 @@ impl Maddpg {
                 &mut self.critic_tape,
                 &self.dq,
                 Some(&mut c.grads),
-                false,
                 None,
             );
             c.apply(self.cfg.grad_clip, self.cfg.tau);
@@ -302,7 +301,6 @@ impl Maddpg {
                 &mut self.critic_tape,
                 &self.dq,
                 None,
-                false,
                 Some(&mut self.dx),
             );
             let reg = 2.0 * self.cfg.action_reg / (bsz * 2) as f32;
@@ -324,7 +322,6 @@ impl Maddpg {
                 &mut self.tape,
                 &self.da,
                 Some(&mut a.grads),
-                false,
                 None,
             );
             a.apply(self.cfg.grad_clip, self.cfg.tau);
@@ -335,7 +332,7 @@ impl Maddpg {
                 a.net.forward(x, bsz, &mut self.tape);
                 let g = &self.da[i * bsz * 2..(i + 1) * bsz * 2];
                 a.net
-                    .backward(x, bsz, &mut self.tape, g, Some(&mut a.grads), false, None);
+                    .backward(x, bsz, &mut self.tape, g, Some(&mut a.grads), None);
                 a.apply(self.cfg.grad_clip, self.cfg.tau);
             }
         }

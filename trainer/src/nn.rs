@@ -164,8 +164,8 @@ impl Mlp {
 
     /// Backward pass for the last [`Mlp::forward`] on the same `x`, given the
     /// loss gradient `grad_out` with respect to the outputs. Parameter
-    /// gradients are written to `grads` when given (added when `accumulate`);
-    /// the gradient with respect to `x` is written to `grad_x` when given.
+    /// gradients are written to `grads` when given; the gradient with respect
+    /// to `x` is written to `grad_x` when given.
     #[allow(clippy::too_many_arguments)]
     pub fn backward(
         &self,
@@ -174,7 +174,6 @@ impl Mlp {
         tape: &mut Tape,
         grad_out: &[f32],
         mut grads: Option<&mut [f32]>,
-        accumulate: bool,
         grad_x: Option<&mut [f32]>,
     ) {
         let layers = self.activations.len();
@@ -200,7 +199,6 @@ impl Mlp {
             }
             let input: &[f32] = if k == 0 { x } else { &tape.outs[k - 1] };
             if let Some(grads) = grads.as_deref_mut() {
-                let beta = if accumulate { 1.0 } else { 0.0 };
                 // dW = X^T D, db = column sums of D.
                 let dw = &mut grads[w..b];
                 gemm(
@@ -211,13 +209,11 @@ impl Mlp {
                     (1, inputs),
                     delta,
                     (outputs, 1),
-                    beta,
+                    0.0,
                     dw,
                 );
                 let db = &mut grads[b..b + outputs];
-                if !accumulate {
-                    db.fill(0.0);
-                }
+                db.fill(0.0);
                 for row in delta.chunks_exact(outputs) {
                     db.iter_mut().zip(row).for_each(|(g, d)| *g += d);
                 }

@@ -45,15 +45,7 @@ fn gradients_match_finite_differences() {
         net.forward(&x, batch, &mut tape);
         let mut grads = vec![0.0; net.params.len()];
         let mut gx = vec![0.0; x.len()];
-        net.backward(
-            &x,
-            batch,
-            &mut tape,
-            &wts,
-            Some(&mut grads),
-            false,
-            Some(&mut gx),
-        );
+        net.backward(&x, batch, &mut tape, &wts, Some(&mut grads), Some(&mut gx));
         let h = 1e-3f32;
         for (k, g) in grads.iter().enumerate() {
             let mut plus = net.clone();
@@ -80,13 +72,11 @@ fn gradients_match_finite_differences() {
                 "input {k}"
             );
         }
-        // Accumulating adds the same gradient again.
-        let mut twice = grads.clone();
+        // A second pass overwrites whatever the buffer held.
+        let mut again = vec![f32::NAN; grads.len()];
         net.forward(&x, batch, &mut tape);
-        net.backward(&x, batch, &mut tape, &wts, Some(&mut twice), true, None);
-        for (a, b) in twice.iter().zip(&grads) {
-            assert!((a - 2.0 * b).abs() <= 1e-5 * (1.0 + b.abs()));
-        }
+        net.backward(&x, batch, &mut tape, &wts, Some(&mut again), None);
+        assert_eq!(again, grads);
     }
 }
 
