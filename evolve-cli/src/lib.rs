@@ -2,4 +2,10 @@
 //! (greedy pursuit on the core's game) and the training run (`run`).
 
 pub mod demo;
+pub mod analyzer;
+pub mod designer;
+pub mod evolve;
+pub mod executor;
+pub mod prompts;
+pub mod rag;
 pub mod run;

@@ -3,7 +3,7 @@
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 use corral_core::{Actor, EvaderKind, Scenario, ScenarioParams};
-use corral_evolve::{demo, run};
+use corral_evolve::{demo, rag, run};
 use corral_trainer::eval::{EvalResult, Policy};
 use corral_trainer::scenario_file;
 use corral_trainer::train::TrainConfig;
@@ -72,6 +72,15 @@ enum Command {
         #[command(subcommand)]
         command: RewardCommand,
     },
+    /// Design a reward by evolution: retrieve, design, check, train, evaluate, feed back.
+    Evolve(Box<EvolveArgs>),
+    /// The knowledge base the designer retrieves from.
+    Knowledge {
+        #[command(subcommand)]
+        command: KnowledgeCommand,
+        #[command(flatten)]
+        base: KnowledgeArgs,
+    },
     /// Evaluate exported actors or the greedy baseline over many seeded trials.
     Eval {
         #[command(flatten)]
@@ -104,6 +113,379 @@ enum RewardCommand {
         #[arg(long, default_value_t = 20)]
         episodes: usize,
     },
+}
+
+#[derive(clap::Args)]
+struct EvolveArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// Designer: `offline` (default without an endpoint), `llm` or `replay`.
+    #[arg(long, value_parser = ["offline", "llm", "replay"])]
+    designer: Option<String>,
+    /// OpenAI-compatible base URL (default: DeepSeek's, or $CORRAL_LLM_URL); implies `--designer llm`.
+    #[arg(long, env = "CORRAL_LLM_URL")]
+    llm_url: Option<String>,
+    /// Model name (default deepseek-chat).
+    #[arg(long)]
+    llm_model: Option<String>,
+    /// Environment variable holding the API key (default DEEPSEEK_API_KEY).
+    #[arg(long)]
+    llm_key_env: Option<String>,
+    /// The recorded run whose replies `--designer replay` reuses.
+    #[arg(long)]
+    replay: Option<PathBuf>,
+    /// Generations at most.
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// Candidates per generation.
+    #[arg(long)]
+    candidates: Option<usize>,
+    /// Transitions to train each candidate for.
+    #[arg(long)]
+    env_steps: Option<u64>,
+    /// Evaluation trials per candidate.
+    #[arg(long)]
+    trials: Option<usize>,
+    /// Convergence threshold on the benchmark MSE (eq. 7).
+    #[arg(long)]
+    epsilon: Option<f64>,
+    /// Seed of the run.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Candidates trained at once (default: the cores).
+    #[arg(long)]
+    workers: Option<usize>,
+    /// Ablation: no knowledge retrieval.
+    #[arg(long)]
+    no_rag: bool,
+    /// Ablation: generation 0 only.
+    #[arg(long)]
+    no_evolution: bool,
+    /// TOML file of evolve settings (fields of EvolveConfig, `[train]` for training).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Folder of prompt templates replacing the built-in ones.
+    #[arg(long)]
+    prompts: Option<PathBuf>,
+    /// Extra knowledge folder (repeatable).
+    #[arg(long)]
+    docs: Vec<PathBuf>,
+    /// Run directory (default runs/evolve__{scenario}__{seed}__{time}).
+    #[arg(long, conflicts_with = "resume")]
+    out: Option<PathBuf>,
+    /// Continue the run in this directory with its recorded settings.
+    #[arg(long)]
+    resume: Option<PathBuf>,
+    /// Print the outcome as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+fn evolve(a: &EvolveArgs) -> Result<()> {
+    use corral_evolve::evolve::{EvolveConfig, evolve, summary};
+    let outcome = if let Some(dir) = &a.resume {
+        evolve(&EvolveConfig::default(), dir, true, a.json)?
+    } else {
+        let mut cfg: EvolveConfig = match &a.config {
+            Some(path) => toml::from_str(
+                &std::fs::read_to_string(path)
+                    .with_context(|| format!("reading {}", path.display()))?,
+            )
+            .with_context(|| format!("reading evolve config {}", path.display()))?,
+            None => EvolveConfig::default(),
+        };
+        cfg.scenario.clone_from(&a.scenario.scenario);
+        cfg.evader = a.scenario.evader.map(|e| match e {
+            Evader::Greedy => "greedy".to_string(),
+            Evader::Nonlinear => "nonlinear".to_string(),
+        });
+        if cfg.evader.is_none() && !cfg.scenario.contains('-') && !cfg.scenario.ends_with(".toml") {
+            cfg.evader = Some("greedy".into());
+        }
+        if let Some(url) = &a.llm_url {
+            cfg.llm.base_url.clone_from(url);
+            cfg.designer = "llm".into();
+        }
+        if let Some(d) = &a.designer {
+            cfg.designer.clone_from(d);
+        }
+        if let Some(m) = &a.llm_model {
+            cfg.llm.model.clone_from(m);
+        }
+        if let Some(k) = &a.llm_key_env {
+            cfg.llm.api_key_env.clone_from(k);
+        }
+        cfg.replay = a.replay.clone().or(cfg.replay);
+        let set = |slot: &mut usize, v: Option<usize>| {
+            if let Some(v) = v {
+                *slot = v;
+            }
+        };
+        set(&mut cfg.iterations, a.iterations);
+        set(&mut cfg.candidates, a.candidates);
+        set(&mut cfg.trials, a.trials);
+        set(&mut cfg.workers, a.workers);
+        if let Some(s) = a.env_steps {
+            cfg.train.env_steps = s;
+        }
+        if let Some(e) = a.epsilon {
+            cfg.epsilon = e;
+        }
+        if let Some(s) = a.seed {
+            cfg.seed = s;
+        }
+        if a.no_rag {
+            cfg.rag = false;
+        }
+        if a.no_evolution {
+            cfg.iterations = 1;
+        }
+        cfg.prompts = a.prompts.clone().or(cfg.prompts);
+        cfg.docs.extend(a.docs.iter().cloned());
+        if cfg.designer == "llm"
+            && cfg.llm.base_url.starts_with("https://")
+            && std::env::var_os(&cfg.llm.api_key_env).is_none()
+        {
+            anyhow::bail!(
+                "the llm designer at {} needs an API key in ${} (or run offline: --designer offline)",
+                cfg.llm.base_url,
+                cfg.llm.api_key_env
+            );
+        }
+        let time = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs());
+        let dir = a.out.clone().unwrap_or_else(|| {
+            let name = cfg.scenario.replace(['/', '.'], "_");
+            PathBuf::from(format!("runs/evolve__{name}__{}__{time}", cfg.seed))
+        });
+        evolve(&cfg, &dir, false, a.json)?
+    };
+    if a.json {
+        println!("{}", serde_json::to_string(&outcome)?);
+    } else {
+        print!("{}", summary(&outcome));
+        println!("run {}", outcome.dir.display());
+        println!(
+            "final reward {}, actor {}",
+            outcome.dir.join("final/reward.rhai").display(),
+            outcome.dir.join("final/actor.crla").display()
+        );
+    }
+    Ok(())
+}
+
+#[derive(Subcommand)]
+enum KnowledgeCommand {
+    /// Chunk, index and embed the documents (cached) and list what was indexed.
+    Build {
+        /// Print every chunk (id, document, heading path, lines, text) as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Print the best chunks for a query: ids, heading paths, scores, text.
+    Query {
+        /// What to look for.
+        text: String,
+        /// Chunks to return.
+        #[arg(short, default_value_t = 5)]
+        k: usize,
+        /// Ranking.
+        #[arg(long, value_enum, default_value_t = RankMode::Fused)]
+        mode: RankMode,
+        /// Print the hits as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Recall@k and MRR of every ranking on a labelled query set.
+    Eval {
+        /// The query set (TOML).
+        #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/../knowledge/queries.toml"))]
+        queries: PathBuf,
+        /// The cut-off for recall.
+        #[arg(short, default_value_t = 5)]
+        k: usize,
+        /// Print the figures as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(clap::Args)]
+struct KnowledgeArgs {
+    /// Also index this folder of Markdown or text files (repeatable).
+    #[arg(long, global = true)]
+    docs: Vec<PathBuf>,
+    /// Leave out the documents shipped with Corral.
+    #[arg(long, global = true)]
+    no_shipped: bool,
+    /// The embedding model's folder (default: $CORRAL_MODEL_DIR or models/all-MiniLM-L6-v2).
+    #[arg(long, global = true)]
+    model: Option<PathBuf>,
+    /// Lexical retrieval only: do not load the model.
+    #[arg(long, global = true)]
+    lexical_only: bool,
+    /// Where embeddings are cached (default: $CORRAL_CACHE_DIR or ~/.cache/corral).
+    #[arg(long, global = true)]
+    cache_dir: Option<PathBuf>,
+}
+
+impl KnowledgeArgs {
+    /// Builds the base, reporting rejected files and a lexical fallback once.
+    fn open(&self) -> Result<rag::KnowledgeBase> {
+        let defaults = rag::Options::default();
+        let mut dirs = if self.no_shipped {
+            vec![]
+        } else {
+            defaults.dirs
+        };
+        dirs.extend(self.docs.iter().cloned());
+        let options = rag::Options {
+            dirs,
+            model: (!self.lexical_only)
+                .then(|| self.model.clone().or(defaults.model))
+                .flatten(),
+            cache_dir: self.cache_dir.clone().unwrap_or(defaults.cache_dir),
+        };
+        let base = rag::KnowledgeBase::build(&options)?;
+        for r in &base.rejected {
+            eprintln!("corral: skipped {}: {}", r.path.display(), r.reason);
+        }
+        if let Some(n) = base.notice().filter(|_| !self.lexical_only) {
+            eprintln!("corral: {n}");
+        }
+        Ok(base)
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum RankMode {
+    Fused,
+    Lexical,
+    Dense,
+}
+
+impl From<RankMode> for rag::Mode {
+    fn from(m: RankMode) -> Self {
+        match m {
+            RankMode::Fused => rag::Mode::Fused,
+            RankMode::Lexical => rag::Mode::Lexical,
+            RankMode::Dense => rag::Mode::Dense,
+        }
+    }
+}
+
+fn knowledge(command: KnowledgeCommand, args: &KnowledgeArgs) -> Result<()> {
+    let base = args.open()?;
+    match command {
+        KnowledgeCommand::Build { json: true } => {
+            let v: Vec<_> = base
+                .chunks()
+                .iter()
+                .map(|c| {
+                    serde_json::json!({"id": c.id, "document": c.document,
+                        "heading_path": c.heading_path, "lines": [c.lines.0, c.lines.1], "text": c.text})
+                })
+                .collect();
+            println!("{}", serde_json::to_string_pretty(&v)?);
+        }
+        KnowledgeCommand::Build { json: false } => {
+            for c in base.chunks() {
+                println!(
+                    "{:<64} {:>5} chars  {}",
+                    c.id,
+                    c.text.chars().count(),
+                    c.heading_line()
+                );
+            }
+            let docs: std::collections::BTreeSet<&str> =
+                base.chunks().iter().map(|c| c.document.as_str()).collect();
+            let dense = match &base.dense {
+                rag::Dense::Cached(f) => format!("embeddings loaded from {}", f.display()),
+                rag::Dense::Built(f) => format!("embeddings built, cached in {}", f.display()),
+                rag::Dense::Unavailable(_) => "lexical only".to_string(),
+            };
+            println!(
+                "{} chunks from {} documents in {:.0} ms; {dense}",
+                base.chunks().len(),
+                docs.len(),
+                base.build_time.as_secs_f64() * 1e3
+            );
+            if !base.rejected.is_empty() {
+                anyhow::bail!(
+                    "{} files could not be indexed (see above)",
+                    base.rejected.len()
+                );
+            }
+        }
+        KnowledgeCommand::Query {
+            text,
+            k,
+            mode,
+            json,
+        } => {
+            let hits = base.query(&text, k, mode.into())?;
+            if json {
+                let v: Vec<_> = hits
+                    .iter()
+                    .map(|h| {
+                        serde_json::json!({"id": h.chunk.id, "heading_path": h.chunk.heading_path,
+                            "score": h.score, "text": h.chunk.text})
+                    })
+                    .collect();
+                println!("{}", serde_json::to_string_pretty(&v)?);
+            }
+            for (rank, h) in hits.iter().enumerate().filter(|_| !json) {
+                println!(
+                    "{}. {}  [{}]  score {:.4}\n{}\n",
+                    rank + 1,
+                    h.chunk.id,
+                    h.chunk.heading_line(),
+                    h.score,
+                    h.chunk.text
+                );
+            }
+        }
+        KnowledgeCommand::Eval { queries, k, json } => {
+            let set = rag::queries::load(&queries)?;
+            let mut rows = Vec::new();
+            for (name, mode) in [
+                ("lexical", rag::Mode::Lexical),
+                ("dense", rag::Mode::Dense),
+                ("fused", rag::Mode::Fused),
+            ] {
+                if mode != rag::Mode::Lexical && base.notice().is_some() {
+                    continue;
+                }
+                rows.push((name, rag::queries::evaluate(&base, &set, mode, k)?));
+            }
+            if json {
+                let v: serde_json::Map<_, _> = rows
+                    .iter()
+                    .map(|(n, s)| {
+                        (
+                            n.to_string(),
+                            serde_json::json!({"recall": s.recall, "mrr": s.mrr, "hit": s.hit}),
+                        )
+                    })
+                    .collect();
+                println!("{}", serde_json::Value::Object(v));
+            } else {
+                println!("{} queries, {} chunks", set.len(), base.chunks().len());
+                println!(
+                    "{:<8} {:>9} {:>6} {:>6}",
+                    "ranking",
+                    format!("recall@{k}"),
+                    "MRR",
+                    format!("hit@{k}")
+                );
+                for (n, s) in rows {
+                    println!("{n:<8} {:>9.3} {:>6.3} {:>6.3}", s.recall, s.mrr, s.hit);
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 #[derive(clap::Args)]
@@ -157,6 +539,15 @@ fn print_eval(what: &str, r: &EvalResult, json: bool) -> Result<()> {
 enum Evader {
     Greedy,
     Nonlinear,
+}
+
+/// Bars on the terminal, unless the output is JSON.
+fn bars(json: bool) -> run::Bars<'static> {
+    if json {
+        run::Bars::Hidden
+    } else {
+        run::Bars::Terminal
+    }
 }
 
 fn run() -> Result<()> {
@@ -240,7 +631,7 @@ fn run() -> Result<()> {
             let dir = out.unwrap_or_else(|| {
                 PathBuf::from(format!("runs/{}__maddpg__{seed}__{time}", named.name))
             });
-            let outcome = run::train_run(&named, &reward, &cfg, &dir, trials, json)?;
+            let outcome = run::train_run(&named, &reward, &cfg, &dir, trials, bars(json))?;
             if json {
                 let v = serde_json::json!({
                     "run": outcome.dir, "actors": outcome.actors,
@@ -293,6 +684,8 @@ fn run() -> Result<()> {
                 Err(e) => anyhow::bail!("{}: {e}", file.display()),
             }
         }
+        Command::Evolve(args) => evolve(&args)?,
+        Command::Knowledge { command, base } => knowledge(command, &base)?,
         Command::Eval {
             scenario,
             actor,
@@ -302,7 +695,7 @@ fn run() -> Result<()> {
         } => {
             let named = scenario.load()?;
             let result = if baseline.is_some() {
-                run::evaluate(&named, Policy::Greedy, trials, json)?
+                run::evaluate(&named, Policy::Greedy, trials, bars(json))?
             } else {
                 let blobs: Vec<Vec<u8>> = actor
                     .iter()
@@ -317,7 +710,7 @@ fn run() -> Result<()> {
                         Actor::parse(b).map_err(|e| anyhow::anyhow!("actor {}: {e}", p.display()))
                     })
                     .collect::<Result<_>>()?;
-                run::evaluate(&named, Policy::Actors(&actors), trials, json)?
+                run::evaluate(&named, Policy::Actors(&actors), trials, bars(json))?
             };
             print_eval(
                 if baseline.is_some() {

@@ -10,7 +10,7 @@ use corral_trainer::reward::{ExpertReward, Reward};
 use corral_trainer::scenario_file::NamedScenario;
 use corral_trainer::sim::Episode;
 use corral_trainer::train::{Progress, Recorder, TrainConfig, train};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde_json::json;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -23,8 +23,24 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
 }
 
-fn bar(len: u64, what: &str) -> ProgressBar {
-    let pb = ProgressBar::new(len);
+/// Where progress bars go.
+#[derive(Clone, Copy)]
+pub enum Bars<'a> {
+    /// Nowhere (JSON output, tests).
+    Hidden,
+    /// Straight to the terminal.
+    Terminal,
+    /// Into a group of bars (the evolution loop's).
+    In(&'a MultiProgress),
+}
+
+/// A bar of `len` steps labelled `what`.
+pub fn bar(bars: Bars<'_>, len: u64, what: &str) -> ProgressBar {
+    let pb = match bars {
+        Bars::Hidden => return ProgressBar::hidden(),
+        Bars::Terminal => ProgressBar::new(len),
+        Bars::In(group) => group.add(ProgressBar::new(len)),
+    };
     pb.set_style(
         ProgressStyle::with_template(&format!(
             "{what} {{bar:40}} {{pos}}/{{len}} {{msg}} [{{elapsed}}<{{eta}}]"
@@ -45,6 +61,8 @@ impl Recorder for Records {
         let line = json!({
             "env_steps": env_steps, "seed": e.seed, "steps": e.steps, "captures": e.captures,
             "success": e.success, "returns": e.returns, "components": e.components,
+            "nonzero": e.nonzero, "total_nonzero": e.total_nonzero,
+            "reward_variance": e.reward_variance, "max_jump": e.max_jump,
         });
         writeln!(self.episodes, "{line}")?;
         Ok(())
@@ -114,7 +132,7 @@ pub fn train_run(
     cfg: &TrainConfig,
     dir: &Path,
     trials: usize,
-    quiet: bool,
+    bars: Bars<'_>,
 ) -> Result<TrainOutcome> {
     let mut reward_fn = reward.build(scenario)?;
     anyhow::ensure!(trials >= 1, "evaluation needs at least one trial");
@@ -150,11 +168,7 @@ pub fn train_run(
             File::create(dir.join(name)).with_context(|| format!("creating {name}"))?,
         ))
     };
-    let pb = if quiet {
-        ProgressBar::hidden()
-    } else {
-        bar(cfg.env_steps, "train")
-    };
+    let pb = bar(bars, cfg.env_steps, "train");
     let mut records = Records {
         episodes: open("episodes.jsonl")?,
         progress: open("progress.jsonl")?,
@@ -191,7 +205,7 @@ pub fn train_run(
         .map(|b| Actor::parse(b))
         .collect::<Result<_, _>>()
         .map_err(|e| anyhow::anyhow!("re-reading the exported actor: {e}"))?;
-    let eval = evaluate(scenario, Policy::Actors(&parsed), trials, quiet)?;
+    let eval = evaluate(scenario, Policy::Actors(&parsed), trials, bars)?;
     write_atomic(
         &dir.join("eval.json"),
         serde_json::to_string_pretty(&eval)?.as_bytes(),
@@ -212,13 +226,9 @@ pub fn evaluate(
     scenario: &NamedScenario,
     policy: Policy<'_>,
     trials: usize,
-    quiet: bool,
+    bars: Bars<'_>,
 ) -> Result<EvalResult> {
-    let pb = if quiet {
-        ProgressBar::hidden()
-    } else {
-        bar(trials as u64, "eval ")
-    };
+    let pb = bar(bars, trials as u64, "eval ");
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let r = eval::evaluate(
         &scenario.scenario,

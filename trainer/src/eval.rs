@@ -4,7 +4,7 @@
 
 use anyhow::{Context, Result, bail};
 use corral_core::{Actor, Game, GreedyPursuit, MAX_PURSUERS, Scenario, Vec2};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Who flies the pursuers.
 #[derive(Clone, Copy, Debug)]
@@ -16,7 +16,7 @@ pub enum Policy<'a> {
 }
 
 /// What an evaluation found.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EvalResult {
     /// Trials played.
     pub trials: usize,
@@ -32,6 +32,42 @@ pub struct EvalResult {
     pub capture_steps_ci: [f64; 2],
     /// Seed of the first trial (trial `k` uses `seed + k`).
     pub seed: u64,
+    /// Mean pursuer-steps per trial ending in contact with a teammate.
+    pub contacts_per_trial: f64,
+    /// Share of the steps with a free evader at which the pursuers around
+    /// it were bunched: all within a half-plane's third (a 120-degree arc).
+    pub bunched_share: f64,
+}
+
+/// How one trial went.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Trial {
+    /// Every evader captured.
+    pub success: bool,
+    /// Steps played.
+    pub steps: usize,
+    /// Pursuer-steps ending in contact with a teammate.
+    pub contacts: usize,
+    /// Steps at which the pursuers were bunched around the first free evader.
+    pub bunched_steps: usize,
+}
+
+/// Whether the pursuers all lie within a 120-degree arc seen from `evader`:
+/// the largest angular gap between neighbours is at least 240 degrees.
+fn bunched(evader: Vec2, pursuers: &[Vec2]) -> bool {
+    if pursuers.len() < 2 {
+        return false;
+    }
+    let mut angles = [0.0f32; MAX_PURSUERS];
+    for (a, p) in angles.iter_mut().zip(pursuers) {
+        let d = *p - evader;
+        *a = d.y.atan2(d.x);
+    }
+    let angles = &mut angles[..pursuers.len()];
+    angles.sort_by(f32::total_cmp);
+    let wrap = angles[0] + std::f32::consts::TAU - angles[angles.len() - 1];
+    let widest = angles.windows(2).map(|w| w[1] - w[0]).fold(wrap, f32::max);
+    widest >= 4.0 * std::f32::consts::FRAC_PI_3
 }
 
 fn check_actors(scenario: &Scenario, actors: &[Actor<'_>]) -> Result<()> {
@@ -60,8 +96,8 @@ fn check_actors(scenario: &Scenario, actors: &[Actor<'_>]) -> Result<()> {
     Ok(())
 }
 
-/// Plays one trial; returns (success, steps).
-pub fn trial(scenario: &Scenario, policy: Policy<'_>, seed: u64) -> Result<(bool, usize)> {
+/// Plays one trial.
+pub fn trial(scenario: &Scenario, policy: Policy<'_>, seed: u64) -> Result<Trial> {
     let n = scenario.pursuers();
     let mut game = Game::new(scenario, seed)?;
     let mut actions = [Vec2::ZERO; MAX_PURSUERS];
@@ -75,6 +111,7 @@ pub fn trial(scenario: &Scenario, policy: Policy<'_>, seed: u64) -> Result<(bool
     };
     let mut scratch = vec![0.0; width];
     let mut obs = vec![0.0; width];
+    let mut out = Trial::default();
     while !game.state().done() {
         match policy {
             Policy::Greedy => {
@@ -88,9 +125,16 @@ pub fn trial(scenario: &Scenario, policy: Policy<'_>, seed: u64) -> Result<(bool
                 }
             }
         }
-        game.step(&actions[..n])?;
+        let info = game.step(&actions[..n])?;
+        out.contacts += info.teammate_contact.count_ones() as usize;
+        let s = game.state();
+        if let Some(j) = s.captured().iter().position(|c| !c) {
+            out.bunched_steps += usize::from(bunched(s.evaders()[j], s.pursuers()));
+        }
     }
-    Ok((game.state().success(), game.state().step()))
+    out.success = game.state().success();
+    out.steps = game.state().step();
+    Ok(out)
 }
 
 /// Plays `trials` trials with seeds `seed..seed + trials` on `threads`
@@ -111,7 +155,7 @@ pub fn evaluate(
     }
     let threads = threads.clamp(1, trials.max(1));
     let chunk = trials.div_ceil(threads);
-    let outcomes: Vec<Result<Vec<(bool, usize)>>> = std::thread::scope(|s| {
+    let outcomes: Vec<Result<Vec<Trial>>> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..threads)
             .map(|t| {
                 s.spawn(move || {
@@ -131,14 +175,21 @@ pub fn evaluate(
             .collect()
     });
     let mut steps = Vec::new();
+    let (mut contacts, mut bunched_steps, mut free_steps) = (0, 0, 0);
     for part in outcomes {
-        for (success, n) in part? {
-            if success {
-                steps.push(n as f64);
+        for t in part? {
+            if t.success {
+                steps.push(t.steps as f64);
             }
+            contacts += t.contacts;
+            bunched_steps += t.bunched_steps;
+            free_steps += t.steps;
         }
     }
-    Ok(summarise(trials, &steps, seed))
+    let mut r = summarise(trials, &steps, seed);
+    r.contacts_per_trial = contacts as f64 / trials as f64;
+    r.bunched_share = bunched_steps as f64 / free_steps.max(1) as f64;
+    Ok(r)
 }
 
 fn summarise(trials: usize, steps: &[f64], seed: u64) -> EvalResult {
@@ -170,6 +221,8 @@ fn summarise(trials: usize, steps: &[f64], seed: u64) -> EvalResult {
         mean_capture_steps: mean,
         capture_steps_ci: [mean - z * se, mean + z * se],
         seed,
+        contacts_per_trial: 0.0,
+        bunched_share: 0.0,
     }
 }
 
@@ -188,5 +241,16 @@ mod tests {
         let all = summarise(1000, &vec![5.0; 1000], 0);
         assert_eq!(all.success_ci[1], 1.0);
         assert!(all.success_ci[0] > 0.99);
+    }
+
+    #[test]
+    fn bunching_is_all_pursuers_within_120_degrees() {
+        let e = Vec2::ZERO;
+        let at = |deg: f32| Vec2::from_angle(deg.to_radians());
+        assert!(bunched(e, &[at(0.0), at(50.0), at(110.0)]));
+        assert!(bunched(e, &[at(170.0), at(-170.0), at(-130.0)]));
+        assert!(!bunched(e, &[at(0.0), at(120.0), at(240.0)]));
+        assert!(!bunched(e, &[at(0.0), at(130.0)]));
+        assert!(!bunched(e, &[at(0.0)]));
     }
 }

@@ -11,36 +11,7 @@
 //! runtime errors name the line and column, errors in the returned map name
 //! the component.
 //!
-//! What a program sees, `s` (after the step; "prev" is one step before):
-//!
-//! | name | value |
-//! |---|---|
-//! | `s.n_pursuers`, `s.n_evaders`, `s.n_obstacles` | team sizes, obstacle count |
-//! | `s.step`, `s.step_limit`, `s.dt` | steps played (1 after the first), limit, seconds per step |
-//! | `s.capture_radius`, `s.arena_width`, `s.arena_height` | capture rule and arena (centred on 0) |
-//! | `s.pursuer_speed`, `s.evader_speed` | maximum speeds |
-//! | `s.captures_now`, `s.done` | evaders captured this step; the episode ended |
-//! | `s.pursuer(i)`, `s.prev_pursuer(i)` | pursuer position (a vector with `.x`, `.y`) |
-//! | `s.evader(j)`, `s.prev_evader(j)` | evader position |
-//! | `s.pursuer_velocity(i)`, `s.evader_velocity(j)` | last displacement / dt |
-//! | `s.pursuer_heading(i)`, `s.evader_heading(j)` | angle of the last displacement (radians) |
-//! | `s.action(i)` | pursuer `i`'s command as given (components in [-1, 1]; the game limits it to the unit disk) |
-//! | `s.captured(j)`, `s.captured_now(j)` | evader captured at all / during this step |
-//! | `s.hit_wall(i)`, `s.hit_obstacle(i)`, `s.teammate_contact(i)` | pursuer contacts this step |
-//! | `s.obstacle_distance(i)` | distance from pursuer `i` to the nearest obstacle (1e9 without) |
-//! | `s.distance(i, j)`, `s.prev_distance(i, j)` | pursuer `i` to evader `j`, now and one step before |
-//! | `s.closing(i, j)` | `prev_distance - distance`: how much pursuer `i` closed on evader `j` |
-//! | `s.closings(j)`, `s.angles_around(j)` | arrays over all pursuers of `closing(i, j)` and `angle_around(j, i)` |
-//! | `s.pair_gaps(j)` | `abs(angle_around(j, a) - angle_around(j, b))` for every pursuer pair `a < b`, in order |
-//!
-//! Helpers: `vec(x, y)`, `+ - *` on vectors, `number * array` (elementwise),
-//! `length(v)`, `dot(a, b)`,
-//! `dist(a, b)`, `bearing(from, to)`, `wrap_angle(a)` (to `(-pi, pi]`),
-//! `s.angle_around(j, i)` (bearing from evader `j` to pursuer `i`, eq. 10's
-//! angle), `s.apollonius_area(j)` (area of evader `j`'s dominance region,
-//! 0 once captured), plus Rhai's maths (`sin`, `cos`, `exp`, `sqrt`, `abs`,
-//! `PI()`, ...). Functions taking the state can be called either way:
-//! `s.closing(i, j)` or `closing(s, i, j)`.
+#![doc = include_str!("program_api.md")]
 
 use crate::apollonius::{apollonius_disk, intersection_area};
 use crate::reward::{Reward, RewardError, RewardInput};
@@ -52,6 +23,10 @@ use rhai::{
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
+
+/// The state and helpers a program sees, as documented above (Markdown):
+/// what a designer's prompt shows.
+pub const STATE_API: &str = include_str!("program_api.md");
 
 /// Largest magnitude a component may return.
 pub const MAX_MAGNITUDE: f64 = 1e6;

@@ -11,6 +11,27 @@ struct Slot {
     evaders: Evaders,
     episode_return: Vec<f32>,
     component_sums: Vec<f32>,
+    stats: Signal,
+}
+
+/// Running statistics of an episode's reward signal, for the analyzer.
+#[derive(Clone, Debug, Default)]
+struct Signal {
+    nonzero: Vec<u32>,
+    total_nonzero: u32,
+    sum: f64,
+    sum_sq: f64,
+    last: Option<f32>,
+    max_jump: f32,
+}
+
+impl Signal {
+    fn new(components: usize) -> Self {
+        Self {
+            nonzero: vec![0; components],
+            ..Self::default()
+        }
+    }
 }
 
 /// How a finished episode went.
@@ -28,6 +49,15 @@ pub struct Episode {
     pub returns: Vec<f32>,
     /// Each reward component summed over steps and pursuers.
     pub components: Vec<f32>,
+    /// Per component, the pursuer-steps at which it was non-zero (the
+    /// numerator of the paper's sparsity F(r), eq. 5).
+    pub nonzero: Vec<u32>,
+    /// Pursuer-steps at which the total reward was non-zero.
+    pub total_nonzero: u32,
+    /// Variance over the episode's steps of the team's mean step reward (eq. 6).
+    pub reward_variance: f32,
+    /// Largest change of the team's mean step reward from one step to the next.
+    pub max_jump: f32,
 }
 
 /// A batch of games.
@@ -91,6 +121,7 @@ impl VecEnv {
                 evaders,
                 episode_return: vec![0.0; n],
                 component_sums: vec![0.0; components],
+                stats: Signal::new(components),
             });
             env.write_obs(k);
         }
@@ -169,7 +200,17 @@ impl VecEnv {
                     *t += v;
                 }
                 slot.component_sums[ci] += row.iter().sum::<f32>();
+                slot.stats.nonzero[ci] += row.iter().filter(|v| **v != 0.0).count() as u32;
             }
+            let st = &mut slot.stats;
+            st.total_nonzero += totals[..n].iter().filter(|v| **v != 0.0).count() as u32;
+            let team = totals[..n].iter().sum::<f32>() / n as f32;
+            st.sum += f64::from(team);
+            st.sum_sq += f64::from(team) * f64::from(team);
+            if let Some(last) = st.last {
+                st.max_jump = st.max_jump.max((team - last).abs());
+            }
+            st.last = Some(team);
             out.components[k * c * n..(k + 1) * c * n].copy_from_slice(&self.values);
             out.rewards[k * n..(k + 1) * n].copy_from_slice(&totals[..n]);
             for (r, t) in slot.episode_return.iter_mut().zip(&totals) {
@@ -183,6 +224,9 @@ impl VecEnv {
             }
             if info.done {
                 let captures = slot.state.captured().iter().filter(|c| **c).count();
+                let st = std::mem::replace(&mut slot.stats, Signal::new(c));
+                let steps = slot.state.step().max(1) as f64;
+                let mean = st.sum / steps;
                 out.finished.push(Episode {
                     seed: self.episode_seeds[k],
                     steps: slot.state.step(),
@@ -190,6 +234,10 @@ impl VecEnv {
                     success: slot.state.success(),
                     returns: std::mem::replace(&mut slot.episode_return, vec![0.0; n]),
                     components: std::mem::replace(&mut slot.component_sums, vec![0.0; c]),
+                    nonzero: st.nonzero,
+                    total_nonzero: st.total_nonzero,
+                    reward_variance: (st.sum_sq / steps - mean * mean).max(0.0) as f32,
+                    max_jump: st.max_jump,
                 });
                 let s = self.seeds.next().unwrap_or(0);
                 self.episode_seeds[k] = s;

@@ -1,0 +1,519 @@
+//! The offline designer: knowledge-grounded evolution with no network.
+//!
+//! Its genes are reward components taken from the retrieved knowledge (every
+//! retrieved chunk with a reward program that passes its checks becomes one),
+//! each with a weight and an optional adjustment of one of its constants. The
+//! first generation composes a closing term, a capture bonus and, per
+//! candidate, one more retrieved component. Later generations start from the
+//! best program's genome (recorded in its comments) and apply the edits the
+//! paper observes its LLM making: weight adjustment, component adjustment,
+//! new component, component removal, chosen from the feedback (low capture
+//! rate, a dominant or constant component, bunching, collisions, slow
+//! captures) first, then at random, so the candidates of a generation differ.
+
+use super::{Designer, Knowledge, Parent, Reply, Request, Stage};
+use anyhow::{Result, bail};
+use corral_core::{Rng, Scenario};
+use corral_trainer::program::{Limits, Program, ProgramState, check, sample_states};
+use serde::{Deserialize, Serialize};
+
+/// What a component is for, read from its names and heading.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Kind {
+    Closing,
+    Capture,
+    Formation,
+    Time,
+    Collision,
+    Obstacle,
+    Assignment,
+    Other,
+}
+
+fn kind_of(text: &str) -> Kind {
+    let t = text.to_lowercase();
+    let has = |words: &[&str]| words.iter().any(|w| t.contains(w));
+    if has(&["capture", "catch"]) {
+        Kind::Capture
+    } else if has(&["collision", "contact"]) {
+        Kind::Collision
+    } else if has(&["obstacle", "clearance"]) {
+        Kind::Obstacle
+    } else if has(&["assign", "pair"]) {
+        Kind::Assignment
+    } else if has(&["surround", "spacing", "bunch", "formation", "encircl", "apollonius"]) {
+        Kind::Formation
+    } else if has(&["time", "idle", "timeout"]) {
+        Kind::Time
+    } else if has(&["closing", "distance", "approach", "proximity", "potential", "lead"]) {
+        Kind::Closing
+    } else {
+        Kind::Other
+    }
+}
+
+/// A usable component.
+#[derive(Clone, Debug)]
+struct Component {
+    id: String,
+    title: String,
+    why: String,
+    code: String,
+    names: Vec<String>,
+    kind: Kind,
+}
+
+/// Without retrieval (`--no-rag`) the designer knows only these two.
+const BASIC: [(&str, &str, &str); 2] = [
+    (
+        "basic/distance",
+        "distance to the nearest evader",
+        "fn reward(s) {\n    let out = [];\n    for i in 0..s.n_pursuers {\n        let d = 1e9;\n        for j in 0..s.n_evaders {\n            if !s.captured(j) { d = min(d, s.distance(i, j)); }\n        }\n        out.push(if d < 1e9 { -d } else { 0.0 });\n    }\n    #{ distance: out }\n}",
+    ),
+    (
+        "basic/capture",
+        "a bonus per capture",
+        "fn reward(s) {\n    #{ capture: 10.0 * s.captures_now }\n}",
+    ),
+];
+
+/// One gene: a component, its weight, and optionally one of its constants
+/// scaled.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct Gene {
+    id: String,
+    weight: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    tweak: Option<(usize, f64)>,
+}
+
+const GENOME_TAG: &str = "// genome: ";
+
+/// The offline designer.
+pub struct Offline {
+    probe: Vec<ProgramState>,
+}
+
+impl Offline {
+    /// A designer for `scenario` (whose states it probes components on).
+    pub fn new(scenario: &Scenario) -> Result<Self> {
+        Ok(Self {
+            probe: sample_states(scenario, 2, 0)?,
+        })
+    }
+
+    /// The components a program can be built from: every retrieved chunk's
+    /// program that passes its checks, else the basic two.
+    fn library(&self, knowledge: &[Knowledge]) -> Vec<Component> {
+        let mut out = Vec::new();
+        for k in knowledge {
+            let Ok(code) = super::extract_program(&k.text) else {
+                continue;
+            };
+            let Some(names) = self.names(&code) else {
+                continue;
+            };
+            let why = prose(&k.text);
+            let title = k.heading.rsplit(" > ").next().unwrap_or(&k.heading).to_string();
+            let kind = kind_of(&format!("{title} {}", names.join(" ")));
+            out.push(Component {
+                id: k.id.clone(),
+                title,
+                why,
+                code,
+                names,
+                kind,
+            });
+        }
+        if out.is_empty() {
+            for (id, title, code) in BASIC {
+                let names = self.names(code).unwrap_or_default();
+                out.push(Component {
+                    id: id.into(),
+                    title: title.into(),
+                    why: title.into(),
+                    code: code.into(),
+                    kind: kind_of(id),
+                    names,
+                });
+            }
+        }
+        out
+    }
+
+    /// The component names `code` returns, if it passes its checks.
+    fn names(&self, code: &str) -> Option<Vec<String>> {
+        let p = Program::compile(code, Limits::default()).ok()?;
+        let stats = check(&p, &self.probe).ok()?;
+        Some(stats.into_iter().map(|(n, _)| n).collect())
+    }
+
+    fn first_generation(&self, lib: &[Component], candidate: usize) -> (Vec<Gene>, String) {
+        let gene = |c: &Component| Gene {
+            id: c.id.clone(),
+            weight: 1.0,
+            tweak: None,
+        };
+        let mut genes: Vec<Gene> = Vec::new();
+        for kind in [Kind::Closing, Kind::Capture] {
+            if let Some(c) = lib.iter().find(|c| c.kind == kind) {
+                genes.push(gene(c));
+            }
+        }
+        let extras: Vec<&Component> = lib.iter().filter(|c| !genes.iter().any(|g| g.id == c.id)).collect();
+        let mut note = "the closing and capture terms the knowledge suggests first".to_string();
+        if candidate > 0 && !extras.is_empty() {
+            let c = extras[(candidate - 1) % extras.len()];
+            genes.push(gene(c));
+            note = format!("{note}, plus `{}`", c.title);
+        }
+        if genes.is_empty() {
+            genes.push(gene(&lib[0]));
+        }
+        (genes, note)
+    }
+
+    /// Edits of `genes` suggested by the feedback, most pressing first.
+    fn proposals(&self, lib: &[Component], genes: &[Gene], parent: &Parent) -> Vec<(Vec<Gene>, String)> {
+        let comp = |id: &str| lib.iter().find(|c| c.id == id);
+        let kind = |g: &Gene| comp(&g.id).map_or(Kind::Other, |c| c.kind);
+        let has = |k: Kind| genes.iter().any(|g| kind(g) == k);
+        let add = |k: Kind| -> Option<Vec<Gene>> {
+            let c = lib.iter().find(|c| c.kind == k && !genes.iter().any(|g| g.id == c.id))?;
+            let mut v = genes.to_vec();
+            v.push(Gene { id: c.id.clone(), weight: 1.0, tweak: None });
+            Some(v)
+        };
+        let scale = |k: Kind, f: f64| -> Option<Vec<Gene>> {
+            let mut v = genes.to_vec();
+            let g = v.iter_mut().find(|g| kind(g) == k)?;
+            g.weight *= f;
+            Some(v)
+        };
+        let (e, a) = (&parent.eval, &parent.analysis);
+        let mut out: Vec<(Option<Vec<Gene>>, String)> = Vec::new();
+        if e.success_rate < 0.95 {
+            let why = format!("capture rate {:.1}% is low", 100.0 * e.success_rate);
+            if has(Kind::Capture) {
+                out.push((scale(Kind::Capture, 2.0), format!("weight adjustment: capture bonus x2, {why}")));
+            } else {
+                out.push((add(Kind::Capture), format!("new component: a capture bonus, {why}")));
+            }
+        }
+        for c in &a.components {
+            let Some(pos) = genes.iter().position(|g| comp(&g.id).is_some_and(|x| x.names.contains(&c.name))) else {
+                continue;
+            };
+            if c.share > crate::analyzer::DOMINANT && kind(&genes[pos]) != Kind::Capture {
+                let mut v = genes.to_vec();
+                v[pos].weight *= 0.5;
+                out.push((Some(v), format!("weight adjustment: `{}` x0.5, it dominates ({:.0}% of the magnitude)", c.name, 100.0 * c.share)));
+            }
+            if c.relative_std < crate::analyzer::CONSTANT && c.sparsity > 0.99 && genes.len() > 1 {
+                let mut v = genes.to_vec();
+                v.remove(pos);
+                out.push((Some(v), format!("component removed: `{}` never changes", c.name)));
+            }
+        }
+        if e.bunched_share > 0.25 {
+            let why = format!("pursuers bunched at {:.0}% of steps", 100.0 * e.bunched_share);
+            if has(Kind::Formation) {
+                out.push((scale(Kind::Formation, 1.5), format!("weight adjustment: formation term x1.5, {why}")));
+            } else {
+                out.push((add(Kind::Formation), format!("new component: a formation term, {why}")));
+            }
+        }
+        if e.contacts_per_trial > 0.5 {
+            let why = format!("{:.1} teammate contacts per trial", e.contacts_per_trial);
+            if has(Kind::Collision) {
+                out.push((scale(Kind::Collision, 2.0), format!("weight adjustment: collision penalty x2, {why}")));
+            } else {
+                out.push((add(Kind::Collision), format!("new component: a collision penalty, {why}")));
+            }
+        }
+        let slow = format!("mean capture steps {:.2}: capture sooner", e.mean_capture_steps);
+        if !has(Kind::Formation) {
+            out.push((add(Kind::Formation), format!("new component: a formation term, {slow}")));
+        }
+        if !has(Kind::Time) {
+            out.push((add(Kind::Time), format!("new component: a time penalty, {slow}")));
+        }
+        out.push((scale(Kind::Closing, 1.5), format!("weight adjustment: closing term x1.5, {slow}")));
+        out.into_iter()
+            .filter_map(|(g, why)| g.filter(|g| g != genes).map(|g| (g, why)))
+            .collect()
+    }
+
+    /// A random edit: the four operations with equal odds.
+    fn random_edit(&self, lib: &[Component], genes: &[Gene], rng: &mut Rng) -> (Vec<Gene>, String) {
+        for _ in 0..32 {
+            let mut v = genes.to_vec();
+            let pick = (rng.unit_f32() * v.len() as f32) as usize % v.len().max(1);
+            let note = match (rng.unit_f32() * 4.0) as u32 {
+                0 => {
+                    let f = [0.5, 0.7, 1.5, 2.0][(rng.unit_f32() * 4.0) as usize % 4];
+                    v[pick].weight *= f;
+                    format!("weight adjustment: `{}` x{f}", v[pick].id)
+                }
+                1 => {
+                    let consts = lib
+                        .iter()
+                        .find(|c| c.id == v[pick].id)
+                        .map_or(0, |c| float_literals(&c.code).len());
+                    if consts == 0 {
+                        continue;
+                    }
+                    let at = (rng.unit_f32() * consts as f32) as usize % consts;
+                    let f = [0.5, 0.8, 1.25, 2.0][(rng.unit_f32() * 4.0) as usize % 4];
+                    v[pick].tweak = Some((at, f));
+                    format!("component adjustment: constant {at} of `{}` x{f}", v[pick].id)
+                }
+                2 => {
+                    let free: Vec<&Component> = lib.iter().filter(|c| !v.iter().any(|g| g.id == c.id)).collect();
+                    if free.is_empty() {
+                        continue;
+                    }
+                    let c = free[(rng.unit_f32() * free.len() as f32) as usize % free.len()];
+                    v.push(Gene { id: c.id.clone(), weight: 1.0, tweak: None });
+                    format!("new component: `{}`", c.title)
+                }
+                _ => {
+                    let k = lib.iter().find(|c| c.id == v[pick].id).map(|c| c.kind);
+                    if v.len() < 2 || k == Some(Kind::Capture) {
+                        continue;
+                    }
+                    let g = v.remove(pick);
+                    format!("component removed: `{}`", g.id)
+                }
+            };
+            if v != genes {
+                return (v, note);
+            }
+        }
+        let mut v = genes.to_vec();
+        v[0].weight *= 1.5;
+        let note = format!("weight adjustment: `{}` x1.5", v[0].id);
+        (v, note)
+    }
+}
+
+/// The prose of a chunk: its text outside code fences, first sentences.
+fn prose(text: &str) -> String {
+    let mut out = String::new();
+    let mut fence = false;
+    for line in text.lines() {
+        if line.trim_start().starts_with("```") {
+            fence = !fence;
+            continue;
+        }
+        if !fence && !line.trim_start().starts_with('#') && !line.trim().is_empty() {
+            out.push_str(line.trim());
+            out.push(' ');
+        }
+    }
+    // Two sentences: a full stop followed by a capital (so "eq. 10" stays).
+    let ends: Vec<usize> = out
+        .match_indices(". ")
+        .filter(|(i, _)| out[i + 2..].starts_with(|c: char| c.is_uppercase()))
+        .map(|(i, _)| i + 1)
+        .collect();
+    let end = ends.get(1).copied().unwrap_or(out.len());
+    out[..end].trim().to_string()
+}
+
+/// Byte ranges of the float literals of `code` outside `//` comments.
+fn float_literals(code: &str) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    let mut offset = 0;
+    for line in code.split_inclusive('\n') {
+        let body = line.split("//").next().unwrap_or("");
+        let b = body.as_bytes();
+        let mut i = 0;
+        while i < b.len() {
+            let starts = b[i].is_ascii_digit() && (i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_' || b[i - 1] == b'.'));
+            if starts {
+                let s = i;
+                while i < b.len() && (b[i].is_ascii_digit() || b[i] == b'.') {
+                    i += 1;
+                }
+                let lit = &body[s..i];
+                if lit.contains('.') && !lit.ends_with('.') && !(i < b.len() && b[i].is_ascii_alphabetic()) {
+                    out.push((offset + s, offset + i));
+                }
+            } else {
+                i += 1;
+            }
+        }
+        offset += line.len();
+    }
+    out
+}
+
+/// `code` with its functions renamed `{prefix}{name}` (calls too, but not
+/// method calls such as `s.distance(..)`).
+fn prefix_functions(code: &str, prefix: &str) -> String {
+    let names: Vec<String> = code
+        .split("fn ")
+        .skip(1)
+        .filter_map(|rest| {
+            let n: String = rest.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+            (!n.is_empty()).then_some(n)
+        })
+        .collect();
+    let mut out = String::with_capacity(code.len());
+    let b = code.as_bytes();
+    let mut i = 0;
+    while i < b.len() {
+        let ident_start = (b[i].is_ascii_alphabetic() || b[i] == b'_') && (i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_'));
+        if ident_start {
+            let s = i;
+            while i < b.len() && (b[i].is_ascii_alphanumeric() || b[i] == b'_') {
+                i += 1;
+            }
+            let word = &code[s..i];
+            let called = code[i..].trim_start().starts_with('(');
+            let method = s > 0 && b[s - 1] == b'.';
+            if called && !method && names.iter().any(|n| n == word) {
+                out.push_str(prefix);
+            }
+            out.push_str(word);
+        } else {
+            let ch = code[i..].chars().next().unwrap_or(' ');
+            out.push(ch);
+            i += ch.len_utf8();
+        }
+    }
+    out
+}
+
+/// Writes the program of `genes`, reasoning first.
+fn compose(lib: &[Component], genes: &[Gene], header: &[String]) -> Result<String> {
+    let mut out = String::new();
+    for line in header {
+        out.push_str(&format!("// {line}\n"));
+    }
+    out.push_str("//\n// Components (weight x the example's own scale):\n");
+    let mut body = String::new();
+    let mut calls = String::new();
+    let mut used: Vec<String> = Vec::new();
+    for (k, g) in genes.iter().enumerate() {
+        let Some(c) = lib.iter().find(|c| c.id == g.id) else {
+            bail!("the genome names `{}`, which the knowledge no longer holds", g.id);
+        };
+        let mut code = c.code.clone();
+        if let Some((at, f)) = g.tweak
+            && let Some(&(s, e)) = float_literals(&code).get(at)
+        {
+            let v: f64 = code[s..e].parse().unwrap_or(1.0);
+            code.replace_range(s..e, &format!("{:?}", v * f));
+        }
+        let prefix = format!("c{k}_");
+        out.push_str(&format!(
+            "// - {} (weight {:?}, from {}): {}\n",
+            c.names.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", "),
+            g.weight,
+            c.id,
+            c.why
+        ));
+        body.push_str(&prefix_functions(&code, &prefix));
+        body.push_str("\n\n");
+        calls.push_str(&format!("    let m{k} = {prefix}reward(s);\n"));
+        for name in &c.names {
+            let mut key = name.clone();
+            let mut n = 2;
+            while used.contains(&key) {
+                key = format!("{name}_{n}");
+                n += 1;
+            }
+            calls.push_str(&format!("    out[{key:?}] = {:?} * m{k}[{name:?}];\n", g.weight));
+            used.push(key);
+        }
+    }
+    out.push_str(&format!("{GENOME_TAG}{}\n\n", serde_json::to_string(genes)?));
+    out.push_str(&body);
+    out.push_str(&format!("fn reward(s) {{\n    let out = #{{}};\n{calls}    out\n}}\n"));
+    Ok(out)
+}
+
+fn genome(source: &str) -> Option<Vec<Gene>> {
+    let line = source.lines().find_map(|l| l.strip_prefix(GENOME_TAG))?;
+    serde_json::from_str(line).ok()
+}
+
+impl Designer for Offline {
+    fn name(&self) -> String {
+        "offline".into()
+    }
+
+    fn design(&mut self, req: &Request<'_>) -> Result<Reply> {
+        let lib = self.library(req.knowledge);
+        let mut rng = Rng::new(req.seed);
+        let inherited = req.parent.and_then(|p| genome(&p.source).map(|g| (p, g)));
+        let (genes, note) = match (req.stage, inherited) {
+            (Stage::Initial, _) | (_, None) if req.attempt == 0 => self.first_generation(&lib, req.candidate),
+            (Stage::Feedback, Some((parent, g))) => {
+                let g: Vec<Gene> = g.into_iter().filter(|x| lib.iter().any(|c| c.id == x.id)).collect();
+                let mut props = self.proposals(&lib, &g, parent);
+                if req.candidate < props.len() {
+                    props.swap_remove(req.candidate)
+                } else {
+                    self.random_edit(&lib, &g, &mut rng)
+                }
+            }
+            // A repair: the last program failed its checks; edit its
+            // parent (or the first design) at random instead.
+            (_, inherited) => {
+                let base = inherited.map(|(_, g)| g).unwrap_or_else(|| self.first_generation(&lib, req.candidate).0);
+                let (g, n) = self.random_edit(&lib, &base, &mut rng);
+                (g, format!("{n} (repair after: {})", req.failure.map_or("", |f| f.1)))
+            }
+        };
+        let mut header = vec![
+            format!("Reward for {}.", req.task.describe()),
+            format!(
+                "Offline designer, generation {}, candidate {}: {} components from {} retrieved ones.",
+                req.iteration,
+                req.candidate,
+                genes.len(),
+                lib.len()
+            ),
+        ];
+        header.push(match req.parent {
+            Some(p) => format!(
+                "Change from {} (success {:.1}%, {:.2} steps): {note}.",
+                p.label,
+                100.0 * p.eval.success_rate,
+                p.eval.mean_capture_steps
+            ),
+            None => format!("Design: {note}."),
+        });
+        let program = compose(&lib, &genes, &header)?;
+        Ok(Reply {
+            text: format!("```rhai\n{program}```\n"),
+            ..Reply::default()
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn literals_and_renames() {
+        let code = "fn near(s) { 0.5 }\nfn reward(s) { // 9.0\n  let x = near(s) * 2.0 + s.near(1) + v2;\n  #{ a: x } }";
+        let lits: Vec<&str> = float_literals(code).iter().map(|(a, b)| &code[*a..*b]).collect();
+        assert_eq!(lits, ["0.5", "2.0"]);
+        let renamed = prefix_functions(code, "c1_");
+        assert!(renamed.contains("fn c1_near(s)") && renamed.contains("fn c1_reward(s)"));
+        assert!(renamed.contains("c1_near(s) * 2.0") && renamed.contains("s.near(1)"));
+    }
+
+    #[test]
+    fn kinds_from_names() {
+        assert_eq!(kind_of("Capture bonus with a finisher share capture"), Kind::Capture);
+        assert_eq!(kind_of("Eq. 10 surround term surround"), Kind::Formation);
+        assert_eq!(kind_of("Distance closing per pursuer distance"), Kind::Closing);
+        assert_eq!(kind_of("Time, timeout and idling penalties time"), Kind::Time);
+    }
+}

@@ -1,0 +1,747 @@
+//! `corral evolve`: the paper's loop. Retrieve knowledge for the task; each
+//! generation, the designer writes K candidate programs (sent back for
+//! repair when a reply has no usable program or fails its checks); the
+//! valid ones are trained and evaluated through the executor; the analyzer
+//! reports on each; the best so far (by success rate, then mean capture
+//! steps) is fed back to the designer. The loop stops when the best
+//! program's rewards on the benchmark set change by less than epsilon (eq. 7)
+//! or at the iteration limit.
+//!
+//! Everything lands in the run directory, written atomically, and a
+//! candidate with a `result.json` is never redone: `--resume` continues a
+//! killed run and, since every seed derives from the run's seed and the
+//! candidate's place, reaches the same result.
+
+use crate::analyzer::{self, Analysis, Benchmark};
+use crate::designer::{self, Designer, Knowledge, Parent, Reply, Request, Stage, Task, llm};
+use crate::executor::{Executor, LocalThreads, TrainJob};
+use crate::prompts::{self, Rendered, Templates};
+use crate::rag;
+use crate::run::{Bars, write_atomic};
+use anyhow::{Context, Result, bail};
+use corral_trainer::eval::EvalResult;
+use corral_trainer::program::{Limits, Program, STATE_API, check, sample_states};
+use corral_trainer::scenario_file::{self, NamedScenario};
+use corral_trainer::train::TrainConfig;
+use indicatif::MultiProgress;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// An LLM endpoint as the run records it (the key stays in the environment).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct LlmSettings {
+    /// Base URL of the OpenAI-compatible API.
+    pub base_url: String,
+    /// Model name.
+    pub model: String,
+    /// Environment variable holding the API key.
+    pub api_key_env: String,
+    /// Sampling temperature.
+    pub temperature: f64,
+    /// Longest reply.
+    pub max_tokens: u32,
+    /// Seconds per attempt.
+    pub timeout_s: f64,
+    /// Retries on 429, 5xx and transport faults.
+    pub max_retries: u32,
+}
+
+impl Default for LlmSettings {
+    fn default() -> Self {
+        let d = llm::LlmConfig::deepseek();
+        Self {
+            base_url: d.base_url,
+            model: d.model,
+            api_key_env: d.api_key_env,
+            temperature: d.temperature,
+            max_tokens: d.max_tokens,
+            timeout_s: d.timeout.as_secs_f64(),
+            max_retries: d.max_retries,
+        }
+    }
+}
+
+/// How a run is made; recorded in its manifest and reread on `--resume`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct EvolveConfig {
+    /// Scenario preset or TOML file.
+    pub scenario: String,
+    /// Evader strategy for short preset names.
+    pub evader: Option<String>,
+    /// `offline`, `llm` or `replay`.
+    pub designer: String,
+    /// The endpoint, for `llm`.
+    pub llm: LlmSettings,
+    /// The recorded run, for `replay`.
+    pub replay: Option<PathBuf>,
+    /// Generations at most.
+    pub iterations: usize,
+    /// Candidates per generation.
+    pub candidates: usize,
+    /// Repair requests per candidate at most.
+    pub max_repairs: usize,
+    /// Convergence threshold on eq. 7's MSE.
+    pub epsilon: f64,
+    /// Seed of everything.
+    pub seed: u64,
+    /// Evaluation trials per candidate.
+    pub trials: usize,
+    /// Candidates trained at once.
+    pub workers: usize,
+    /// Retrieve knowledge (off: the "evolution without retrieval" ablation).
+    pub rag: bool,
+    /// Chunks retrieved for the task.
+    pub knowledge_k: usize,
+    /// Extra knowledge folders.
+    pub docs: Vec<PathBuf>,
+    /// Prompt templates folder (defaults built in).
+    pub prompts: Option<PathBuf>,
+    /// Training settings of every candidate (its seed is derived per candidate).
+    pub train: TrainConfig,
+}
+
+impl Default for EvolveConfig {
+    fn default() -> Self {
+        Self {
+            scenario: "3v1".into(),
+            evader: Some("greedy".into()),
+            designer: "offline".into(),
+            llm: LlmSettings::default(),
+            replay: None,
+            iterations: 4,
+            candidates: 4,
+            max_repairs: 3,
+            epsilon: 1e-3,
+            seed: 0,
+            trials: 1000,
+            workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            rag: true,
+            knowledge_k: 6,
+            docs: Vec::new(),
+            prompts: None,
+            train: TrainConfig::default(),
+        }
+    }
+}
+
+impl EvolveConfig {
+    /// Checks the settings, naming the first that cannot work.
+    pub fn validate(&self) -> Result<()> {
+        let checks = [
+            (self.iterations >= 1, "iterations", "must be at least 1"),
+            (self.candidates >= 1, "candidates", "must be at least 1"),
+            (self.trials >= 1, "trials", "must be at least 1"),
+            (self.workers >= 1, "workers", "must be at least 1"),
+            (self.epsilon >= 0.0, "epsilon", "must be zero or positive"),
+            (
+                ["offline", "llm", "replay"].contains(&self.designer.as_str()),
+                "designer",
+                "must be offline, llm or replay",
+            ),
+        ];
+        if let Some((_, field, why)) = checks.iter().find(|(ok, _, _)| !ok) {
+            bail!("invalid evolve setting `{field}`: {why}");
+        }
+        self.train.validate()
+    }
+}
+
+/// What became of one candidate.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CandidateResult {
+    /// `iter-01/cand-2`.
+    pub label: String,
+    /// `trained`, `invalid` (no usable program after the repairs) or `failed` (training stopped).
+    pub status: String,
+    /// Why it is not trained.
+    pub error: Option<String>,
+    /// Replies it took.
+    pub attempts: usize,
+    /// Its evaluation.
+    pub eval: Option<EvalResult>,
+    /// The analyzer's report.
+    pub analysis: Option<Analysis>,
+    /// Seconds of training.
+    pub train_seconds: f64,
+}
+
+/// One generation's outcome.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Generation {
+    /// Generation index.
+    pub iteration: usize,
+    /// Its candidates.
+    pub candidates: Vec<CandidateResult>,
+    /// Its best trained candidate.
+    pub best: Option<String>,
+    /// The best so far over all generations.
+    pub best_so_far: Option<String>,
+    /// Eq. 7 between this generation's best and the previous one's.
+    pub mse: Option<f64>,
+    /// The loop stops here.
+    pub converged: bool,
+}
+
+/// What a finished run leaves.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Outcome {
+    /// The run directory.
+    pub dir: PathBuf,
+    /// Every generation.
+    pub generations: Vec<Generation>,
+    /// The winning candidate.
+    pub best: String,
+    /// Its evaluation.
+    pub best_eval: EvalResult,
+    /// Generation 0's best, for comparison.
+    pub first_eval: Option<EvalResult>,
+    /// Token and cost ledger of the designer, if it calls a model.
+    pub ledger: Option<llm::Ledger>,
+}
+
+fn mix(seed: u64, parts: &[u64]) -> u64 {
+    let mut h = seed ^ 0x9e37_79b9_7f4a_7c15;
+    for p in parts {
+        h = (h ^ p).wrapping_mul(0xff51_afd7_ed55_8ccd);
+        h ^= h >> 33;
+    }
+    h
+}
+
+fn write_json(path: &Path, v: &impl Serialize) -> Result<()> {
+    if let Some(d) = path.parent() {
+        std::fs::create_dir_all(d)?;
+    }
+    write_atomic(path, serde_json::to_string_pretty(v)?.as_bytes())
+}
+
+fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{} is corrupt", path.display()))
+}
+
+fn better(a: &EvalResult, b: &EvalResult) -> bool {
+    let steps = |e: &EvalResult| {
+        if e.mean_capture_steps.is_finite() {
+            e.mean_capture_steps
+        } else {
+            f64::INFINITY
+        }
+    };
+    a.success_rate > b.success_rate || (a.success_rate == b.success_rate && steps(a) < steps(b))
+}
+
+/// The queries the knowledge is retrieved with: the task, then one per
+/// kind of component the designer will want examples of.
+fn knowledge_queries(task: &Task) -> Vec<String> {
+    let mut q = vec![
+        format!("design a reward for {}", task.describe()),
+        "reward component rewarding pursuers for closing the distance to the evader".into(),
+        "capture bonus reward component".into(),
+        "surround the evader reward component with even angular spacing".into(),
+        "time penalty reward component to capture sooner".into(),
+        "collision penalty between pursuers reward component".into(),
+    ];
+    if task.evaders > 1 {
+        q.push("assigning pursuers to several evaders reward component".into());
+    }
+    if task.obstacles > 0 {
+        q.push("obstacle clearance reward component".into());
+    }
+    q
+}
+
+fn retrieve(cfg: &EvolveConfig, task: &Task) -> Result<(Vec<Knowledge>, serde_json::Value)> {
+    let defaults = rag::Options::default();
+    let mut dirs = defaults.dirs.clone();
+    dirs.extend(cfg.docs.iter().cloned());
+    let base = rag::KnowledgeBase::build(&rag::Options { dirs, ..defaults })?;
+    for r in &base.rejected {
+        eprintln!("corral: skipped {}: {}", r.path.display(), r.reason);
+    }
+    if let Some(n) = base.notice() {
+        eprintln!("corral: {n}");
+    }
+    let mut out: Vec<Knowledge> = Vec::new();
+    let mut log = Vec::new();
+    for (i, q) in knowledge_queries(task).into_iter().enumerate() {
+        let k = if i == 0 { cfg.knowledge_k } else { 2 };
+        let hits = base.query(&q, k, rag::Mode::Fused)?;
+        log.push(serde_json::json!({"query": q, "hits": hits.iter().map(|h| &h.chunk.id).collect::<Vec<_>>()}));
+        for h in hits {
+            if !out.iter().any(|x| x.id == h.chunk.id) {
+                out.push(Knowledge {
+                    id: h.chunk.id.clone(),
+                    heading: h.chunk.heading_line(),
+                    text: h.chunk.text.clone(),
+                });
+            }
+        }
+    }
+    let dense = format!("{:?}", base.dense);
+    Ok((out, serde_json::json!({"queries": log, "dense": dense})))
+}
+
+fn knowledge_text(k: &[Knowledge]) -> String {
+    if k.is_empty() {
+        return "(no knowledge retrieved)".into();
+    }
+    k.iter()
+        .map(|c| format!("## {} [{}]\n\n{}", c.heading, c.id, c.text))
+        .collect::<Vec<_>>()
+        .join("\n\n")
+}
+
+fn feedback_values(parent: &Parent) -> Vec<(&'static str, String)> {
+    let e = &parent.eval;
+    let a = &parent.analysis;
+    let evaluation = format!(
+        "capture (success) rate {:.1}% [{:.1}, {:.1}]; mean capture steps {:.2} of the successful trials; {:.2} teammate contacts per trial; pursuers bunched within 120 degrees at {:.0}% of steps",
+        100.0 * e.success_rate,
+        100.0 * e.success_ci[0],
+        100.0 * e.success_ci[1],
+        e.mean_capture_steps,
+        e.contacts_per_trial,
+        100.0 * e.bunched_share
+    );
+    let components = a
+        .components
+        .iter()
+        .map(|c| {
+            format!(
+                "- `{}`: {:?}; max {:.3}, mean {:.3}, min {:.3}; F = {:.3}; share {:.0}%",
+                c.name,
+                c.samples.iter().map(|x| (x * 1000.0).round() / 1000.0).collect::<Vec<_>>(),
+                c.max,
+                c.mean,
+                c.min,
+                c.sparsity,
+                100.0 * c.share
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let analysis = format!(
+        "{} training episodes; success over the last fifth {:.1}%; total F = {:.3}; mean within-episode variance (eq. 6) {:.4}; largest step change {:.1} standard deviations{}\n{}",
+        a.episodes,
+        100.0 * a.late_success,
+        a.total_sparsity,
+        a.mean_variance,
+        a.jump_ratio,
+        a.mse_vs_previous
+            .map_or(String::new(), |m| format!("; MSE against the previous generation (eq. 7) {m:.5}")),
+        if a.flags.is_empty() {
+            "No flags.".to_string()
+        } else {
+            a.flags.iter().map(|f| format!("- {f}")).collect::<Vec<_>>().join("\n")
+        }
+    );
+    vec![
+        ("evaluation", evaluation),
+        ("components", components),
+        (
+            "returns",
+            format!("{:?}", a.returns.iter().map(|x| (x * 100.0).round() / 100.0).collect::<Vec<_>>()),
+        ),
+        ("analysis", analysis),
+    ]
+}
+
+/// The chat messages for one request.
+fn render(
+    t: &Templates,
+    task: &Task,
+    knowledge: &[Knowledge],
+    parent: Option<&Parent>,
+    trials: usize,
+    failure: Option<(&str, &str)>,
+) -> Result<Rendered> {
+    let task_line = task.describe();
+    let ktext = knowledge_text(knowledge);
+    let first = match parent {
+        None => prompts::fill(
+            &t.initial,
+            &[("task", &task_line), ("state_api", STATE_API), ("knowledge", &ktext)],
+        )?,
+        Some(p) => {
+            let extra = feedback_values(p);
+            let trials = trials.to_string();
+            let mut values: Vec<(&str, &str)> = vec![
+                ("task", &task_line),
+                ("parent", &p.label),
+                ("program", &p.source),
+                ("trials", &trials),
+                ("knowledge", &ktext),
+                ("state_api", STATE_API),
+            ];
+            values.extend(extra.iter().map(|(k, v)| (*k, v.as_str())));
+            prompts::fill(&t.feedback, &values)?
+        }
+    };
+    let mut turns = vec![("user", first)];
+    if let Some((reply, error)) = failure {
+        turns.push(("assistant", reply.to_string()));
+        turns.push((
+            "user",
+            prompts::fill(&t.repair, &[("error", error), ("reply", reply)])?,
+        ));
+    }
+    Ok(prompts::messages(&t.system, &turns))
+}
+
+/// Checks a reply: a program that compiles and passes the contract on
+/// sampled states; the error is the text the repair prompt quotes.
+fn validate(reply: &str, states: &[corral_trainer::program::ProgramState]) -> Result<String, String> {
+    let code = designer::extract_program(reply)?;
+    let program = Program::compile(&code, Limits::default()).map_err(|e| e.to_string())?;
+    check(&program, states).map_err(|e| e.to_string())?;
+    Ok(code)
+}
+
+/// The run: fresh in `dir`, or continued when `resume` is set.
+pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Result<Outcome> {
+    let manifest_path = dir.join("manifest.json");
+    let cfg: EvolveConfig = if resume {
+        let m: serde_json::Value = read_json(&manifest_path)
+            .with_context(|| format!("{} is not a run to resume", dir.display()))?;
+        serde_json::from_value(m["config"].clone()).context("the manifest's config")?
+    } else {
+        if manifest_path.exists() {
+            bail!("{} already holds a run: resume it with --resume or choose another --out", dir.display());
+        }
+        cfg.clone()
+    };
+    cfg.validate()?;
+    let named: NamedScenario = scenario_file::load(&cfg.scenario, cfg.evader.as_deref())?;
+    let sc = &named.scenario;
+    let p = sc.params();
+    let task = Task {
+        scenario: named.name.clone(),
+        pursuers: sc.pursuers(),
+        evaders: sc.evaders(),
+        evader: format!("{:?}", p.evader).to_lowercase(),
+        obstacles: sc.obstacles().len(),
+        capture_radius: p.capture_radius,
+        step_limit: p.step_limit,
+    };
+    if !resume {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        write_json(
+            &manifest_path,
+            &serde_json::json!({
+                "command": std::env::args().collect::<Vec<_>>(),
+                "corral_version": env!("CARGO_PKG_VERSION"),
+                "rustc": env!("CORRAL_RUSTC_VERSION"),
+                "target": std::env::consts::ARCH,
+                "scenario_name": named.name,
+                "scenario_toml": named.source,
+                "config": cfg,
+            }),
+        )?;
+    }
+    let templates = Templates::load(cfg.prompts.as_deref())?;
+    // Knowledge and the benchmark set are made once and reread on resume.
+    let kpath = dir.join("knowledge.json");
+    let knowledge: Vec<Knowledge> = if kpath.exists() {
+        read_json::<serde_json::Value>(&kpath).and_then(|v| {
+            serde_json::from_value(v["chunks"].clone()).context("knowledge.json chunks")
+        })?
+    } else if cfg.rag {
+        let (k, log) = retrieve(&cfg, &task)?;
+        write_json(&kpath, &serde_json::json!({"retrieval": log, "chunks": k}))?;
+        k
+    } else {
+        write_json(&kpath, &serde_json::json!({"retrieval": "off (--no-rag)", "chunks": []}))?;
+        Vec::new()
+    };
+    let bpath = dir.join("benchmark.json");
+    let bench: Benchmark = if bpath.exists() {
+        read_json(&bpath)?
+    } else {
+        let b = Benchmark::build(sc, mix(cfg.seed, &[0xbe]))?;
+        write_json(&bpath, &b)?;
+        b
+    };
+    let bench_states = bench.program_states(sc)?;
+    let check_states = sample_states(sc, 8, mix(cfg.seed, &[0xc4]))?;
+
+    let llm_cfg = {
+        let mut c = llm::LlmConfig::deepseek();
+        c.base_url.clone_from(&cfg.llm.base_url);
+        c.model.clone_from(&cfg.llm.model);
+        c.api_key_env.clone_from(&cfg.llm.api_key_env);
+        c.temperature = cfg.llm.temperature;
+        c.max_tokens = cfg.llm.max_tokens;
+        c.timeout = Duration::from_secs_f64(cfg.llm.timeout_s.max(0.001));
+        c.max_retries = cfg.llm.max_retries;
+        // A rerun or resume asks nothing twice.
+        c.cache_dir = Some(dir.join("llm-cache"));
+        c
+    };
+    let mut designer: Box<dyn Designer> = match cfg.designer.as_str() {
+        "offline" => Box::new(designer::offline::Offline::new(sc)?),
+        "llm" => Box::new(designer::LlmDesigner::new(llm_cfg)?),
+        _ => Box::new(designer::replay::Replay::open(cfg.replay.as_deref().ok_or_else(|| {
+            anyhow::anyhow!("the replay designer needs the recorded run (--replay DIR)")
+        })?)?),
+    };
+
+    let group = MultiProgress::new();
+    let bars = if quiet { Bars::Hidden } else { Bars::In(&group) };
+    let overall = crate::run::bar(
+        bars,
+        (cfg.iterations * cfg.candidates) as u64,
+        "evolve",
+    );
+    let executor = LocalThreads { workers: cfg.workers };
+    let mut generations: Vec<Generation> = Vec::new();
+    let mut best: Option<Parent> = None;
+    let mut first_eval = None;
+    let mut previous_best: Option<String> = None;
+    for it in 0..cfg.iterations {
+        let mut results: Vec<Option<CandidateResult>> = vec![None; cfg.candidates];
+        let mut jobs = Vec::new();
+        let mut sources: Vec<Option<String>> = vec![None; cfg.candidates];
+        for (c, slot) in results.iter_mut().enumerate() {
+            let label = format!("iter-{it:02}/cand-{c}");
+            let cdir = dir.join(&label);
+            let rpath = cdir.join("result.json");
+            if rpath.exists() {
+                let r: CandidateResult = read_json(&rpath)?;
+                if let Ok(src) = std::fs::read_to_string(cdir.join("program.rhai")) {
+                    sources[c] = Some(src);
+                }
+                overall.inc(1);
+                *slot = Some(r);
+                continue;
+            }
+            std::fs::create_dir_all(&cdir)?;
+            let mut failure: Option<(String, String)> = None;
+            let mut program = None;
+            let mut attempts = 0;
+            for attempt in 0..=cfg.max_repairs {
+                attempts = attempt + 1;
+                let stage = match (attempt, &best) {
+                    (0, None) => Stage::Initial,
+                    (0, Some(_)) => Stage::Feedback,
+                    _ => Stage::Repair,
+                };
+                let f = failure.as_ref().map(|(r, e)| (r.as_str(), e.as_str()));
+                let prompt = render(&templates, &task, &knowledge, best.as_ref(), cfg.trials, f)?;
+                let reply_file = designer::replay::reply_path(dir, it, c, attempt);
+                let reply: Reply = if reply_file.exists() {
+                    read_json(&reply_file)?
+                } else {
+                    write_json(&cdir.join(format!("prompt-{attempt}.json")), &prompt)?;
+                    let req = Request {
+                        iteration: it,
+                        candidate: c,
+                        attempt,
+                        stage,
+                        task: &task,
+                        knowledge: &knowledge,
+                        parent: best.as_ref(),
+                        failure: f,
+                        prompt: &prompt,
+                        seed: mix(cfg.seed, &[it as u64, c as u64, attempt as u64]),
+                    };
+                    match designer.design(&req) {
+                        Ok(r) => r,
+                        // A designer that cannot answer (the endpoint is
+                        // down after its retries) loses this candidate,
+                        // recorded, not the run.
+                        Err(e) => {
+                            failure = Some((String::new(), format!("{e:#}")));
+                            break;
+                        }
+                    }
+                };
+                write_json(&reply_file, &reply)?;
+                match validate(&reply.text, &check_states) {
+                    Ok(code) => {
+                        program = Some(code);
+                        break;
+                    }
+                    Err(e) => failure = Some((reply.text.clone(), e)),
+                }
+            }
+            match program {
+                Some(code) => {
+                    write_atomic(&cdir.join("program.rhai"), code.as_bytes())?;
+                    let tdir = cdir.join("train");
+                    if tdir.exists() {
+                        // A training the last process did not finish.
+                        std::fs::remove_dir_all(&tdir)?;
+                    }
+                    let mut tc = cfg.train.clone();
+                    tc.seed = mix(cfg.seed, &[it as u64, c as u64, 0x7a]);
+                    jobs.push((c, attempts, TrainJob { label, dir: tdir, source: code.clone(), config: tc }));
+                    sources[c] = Some(code);
+                }
+                None => {
+                    let r = CandidateResult {
+                        label,
+                        status: "invalid".into(),
+                        error: failure.map(|f| f.1),
+                        attempts,
+                        eval: None,
+                        analysis: None,
+                        train_seconds: 0.0,
+                    };
+                    write_json(&rpath, &r)?;
+                    overall.inc(1);
+                    *slot = Some(r);
+                }
+            }
+        }
+        let list: Vec<TrainJob> = jobs.iter().map(|(_, _, j)| j.clone()).collect();
+        let outcomes = executor.run(&named, cfg.trials, &list, bars);
+        for ((c, attempts, job), out) in jobs.into_iter().zip(outcomes) {
+            let r = match out {
+                Ok(o) => {
+                    let names = corral_trainer::program::ProgramReward::new(&job.source, sc, Limits::default())
+                        .map(|p| corral_trainer::reward::Reward::components(&p).to_vec())
+                        .map_err(|e| anyhow::anyhow!("{e}"))?;
+                    let analysis = analyzer::analyse(&job.dir.join("episodes.jsonl"), &names, sc.pursuers())?;
+                    CandidateResult {
+                        label: job.label.clone(),
+                        status: "trained".into(),
+                        error: None,
+                        attempts,
+                        eval: Some(o.eval),
+                        analysis: Some(analysis),
+                        train_seconds: o.train_seconds,
+                    }
+                }
+                Err(e) => CandidateResult {
+                    label: job.label.clone(),
+                    status: "failed".into(),
+                    error: Some(format!("{e:#}")),
+                    attempts,
+                    eval: None,
+                    analysis: None,
+                    train_seconds: 0.0,
+                },
+            };
+            write_json(&dir.join(&job.label).join("result.json"), &r)?;
+            overall.inc(1);
+            results[c] = Some(r);
+        }
+        let results: Vec<CandidateResult> = results.into_iter().flatten().collect();
+        // This generation's best.
+        let mut gen_best: Option<(usize, &EvalResult)> = None;
+        for (c, r) in results.iter().enumerate() {
+            if let Some(e) = &r.eval
+                && gen_best.is_none_or(|(_, b)| better(e, b))
+            {
+                gen_best = Some((c, e));
+            }
+        }
+        let mut mse = None;
+        if let Some((c, e)) = gen_best {
+            let source = sources[c].clone().context("the best candidate's program")?;
+            if let Some(prev) = &previous_best {
+                let a = Program::compile(prev, Limits::default()).map_err(|e| anyhow::anyhow!("{e}"))?;
+                let b = Program::compile(&source, Limits::default()).map_err(|e| anyhow::anyhow!("{e}"))?;
+                mse = Some(analyzer::mse(&a, &b, &bench_states)?);
+            }
+            if it == 0 {
+                first_eval = Some(e.clone());
+            }
+            let improves = best.as_ref().is_none_or(|b| better(e, &b.eval));
+            if improves {
+                let mut analysis = results[c].analysis.clone().unwrap_or_default();
+                analysis.mse_vs_previous = mse;
+                best = Some(Parent {
+                    label: results[c].label.clone(),
+                    source: source.clone(),
+                    eval: e.clone(),
+                    analysis,
+                });
+            }
+            previous_best = Some(source);
+        }
+        let converged = mse.is_some_and(|m| m < cfg.epsilon);
+        let g = Generation {
+            iteration: it,
+            best: gen_best.map(|(c, _)| results[c].label.clone()),
+            best_so_far: best.as_ref().map(|b| b.label.clone()),
+            mse,
+            converged,
+            candidates: results,
+        };
+        write_json(&dir.join(format!("iter-{it:02}/summary.json")), &g)?;
+        generations.push(g);
+        if converged {
+            break;
+        }
+    }
+    overall.finish_and_clear();
+    let Some(best) = best else {
+        bail!("no candidate could be trained: see the result.json files in {}", dir.display());
+    };
+    let fdir = dir.join("final");
+    std::fs::create_dir_all(&fdir)?;
+    write_atomic(&fdir.join("reward.rhai"), best.source.as_bytes())?;
+    let actor = std::fs::read(dir.join(&best.label).join("train/actor.crla"))
+        .context("the best candidate's actor")?;
+    write_atomic(&fdir.join("actor.crla"), &actor)?;
+    let outcome = Outcome {
+        dir: dir.to_path_buf(),
+        generations,
+        best: best.label.clone(),
+        best_eval: best.eval.clone(),
+        first_eval,
+        ledger: designer.ledger(),
+    };
+    write_json(&dir.join("outcome.json"), &outcome)?;
+    write_atomic(&dir.join("summary.md"), summary(&outcome).as_bytes())?;
+    Ok(outcome)
+}
+
+/// The table printed at the end and kept as `summary.md`.
+pub fn summary(o: &Outcome) -> String {
+    let mut s = String::from("| candidate | status | success | mean capture steps | attempts | train s |\n|---|---|---|---|---|---|\n");
+    for g in &o.generations {
+        for c in &g.candidates {
+            let (succ, steps) = c.eval.as_ref().map_or(("-".into(), "-".into()), |e| {
+                (format!("{:.1}%", 100.0 * e.success_rate), format!("{:.2}", e.mean_capture_steps))
+            });
+            let status = if o.best == c.label { format!("{} (best)", c.status) } else { c.status.clone() };
+            s.push_str(&format!(
+                "| {} | {status} | {succ} | {steps} | {} | {:.0} |\n",
+                c.label, c.attempts, c.train_seconds
+            ));
+        }
+        if let Some(m) = g.mse {
+            s.push_str(&format!("| iter-{:02} | MSE vs previous best {m:.5}{} | | | | |\n", g.iteration, if g.converged { ", converged" } else { "" }));
+        }
+    }
+    let e = &o.best_eval;
+    s.push_str(&format!(
+        "\nbest: {} with success {:.1}% and {:.2} mean capture steps over {} trials",
+        o.best,
+        100.0 * e.success_rate,
+        e.mean_capture_steps,
+        e.trials
+    ));
+    if let Some(f) = &o.first_eval {
+        s.push_str(&format!(
+            " (generation 0's best: {:.1}%, {:.2} steps)",
+            100.0 * f.success_rate,
+            f.mean_capture_steps
+        ));
+    }
+    if let Some(l) = &o.ledger {
+        s.push_str(&format!(
+            "\ndesigner: {} requests, {} from cache, {} prompt + {} completion tokens, ${:.4}",
+            l.requests, l.cache_hits, l.prompt_tokens, l.completion_tokens, l.cost_usd
+        ));
+    }
+    s.push('\n');
+    s
+}

@@ -1,0 +1,403 @@
+//! Retrieval of domain knowledge (the paper's Section III-A): the knowledge
+//! base's documents are cut into chunks, indexed lexically (BM25, always
+//! available) and densely (all-MiniLM-L6-v2 embeddings), and a query returns
+//! the top chunks by reciprocal-rank fusion of the two rankings. The
+//! embeddings are cached on disk under a key of the documents' content and
+//! the model, so only a changed base is embedded again.
+
+pub mod chunk;
+pub mod dense;
+pub mod lexical;
+pub mod queries;
+
+use anyhow::{Context, Result, bail};
+use chunk::Chunk;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// Bumped when chunking or the cache layout changes, so old caches miss.
+const INDEX_VERSION: u32 = 1;
+
+/// Reciprocal-rank fusion's constant (Cormack et al.'s 60): a chunk's fused
+/// score is the sum over rankings of 1 / (60 + rank).
+const RRF_K: f32 = 60.0;
+
+/// File extensions read as documents.
+const EXTENSIONS: [&str; 3] = ["md", "markdown", "txt"];
+
+/// 64-bit FNV-1a over several byte strings (each length-prefixed, so that
+/// moving a byte from one to the next changes the hash).
+pub fn fnv1a(parts: &[&[u8]]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |b: u8| {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    };
+    for p in parts {
+        (p.len() as u64)
+            .to_le_bytes()
+            .into_iter()
+            .for_each(&mut eat);
+        p.iter().copied().for_each(&mut eat);
+    }
+    h
+}
+
+/// The knowledge documents shipped with Corral.
+pub fn shipped_docs() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../knowledge/docs")
+}
+
+/// Where embeddings are cached: `$CORRAL_CACHE_DIR`, else
+/// `$XDG_CACHE_HOME/corral`, else `~/.cache/corral`.
+pub fn default_cache_dir() -> PathBuf {
+    let env = |k| std::env::var_os(k).map(PathBuf::from);
+    env("CORRAL_CACHE_DIR")
+        .or_else(|| env("XDG_CACHE_HOME").map(|d| d.join("corral")))
+        .or_else(|| env("HOME").map(|d| d.join(".cache/corral")))
+        .unwrap_or_else(|| PathBuf::from(".corral-cache"))
+}
+
+/// How to rank chunks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// BM25 only.
+    Lexical,
+    /// Embedding cosine only.
+    Dense,
+    /// Reciprocal-rank fusion of both.
+    Fused,
+}
+
+/// What to build the base from.
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// Folders of Markdown or text documents (searched recursively).
+    pub dirs: Vec<PathBuf>,
+    /// The embedding model's folder; `None` for a lexical-only base.
+    pub model: Option<PathBuf>,
+    /// Where embeddings are cached.
+    pub cache_dir: PathBuf,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            dirs: vec![shipped_docs()],
+            model: Some(dense::default_model_dir()),
+            cache_dir: default_cache_dir(),
+        }
+    }
+}
+
+/// A document that was left out, and why.
+#[derive(Clone, Debug)]
+pub struct Rejected {
+    /// The file.
+    pub path: PathBuf,
+    /// What is wrong with it.
+    pub reason: String,
+}
+
+/// How the dense side was obtained.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Dense {
+    /// Loaded from the cache file.
+    Cached(PathBuf),
+    /// Embedded now (and written to the cache file).
+    Built(PathBuf),
+    /// Not available: retrieval is lexical, for this reason.
+    Unavailable(String),
+}
+
+/// One retrieved chunk.
+#[derive(Clone, Debug)]
+pub struct Hit<'a> {
+    /// The chunk.
+    pub chunk: &'a Chunk,
+    /// Its score in the ranking asked for (BM25, cosine or fused).
+    pub score: f32,
+}
+
+/// The indexed knowledge base.
+pub struct KnowledgeBase {
+    chunks: Vec<Chunk>,
+    lexical: lexical::Bm25,
+    embedder: Option<dense::Embedder>,
+    vectors: Vec<Vec<f32>>,
+    /// The dense side's state.
+    pub dense: Dense,
+    /// Files that were not indexed.
+    pub rejected: Vec<Rejected>,
+    /// Time to read, chunk and index (including embedding on a cache miss).
+    pub build_time: Duration,
+}
+
+/// The text that both indexes see for a chunk: where it sits, then its
+/// prose. Code inside fences is left out (its comments stay): keywords and
+/// identifiers say little about what a component is for, and they drown the
+/// one sentence that does.
+fn indexed_text(c: &Chunk) -> String {
+    let mut out = c.heading_line();
+    let mut in_fence = false;
+    for line in c.text.lines() {
+        let t = line.trim_start();
+        if t.starts_with("```") || t.starts_with("~~~") {
+            in_fence = !in_fence;
+            continue;
+        }
+        let kept = if in_fence {
+            t.strip_prefix("//")
+        } else {
+            Some(line)
+        };
+        if let Some(l) = kept {
+            out.push('\n');
+            out.push_str(l.trim());
+        }
+    }
+    out
+}
+
+/// Documents under `dirs`, as (name, path, text), sorted by name; bad files go
+/// to `rejected` with the reason.
+fn read_documents(
+    dirs: &[PathBuf],
+    rejected: &mut Vec<Rejected>,
+) -> Result<Vec<(String, PathBuf, String)>> {
+    let mut docs = Vec::new();
+    for dir in dirs {
+        if !dir.is_dir() {
+            bail!("knowledge folder {} does not exist", dir.display());
+        }
+        let mut stack = vec![dir.clone()];
+        while let Some(d) = stack.pop() {
+            let entries =
+                std::fs::read_dir(&d).with_context(|| format!("reading {}", d.display()))?;
+            for entry in entries {
+                let path = entry?.path();
+                if path.is_dir() {
+                    stack.push(path);
+                    continue;
+                }
+                let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+                if !EXTENSIONS.contains(&ext.to_ascii_lowercase().as_str()) {
+                    continue;
+                }
+                let rel = path.strip_prefix(dir).unwrap_or(&path).with_extension("");
+                let name = rel.to_string_lossy().replace('\\', "/");
+                let text = std::fs::read(&path)
+                    .map_err(anyhow::Error::from)
+                    .and_then(|b| chunk::document_text(&name, &b).map(str::to_string));
+                match text {
+                    Ok(t) => docs.push((name, path, t)),
+                    Err(e) => rejected.push(Rejected {
+                        path,
+                        reason: e.to_string(),
+                    }),
+                }
+            }
+        }
+    }
+    docs.sort_by(|a, b| a.0.cmp(&b.0));
+    if let Some(w) = docs.windows(2).find(|w| w[0].0 == w[1].0) {
+        bail!(
+            "two documents are both named `{}` ({} and {}): rename one",
+            w[0].0,
+            w[0].1.display(),
+            w[1].1.display()
+        );
+    }
+    Ok(docs)
+}
+
+impl KnowledgeBase {
+    /// Reads, chunks and indexes the documents of `options`, embedding them
+    /// unless the cache holds this exact base already.
+    pub fn build(options: &Options) -> Result<Self> {
+        let start = Instant::now();
+        let mut rejected = Vec::new();
+        let docs = read_documents(&options.dirs, &mut rejected)?;
+        if docs.is_empty() {
+            bail!("no documents (.md, .markdown, .txt) in {:?}", options.dirs);
+        }
+        let chunks: Vec<Chunk> = docs
+            .iter()
+            .flat_map(|(n, _, t)| chunk::chunk(n, t))
+            .collect();
+        let texts: Vec<String> = chunks.iter().map(indexed_text).collect();
+        let lexical = lexical::Bm25::build(texts.iter().map(String::as_str));
+        let mut base = Self {
+            chunks,
+            lexical,
+            embedder: None,
+            vectors: Vec::new(),
+            dense: Dense::Unavailable("no model configured".into()),
+            rejected,
+            build_time: Duration::ZERO,
+        };
+        if let Some(dir) = &options.model {
+            match dense::Embedder::load(dir) {
+                Ok(e) => {
+                    let mut parts: Vec<&[u8]> = Vec::new();
+                    let version = INDEX_VERSION.to_le_bytes();
+                    let fp = e.fingerprint.to_le_bytes();
+                    parts.extend([&version[..], &fp[..]]);
+                    // What is embedded, so a change of chunking or of
+                    // indexed text misses the cache as an edited document does.
+                    for (c, t) in base.chunks.iter().zip(&texts) {
+                        parts.extend([c.id.as_bytes(), t.as_bytes()]);
+                    }
+                    let key = fnv1a(&parts);
+                    let file = options.cache_dir.join(format!("knowledge-{key:016x}.bin"));
+                    let ids: Vec<&str> = base.chunks.iter().map(|c| c.id.as_str()).collect();
+                    match read_cache(&file, &ids) {
+                        Some(v) => {
+                            base.vectors = v;
+                            base.dense = Dense::Cached(file);
+                        }
+                        None => {
+                            let refs: Vec<&str> = texts.iter().map(String::as_str).collect();
+                            base.vectors = e.embed(&refs)?;
+                            write_cache(&file, &ids, &base.vectors).with_context(|| {
+                                format!("writing the index cache {}", file.display())
+                            })?;
+                            base.dense = Dense::Built(file);
+                        }
+                    }
+                    base.embedder = Some(e);
+                }
+                Err(e) => base.dense = Dense::Unavailable(format!("{e:#}")),
+            }
+        }
+        base.build_time = start.elapsed();
+        Ok(base)
+    }
+
+    /// Every chunk, in document order.
+    pub fn chunks(&self) -> &[Chunk] {
+        &self.chunks
+    }
+
+    /// A line to show once when retrieval cannot be dense.
+    pub fn notice(&self) -> Option<String> {
+        match &self.dense {
+            Dense::Unavailable(why) => Some(format!(
+                "knowledge retrieval is lexical only (BM25): the embedding model is unavailable: {why}"
+            )),
+            _ => None,
+        }
+    }
+
+    /// The `k` best chunks for `query`. Dense and fused ranking fall back to
+    /// lexical when the model is unavailable (see [`KnowledgeBase::notice`]).
+    pub fn query(&self, query: &str, k: usize, mode: Mode) -> Result<Vec<Hit<'_>>> {
+        let lexical = || {
+            let s = self.lexical.scores(query);
+            ranking(s.into_iter().map(|x| (x > 0.0).then_some(x)))
+        };
+        let ranked = match (mode, &self.embedder) {
+            (Mode::Lexical, _) | (_, None) => lexical(),
+            (Mode::Dense, Some(e)) => self.dense_ranking(e, query)?,
+            (Mode::Fused, Some(e)) => {
+                let mut fused = vec![0.0f32; self.chunks.len()];
+                for list in [lexical(), self.dense_ranking(e, query)?] {
+                    for (rank, (i, _)) in list.into_iter().enumerate() {
+                        fused[i] += 1.0 / (RRF_K + rank as f32 + 1.0);
+                    }
+                }
+                ranking(fused.into_iter().map(|x| (x > 0.0).then_some(x)))
+            }
+        };
+        Ok(ranked
+            .into_iter()
+            .take(k)
+            .map(|(i, score)| Hit {
+                chunk: &self.chunks[i],
+                score,
+            })
+            .collect())
+    }
+
+    fn dense_ranking(&self, e: &dense::Embedder, query: &str) -> Result<Vec<(usize, f32)>> {
+        let q = e.embed(&[query])?.remove(0);
+        Ok(ranking(
+            self.vectors.iter().map(|v| Some(dense::cosine(&q, v))),
+        ))
+    }
+}
+
+/// Indices of the present scores, best first (ties by index, so the order is
+/// deterministic).
+fn ranking(scores: impl Iterator<Item = Option<f32>>) -> Vec<(usize, f32)> {
+    let mut v: Vec<(usize, f32)> = scores
+        .enumerate()
+        .filter_map(|(i, s)| s.map(|s| (i, s)))
+        .collect();
+    v.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    v
+}
+
+const CACHE_MAGIC: &[u8; 4] = b"CRLK";
+
+/// The cached vectors if `file` holds exactly these chunks; anything else
+/// (missing, truncated, other chunks) is a miss.
+fn read_cache(file: &Path, ids: &[&str]) -> Option<Vec<Vec<f32>>> {
+    let bytes = std::fs::read(file).ok()?;
+    let mut r = Cursor(bytes.strip_prefix(CACHE_MAGIC)?);
+    let (count, dim) = (r.u32()?, r.u32()?);
+    if count != ids.len() {
+        return None;
+    }
+    let mut out = Vec::with_capacity(count);
+    for id in ids {
+        let len = r.u32()?;
+        if r.take(len)? != id.as_bytes() {
+            return None;
+        }
+        let raw = r.take(dim * 4)?;
+        out.push(
+            raw.chunks_exact(4)
+                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect(),
+        );
+    }
+    r.0.is_empty().then_some(out)
+}
+
+/// Reads a byte string front to back; `None` once it runs out.
+struct Cursor<'a>(&'a [u8]);
+
+impl<'a> Cursor<'a> {
+    fn take(&mut self, n: usize) -> Option<&'a [u8]> {
+        let (head, rest) = self.0.split_at_checked(n)?;
+        self.0 = rest;
+        Some(head)
+    }
+
+    fn u32(&mut self) -> Option<usize> {
+        let b = self.take(4)?;
+        Some(u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
+    }
+}
+
+/// Writes the vectors through a temporary file, so a crash never leaves a
+/// half-written cache under the real name.
+fn write_cache(file: &Path, ids: &[&str], vectors: &[Vec<f32>]) -> Result<()> {
+    let dim = vectors.first().map_or(0, Vec::len);
+    let mut out = CACHE_MAGIC.to_vec();
+    out.extend((ids.len() as u32).to_le_bytes());
+    out.extend((dim as u32).to_le_bytes());
+    for (id, v) in ids.iter().zip(vectors) {
+        out.extend((id.len() as u32).to_le_bytes());
+        out.extend(id.as_bytes());
+        v.iter().for_each(|x| out.extend(x.to_le_bytes()));
+    }
+    if let Some(dir) = file.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let tmp = file.with_extension(format!("tmp{}", std::process::id()));
+    std::fs::write(&tmp, out)?;
+    std::fs::rename(&tmp, file)?;
+    Ok(())
+}

@@ -1,0 +1,258 @@
+//! The knowledge base: the embedder against the model's own implementation,
+//! the cache, bad documents, the lexical fallback and retrieval quality on
+//! the labelled query set. The model is fetched by `scripts/setup`.
+
+use corral_evolve::rag::{self, Dense, KnowledgeBase, Mode, Options, dense::Embedder};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("corral-kb-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn model() -> PathBuf {
+    let dir = rag::dense::default_model_dir();
+    assert!(
+        dir.join("model.safetensors").is_file(),
+        "the embedding model is missing from {}: run scripts/fetch-model",
+        dir.display()
+    );
+    dir
+}
+
+fn options(docs: &Path, cache: &Path) -> Options {
+    Options {
+        dirs: vec![docs.to_path_buf()],
+        model: Some(model()),
+        cache_dir: cache.to_path_buf(),
+    }
+}
+
+#[test]
+fn embeddings_match_sentence_transformers() {
+    let data: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/minilm_reference.json"),
+        )
+        .unwrap(),
+    )
+    .unwrap();
+    let sentences = data["sentences"].as_array().unwrap();
+    let texts: Vec<&str> = sentences
+        .iter()
+        .map(|s| s["text"].as_str().unwrap())
+        .collect();
+    let embedder = Embedder::load(&model()).unwrap();
+    let ours = embedder.embed(&texts).unwrap();
+    for (s, v) in sentences.iter().zip(&ours) {
+        let reference: Vec<f32> = s["embedding"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap() as f32)
+            .collect();
+        assert_eq!(v.len(), 384);
+        let cos = rag::dense::cosine(v, &reference);
+        let max_diff = v
+            .iter()
+            .zip(&reference)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        assert!(
+            cos > 0.9999 && max_diff < 1e-3,
+            "{:?}: cosine {cos}, max difference {max_diff}",
+            s["text"]
+        );
+    }
+}
+
+#[test]
+fn the_cache_is_reused_until_a_document_changes() {
+    let docs = temp_dir("cache-docs");
+    let cache = temp_dir("cache");
+    std::fs::write(
+        docs.join("a.md"),
+        "# A\n\n## Ring\n\nSpace the pursuers evenly around the evader.\n",
+    )
+    .unwrap();
+    std::fs::write(docs.join("b.txt"), "Capture bonuses end the episode.\n").unwrap();
+    let first = KnowledgeBase::build(&options(&docs, &cache)).unwrap();
+    assert!(matches!(first.dense, Dense::Built(_)), "{:?}", first.dense);
+    let again = KnowledgeBase::build(&options(&docs, &cache)).unwrap();
+    assert_eq!(again.dense, {
+        let Dense::Built(f) = &first.dense else {
+            unreachable!()
+        };
+        Dense::Cached(f.clone())
+    });
+    let q = |b: &KnowledgeBase| -> Vec<(String, f32)> {
+        b.query("evenly spaced ring", 3, Mode::Fused)
+            .unwrap()
+            .iter()
+            .map(|h| (h.chunk.id.clone(), h.score))
+            .collect()
+    };
+    assert_eq!(q(&first), q(&again));
+    assert_eq!(q(&first)[0].0, "a/ring");
+    // One edited word: a new key, embedded again.
+    std::fs::write(docs.join("b.txt"), "Capture bonuses end an episode.\n").unwrap();
+    let edited = KnowledgeBase::build(&options(&docs, &cache)).unwrap();
+    let Dense::Built(file) = &edited.dense else {
+        panic!("an edited document must rebuild: {:?}", edited.dense)
+    };
+    assert_ne!(Dense::Built(file.clone()), first.dense);
+    // A corrupt cache file is a miss, rebuilt, never an error.
+    std::fs::write(file, b"CRLK\x01\x00").unwrap();
+    let repaired = KnowledgeBase::build(&options(&docs, &cache)).unwrap();
+    assert!(matches!(repaired.dense, Dense::Built(_)));
+    assert_eq!(
+        KnowledgeBase::build(&options(&docs, &cache)).unwrap().dense,
+        Dense::Cached(file.clone())
+    );
+}
+
+#[test]
+fn bad_files_are_named_and_left_out() {
+    let docs = temp_dir("bad-docs");
+    let cache = temp_dir("bad-cache");
+    std::fs::write(
+        docs.join("good.md"),
+        "# Good\n\nPure pursuit heads straight at the evader.\n",
+    )
+    .unwrap();
+    let clean = KnowledgeBase::build(&options(&docs, &cache)).unwrap();
+    std::fs::write(docs.join("empty.md"), "  \n\n").unwrap();
+    std::fs::write(docs.join("binary.txt"), [0x89, b'P', b'N', b'G', 0, 0xff]).unwrap();
+    std::fs::write(docs.join("huge.md"), vec![b'a'; 2 << 20]).unwrap();
+    std::fs::write(docs.join("image.png"), [0u8; 16]).unwrap();
+    let base = KnowledgeBase::build(&options(&docs, &cache)).unwrap();
+    let mut reasons: Vec<String> = base
+        .rejected
+        .iter()
+        .map(|r| {
+            format!(
+                "{}: {}",
+                r.path.file_name().unwrap().to_string_lossy(),
+                r.reason
+            )
+        })
+        .collect();
+    reasons.sort();
+    assert_eq!(reasons.len(), 3, "{reasons:?}");
+    assert!(reasons[0].starts_with("binary.txt") && reasons[0].contains("not UTF-8"));
+    assert!(reasons[1].starts_with("empty.md") && reasons[1].contains("is empty"));
+    assert!(reasons[2].starts_with("huge.md") && reasons[2].contains("over the limit"));
+    // The index is the clean one, down to the cache entry it uses.
+    let ids = |b: &KnowledgeBase| b.chunks().iter().map(|c| c.id.clone()).collect::<Vec<_>>();
+    assert_eq!(ids(&base), ids(&clean));
+    let Dense::Built(f) = &clean.dense else {
+        panic!()
+    };
+    assert_eq!(base.dense, Dense::Cached(f.clone()));
+    // The command line names them and fails the build.
+    let out = Command::new(env!("CARGO_BIN_EXE_corral"))
+        .args(["knowledge", "--no-shipped", "--docs"])
+        .arg(&docs)
+        .arg("--cache-dir")
+        .arg(&cache)
+        .arg("build")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("empty.md") && err.contains("binary.txt"),
+        "{err}"
+    );
+}
+
+#[test]
+fn without_the_model_retrieval_is_lexical_and_says_so() {
+    let docs = temp_dir("lexical-docs");
+    std::fs::write(
+        docs.join("a.md"),
+        "# A\n\n## Ring\n\nSpace the pursuers evenly.\n",
+    )
+    .unwrap();
+    let base = KnowledgeBase::build(&Options {
+        dirs: vec![docs.clone()],
+        model: Some(docs.join("no-such-model")),
+        cache_dir: docs.join("cache"),
+    })
+    .unwrap();
+    let notice = base.notice().expect("a notice");
+    assert!(
+        notice.contains("lexical only") && notice.contains("config.json"),
+        "{notice}"
+    );
+    let hits = base.query("pursuers evenly", 5, Mode::Fused).unwrap();
+    assert_eq!(hits[0].chunk.id, "a/ring");
+    let out = Command::new(env!("CARGO_BIN_EXE_corral"))
+        .args(["knowledge", "--no-shipped", "--docs"])
+        .arg(&docs)
+        .arg("--model")
+        .arg(docs.join("no-such-model"))
+        .args(["query", "ring", "-k", "1"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.matches("lexical only").count(), 1, "{err}");
+    assert!(String::from_utf8_lossy(&out.stdout).starts_with("1. a/ring"));
+}
+
+/// The shipped base on its labelled query set: a guard against a change
+/// that makes retrieval worse (measured: fused recall@5 0.66, hit@5 0.90;
+/// the floors leave a margin for edits of the documents).
+#[test]
+fn the_labelled_queries_are_answered() {
+    let cache = temp_dir("shipped-cache");
+    let base = KnowledgeBase::build(&Options {
+        cache_dir: cache,
+        ..Options::default()
+    })
+    .unwrap();
+    assert!(base.rejected.is_empty(), "{:?}", base.rejected);
+    let set = rag::queries::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../knowledge/queries.toml"),
+    )
+    .unwrap();
+    assert!(set.len() >= 40);
+    let fused = rag::queries::evaluate(&base, &set, Mode::Fused, 5).unwrap();
+    let lexical = rag::queries::evaluate(&base, &set, Mode::Lexical, 5).unwrap();
+    eprintln!("fused {fused:?}, lexical {lexical:?}");
+    assert!(fused.recall >= 0.6 && fused.hit >= 0.85, "fused {fused:?}");
+    assert!(
+        fused.mrr >= lexical.mrr,
+        "fused {fused:?}, lexical {lexical:?}"
+    );
+}
+
+/// Every reward example in the documents is a program that passes the
+/// contract checks, so the designer never retrieves broken code.
+#[test]
+fn the_documents_reward_examples_pass_their_checks() {
+    use corral_trainer::program::{Limits, Program, check, sample_states};
+    let scenario = corral_trainer::scenario_file::load("3v1", Some("greedy")).unwrap();
+    let states = sample_states(&scenario.scenario, 4, 0).unwrap();
+    let mut examples = 0;
+    for entry in std::fs::read_dir(rag::shipped_docs()).unwrap() {
+        let path = entry.unwrap().path();
+        let text = std::fs::read_to_string(&path).unwrap();
+        for block in text.split("```rhai\n").skip(1) {
+            let code = block.split("\n```").next().unwrap();
+            let result = Program::compile(code, Limits::default()).and_then(|p| check(&p, &states));
+            assert!(
+                result.is_ok(),
+                "{}: {:?}\n{code}",
+                path.display(),
+                result.err()
+            );
+            examples += 1;
+        }
+    }
+    assert!(examples >= 10, "{examples} examples");
+}
