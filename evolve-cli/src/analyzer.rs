@@ -289,7 +289,8 @@ impl Benchmark {
                     }
                     "collision" if n > 1 => pursuers[1] = pursuers[0] + Vec2::new(0.01, 0.0),
                     "wall" => {
-                        pursuers[0] = Vec2::new(half.x - 0.01, pursuers[0].y.clamp(-half.y, half.y));
+                        pursuers[0] =
+                            Vec2::new(half.x - 0.01, pursuers[0].y.clamp(-half.y, half.y));
                         actions[0] = Vec2::X;
                     }
                     _ => {}
@@ -385,7 +386,10 @@ mod tests {
     #[test]
     fn mse_is_zero_for_equal_rewards_and_grows_with_the_difference() {
         let sc = scenario();
-        let states = Benchmark::build(&sc, 1).unwrap().program_states(&sc).unwrap();
+        let states = Benchmark::build(&sc, 1)
+            .unwrap()
+            .program_states(&sc)
+            .unwrap();
         let p = |src: &str| Program::compile(src, Limits::default()).unwrap();
         let a = p("fn reward(s) { #{ d: s.closings(0), c: 10.0 * s.captures_now } }");
         let b = p("fn reward(s) { #{ c: 10.0 * s.captures_now, d: s.closings(0) } }");

@@ -26,6 +26,7 @@ use corral_trainer::train::TrainConfig;
 use indicatif::MultiProgress;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 use std::time::Duration;
 
 /// An LLM endpoint as the run records it (the key stays in the environment).
@@ -46,6 +47,12 @@ pub struct LlmSettings {
     pub timeout_s: f64,
     /// Retries on 429, 5xx and transport faults.
     pub max_retries: u32,
+    /// First backoff between retries, doubling (a Retry-After header wins).
+    pub backoff_s: f64,
+    /// Price of a million prompt tokens, for the ledger.
+    pub usd_per_million_input: f64,
+    /// Price of a million completion tokens.
+    pub usd_per_million_output: f64,
 }
 
 impl Default for LlmSettings {
@@ -59,6 +66,9 @@ impl Default for LlmSettings {
             max_tokens: d.max_tokens,
             timeout_s: d.timeout.as_secs_f64(),
             max_retries: d.max_retries,
+            backoff_s: d.backoff.as_secs_f64(),
+            usd_per_million_input: d.usd_per_million_input,
+            usd_per_million_output: d.usd_per_million_output,
         }
     }
 }
@@ -137,6 +147,23 @@ impl EvolveConfig {
             (self.workers >= 1, "workers", "must be at least 1"),
             (self.epsilon >= 0.0, "epsilon", "must be zero or positive"),
             (
+                self.llm.timeout_s.is_finite()
+                    && self.llm.timeout_s > 0.0
+                    && self.llm.timeout_s <= 3600.0,
+                "llm.timeout_s",
+                "must be a positive number of seconds, at most 3600",
+            ),
+            (
+                self.llm.backoff_s.is_finite() && (0.0..=60.0).contains(&self.llm.backoff_s),
+                "llm.backoff_s",
+                "must be between 0 and 60 seconds",
+            ),
+            (
+                self.llm.temperature.is_finite() && (0.0..=2.0).contains(&self.llm.temperature),
+                "llm.temperature",
+                "must be between 0 and 2",
+            ),
+            (
                 ["offline", "llm", "replay"].contains(&self.designer.as_str()),
                 "designer",
                 "must be offline, llm or replay",
@@ -198,6 +225,8 @@ pub struct Outcome {
     pub best_eval: EvalResult,
     /// Generation 0's best, for comparison.
     pub first_eval: Option<EvalResult>,
+    /// Greedy pursuit (eq. 9) on the same trials, for scale.
+    pub greedy: EvalResult,
     /// Token and cost ledger of the designer, if it calls a model.
     pub ledger: Option<llm::Ledger>,
 }
@@ -315,7 +344,10 @@ fn feedback_values(parent: &Parent) -> Vec<(&'static str, String)> {
             format!(
                 "- `{}`: {:?}; max {:.3}, mean {:.3}, min {:.3}; F = {:.3}; share {:.0}%",
                 c.name,
-                c.samples.iter().map(|x| (x * 1000.0).round() / 1000.0).collect::<Vec<_>>(),
+                c.samples
+                    .iter()
+                    .map(|x| (x * 1000.0).round() / 1000.0)
+                    .collect::<Vec<_>>(),
                 c.max,
                 c.mean,
                 c.min,
@@ -332,12 +364,17 @@ fn feedback_values(parent: &Parent) -> Vec<(&'static str, String)> {
         a.total_sparsity,
         a.mean_variance,
         a.jump_ratio,
-        a.mse_vs_previous
-            .map_or(String::new(), |m| format!("; MSE against the previous generation (eq. 7) {m:.5}")),
+        a.mse_vs_previous.map_or(String::new(), |m| format!(
+            "; MSE against the previous generation (eq. 7) {m:.5}"
+        )),
         if a.flags.is_empty() {
             "No flags.".to_string()
         } else {
-            a.flags.iter().map(|f| format!("- {f}")).collect::<Vec<_>>().join("\n")
+            a.flags
+                .iter()
+                .map(|f| format!("- {f}"))
+                .collect::<Vec<_>>()
+                .join("\n")
         }
     );
     vec![
@@ -345,7 +382,13 @@ fn feedback_values(parent: &Parent) -> Vec<(&'static str, String)> {
         ("components", components),
         (
             "returns",
-            format!("{:?}", a.returns.iter().map(|x| (x * 100.0).round() / 100.0).collect::<Vec<_>>()),
+            format!(
+                "{:?}",
+                a.returns
+                    .iter()
+                    .map(|x| (x * 100.0).round() / 100.0)
+                    .collect::<Vec<_>>()
+            ),
         ),
         ("analysis", analysis),
     ]
@@ -365,7 +408,11 @@ fn render(
     let first = match parent {
         None => prompts::fill(
             &t.initial,
-            &[("task", &task_line), ("state_api", STATE_API), ("knowledge", &ktext)],
+            &[
+                ("task", &task_line),
+                ("state_api", STATE_API),
+                ("knowledge", &ktext),
+            ],
         )?,
         Some(p) => {
             let extra = feedback_values(p);
@@ -395,11 +442,64 @@ fn render(
 
 /// Checks a reply: a program that compiles and passes the contract on
 /// sampled states; the error is the text the repair prompt quotes.
-fn validate(reply: &str, states: &[corral_trainer::program::ProgramState]) -> Result<String, String> {
+fn validate(
+    reply: &str,
+    states: &[corral_trainer::program::ProgramState],
+) -> Result<String, String> {
     let code = designer::extract_program(reply)?;
     let program = Program::compile(&code, Limits::default()).map_err(|e| e.to_string())?;
     check(&program, states).map_err(|e| e.to_string())?;
     Ok(code)
+}
+
+/// The designer's spending over every process of the run.
+fn ledger_total(spent: &llm::Ledger, designer: &dyn Designer) -> llm::Ledger {
+    let now = designer.ledger().unwrap_or_default();
+    llm::Ledger {
+        requests: spent.requests + now.requests,
+        cache_hits: spent.cache_hits + now.cache_hits,
+        retries: spent.retries + now.retries,
+        prompt_tokens: spent.prompt_tokens + now.prompt_tokens,
+        completion_tokens: spent.completion_tokens + now.completion_tokens,
+        cost_usd: spent.cost_usd + now.cost_usd,
+    }
+}
+
+/// A finished training as a candidate result: analysed, or failed with
+/// its error.
+fn finish(
+    sc: &corral_core::Scenario,
+    job: &TrainJob,
+    attempts: usize,
+    out: Result<crate::run::TrainOutcome>,
+) -> Result<CandidateResult> {
+    let mut r = CandidateResult {
+        label: job.label.clone(),
+        status: "failed".into(),
+        error: None,
+        attempts,
+        eval: None,
+        analysis: None,
+        train_seconds: 0.0,
+    };
+    match out {
+        Ok(o) => {
+            let names =
+                corral_trainer::program::ProgramReward::new(&job.source, sc, Limits::default())
+                    .map(|p| corral_trainer::reward::Reward::components(&p).to_vec())
+                    .map_err(|e| anyhow::anyhow!("{e}"))?;
+            r.analysis = Some(analyzer::analyse(
+                &job.dir.join("episodes.jsonl"),
+                &names,
+                sc.pursuers(),
+            )?);
+            r.status = "trained".into();
+            r.eval = Some(o.eval);
+            r.train_seconds = o.train_seconds;
+        }
+        Err(e) => r.error = Some(format!("{e:#}")),
+    }
+    Ok(r)
 }
 
 /// The run: fresh in `dir`, or continued when `resume` is set.
@@ -411,7 +511,10 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
         serde_json::from_value(m["config"].clone()).context("the manifest's config")?
     } else {
         if manifest_path.exists() {
-            bail!("{} already holds a run: resume it with --resume or choose another --out", dir.display());
+            bail!(
+                "{} already holds a run: resume it with --resume or choose another --out",
+                dir.display()
+            );
         }
         cfg.clone()
     };
@@ -455,7 +558,10 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
         write_json(&kpath, &serde_json::json!({"retrieval": log, "chunks": k}))?;
         k
     } else {
-        write_json(&kpath, &serde_json::json!({"retrieval": "off (--no-rag)", "chunks": []}))?;
+        write_json(
+            &kpath,
+            &serde_json::json!({"retrieval": "off (--no-rag)", "chunks": []}),
+        )?;
         Vec::new()
     };
     let bpath = dir.join("benchmark.json");
@@ -476,8 +582,11 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
         c.api_key_env.clone_from(&cfg.llm.api_key_env);
         c.temperature = cfg.llm.temperature;
         c.max_tokens = cfg.llm.max_tokens;
-        c.timeout = Duration::from_secs_f64(cfg.llm.timeout_s.max(0.001));
+        c.timeout = Duration::from_secs_f64(cfg.llm.timeout_s);
         c.max_retries = cfg.llm.max_retries;
+        c.backoff = Duration::from_secs_f64(cfg.llm.backoff_s);
+        c.usd_per_million_input = cfg.llm.usd_per_million_input;
+        c.usd_per_million_output = cfg.llm.usd_per_million_output;
         // A rerun or resume asks nothing twice.
         c.cache_dir = Some(dir.join("llm-cache"));
         c
@@ -485,23 +594,35 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
     let mut designer: Box<dyn Designer> = match cfg.designer.as_str() {
         "offline" => Box::new(designer::offline::Offline::new(sc)?),
         "llm" => Box::new(designer::LlmDesigner::new(llm_cfg)?),
-        _ => Box::new(designer::replay::Replay::open(cfg.replay.as_deref().ok_or_else(|| {
-            anyhow::anyhow!("the replay designer needs the recorded run (--replay DIR)")
-        })?)?),
+        _ => Box::new(designer::replay::Replay::open(
+            cfg.replay.as_deref().ok_or_else(|| {
+                anyhow::anyhow!("the replay designer needs the recorded run (--replay DIR)")
+            })?,
+        )?),
     };
 
+    // What earlier processes of this run spent with the designer.
+    let lpath = dir.join("ledger.json");
+    let spent: llm::Ledger = if lpath.exists() {
+        read_json(&lpath)?
+    } else {
+        llm::Ledger::default()
+    };
     let group = MultiProgress::new();
-    let bars = if quiet { Bars::Hidden } else { Bars::In(&group) };
-    let overall = crate::run::bar(
-        bars,
-        (cfg.iterations * cfg.candidates) as u64,
-        "evolve",
-    );
-    let executor = LocalThreads { workers: cfg.workers };
+    let bars = if quiet {
+        Bars::Hidden
+    } else {
+        Bars::In(&group)
+    };
+    let overall = crate::run::bar(bars, (cfg.iterations * cfg.candidates) as u64, "evolve");
+    let executor = LocalThreads {
+        workers: cfg.workers,
+    };
     let mut generations: Vec<Generation> = Vec::new();
     let mut best: Option<Parent> = None;
     let mut first_eval = None;
     let mut previous_best: Option<String> = None;
+    let mut tried: Vec<String> = Vec::new();
     for it in 0..cfg.iterations {
         let mut results: Vec<Option<CandidateResult>> = vec![None; cfg.candidates];
         let mut jobs = Vec::new();
@@ -513,6 +634,7 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
             if rpath.exists() {
                 let r: CandidateResult = read_json(&rpath)?;
                 if let Ok(src) = std::fs::read_to_string(cdir.join("program.rhai")) {
+                    tried.push(src.clone());
                     sources[c] = Some(src);
                 }
                 overall.inc(1);
@@ -523,8 +645,8 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
             let mut failure: Option<(String, String)> = None;
             let mut program = None;
             let mut attempts = 0;
+            let mut unanswered = false;
             for attempt in 0..=cfg.max_repairs {
-                attempts = attempt + 1;
                 let stage = match (attempt, &best) {
                     (0, None) => Stage::Initial,
                     (0, Some(_)) => Stage::Feedback,
@@ -545,6 +667,7 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
                         task: &task,
                         knowledge: &knowledge,
                         parent: best.as_ref(),
+                        tried: &tried,
                         failure: f,
                         prompt: &prompt,
                         seed: mix(cfg.seed, &[it as u64, c as u64, attempt as u64]),
@@ -556,15 +679,27 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
                         // recorded, not the run.
                         Err(e) => {
                             failure = Some((String::new(), format!("{e:#}")));
+                            unanswered = true;
                             break;
                         }
                     }
                 };
+                attempts = attempt + 1;
                 write_json(&reply_file, &reply)?;
+                write_json(
+                    &dir.join("ledger.json"),
+                    &ledger_total(&spent, designer.as_ref()),
+                )?;
                 match validate(&reply.text, &check_states) {
                     Ok(code) => {
                         program = Some(code);
                         break;
+                    }
+                    Err(e) if reply.truncated => {
+                        let e = format!(
+                            "the reply was cut off at the token limit ({e}): write a shorter program and fewer comments"
+                        );
+                        failure = Some((reply.text.clone(), e));
                     }
                     Err(e) => failure = Some((reply.text.clone(), e)),
                 }
@@ -579,57 +714,60 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
                     }
                     let mut tc = cfg.train.clone();
                     tc.seed = mix(cfg.seed, &[it as u64, c as u64, 0x7a]);
-                    jobs.push((c, attempts, TrainJob { label, dir: tdir, source: code.clone(), config: tc }));
+                    jobs.push((
+                        c,
+                        attempts,
+                        TrainJob {
+                            label,
+                            dir: tdir,
+                            source: code.clone(),
+                            config: tc,
+                        },
+                    ));
+                    tried.push(code.clone());
                     sources[c] = Some(code);
                 }
                 None => {
                     let r = CandidateResult {
                         label,
-                        status: "invalid".into(),
+                        status: if unanswered { "unanswered" } else { "invalid" }.into(),
                         error: failure.map(|f| f.1),
                         attempts,
                         eval: None,
                         analysis: None,
                         train_seconds: 0.0,
                     };
-                    write_json(&rpath, &r)?;
+                    // A designer that could not answer is asked again on
+                    // resume; a candidate out of repairs is final.
+                    if unanswered {
+                        write_json(&cdir.join("designer-error.json"), &r)?;
+                    } else {
+                        write_json(&rpath, &r)?;
+                    }
                     overall.inc(1);
                     *slot = Some(r);
                 }
             }
         }
         let list: Vec<TrainJob> = jobs.iter().map(|(_, _, j)| j.clone()).collect();
-        let outcomes = executor.run(&named, cfg.trials, &list, bars);
-        for ((c, attempts, job), out) in jobs.into_iter().zip(outcomes) {
-            let r = match out {
-                Ok(o) => {
-                    let names = corral_trainer::program::ProgramReward::new(&job.source, sc, Limits::default())
-                        .map(|p| corral_trainer::reward::Reward::components(&p).to_vec())
-                        .map_err(|e| anyhow::anyhow!("{e}"))?;
-                    let analysis = analyzer::analyse(&job.dir.join("episodes.jsonl"), &names, sc.pursuers())?;
-                    CandidateResult {
-                        label: job.label.clone(),
-                        status: "trained".into(),
-                        error: None,
-                        attempts,
-                        eval: Some(o.eval),
-                        analysis: Some(analysis),
-                        train_seconds: o.train_seconds,
-                    }
-                }
-                Err(e) => CandidateResult {
-                    label: job.label.clone(),
-                    status: "failed".into(),
-                    error: Some(format!("{e:#}")),
-                    attempts,
-                    eval: None,
-                    analysis: None,
-                    train_seconds: 0.0,
-                },
-            };
-            write_json(&dir.join(&job.label).join("result.json"), &r)?;
+        let shared = Mutex::new((results, None::<anyhow::Error>));
+        let done = |k: usize, out: Result<crate::run::TrainOutcome>| {
+            let (c, attempts, job) = &jobs[k];
+            let r = finish(sc, job, *attempts, out);
+            let mut guard = shared.lock().unwrap_or_else(|e| e.into_inner());
+            match r.and_then(|r| {
+                write_json(&dir.join(&job.label).join("result.json"), &r)?;
+                Ok(r)
+            }) {
+                Ok(r) => guard.0[*c] = Some(r),
+                Err(e) => guard.1 = Some(e),
+            }
             overall.inc(1);
-            results[c] = Some(r);
+        };
+        executor.run(&named, cfg.trials, &list, bars, &done);
+        let (results, error) = shared.into_inner().unwrap_or_else(|e| e.into_inner());
+        if let Some(e) = error {
+            return Err(e);
         }
         let results: Vec<CandidateResult> = results.into_iter().flatten().collect();
         // This generation's best.
@@ -645,8 +783,10 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
         if let Some((c, e)) = gen_best {
             let source = sources[c].clone().context("the best candidate's program")?;
             if let Some(prev) = &previous_best {
-                let a = Program::compile(prev, Limits::default()).map_err(|e| anyhow::anyhow!("{e}"))?;
-                let b = Program::compile(&source, Limits::default()).map_err(|e| anyhow::anyhow!("{e}"))?;
+                let a = Program::compile(prev, Limits::default())
+                    .map_err(|e| anyhow::anyhow!("{e}"))?;
+                let b = Program::compile(&source, Limits::default())
+                    .map_err(|e| anyhow::anyhow!("{e}"))?;
                 mse = Some(analyzer::mse(&a, &b, &bench_states)?);
             }
             if it == 0 {
@@ -682,7 +822,10 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
     }
     overall.finish_and_clear();
     let Some(best) = best else {
-        bail!("no candidate could be trained: see the result.json files in {}", dir.display());
+        bail!(
+            "no candidate could be trained: see the result.json files in {}",
+            dir.display()
+        );
     };
     let fdir = dir.join("final");
     std::fs::create_dir_all(&fdir)?;
@@ -696,7 +839,15 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
         best: best.label.clone(),
         best_eval: best.eval.clone(),
         first_eval,
-        ledger: designer.ledger(),
+        greedy: crate::run::evaluate(
+            &named,
+            corral_trainer::eval::Policy::Greedy,
+            cfg.trials,
+            Bars::Hidden,
+        )?,
+        ledger: designer
+            .ledger()
+            .map(|_| ledger_total(&spent, designer.as_ref())),
     };
     write_json(&dir.join("outcome.json"), &outcome)?;
     write_atomic(&dir.join("summary.md"), summary(&outcome).as_bytes())?;
@@ -705,20 +856,33 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
 
 /// The table printed at the end and kept as `summary.md`.
 pub fn summary(o: &Outcome) -> String {
-    let mut s = String::from("| candidate | status | success | mean capture steps | attempts | train s |\n|---|---|---|---|---|---|\n");
+    let mut s = String::from(
+        "| candidate | status | success | mean capture steps | attempts | train s |\n|---|---|---|---|---|---|\n",
+    );
     for g in &o.generations {
         for c in &g.candidates {
             let (succ, steps) = c.eval.as_ref().map_or(("-".into(), "-".into()), |e| {
-                (format!("{:.1}%", 100.0 * e.success_rate), format!("{:.2}", e.mean_capture_steps))
+                (
+                    format!("{:.1}%", 100.0 * e.success_rate),
+                    format!("{:.2}", e.mean_capture_steps),
+                )
             });
-            let status = if o.best == c.label { format!("{} (best)", c.status) } else { c.status.clone() };
+            let status = if o.best == c.label {
+                format!("{} (best)", c.status)
+            } else {
+                c.status.clone()
+            };
             s.push_str(&format!(
                 "| {} | {status} | {succ} | {steps} | {} | {:.0} |\n",
                 c.label, c.attempts, c.train_seconds
             ));
         }
         if let Some(m) = g.mse {
-            s.push_str(&format!("| iter-{:02} | MSE vs previous best {m:.5}{} | | | | |\n", g.iteration, if g.converged { ", converged" } else { "" }));
+            s.push_str(&format!(
+                "| iter-{:02} | MSE vs previous best {m:.5}{} | | | | |\n",
+                g.iteration,
+                if g.converged { ", converged" } else { "" }
+            ));
         }
     }
     let e = &o.best_eval;
@@ -736,6 +900,11 @@ pub fn summary(o: &Outcome) -> String {
             f.mean_capture_steps
         ));
     }
+    s.push_str(&format!(
+        "\ngreedy pursuit on the same trials: success {:.1}%, {:.2} mean capture steps",
+        100.0 * o.greedy.success_rate,
+        o.greedy.mean_capture_steps
+    ));
     if let Some(l) = &o.ledger {
         s.push_str(&format!(
             "\ndesigner: {} requests, {} from cache, {} prompt + {} completion tokens, ${:.4}",

@@ -21,16 +21,21 @@ pub struct TrainJob {
     pub config: TrainConfig,
 }
 
+/// Called with a job's index and outcome as soon as it finishes, so the
+/// caller can record it before the others are done.
+pub type OnDone<'a> = dyn Fn(usize, Result<TrainOutcome>) + Sync + 'a;
+
 /// Runs training jobs.
 pub trait Executor {
-    /// Trains and evaluates every job; results in job order.
+    /// Trains and evaluates every job, reporting each through `done`.
     fn run(
         &self,
         scenario: &NamedScenario,
         trials: usize,
         jobs: &[TrainJob],
         bars: Bars<'_>,
-    ) -> Vec<Result<TrainOutcome>>;
+        done: &OnDone<'_>,
+    );
 }
 
 /// Worker threads on this machine, each training one job at a time.
@@ -46,10 +51,9 @@ impl Executor for LocalThreads {
         trials: usize,
         jobs: &[TrainJob],
         bars: Bars<'_>,
-    ) -> Vec<Result<TrainOutcome>> {
+        done: &OnDone<'_>,
+    ) {
         let next = Mutex::new(0usize);
-        let results: Vec<Mutex<Option<Result<TrainOutcome>>>> =
-            jobs.iter().map(|_| Mutex::new(None)).collect();
         std::thread::scope(|s| {
             for _ in 0..self.workers.clamp(1, jobs.len().max(1)) {
                 s.spawn(|| {
@@ -66,18 +70,10 @@ impl Executor for LocalThreads {
                         let out =
                             run::train_run(scenario, &reward, &job.config, &job.dir, trials, bars)
                                 .map_err(|e| e.context(format!("training {}", job.label)));
-                        *results[k].lock().unwrap_or_else(|e| e.into_inner()) = Some(out);
+                        done(k, out);
                     }
                 });
             }
         });
-        results
-            .into_iter()
-            .map(|m| {
-                m.into_inner()
-                    .unwrap_or_else(|e| e.into_inner())
-                    .unwrap_or_else(|| Err(anyhow::anyhow!("a training worker stopped early")))
-            })
-            .collect()
     }
 }

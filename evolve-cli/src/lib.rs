@@ -1,8 +1,8 @@
 //! Corral's host side: the `corral` command's stages. For now the demo
 //! (greedy pursuit on the core's game) and the training run (`run`).
 
-pub mod demo;
 pub mod analyzer;
+pub mod demo;
 pub mod designer;
 pub mod evolve;
 pub mod executor;

@@ -108,8 +108,13 @@ mod tests {
 
     #[test]
     fn placeholders_are_filled_or_named() {
-        assert_eq!(fill("a {{x}} b {{ y }}", &[("x", "1"), ("y", "2")]).unwrap(), "a 1 b 2");
-        let e = fill("{{task}} {{tsak}}", &[("task", "t")]).unwrap_err().to_string();
+        assert_eq!(
+            fill("a {{x}} b {{ y }}", &[("x", "1"), ("y", "2")]).unwrap(),
+            "a 1 b 2"
+        );
+        let e = fill("{{task}} {{tsak}}", &[("task", "t")])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("`{{tsak}}`") && e.contains("task"), "{e}");
         assert!(fill("{{open", &[]).is_err());
     }
@@ -118,8 +123,18 @@ mod tests {
     fn shipped_templates_use_known_placeholders() {
         let t = Templates::default();
         let names = [
-            "task", "state_api", "knowledge", "parent", "program", "trials", "evaluation",
-            "components", "returns", "analysis", "error", "reply",
+            "task",
+            "state_api",
+            "knowledge",
+            "parent",
+            "program",
+            "trials",
+            "evaluation",
+            "components",
+            "returns",
+            "analysis",
+            "error",
+            "reply",
         ];
         let values: Vec<(&str, &str)> = names.iter().map(|n| (*n, "v")).collect();
         for text in [&t.system, &t.initial, &t.feedback, &t.repair] {

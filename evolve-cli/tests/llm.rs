@@ -1,167 +1,30 @@
 //! The LLM client against a real HTTP/1.1 server on loopback, scripted reply
-//! by reply, which records every request it receives.
+//! by reply, which records every request it receives (`common`).
 
-use std::collections::{HashMap, VecDeque};
-use std::io::{BufRead, BufReader, Read, Write};
-use std::net::{TcpListener, TcpStream};
-use std::sync::{Arc, Mutex};
-use std::thread;
+mod common;
+
+use std::net::TcpListener;
 use std::time::{Duration, Instant};
 
+use common::{Reply, Server};
 use corral_evolve::designer::llm::{ChatMessage, LlmClient, LlmConfig, LlmError};
-use serde_json::{Value, json};
+use serde_json::json;
 
-/// One scripted reply.
-#[derive(Clone)]
-struct Reply {
-    status: u16,
-    headers: Vec<(&'static str, String)>,
-    body: Vec<u8>,
-    /// Sleep this long before answering.
-    delay: Duration,
-    /// Announce this many more bytes than are sent, then hang up.
-    short_by: usize,
-}
-
-impl Reply {
-    fn status(status: u16, body: impl Into<Vec<u8>>) -> Self {
-        Self {
-            status,
-            headers: Vec::new(),
-            body: body.into(),
-            delay: Duration::ZERO,
-            short_by: 0,
-        }
+/// A configuration for the server at `base_url`: no key, fast retries, no cache.
+fn config_for(base_url: &str) -> LlmConfig {
+    LlmConfig {
+        base_url: base_url.to_owned(),
+        model: "test-model".into(),
+        api_key_env: "CORRAL_TEST_LLM_KEY_THAT_IS_NEVER_SET".into(),
+        temperature: 0.5,
+        max_tokens: 256,
+        timeout: Duration::from_secs(5),
+        max_retries: 2,
+        backoff: Duration::from_millis(10),
+        cache_dir: None,
+        usd_per_million_input: 0.27,
+        usd_per_million_output: 1.10,
     }
-
-    fn ok(text: &str, prompt_tokens: u64, completion_tokens: u64) -> Self {
-        let body = json!({
-            "id": "chatcmpl-1",
-            "object": "chat.completion",
-            "model": "test-model",
-            "choices": [{
-                "index": 0,
-                "message": {"role": "assistant", "content": text},
-                "finish_reason": "stop"
-            }],
-            "usage": {
-                "prompt_tokens": prompt_tokens,
-                "completion_tokens": completion_tokens,
-                "total_tokens": prompt_tokens + completion_tokens
-            }
-        });
-        Self::status(200, body.to_string())
-    }
-
-    fn header(mut self, name: &'static str, value: &str) -> Self {
-        self.headers.push((name, value.to_owned()));
-        self
-    }
-}
-
-/// A request as the server saw it.
-#[derive(Clone, Debug)]
-struct Seen {
-    path: String,
-    /// Lower-cased names.
-    headers: HashMap<String, String>,
-    body: Value,
-}
-
-/// The scripted server; it lives until the test process ends.
-struct Server {
-    base_url: String,
-    seen: Arc<Mutex<Vec<Seen>>>,
-}
-
-impl Server {
-    fn start(script: Vec<Reply>) -> Self {
-        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
-        let base_url = format!("http://{}/v1", listener.local_addr().unwrap());
-        let script = Arc::new(Mutex::new(VecDeque::from(script)));
-        let seen = Arc::new(Mutex::new(Vec::new()));
-        let log = Arc::clone(&seen);
-        thread::spawn(move || {
-            for stream in listener.incoming().flatten() {
-                let (script, log) = (Arc::clone(&script), Arc::clone(&log));
-                // A thread per connection, so a slow reply does not hold up
-                // the next attempt's request being recorded.
-                thread::spawn(move || serve(stream, &script, &log));
-            }
-        });
-        Self { base_url, seen }
-    }
-
-    fn seen(&self) -> Vec<Seen> {
-        self.seen.lock().unwrap().clone()
-    }
-
-    /// A configuration for this server: no key, fast retries, no cache.
-    fn config(&self) -> LlmConfig {
-        LlmConfig {
-            base_url: self.base_url.clone(),
-            model: "test-model".into(),
-            api_key_env: "CORRAL_TEST_LLM_KEY_THAT_IS_NEVER_SET".into(),
-            temperature: 0.5,
-            max_tokens: 256,
-            timeout: Duration::from_secs(5),
-            max_retries: 2,
-            backoff: Duration::from_millis(10),
-            cache_dir: None,
-            usd_per_million_input: 0.27,
-            usd_per_million_output: 1.10,
-        }
-    }
-}
-
-fn serve(stream: TcpStream, script: &Mutex<VecDeque<Reply>>, log: &Mutex<Vec<Seen>>) {
-    let Some(seen) = read_request(&stream) else {
-        return;
-    };
-    log.lock().unwrap().push(seen);
-    let reply = script.lock().unwrap().pop_front().unwrap_or_else(|| {
-        // Not retryable, so an unexpected extra request fails loudly.
-        Reply::status(418, "unscripted request")
-    });
-    thread::sleep(reply.delay);
-    let mut head = format!(
-        "HTTP/1.1 {} Scripted\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n",
-        reply.status,
-        reply.body.len() + reply.short_by
-    );
-    for (name, value) in &reply.headers {
-        head.push_str(&format!("{name}: {value}\r\n"));
-    }
-    head.push_str("\r\n");
-    let mut stream = stream;
-    // The client may have given up already: write errors are expected.
-    let _ = stream.write_all(head.as_bytes());
-    let _ = stream.write_all(&reply.body);
-    let _ = stream.flush();
-}
-
-fn read_request(stream: &TcpStream) -> Option<Seen> {
-    let mut reader = BufReader::new(stream);
-    let mut line = String::new();
-    reader.read_line(&mut line).ok()?;
-    let path = line.split_whitespace().nth(1)?.to_owned();
-    let mut headers = HashMap::new();
-    loop {
-        line.clear();
-        reader.read_line(&mut line).ok()?;
-        let Some((name, value)) = line.trim_end().split_once(':') else {
-            break;
-        };
-        headers.insert(name.trim().to_ascii_lowercase(), value.trim().to_owned());
-    }
-    let length: usize = headers.get("content-length")?.parse().ok()?;
-    let mut body = vec![0; length];
-    reader.read_exact(&mut body).ok()?;
-    Some(Seen {
-        path,
-        headers,
-        body: serde_json::from_slice(&body).ok()?,
-    })
 }
 
 fn messages() -> Vec<ChatMessage> {
@@ -174,7 +37,7 @@ fn messages() -> Vec<ChatMessage> {
 #[test]
 fn a_good_reply_is_read_billed_and_was_asked_for_properly() {
     let server = Server::start(vec![Reply::ok("reward = -distance", 1000, 500)]);
-    let mut config = server.config();
+    let mut config = config_for(&server.base_url);
     config.base_url.push('/');
     // A variable every test run has, so no test has to set one.
     config.api_key_env = "PATH".into();
@@ -224,7 +87,7 @@ fn a_good_reply_is_read_billed_and_was_asked_for_properly() {
 fn no_key_variable_means_no_authorization_header_and_missing_usage_counts_zero() {
     let body = json!({"choices": [{"message": {"role": "assistant", "content": "ok"}}]});
     let server = Server::start(vec![Reply::status(200, body.to_string())]);
-    let mut client = LlmClient::new(server.config()).unwrap();
+    let mut client = LlmClient::new(config_for(&server.base_url)).unwrap();
     let reply = client.complete(&messages(), 1).unwrap();
     assert_eq!(reply.text, "ok");
     assert_eq!((reply.prompt_tokens, reply.completion_tokens), (0, 0));
@@ -240,7 +103,7 @@ fn a_server_error_is_retried() {
         Reply::status(500, "{\"error\": \"overloaded\"}"),
         Reply::ok("second time lucky", 10, 5),
     ]);
-    let mut client = LlmClient::new(server.config()).unwrap();
+    let mut client = LlmClient::new(config_for(&server.base_url)).unwrap();
     let reply = client.complete(&messages(), 7).unwrap();
     assert_eq!(reply.text, "second time lucky");
     assert_eq!(reply.attempts, 2);
@@ -255,7 +118,7 @@ fn too_many_requests_waits_as_long_as_retry_after_says() {
         Reply::status(429, "{\"error\": \"slow down\"}").header("Retry-After", "1"),
         Reply::ok("patience", 1, 1),
     ]);
-    let mut client = LlmClient::new(server.config()).unwrap();
+    let mut client = LlmClient::new(config_for(&server.base_url)).unwrap();
     let started = Instant::now();
     let reply = client.complete(&messages(), 7).unwrap();
     let waited = started.elapsed();
@@ -267,12 +130,9 @@ fn too_many_requests_waits_as_long_as_retry_after_says() {
 
 #[test]
 fn a_slow_server_times_out_each_attempt() {
-    let slow = Reply {
-        delay: Duration::from_millis(1500),
-        ..Reply::ok("too late", 1, 1)
-    };
+    let slow = Reply::ok("too late", 1, 1).delayed(Duration::from_millis(1500));
     let server = Server::start(vec![slow.clone(), slow]);
-    let mut config = server.config();
+    let mut config = config_for(&server.base_url);
     config.timeout = Duration::from_millis(300);
     config.max_retries = 1;
     let mut client = LlmClient::new(config).unwrap();
@@ -294,7 +154,7 @@ fn a_reply_that_is_not_json_is_retried_then_reported() {
         Reply::status(200, "{\"choices\": ["),
         Reply::status(200, "{\"choices\": ["),
     ]);
-    let mut config = server.config();
+    let mut config = config_for(&server.base_url);
     config.max_retries = 1;
     let mut client = LlmClient::new(config).unwrap();
     let error = client.complete(&messages(), 7).unwrap_err();
@@ -310,18 +170,15 @@ fn a_reply_that_is_not_json_is_retried_then_reported() {
 
 #[test]
 fn a_truncated_body_is_retried() {
-    let truncated = Reply {
-        short_by: 100,
-        ..Reply::ok("cut", 1, 1)
-    };
+    let truncated = Reply::ok("cut", 1, 1).truncated(100);
     let server = Server::start(vec![truncated.clone(), Reply::ok("whole", 1, 1)]);
-    let mut client = LlmClient::new(server.config()).unwrap();
+    let mut client = LlmClient::new(config_for(&server.base_url)).unwrap();
     let reply = client.complete(&messages(), 7).unwrap();
     assert_eq!(reply.text, "whole");
     assert_eq!(reply.attempts, 2);
 
     let server = Server::start(vec![truncated.clone(), truncated]);
-    let mut config = server.config();
+    let mut config = config_for(&server.base_url);
     config.max_retries = 1;
     let mut client = LlmClient::new(config).unwrap();
     let error = client.complete(&messages(), 7).unwrap_err();
@@ -343,7 +200,7 @@ fn a_reply_of_the_wrong_shape_is_not_retried() {
         Reply::status(200, body),
         Reply::ok("never asked for", 1, 1),
     ]);
-    let mut client = LlmClient::new(server.config()).unwrap();
+    let mut client = LlmClient::new(config_for(&server.base_url)).unwrap();
     let error = client.complete(&messages(), 7).unwrap_err();
     assert!(
         matches!(error, LlmError::NoContent { attempts: 1, .. }),
@@ -359,7 +216,7 @@ fn a_reply_of_the_wrong_shape_is_not_retried() {
     // A null content (as some servers send alongside tool calls) is no text either.
     let body = json!({"choices": [{"message": {"role": "assistant", "content": null}}]});
     let server = Server::start(vec![Reply::status(200, body.to_string())]);
-    let mut client = LlmClient::new(server.config()).unwrap();
+    let mut client = LlmClient::new(config_for(&server.base_url)).unwrap();
     let error = client.complete(&messages(), 7).unwrap_err();
     assert!(matches!(error, LlmError::NoContent { .. }), "{error:?}");
 }
@@ -374,7 +231,7 @@ fn unauthorized_is_not_retried_and_quotes_the_body() {
         Reply::status(401, body.clone()),
         Reply::ok("no", 1, 1),
     ]);
-    let mut client = LlmClient::new(server.config()).unwrap();
+    let mut client = LlmClient::new(config_for(&server.base_url)).unwrap();
     let error = client.complete(&messages(), 7).unwrap_err();
     let LlmError::Status {
         status,
@@ -409,11 +266,7 @@ fn a_refused_connection_is_retried_then_reported() {
     let config = LlmConfig {
         base_url: format!("http://127.0.0.1:{port}"),
         max_retries: 1,
-        ..Server {
-            base_url: String::new(),
-            seen: Arc::default(),
-        }
-        .config()
+        ..config_for("")
     };
     let mut client = LlmClient::new(config).unwrap();
     let error = client.complete(&messages(), 7).unwrap_err();
@@ -437,7 +290,7 @@ fn the_cache_answers_repeats_and_survives_corruption() {
     ]);
     let dir = tempfile::tempdir().unwrap();
     let cache = dir.path().join("llm-cache");
-    let mut config = server.config();
+    let mut config = config_for(&server.base_url);
     config.cache_dir = Some(cache.clone());
     let mut client = LlmClient::new(config.clone()).unwrap();
 

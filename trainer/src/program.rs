@@ -5,7 +5,7 @@
 //!
 //! The sandbox: no file, network, module import or `eval`; `print` and
 //! `debug` go nowhere; limits on operations, call depth, expression depth,
-//! string, array and map sizes and wall time per call; results that are NaN,
+//! string, array and map sizes and CPU time per call; results that are NaN,
 //! infinite or larger than [`MAX_MAGNITUDE`] are errors. Every error says
 //! what went wrong, fit to be fed back to the designer verbatim: compile and
 //! runtime errors name the line and column, errors in the returned map name
@@ -22,11 +22,35 @@ use rhai::{
 };
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// The state and helpers a program sees, as documented above (Markdown):
 /// what a designer's prompt shows.
 pub const STATE_API: &str = include_str!("program_api.md");
+
+/// CPU time the calling thread has used, in nanoseconds.
+#[cfg(unix)]
+fn thread_cpu_nanos() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec for the call to fill.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    (ts.tv_sec as u64)
+        .saturating_mul(1_000_000_000)
+        .saturating_add(ts.tv_nsec as u64)
+}
+
+/// Elsewhere, time since the first call (wall time).
+#[cfg(not(unix))]
+fn thread_cpu_nanos() -> u64 {
+    static START: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
+    START
+        .get_or_init(std::time::Instant::now)
+        .elapsed()
+        .as_nanos() as u64
+}
 
 /// Largest magnitude a component may return.
 pub const MAX_MAGNITUDE: f64 = 1e6;
@@ -46,8 +70,10 @@ pub struct Limits {
     pub array_len: usize,
     /// Entries in a map.
     pub map_len: usize,
-    /// Wall time per call.
-    pub wall_time: Duration,
+    /// CPU time per call, of the calling thread: a program cannot block, so
+    /// this is its running time, and a busy machine that preempts the
+    /// thread cannot fail a healthy program (wall time did, under load).
+    pub cpu_time: Duration,
 }
 
 impl Default for Limits {
@@ -61,7 +87,7 @@ impl Default for Limits {
             map_len: 64,
             // Generous: the operation limit bounds the work; this only
             // catches slow native calls, and must not trip on a busy machine.
-            wall_time: Duration::from_millis(100),
+            cpu_time: Duration::from_millis(100),
         }
     }
 }
@@ -124,7 +150,9 @@ fn runtime_error(err: &EvalAltResult) -> ProgramError {
         EvalAltResult::ErrorTooManyOperations(_) => {
             "the program ran too many operations (an endless loop?)".to_string()
         }
-        EvalAltResult::ErrorTerminated(..) => "the program ran out of wall time".to_string(),
+        EvalAltResult::ErrorTerminated(..) => {
+            "the program ran out of time (its CPU time limit per call)".to_string()
+        }
         EvalAltResult::ErrorStackOverflow(_) => {
             "the program nested calls too deeply (endless recursion?)".to_string()
         }
@@ -524,8 +552,6 @@ pub struct Program {
     engine: Engine,
     ast: AST,
     deadline: Arc<AtomicU64>,
-    epoch: Instant,
-    limits: Limits,
 }
 
 /// One call's components: names (sorted) and per-pursuer values.
@@ -572,16 +598,24 @@ impl Program {
         engine.set_optimization_level(OptimizationLevel::Full);
         engine.on_print(|_| {});
         engine.on_debug(|_, _, _| {});
-        let epoch = Instant::now();
-        let deadline = Arc::new(AtomicU64::new(u64::MAX));
+        let deadline = Arc::new(AtomicU64::new(0));
         let d = Arc::clone(&deadline);
-        // Reading the clock costs more than an operation: look every 256.
+        let budget = u64::try_from(limits.cpu_time.as_nanos()).unwrap_or(u64::MAX);
+        // Reading the thread's clock is a system call: look every 256
+        // operations, and start the clock at the first look (0 = not yet),
+        // so the many calls shorter than that never read it.
         engine.on_progress(move |ops| {
             if ops % 256 != 0 {
                 return None;
             }
-            let now = epoch.elapsed().as_nanos() as u64;
-            (now > d.load(Ordering::Relaxed)).then(|| Dynamic::from("wall time"))
+            let now = thread_cpu_nanos();
+            match d.load(Ordering::Relaxed) {
+                0 => {
+                    d.store(now.saturating_add(budget), Ordering::Relaxed);
+                    None
+                }
+                due => (now > due).then(|| Dynamic::from("time")),
+            }
         });
         register_api(&mut engine);
         let ast = engine.compile(source).map_err(|e| {
@@ -600,16 +634,12 @@ impl Program {
             engine,
             ast,
             deadline,
-            epoch,
-            limits,
         })
     }
 
     /// Runs `reward(s)` and returns its map, checked to be a non-empty map.
     fn run(&self, state: &ProgramState) -> Result<rhai::Map, ProgramError> {
-        let start = self.epoch.elapsed() + self.limits.wall_time;
-        self.deadline
-            .store(start.as_nanos() as u64, Ordering::Relaxed);
+        self.deadline.store(0, Ordering::Relaxed);
         let mut scope = Scope::new();
         // The top level only defines functions: skip evaluating it per call.
         let options = CallFnOptions::new().eval_ast(false).rewind_scope(false);

@@ -169,9 +169,9 @@ fn hostile_programs_end_in_bounded_time_with_clear_errors() {
     // No eval and no modules.
     assert!(failure("fn reward(s) { eval(\"1\") }", d).contains("eval"));
     assert!(failure("import \"fs\" as fs;\nfn reward(s) { #{x: 1.0} }", d).starts_with("line 1"));
-    // Wall time: a tight limit stops a long but finite loop.
+    // Time: a tight limit stops a long but finite loop.
     let slow = Limits {
-        wall_time: Duration::from_micros(1),
+        cpu_time: Duration::from_micros(1),
         operations: u64::MAX,
         ..d
     };
@@ -179,7 +179,7 @@ fn hostile_programs_end_in_bounded_time_with_clear_errors() {
         "fn reward(s) { let t = 0; for i in 0..10000000 { t += i; } #{x: 1.0} }",
         slow,
     );
-    assert!(err.contains("wall time"), "{err}");
+    assert!(err.contains("ran out of time"), "{err}");
 }
 
 #[test]

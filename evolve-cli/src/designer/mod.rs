@@ -103,6 +103,9 @@ pub struct Request<'a> {
     pub knowledge: &'a [Knowledge],
     /// The best so far, from generation 1 on.
     pub parent: Option<&'a Parent>,
+    /// Every program tried so far in the run, in order (so a designer can
+    /// avoid repeating one).
+    pub tried: &'a [String],
     /// For repairs: the failed reply and its error, verbatim.
     pub failure: Option<(&'a str, &'a str)>,
     /// The rendered chat messages (what an LLM is sent).
@@ -122,6 +125,9 @@ pub struct Reply {
     pub completion_tokens: u64,
     /// Served from a cache, at no cost.
     pub cached: bool,
+    /// The model stopped at its token limit: the reply is cut off.
+    #[serde(default)]
+    pub truncated: bool,
 }
 
 /// A reward designer.
@@ -183,12 +189,15 @@ impl Designer for LlmDesigner {
     }
 
     fn design(&mut self, request: &Request<'_>) -> Result<Reply> {
-        let c = self.client.complete(&request.prompt.messages, request.seed)?;
+        let c = self
+            .client
+            .complete(&request.prompt.messages, request.seed)?;
         Ok(Reply {
             text: c.text,
             prompt_tokens: c.prompt_tokens,
             completion_tokens: c.completion_tokens,
             cached: c.cached,
+            truncated: c.finish_reason.as_deref() == Some("length"),
         })
     }
 

@@ -41,11 +41,25 @@ fn kind_of(text: &str) -> Kind {
         Kind::Obstacle
     } else if has(&["assign", "pair"]) {
         Kind::Assignment
-    } else if has(&["surround", "spacing", "bunch", "formation", "encircl", "apollonius"]) {
+    } else if has(&[
+        "surround",
+        "spacing",
+        "bunch",
+        "formation",
+        "encircl",
+        "apollonius",
+    ]) {
         Kind::Formation
     } else if has(&["time", "idle", "timeout"]) {
         Kind::Time
-    } else if has(&["closing", "distance", "approach", "proximity", "potential", "lead"]) {
+    } else if has(&[
+        "closing",
+        "distance",
+        "approach",
+        "proximity",
+        "potential",
+        "lead",
+    ]) {
         Kind::Closing
     } else {
         Kind::Other
@@ -114,7 +128,12 @@ impl Offline {
                 continue;
             };
             let why = prose(&k.text);
-            let title = k.heading.rsplit(" > ").next().unwrap_or(&k.heading).to_string();
+            let title = k
+                .heading
+                .rsplit(" > ")
+                .next()
+                .unwrap_or(&k.heading)
+                .to_string();
             let kind = kind_of(&format!("{title} {}", names.join(" ")));
             out.push(Component {
                 id: k.id.clone(),
@@ -160,7 +179,10 @@ impl Offline {
                 genes.push(gene(c));
             }
         }
-        let extras: Vec<&Component> = lib.iter().filter(|c| !genes.iter().any(|g| g.id == c.id)).collect();
+        let extras: Vec<&Component> = lib
+            .iter()
+            .filter(|c| !genes.iter().any(|g| g.id == c.id))
+            .collect();
         let mut note = "the closing and capture terms the knowledge suggests first".to_string();
         if candidate > 0 && !extras.is_empty() {
             let c = extras[(candidate - 1) % extras.len()];
@@ -174,14 +196,25 @@ impl Offline {
     }
 
     /// Edits of `genes` suggested by the feedback, most pressing first.
-    fn proposals(&self, lib: &[Component], genes: &[Gene], parent: &Parent) -> Vec<(Vec<Gene>, String)> {
+    fn proposals(
+        &self,
+        lib: &[Component],
+        genes: &[Gene],
+        parent: &Parent,
+    ) -> Vec<(Vec<Gene>, String)> {
         let comp = |id: &str| lib.iter().find(|c| c.id == id);
         let kind = |g: &Gene| comp(&g.id).map_or(Kind::Other, |c| c.kind);
         let has = |k: Kind| genes.iter().any(|g| kind(g) == k);
         let add = |k: Kind| -> Option<Vec<Gene>> {
-            let c = lib.iter().find(|c| c.kind == k && !genes.iter().any(|g| g.id == c.id))?;
+            let c = lib
+                .iter()
+                .find(|c| c.kind == k && !genes.iter().any(|g| g.id == c.id))?;
             let mut v = genes.to_vec();
-            v.push(Gene { id: c.id.clone(), weight: 1.0, tweak: None });
+            v.push(Gene {
+                id: c.id.clone(),
+                weight: 1.0,
+                tweak: None,
+            });
             Some(v)
         };
         let scale = |k: Kind, f: f64| -> Option<Vec<Gene>> {
@@ -195,50 +228,96 @@ impl Offline {
         if e.success_rate < 0.95 {
             let why = format!("capture rate {:.1}% is low", 100.0 * e.success_rate);
             if has(Kind::Capture) {
-                out.push((scale(Kind::Capture, 2.0), format!("weight adjustment: capture bonus x2, {why}")));
+                out.push((
+                    scale(Kind::Capture, 2.0),
+                    format!("weight adjustment: capture bonus x2, {why}"),
+                ));
             } else {
-                out.push((add(Kind::Capture), format!("new component: a capture bonus, {why}")));
+                out.push((
+                    add(Kind::Capture),
+                    format!("new component: a capture bonus, {why}"),
+                ));
             }
         }
         for c in &a.components {
-            let Some(pos) = genes.iter().position(|g| comp(&g.id).is_some_and(|x| x.names.contains(&c.name))) else {
+            let Some(pos) = genes
+                .iter()
+                .position(|g| comp(&g.id).is_some_and(|x| x.names.contains(&c.name)))
+            else {
                 continue;
             };
             if c.share > crate::analyzer::DOMINANT && kind(&genes[pos]) != Kind::Capture {
                 let mut v = genes.to_vec();
                 v[pos].weight *= 0.5;
-                out.push((Some(v), format!("weight adjustment: `{}` x0.5, it dominates ({:.0}% of the magnitude)", c.name, 100.0 * c.share)));
+                out.push((
+                    Some(v),
+                    format!(
+                        "weight adjustment: `{}` x0.5, it dominates ({:.0}% of the magnitude)",
+                        c.name,
+                        100.0 * c.share
+                    ),
+                ));
             }
             if c.relative_std < crate::analyzer::CONSTANT && c.sparsity > 0.99 && genes.len() > 1 {
                 let mut v = genes.to_vec();
                 v.remove(pos);
-                out.push((Some(v), format!("component removed: `{}` never changes", c.name)));
+                out.push((
+                    Some(v),
+                    format!("component removed: `{}` never changes", c.name),
+                ));
             }
         }
         if e.bunched_share > 0.25 {
-            let why = format!("pursuers bunched at {:.0}% of steps", 100.0 * e.bunched_share);
+            let why = format!(
+                "pursuers bunched at {:.0}% of steps",
+                100.0 * e.bunched_share
+            );
             if has(Kind::Formation) {
-                out.push((scale(Kind::Formation, 1.5), format!("weight adjustment: formation term x1.5, {why}")));
+                out.push((
+                    scale(Kind::Formation, 1.5),
+                    format!("weight adjustment: formation term x1.5, {why}"),
+                ));
             } else {
-                out.push((add(Kind::Formation), format!("new component: a formation term, {why}")));
+                out.push((
+                    add(Kind::Formation),
+                    format!("new component: a formation term, {why}"),
+                ));
             }
         }
         if e.contacts_per_trial > 0.5 {
             let why = format!("{:.1} teammate contacts per trial", e.contacts_per_trial);
             if has(Kind::Collision) {
-                out.push((scale(Kind::Collision, 2.0), format!("weight adjustment: collision penalty x2, {why}")));
+                out.push((
+                    scale(Kind::Collision, 2.0),
+                    format!("weight adjustment: collision penalty x2, {why}"),
+                ));
             } else {
-                out.push((add(Kind::Collision), format!("new component: a collision penalty, {why}")));
+                out.push((
+                    add(Kind::Collision),
+                    format!("new component: a collision penalty, {why}"),
+                ));
             }
         }
-        let slow = format!("mean capture steps {:.2}: capture sooner", e.mean_capture_steps);
+        let slow = format!(
+            "mean capture steps {:.2}: capture sooner",
+            e.mean_capture_steps
+        );
         if !has(Kind::Formation) {
-            out.push((add(Kind::Formation), format!("new component: a formation term, {slow}")));
+            out.push((
+                add(Kind::Formation),
+                format!("new component: a formation term, {slow}"),
+            ));
         }
         if !has(Kind::Time) {
-            out.push((add(Kind::Time), format!("new component: a time penalty, {slow}")));
+            out.push((
+                add(Kind::Time),
+                format!("new component: a time penalty, {slow}"),
+            ));
         }
-        out.push((scale(Kind::Closing, 1.5), format!("weight adjustment: closing term x1.5, {slow}")));
+        out.push((
+            scale(Kind::Closing, 1.5),
+            format!("weight adjustment: closing term x1.5, {slow}"),
+        ));
         out.into_iter()
             .filter_map(|(g, why)| g.filter(|g| g != genes).map(|g| (g, why)))
             .collect()
@@ -266,15 +345,25 @@ impl Offline {
                     let at = (rng.unit_f32() * consts as f32) as usize % consts;
                     let f = [0.5, 0.8, 1.25, 2.0][(rng.unit_f32() * 4.0) as usize % 4];
                     v[pick].tweak = Some((at, f));
-                    format!("component adjustment: constant {at} of `{}` x{f}", v[pick].id)
+                    format!(
+                        "component adjustment: constant {at} of `{}` x{f}",
+                        v[pick].id
+                    )
                 }
                 2 => {
-                    let free: Vec<&Component> = lib.iter().filter(|c| !v.iter().any(|g| g.id == c.id)).collect();
+                    let free: Vec<&Component> = lib
+                        .iter()
+                        .filter(|c| !v.iter().any(|g| g.id == c.id))
+                        .collect();
                     if free.is_empty() {
                         continue;
                     }
                     let c = free[(rng.unit_f32() * free.len() as f32) as usize % free.len()];
-                    v.push(Gene { id: c.id.clone(), weight: 1.0, tweak: None });
+                    v.push(Gene {
+                        id: c.id.clone(),
+                        weight: 1.0,
+                        tweak: None,
+                    });
                     format!("new component: `{}`", c.title)
                 }
                 _ => {
@@ -330,14 +419,19 @@ fn float_literals(code: &str) -> Vec<(usize, usize)> {
         let b = body.as_bytes();
         let mut i = 0;
         while i < b.len() {
-            let starts = b[i].is_ascii_digit() && (i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_' || b[i - 1] == b'.'));
+            let starts = b[i].is_ascii_digit()
+                && (i == 0
+                    || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_' || b[i - 1] == b'.'));
             if starts {
                 let s = i;
                 while i < b.len() && (b[i].is_ascii_digit() || b[i] == b'.') {
                     i += 1;
                 }
                 let lit = &body[s..i];
-                if lit.contains('.') && !lit.ends_with('.') && !(i < b.len() && b[i].is_ascii_alphabetic()) {
+                if lit.contains('.')
+                    && !lit.ends_with('.')
+                    && !(i < b.len() && b[i].is_ascii_alphabetic())
+                {
                     out.push((offset + s, offset + i));
                 }
             } else {
@@ -356,7 +450,10 @@ fn prefix_functions(code: &str, prefix: &str) -> String {
         .split("fn ")
         .skip(1)
         .filter_map(|rest| {
-            let n: String = rest.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+            let n: String = rest
+                .chars()
+                .take_while(|c| c.is_alphanumeric() || *c == '_')
+                .collect();
             (!n.is_empty()).then_some(n)
         })
         .collect();
@@ -364,7 +461,8 @@ fn prefix_functions(code: &str, prefix: &str) -> String {
     let b = code.as_bytes();
     let mut i = 0;
     while i < b.len() {
-        let ident_start = (b[i].is_ascii_alphabetic() || b[i] == b'_') && (i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_'));
+        let ident_start = (b[i].is_ascii_alphabetic() || b[i] == b'_')
+            && (i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_'));
         if ident_start {
             let s = i;
             while i < b.len() && (b[i].is_ascii_alphanumeric() || b[i] == b'_') {
@@ -398,7 +496,10 @@ fn compose(lib: &[Component], genes: &[Gene], header: &[String]) -> Result<Strin
     let mut used: Vec<String> = Vec::new();
     for (k, g) in genes.iter().enumerate() {
         let Some(c) = lib.iter().find(|c| c.id == g.id) else {
-            bail!("the genome names `{}`, which the knowledge no longer holds", g.id);
+            bail!(
+                "the genome names `{}`, which the knowledge no longer holds",
+                g.id
+            );
         };
         let mut code = c.code.clone();
         if let Some((at, f)) = g.tweak
@@ -410,7 +511,11 @@ fn compose(lib: &[Component], genes: &[Gene], header: &[String]) -> Result<Strin
         let prefix = format!("c{k}_");
         out.push_str(&format!(
             "// - {} (weight {:?}, from {}): {}\n",
-            c.names.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", "),
+            c.names
+                .iter()
+                .map(|n| format!("`{n}`"))
+                .collect::<Vec<_>>()
+                .join(", "),
             g.weight,
             c.id,
             c.why
@@ -425,13 +530,21 @@ fn compose(lib: &[Component], genes: &[Gene], header: &[String]) -> Result<Strin
                 key = format!("{name}_{n}");
                 n += 1;
             }
-            calls.push_str(&format!("    out[{key:?}] = {:?} * m{k}[{name:?}];\n", g.weight));
+            calls.push_str(&format!(
+                "    out[{key:?}] = {:?} * m{k}[{name:?}];\n",
+                g.weight
+            ));
             used.push(key);
         }
     }
-    out.push_str(&format!("{GENOME_TAG}{}\n\n", serde_json::to_string(genes)?));
+    out.push_str(&format!(
+        "{GENOME_TAG}{}\n\n",
+        serde_json::to_string(genes)?
+    ));
     out.push_str(&body);
-    out.push_str(&format!("fn reward(s) {{\n    let out = #{{}};\n{calls}    out\n}}\n"));
+    out.push_str(&format!(
+        "fn reward(s) {{\n    let out = #{{}};\n{calls}    out\n}}\n"
+    ));
     Ok(out)
 }
 
@@ -450,22 +563,46 @@ impl Designer for Offline {
         let mut rng = Rng::new(req.seed);
         let inherited = req.parent.and_then(|p| genome(&p.source).map(|g| (p, g)));
         let (genes, note) = match (req.stage, inherited) {
-            (Stage::Initial, _) | (_, None) if req.attempt == 0 => self.first_generation(&lib, req.candidate),
+            (Stage::Initial, _) | (_, None) if req.attempt == 0 => {
+                self.first_generation(&lib, req.candidate)
+            }
             (Stage::Feedback, Some((parent, g))) => {
-                let g: Vec<Gene> = g.into_iter().filter(|x| lib.iter().any(|c| c.id == x.id)).collect();
-                let mut props = self.proposals(&lib, &g, parent);
-                if req.candidate < props.len() {
-                    props.swap_remove(req.candidate)
-                } else {
-                    self.random_edit(&lib, &g, &mut rng)
+                let g: Vec<Gene> = g
+                    .into_iter()
+                    .filter(|x| lib.iter().any(|c| c.id == x.id))
+                    .collect();
+                // The first suggested edit nobody has tried yet (earlier
+                // candidates of this generation included), else a random one.
+                let tried: Vec<Vec<Gene>> = req.tried.iter().filter_map(|t| genome(t)).collect();
+                let fresh = self
+                    .proposals(&lib, &g, parent)
+                    .into_iter()
+                    .find(|(genes, _)| !tried.contains(genes));
+                match fresh {
+                    Some(p) => p,
+                    None => {
+                        let mut edit = self.random_edit(&lib, &g, &mut rng);
+                        for _ in 0..32 {
+                            if !tried.contains(&edit.0) {
+                                break;
+                            }
+                            edit = self.random_edit(&lib, &g, &mut rng);
+                        }
+                        edit
+                    }
                 }
             }
             // A repair: the last program failed its checks; edit its
             // parent (or the first design) at random instead.
             (_, inherited) => {
-                let base = inherited.map(|(_, g)| g).unwrap_or_else(|| self.first_generation(&lib, req.candidate).0);
+                let base = inherited
+                    .map(|(_, g)| g)
+                    .unwrap_or_else(|| self.first_generation(&lib, req.candidate).0);
                 let (g, n) = self.random_edit(&lib, &base, &mut rng);
-                (g, format!("{n} (repair after: {})", req.failure.map_or("", |f| f.1)))
+                (
+                    g,
+                    format!("{n} (repair after: {})", req.failure.map_or("", |f| f.1)),
+                )
             }
         };
         let mut header = vec![
@@ -502,7 +639,10 @@ mod tests {
     #[test]
     fn literals_and_renames() {
         let code = "fn near(s) { 0.5 }\nfn reward(s) { // 9.0\n  let x = near(s) * 2.0 + s.near(1) + v2;\n  #{ a: x } }";
-        let lits: Vec<&str> = float_literals(code).iter().map(|(a, b)| &code[*a..*b]).collect();
+        let lits: Vec<&str> = float_literals(code)
+            .iter()
+            .map(|(a, b)| &code[*a..*b])
+            .collect();
         assert_eq!(lits, ["0.5", "2.0"]);
         let renamed = prefix_functions(code, "c1_");
         assert!(renamed.contains("fn c1_near(s)") && renamed.contains("fn c1_reward(s)"));
@@ -511,9 +651,18 @@ mod tests {
 
     #[test]
     fn kinds_from_names() {
-        assert_eq!(kind_of("Capture bonus with a finisher share capture"), Kind::Capture);
+        assert_eq!(
+            kind_of("Capture bonus with a finisher share capture"),
+            Kind::Capture
+        );
         assert_eq!(kind_of("Eq. 10 surround term surround"), Kind::Formation);
-        assert_eq!(kind_of("Distance closing per pursuer distance"), Kind::Closing);
-        assert_eq!(kind_of("Time, timeout and idling penalties time"), Kind::Time);
+        assert_eq!(
+            kind_of("Distance closing per pursuer distance"),
+            Kind::Closing
+        );
+        assert_eq!(
+            kind_of("Time, timeout and idling penalties time"),
+            Kind::Time
+        );
     }
 }

@@ -13,14 +13,19 @@ pub struct Replay {
 
 /// Where a run keeps the reply to (generation, candidate, attempt).
 pub fn reply_path(run: &Path, iteration: usize, candidate: usize, attempt: usize) -> PathBuf {
-    run.join(format!("iter-{iteration:02}/cand-{candidate}/reply-{attempt}.json"))
+    run.join(format!(
+        "iter-{iteration:02}/cand-{candidate}/reply-{attempt}.json"
+    ))
 }
 
 impl Replay {
     /// Replays the run in `dir`.
     pub fn open(dir: &Path) -> Result<Self> {
         if !dir.join("manifest.json").is_file() {
-            bail!("{} is not a corral evolve run (no manifest.json)", dir.display());
+            bail!(
+                "{} is not a corral evolve run (no manifest.json)",
+                dir.display()
+            );
         }
         Ok(Self {
             dir: dir.to_path_buf(),
