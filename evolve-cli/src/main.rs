@@ -117,8 +117,13 @@ enum RewardCommand {
 
 #[derive(clap::Args)]
 struct EvolveArgs {
-    #[command(flatten)]
-    scenario: ScenarioArgs,
+    /// A preset (3v1, 4v2, 4v2-obstacles, ...) or a scenario TOML file
+    /// (default: the config's, else 3v1).
+    #[arg(long)]
+    scenario: Option<String>,
+    /// Evader strategy, for the short preset names (default: greedy).
+    #[arg(long, value_enum)]
+    evader: Option<Evader>,
     /// Designer: `offline` (default without an endpoint), `llm` or `replay`.
     #[arg(long, value_parser = ["offline", "llm", "replay"])]
     designer: Option<String>,
@@ -194,11 +199,17 @@ fn evolve(a: &EvolveArgs) -> Result<()> {
             .with_context(|| format!("reading evolve config {}", path.display()))?,
             None => EvolveConfig::default(),
         };
-        cfg.scenario.clone_from(&a.scenario.scenario);
-        cfg.evader = a.scenario.evader.map(|e| match e {
-            Evader::Greedy => "greedy".to_string(),
-            Evader::Nonlinear => "nonlinear".to_string(),
-        });
+        if let Some(sc) = &a.scenario {
+            cfg.scenario.clone_from(sc);
+            // A new scenario drops the default evader unless one is given.
+            cfg.evader = None;
+        }
+        if let Some(e) = a.evader {
+            cfg.evader = Some(match e {
+                Evader::Greedy => "greedy".to_string(),
+                Evader::Nonlinear => "nonlinear".to_string(),
+            });
+        }
         if cfg.evader.is_none() && !cfg.scenario.contains('-') && !cfg.scenario.ends_with(".toml") {
             cfg.evader = Some("greedy".into());
         }

@@ -205,7 +205,7 @@ fn without_the_model_retrieval_is_lexical_and_says_so() {
 }
 
 /// The shipped base on its labelled query set: a guard against a change
-/// that makes retrieval worse (measured: fused recall@5 0.66, hit@5 0.90;
+/// that makes retrieval worse (measured: fused recall@5 0.76, hit@5 0.95;
 /// the floors leave a margin for edits of the documents).
 #[test]
 fn the_labelled_queries_are_answered() {
@@ -224,7 +224,7 @@ fn the_labelled_queries_are_answered() {
     let fused = rag::queries::evaluate(&base, &set, Mode::Fused, 5).unwrap();
     let lexical = rag::queries::evaluate(&base, &set, Mode::Lexical, 5).unwrap();
     eprintln!("fused {fused:?}, lexical {lexical:?}");
-    assert!(fused.recall >= 0.6 && fused.hit >= 0.85, "fused {fused:?}");
+    assert!(fused.recall >= 0.7 && fused.hit >= 0.9, "fused {fused:?}");
     assert!(
         fused.mrr >= lexical.mrr,
         "fused {fused:?}, lexical {lexical:?}"

@@ -8,6 +8,10 @@
 //! `{document}/{slug of its deepest heading}`, with `-2`, `-3` for a repeated
 //! heading and `.2`, `.3` for the further parts of a split section, so ids
 //! only change when the headings or the section sizes do.
+//!
+//! A line `<!-- asks: question? | question? -->` lists questions the
+//! section answers (doc2query): the indexes read them, the designer is shown
+//! the text without them.
 
 use anyhow::{Result, bail};
 
@@ -27,8 +31,10 @@ pub struct Chunk {
     pub document: String,
     /// Headings from the document's title down to this chunk's section.
     pub heading_path: Vec<String>,
-    /// The chunk's lines, as written.
+    /// The chunk's lines, as written, without its `asks` lines.
     pub text: String,
+    /// Questions the chunk answers, from its `<!-- asks: .. -->` lines.
+    pub questions: Vec<String>,
     /// First line (0-based) and one past the last line in the document.
     pub lines: (usize, usize),
 }
@@ -74,6 +80,20 @@ pub fn document_text<'a>(name: &str, bytes: &'a [u8]) -> Result<&'a str> {
         bail!("document `{name}` is empty");
     }
     Ok(text)
+}
+
+/// The questions of an `<!-- asks: a? | b? -->` line.
+fn asks(line: &str) -> Option<Vec<String>> {
+    let body = line
+        .trim()
+        .strip_prefix("<!-- asks:")?
+        .strip_suffix("-->")?;
+    Some(
+        body.split('|')
+            .map(|q| q.trim().to_string())
+            .filter(|q| !q.is_empty())
+            .collect(),
+    )
 }
 
 /// `# Heading` -> (level, "Heading").
@@ -151,8 +171,14 @@ fn paragraphs(lines: &[&str], start: usize, end: usize) -> Vec<(usize, usize)> {
     out
 }
 
+/// Characters of the lines shown to a reader (`asks` lines are index
+/// metadata and do not count).
 fn chars(lines: &[&str], (a, b): (usize, usize)) -> usize {
-    lines[a..b].iter().map(|l| l.chars().count() + 1).sum()
+    lines[a..b]
+        .iter()
+        .filter(|l| asks(l).is_none())
+        .map(|l| l.chars().count() + 1)
+        .sum()
 }
 
 /// Packs line ranges into pieces of at most [`MAX_CHARS`] where possible: a
@@ -203,14 +229,24 @@ pub fn chunk(document: &str, text: &str) -> Vec<Chunk> {
         };
         let parts = pack(&lines, paragraphs(&lines, section.start, section.end));
         for (k, (a, b)) in parts.into_iter().enumerate() {
+            let shown: Vec<&str> = lines[a..b]
+                .iter()
+                .copied()
+                .filter(|l| asks(l).is_none())
+                .collect();
             out.push(Chunk {
+                questions: lines[a..b]
+                    .iter()
+                    .filter_map(|l| asks(l))
+                    .flatten()
+                    .collect(),
                 id: match k {
                     0 => id.clone(),
                     k => format!("{id}.{}", k + 1),
                 },
                 document: document.to_string(),
                 heading_path: section.path.clone(),
-                text: lines[a..b].join("\n").trim_end().to_string(),
+                text: shown.join("\n").trim_end().to_string(),
                 lines: (a, b),
             });
         }
@@ -231,7 +267,7 @@ pub fn chunk(document: &str, text: &str) -> Vec<Chunk> {
 mod tests {
     use super::*;
 
-    const DOC: &str = "# Guide\n\nIntro text.\n\n## Pure pursuit\n\nHead straight at the evader.\n\n```rhai\n# not a heading\n```\n\n### Leading the target\n\nAim ahead.\n\n## Pure pursuit\n\nAgain.\n";
+    const DOC: &str = "# Guide\n<!-- asks: what is this? | why? -->\n\nIntro text.\n\n## Pure pursuit\n\nHead straight at the evader.\n\n```rhai\n# not a heading\n```\n\n### Leading the target\n\nAim ahead.\n\n## Pure pursuit\n\nAgain.\n";
 
     #[test]
     fn headings_give_ids_and_paths() {
@@ -251,6 +287,8 @@ mod tests {
             "Guide > Pure pursuit > Leading the target"
         );
         assert!(c[1].text.contains("# not a heading"), "{}", c[1].text);
+        assert_eq!(c[0].questions, ["what is this?", "why?"]);
+        assert!(!c[0].text.contains("asks"), "{}", c[0].text);
     }
 
     #[test]

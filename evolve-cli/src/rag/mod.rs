@@ -133,12 +133,16 @@ pub struct KnowledgeBase {
     pub build_time: Duration,
 }
 
-/// The text that both indexes see for a chunk: where it sits, then its
-/// prose. Code inside fences is left out (its comments stay): keywords and
+/// The text that both indexes see for a chunk: where it sits, the
+/// questions it answers, then its prose. Code inside fences is left out (its comments stay): keywords and
 /// identifiers say little about what a component is for, and they drown the
 /// one sentence that does.
 fn indexed_text(c: &Chunk) -> String {
     let mut out = c.heading_line();
+    for q in &c.questions {
+        out.push('\n');
+        out.push_str(q);
+    }
     let mut in_fence = false;
     for line in c.text.lines() {
         let t = line.trim_start();
