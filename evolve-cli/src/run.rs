@@ -218,8 +218,7 @@ pub fn train_run(
     })
 }
 
-/// Seed of the first evaluation trial: apart from training's episode seeds.
-pub const EVAL_SEED: u64 = 1 << 40;
+pub use corral_trainer::eval::EVAL_SEED;
 
 /// Evaluates with a progress bar on all cores.
 pub fn evaluate(

@@ -6,6 +6,10 @@ use anyhow::{Context, Result, bail};
 use corral_core::{Actor, Game, GreedyPursuit, MAX_PURSUERS, Scenario, Vec2};
 use serde::{Deserialize, Serialize};
 
+/// Seed of the first evaluation trial of `corral eval`, the evolution loop
+/// and the Python package: apart from training's episode seeds.
+pub const EVAL_SEED: u64 = 1 << 40;
+
 /// Who flies the pursuers.
 #[derive(Clone, Copy, Debug)]
 pub enum Policy<'a> {
