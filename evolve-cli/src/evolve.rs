@@ -533,18 +533,9 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
     };
     if !resume {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        write_json(
-            &manifest_path,
-            &serde_json::json!({
-                "command": std::env::args().collect::<Vec<_>>(),
-                "corral_version": env!("CARGO_PKG_VERSION"),
-                "rustc": env!("CORRAL_RUSTC_VERSION"),
-                "target": std::env::consts::ARCH,
-                "scenario_name": named.name,
-                "scenario_toml": named.source,
-                "config": cfg,
-            }),
-        )?;
+        let mut manifest = crate::run::provenance(&named);
+        manifest.insert("config".into(), serde_json::to_value(&cfg)?);
+        write_json(&manifest_path, &manifest)?;
     }
     let templates = Templates::load(cfg.prompts.as_deref())?;
     // Knowledge and the benchmark set are made once and reread on resume.

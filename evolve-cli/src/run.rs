@@ -125,6 +125,22 @@ impl RewardChoice {
     }
 }
 
+/// How a run was made, for its manifest: the command, the versions and the
+/// scenario as played.
+pub fn provenance(scenario: &NamedScenario) -> serde_json::Map<String, serde_json::Value> {
+    [
+        ("command", json!(std::env::args().collect::<Vec<_>>())),
+        ("corral_version", json!(env!("CARGO_PKG_VERSION"))),
+        ("rustc", json!(env!("CORRAL_RUSTC_VERSION"))),
+        ("target", json!(std::env::consts::ARCH)),
+        ("scenario_name", json!(scenario.name)),
+        ("scenario_toml", json!(scenario.source)),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect()
+}
+
 /// Trains with `reward`, exports, evaluates; everything in `dir`.
 pub fn train_run(
     scenario: &NamedScenario,
@@ -149,16 +165,9 @@ pub fn train_run(
             path.display().to_string()
         }
     };
-    let manifest = json!({
-        "command": std::env::args().collect::<Vec<_>>(),
-        "corral_version": env!("CARGO_PKG_VERSION"),
-        "rustc": env!("CORRAL_RUSTC_VERSION"),
-        "target": std::env::consts::ARCH,
-        "scenario_name": scenario.name,
-        "scenario_toml": scenario.source,
-        "reward": reward_name,
-        "train": cfg,
-    });
+    let mut manifest = provenance(scenario);
+    manifest.insert("reward".into(), json!(reward_name));
+    manifest.insert("train".into(), serde_json::to_value(cfg)?);
     write_atomic(
         &dir.join("manifest.json"),
         serde_json::to_string_pretty(&manifest)?.as_bytes(),
