@@ -264,4 +264,21 @@ fn bad_settings_are_named() {
         .output()
         .unwrap();
     assert!(String::from_utf8_lossy(&out.stderr).contains("not a run to resume"));
+    // A corrupt manifest is named, not overwritten.
+    let broken = dir.join("broken");
+    std::fs::create_dir_all(&broken).unwrap();
+    std::fs::write(broken.join("manifest.json"), "{\"config\": ").unwrap();
+    let out = corral(&["evolve", "--resume"])
+        .arg(&broken)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("manifest.json is corrupt"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(broken.join("manifest.json")).unwrap(),
+        "{\"config\": "
+    );
 }
