@@ -21,7 +21,7 @@ fn retrieval(c: &mut Criterion) {
     };
     // Embeds once, so the timed builds below hit the cache.
     let base = KnowledgeBase::build(&with_model).expect("the shipped base (run scripts/setup)");
-    assert!(base.notice().is_none(), "{:?}", base.notice());
+    assert!(base.has_dense(), "{:?}", base.warnings());
     let mut group = c.benchmark_group("retrieval");
     group.measurement_time(Duration::from_secs(10));
     group.sample_size(20);

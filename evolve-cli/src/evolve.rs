@@ -219,6 +219,8 @@ pub struct Outcome {
     pub dir: PathBuf,
     /// Every generation.
     pub generations: Vec<Generation>,
+    /// The designer that wrote the programs (of the last process, on resume).
+    pub designer: String,
     /// The winning candidate.
     pub best: String,
     /// Its evaluation.
@@ -289,11 +291,8 @@ fn retrieve(cfg: &EvolveConfig, task: &Task) -> Result<(Vec<Knowledge>, serde_js
     let mut dirs = defaults.dirs.clone();
     dirs.extend(cfg.docs.iter().cloned());
     let base = rag::KnowledgeBase::build(&rag::Options { dirs, ..defaults })?;
-    for r in &base.rejected {
-        eprintln!("corral: skipped {}: {}", r.path.display(), r.reason);
-    }
-    if let Some(n) = base.notice() {
-        eprintln!("corral: {n}");
+    for w in base.warnings() {
+        eprintln!("corral: {w}");
     }
     let mut out: Vec<Knowledge> = Vec::new();
     let mut log = Vec::new();
@@ -677,10 +676,9 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
                 };
                 attempts = attempt + 1;
                 write_json(&reply_file, &reply)?;
-                write_json(
-                    &dir.join("ledger.json"),
-                    &ledger_total(&spent, designer.as_ref()),
-                )?;
+                if designer.ledger().is_some() {
+                    write_json(&lpath, &ledger_total(&spent, designer.as_ref()))?;
+                }
                 match validate(&reply.text, &check_states) {
                     Ok(code) => {
                         program = Some(code);
@@ -827,6 +825,7 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
     let outcome = Outcome {
         dir: dir.to_path_buf(),
         generations,
+        designer: designer.name(),
         best: best.label.clone(),
         best_eval: best.eval.clone(),
         first_eval,
@@ -877,6 +876,7 @@ pub fn summary(o: &Outcome) -> String {
         }
     }
     let e = &o.best_eval;
+    s.push_str(&format!("\ndesigner: {}", o.designer));
     s.push_str(&format!(
         "\nbest: {} with success {:.1}% and {:.2} mean capture steps over {} trials",
         o.best,

@@ -359,11 +359,8 @@ impl KnowledgeArgs {
             cache_dir: self.cache_dir.clone().unwrap_or(defaults.cache_dir),
         };
         let base = rag::KnowledgeBase::build(&options)?;
-        for r in &base.rejected {
-            eprintln!("corral: skipped {}: {}", r.path.display(), r.reason);
-        }
-        if let Some(n) = base.notice().filter(|_| !self.lexical_only) {
-            eprintln!("corral: {n}");
+        for w in base.warnings() {
+            eprintln!("corral: {w}");
         }
         Ok(base)
     }
@@ -414,7 +411,7 @@ fn knowledge(command: KnowledgeCommand, args: &KnowledgeArgs) -> Result<()> {
             let dense = match &base.dense {
                 rag::Dense::Cached(f) => format!("embeddings loaded from {}", f.display()),
                 rag::Dense::Built(f) => format!("embeddings built, cached in {}", f.display()),
-                rag::Dense::Unavailable(_) => "lexical only".to_string(),
+                rag::Dense::Unavailable(_) | rag::Dense::Off => "lexical only".to_string(),
             };
             println!(
                 "{} chunks from {} documents in {:.0} ms; {dense}",
@@ -465,7 +462,7 @@ fn knowledge(command: KnowledgeCommand, args: &KnowledgeArgs) -> Result<()> {
                 ("dense", rag::Mode::Dense),
                 ("fused", rag::Mode::Fused),
             ] {
-                if mode != rag::Mode::Lexical && base.notice().is_some() {
+                if mode != rag::Mode::Lexical && !base.has_dense() {
                     continue;
                 }
                 rows.push((name, rag::queries::evaluate(&base, &set, mode, k)?));

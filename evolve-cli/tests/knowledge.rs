@@ -183,13 +183,24 @@ fn without_the_model_retrieval_is_lexical_and_says_so() {
         cache_dir: docs.join("cache"),
     })
     .unwrap();
-    let notice = base.notice().expect("a notice");
+    assert!(!base.has_dense());
+    let warnings = base.warnings();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    let notice = &warnings[0];
     assert!(
         notice.contains("lexical only") && notice.contains("config.json"),
         "{notice}"
     );
     let hits = base.query("pursuers evenly", 5, Mode::Fused).unwrap();
     assert_eq!(hits[0].chunk.id, "a/ring");
+    // Lexical by choice (no model asked for) is not worth a warning.
+    let chosen = KnowledgeBase::build(&Options {
+        dirs: vec![docs.clone()],
+        model: None,
+        cache_dir: docs.join("cache"),
+    })
+    .unwrap();
+    assert!(chosen.warnings().is_empty() && !chosen.has_dense());
     let out = Command::new(env!("CARGO_BIN_EXE_corral"))
         .args(["knowledge", "--no-shipped", "--docs"])
         .arg(&docs)

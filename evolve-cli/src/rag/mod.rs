@@ -108,6 +108,8 @@ pub enum Dense {
     Built(PathBuf),
     /// Not available: retrieval is lexical, for this reason.
     Unavailable(String),
+    /// Not asked for (no model configured): lexical by choice.
+    Off,
 }
 
 /// One retrieved chunk.
@@ -236,7 +238,7 @@ impl KnowledgeBase {
             lexical,
             embedder: None,
             vectors: Vec::new(),
-            dense: Dense::Unavailable("no model configured".into()),
+            dense: Dense::Off,
             rejected,
             build_time: Duration::ZERO,
         };
@@ -283,14 +285,25 @@ impl KnowledgeBase {
         &self.chunks
     }
 
-    /// A line to show once when retrieval cannot be dense.
-    pub fn notice(&self) -> Option<String> {
-        match &self.dense {
-            Dense::Unavailable(why) => Some(format!(
+    /// Whether queries can be ranked densely.
+    pub fn has_dense(&self) -> bool {
+        self.embedder.is_some()
+    }
+
+    /// What a user should be told once: files left out, and a lexical
+    /// fallback when the model was asked for but could not be loaded.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut out: Vec<String> = self
+            .rejected
+            .iter()
+            .map(|r| format!("skipped {}: {}", r.path.display(), r.reason))
+            .collect();
+        if let Dense::Unavailable(why) = &self.dense {
+            out.push(format!(
                 "knowledge retrieval is lexical only (BM25): the embedding model is unavailable: {why}"
-            )),
-            _ => None,
+            ));
         }
+        out
     }
 
     /// The `k` best chunks for `query`. Dense and fused ranking fall back to
