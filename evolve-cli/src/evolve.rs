@@ -451,6 +451,118 @@ fn validate(
     Ok(code)
 }
 
+/// What stays fixed while the designer is asked for candidates.
+struct Session<'a> {
+    cfg: &'a EvolveConfig,
+    dir: &'a Path,
+    templates: &'a Templates,
+    task: &'a Task,
+    knowledge: &'a [Knowledge],
+    check_states: &'a [corral_trainer::program::ProgramState],
+    spent: &'a llm::Ledger,
+}
+
+/// Which candidate is asked for, and from what.
+struct Asked<'a> {
+    iteration: usize,
+    candidate: usize,
+    parent: Option<&'a Parent>,
+    tried: &'a [String],
+}
+
+/// How asking for a candidate ended.
+enum Designed {
+    /// A program that passes its checks, after this many replies.
+    Program { code: String, attempts: usize },
+    /// No usable program: out of repairs, or the designer could not answer.
+    Failed {
+        error: String,
+        attempts: usize,
+        unanswered: bool,
+    },
+}
+
+impl Session<'_> {
+    /// Asks for one candidate, sending failed replies back for repair up to
+    /// the limit. Recorded replies are reused (resume), new ones recorded.
+    fn design(&self, designer: &mut dyn Designer, a: &Asked<'_>) -> Result<Designed> {
+        let (it, c) = (a.iteration, a.candidate);
+        let cdir = self.dir.join(format!("iter-{it:02}/cand-{c}"));
+        let mut failure: Option<(String, String)> = None;
+        let mut attempts = 0;
+        for attempt in 0..=self.cfg.max_repairs {
+            let stage = match (attempt, a.parent) {
+                (0, None) => Stage::Initial,
+                (0, Some(_)) => Stage::Feedback,
+                _ => Stage::Repair,
+            };
+            let f = failure.as_ref().map(|(r, e)| (r.as_str(), e.as_str()));
+            let prompt = render(
+                self.templates,
+                self.task,
+                self.knowledge,
+                a.parent,
+                self.cfg.trials,
+                f,
+            )?;
+            let reply_file = designer::replay::reply_path(self.dir, it, c, attempt);
+            let reply: Reply = if reply_file.exists() {
+                read_json(&reply_file)?
+            } else {
+                write_json(&cdir.join(format!("prompt-{attempt}.json")), &prompt)?;
+                let req = Request {
+                    iteration: it,
+                    candidate: c,
+                    attempt,
+                    stage,
+                    task: self.task,
+                    knowledge: self.knowledge,
+                    parent: a.parent,
+                    tried: a.tried,
+                    failure: f,
+                    prompt: &prompt,
+                    seed: mix(self.cfg.seed, &[it as u64, c as u64, attempt as u64]),
+                };
+                match designer.design(&req) {
+                    Ok(r) => r,
+                    // A designer that cannot answer (the endpoint is down
+                    // after its retries) loses this candidate, not the run.
+                    Err(e) => {
+                        return Ok(Designed::Failed {
+                            error: format!("{e:#}"),
+                            attempts,
+                            unanswered: true,
+                        });
+                    }
+                }
+            };
+            attempts = attempt + 1;
+            write_json(&reply_file, &reply)?;
+            if designer.ledger().is_some() {
+                write_json(
+                    &self.dir.join("ledger.json"),
+                    &ledger_total(self.spent, designer),
+                )?;
+            }
+            match validate(&reply.text, self.check_states) {
+                Ok(code) => return Ok(Designed::Program { code, attempts }),
+                Err(e) if reply.truncated => {
+                    let e = format!(
+                        "the reply was cut off at the token limit ({e}): write a shorter program and fewer comments"
+                    );
+                    failure = Some((reply.text.clone(), e));
+                }
+                Err(e) => failure = Some((reply.text.clone(), e)),
+            }
+        }
+        Ok(Designed::Failed {
+            error: failure.map(|f| f.1).unwrap_or_default(),
+            attempts,
+            unanswered: false,
+        })
+    }
+}
+
 /// The designer's spending over every process of the run.
 fn ledger_total(spent: &llm::Ledger, designer: &dyn Designer) -> llm::Ledger {
     let now = designer.ledger().unwrap_or_default();
@@ -598,6 +710,15 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
     } else {
         llm::Ledger::default()
     };
+    let ctx = Session {
+        cfg: &cfg,
+        dir,
+        templates: &templates,
+        task: &task,
+        knowledge: &knowledge,
+        check_states: &check_states,
+        spent: &spent,
+    };
     let group = MultiProgress::new();
     let bars = if quiet {
         Bars::Hidden
@@ -632,69 +753,14 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
                 continue;
             }
             std::fs::create_dir_all(&cdir)?;
-            let mut failure: Option<(String, String)> = None;
-            let mut program = None;
-            let mut attempts = 0;
-            let mut unanswered = false;
-            for attempt in 0..=cfg.max_repairs {
-                let stage = match (attempt, &best) {
-                    (0, None) => Stage::Initial,
-                    (0, Some(_)) => Stage::Feedback,
-                    _ => Stage::Repair,
-                };
-                let f = failure.as_ref().map(|(r, e)| (r.as_str(), e.as_str()));
-                let prompt = render(&templates, &task, &knowledge, best.as_ref(), cfg.trials, f)?;
-                let reply_file = designer::replay::reply_path(dir, it, c, attempt);
-                let reply: Reply = if reply_file.exists() {
-                    read_json(&reply_file)?
-                } else {
-                    write_json(&cdir.join(format!("prompt-{attempt}.json")), &prompt)?;
-                    let req = Request {
-                        iteration: it,
-                        candidate: c,
-                        attempt,
-                        stage,
-                        task: &task,
-                        knowledge: &knowledge,
-                        parent: best.as_ref(),
-                        tried: &tried,
-                        failure: f,
-                        prompt: &prompt,
-                        seed: mix(cfg.seed, &[it as u64, c as u64, attempt as u64]),
-                    };
-                    match designer.design(&req) {
-                        Ok(r) => r,
-                        // A designer that cannot answer (the endpoint is
-                        // down after its retries) loses this candidate,
-                        // recorded, not the run.
-                        Err(e) => {
-                            failure = Some((String::new(), format!("{e:#}")));
-                            unanswered = true;
-                            break;
-                        }
-                    }
-                };
-                attempts = attempt + 1;
-                write_json(&reply_file, &reply)?;
-                if designer.ledger().is_some() {
-                    write_json(&lpath, &ledger_total(&spent, designer.as_ref()))?;
-                }
-                match validate(&reply.text, &check_states) {
-                    Ok(code) => {
-                        program = Some(code);
-                        break;
-                    }
-                    Err(e) if reply.truncated => {
-                        let e = format!(
-                            "the reply was cut off at the token limit ({e}): write a shorter program and fewer comments"
-                        );
-                        failure = Some((reply.text.clone(), e));
-                    }
-                    Err(e) => failure = Some((reply.text.clone(), e)),
-                }
-            }
-            match program {
-                Some(code) => {
+            let asked = Asked {
+                iteration: it,
+                candidate: c,
+                parent: best.as_ref(),
+                tried: &tried,
+            };
+            match ctx.design(designer.as_mut(), &asked)? {
+                Designed::Program { code, attempts } => {
                     write_atomic(&cdir.join("program.rhai"), code.as_bytes())?;
                     let tdir = cdir.join("train");
                     if tdir.exists() {
@@ -716,11 +782,15 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
                     tried.push(code.clone());
                     sources[c] = Some(code);
                 }
-                None => {
+                Designed::Failed {
+                    error,
+                    attempts,
+                    unanswered,
+                } => {
                     let r = CandidateResult {
                         label,
                         status: if unanswered { "unanswered" } else { "invalid" }.into(),
-                        error: failure.map(|f| f.1),
+                        error: Some(error),
                         attempts,
                         eval: None,
                         analysis: None,
