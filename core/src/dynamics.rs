@@ -7,7 +7,7 @@
 
 use crate::evader::EvaderStrategy;
 use crate::game::State;
-use crate::math::{Vec2, clamp_to_unit_disk};
+use crate::math::{Real, Vector, clamp_to_unit_disk};
 use crate::scenario::{MAX_EVADERS, Scenario};
 use core::fmt;
 
@@ -97,19 +97,24 @@ impl fmt::Display for StepError {
 impl core::error::Error for StepError {}
 
 /// Where an agent at `from` ends up after trying to move by `motion`.
-pub(crate) struct Moved {
-    pub(crate) pos: Vec2,
+pub(crate) struct Moved<V> {
+    pub(crate) pos: V,
     pub(crate) wall: bool,
     pub(crate) obstacle: bool,
 }
 
 /// Moves a point by `motion`, sliding along obstacles and clamping to the arena.
-pub(crate) fn move_agent(scenario: &Scenario, from: Vec2, motion: Vec2) -> Moved {
+pub(crate) fn move_agent<S: Real>(
+    scenario: &Scenario<S>,
+    from: S::Vec,
+    motion: S::Vec,
+) -> Moved<S::Vec> {
     let mut pos = from;
     let mut rest = motion;
     let mut obstacle = false;
+    let skin = S::from_f32(SKIN);
     for _ in 0..MAX_CONTACTS {
-        if rest == Vec2::ZERO {
+        if rest == S::Vec::ZERO {
             break;
         }
         let first = scenario
@@ -120,14 +125,14 @@ pub(crate) fn move_agent(scenario: &Scenario, from: Vec2, motion: Vec2) -> Moved
         match first {
             None => {
                 pos += rest;
-                rest = Vec2::ZERO;
+                rest = S::Vec::ZERO;
             }
             Some(hit) => {
                 obstacle = true;
-                pos += rest * hit.fraction + hit.normal * SKIN;
-                rest *= 1.0 - hit.fraction;
+                pos += rest * hit.fraction + hit.normal * skin;
+                rest *= S::ONE - hit.fraction;
                 let into = rest.dot(hit.normal);
-                if into < 0.0 {
+                if into < S::ZERO {
                     rest -= hit.normal * into; // keep only the tangential part
                 }
             }
@@ -156,11 +161,11 @@ pub(crate) fn move_agent(scenario: &Scenario, from: Vec2, motion: Vec2) -> Moved
 /// every agent moves, captures are checked at the new positions, and the
 /// episode ends when all evaders are captured or the step limit is reached.
 /// Captured evaders stay where they were caught.
-pub fn step<E: EvaderStrategy + ?Sized>(
-    scenario: &Scenario,
-    state: &mut State,
+pub fn step<S: Real, E: EvaderStrategy<S> + ?Sized>(
+    scenario: &Scenario<S>,
+    state: &mut State<S>,
     evaders: &mut E,
-    actions: &[Vec2],
+    actions: &[S::Vec],
 ) -> Result<StepInfo, StepError> {
     if state.done {
         return Err(StepError::EpisodeOver);
@@ -178,7 +183,7 @@ pub fn step<E: EvaderStrategy + ?Sized>(
     if let Some(pursuer) = actions.iter().position(|a| !a.is_finite()) {
         return Err(StepError::NonFiniteAction { pursuer });
     }
-    let mut commands = [Vec2::ZERO; MAX_EVADERS];
+    let mut commands = [S::Vec::ZERO; MAX_EVADERS];
     for (j, cmd) in commands.iter_mut().enumerate().take(m) {
         if !state.captured[j] {
             let c = evaders.command(scenario, state, j);
@@ -211,7 +216,7 @@ pub fn step<E: EvaderStrategy + ?Sized>(
     }
 
     state.step += 1;
-    let r_sq = scenario.params().capture_radius * scenario.params().capture_radius;
+    let r_sq = scenario.capture_radius() * scenario.capture_radius();
     for j in 0..m {
         let e = state.evaders[j];
         if !state.captured[j]
@@ -225,7 +230,7 @@ pub fn step<E: EvaderStrategy + ?Sized>(
             info.captured_now |= 1 << j;
         }
     }
-    let contact = 2.0 * scenario.params().agent_radius;
+    let contact = scenario.agent_radius() + scenario.agent_radius();
     for a in 0..n {
         for b in a + 1..n {
             if (state.pursuers[a] - state.pursuers[b]).length_squared() < contact * contact {

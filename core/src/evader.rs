@@ -11,47 +11,47 @@
 //!   direction that keeps it farther from the nearest pursuer.
 
 use crate::game::State;
-use crate::math::{Vec2, rotate, rotate_back, unit};
+use crate::math::{Real, Vector, rotate, rotate_back, unit};
 use crate::rng::Rng;
 use crate::scenario::{EvaderKind, MAX_EVADERS, Scenario};
 
-/// How evaders choose their velocity commands.
-pub trait EvaderStrategy {
+/// How evaders choose their velocity commands, in the game's number type `S`.
+pub trait EvaderStrategy<S: Real = f32> {
     /// Prepares a new episode; `rng` continues the episode's seeded stream.
-    fn reset(&mut self, scenario: &Scenario, state: &State, rng: &mut Rng);
+    fn reset(&mut self, scenario: &Scenario<S>, state: &State<S>, rng: &mut Rng);
 
     /// The velocity command (in the unit disk) of free evader `evader` for
     /// the coming step, seen from the state before anyone moves.
-    fn command(&mut self, scenario: &Scenario, state: &State, evader: usize) -> Vec2;
+    fn command(&mut self, scenario: &Scenario<S>, state: &State<S>, evader: usize) -> S::Vec;
 }
 
 /// Eq. 8: `theta(t) = theta_base + pi/4 * delta(t) + Phi(t)` at full speed,
 /// with `t = step * dt` and `theta_base` drawn per evader at reset.
 #[derive(Clone, Debug)]
-pub struct NonlinearPath {
+pub struct NonlinearPath<S: Real = f32> {
     /// Unit vector of each evader's `theta_base`.
-    base: [Vec2; MAX_EVADERS],
+    base: [S::Vec; MAX_EVADERS],
 }
 
-impl Default for NonlinearPath {
+impl<S: Real> Default for NonlinearPath<S> {
     /// Every base direction along +x until [`EvaderStrategy::reset`] draws them.
     fn default() -> Self {
         Self {
-            base: [Vec2::X; MAX_EVADERS],
+            base: [S::Vec::X; MAX_EVADERS],
         }
     }
 }
 
-impl NonlinearPath {
+impl<S: Real> NonlinearPath<S> {
     /// Each evader's current base direction (`theta_base` as a unit vector).
     #[must_use]
-    pub fn base_directions(&self) -> &[Vec2; MAX_EVADERS] {
+    pub fn base_directions(&self) -> &[S::Vec; MAX_EVADERS] {
         &self.base
     }
 }
 
 /// The first obstacle `motion` from `pos` runs into, as its surface normal.
-fn obstacle_normal(scenario: &Scenario, pos: Vec2, motion: Vec2) -> Option<Vec2> {
+fn obstacle_normal<S: Real>(scenario: &Scenario<S>, pos: S::Vec, motion: S::Vec) -> Option<S::Vec> {
     scenario
         .obstacles()
         .iter()
@@ -61,36 +61,38 @@ fn obstacle_normal(scenario: &Scenario, pos: Vec2, motion: Vec2) -> Option<Vec2>
 }
 
 /// Whether moving by `motion` would leave the arena on the x and y axes.
-fn leaves_arena(scenario: &Scenario, pos: Vec2, motion: Vec2) -> (bool, bool) {
+fn leaves_arena<S: Real>(scenario: &Scenario<S>, pos: S::Vec, motion: S::Vec) -> (bool, bool) {
     let half = scenario.half_extent();
     let next = pos + motion;
+    let zero = S::ZERO;
     (
-        (next.x > half.x && motion.x > 0.0) || (next.x < -half.x && motion.x < 0.0),
-        (next.y > half.y && motion.y > 0.0) || (next.y < -half.y && motion.y < 0.0),
+        (next.x() > half.x() && motion.x() > zero) || (next.x() < -half.x() && motion.x() < zero),
+        (next.y() > half.y() && motion.y() > zero) || (next.y() < -half.y() && motion.y() < zero),
     )
 }
 
-impl EvaderStrategy for NonlinearPath {
-    fn reset(&mut self, scenario: &Scenario, _state: &State, rng: &mut Rng) {
+impl<S: Real> EvaderStrategy<S> for NonlinearPath<S> {
+    fn reset(&mut self, scenario: &Scenario<S>, _state: &State<S>, rng: &mut Rng) {
         for b in &mut self.base[..scenario.evaders()] {
-            *b = rng.unit_vector();
+            *b = S::Vec::from_vec2(rng.unit_vector());
         }
     }
 
-    fn command(&mut self, scenario: &Scenario, state: &State, evader: usize) -> Vec2 {
+    fn command(&mut self, scenario: &Scenario<S>, state: &State<S>, evader: usize) -> S::Vec {
         let rot = scenario.path_rotation(state.step());
         let pos = state.evaders[evader];
         let reach = scenario.evader_step();
         let mut heading = rotate(self.base[evader], rot);
         if let Some(n) = obstacle_normal(scenario, pos, heading * reach) {
-            heading -= n * (2.0 * heading.dot(n));
+            let d = heading.dot(n);
+            heading -= n * (d + d);
         }
         let (x, y) = leaves_arena(scenario, pos, heading * reach);
         if x {
-            heading.x = -heading.x;
+            heading = S::Vec::new(-heading.x(), heading.y());
         }
         if y {
-            heading.y = -heading.y;
+            heading = S::Vec::new(heading.x(), -heading.y());
         }
         // Remember the reflection in the base direction, so the path goes on
         // from the new heading instead of turning back into the surface.
@@ -108,24 +110,30 @@ const HEAD_ON: f32 = 1e-2;
 
 /// `dir` with the components that a wall or obstacle blocks removed, and the
 /// inward normals of the surfaces that blocked it.
-fn slide(scenario: &Scenario, pos: Vec2, dir: Vec2, reach: f32) -> (Vec2, [Vec2; 3], usize) {
+fn slide<S: Real>(
+    scenario: &Scenario<S>,
+    pos: S::Vec,
+    dir: S::Vec,
+    reach: S,
+) -> (S::Vec, [S::Vec; 3], usize) {
+    let zero = S::ZERO;
     let mut d = dir;
-    let mut normals = [Vec2::ZERO; 3];
+    let mut normals = [S::Vec::ZERO; 3];
     let mut count = 0;
     let (x, y) = leaves_arena(scenario, pos, d * reach);
     if x {
-        normals[count] = Vec2::new(-d.x.signum(), 0.0);
+        normals[count] = S::Vec::new(-d.x().signum(), zero);
         count += 1;
-        d.x = 0.0;
+        d = S::Vec::new(zero, d.y());
     }
     if y {
-        normals[count] = Vec2::new(0.0, -d.y.signum());
+        normals[count] = S::Vec::new(zero, -d.y().signum());
         count += 1;
-        d.y = 0.0;
+        d = S::Vec::new(d.x(), zero);
     }
     if let Some(n) = obstacle_normal(scenario, pos, d * reach) {
         let into = d.dot(n);
-        if into < 0.0 {
+        if into < zero {
             d -= n * into;
         }
         normals[count] = n;
@@ -134,21 +142,21 @@ fn slide(scenario: &Scenario, pos: Vec2, dir: Vec2, reach: f32) -> (Vec2, [Vec2;
     (d, normals, count)
 }
 
-fn nearest_pursuer_distance_sq(state: &State, p: Vec2) -> f32 {
+fn nearest_pursuer_distance_sq<S: Real>(state: &State<S>, p: S::Vec) -> S {
     state
         .pursuers()
         .iter()
         .map(|q| (*q - p).length_squared())
-        .fold(f32::INFINITY, f32::min)
+        .fold(S::INFINITY, S::min)
 }
 
-impl EvaderStrategy for GreedyEscape {
-    fn reset(&mut self, _scenario: &Scenario, _state: &State, _rng: &mut Rng) {}
+impl<S: Real> EvaderStrategy<S> for GreedyEscape {
+    fn reset(&mut self, _scenario: &Scenario<S>, _state: &State<S>, _rng: &mut Rng) {}
 
-    fn command(&mut self, scenario: &Scenario, state: &State, evader: usize) -> Vec2 {
+    fn command(&mut self, scenario: &Scenario<S>, state: &State<S>, evader: usize) -> S::Vec {
         let pos = state.evaders[evader];
-        let mut nearest = Vec2::ZERO;
-        let mut best = f32::INFINITY;
+        let mut nearest = S::Vec::ZERO;
+        let mut best = S::INFINITY;
         for q in state.pursuers() {
             let d = (*q - pos).length_squared();
             if d < best {
@@ -156,7 +164,7 @@ impl EvaderStrategy for GreedyEscape {
                 nearest = *q;
             }
         }
-        let away = unit(pos - nearest).unwrap_or(Vec2::X);
+        let away = unit(pos - nearest).unwrap_or(S::Vec::X);
         let reach = scenario.evader_step();
         // Open space, the common case: nothing blocks the escape.
         if leaves_arena(scenario, pos, away * reach) == (false, false)
@@ -165,13 +173,13 @@ impl EvaderStrategy for GreedyEscape {
             return away;
         }
         let (d, normals, count) = slide(scenario, pos, away, reach);
-        if d.length() > HEAD_ON {
+        if d.length() > S::from_f32(HEAD_ON) {
             return d.normalize();
         }
         // Blocked head-on or in a corner: leave along a blocking surface, on the
         // side that keeps the nearest pursuer farther away.
-        let mut choice = Vec2::ZERO;
-        let mut choice_d = f32::NEG_INFINITY;
+        let mut choice = S::Vec::ZERO;
+        let mut choice_d = -S::INFINITY;
         for n in &normals[..count] {
             for tangent in [n.perp(), -n.perp()] {
                 let (t, _, _) = slide(scenario, pos, tangent, reach);
@@ -190,17 +198,17 @@ impl EvaderStrategy for GreedyEscape {
 
 /// The built-in strategies, chosen by the scenario's [`EvaderKind`].
 #[derive(Clone, Debug)]
-pub enum Evaders {
+pub enum Evaders<S: Real = f32> {
     /// Eq. 8.
-    Nonlinear(NonlinearPath),
+    Nonlinear(NonlinearPath<S>),
     /// Greedy escape.
     Greedy(GreedyEscape),
 }
 
-impl Evaders {
+impl<S: Real> Evaders<S> {
     /// The strategy the scenario asks for.
     #[must_use]
-    pub fn for_scenario(scenario: &Scenario) -> Self {
+    pub fn for_scenario(scenario: &Scenario<S>) -> Self {
         match scenario.params().evader {
             EvaderKind::Nonlinear => Self::Nonlinear(NonlinearPath::default()),
             EvaderKind::Greedy => Self::Greedy(GreedyEscape),
@@ -208,15 +216,15 @@ impl Evaders {
     }
 }
 
-impl EvaderStrategy for Evaders {
-    fn reset(&mut self, scenario: &Scenario, state: &State, rng: &mut Rng) {
+impl<S: Real> EvaderStrategy<S> for Evaders<S> {
+    fn reset(&mut self, scenario: &Scenario<S>, state: &State<S>, rng: &mut Rng) {
         match self {
             Self::Nonlinear(s) => s.reset(scenario, state, rng),
             Self::Greedy(s) => s.reset(scenario, state, rng),
         }
     }
 
-    fn command(&mut self, scenario: &Scenario, state: &State, evader: usize) -> Vec2 {
+    fn command(&mut self, scenario: &Scenario<S>, state: &State<S>, evader: usize) -> S::Vec {
         match self {
             Self::Nonlinear(s) => s.command(scenario, state, evader),
             Self::Greedy(s) => s.command(scenario, state, evader),

@@ -3,19 +3,19 @@
 
 use crate::dynamics::{StepError, StepInfo, step};
 use crate::evader::{EvaderStrategy, Evaders};
-use crate::math::Vec2;
+use crate::math::{Real, Vec2, Vector};
 use crate::observation::{ObservationError, observe};
 use crate::rng::Rng;
 use crate::scenario::{MAX_EVADERS, MAX_PURSUERS, Scenario};
 use core::fmt;
 
-/// Everything that changes during an episode.
+/// Everything that changes during an episode, in the game's number type.
 #[derive(Clone, Debug, PartialEq)]
-pub struct State {
-    pub(crate) pursuers: [Vec2; MAX_PURSUERS],
-    pub(crate) evaders: [Vec2; MAX_EVADERS],
-    pub(crate) prev_pursuers: [Vec2; MAX_PURSUERS],
-    pub(crate) prev_evaders: [Vec2; MAX_EVADERS],
+pub struct State<S: Real = f32> {
+    pub(crate) pursuers: [S::Vec; MAX_PURSUERS],
+    pub(crate) evaders: [S::Vec; MAX_EVADERS],
+    pub(crate) prev_pursuers: [S::Vec; MAX_PURSUERS],
+    pub(crate) prev_evaders: [S::Vec; MAX_EVADERS],
     pub(crate) captured: [bool; MAX_EVADERS],
     /// Step at which each evader was captured (1-based), 0 while free.
     pub(crate) capture_step: [u16; MAX_EVADERS],
@@ -25,28 +25,28 @@ pub struct State {
     pub(crate) done: bool,
 }
 
-impl State {
+impl<S: Real> State<S> {
     /// Pursuer positions.
     #[must_use]
-    pub fn pursuers(&self) -> &[Vec2] {
+    pub fn pursuers(&self) -> &[S::Vec] {
         &self.pursuers[..usize::from(self.n_pursuers)]
     }
 
     /// Evader positions.
     #[must_use]
-    pub fn evaders(&self) -> &[Vec2] {
+    pub fn evaders(&self) -> &[S::Vec] {
         &self.evaders[..usize::from(self.n_evaders)]
     }
 
     /// Pursuer positions one step before (the start positions at step 0).
     #[must_use]
-    pub fn prev_pursuers(&self) -> &[Vec2] {
+    pub fn prev_pursuers(&self) -> &[S::Vec] {
         &self.prev_pursuers[..usize::from(self.n_pursuers)]
     }
 
     /// Evader positions one step before (the start positions at step 0).
     #[must_use]
-    pub fn prev_evaders(&self) -> &[Vec2] {
+    pub fn prev_evaders(&self) -> &[S::Vec] {
         &self.prev_evaders[..usize::from(self.n_evaders)]
     }
 
@@ -79,7 +79,7 @@ impl State {
 
     /// Whether the state has the scenario's team sizes.
     #[must_use]
-    pub fn fits(&self, scenario: &Scenario) -> bool {
+    pub fn fits(&self, scenario: &Scenario<S>) -> bool {
         self.pursuers().len() == scenario.pursuers() && self.evaders().len() == scenario.evaders()
     }
 
@@ -111,12 +111,12 @@ const NO_FREE_SPOT: &str = "no free spot apart from the others and out of obstac
 
 impl core::error::Error for PlacementError {}
 
-fn empty_state(scenario: &Scenario) -> State {
+fn empty_state<S: Real>(scenario: &Scenario<S>) -> State<S> {
     State {
-        pursuers: [Vec2::ZERO; MAX_PURSUERS],
-        evaders: [Vec2::ZERO; MAX_EVADERS],
-        prev_pursuers: [Vec2::ZERO; MAX_PURSUERS],
-        prev_evaders: [Vec2::ZERO; MAX_EVADERS],
+        pursuers: [S::Vec::ZERO; MAX_PURSUERS],
+        evaders: [S::Vec::ZERO; MAX_EVADERS],
+        prev_pursuers: [S::Vec::ZERO; MAX_PURSUERS],
+        prev_evaders: [S::Vec::ZERO; MAX_EVADERS],
         captured: [false; MAX_EVADERS],
         capture_step: [0; MAX_EVADERS],
         n_pursuers: scenario.pursuers() as u8,
@@ -130,19 +130,26 @@ fn empty_state(scenario: &Scenario) -> State {
 const PLACEMENT_ATTEMPTS: usize = 4096;
 
 /// Draws start positions uniformly over the arena, rejecting spots inside or
-/// near obstacles, near another agent, or (for evaders) near a pursuer.
-pub(crate) fn place_agents(scenario: &Scenario, rng: &mut Rng) -> Result<State, PlacementError> {
+/// near obstacles, near another agent, or (for evaders) near a pursuer. The
+/// draws are f32 in every number type, so all games start alike.
+pub(crate) fn place_agents<S: Real>(
+    scenario: &Scenario<S>,
+    rng: &mut Rng,
+) -> Result<State<S>, PlacementError> {
     let p = scenario.params();
-    let half = scenario.half_extent();
+    let half = Vec2::new(p.arena_width, p.arena_height) / 2.0;
     let mut state = empty_state(scenario);
-    let clearance = p.agent_radius.max(1e-3);
-    let sep_sq = p.min_separation * p.min_separation;
-    let start_sq = p.min_start_distance * p.min_start_distance;
+    let clearance = S::from_f32(p.agent_radius.max(1e-3));
+    let sep_sq = S::from_f32(p.min_separation * p.min_separation);
+    let start_sq = S::from_f32(p.min_start_distance * p.min_start_distance);
     for agent in 0..p.pursuers + p.evaders {
         let is_evader = agent >= p.pursuers;
         let mut found = None;
         for _ in 0..PLACEMENT_ATTEMPTS {
-            let c = Vec2::new(rng.range(-half.x, half.x), rng.range(-half.y, half.y));
+            let c = S::Vec::from_vec2(Vec2::new(
+                rng.range(-half.x, half.x),
+                rng.range(-half.y, half.y),
+            ));
             let free = scenario
                 .obstacles()
                 .iter()
@@ -185,15 +192,15 @@ pub(crate) fn place_agents(scenario: &Scenario, rng: &mut Rng) -> Result<State, 
     Ok(state)
 }
 
-impl State {
+impl<S: Real> State<S> {
     /// A state at step 0 with the given positions, for tests, benchmark states
     /// and hand-made situations. Positions must lie in the arena and outside
     /// obstacles; evaders already within the capture radius are not captured
     /// until a step is played.
     pub fn from_positions(
-        scenario: &Scenario,
-        pursuers: &[Vec2],
-        evaders: &[Vec2],
+        scenario: &Scenario<S>,
+        pursuers: &[S::Vec],
+        evaders: &[S::Vec],
     ) -> Result<Self, PlacementError> {
         let half = scenario.half_extent();
         for (team, given, want) in [
@@ -208,7 +215,7 @@ impl State {
                 });
             }
             for (index, p) in given.iter().enumerate() {
-                let inside = p.is_finite() && p.abs().cmple(half).all();
+                let inside = p.is_finite() && p.within(half);
                 if !inside || scenario.obstacles().iter().any(|o| o.contains(*p)) {
                     let reason = "position is not finite, outside the arena or inside an obstacle";
                     return Err(PlacementError {
@@ -229,8 +236,8 @@ impl State {
 
     /// A fresh episode of `scenario` whose start positions and evader strategy
     /// state are fixed by `seed`.
-    pub fn reset<E: EvaderStrategy + ?Sized>(
-        scenario: &Scenario,
+    pub fn reset<E: EvaderStrategy<S> + ?Sized>(
+        scenario: &Scenario<S>,
         evaders: &mut E,
         seed: u64,
     ) -> Result<Self, PlacementError> {
@@ -241,25 +248,26 @@ impl State {
     }
 }
 
-/// One game: a scenario, its state and the evaders' strategy.
+/// One game: a scenario, its state and the evaders' strategy, played in
+/// number type `S`.
 #[derive(Clone, Debug)]
-pub struct Game<'s, E: EvaderStrategy = Evaders> {
-    scenario: &'s Scenario,
-    state: State,
+pub struct Game<'s, E: EvaderStrategy<S> = Evaders, S: Real = f32> {
+    scenario: &'s Scenario<S>,
+    state: State<S>,
     evaders: E,
 }
 
-impl<'s> Game<'s, Evaders> {
+impl<'s, S: Real> Game<'s, Evaders<S>, S> {
     /// A game with the scenario's own evader strategy, reset with `seed`.
-    pub fn new(scenario: &'s Scenario, seed: u64) -> Result<Self, PlacementError> {
+    pub fn new(scenario: &'s Scenario<S>, seed: u64) -> Result<Self, PlacementError> {
         Self::with_strategy(scenario, Evaders::for_scenario(scenario), seed)
     }
 }
 
-impl<'s, E: EvaderStrategy> Game<'s, E> {
+impl<'s, S: Real, E: EvaderStrategy<S>> Game<'s, E, S> {
     /// A game whose evaders follow `evaders`, reset with `seed`.
     pub fn with_strategy(
-        scenario: &'s Scenario,
+        scenario: &'s Scenario<S>,
         mut evaders: E,
         seed: u64,
     ) -> Result<Self, PlacementError> {
@@ -278,24 +286,24 @@ impl<'s, E: EvaderStrategy> Game<'s, E> {
     }
 
     /// Plays one step with one velocity command per pursuer (see [`step`]).
-    pub fn step(&mut self, actions: &[Vec2]) -> Result<StepInfo, StepError> {
+    pub fn step(&mut self, actions: &[S::Vec]) -> Result<StepInfo, StepError> {
         step(self.scenario, &mut self.state, &mut self.evaders, actions)
     }
 
     /// Writes pursuer `i`'s observation into `out` (see [`observe`]).
-    pub fn observe(&self, i: usize, out: &mut [f32]) -> Result<usize, ObservationError> {
+    pub fn observe(&self, i: usize, out: &mut [S]) -> Result<usize, ObservationError> {
         observe(self.scenario, &self.state, i, out)
     }
 
     /// The current state.
     #[must_use]
-    pub fn state(&self) -> &State {
+    pub fn state(&self) -> &State<S> {
         &self.state
     }
 
     /// The scenario being played.
     #[must_use]
-    pub fn scenario(&self) -> &'s Scenario {
+    pub fn scenario(&self) -> &'s Scenario<S> {
         self.scenario
     }
 }

@@ -4,9 +4,10 @@
 //!
 //! Own code rather than parry2d: parry's convex polygon keeps its vertices in a
 //! `Vec` (an allocator the firmware does not have) and is f32-only, while these
-//! queries are a few lines of arithmetic that a fixed-point game can share.
+//! queries are a few lines of arithmetic that the fixed-point game shares.
+//! Shapes are built and checked in f32, then converted for another [`Real`].
 
-use crate::math::{Vec2, sqrt, unit};
+use crate::math::{Real, Vec2, Vector, unit};
 use core::fmt;
 
 /// Most vertices a convex polygon obstacle may have.
@@ -43,23 +44,23 @@ impl core::error::Error for GeometryError {}
 
 /// A disc obstacle.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Circle {
+pub struct Circle<S: Real = f32> {
     /// Centre, in arena units.
-    pub center: Vec2,
+    pub center: S::Vec,
     /// Radius, in arena units.
-    pub radius: f32,
+    pub radius: S,
 }
 
 /// A convex polygon obstacle, stored counter-clockwise with its outward edge
 /// normals precomputed so queries need no square roots.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ConvexPolygon {
-    vertices: [Vec2; MAX_POLYGON_VERTICES],
-    normals: [Vec2; MAX_POLYGON_VERTICES],
+pub struct ConvexPolygon<S: Real = f32> {
+    vertices: [S::Vec; MAX_POLYGON_VERTICES],
+    normals: [S::Vec; MAX_POLYGON_VERTICES],
     len: u8,
 }
 
-impl ConvexPolygon {
+impl ConvexPolygon<f32> {
     /// A polygon from its vertices in either winding order.
     pub fn new(points: &[Vec2]) -> Result<Self, GeometryError> {
         if !(3..=MAX_POLYGON_VERTICES).contains(&points.len()) {
@@ -98,14 +99,16 @@ impl ConvexPolygon {
             len: n as u8,
         })
     }
+}
 
+impl<S: Real> ConvexPolygon<S> {
     /// The vertices, counter-clockwise.
     #[must_use]
-    pub fn vertices(&self) -> &[Vec2] {
+    pub fn vertices(&self) -> &[S::Vec] {
         &self.vertices[..usize::from(self.len)]
     }
 
-    fn edges(&self) -> impl Iterator<Item = (Vec2, Vec2, Vec2)> + '_ {
+    fn edges(&self) -> impl Iterator<Item = (S::Vec, S::Vec, S::Vec)> + '_ {
         let n = usize::from(self.len);
         (0..n).map(move |i| {
             (
@@ -119,23 +122,23 @@ impl ConvexPolygon {
 
 /// A static obstacle.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Obstacle {
+pub enum Obstacle<S: Real = f32> {
     /// A disc.
-    Circle(Circle),
+    Circle(Circle<S>),
     /// A convex polygon.
-    Polygon(ConvexPolygon),
+    Polygon(ConvexPolygon<S>),
 }
 
 /// Where a moving point first touches an obstacle.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct Hit {
+pub(crate) struct Hit<S: Real> {
     /// Fraction of the motion travelled before contact, in `[0, 1]`.
-    pub(crate) fraction: f32,
+    pub(crate) fraction: S,
     /// Outward unit normal of the surface at the contact.
-    pub(crate) normal: Vec2,
+    pub(crate) normal: S::Vec,
 }
 
-impl Obstacle {
+impl Obstacle<f32> {
     /// A disc obstacle.
     pub fn circle(center: Vec2, radius: f32) -> Result<Self, GeometryError> {
         if !center.is_finite() || !radius.is_finite() {
@@ -152,13 +155,33 @@ impl Obstacle {
         ConvexPolygon::new(points).map(Self::Polygon)
     }
 
+    /// The same shape in another number type (its normals converted, not
+    /// recomputed, so both games see the same edges).
+    #[must_use]
+    pub fn convert<T: Real>(&self) -> Obstacle<T> {
+        let v = <T::Vec as Vector>::from_vec2;
+        match self {
+            Self::Circle(c) => Obstacle::Circle(Circle {
+                center: v(c.center),
+                radius: T::from_f32(c.radius),
+            }),
+            Self::Polygon(p) => Obstacle::Polygon(ConvexPolygon {
+                vertices: p.vertices.map(v),
+                normals: p.normals.map(v),
+                len: p.len,
+            }),
+        }
+    }
+}
+
+impl<S: Real> Obstacle<S> {
     /// Whether `p` lies strictly inside.
     #[must_use]
     #[inline]
-    pub fn contains(&self, p: Vec2) -> bool {
+    pub fn contains(&self, p: S::Vec) -> bool {
         match self {
             Self::Circle(c) => (p - c.center).length_squared() < c.radius * c.radius,
-            Self::Polygon(poly) => poly.edges().all(|(a, _, n)| n.dot(p - a) < 0.0),
+            Self::Polygon(poly) => poly.edges().all(|(a, _, n)| n.dot(p - a) < S::ZERO),
         }
     }
 
@@ -166,18 +189,18 @@ impl Obstacle {
     /// point on the surface).
     #[must_use]
     #[inline]
-    pub fn closest_surface_point(&self, p: Vec2) -> Vec2 {
+    pub fn closest_surface_point(&self, p: S::Vec) -> S::Vec {
         match self {
             Self::Circle(c) => match unit(p - c.center) {
                 Some(dir) => c.center + dir * c.radius,
-                None => c.center + Vec2::new(c.radius, 0.0),
+                None => c.center + S::Vec::new(c.radius, S::ZERO),
             },
             Self::Polygon(poly) => {
                 let mut best = poly.vertices[0];
-                let mut best_d = f32::INFINITY;
+                let mut best_d = S::INFINITY;
                 for (a, b, _) in poly.edges() {
                     let ab = b - a;
-                    let t = ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
+                    let t = ((p - a).dot(ab) / ab.length_squared()).clamp(S::ZERO, S::ONE);
                     let q = a + ab * t;
                     let d = (p - q).length_squared();
                     if d < best_d {
@@ -192,9 +215,9 @@ impl Obstacle {
 
     /// Distance from `p` to the obstacle: zero inside.
     #[must_use]
-    pub fn distance(&self, p: Vec2) -> f32 {
+    pub fn distance(&self, p: S::Vec) -> S {
         if self.contains(p) {
-            0.0
+            S::ZERO
         } else {
             (self.closest_surface_point(p) - p).length()
         }
@@ -204,29 +227,30 @@ impl Obstacle {
     /// the obstacle during that motion. `p` itself must be outside.
     #[must_use]
     #[inline]
-    pub(crate) fn cast(&self, p: Vec2, motion: Vec2) -> Option<Hit> {
+    pub(crate) fn cast(&self, p: S::Vec, motion: S::Vec) -> Option<Hit<S>> {
+        let zero = S::ZERO;
         match self {
             Self::Circle(c) => {
                 let a = motion.length_squared();
                 let rel = p - c.center;
                 let half_b = rel.dot(motion);
-                if a == 0.0 || half_b >= 0.0 {
+                if a == zero || half_b >= zero {
                     return None; // not moving, or moving away from the centre
                 }
                 let k = rel.length_squared() - c.radius * c.radius;
-                if k < 0.0 {
+                if k < zero {
                     // Already inside (never after a valid step): push out radially.
                     return unit(rel).map(|normal| Hit {
-                        fraction: 0.0,
+                        fraction: zero,
                         normal,
                     });
                 }
                 let disc = half_b * half_b - a * k;
-                if disc < 0.0 {
+                if disc < zero {
                     return None;
                 }
-                let t = ((-half_b - sqrt(disc)) / a).max(0.0);
-                (t <= 1.0).then(|| Hit {
+                let t = ((-half_b - disc.sqrt()) / a).max(zero);
+                (t <= S::ONE).then(|| Hit {
                     fraction: t,
                     normal: (rel + motion * t) / c.radius,
                 })
@@ -234,18 +258,18 @@ impl Obstacle {
             Self::Polygon(poly) => {
                 // Cyrus-Beck clipping of the segment against the edge half-planes;
                 // the entry is the latest crossing into an edge's half-plane.
-                let (mut t_in, mut t_out) = (f32::NEG_INFINITY, f32::INFINITY);
-                let mut normal = Vec2::ZERO;
+                let (mut t_in, mut t_out) = (-S::INFINITY, S::INFINITY);
+                let mut normal = S::Vec::ZERO;
                 for (a, _, n) in poly.edges() {
                     let dist = n.dot(p - a); // > 0 outside this edge
                     let rate = n.dot(motion);
-                    if rate == 0.0 {
-                        if dist >= 0.0 {
+                    if rate == zero {
+                        if dist >= zero {
                             return None;
                         }
                     } else {
                         let t = -dist / rate;
-                        if rate < 0.0 {
+                        if rate < zero {
                             if t > t_in {
                                 t_in = t;
                                 normal = n;
@@ -255,27 +279,27 @@ impl Obstacle {
                         }
                     }
                 }
-                (normal != Vec2::ZERO && t_in <= t_out && t_in <= 1.0 && t_out >= 0.0).then_some(
-                    Hit {
-                        fraction: t_in.max(0.0),
+                (normal != S::Vec::ZERO && t_in <= t_out && t_in <= S::ONE && t_out >= zero)
+                    .then_some(Hit {
+                        fraction: t_in.max(zero),
                         normal,
-                    },
-                )
+                    })
             }
         }
     }
 
     /// Smallest and largest corner of the obstacle's bounding box.
     #[must_use]
-    pub fn bounds(&self) -> (Vec2, Vec2) {
+    pub fn bounds(&self) -> (S::Vec, S::Vec) {
         match self {
-            Self::Circle(c) => (c.center - c.radius, c.center + c.radius),
-            Self::Polygon(poly) => poly
-                .vertices()
-                .iter()
-                .fold((Vec2::INFINITY, Vec2::NEG_INFINITY), |(lo, hi), v| {
-                    (lo.min(*v), hi.max(*v))
-                }),
+            Self::Circle(c) => {
+                let r = S::Vec::splat(c.radius);
+                (c.center - r, c.center + r)
+            }
+            Self::Polygon(poly) => poly.vertices().iter().fold(
+                (S::Vec::splat(S::INFINITY), S::Vec::splat(-S::INFINITY)),
+                |(lo, hi), v| (lo.min(*v), hi.max(*v)),
+            ),
         }
     }
 }

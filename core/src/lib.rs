@@ -27,6 +27,8 @@ mod actor_format;
 mod crc32;
 mod dynamics;
 mod evader;
+#[cfg(feature = "fixed")]
+mod fixed;
 mod game;
 mod geometry;
 mod math;
@@ -42,9 +44,11 @@ pub use actor_format::{
 };
 pub use dynamics::{StepError, StepInfo, step};
 pub use evader::{EvaderStrategy, Evaders, GreedyEscape, NonlinearPath};
+#[cfg(feature = "fixed")]
+pub use fixed::{Fixed, FixedVec2};
 pub use game::{Game, PlacementError, State};
 pub use geometry::{Circle, ConvexPolygon, GeometryError, MAX_POLYGON_VERTICES, Obstacle};
-pub use math::Vec2;
+pub use math::{Real, Vec2, Vector};
 pub use observation::{ObservationError, ObservationLayout, observe};
 pub use pursuit::{Assignment, GreedyPursuit, PursuitError};
 pub use rng::Rng;

@@ -17,7 +17,7 @@
 //! `S = min(obstacles, 4)` slots.
 
 use crate::game::State;
-use crate::math::Vec2;
+use crate::math::{Real, Vector};
 use crate::scenario::{MAX_EVADERS, MAX_OBSTACLE_SLOTS, MAX_PURSUERS, Scenario};
 use core::fmt;
 
@@ -39,7 +39,7 @@ impl ObservationLayout {
 
     /// The layout a scenario's observations have.
     #[must_use]
-    pub fn for_scenario(scenario: &Scenario) -> Self {
+    pub fn for_scenario<S: Real>(scenario: &Scenario<S>) -> Self {
         Self {
             pursuers: scenario.pursuers() as u8,
             evaders: scenario.evaders() as u8,
@@ -118,12 +118,12 @@ impl fmt::Display for ObservationError {
 impl core::error::Error for ObservationError {}
 
 /// Writes pursuer `i`'s observation into the start of `out` and returns its
-/// length.
-pub fn observe(
-    scenario: &Scenario,
-    state: &State,
+/// length, in the game's number type.
+pub fn observe<S: Real>(
+    scenario: &Scenario<S>,
+    state: &State<S>,
     i: usize,
-    out: &mut [f32],
+    out: &mut [S],
 ) -> Result<usize, ObservationError> {
     let n = scenario.pursuers();
     if i >= n {
@@ -150,7 +150,7 @@ pub fn observe(
     for j in 0..scenario.evaders() {
         w.pair((state.evaders[j] - me) * inv_half);
         w.pair((state.evaders[j] - state.prev_evaders[j]) * inv_step);
-        w.one(if state.captured[j] { 1.0 } else { 0.0 });
+        w.one(if state.captured[j] { S::ONE } else { S::ZERO });
     }
     for (k, mate) in state.pursuers().iter().enumerate() {
         if k != i {
@@ -160,7 +160,7 @@ pub fn observe(
     // The nearest obstacles by distance to their surface (ties: lowest index),
     // kept sorted in a fixed array: at most 16 candidates for at most 4 slots.
     let slots = scenario.obstacle_slots();
-    let mut nearest = [(f32::INFINITY, Vec2::ZERO); MAX_OBSTACLE_SLOTS];
+    let mut nearest = [(S::INFINITY, S::Vec::ZERO); MAX_OBSTACLE_SLOTS];
     for o in scenario.obstacles() {
         let rel = o.closest_surface_point(me) - me;
         let d = rel.length_squared();
@@ -177,19 +177,19 @@ pub fn observe(
 }
 
 /// Appends values to an observation buffer already checked to be long enough.
-struct Writer<'a> {
-    out: &'a mut [f32],
+struct Writer<'a, S> {
+    out: &'a mut [S],
     at: usize,
 }
 
-impl Writer<'_> {
-    fn pair(&mut self, v: Vec2) {
-        self.out[self.at] = v.x;
-        self.out[self.at + 1] = v.y;
+impl<S: Real> Writer<'_, S> {
+    fn pair(&mut self, v: S::Vec) {
+        self.out[self.at] = v.x();
+        self.out[self.at + 1] = v.y();
         self.at += 2;
     }
 
-    fn one(&mut self, v: f32) {
+    fn one(&mut self, v: S) {
         self.out[self.at] = v;
         self.at += 1;
     }

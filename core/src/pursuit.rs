@@ -3,7 +3,7 @@
 //! fly onboard without a network.
 
 use crate::game::State;
-use crate::math::{Vec2, unit};
+use crate::math::{Real, Vector, unit};
 use crate::scenario::{MAX_PURSUERS, Scenario};
 use core::fmt;
 
@@ -70,7 +70,12 @@ pub struct GreedyPursuit {
 
 impl GreedyPursuit {
     /// The evader pursuer `i` chases now, if `i` exists and an evader is free.
-    pub fn target(&self, scenario: &Scenario, state: &State, i: usize) -> Option<usize> {
+    pub fn target<S: Real>(
+        &self,
+        scenario: &Scenario<S>,
+        state: &State<S>,
+        i: usize,
+    ) -> Option<usize> {
         if !state.fits(scenario) {
             return None;
         }
@@ -82,7 +87,7 @@ impl GreedyPursuit {
             }
         }
         let mut best = None;
-        let mut best_d = f32::INFINITY;
+        let mut best_d = S::INFINITY;
         for (j, e) in state.evaders().iter().enumerate() {
             let d = (*e - p).length_squared();
             if !state.captured()[j] && d < best_d {
@@ -94,11 +99,11 @@ impl GreedyPursuit {
     }
 
     /// Writes one command per pursuer into `actions`.
-    pub fn act(
+    pub fn act<S: Real>(
         &self,
-        scenario: &Scenario,
-        state: &State,
-        actions: &mut [Vec2],
+        scenario: &Scenario<S>,
+        state: &State<S>,
+        actions: &mut [S::Vec],
     ) -> Result<(), PursuitError> {
         let n = scenario.pursuers();
         if !state.fits(scenario) {
@@ -120,8 +125,8 @@ impl GreedyPursuit {
         }
         for (i, a) in actions.iter_mut().enumerate() {
             *a = match self.target(scenario, state, i) {
-                Some(j) => unit(state.evaders()[j] - state.pursuers()[i]).unwrap_or(Vec2::ZERO),
-                None => Vec2::ZERO,
+                Some(j) => unit(state.evaders()[j] - state.pursuers()[i]).unwrap_or(S::Vec::ZERO),
+                None => S::Vec::ZERO,
             };
         }
         Ok(())

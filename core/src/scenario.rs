@@ -5,7 +5,7 @@
 
 use crate::game::place_agents;
 use crate::geometry::{Circle, Obstacle};
-use crate::math::Vec2;
+use crate::math::{Real, Vec2, Vector};
 use crate::rng::Rng;
 use core::f32::consts::PI;
 use core::fmt;
@@ -118,18 +118,25 @@ impl fmt::Display for ScenarioError {
 
 impl core::error::Error for ScenarioError {}
 
-/// A validated, playable scenario.
+/// A validated, playable scenario, with the values the game reads in the
+/// number type `S` it is played in (f32, or fixed point after
+/// [`Scenario::convert`]).
 #[derive(Clone, Debug, PartialEq)]
-pub struct Scenario {
+pub struct Scenario<S: Real = f32> {
     params: ScenarioParams,
-    obstacles: [Obstacle; MAX_OBSTACLES],
+    obstacles: [Obstacle<S>; MAX_OBSTACLES],
     obstacle_count: usize,
     /// cos and sin of eq. 8's time offset at each step: the offset depends only
     /// on the step index, so tabulating it keeps trigonometry off the step path.
-    path_rotation: [Vec2; MAX_STEPS],
+    path_rotation: [S::Vec; MAX_STEPS],
+    half_extent: S::Vec,
+    pursuer_step: S,
+    evader_step: S,
+    capture_radius: S,
+    agent_radius: S,
     /// Reciprocals the observation builder multiplies by, computed once.
-    inv_half_extent: Vec2,
-    inv_evader_step: f32,
+    inv_half_extent: S::Vec,
+    inv_evader_step: S,
 }
 
 const NO_OBSTACLE: Obstacle = Obstacle::Circle(Circle {
@@ -161,7 +168,7 @@ pub fn path_offset(t: f32) -> f32 {
     PI / 4.0 * delta + phi
 }
 
-impl Scenario {
+impl Scenario<f32> {
     /// Checks `params` and `obstacles` and builds the scenario, or names the
     /// first field that makes it unplayable.
     pub fn new(params: &ScenarioParams, obstacles: &[Obstacle]) -> Result<Self, ScenarioError> {
@@ -280,6 +287,11 @@ impl Scenario {
             obstacles: stored,
             obstacle_count: obstacles.len(),
             path_rotation,
+            half_extent: half,
+            pursuer_step: p.pursuer_speed * p.dt,
+            evader_step: e_step,
+            capture_radius: p.capture_radius,
+            agent_radius: p.agent_radius,
             inv_half_extent: half.recip(),
             inv_evader_step: if e_step > 0.0 { 1.0 / e_step } else { 0.0 },
         };
@@ -300,7 +312,39 @@ impl Scenario {
         Ok(scenario)
     }
 
-    /// The validated values.
+    /// The same scenario played in another number type `T`, every value the
+    /// game reads converted once. Fails, naming `arena_width`, when the arena
+    /// is too large for `T` to hold its squared distances.
+    pub fn convert<T: Real>(&self) -> Result<Scenario<T>, ScenarioError> {
+        let p = &self.params;
+        check(
+            p.arena_width * p.arena_width + p.arena_height * p.arena_height < T::RANGE,
+            "arena_width",
+            "the arena is too large for this number type (fixed point holds arenas up to 31 x 31)",
+        )?;
+        let v = <T::Vec as Vector>::from_vec2;
+        let mut obstacles = [NO_OBSTACLE.convert(); MAX_OBSTACLES];
+        for (to, from) in obstacles.iter_mut().zip(self.obstacles()) {
+            *to = from.convert();
+        }
+        Ok(Scenario {
+            params: self.params,
+            obstacles,
+            obstacle_count: self.obstacle_count,
+            path_rotation: self.path_rotation.map(v),
+            half_extent: v(self.half_extent),
+            pursuer_step: T::from_f32(self.pursuer_step),
+            evader_step: T::from_f32(self.evader_step),
+            capture_radius: T::from_f32(self.capture_radius),
+            agent_radius: T::from_f32(self.agent_radius),
+            inv_half_extent: v(self.inv_half_extent),
+            inv_evader_step: T::from_f32(self.inv_evader_step),
+        })
+    }
+}
+
+impl<S: Real> Scenario<S> {
+    /// The validated values (in f32, as given).
     #[must_use]
     pub fn params(&self) -> &ScenarioParams {
         &self.params
@@ -320,26 +364,38 @@ impl Scenario {
 
     /// The static obstacles.
     #[must_use]
-    pub fn obstacles(&self) -> &[Obstacle] {
+    pub fn obstacles(&self) -> &[Obstacle<S>] {
         &self.obstacles[..self.obstacle_count]
     }
 
     /// Half the arena's width and height: the arena is `[-x, x] x [-y, y]`.
     #[must_use]
-    pub fn half_extent(&self) -> Vec2 {
-        Vec2::new(self.params.arena_width, self.params.arena_height) / 2.0
+    pub fn half_extent(&self) -> S::Vec {
+        self.half_extent
     }
 
     /// Longest distance a pursuer moves in one step.
     #[must_use]
-    pub fn pursuer_step(&self) -> f32 {
-        self.params.pursuer_speed * self.params.dt
+    pub fn pursuer_step(&self) -> S {
+        self.pursuer_step
     }
 
     /// Longest distance an evader moves in one step.
     #[must_use]
-    pub fn evader_step(&self) -> f32 {
-        self.params.evader_speed * self.params.dt
+    pub fn evader_step(&self) -> S {
+        self.evader_step
+    }
+
+    /// An evader is captured when a pursuer ends a step within this distance.
+    #[must_use]
+    pub fn capture_radius(&self) -> S {
+        self.capture_radius
+    }
+
+    /// Two pursuers closer than twice this are in contact.
+    #[must_use]
+    pub fn agent_radius(&self) -> S {
+        self.agent_radius
     }
 
     /// Number of obstacles each pursuer observes.
@@ -350,19 +406,19 @@ impl Scenario {
 
     /// `1 / half_extent()`, per axis.
     #[must_use]
-    pub(crate) fn inv_half_extent(&self) -> Vec2 {
+    pub(crate) fn inv_half_extent(&self) -> S::Vec {
         self.inv_half_extent
     }
 
     /// `1 / evader_step()`, or 0 for static evaders.
     #[must_use]
-    pub(crate) fn inv_evader_step(&self) -> f32 {
+    pub(crate) fn inv_evader_step(&self) -> S {
         self.inv_evader_step
     }
 
     /// cos and sin of eq. 8's offset at `step` (clamped to the table).
     #[must_use]
-    pub(crate) fn path_rotation(&self, step: usize) -> Vec2 {
+    pub(crate) fn path_rotation(&self, step: usize) -> S::Vec {
         self.path_rotation[step.min(MAX_STEPS - 1)]
     }
 }
