@@ -3,20 +3,30 @@
 //! 95% confidence intervals.
 
 use anyhow::{Context, Result, bail};
-use corral_core::{Actor, Game, GreedyPursuit, MAX_PURSUERS, Scenario, Vec2};
+use corral_core::{Actor, Game, GreedyPursuit, MAX_PURSUERS, Scenario, State, Vec2};
 use serde::{Deserialize, Serialize};
 
 /// Seed of the first evaluation trial of `corral eval`, the evolution loop
 /// and the Python package: apart from training's episode seeds.
 pub const EVAL_SEED: u64 = 1 << 40;
 
+/// A team policy that sees the whole state: scripted baselines, planners
+/// and learners whose policies are not actor files. It is shared by the
+/// evaluation threads, so it keeps no state between calls.
+pub trait Pilot: Sync {
+    /// Writes one command per pursuer into `actions` (one entry each).
+    fn act(&self, scenario: &Scenario, state: &State, actions: &mut [Vec2]) -> Result<()>;
+}
+
 /// Who flies the pursuers.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy)]
 pub enum Policy<'a> {
     /// Eq. 9.
     Greedy,
     /// Exported actors: one shared by the team, or one per pursuer.
     Actors(&'a [Actor<'a>]),
+    /// Any other team policy.
+    Pilot(&'a dyn Pilot),
 }
 
 /// What an evaluation found.
@@ -111,7 +121,7 @@ pub fn trial(scenario: &Scenario, policy: Policy<'_>, seed: u64) -> Result<Trial
             .map(|a| a.scratch_len().max(a.observation_len()))
             .max()
             .unwrap_or(0),
-        Policy::Greedy => 0,
+        Policy::Greedy | Policy::Pilot(_) => 0,
     };
     let mut scratch = vec![0.0; width];
     let mut obs = vec![0.0; width];
@@ -121,6 +131,7 @@ pub fn trial(scenario: &Scenario, policy: Policy<'_>, seed: u64) -> Result<Trial
             Policy::Greedy => {
                 GreedyPursuit::default().act(scenario, game.state(), &mut actions[..n])?
             }
+            Policy::Pilot(p) => p.act(scenario, game.state(), &mut actions[..n])?,
             Policy::Actors(actors) => {
                 for (i, a) in actions[..n].iter_mut().enumerate() {
                     let actor = &actors[if actors.len() == 1 { 0 } else { i }];
