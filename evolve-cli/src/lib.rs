@@ -6,6 +6,7 @@ pub mod demo;
 pub mod designer;
 pub mod evolve;
 pub mod executor;
+pub mod experiment;
 pub mod prompts;
 pub mod rag;
 pub mod run;

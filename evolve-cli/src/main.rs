@@ -74,6 +74,8 @@ enum Command {
     },
     /// Design a reward by evolution: retrieve, design, check, train, evaluate, feed back.
     Evolve(Box<EvolveArgs>),
+    /// Remake the paper's tables: every method in every cell, several seeds.
+    Experiment(Box<ExperimentArgs>),
     /// The knowledge base the designer retrieves from.
     Knowledge {
         #[command(subcommand)]
@@ -113,6 +115,95 @@ enum RewardCommand {
         #[arg(long, default_value_t = 20)]
         episodes: usize,
     },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum TableArg {
+    /// Table I: 3v1 and 4v2, nonlinear and greedy evaders.
+    Table1,
+    /// Table II: 4v2 among obstacles.
+    Table2,
+}
+
+#[derive(clap::Args)]
+struct ExperimentArgs {
+    /// Which table.
+    #[arg(value_enum, required_unless_present = "resume")]
+    table: Option<TableArg>,
+    /// Tiny budgets: the whole pipeline in minutes (for CI), not a result.
+    #[arg(long)]
+    quick: bool,
+    /// Training seeds of every learning method.
+    #[arg(long)]
+    seeds: Option<usize>,
+    /// Evaluation trials per method and cell.
+    #[arg(long)]
+    trials: Option<usize>,
+    /// Transitions to train each MADDPG policy for.
+    #[arg(long)]
+    env_steps: Option<u64>,
+    /// Units (method, cell, seed) run at once (default: the cores).
+    #[arg(long)]
+    workers: Option<usize>,
+    /// Reward designer of the evolving rows (`offline` or `llm`).
+    #[arg(long)]
+    designer: Option<String>,
+    /// Results folder (default results/{table}, or runs/{table}-quick__{time}).
+    #[arg(long, conflicts_with = "resume")]
+    out: Option<PathBuf>,
+    /// Continue the experiment in this folder with its recorded settings.
+    #[arg(long)]
+    resume: Option<PathBuf>,
+}
+
+fn experiment(a: &ExperimentArgs) -> Result<()> {
+    use corral_evolve::experiment::{ExperimentConfig, TableId, run};
+    let log = |line: &str| eprintln!("{line}");
+    let (table, dir) = if let Some(dir) = &a.resume {
+        (
+            run(&ExperimentConfig::full(TableId::Table1), dir, true, &log)?,
+            dir.clone(),
+        )
+    } else {
+        let id = match a.table {
+            Some(TableArg::Table2) => TableId::Table2,
+            _ => TableId::Table1,
+        };
+        let mut cfg = if a.quick {
+            ExperimentConfig::quick(id)
+        } else {
+            ExperimentConfig::full(id)
+        };
+        if let Some(v) = a.seeds {
+            cfg.seeds = v;
+        }
+        if let Some(v) = a.trials {
+            cfg.trials = v;
+        }
+        if let Some(v) = a.env_steps {
+            cfg.train.env_steps = v;
+        }
+        if let Some(v) = a.workers {
+            cfg.workers = v;
+        }
+        if let Some(v) = &a.designer {
+            cfg.designer.clone_from(v);
+        }
+        let dir = a.out.clone().unwrap_or_else(|| {
+            if a.quick {
+                let time = std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(0, |d| d.as_secs());
+                PathBuf::from(format!("runs/{}-quick__{time}", id.name()))
+            } else {
+                PathBuf::from("results").join(id.name())
+            }
+        });
+        (run(&cfg, &dir, false, &log)?, dir)
+    };
+    print!("{}", table.markdown());
+    println!("\nresults in {}", dir.display());
+    Ok(())
 }
 
 #[derive(clap::Args)]
@@ -693,6 +784,7 @@ fn run() -> Result<()> {
             }
         }
         Command::Evolve(args) => evolve(&args)?,
+        Command::Experiment(args) => experiment(&args)?,
         Command::Knowledge { command, base } => knowledge(command, &base)?,
         Command::Eval {
             scenario,

@@ -40,9 +40,11 @@ pub struct EvalResult {
     pub success_rate: f64,
     /// Wilson 95% interval of the success rate.
     pub success_ci: [f64; 2],
-    /// Mean steps of the successful trials.
+    /// Mean steps of the successful trials (NaN without any; `null` in JSON).
+    #[serde(with = "nan_as_null")]
     pub mean_capture_steps: f64,
     /// Normal 95% interval of the mean capture steps.
+    #[serde(with = "nan_as_null")]
     pub capture_steps_ci: [f64; 2],
     /// Seed of the first trial (trial `k` uses `seed + k`).
     pub seed: u64,
@@ -51,6 +53,46 @@ pub struct EvalResult {
     /// Share of the steps with a free evader at which the pursuers around
     /// it were bunched: all within a half-plane's third (a 120-degree arc).
     pub bunched_share: f64,
+}
+
+/// JSON has no NaN: serde_json writes it as `null`, which must read back as NaN
+/// (a run with no capture has no mean capture time, and must still resume).
+mod nan_as_null {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub(super) trait Nullable: Sized {
+        type Json: Serialize + for<'de> Deserialize<'de>;
+        fn to_json(&self) -> Self::Json;
+        fn from_json(j: Self::Json) -> Self;
+    }
+
+    impl Nullable for f64 {
+        type Json = Option<f64>;
+        fn to_json(&self) -> Option<f64> {
+            self.is_finite().then_some(*self)
+        }
+        fn from_json(j: Option<f64>) -> f64 {
+            j.unwrap_or(f64::NAN)
+        }
+    }
+
+    impl Nullable for [f64; 2] {
+        type Json = [Option<f64>; 2];
+        fn to_json(&self) -> Self::Json {
+            self.map(|v| v.to_json())
+        }
+        fn from_json(j: Self::Json) -> Self {
+            j.map(f64::from_json)
+        }
+    }
+
+    pub(super) fn serialize<T: Nullable, S: Serializer>(v: &T, s: S) -> Result<S::Ok, S::Error> {
+        v.to_json().serialize(s)
+    }
+
+    pub(super) fn deserialize<'de, T: Nullable, D: Deserializer<'de>>(d: D) -> Result<T, D::Error> {
+        T::Json::deserialize(d).map(T::from_json)
+    }
 }
 
 /// How one trial went.
@@ -256,6 +298,20 @@ mod tests {
         let all = summarise(1000, &vec![5.0; 1000], 0);
         assert_eq!(all.success_ci[1], 1.0);
         assert!(all.success_ci[0] > 0.99);
+    }
+
+    #[test]
+    fn a_result_without_captures_survives_json() {
+        let none = summarise(10, &[], 3);
+        assert!(none.mean_capture_steps.is_nan());
+        let text = serde_json::to_string(&none).unwrap();
+        assert!(text.contains("\"mean_capture_steps\":null"), "{text}");
+        let back: EvalResult = serde_json::from_str(&text).unwrap();
+        assert!(back.mean_capture_steps.is_nan() && back.capture_steps_ci[1].is_nan());
+        let some = summarise(4, &[10.0, 20.0], 3);
+        let back: EvalResult =
+            serde_json::from_str(&serde_json::to_string(&some).unwrap()).unwrap();
+        assert_eq!(back, some);
     }
 
     #[test]

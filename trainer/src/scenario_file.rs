@@ -132,7 +132,14 @@ pub fn load(spec: &str, evader: Option<&str>) -> Result<NamedScenario> {
         _ => spec.to_string(),
     };
     if let Some((_, text)) = PRESETS.iter().find(|(n, _)| *n == preset_name) {
-        return parse(text, &preset_name);
+        let named = parse(text, &preset_name)?;
+        return match evader {
+            // A full preset name with another evader: the same game, that evader.
+            Some(e) if evader_kind(e)? != named.scenario.params().evader => {
+                with_evader(text, &preset_name, e)
+            }
+            _ => Ok(named),
+        };
     }
     let path = Path::new(spec);
     if path.extension().is_some_and(|e| e == "toml") {
@@ -140,12 +147,7 @@ pub fn load(spec: &str, evader: Option<&str>) -> Result<NamedScenario> {
             .with_context(|| format!("reading scenario file {}", path.display()))?;
         let mut named = parse(&text, &path.display().to_string())?;
         if let Some(e) = evader {
-            let wanted = if e == "greedy" {
-                EvaderKind::Greedy
-            } else {
-                EvaderKind::Nonlinear
-            };
-            if named.scenario.params().evader != wanted {
+            if named.scenario.params().evader != evader_kind(e)? {
                 bail!(
                     "scenario file {} sets another evader than --evader {e}",
                     path.display()
@@ -162,4 +164,26 @@ pub fn load(spec: &str, evader: Option<&str>) -> Result<NamedScenario> {
         "unknown scenario `{preset_name}`: use a TOML file or one of {}",
         names.join(", ")
     )
+}
+
+fn evader_kind(name: &str) -> Result<EvaderKind> {
+    match name {
+        "greedy" => Ok(EvaderKind::Greedy),
+        "nonlinear" => Ok(EvaderKind::Nonlinear),
+        other => bail!("unknown evader strategy `{other}`: use greedy or nonlinear"),
+    }
+}
+
+/// Preset `name` with its evader strategy replaced by `evader`, recorded as
+/// the TOML that was played.
+fn with_evader(text: &str, name: &str, evader: &str) -> Result<NamedScenario> {
+    let mut table: toml::Table = toml::from_str(text).with_context(|| format!("preset {name}"))?;
+    let renamed = format!("{name}-{evader}");
+    table.insert("evader".into(), evader.into());
+    table.insert("name".into(), renamed.clone().into());
+    let source = format!(
+        "# The {name} preset with {evader} evaders.\n{}",
+        toml::to_string(&table)?
+    );
+    parse(&source, &renamed)
 }

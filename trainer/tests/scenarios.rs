@@ -1,5 +1,6 @@
 //! Scenario files: presets load, and every bad file names what is wrong.
 
+use corral_core::EvaderKind;
 use corral_trainer::scenario_file::{PRESETS, load, parse};
 
 #[test]
@@ -12,6 +13,15 @@ fn every_preset_loads() {
         load("3v1", Some("nonlinear")).unwrap().name,
         "3v1-nonlinear"
     );
+    let swapped = load("4v2-obstacles", Some("nonlinear")).unwrap();
+    assert_eq!(swapped.name, "4v2-obstacles-nonlinear");
+    assert_eq!(swapped.scenario.params().evader, EvaderKind::Nonlinear);
+    assert_eq!(swapped.scenario.obstacles().len(), 4);
+    assert_eq!(
+        parse(&swapped.source, "again").unwrap().scenario,
+        swapped.scenario
+    );
+    assert!(format!("{:#}", load("3v1", Some("sneaky")).unwrap_err()).contains("sneaky"));
     assert_eq!(
         load("4v2-obstacles", None)
             .unwrap()

@@ -1,0 +1,710 @@
+//! Experiments: the paper's Tables I and II remade on this machine. Every
+//! method is trained (where it learns) and evaluated in every cell on the
+//! same 1000 trial seeds, over several training seeds, and the table is
+//! written in the paper's layout with the paper's own figures beside ours.
+//!
+//! The work is a list of units (cell, method, seed), each saved as JSON the
+//! moment it ends, so a long run resumes where it stopped and a unit's result
+//! depends on nothing but its own settings.
+
+use crate::evolve::{self, EvolveConfig};
+use crate::run::{self, Bars, RewardChoice, write_atomic};
+use anyhow::{Context, Result, bail};
+use corral_trainer::eval::{self, EVAL_SEED, EvalResult, Policy};
+use corral_trainer::scenario_file::{self, NamedScenario};
+use corral_trainer::train::TrainConfig;
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// Which of the paper's tables.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum TableId {
+    /// Table I: 3v1 and 4v2 in the open arena.
+    Table1,
+    /// Table II: 4v2 among static obstacles.
+    Table2,
+}
+
+impl TableId {
+    /// `table1` or `table2`.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Table1 => "table1",
+            Self::Table2 => "table2",
+        }
+    }
+
+    /// The table's columns: (scenario preset, evader).
+    #[must_use]
+    pub fn cells(self) -> &'static [(&'static str, &'static str)] {
+        match self {
+            Self::Table1 => &[
+                ("3v1", "nonlinear"),
+                ("3v1", "greedy"),
+                ("4v2", "nonlinear"),
+                ("4v2", "greedy"),
+            ],
+            Self::Table2 => &[("4v2-obstacles", "nonlinear"), ("4v2-obstacles", "greedy")],
+        }
+    }
+
+    /// The table's rows, in the paper's order, then the reference row.
+    #[must_use]
+    pub fn methods(self) -> &'static [Method] {
+        use Method::*;
+        match self {
+            Self::Table1 => &[
+                Greedy,
+                ApolloniusMaddpg,
+                ApolloniusQmix,
+                Full,
+                RagOnly,
+                EvolutionOnly,
+                Reference,
+            ],
+            Self::Table2 => &[Greedy, Full, RagOnly, EvolutionOnly, AapcApf, Reference],
+        }
+    }
+}
+
+/// A row of the tables.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// Greedy pursuit (eq. 9).
+    Greedy,
+    /// MADDPG trained with the Apollonius-partition reward.
+    ApolloniusMaddpg,
+    /// QMIX trained with the same reward.
+    ApolloniusQmix,
+    /// Apollonius-circle pursuit with an artificial potential field (scripted).
+    AapcApf,
+    /// The whole method: retrieval, designer, evolution.
+    Full,
+    /// Ablation: retrieval and the designer's first generation, no evolution.
+    RagOnly,
+    /// Ablation: evolution without retrieval.
+    EvolutionOnly,
+    /// What is possible: the oracle bound (nonlinear evaders) or the
+    /// receding-horizon planner (greedy evaders).
+    Reference,
+}
+
+impl Method {
+    /// The kebab-case name used in files.
+    #[must_use]
+    pub fn key(self) -> &'static str {
+        match self {
+            Self::Greedy => "greedy",
+            Self::ApolloniusMaddpg => "apollonius-maddpg",
+            Self::ApolloniusQmix => "apollonius-qmix",
+            Self::AapcApf => "aapc-apf",
+            Self::Full => "full",
+            Self::RagOnly => "rag-only",
+            Self::EvolutionOnly => "evolution-only",
+            Self::Reference => "reference",
+        }
+    }
+
+    /// The row label; `designer` names who writes the reward programs.
+    #[must_use]
+    pub fn label(self, designer: &str) -> String {
+        match self {
+            Self::Greedy => "Greedy Strategy".into(),
+            Self::ApolloniusMaddpg => "Apollonius Partitions+MADDPG".into(),
+            Self::ApolloniusQmix => "Apollonius Partitions+QMIX".into(),
+            Self::AapcApf => "AAPC+APF".into(),
+            Self::Full => format!("RAG+{designer}+Evolution"),
+            Self::RagOnly => format!("RAG+{designer}"),
+            Self::EvolutionOnly => format!("{designer}+Evolution"),
+            Self::Reference => "Reference (oracle bound / planner)".into(),
+        }
+    }
+
+    /// Whether the result depends on a training seed.
+    #[must_use]
+    pub fn learns(self) -> bool {
+        !matches!(self, Self::Greedy | Self::AapcApf | Self::Reference)
+    }
+}
+
+/// The paper's figure for a row and cell: (success rate, mean steps).
+#[must_use]
+pub fn paper(table: TableId, method: Method, cell: usize) -> Option<(f64, f64)> {
+    use Method::*;
+    let row: &[(f64, f64)] = match (table, method) {
+        (TableId::Table1, Greedy) => &[(1.0, 17.0), (1.0, 18.0), (1.0, 22.0), (1.0, 21.3)],
+        (TableId::Table1, ApolloniusMaddpg) => {
+            &[(0.97, 15.13), (1.0, 19.14), (0.81, 37.22), (1.0, 15.78)]
+        }
+        (TableId::Table1, ApolloniusQmix) => {
+            &[(0.73, 37.06), (0.87, 24.51), (0.76, 33.70), (0.63, 41.97)]
+        }
+        (TableId::Table1, Full) => &[(1.0, 8.0), (1.0, 12.0), (1.0, 20.49), (1.0, 14.62)],
+        (TableId::Table1, RagOnly) => &[(1.0, 17.0), (1.0, 13.0), (0.96, 29.63), (1.0, 17.10)],
+        (TableId::Table1, EvolutionOnly) => {
+            &[(1.0, 24.0), (1.0, 29.39), (0.78, 21.22), (0.99, 19.14)]
+        }
+        (TableId::Table2, Greedy) => &[(0.38, 35.56), (0.39, 34.99)],
+        (TableId::Table2, Full) => &[(1.0, 16.61), (1.0, 19.10)],
+        (TableId::Table2, RagOnly) => &[(0.39, 40.58), (0.16, 45.36)],
+        (TableId::Table2, EvolutionOnly) => &[(0.86, 19.57), (0.71, 27.13)],
+        (TableId::Table2, AapcApf) => &[(1.0, 24.36), (0.61, 33.80)],
+        _ => &[],
+    };
+    row.get(cell).copied()
+}
+
+/// How an experiment is run; recorded in its manifest and reread on resume.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentConfig {
+    /// Which table.
+    pub table: TableId,
+    /// Training seeds of every learning method.
+    pub seeds: usize,
+    /// Evaluation trials per unit (the paper: 1000).
+    pub trials: usize,
+    /// Units run at once.
+    pub workers: usize,
+    /// Training of MADDPG baselines and of every evolved candidate.
+    pub train: TrainConfig,
+    /// Generations of the evolving methods.
+    pub iterations: usize,
+    /// Candidates per generation.
+    pub candidates: usize,
+    /// Who designs the reward programs (`offline` or `llm`).
+    pub designer: String,
+}
+
+impl ExperimentConfig {
+    /// The full experiment: 3 training seeds, 1000 trials, the default
+    /// training budget and evolution of 4 x 4 candidates.
+    #[must_use]
+    pub fn full(table: TableId) -> Self {
+        Self {
+            table,
+            seeds: 3,
+            trials: 1000,
+            workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            train: TrainConfig::default(),
+            iterations: 4,
+            candidates: 4,
+            designer: "offline".into(),
+        }
+    }
+
+    /// The whole pipeline in minutes: one seed, 50 trials, tiny budgets.
+    #[must_use]
+    pub fn quick(table: TableId) -> Self {
+        let mut cfg = Self::full(table);
+        cfg.seeds = 1;
+        cfg.trials = 50;
+        cfg.train.env_steps = 2_000;
+        cfg.train.warmup = 500;
+        cfg.train.envs = 8;
+        cfg.iterations = 2;
+        cfg.candidates = 1;
+        cfg
+    }
+
+    fn validate(&self) -> Result<()> {
+        let checks = [
+            (self.seeds >= 1, "seeds", "must be at least 1"),
+            (self.trials >= 1, "trials", "must be at least 1"),
+            (self.workers >= 1, "workers", "must be at least 1"),
+            (
+                self.iterations >= 2,
+                "iterations",
+                "must be at least 2 (evolution needs a second generation)",
+            ),
+            (self.candidates >= 1, "candidates", "must be at least 1"),
+        ];
+        if let Some((_, field, why)) = checks.iter().find(|(ok, _, _)| !ok) {
+            bail!("invalid experiment setting `{field}`: {why}");
+        }
+        self.train.validate()
+    }
+}
+
+/// One method in one cell with one seed: the unit of work and of resuming.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct UnitResult {
+    /// Scenario preset.
+    pub scenario: String,
+    /// Evader strategy.
+    pub evader: String,
+    /// The method.
+    pub method: Method,
+    /// Training seed (0 for methods that do not learn).
+    pub seed: u64,
+    /// Evaluation on the shared trial seeds.
+    pub eval: EvalResult,
+    /// Wall-clock seconds the unit took.
+    pub seconds: f64,
+    /// Where its training runs are, if any.
+    pub run_dir: Option<PathBuf>,
+}
+
+/// A row's figures in one cell, over its seeds.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CellSummary {
+    /// Seeds averaged.
+    pub seeds: usize,
+    /// Mean success rate over the seeds.
+    pub success_rate: f64,
+    /// 95% interval: over seeds (t) with several, else the run's Wilson interval.
+    pub success_ci: [f64; 2],
+    /// Mean capture steps over the seeds.
+    pub mean_steps: f64,
+    /// 95% interval, as for success.
+    pub steps_ci: [f64; 2],
+    /// Share of greedy pursuit's gap to the reference row that this row closes.
+    pub gap_closed: Option<f64>,
+}
+
+/// Student t's 97.5% quantile for `df` degrees of freedom.
+fn t975(df: usize) -> f64 {
+    const T: [f64; 10] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
+    ];
+    T.get(df.saturating_sub(1)).copied().unwrap_or(1.96)
+}
+
+fn interval(values: &[f64], single: [f64; 2]) -> (f64, [f64; 2]) {
+    let n = values.len();
+    let mean = values.iter().sum::<f64>() / n.max(1) as f64;
+    if n < 2 {
+        return (mean, single);
+    }
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    let half = t975(n - 1) * (var / n as f64).sqrt();
+    (mean, [mean - half, mean + half])
+}
+
+/// Summarises one row in one cell (`None` without results).
+#[must_use]
+pub fn summarise(units: &[&UnitResult]) -> Option<CellSummary> {
+    let first = units.first()?;
+    let rates: Vec<f64> = units.iter().map(|u| u.eval.success_rate).collect();
+    let steps: Vec<f64> = units.iter().map(|u| u.eval.mean_capture_steps).collect();
+    let (success_rate, success_ci) = interval(&rates, first.eval.success_ci);
+    let (mean_steps, steps_ci) = interval(&steps, first.eval.capture_steps_ci);
+    Some(CellSummary {
+        seeds: units.len(),
+        success_rate,
+        success_ci,
+        mean_steps,
+        steps_ci,
+        gap_closed: None,
+    })
+}
+
+/// The finished table: every row's summary per cell.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Table {
+    /// Which table.
+    pub table: TableId,
+    /// Row labels' designer name.
+    pub designer: String,
+    /// `(method, one summary per cell)`, in row order.
+    pub rows: Vec<(Method, Vec<Option<CellSummary>>)>,
+}
+
+impl Table {
+    fn build(cfg: &ExperimentConfig, units: &[UnitResult]) -> Self {
+        let cells = cfg.table.cells();
+        let mut rows: Vec<(Method, Vec<Option<CellSummary>>)> = cfg
+            .table
+            .methods()
+            .iter()
+            .map(|m| {
+                let per_cell = cells
+                    .iter()
+                    .map(|(sc, ev)| {
+                        let mine: Vec<&UnitResult> = units
+                            .iter()
+                            .filter(|u| u.method == *m && u.scenario == *sc && u.evader == *ev)
+                            .collect();
+                        summarise(&mine)
+                    })
+                    .collect();
+                (*m, per_cell)
+            })
+            .collect();
+        let find = |rows: &[(Method, Vec<Option<CellSummary>>)], m: Method, c: usize| {
+            rows.iter()
+                .find(|(k, _)| *k == m)
+                .and_then(|(_, s)| s[c].as_ref().map(|s| s.mean_steps))
+        };
+        for c in 0..cells.len() {
+            let greedy = find(&rows, Method::Greedy, c);
+            let reference = find(&rows, Method::Reference, c);
+            for (m, per_cell) in &mut rows {
+                if let (Some(g), Some(r), Some(s)) = (greedy, reference, per_cell[c].as_mut())
+                    && *m != Method::Greedy
+                    && g - r > 1e-9
+                {
+                    s.gap_closed = Some((g - s.mean_steps) / (g - r));
+                }
+            }
+        }
+        Self {
+            table: cfg.table,
+            designer: cfg.designer.clone(),
+            rows,
+        }
+    }
+
+    /// The table as Markdown: ours with the paper's figure in brackets, then
+    /// the gap closed.
+    #[must_use]
+    pub fn markdown(&self) -> String {
+        let cells = self.table.cells();
+        let mut s = String::from("| Method |");
+        for (sc, ev) in cells {
+            let _ = write!(s, " {sc} {ev}: success | steps |");
+        }
+        s.push_str("\n|---|");
+        s.push_str(&"---|---|".repeat(cells.len()));
+        s.push('\n');
+        for (m, per_cell) in &self.rows {
+            let _ = write!(s, "| {} |", m.label(&designer_name(&self.designer)));
+            for (c, cell) in per_cell.iter().enumerate() {
+                let p = paper(self.table, *m, c);
+                let (ps, pt) = p.map_or((String::new(), String::new()), |(r, t)| {
+                    (format!(" ({:.0}%)", r * 100.0), format!(" ({t:.2})"))
+                });
+                match cell {
+                    Some(x) => {
+                        let _ = write!(
+                            s,
+                            " {:.1}%{ps} | {:.2} ± {:.2}{pt} |",
+                            x.success_rate * 100.0,
+                            x.mean_steps,
+                            (x.steps_ci[1] - x.steps_ci[0]) / 2.0
+                        );
+                    }
+                    None => {
+                        let _ = write!(s, " not run{ps} | not run{pt} |");
+                    }
+                }
+            }
+            s.push('\n');
+        }
+        s.push_str("\nShare of the gap between greedy pursuit and the reference row closed (mean steps):\n\n| Method |");
+        for (sc, ev) in cells {
+            let _ = write!(s, " {sc} {ev} |");
+        }
+        s.push_str("\n|---|");
+        s.push_str(&"---|".repeat(cells.len()));
+        s.push('\n');
+        for (m, per_cell) in &self.rows {
+            if matches!(m, Method::Greedy | Method::Reference) {
+                continue;
+            }
+            let _ = write!(s, "| {} |", m.label(&designer_name(&self.designer)));
+            for cell in per_cell {
+                match cell.as_ref().and_then(|c| c.gap_closed) {
+                    Some(g) => {
+                        let _ = write!(s, " {:.0}% |", g * 100.0);
+                    }
+                    None => s.push_str(" - |"),
+                }
+            }
+            s.push('\n');
+        }
+        s
+    }
+
+    /// The table as CSV, one line per row and cell.
+    #[must_use]
+    pub fn csv(&self) -> String {
+        let mut s = String::from(
+            "table,scenario,evader,method,seeds,success_rate,success_lo,success_hi,mean_steps,steps_lo,steps_hi,gap_closed,paper_success_rate,paper_mean_steps\n",
+        );
+        for (m, per_cell) in &self.rows {
+            for (c, cell) in per_cell.iter().enumerate() {
+                let (sc, ev) = self.table.cells()[c];
+                let p = paper(self.table, *m, c);
+                let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.4}"));
+                let _ = match cell {
+                    Some(x) => writeln!(
+                        s,
+                        "{},{sc},{ev},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{}",
+                        self.table.name(),
+                        m.key(),
+                        x.seeds,
+                        x.success_rate,
+                        x.success_ci[0],
+                        x.success_ci[1],
+                        x.mean_steps,
+                        x.steps_ci[0],
+                        x.steps_ci[1],
+                        opt(x.gap_closed),
+                        opt(p.map(|p| p.0)),
+                        opt(p.map(|p| p.1)),
+                    ),
+                    None => writeln!(
+                        s,
+                        "{},{sc},{ev},{},0,,,,,,,,{},{}",
+                        self.table.name(),
+                        m.key(),
+                        opt(p.map(|p| p.0)),
+                        opt(p.map(|p| p.1)),
+                    ),
+                };
+            }
+        }
+        s
+    }
+}
+
+fn designer_name(designer: &str) -> String {
+    match designer {
+        "offline" => "Offline designer".into(),
+        "llm" => "LLM".into(),
+        other => other.into(),
+    }
+}
+
+fn unit_path(dir: &Path, scenario: &str, evader: &str, method: Method, seed: u64) -> PathBuf {
+    dir.join("units").join(format!(
+        "{scenario}-{evader}__{}__{seed}.json",
+        method.key()
+    ))
+}
+
+/// The git commit the binary runs from, when it runs inside a checkout.
+fn commit() -> String {
+    std::process::Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map_or_else(
+            || "unknown".into(),
+            |o| String::from_utf8_lossy(&o.stdout).trim().to_string(),
+        )
+}
+
+/// Runs (or resumes) the experiment in `dir` and writes `table.md`,
+/// `table.csv` and `table.json` there; `log` hears of each finished unit.
+pub fn run(
+    cfg: &ExperimentConfig,
+    dir: &Path,
+    resume: bool,
+    log: &(dyn Fn(&str) + Sync),
+) -> Result<Table> {
+    let manifest_path = dir.join("manifest.json");
+    let cfg: ExperimentConfig = if resume {
+        let text = std::fs::read_to_string(&manifest_path)
+            .with_context(|| format!("{} is not an experiment to resume", dir.display()))?;
+        let m: serde_json::Value = serde_json::from_str(&text)
+            .with_context(|| format!("{} is corrupt", manifest_path.display()))?;
+        serde_json::from_value(m["config"].clone())
+            .with_context(|| format!("the config in {}", manifest_path.display()))?
+    } else {
+        if manifest_path.exists() {
+            bail!(
+                "{} already holds an experiment: resume it with --resume or choose another --out",
+                dir.display()
+            );
+        }
+        cfg.clone()
+    };
+    cfg.validate()?;
+    std::fs::create_dir_all(dir.join("units"))
+        .with_context(|| format!("creating {}", dir.display()))?;
+    if !resume {
+        let manifest = serde_json::json!({
+            "config": cfg,
+            "command": std::env::args().collect::<Vec<_>>(),
+            "commit": commit(),
+            "corral_version": env!("CARGO_PKG_VERSION"),
+            "rustc": env!("CORRAL_RUSTC_VERSION"),
+            "eval_seed": EVAL_SEED,
+        });
+        write_atomic(
+            &manifest_path,
+            serde_json::to_string_pretty(&manifest)?.as_bytes(),
+        )?;
+    }
+
+    let mut todo = Vec::new();
+    let mut done = Vec::new();
+    for (sc, ev) in cfg.table.cells() {
+        for m in cfg.table.methods() {
+            let seeds = if m.learns() { cfg.seeds as u64 } else { 1 };
+            for seed in 0..seeds {
+                let path = unit_path(dir, sc, ev, *m, seed);
+                if path.exists() {
+                    let text = std::fs::read_to_string(&path)
+                        .with_context(|| format!("reading {}", path.display()))?;
+                    done.push(
+                        serde_json::from_str::<UnitResult>(&text)
+                            .with_context(|| format!("{} is corrupt", path.display()))?,
+                    );
+                } else {
+                    todo.push((*sc, *ev, *m, seed));
+                }
+            }
+        }
+    }
+    let total = todo.len() + done.len();
+    let next = Mutex::new(todo.into_iter());
+    let results = Mutex::new(done);
+    let failure: Mutex<Option<anyhow::Error>> = Mutex::new(None);
+    std::thread::scope(|s| {
+        for _ in 0..cfg.workers {
+            s.spawn(|| {
+                loop {
+                    if failure.lock().map_or(true, |f| f.is_some()) {
+                        return;
+                    }
+                    let Some((sc, ev, m, seed)) = next.lock().ok().and_then(|mut n| n.next())
+                    else {
+                        return;
+                    };
+                    match run_unit(&cfg, dir, sc, ev, m, seed) {
+                        Ok(u) => {
+                            let mut all = results.lock().expect("results lock");
+                            all.push(u.clone());
+                            log(&format!(
+                                "[{}/{total}] {sc}-{ev} {} seed {seed}: {:.1}% success, {:.2} steps ({:.0} s)",
+                                all.len(),
+                                m.key(),
+                                u.eval.success_rate * 100.0,
+                                u.eval.mean_capture_steps,
+                                u.seconds
+                            ));
+                        }
+                        Err(e) => {
+                            let e = e.context(format!("{sc}-{ev} {} seed {seed}", m.key()));
+                            *failure.lock().expect("failure lock") = Some(e);
+                        }
+                    }
+                }
+            });
+        }
+    });
+    if let Some(e) = failure.into_inner().expect("failure lock") {
+        return Err(e.context(format!(
+            "the experiment stopped; finished units are kept: resume with --resume {}",
+            dir.display()
+        )));
+    }
+    let units = results.into_inner().expect("results lock");
+    let table = Table::build(&cfg, &units);
+    write_atomic(&dir.join("table.md"), table.markdown().as_bytes())?;
+    write_atomic(&dir.join("table.csv"), table.csv().as_bytes())?;
+    write_atomic(
+        &dir.join("table.json"),
+        serde_json::to_string_pretty(&table)?.as_bytes(),
+    )?;
+    Ok(table)
+}
+
+fn evolve_unit(
+    cfg: &ExperimentConfig,
+    dir: &Path,
+    scenario: &str,
+    evader: &str,
+    rag: bool,
+    iterations: usize,
+    seed: u64,
+) -> Result<EvalResult> {
+    let ec = EvolveConfig {
+        scenario: scenario.into(),
+        evader: Some(evader.into()),
+        designer: cfg.designer.clone(),
+        iterations,
+        candidates: cfg.candidates,
+        seed,
+        trials: cfg.trials,
+        workers: 1,
+        rag,
+        train: cfg.train.clone(),
+        ..EvolveConfig::default()
+    };
+    // An interrupted evolution resumes inside its own run directory.
+    let resume = dir.join("manifest.json").exists();
+    Ok(evolve::evolve(&ec, dir, resume, true)?.best_eval)
+}
+
+fn run_unit(
+    cfg: &ExperimentConfig,
+    root: &Path,
+    scenario: &str,
+    evader: &str,
+    method: Method,
+    seed: u64,
+) -> Result<UnitResult> {
+    let start = Instant::now();
+    let named: NamedScenario = scenario_file::load(scenario, Some(evader))?;
+    let run_dir = root
+        .join("runs")
+        .join(format!("{scenario}-{evader}__{}__{seed}", method.key()));
+    let threads = 1;
+    let evaluate = |policy: Policy<'_>| {
+        eval::evaluate(
+            &named.scenario,
+            policy,
+            cfg.trials,
+            EVAL_SEED,
+            threads,
+            &|_| {},
+        )
+    };
+    let (eval, used_dir) = match method {
+        Method::Greedy => (evaluate(Policy::Greedy)?, false),
+        Method::AapcApf | Method::Reference | Method::ApolloniusQmix => {
+            bail!("{} is not merged yet", method.key())
+        }
+        Method::ApolloniusMaddpg => {
+            let reward = RewardChoice::Program(APOLLONIUS_PATH.into(), APOLLONIUS.into());
+            let mut train = cfg.train.clone();
+            train.seed = seed;
+            if run_dir.exists() {
+                std::fs::remove_dir_all(&run_dir)
+                    .with_context(|| format!("clearing the unfinished {}", run_dir.display()))?;
+            }
+            let o = run::train_run(&named, &reward, &train, &run_dir, cfg.trials, Bars::Hidden)?;
+            (o.eval, true)
+        }
+        Method::Full => (
+            evolve_unit(cfg, &run_dir, scenario, evader, true, cfg.iterations, seed)?,
+            true,
+        ),
+        Method::RagOnly => (
+            evolve_unit(cfg, &run_dir, scenario, evader, true, 1, seed)?,
+            true,
+        ),
+        Method::EvolutionOnly => (
+            evolve_unit(cfg, &run_dir, scenario, evader, false, cfg.iterations, seed)?,
+            true,
+        ),
+    };
+    let unit = UnitResult {
+        scenario: scenario.into(),
+        evader: evader.into(),
+        method,
+        seed,
+        eval,
+        seconds: start.elapsed().as_secs_f64(),
+        run_dir: used_dir.then_some(run_dir),
+    };
+    write_atomic(
+        &unit_path(root, scenario, evader, method, seed),
+        serde_json::to_string_pretty(&unit)?.as_bytes(),
+    )?;
+    Ok(unit)
+}
+
+/// The expert reward of the Apollonius baselines, shipped with the knowledge base.
+const APOLLONIUS: &str = include_str!("../../knowledge/rewards/apollonius.rhai");
+const APOLLONIUS_PATH: &str = "knowledge/rewards/apollonius.rhai";
