@@ -146,13 +146,13 @@ pub fn load(spec: &str, evader: Option<&str>) -> Result<NamedScenario> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("reading scenario file {}", path.display()))?;
         let mut named = parse(&text, &path.display().to_string())?;
-        if let Some(e) = evader {
-            if named.scenario.params().evader != evader_kind(e)? {
-                bail!(
-                    "scenario file {} sets another evader than --evader {e}",
-                    path.display()
-                );
-            }
+        if let Some(e) = evader
+            && named.scenario.params().evader != evader_kind(e)?
+        {
+            bail!(
+                "scenario file {} sets another evader than --evader {e}",
+                path.display()
+            );
         }
         named.name = path
             .file_stem()
