@@ -4,26 +4,27 @@
 //! moves (pursuers on random commands, evaders on their strategy), captures and
 //! termination are checked, every pursuer's observation is built, and a
 //! finished episode is reset. `single` steps one game; `batch1024` steps 1024
-//! games in turn, the shape of a vectorised peer.
+//! games in turn, the shape of a vectorised peer; `single_q12_20` (with the
+//! `fixed` feature) steps one game in fixed point.
 
 use corral_core::{
-    Activation, Actor, ActorMeta, EvaderKind, Evaders, LayerSpec, ObservationLayout, Obstacle, Rng,
-    Scenario, ScenarioParams, ScenarioSummary, State, Vec2, encoded_len, observe, step,
-    write_actor,
+    Activation, Actor, ActorMeta, EvaderKind, Evaders, LayerSpec, ObservationLayout, Obstacle,
+    Real, Rng, Scenario, ScenarioParams, ScenarioSummary, State, Vec2, Vector, encoded_len,
+    observe, step, write_actor,
 };
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
 
 const ACTIONS: usize = 4096;
 
-struct Env {
-    state: State,
-    evaders: Evaders,
+struct Env<S: Real> {
+    state: State<S>,
+    evaders: Evaders<S>,
     seed: u64,
 }
 
-impl Env {
-    fn new(sc: &Scenario, seed: u64) -> Self {
+impl<S: Real> Env<S> {
+    fn new(sc: &Scenario<S>, seed: u64) -> Self {
         let mut evaders = Evaders::for_scenario(sc);
         let state = State::reset(sc, &mut evaders, seed).unwrap();
         Self {
@@ -33,7 +34,7 @@ impl Env {
         }
     }
 
-    fn step(&mut self, sc: &Scenario, actions: &[Vec2], obs: &mut [f32], stride: usize) {
+    fn step(&mut self, sc: &Scenario<S>, actions: &[S::Vec], obs: &mut [S], stride: usize) {
         step(sc, &mut self.state, &mut self.evaders, actions).unwrap();
         for i in 0..sc.pursuers() {
             observe(sc, &self.state, i, &mut obs[i * stride..]).unwrap();
@@ -91,7 +92,7 @@ fn env_steps(c: &mut Criterion) {
 
         const BATCH: usize = 1024;
         group.throughput(Throughput::Elements(BATCH as u64));
-        let mut envs: Vec<Env> = (0..BATCH as u64)
+        let mut envs: Vec<Env<f32>> = (0..BATCH as u64)
             .map(|k| Env::new(&sc, k * 1_000_003))
             .collect();
         group.bench_function(format!("batch1024/{name}"), |b| {
@@ -104,6 +105,25 @@ fn env_steps(c: &mut Criterion) {
             });
             black_box(&obs);
         });
+
+        #[cfg(feature = "fixed")]
+        {
+            use corral_core::{Fixed, FixedVec2};
+            let fx = sc.convert::<Fixed>().unwrap();
+            let actions: Vec<FixedVec2> =
+                actions.iter().map(|a| FixedVec2::from_vec2(*a)).collect();
+            let mut obs = vec![Fixed::ZERO; n * stride];
+            group.throughput(Throughput::Elements(1));
+            let mut env = Env::new(&fx, 0);
+            group.bench_function(format!("single_q12_20/{name}"), |b| {
+                b.iter(|| {
+                    let a = &actions[(t % ACTIONS) * n..][..n];
+                    env.step(&fx, black_box(a), &mut obs, stride);
+                    t += 1;
+                });
+                black_box(&obs);
+            });
+        }
     }
     group.finish();
 }
