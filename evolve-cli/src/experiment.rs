@@ -207,6 +207,8 @@ impl ExperimentConfig {
         cfg.train.env_steps = 2_000;
         cfg.train.warmup = 500;
         cfg.train.envs = 8;
+        cfg.train.maddpg.batch = 64;
+        cfg.train.maddpg.replay = 8192;
         cfg.iterations = 2;
         cfg.candidates = 1;
         cfg

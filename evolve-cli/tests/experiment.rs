@@ -1,0 +1,227 @@
+//! `corral experiment --quick`: the whole pipeline of the paper's tables on
+//! tiny budgets. The figures mean nothing at this size; what is checked is
+//! that every cell of every row was really computed, and resumes.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("corral-exp-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn corral(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_corral"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// `table.csv` as rows of (scenario-evader, method) -> fields.
+fn csv(dir: &Path) -> Vec<Vec<String>> {
+    std::fs::read_to_string(dir.join("table.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect()
+}
+
+fn check_table(dir: &Path, cells: &[(&str, &str)], methods: &[&str], learning: &[&str]) {
+    let rows = csv(dir);
+    assert_eq!(rows.len(), cells.len() * methods.len(), "{rows:?}");
+    for (sc, ev) in cells {
+        for m in methods {
+            let row = rows
+                .iter()
+                .find(|r| r[1] == *sc && r[2] == *ev && r[3] == *m)
+                .unwrap_or_else(|| panic!("no row for {sc} {ev} {m}"));
+            assert_eq!(row[4], "1", "{sc} {ev} {m}: seeds");
+            let rate: f64 = row[5].parse().unwrap();
+            assert!((0.0..=1.0).contains(&rate), "{row:?}");
+            let unit = dir.join(format!("units/{sc}-{ev}__{m}__0.json"));
+            let u = json(&unit);
+            assert_eq!(u["eval"]["trials"], 50, "{}", unit.display());
+            if learning.contains(m) {
+                // Really trained: its run directory holds the training record.
+                let run = PathBuf::from(u["run_dir"].as_str().unwrap());
+                let trained =
+                    run.join("episodes.jsonl").exists() || run.join("outcome.json").exists();
+                assert!(
+                    trained,
+                    "{m} in {sc} {ev} left no training in {}",
+                    run.display()
+                );
+            }
+        }
+        // The greedy row is the same evaluation `corral eval` makes.
+        let out = corral(&[
+            "eval",
+            "--baseline",
+            "greedy",
+            "--scenario",
+            sc,
+            "--evader",
+            ev,
+            "--trials",
+            "50",
+            "--json",
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let direct: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let unit = json(&dir.join(format!("units/{sc}-{ev}__greedy__0.json")));
+        assert_eq!(
+            unit["eval"]["mean_capture_steps"],
+            direct["mean_capture_steps"]
+        );
+        assert_eq!(unit["eval"]["successes"], direct["successes"]);
+    }
+    let md = std::fs::read_to_string(dir.join("table.md")).unwrap();
+    assert!(!md.contains("not run"), "{md}");
+    let manifest = json(&dir.join("manifest.json"));
+    assert!(manifest["commit"].is_string() && manifest["config"]["trials"] == 50);
+}
+
+#[test]
+fn quick_table1_computes_every_cell() {
+    let dir = temp_dir("t1");
+    let out = corral(&[
+        "experiment",
+        "table1",
+        "--quick",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let cells = [
+        ("3v1", "nonlinear"),
+        ("3v1", "greedy"),
+        ("4v2", "nonlinear"),
+        ("4v2", "greedy"),
+    ];
+    let methods = [
+        "greedy",
+        "apollonius-maddpg",
+        "apollonius-qmix",
+        "full",
+        "rag-only",
+        "evolution-only",
+        "reference",
+    ];
+    check_table(
+        &dir,
+        &cells,
+        &methods,
+        &["apollonius-maddpg", "full", "rag-only", "evolution-only"],
+    );
+    let md = std::fs::read_to_string(dir.join("table.md")).unwrap();
+    // The paper's own figures sit beside ours.
+    assert!(md.contains("(17.00)") && md.contains("(41.97)"), "{md}");
+    // The oracle bound is a lower bound: never above greedy pursuit.
+    let rows = csv(&dir);
+    for sc in ["3v1", "4v2"] {
+        let steps = |m: &str| -> f64 {
+            let r = rows
+                .iter()
+                .find(|r| r[1] == sc && r[2] == "nonlinear" && r[3] == m)
+                .unwrap();
+            r[8].parse().unwrap()
+        };
+        assert!(steps("reference") <= steps("greedy"), "{sc}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn quick_table2_computes_every_cell_and_resumes() {
+    let dir = temp_dir("t2");
+    let out = corral(&[
+        "experiment",
+        "table2",
+        "--quick",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let cells = [("4v2-obstacles", "nonlinear"), ("4v2-obstacles", "greedy")];
+    let methods = [
+        "greedy",
+        "full",
+        "rag-only",
+        "evolution-only",
+        "aapc-apf",
+        "reference",
+    ];
+    check_table(
+        &dir,
+        &cells,
+        &methods,
+        &["full", "rag-only", "evolution-only"],
+    );
+
+    // Resume: one lost unit is recomputed, the rest are read back untouched.
+    let lost = dir.join("units/4v2-obstacles-greedy__aapc-apf__0.json");
+    let before = std::fs::read_to_string(&lost).unwrap();
+    let kept = dir.join("units/4v2-obstacles-greedy__full__0.json");
+    let kept_time = std::fs::metadata(&kept).unwrap().modified().unwrap();
+    std::fs::remove_file(&lost).unwrap();
+    std::fs::remove_file(dir.join("table.md")).unwrap();
+    let out = corral(&["experiment", "--resume", dir.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(log.matches("] 4v2-obstacles").count(), 1, "{log}");
+    let again: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&lost).unwrap()).unwrap();
+    let first: serde_json::Value = serde_json::from_str(&before).unwrap();
+    assert_eq!(
+        again["eval"], first["eval"],
+        "a scripted unit is deterministic"
+    );
+    assert_eq!(
+        std::fs::metadata(&kept).unwrap().modified().unwrap(),
+        kept_time
+    );
+    assert!(dir.join("table.md").exists());
+
+    // A corrupt unit is named, not silently redone.
+    std::fs::write(&kept, "{ not json").unwrap();
+    let out = corral(&["experiment", "--resume", dir.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("full__0.json") && err.contains("corrupt"),
+        "{err}"
+    );
+    // And a finished folder is not overwritten by a new run.
+    let out = corral(&[
+        "experiment",
+        "table2",
+        "--quick",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--resume"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
