@@ -5,15 +5,18 @@
 //! interface and the expert reward), `nn` (small MLPs with explicit
 //! backward), `program` (sandboxed reward programs) with `apollonius`,
 //! `replay`, `maddpg` (the learner), `train` (the loop), `eval`
-//! (trials on fixed seeds), `export` (actor files) and `scenario_file`
-//! (TOML scenarios and presets).
+//! (trials on fixed seeds), `reference` (the oracle bound and the planner:
+//! what is possible), `aapc` (the scripted AAPC + APF baseline), `export`
+//! (actor files) and `scenario_file` (TOML scenarios and presets).
 
+pub mod aapc;
 pub mod apollonius;
 pub mod eval;
 pub mod export;
 pub mod maddpg;
 pub mod nn;
 pub mod program;
+pub mod reference;
 pub mod replay;
 pub mod reward;
 pub mod scenario_file;

@@ -1,0 +1,370 @@
+//! Calibration study for the experiment tables: greedy pursuit against the
+//! reference rows (oracle bound for nonlinear evaders, planner for greedy
+//! ones) and AAPC + APF, over speed ratios and start placements, printed as
+//! Markdown.
+//!
+//! `cargo run --release -p corral-trainer --example calibrate -- [--trials N]
+//! [--threads T] [--ratios 0.7,0.8] [--placements uniform,ring] [--cells all]`
+//!
+//! Placements: `uniform` is the core's (uniform over the arena); `ring` puts
+//! the evaders in the central 0.6 x 0.6 square and the pursuers in the band
+//! within 0.2 of the walls, which the core cannot draw yet, so this example
+//! draws them and starts with `State::from_positions`.
+
+use anyhow::{Context, Result, bail};
+use corral_core::{
+    EvaderKind, EvaderStrategy, Evaders, GreedyPursuit, MAX_PURSUERS, Obstacle, Rng, Scenario,
+    ScenarioParams, State, Vec2, step,
+};
+use corral_trainer::aapc::Aapc;
+use corral_trainer::eval::{EVAL_SEED, Pilot};
+use corral_trainer::reference::{Oracle, Planner};
+use std::time::Instant;
+
+/// Greedy pursuit (eq. 9) as a pilot, so every method runs through one loop.
+struct Greedy;
+
+impl Pilot for Greedy {
+    fn act(&self, scenario: &Scenario, state: &State, actions: &mut [Vec2]) -> Result<()> {
+        Ok(GreedyPursuit::default().act(scenario, state, actions)?)
+    }
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Placement {
+    Uniform,
+    Ring,
+}
+
+impl Placement {
+    fn name(self) -> &'static str {
+        match self {
+            Self::Uniform => "uniform",
+            Self::Ring => "ring",
+        }
+    }
+}
+
+/// One table row's game.
+#[derive(Clone, Copy)]
+struct Cell {
+    name: &'static str,
+    pursuers: usize,
+    evaders: usize,
+    kind: EvaderKind,
+    obstacles: bool,
+}
+
+const CELLS: [Cell; 6] = [
+    Cell {
+        name: "3v1 nonlinear",
+        pursuers: 3,
+        evaders: 1,
+        kind: EvaderKind::Nonlinear,
+        obstacles: false,
+    },
+    Cell {
+        name: "3v1 greedy",
+        pursuers: 3,
+        evaders: 1,
+        kind: EvaderKind::Greedy,
+        obstacles: false,
+    },
+    Cell {
+        name: "4v2 nonlinear",
+        pursuers: 4,
+        evaders: 2,
+        kind: EvaderKind::Nonlinear,
+        obstacles: false,
+    },
+    Cell {
+        name: "4v2 greedy",
+        pursuers: 4,
+        evaders: 2,
+        kind: EvaderKind::Greedy,
+        obstacles: false,
+    },
+    Cell {
+        name: "4v2 obstacles nonlinear",
+        pursuers: 4,
+        evaders: 2,
+        kind: EvaderKind::Nonlinear,
+        obstacles: true,
+    },
+    Cell {
+        name: "4v2 obstacles greedy",
+        pursuers: 4,
+        evaders: 2,
+        kind: EvaderKind::Greedy,
+        obstacles: true,
+    },
+];
+
+/// The proposed obstacle layout: the four obstacles of the `4v2-obstacles`
+/// preset.
+fn obstacles() -> Result<Vec<Obstacle>> {
+    let poly =
+        |v: &[[f32; 2]]| Obstacle::polygon(&v.iter().map(|p| Vec2::from(*p)).collect::<Vec<_>>());
+    Ok(vec![
+        Obstacle::circle(Vec2::new(-0.4, 0.35), 0.22)?,
+        Obstacle::circle(Vec2::new(0.45, -0.4), 0.18)?,
+        poly(&[[0.2, 0.3], [0.6, 0.3], [0.6, 0.45], [0.2, 0.45]])?,
+        poly(&[[-0.6, -0.7], [-0.3, -0.5], [-0.55, -0.3]])?,
+    ])
+}
+
+/// A start state and the evaders' strategy reset for it.
+fn start(scenario: &Scenario, placement: Placement, seed: u64) -> Result<(State, Evaders)> {
+    let mut evaders = Evaders::for_scenario(scenario);
+    match placement {
+        Placement::Uniform => {
+            let state = State::reset(scenario, &mut evaders, seed)?;
+            Ok((state, evaders))
+        }
+        Placement::Ring => {
+            let mut rng = Rng::new(seed);
+            let half = scenario.half_extent();
+            let p = scenario.params();
+            let free = |c: Vec2, placed: &[Vec2]| {
+                scenario
+                    .obstacles()
+                    .iter()
+                    .all(|o| o.distance(c) >= p.agent_radius.max(1e-3))
+                    && placed
+                        .iter()
+                        .all(|q| (*q - c).length() >= p.min_separation.max(p.min_start_distance))
+            };
+            let mut placed = Vec::new();
+            let mut draw = |near_wall: bool, placed: &mut Vec<Vec2>| -> Result<Vec2> {
+                for _ in 0..4096 {
+                    let c = Vec2::new(rng.range(-half.x, half.x), rng.range(-half.y, half.y));
+                    let band = (half - c.abs()).min_element();
+                    let ok = if near_wall {
+                        band <= 0.2
+                    } else {
+                        c.abs().max_element() <= 0.3
+                    };
+                    if ok && free(c, placed) {
+                        placed.push(c);
+                        return Ok(c);
+                    }
+                }
+                bail!("no free start spot on seed {seed}")
+            };
+            let pursuers = (0..p.pursuers)
+                .map(|_| draw(true, &mut placed))
+                .collect::<Result<Vec<_>>>()?;
+            let evader_pos = (0..p.evaders)
+                .map(|_| draw(false, &mut placed))
+                .collect::<Result<Vec<_>>>()?;
+            let state = State::from_positions(scenario, &pursuers, &evader_pos)?;
+            evaders.reset(scenario, &state, &mut rng);
+            Ok((state, evaders))
+        }
+    }
+}
+
+/// One game: (success, steps, pursuer-steps touching an obstacle).
+fn play(
+    scenario: &Scenario,
+    start: &State,
+    evaders: &Evaders,
+    pilot: &dyn Pilot,
+) -> Result<(bool, usize, usize)> {
+    let n = scenario.pursuers();
+    let mut state = start.clone();
+    let mut strategy = evaders.clone();
+    let mut actions = [Vec2::ZERO; MAX_PURSUERS];
+    let mut touches = 0;
+    while !state.done() {
+        pilot.act(scenario, &state, &mut actions[..n])?;
+        let info = step(scenario, &mut state, &mut strategy, &actions[..n])?;
+        touches += info.pursuer_obstacle.count_ones() as usize;
+    }
+    Ok((state.success(), state.step(), touches))
+}
+
+/// Successes, summed steps of the successes, summed pursuer-steps touching
+/// an obstacle, seconds.
+#[derive(Clone, Copy, Default)]
+struct Row {
+    successes: usize,
+    steps: f64,
+    touches: f64,
+    seconds: f64,
+}
+
+impl Row {
+    fn mean(&self) -> f64 {
+        self.steps / self.successes.max(1) as f64
+    }
+}
+
+fn run(
+    scenario: &Scenario,
+    placement: Placement,
+    trials: usize,
+    threads: usize,
+    method: &(dyn Fn(&State, &Evaders) -> Result<(Option<usize>, usize)> + Sync),
+) -> Result<Row> {
+    let t0 = Instant::now();
+    let chunk = trials.div_ceil(threads);
+    let parts: Vec<Result<Row>> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..threads)
+            .map(|t| {
+                s.spawn(move || {
+                    let mut row = Row::default();
+                    for k in t * chunk..((t + 1) * chunk).min(trials) {
+                        let (state, evaders) = start(scenario, placement, EVAL_SEED + k as u64)?;
+                        let (steps, touches) = method(&state, &evaders)?;
+                        if let Some(steps) = steps {
+                            row.successes += 1;
+                            row.steps += steps as f64;
+                        }
+                        row.touches += touches as f64;
+                    }
+                    Ok(row)
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("a calibration thread panicked"))
+            .collect()
+    });
+    let mut total = Row::default();
+    for p in parts {
+        let p = p?;
+        total.successes += p.successes;
+        total.steps += p.steps;
+        total.touches += p.touches;
+    }
+    total.seconds = t0.elapsed().as_secs_f64();
+    Ok(total)
+}
+
+fn pilot_method(
+    scenario: &Scenario,
+    pilot: &dyn Pilot,
+) -> impl Fn(&State, &Evaders) -> Result<(Option<usize>, usize)> + Sync {
+    move |s, e| {
+        let (ok, steps, touches) = play(scenario, s, e, pilot)?;
+        Ok((ok.then_some(steps), touches))
+    }
+}
+
+fn arg<'a>(args: &'a [String], name: &str) -> Option<&'a str> {
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .map(String::as_str)
+}
+
+fn main() -> Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let trials: usize = arg(&args, "--trials")
+        .unwrap_or("1000")
+        .parse()
+        .context("--trials")?;
+    let threads: usize = arg(&args, "--threads")
+        .unwrap_or("1")
+        .parse()
+        .context("--threads")?;
+    let ratios: Vec<f32> = arg(&args, "--ratios")
+        .unwrap_or("0.7,0.8,0.9,0.95,1.0")
+        .split(',')
+        .map(|r| r.parse().context("--ratios"))
+        .collect::<Result<_>>()?;
+    let placements: Vec<Placement> = arg(&args, "--placements")
+        .unwrap_or("uniform,ring")
+        .split(',')
+        .map(|p| match p {
+            "uniform" => Ok(Placement::Uniform),
+            "ring" => Ok(Placement::Ring),
+            other => bail!("unknown placement `{other}`: use uniform or ring"),
+        })
+        .collect::<Result<_>>()?;
+    let cells: Vec<Cell> = match arg(&args, "--cells").unwrap_or("all") {
+        "all" => CELLS.to_vec(),
+        "open" => CELLS[..4].to_vec(),
+        "obstacles" => CELLS[4..].to_vec(),
+        other => bail!("unknown --cells `{other}`: use all, open or obstacles"),
+    };
+    if trials == 0 || threads == 0 {
+        bail!("--trials and --threads must be positive");
+    }
+    println!(
+        "{trials} trials per cell, seeds from EVAL_SEED; pursuer step 0.05, capture 0.1, 50 steps.\n"
+    );
+    println!(
+        "| ratio | placement | cell | greedy success | greedy steps | reference | ref success | ref steps | gap | AAPC success | AAPC steps | touches/trial greedy / AAPC | ref s/1000 |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let layout = obstacles()?;
+    for &ratio in &ratios {
+        for &placement in &placements {
+            for cell in &cells {
+                let params = ScenarioParams {
+                    evader_speed: 0.5 * ratio,
+                    ..ScenarioParams::new(cell.pursuers, cell.evaders, cell.kind)
+                };
+                let scenario = Scenario::new(&params, if cell.obstacles { &layout } else { &[] })
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", cell.name))?;
+                let greedy = run(
+                    &scenario,
+                    placement,
+                    trials,
+                    threads,
+                    &pilot_method(&scenario, &Greedy),
+                )?;
+                let (ref_name, reference) = match cell.kind {
+                    EvaderKind::Nonlinear => {
+                        let oracle = Oracle::new(&scenario)?;
+                        let bound = move |s: &State, e: &Evaders| Ok((oracle.bound_from(s, e)?, 0));
+                        (
+                            "oracle",
+                            run(&scenario, placement, trials, threads, &bound)?,
+                        )
+                    }
+                    EvaderKind::Greedy => {
+                        let planner = Planner::default();
+                        let m = pilot_method(&scenario, &planner);
+                        ("planner", run(&scenario, placement, trials, threads, &m)?)
+                    }
+                };
+                let aapc = if cell.obstacles {
+                    Some(run(
+                        &scenario,
+                        placement,
+                        trials,
+                        threads,
+                        &pilot_method(&scenario, &Aapc::default()),
+                    )?)
+                } else {
+                    None
+                };
+                let pct = |r: &Row| 100.0 * r.successes as f64 / trials as f64;
+                let gap = 100.0 * (greedy.mean() - reference.mean()) / greedy.mean();
+                let (a_s, a_m, a_t) = aapc.map_or(("-".into(), "-".into(), "-".into()), |a| {
+                    (
+                        format!("{:.1}%", pct(&a)),
+                        format!("{:.2}", a.mean()),
+                        format!("{:.2}", a.touches / trials as f64),
+                    )
+                });
+                println!(
+                    "| {ratio} | {} | {} | {:.1}% | {:.2} | {ref_name} | {:.1}% | {:.2} | {gap:.1}% | {a_s} | {a_m} | {:.2} / {a_t} | {:.1} |",
+                    placement.name(),
+                    cell.name,
+                    pct(&greedy),
+                    greedy.mean(),
+                    pct(&reference),
+                    reference.mean(),
+                    greedy.touches / trials as f64,
+                    reference.seconds * 1000.0 / trials as f64,
+                );
+            }
+        }
+    }
+    Ok(())
+}
