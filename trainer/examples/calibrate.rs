@@ -4,7 +4,8 @@
 //! Markdown.
 //!
 //! `cargo run --release -p corral-trainer --example calibrate -- [--trials N]
-//! [--threads T] [--ratios 0.7,0.8] [--placements uniform,ring] [--cells all]`
+//! [--threads T] [--ratios 0.7,0.8] [--placements uniform,ring] [--cells all|open|obstacles]
+//! [--layout preset|bars|pockets] [--no-planner]`
 //!
 //! Placements: `uniform` is the core's (uniform over the arena); `ring` puts
 //! the evaders in the central 0.6 x 0.6 square and the pursuers in the band
@@ -100,17 +101,46 @@ const CELLS: [Cell; 6] = [
     },
 ];
 
-/// The proposed obstacle layout: the four obstacles of the `4v2-obstacles`
-/// preset.
-fn obstacles() -> Result<Vec<Obstacle>> {
+/// Obstacle layouts: `preset` is the `4v2-obstacles` preset's four shapes;
+/// `bars` is four thin walls in a pinwheel round the centre, which a
+/// pursuer flying straight at an evader behind one presses into head-on;
+/// `pockets` is four L-shaped walls whose inside corners face the centre,
+/// hiding the arena's corners behind a concave trap.
+fn obstacles(layout: &str) -> Result<Vec<Obstacle>> {
     let poly =
         |v: &[[f32; 2]]| Obstacle::polygon(&v.iter().map(|p| Vec2::from(*p)).collect::<Vec<_>>());
-    Ok(vec![
-        Obstacle::circle(Vec2::new(-0.4, 0.35), 0.22)?,
-        Obstacle::circle(Vec2::new(0.45, -0.4), 0.18)?,
-        poly(&[[0.2, 0.3], [0.6, 0.3], [0.6, 0.45], [0.2, 0.45]])?,
-        poly(&[[-0.6, -0.7], [-0.3, -0.5], [-0.55, -0.3]])?,
-    ])
+    let rect = |x0: f32, y0: f32, x1: f32, y1: f32| poly(&[[x0, y0], [x1, y0], [x1, y1], [x0, y1]]);
+    Ok(match layout {
+        "preset" => vec![
+            Obstacle::circle(Vec2::new(-0.4, 0.35), 0.22)?,
+            Obstacle::circle(Vec2::new(0.45, -0.4), 0.18)?,
+            poly(&[[0.2, 0.3], [0.6, 0.3], [0.6, 0.45], [0.2, 0.45]])?,
+            poly(&[[-0.6, -0.7], [-0.3, -0.5], [-0.55, -0.3]])?,
+        ],
+        "bars" => vec![
+            rect(-0.75, 0.35, -0.05, 0.43)?,
+            rect(0.05, -0.43, 0.75, -0.35)?,
+            rect(0.35, 0.05, 0.43, 0.75)?,
+            rect(-0.43, -0.75, -0.35, -0.05)?,
+        ],
+        "pockets" => {
+            let mut v = Vec::new();
+            for (sx, sy) in [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)] {
+                let r = |x0: f32, y0: f32, x1: f32, y1: f32| {
+                    rect(
+                        (sx * x0).min(sx * x1),
+                        (sy * y0).min(sy * y1),
+                        (sx * x0).max(sx * x1),
+                        (sy * y0).max(sy * y1),
+                    )
+                };
+                v.push(r(0.25, 0.62, 0.70, 0.70)?);
+                v.push(r(0.62, 0.25, 0.70, 0.70)?);
+            }
+            v
+        }
+        other => bail!("unknown --layout `{other}`: use preset, bars or pockets"),
+    })
 }
 
 /// A start state and the evaders' strategy reset for it.
@@ -290,6 +320,7 @@ fn main() -> Result<()> {
         "obstacles" => CELLS[4..].to_vec(),
         other => bail!("unknown --cells `{other}`: use all, open or obstacles"),
     };
+    let skip_planner = args.iter().any(|a| a == "--no-planner");
     if trials == 0 || threads == 0 {
         bail!("--trials and --threads must be positive");
     }
@@ -300,7 +331,7 @@ fn main() -> Result<()> {
         "| ratio | placement | cell | greedy success | greedy steps | reference | ref success | ref steps | gap | AAPC success | AAPC steps | touches/trial greedy / AAPC | ref s/1000 |"
     );
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-    let layout = obstacles()?;
+    let layout = obstacles(arg(&args, "--layout").unwrap_or("preset"))?;
     for &ratio in &ratios {
         for &placement in &placements {
             for cell in &cells {
@@ -326,6 +357,7 @@ fn main() -> Result<()> {
                             run(&scenario, placement, trials, threads, &bound)?,
                         )
                     }
+                    EvaderKind::Greedy if skip_planner => ("planner", Row::default()),
                     EvaderKind::Greedy => {
                         let planner = Planner::default();
                         let m = pilot_method(&scenario, &planner);

@@ -1,0 +1,194 @@
+//! Reference rows and the AAPC + APF baseline: the oracle bound is a bound,
+//! the planner beats greedy pursuit against greedy evaders, and AAPC + APF
+//! keeps off obstacles and captures more often than greedy pursuit among them.
+
+use corral_core::{EvaderKind, Evaders, Scenario, ScenarioParams, State, Vec2};
+use corral_trainer::aapc::Aapc;
+use corral_trainer::eval::{EVAL_SEED, Pilot, Policy, evaluate, trial};
+use corral_trainer::reference::{
+    Oracle, Paths, Planner, lower_bound, oracle_bound, oracle_summary,
+};
+use corral_trainer::scenario_file::load;
+
+fn scenario(n: usize, m: usize, kind: EvaderKind, ratio: f32) -> Scenario {
+    let p = ScenarioParams {
+        evader_speed: 0.5 * ratio,
+        ..ScenarioParams::new(n, m, kind)
+    };
+    Scenario::new(&p, &[]).unwrap()
+}
+
+/// The obstacle preset's layout with the given evaders.
+fn obstacle_scenario(kind: EvaderKind) -> Scenario {
+    let preset = load("4v2-obstacles", None).unwrap().scenario;
+    let p = ScenarioParams {
+        evader: kind,
+        ..*preset.params()
+    };
+    Scenario::new(&p, preset.obstacles()).unwrap()
+}
+
+/// A game with static evaders (speed 0) at hand-placed positions.
+fn static_bound(pursuers: &[Vec2], evaders: &[Vec2]) -> Option<usize> {
+    let p = ScenarioParams {
+        evader_speed: 0.0,
+        ..ScenarioParams::new(pursuers.len(), evaders.len(), EvaderKind::Nonlinear)
+    };
+    let s = Scenario::new(&p, &[]).unwrap();
+    let start = State::from_positions(&s, pursuers, evaders).unwrap();
+    Oracle::new(&s)
+        .unwrap()
+        .bound_from(&start, &Evaders::for_scenario(&s))
+        .unwrap()
+}
+
+#[test]
+fn oracle_bound_matches_hand_computed_cases() {
+    let v = Vec2::new;
+    // 1 apart, closing 0.05 a step, capture at 0.1: 0.9 / 0.05 = 18 steps.
+    assert_eq!(static_bound(&[v(-0.5, 0.0)], &[v(0.5, 0.0)]), Some(18));
+    // One pursuer, evaders 0.5 to either side: 8 steps to the first
+    // (0.4 / 0.05); the second is 1.0 from the first, reached within
+    // 0.1 + 0.1 of both after 0.8 / 0.05 = 16 more: 24.
+    let sides = [v(0.5, 0.0), v(-0.5, 0.0)];
+    assert_eq!(static_bound(&[v(0.0, 0.0)], &sides), Some(24));
+    // Two pursuers 0.3 from one evader each: both in 0.2 / 0.05 = 4 steps.
+    assert_eq!(static_bound(&[v(0.2, 0.0), v(-0.2, 0.0)], &sides), Some(4));
+    // An evader fleeing straight on at 0.035 from 0.5 ahead: the gap 0.4
+    // closes at 0.015 a step, so 26.7 steps, rounded up to 27.
+    let paths = Paths {
+        pursuers: vec![v(0.0, 0.0)],
+        evaders: vec![(0..=50).map(|t| v(0.5 + 0.035 * t as f32, 0.0)).collect()],
+    };
+    assert_eq!(lower_bound(&paths, 0.05, 0.1, 50), Some(27));
+    assert_eq!(lower_bound(&paths, 0.05, 0.1, 26), None);
+}
+
+#[test]
+fn free_paths_are_the_real_games_paths() {
+    for s in [
+        scenario(4, 2, EvaderKind::Nonlinear, 0.7),
+        obstacle_scenario(EvaderKind::Nonlinear),
+    ] {
+        let oracle = Oracle::new(&s).unwrap();
+        for seed in 0..10 {
+            let mut evaders = Evaders::for_scenario(&s);
+            let start = State::reset(&s, &mut evaders, seed).unwrap();
+            let paths = oracle.paths(&start, &evaders).unwrap();
+            let mut game = corral_core::Game::new(&s, seed).unwrap();
+            let mut actions = [Vec2::ZERO; 4];
+            while !game.state().done() {
+                corral_core::GreedyPursuit::default()
+                    .act(&s, game.state(), &mut actions)
+                    .unwrap();
+                game.step(&actions).unwrap();
+                let st = game.state();
+                for (j, e) in st.evaders().iter().enumerate() {
+                    if st.capture_step(j).is_none_or(|c| c == st.step()) {
+                        assert_eq!(*e, paths.evaders[j][st.step()], "seed {seed}, evader {j}");
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn oracle_bound_is_never_above_greedy_pursuit() {
+    let cells = [
+        scenario(3, 1, EvaderKind::Nonlinear, 0.7),
+        scenario(4, 2, EvaderKind::Nonlinear, 0.7),
+        scenario(3, 1, EvaderKind::Nonlinear, 0.95),
+        scenario(4, 2, EvaderKind::Nonlinear, 0.95),
+        obstacle_scenario(EvaderKind::Nonlinear),
+    ];
+    for s in &cells {
+        let oracle = Oracle::new(s).unwrap();
+        for seed in EVAL_SEED..EVAL_SEED + 100 {
+            let greedy = trial(s, Policy::Greedy, seed).unwrap();
+            let bound = oracle.bound(s, seed).unwrap();
+            if greedy.success {
+                let b = bound.expect("greedy captured, so the bound must exist");
+                assert!(
+                    b <= greedy.steps,
+                    "seed {seed}: bound {b} > greedy {}",
+                    greedy.steps
+                );
+            }
+        }
+        let summary = oracle_summary(s, 100, EVAL_SEED).unwrap();
+        assert_eq!(summary.trials, 100);
+        assert!(summary.capturable > 0 && summary.mean_steps > 1.0);
+    }
+    assert!(oracle_bound(&scenario(3, 1, EvaderKind::Greedy, 0.7), 0).is_err());
+}
+
+#[test]
+fn planner_captures_whenever_greedy_does_and_sooner() {
+    let planner = Planner::default();
+    for (s, seeds) in [
+        (scenario(3, 1, EvaderKind::Greedy, 0.7), 20),
+        (scenario(4, 2, EvaderKind::Greedy, 0.7), 8),
+    ] {
+        let (mut greedy_steps, mut planner_steps) = (0, 0);
+        for seed in EVAL_SEED..EVAL_SEED + seeds {
+            let g = trial(&s, Policy::Greedy, seed).unwrap();
+            let p = trial(&s, Policy::Pilot(&planner), seed).unwrap();
+            if g.success {
+                assert!(
+                    p.success,
+                    "seed {seed}: greedy captured, the planner did not"
+                );
+                greedy_steps += g.steps;
+                planner_steps += p.steps;
+            }
+        }
+        assert!(
+            planner_steps < greedy_steps,
+            "planner {planner_steps} vs greedy {greedy_steps} steps"
+        );
+    }
+}
+
+#[test]
+fn planner_and_aapc_refuse_bad_calls_and_repeat_themselves() {
+    let greedy = scenario(3, 1, EvaderKind::Greedy, 0.7);
+    let nonlinear = scenario(3, 1, EvaderKind::Nonlinear, 0.7);
+    let mut evaders = Evaders::for_scenario(&greedy);
+    let state = State::reset(&greedy, &mut evaders, 3).unwrap();
+    let mut a = [Vec2::ZERO; 3];
+    let mut b = [Vec2::ZERO; 3];
+    let pilots: [&dyn Pilot; 2] = [&Planner::default(), &Aapc::default()];
+    for pilot in pilots {
+        pilot.act(&greedy, &state, &mut a).unwrap();
+        pilot.act(&greedy, &state, &mut b).unwrap();
+        assert_eq!(a, b);
+        assert!(pilot.act(&greedy, &state, &mut a[..2]).is_err());
+    }
+    assert!(Planner::default().act(&nonlinear, &state, &mut a).is_err());
+}
+
+#[test]
+fn aapc_keeps_off_obstacles_and_beats_greedy_among_them() {
+    let s = obstacle_scenario(EvaderKind::Greedy);
+    let aapc = Aapc::default();
+    let trials = 200;
+    let g = evaluate(&s, Policy::Greedy, trials, EVAL_SEED, 1, &|_| {}).unwrap();
+    let a = evaluate(&s, Policy::Pilot(&aapc), trials, EVAL_SEED, 1, &|_| {}).unwrap();
+    assert!(
+        a.successes > g.successes,
+        "AAPC {} vs greedy {} successes",
+        a.successes,
+        g.successes
+    );
+    let mut touches = 0;
+    let mut actions = [Vec2::ZERO; 4];
+    for seed in EVAL_SEED..EVAL_SEED + 50 {
+        let mut game = corral_core::Game::new(&s, seed).unwrap();
+        while !game.state().done() {
+            aapc.act(&s, game.state(), &mut actions).unwrap();
+            touches += game.step(&actions).unwrap().pursuer_obstacle.count_ones();
+        }
+    }
+    assert_eq!(touches, 0, "AAPC pursuers touched obstacles");
+}
