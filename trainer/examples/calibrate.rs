@@ -214,28 +214,58 @@ fn play(
     Ok((state.success(), state.step(), touches))
 }
 
-/// Successes, summed steps of the successes, summed pursuer-steps touching
-/// an obstacle, seconds.
-#[derive(Clone, Copy, Default)]
+/// Every trial's capture step (`None`: not captured), pursuer-steps
+/// touching an obstacle, and seconds taken.
+#[derive(Clone, Default)]
 struct Row {
-    successes: usize,
-    steps: f64,
-    touches: f64,
+    steps: Vec<Option<usize>>,
+    touches: usize,
     seconds: f64,
 }
 
 impl Row {
+    fn success_pct(&self) -> f64 {
+        100.0 * self.steps.iter().flatten().count() as f64 / self.steps.len().max(1) as f64
+    }
+
+    /// Mean steps of the successful trials, as the paper reports.
     fn mean(&self) -> f64 {
-        self.steps / self.successes.max(1) as f64
+        let ok: Vec<f64> = self.steps.iter().flatten().map(|s| *s as f64).collect();
+        ok.iter().sum::<f64>() / ok.len().max(1) as f64
+    }
+
+    fn touches_per_trial(&self) -> f64 {
+        self.touches as f64 / self.steps.len().max(1) as f64
     }
 }
+
+/// Over the trials both captured: the share of greedy's steps the
+/// reference saves; and the trials greedy captured but the reference did not.
+fn paired(greedy: &Row, reference: &Row) -> (f64, usize) {
+    let (mut g, mut r, mut lost) = (0usize, 0usize, 0);
+    for (a, b) in greedy.steps.iter().zip(&reference.steps) {
+        match (a, b) {
+            (Some(a), Some(b)) => {
+                g += a;
+                r += b;
+            }
+            (Some(_), None) => lost += 1,
+            _ => {}
+        }
+    }
+    (100.0 * (g as f64 - r as f64) / g.max(1) as f64, lost)
+}
+
+/// Plays (or bounds) one trial from a start: its capture step, if any, and
+/// its pursuer-steps touching an obstacle.
+type Method<'a> = dyn Fn(&State, &Evaders) -> Result<(Option<usize>, usize)> + Sync + 'a;
 
 fn run(
     scenario: &Scenario,
     placement: Placement,
     trials: usize,
     threads: usize,
-    method: &(dyn Fn(&State, &Evaders) -> Result<(Option<usize>, usize)> + Sync),
+    method: &Method<'_>,
 ) -> Result<Row> {
     let t0 = Instant::now();
     let chunk = trials.div_ceil(threads);
@@ -247,11 +277,8 @@ fn run(
                     for k in t * chunk..((t + 1) * chunk).min(trials) {
                         let (state, evaders) = start(scenario, placement, EVAL_SEED + k as u64)?;
                         let (steps, touches) = method(&state, &evaders)?;
-                        if let Some(steps) = steps {
-                            row.successes += 1;
-                            row.steps += steps as f64;
-                        }
-                        row.touches += touches as f64;
+                        row.steps.push(steps);
+                        row.touches += touches;
                     }
                     Ok(row)
                 })
@@ -265,8 +292,7 @@ fn run(
     let mut total = Row::default();
     for p in parts {
         let p = p?;
-        total.successes += p.successes;
-        total.steps += p.steps;
+        total.steps.extend(p.steps);
         total.touches += p.touches;
     }
     total.seconds = t0.elapsed().as_secs_f64();
@@ -325,12 +351,15 @@ fn main() -> Result<()> {
         bail!("--trials and --threads must be positive");
     }
     println!(
-        "{trials} trials per cell, seeds from EVAL_SEED; pursuer step 0.05, capture 0.1, 50 steps.\n"
+        "{trials} trials per cell, seeds from EVAL_SEED; pursuer step 0.05, capture 0.1, 50 steps.\n\n\
+         gap: (greedy - reference) / greedy mean steps, each over its own successes; paired gap: \
+         the same over the trials both captured; greedy-only captures: trials greedy captured \
+         and the reference did not (never for the oracle).\n"
     );
     println!(
-        "| ratio | placement | cell | greedy success | greedy steps | reference | ref success | ref steps | gap | AAPC success | AAPC steps | touches/trial greedy / AAPC | ref s/1000 |"
+        "| ratio | placement | cell | greedy success | greedy steps | reference | ref success | ref steps | gap | paired gap | greedy-only captures | AAPC success | AAPC steps | obstacle touches/trial greedy / AAPC | ref s/1000 trials |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let layout = obstacles(arg(&args, "--layout").unwrap_or("preset"))?;
     for &ratio in &ratios {
         for &placement in &placements {
@@ -375,24 +404,24 @@ fn main() -> Result<()> {
                 } else {
                     None
                 };
-                let pct = |r: &Row| 100.0 * r.successes as f64 / trials as f64;
                 let gap = 100.0 * (greedy.mean() - reference.mean()) / greedy.mean();
+                let (paired_gap, lost) = paired(&greedy, &reference);
                 let (a_s, a_m, a_t) = aapc.map_or(("-".into(), "-".into(), "-".into()), |a| {
                     (
-                        format!("{:.1}%", pct(&a)),
+                        format!("{:.1}%", a.success_pct()),
                         format!("{:.2}", a.mean()),
-                        format!("{:.2}", a.touches / trials as f64),
+                        format!("{:.2}", a.touches_per_trial()),
                     )
                 });
                 println!(
-                    "| {ratio} | {} | {} | {:.1}% | {:.2} | {ref_name} | {:.1}% | {:.2} | {gap:.1}% | {a_s} | {a_m} | {:.2} / {a_t} | {:.1} |",
+                    "| {ratio} | {} | {} | {:.1}% | {:.2} | {ref_name} | {:.1}% | {:.2} | {gap:.1}% | {paired_gap:.1}% | {lost} | {a_s} | {a_m} | {:.2} / {a_t} | {:.1} |",
                     placement.name(),
                     cell.name,
-                    pct(&greedy),
+                    greedy.success_pct(),
                     greedy.mean(),
-                    pct(&reference),
+                    reference.success_pct(),
                     reference.mean(),
-                    greedy.touches / trials as f64,
+                    greedy.touches_per_trial(),
                     reference.seconds * 1000.0 / trials as f64,
                 );
             }

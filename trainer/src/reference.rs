@@ -68,7 +68,6 @@ impl Oracle {
         let mut strategy = evaders.clone();
         let mut state = State::from_positions(&self.ghost, start.pursuers(), start.evaders())
             .context("copying the start into the evaders-only game")?;
-        let m = start.evaders().len();
         let mut paths: Vec<Vec<Vec2>> = state.evaders().iter().map(|e| vec![*e]).collect();
         let still = vec![Vec2::ZERO; start.pursuers().len()];
         while !state.done() {
@@ -76,8 +75,8 @@ impl Oracle {
             if info.captured_now != 0 {
                 bail!("an evader met a standing pursuer exactly; its free path is unknown");
             }
-            for j in 0..m {
-                paths[j].push(state.evaders()[j]);
+            for (path, e) in paths.iter_mut().zip(state.evaders()) {
+                path.push(*e);
             }
         }
         Ok(Paths {
@@ -216,19 +215,17 @@ fn sequence_completion(
     let mut feasible: Vec<bool> = (0..=limit).map(|t| t > 0 && reach(seq[0], t)).collect();
     for w in seq.windows(2) {
         let (prev, next) = (w[0], w[1]);
-        let mut now = vec![false; limit + 1];
-        for t2 in 1..=limit {
-            if !reach(next, t2) {
-                continue;
-            }
-            let target = paths.evaders[next][t2];
-            now[t2] = (1..=t2).any(|t1| {
-                feasible[t1]
-                    && (target - paths.evaders[prev][t1]).length()
-                        <= (t2 - t1) as f32 * ds + 2.0 * r
-            });
-        }
-        feasible = now;
+        feasible = (0..=limit)
+            .map(|t2| {
+                t2 > 0
+                    && reach(next, t2)
+                    && (1..=t2).any(|t1| {
+                        feasible[t1]
+                            && (paths.evaders[next][t2] - paths.evaders[prev][t1]).length()
+                                <= (t2 - t1) as f32 * ds + 2.0 * r
+                    })
+            })
+            .collect();
     }
     feasible.iter().position(|f| *f)
 }
