@@ -104,7 +104,7 @@ fn oracle_bound_is_never_above_greedy_pursuit() {
     ];
     for s in &cells {
         let oracle = Oracle::new(s).unwrap();
-        for seed in EVAL_SEED..EVAL_SEED + 100 {
+        for seed in EVAL_SEED..EVAL_SEED + 300 {
             let greedy = trial(s, Policy::Greedy, seed).unwrap();
             let bound = oracle.bound(s, seed).unwrap();
             if greedy.success {
@@ -127,8 +127,10 @@ fn oracle_bound_is_never_above_greedy_pursuit() {
 fn planner_captures_whenever_greedy_does_and_sooner() {
     let planner = Planner::default();
     for (s, seeds) in [
-        (scenario(3, 1, EvaderKind::Greedy, 0.7), 20),
+        (scenario(3, 1, EvaderKind::Greedy, 0.7), 40),
         (scenario(4, 2, EvaderKind::Greedy, 0.7), 8),
+        (scenario(3, 1, EvaderKind::Greedy, 0.95), 20),
+        (obstacle_scenario(EvaderKind::Greedy), 6),
     ] {
         let (mut greedy_steps, mut planner_steps) = (0, 0);
         for seed in EVAL_SEED..EVAL_SEED + seeds {
