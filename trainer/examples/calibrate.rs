@@ -5,7 +5,7 @@
 //!
 //! `cargo run --release -p corral-trainer --example calibrate -- [--trials N]
 //! [--threads T] [--ratios 0.7,0.8] [--placements uniform,ring] [--cells all|open|obstacles]
-//! [--layout preset|bars|pockets] [--no-planner]`
+//! [--layout preset|bars|pockets|corridors] [--no-planner]`
 //!
 //! Placements: `uniform` is the core's (uniform over the arena); `ring` puts
 //! the evaders in the central 0.6 x 0.6 square and the pursuers in the band
@@ -105,7 +105,8 @@ const CELLS: [Cell; 6] = [
 /// `bars` is four thin walls in a pinwheel round the centre, which a
 /// pursuer flying straight at an evader behind one presses into head-on;
 /// `pockets` is four L-shaped walls whose inside corners face the centre,
-/// hiding the arena's corners behind a concave trap.
+/// hiding the arena's corners behind a concave trap; `corridors` is three
+/// walls across the arena, open 0.2 at both ends, making four corridors.
 fn obstacles(layout: &str) -> Result<Vec<Obstacle>> {
     let poly =
         |v: &[[f32; 2]]| Obstacle::polygon(&v.iter().map(|p| Vec2::from(*p)).collect::<Vec<_>>());
@@ -139,7 +140,12 @@ fn obstacles(layout: &str) -> Result<Vec<Obstacle>> {
             }
             v
         }
-        other => bail!("unknown --layout `{other}`: use preset, bars or pockets"),
+        "corridors" => vec![
+            rect(-0.8, 0.46, 0.8, 0.54)?,
+            rect(-0.8, -0.04, 0.8, 0.04)?,
+            rect(-0.8, -0.54, 0.8, -0.46)?,
+        ],
+        other => bail!("unknown --layout `{other}`: use preset, bars, pockets or corridors"),
     })
 }
 

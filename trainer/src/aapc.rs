@@ -6,7 +6,8 @@
 //! Each step:
 //! 1. **Assignment.** Pursuers are split over the free evaders as evenly as
 //!    possible (counts differ by at most one), choosing the split with the
-//!    least total pursuer-evader distance.
+//!    least total pursuer-evader distance, measured round the first obstacle
+//!    in the way (step 3).
 //! 2. **Apollonius aim.** Pursuer `P` chasing evader `E` (speed ratio
 //!    `k < 1`) aims where the evader's escape ray leaves their Apollonius
 //!    circle `|X - E| = k |X - P|`: the first point the evader, running
@@ -17,7 +18,13 @@
 //!    `k >= 1` (no bounded circle) it is the point one pursuer-evader distance
 //!    ahead on the ray. The aim is clamped to the arena, which the evader
 //!    cannot leave.
-//! 3. **Potential field.** The heading is the unit attraction towards the aim
+//! 3. **Detour.** When the straight segment to the aim crosses an obstacle,
+//!    the pursuer aims instead at a point just outside that obstacle (a
+//!    vertex of a polygon, or either side of a circle, pushed out by
+//!    `detour_clearance`) that makes the path via it shortest: a one-level
+//!    visibility detour, so that the field below is not left to find its way
+//!    round a wall from a local minimum.
+//! 4. **Potential field.** The heading is the unit attraction towards the aim
 //!    plus, for every obstacle closer than `obstacle_range`, a push away from
 //!    its nearest surface point of strength `obstacle_gain * (range / d - 1)`
 //!    (Khatib's `1/d - 1/range` shape, scaled to be 0 at the range) with an
@@ -30,7 +37,7 @@
 use crate::apollonius::apollonius_disk;
 use crate::eval::Pilot;
 use anyhow::{Result, ensure};
-use corral_core::{MAX_EVADERS, MAX_PURSUERS, Scenario, State, Vec2};
+use corral_core::{MAX_EVADERS, MAX_PURSUERS, Obstacle, Scenario, State, Vec2};
 
 /// Largest number of splits tried in the assignment (evaders^pursuers);
 /// bigger teams fall back to each pursuer taking its nearest free evader.
@@ -51,17 +58,21 @@ pub struct Aapc {
     pub teammate_range: f32,
     /// Teammate push at half the range.
     pub teammate_gain: f32,
+    /// How far outside an obstacle's corner a detour aims.
+    pub detour_clearance: f32,
 }
 
 impl Default for Aapc {
     /// Obstacles repel within 0.15 (three pursuer steps at the defaults) with
-    /// gain 1; teammates within 0.1 (the capture radius) with gain 0.5.
+    /// gain 1; teammates within 0.1 (the capture radius) with gain 0.5;
+    /// detours aim 0.1 outside a corner.
     fn default() -> Self {
         Self {
             obstacle_range: 0.15,
             obstacle_gain: 1.0,
             teammate_range: 0.1,
             teammate_gain: 0.5,
+            detour_clearance: 0.1,
         }
     }
 }
@@ -76,8 +87,9 @@ fn push(gain: f32, range: f32, d: f32) -> f32 {
 }
 
 /// Each pursuer's evader: the most even split with the least total
-/// distance, or nearest-free for teams too large to enumerate.
-fn assignment(state: &State, out: &mut [usize]) {
+/// distance (round the first obstacle in the way), or nearest-free for
+/// teams too large to enumerate.
+fn assignment(scenario: &Scenario, state: &State, clearance: f32, out: &mut [usize]) {
     let free: Vec<usize> = (0..state.evaders().len())
         .filter(|j| !state.captured()[*j])
         .collect();
@@ -85,7 +97,9 @@ fn assignment(state: &State, out: &mut [usize]) {
     if m == 0 {
         return;
     }
-    let dist = |i: usize, j: usize| (state.pursuers()[i] - state.evaders()[j]).length();
+    let dist = |i: usize, j: usize| {
+        path_length(scenario, state.pursuers()[i], state.evaders()[j], clearance)
+    };
     let splits = m.checked_pow(n as u32).filter(|s| *s <= MAX_SPLITS);
     let Some(splits) = splits else {
         for (i, o) in out.iter_mut().enumerate() {
@@ -141,6 +155,52 @@ fn apollonius_aim(p: Vec2, e: Vec2, u: Vec2, k: f32) -> Vec2 {
     e + u * s as f32
 }
 
+/// Spacing of the points tested along a segment for obstacles: thinner
+/// than any wall a scenario is likely to hold.
+const SEGMENT_PROBE: f32 = 0.01;
+
+/// The first obstacle the segment from `p` to `q` enters, if any.
+fn blocking(scenario: &Scenario, p: Vec2, q: Vec2) -> Option<&Obstacle> {
+    let probes = ((q - p).length() / SEGMENT_PROBE).ceil().min(1000.0) as usize;
+    (1..=probes).find_map(|k| {
+        let x = p.lerp(q, k as f32 / probes as f32);
+        scenario.obstacles().iter().find(|o| o.contains(x))
+    })
+}
+
+/// Length of the way from `p` to `q`: straight, or via the detour round
+/// the first obstacle in the way.
+fn path_length(scenario: &Scenario, p: Vec2, q: Vec2, clearance: f32) -> f32 {
+    match blocking(scenario, p, q) {
+        Some(o) => {
+            let c = detour(o, p, q, clearance);
+            (c - p).length() + (q - c).length()
+        }
+        None => (q - p).length(),
+    }
+}
+
+/// The point just outside `o` through which the path from `p` to `aim` is
+/// shortest.
+fn detour(o: &Obstacle, p: Vec2, aim: Vec2, clearance: f32) -> Vec2 {
+    let via = |c: Vec2| (c - p).length() + (aim - c).length();
+    let shorter = |a: Vec2, b: Vec2| if via(b) < via(a) { b } else { a };
+    match o {
+        Obstacle::Circle(c) => {
+            let side = (aim - p).perp().normalize_or_zero() * (c.radius + clearance);
+            shorter(c.center + side, c.center - side)
+        }
+        Obstacle::Polygon(poly) => {
+            let v = poly.vertices();
+            let centroid = v.iter().copied().sum::<Vec2>() / v.len() as f32;
+            v.iter()
+                .map(|x| *x + (*x - centroid).normalize_or_zero() * clearance)
+                .reduce(shorter)
+                .unwrap_or(aim)
+        }
+    }
+}
+
 impl Aapc {
     /// The heading of pursuer `i` towards `aim` through the potential field.
     fn heading(&self, scenario: &Scenario, state: &State, i: usize, aim: Vec2) -> Vec2 {
@@ -192,8 +252,10 @@ impl Pilot for Aapc {
             "AAPC needs a state of this scenario and one action slot per pursuer"
         );
         ensure!(
-            self.obstacle_range >= 0.0 && self.teammate_range >= 0.0,
-            "AAPC's repulsion ranges must be zero or positive"
+            self.obstacle_range >= 0.0
+                && self.teammate_range >= 0.0
+                && self.detour_clearance >= 0.0,
+            "AAPC's repulsion ranges and detour clearance must be zero or positive"
         );
         if state.success() {
             actions.fill(Vec2::ZERO);
@@ -202,13 +264,17 @@ impl Pilot for Aapc {
         let k = scenario.evader_step() / scenario.pursuer_step();
         let half = scenario.half_extent();
         let mut target = [0usize; MAX_PURSUERS];
-        assignment(state, &mut target[..n]);
+        assignment(scenario, state, self.detour_clearance, &mut target[..n]);
         for (i, a) in actions.iter_mut().enumerate() {
             let j = target[i];
             let (p, e) = (state.pursuers()[i], state.evaders()[j]);
             let aim = match (e - state.prev_evaders()[j]).try_normalize() {
                 Some(u) => apollonius_aim(p, e, u, k).clamp(-half, half),
                 None => e,
+            };
+            let aim = match blocking(scenario, p, aim) {
+                Some(o) => detour(o, p, aim, self.detour_clearance),
+                None => aim,
             };
             *a = self.heading(scenario, state, i, aim);
         }
