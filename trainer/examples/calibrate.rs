@@ -5,7 +5,8 @@
 //!
 //! `cargo run --release -p corral-trainer --example calibrate -- [--trials N]
 //! [--threads T] [--ratios 0.7,0.8] [--placements uniform,ring] [--cells all|open|obstacles]
-//! [--layout preset|bars|pockets|corridors] [--no-planner]`
+//! [--layout preset|bars|pockets|corridors] [--no-planner] [--horizon H]
+//! [--passes K]`
 //!
 //! Placements: `uniform` is the core's (uniform over the arena); `ring` puts
 //! the evaders in the central 0.6 x 0.6 square and the pursuers in the band
@@ -394,7 +395,14 @@ fn main() -> Result<()> {
                     }
                     EvaderKind::Greedy if skip_planner => ("planner", Row::default()),
                     EvaderKind::Greedy => {
-                        let planner = Planner::default();
+                        let planner = Planner {
+                            horizon: arg(&args, "--horizon")
+                                .map_or(Ok(Planner::default().horizon), str::parse)
+                                .context("--horizon")?,
+                            passes: arg(&args, "--passes")
+                                .map_or(Ok(Planner::default().passes), str::parse)
+                                .context("--passes")?,
+                        };
                         let m = pilot_method(&scenario, &planner);
                         ("planner", run(&scenario, placement, trials, threads, &m)?)
                     }

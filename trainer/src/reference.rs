@@ -315,10 +315,12 @@ pub struct Planner {
 }
 
 impl Default for Planner {
-    /// Horizon 40 (a whole capture at the default speeds) and 2 passes.
+    /// Horizon 20 and 2 passes: on 200 ring-placement trials at ratio 0.7,
+    /// horizons 15 to 25 captured soonest (10 was worse in 3v1; 40 and 50
+    /// about 0.3 steps worse and slower), and more passes changed nothing.
     fn default() -> Self {
         Self {
-            horizon: 40,
+            horizon: 20,
             passes: 2,
         }
     }
