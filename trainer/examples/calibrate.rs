@@ -12,6 +12,16 @@
 //! the evaders in the central 0.6 x 0.6 square and the pursuers in the band
 //! within 0.2 of the walls, which the core cannot draw yet, so this example
 //! draws them and starts with `State::from_positions`.
+//!
+//! What it showed (1000 trials a cell): keeping the speed ratio at 0.7 and
+//! starting `ring` roughly doubles the gap between greedy pursuit and the
+//! reference row in 3v1 against uniform starts, while greedy pursuit still
+//! captures in 96-100% of trials; higher ratios widen the gap further but
+//! cost greedy pursuit its success rate (86.7% in 4v2 greedy at 0.9) and
+//! make the Apollonius disks huge (unbounded at 1). Among the layouts, only
+//! `corridors` brings greedy pursuit near the paper's obstacle row (about
+//! 40% against greedy evaders); the pursuers' sliding contact keeps it
+//! above 80% among scattered shapes.
 
 use anyhow::{Context, Result, bail};
 use corral_core::{
