@@ -6,7 +6,7 @@ use crate::evader::{EvaderStrategy, Evaders};
 use crate::math::{Real, Vec2, Vector};
 use crate::observation::{ObservationError, observe};
 use crate::rng::Rng;
-use crate::scenario::{MAX_EVADERS, MAX_PURSUERS, Scenario};
+use crate::scenario::{MAX_EVADERS, MAX_PURSUERS, Placement, Scenario};
 use core::fmt;
 
 /// Everything that changes during an episode, in the game's number type.
@@ -146,10 +146,24 @@ pub(crate) fn place_agents<S: Real>(
         let is_evader = agent >= p.pursuers;
         let mut found = None;
         for _ in 0..PLACEMENT_ATTEMPTS {
-            let c = S::Vec::from_vec2(Vec2::new(
-                rng.range(-half.x, half.x),
-                rng.range(-half.y, half.y),
-            ));
+            let drawn = Vec2::new(rng.range(-half.x, half.x), rng.range(-half.y, half.y));
+            let in_region = match p.placement {
+                Placement::Uniform => true,
+                Placement::Ring {
+                    evader_half_width,
+                    pursuer_band,
+                } => {
+                    if is_evader {
+                        drawn.abs().max_element() <= evader_half_width
+                    } else {
+                        (half - drawn.abs()).min_element() <= pursuer_band
+                    }
+                }
+            };
+            if !in_region {
+                continue;
+            }
+            let c = S::Vec::from_vec2(drawn);
             let free = scenario
                 .obstacles()
                 .iter()

@@ -53,6 +53,6 @@ pub use observation::{ObservationError, ObservationLayout, observe};
 pub use pursuit::{Assignment, GreedyPursuit, PursuitError};
 pub use rng::Rng;
 pub use scenario::{
-    EvaderKind, MAX_EVADERS, MAX_OBSTACLE_SLOTS, MAX_OBSTACLES, MAX_PURSUERS, MAX_STEPS, Scenario,
-    ScenarioError, ScenarioParams,
+    EvaderKind, MAX_EVADERS, MAX_OBSTACLE_SLOTS, MAX_OBSTACLES, MAX_PURSUERS, MAX_STEPS, Placement,
+    Scenario, ScenarioError, ScenarioParams,
 };

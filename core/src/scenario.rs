@@ -30,6 +30,22 @@ pub enum EvaderKind {
     Greedy,
 }
 
+/// Where agents start. Every draw is uniform over the arena and kept only
+/// in the agent's region, so both kinds use the same random stream.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Placement {
+    /// Anywhere in the arena.
+    Uniform,
+    /// Evaders in a central square, pursuers in a band along the walls: the
+    /// pursuers start round the evaders, so how they close in matters.
+    Ring {
+        /// Evaders start with both coordinates within this of the centre.
+        evader_half_width: f32,
+        /// Pursuers start within this of a wall.
+        pursuer_band: f32,
+    },
+}
+
 /// The scenario's values before validation. Units: the arena is centred on the
 /// origin; lengths are arena units, speeds are arena units per second and
 /// `dt` is seconds per step.
@@ -62,6 +78,8 @@ pub struct ScenarioParams {
     /// Two pursuers closer than twice this are reported as colliding; agents
     /// also start at least this far from obstacles.
     pub agent_radius: f32,
+    /// Where agents start.
+    pub placement: Placement,
 }
 
 impl ScenarioParams {
@@ -84,6 +102,7 @@ impl ScenarioParams {
             min_separation: 0.05,
             min_start_distance: 0.2,
             agent_radius: 0.025,
+            placement: Placement::Uniform,
         }
     }
 }
@@ -246,6 +265,22 @@ impl Scenario<f32> {
             "agent_radius",
             "must be zero or a positive number",
         )?;
+        if let Placement::Ring {
+            evader_half_width,
+            pursuer_band,
+        } = p.placement
+        {
+            check(
+                pos(evader_half_width) && pos(pursuer_band),
+                "placement",
+                "a ring needs a positive evader half width and pursuer band",
+            )?;
+            check(
+                pursuer_band < short_side / 2.0,
+                "placement",
+                "the pursuers' band must be narrower than half the arena's shorter side",
+            )?;
+        }
         if obstacles.len() > MAX_OBSTACLES {
             return Err(ScenarioError {
                 field: "obstacles",

@@ -10,7 +10,9 @@
 use crate::evolve::{self, EvolveConfig};
 use crate::run::{self, Bars, RewardChoice, write_atomic};
 use anyhow::{Context, Result, bail};
+use corral_core::{EvaderKind, Scenario};
 use corral_trainer::eval::{self, EVAL_SEED, EvalResult, Policy};
+use corral_trainer::reference::{Oracle, Planner};
 use corral_trainer::scenario_file::{self, NamedScenario};
 use corral_trainer::train::TrainConfig;
 use serde::{Deserialize, Serialize};
@@ -48,7 +50,7 @@ impl TableId {
                 ("4v2", "nonlinear"),
                 ("4v2", "greedy"),
             ],
-            Self::Table2 => &[("4v2-obstacles", "nonlinear"), ("4v2-obstacles", "greedy")],
+            Self::Table2 => &[("4v2-corridors", "nonlinear"), ("4v2-corridors", "greedy")],
         }
     }
 
@@ -664,9 +666,19 @@ fn run_unit(
     };
     let (eval, used_dir) = match method {
         Method::Greedy => (evaluate(Policy::Greedy)?, false),
-        Method::AapcApf | Method::Reference | Method::ApolloniusQmix => {
-            bail!("{} is not merged yet", method.key())
+        Method::AapcApf => {
+            let pilot = corral_trainer::aapc::Aapc::default();
+            (evaluate(Policy::Pilot(&pilot))?, false)
         }
+        Method::Reference => {
+            let r = if named.scenario.params().evader == EvaderKind::Nonlinear {
+                oracle_eval(&named.scenario, cfg.trials)?
+            } else {
+                evaluate(Policy::Pilot(&Planner::default()))?
+            };
+            (r, false)
+        }
+        Method::ApolloniusQmix => bail!("{} is not merged yet", method.key()),
         Method::ApolloniusMaddpg => {
             let reward = RewardChoice::Program(APOLLONIUS_PATH.into(), APOLLONIUS.into());
             let mut train = cfg.train.clone();
@@ -705,6 +717,19 @@ fn run_unit(
         serde_json::to_string_pretty(&unit)?.as_bytes(),
     )?;
     Ok(unit)
+}
+
+/// The oracle bound on the evaluation's trial seeds, as an evaluation: a
+/// trial "succeeds" when the bound falls within the step limit.
+fn oracle_eval(scenario: &Scenario, trials: usize) -> Result<EvalResult> {
+    let oracle = Oracle::new(scenario)?;
+    let mut steps = Vec::new();
+    for k in 0..trials as u64 {
+        if let Some(s) = oracle.bound(scenario, EVAL_SEED + k)? {
+            steps.push(s as f64);
+        }
+    }
+    Ok(eval::summarise(trials, &steps, EVAL_SEED))
 }
 
 /// The expert reward of the Apollonius baselines, shipped with the knowledge base.

@@ -160,7 +160,7 @@ fn quick_table2_computes_every_cell_and_resumes() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let cells = [("4v2-obstacles", "nonlinear"), ("4v2-obstacles", "greedy")];
+    let cells = [("4v2-corridors", "nonlinear"), ("4v2-corridors", "greedy")];
     let methods = [
         "greedy",
         "full",
@@ -177,9 +177,9 @@ fn quick_table2_computes_every_cell_and_resumes() {
     );
 
     // Resume: one lost unit is recomputed, the rest are read back untouched.
-    let lost = dir.join("units/4v2-obstacles-greedy__aapc-apf__0.json");
+    let lost = dir.join("units/4v2-corridors-greedy__aapc-apf__0.json");
     let before = std::fs::read_to_string(&lost).unwrap();
-    let kept = dir.join("units/4v2-obstacles-greedy__full__0.json");
+    let kept = dir.join("units/4v2-corridors-greedy__full__0.json");
     let kept_time = std::fs::metadata(&kept).unwrap().modified().unwrap();
     std::fs::remove_file(&lost).unwrap();
     std::fs::remove_file(dir.join("table.md")).unwrap();
@@ -190,7 +190,7 @@ fn quick_table2_computes_every_cell_and_resumes() {
         String::from_utf8_lossy(&out.stderr)
     );
     let log = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(log.matches("] 4v2-obstacles").count(), 1, "{log}");
+    assert_eq!(log.matches("] 4v2-corridors").count(), 1, "{log}");
     let again: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&lost).unwrap()).unwrap();
     let first: serde_json::Value = serde_json::from_str(&before).unwrap();

@@ -249,7 +249,9 @@ pub fn evaluate(
     Ok(r)
 }
 
-fn summarise(trials: usize, steps: &[f64], seed: u64) -> EvalResult {
+/// The result of `trials` trials of which those in `steps` (their step
+/// counts) succeeded; contacts and bunching are left at zero.
+pub fn summarise(trials: usize, steps: &[f64], seed: u64) -> EvalResult {
     let z = 1.96;
     let successes = steps.len();
     let n = trials.max(1) as f64;

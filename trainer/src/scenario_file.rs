@@ -3,12 +3,12 @@
 //! value the core rejects, naming the field.
 
 use anyhow::{Context, Result, bail};
-use corral_core::{EvaderKind, Obstacle, Scenario, ScenarioParams, Vec2};
+use corral_core::{EvaderKind, Obstacle, Placement, Scenario, ScenarioParams, Vec2};
 use serde::Deserialize;
 use std::path::Path;
 
 /// The presets shipped with Corral, by name.
-pub const PRESETS: [(&str, &str); 5] = [
+pub const PRESETS: [(&str, &str); 6] = [
     ("3v1-greedy", include_str!("../scenarios/3v1-greedy.toml")),
     (
         "3v1-nonlinear",
@@ -23,6 +23,10 @@ pub const PRESETS: [(&str, &str); 5] = [
         "4v2-obstacles",
         include_str!("../scenarios/4v2-obstacles.toml"),
     ),
+    (
+        "4v2-corridors",
+        include_str!("../scenarios/4v2-corridors.toml"),
+    ),
 ];
 
 #[derive(Debug, Deserialize)]
@@ -30,6 +34,16 @@ pub const PRESETS: [(&str, &str); 5] = [
 enum EvaderField {
     Greedy,
     Nonlinear,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "lowercase")]
+enum PlacementField {
+    Uniform,
+    Ring {
+        evader_half_width: f32,
+        pursuer_band: f32,
+    },
 }
 
 #[derive(Debug, Deserialize)]
@@ -63,6 +77,7 @@ struct ScenarioFile {
     min_separation: Option<f32>,
     min_start_distance: Option<f32>,
     agent_radius: Option<f32>,
+    placement: Option<PlacementField>,
     #[serde(default)]
     obstacles: Vec<ObstacleField>,
 }
@@ -102,6 +117,16 @@ pub fn parse(text: &str, origin: &str) -> Result<NamedScenario> {
         min_start_distance,
         agent_radius
     );
+    p.placement = match file.placement {
+        None | Some(PlacementField::Uniform) => Placement::Uniform,
+        Some(PlacementField::Ring {
+            evader_half_width,
+            pursuer_band,
+        }) => Placement::Ring {
+            evader_half_width,
+            pursuer_band,
+        },
+    };
     let mut obstacles = Vec::with_capacity(file.obstacles.len());
     for (i, o) in file.obstacles.iter().enumerate() {
         let built = match o {
