@@ -1,12 +1,24 @@
 //! Actor inference: an MLP read in place from its file bytes and evaluated
 //! into caller-provided scratch memory.
 //!
-//! Each output sums its inputs in input order with separate multiplies and
-//! adds (Rust never fuses them), so the firmware and the host produce the same
-//! bits; looping over inputs outermost keeps that order while letting the
-//! compiler vectorise across outputs.
+//! f32 layers: each output sums its inputs in input order with separate
+//! multiplies and adds (Rust never fuses them), so the firmware and the host
+//! produce the same bits; looping over inputs outermost keeps that order while
+//! letting the compiler vectorise across outputs.
+//!
+//! int8 layers are integer-only: the observation is quantised once, each layer
+//! accumulates in int32 and requantises to int8, and only the last layer's
+//! two outputs are dequantised (then tanh, if the layer has it) into the f32
+//! command. Dequantising rather than a lookup table keeps the output at full
+//! resolution for two multiplies and two tanh per inference. The int8 path
+//! keeps its inputs as packed pairs of int16 (value minus zero point, the
+//! operand of `SMLAD`) in the same 32-bit scratch cells an f32 actor uses,
+//! stored by bit pattern, so callers size one buffer for either kind.
 
-use crate::actor_format::{self, Activation, ActorError, ActorMeta, LayerView, Parsed};
+use crate::actor_format::{
+    self, Activation, ActorError, ActorMeta, LayerView, Parsed, WeightType, padded,
+};
+use crate::quant::{dot4, multiply_by_quantized_multiplier, pack4, quantize};
 use crate::math::{Vec2, clamp_to_unit_disk};
 use crate::observation::ObservationLayout;
 use crate::scenario::Scenario;
@@ -95,10 +107,20 @@ impl<'a> Actor<'a> {
         self.parsed.meta.layout.len()
     }
 
-    /// Scratch values [`Actor::forward`] needs: two of the widest layer.
+    /// Scratch values [`Actor::forward`] needs: two of the widest layer
+    /// (f32), or one of the widest layer rounded up to whole blocks (int8).
     #[must_use]
     pub fn scratch_len(&self) -> usize {
-        2 * self.parsed.max_width
+        match self.parsed.weight_type {
+            WeightType::F32 => 2 * self.parsed.max_width,
+            WeightType::Int8 => self.parsed.max_width,
+        }
+    }
+
+    /// How the actor's parameters are stored.
+    #[must_use]
+    pub fn weight_type(&self) -> WeightType {
+        self.parsed.weight_type
     }
 
     /// The file's bytes.
@@ -132,13 +154,17 @@ impl<'a> Actor<'a> {
         if let Some(index) = obs.iter().position(|v| !v.is_finite()) {
             return Err(InferenceError::NonFiniteObservation { index });
         }
-        let width = self.parsed.max_width;
-        if scratch.len() < 2 * width {
+        let needed = self.scratch_len();
+        if scratch.len() < needed {
             return Err(InferenceError::ScratchTooSmall {
-                needed: 2 * width,
+                needed,
                 got: scratch.len(),
             });
         }
+        if self.parsed.weight_type == WeightType::Int8 {
+            return Ok(self.forward_int8(obs, &mut scratch[..needed]));
+        }
+        let width = self.parsed.max_width;
         let (mut a, mut b) = scratch[..2 * width].split_at_mut(width);
         for k in 0..self.parsed.layers {
             let layer = actor_format::layer(self.blob, self.parsed.layers, k);
@@ -149,11 +175,90 @@ impl<'a> Actor<'a> {
         Ok([a[0], a[1]])
     }
 
+    /// int8 inference on a checked observation; `scratch` holds
+    /// [`Actor::scratch_len`] cells.
+    fn forward_int8(&self, obs: &[f32], scratch: &mut [f32]) -> [f32; 2] {
+        let (mut a, mut b) = scratch.split_at_mut(scratch.len() / 2);
+        let first = actor_format::layer(self.blob, self.parsed.layers, 0);
+        let q = first.input_quant();
+        // Quantised observation, minus its zero point, in blocks of 4.
+        for (cells, x) in a.chunks_exact_mut(2).zip(obs.chunks(4)) {
+            let mut v = [0i16; 4];
+            for (v, x) in v.iter_mut().zip(x) {
+                *v = i16::from(quantize(*x, q.scale, q.zero_point)) - q.zero_point as i16;
+            }
+            let (xa, xb) = pack4(v);
+            cells[0] = f32::from_bits(xa);
+            cells[1] = f32::from_bits(xb);
+        }
+        let mut last = [0i32; 4];
+        for k in 0..self.parsed.layers {
+            let layer = actor_format::layer(self.blob, self.parsed.layers, k);
+            let groups = padded(layer.inputs) / 4;
+            last = dense_int8(&layer, &a[..2 * groups], b);
+            core::mem::swap(&mut a, &mut b);
+        }
+        let layer = actor_format::layer(self.blob, self.parsed.layers, self.parsed.layers - 1);
+        let out = layer.output_quant();
+        let real = |q: i32| {
+            let y = out.scale * (q - out.zero_point) as f32;
+            match layer.activation {
+                Activation::Tanh => libm::tanhf(y),
+                Activation::Relu => y.max(0.0),
+                Activation::Identity => y,
+            }
+        };
+        [real(last[0]), real(last[1])]
+    }
+
     /// The velocity command for `obs`: the outputs limited to the unit disk.
     pub fn act(&self, obs: &[f32], scratch: &mut [f32]) -> Result<Vec2, InferenceError> {
         let [x, y] = self.forward(obs, scratch)?;
         Ok(clamp_to_unit_disk(Vec2::new(x, y)))
     }
+}
+
+/// One int8 layer: `input` holds the packed inputs minus their zero point
+/// (two cells per block of 4), `out` receives the outputs packed the same way
+/// for the next layer. Returns the int8 outputs of the last block (the
+/// actor's outputs when this is the last layer).
+fn dense_int8(layer: &LayerView<'_>, input: &[f32], out: &mut [f32]) -> [i32; 4] {
+    let zero = layer.output_quant().zero_point;
+    // ReLU fused into the clamp: real zero is the zero point.
+    let low = if layer.activation == Activation::Relu {
+        zero.max(-128)
+    } else {
+        -128
+    };
+    let block_bytes = input.len() * 8;
+    let weights = &layer.params[layer.int8_weights_start()..];
+    let mut q = [0i32; 4];
+    for (b, (w, cells)) in weights
+        .chunks_exact(block_bytes)
+        .zip(out.chunks_exact_mut(2))
+        .enumerate()
+    {
+        let channels: [_; 4] = core::array::from_fn(|j| layer.channel(4 * b + j));
+        let mut acc = channels.map(|c| c.bias);
+        for (w, x) in w.chunks_exact(16).zip(input.chunks_exact(2)) {
+            let (xa, xb) = (x[0].to_bits(), x[1].to_bits());
+            for (j, acc) in acc.iter_mut().enumerate() {
+                let word = u32::from_le_bytes([w[4 * j], w[4 * j + 1], w[4 * j + 2], w[4 * j + 3]]);
+                *acc = dot4(*acc, word, xa, xb);
+            }
+        }
+        let mut v = [0i16; 4];
+        for j in 0..4 {
+            let c = &channels[j];
+            let y = multiply_by_quantized_multiplier(acc[j], c.multiplier, c.shift);
+            q[j] = y.saturating_add(zero).clamp(low, 127);
+            v[j] = (q[j] - zero) as i16;
+        }
+        let (xa, xb) = pack4(v);
+        cells[0] = f32::from_bits(xa);
+        cells[1] = f32::from_bits(xb);
+    }
+    q
 }
 
 /// `out = activation(W^T input + b)` for one f32 layer.

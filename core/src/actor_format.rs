@@ -1,11 +1,13 @@
-//! The actor file format, version 1: a little-endian blob that firmware can
-//! `include_bytes!` and run in place. Parsing never copies and never reads out
-//! of bounds; every malformed blob is an [`ActorError`].
+//! The actor file format: a little-endian blob that firmware can
+//! `include_bytes!` and run in place. Version 1 holds f32 layers, version 2
+//! int8 layers (a quantised actor); the header and layer table are the same.
+//! Parsing never copies and never reads out of bounds; every malformed blob is
+//! an [`ActorError`].
 //!
 //! | offset | bytes | field |
 //! |---|---|---|
 //! | 0 | 4 | magic `CRLA` |
-//! | 4 | 2 | format version (1) |
+//! | 4 | 2 | format version (1: f32, 2: int8) |
 //! | 6 | 2 | layer count `L` (1 to 16) |
 //! | 8 | 1 | observation layout version |
 //! | 9 | 3 | layout: pursuers, evaders, obstacle slots |
@@ -17,20 +19,39 @@
 //! | 48 | 4 | parameter bytes `P` |
 //! | 52 | 4 | reserved, zero |
 //! | 56 | 8 L | per layer: u16 inputs, u16 outputs, u8 activation, u8 weight type, u16 reserved (zero) |
-//! | 56 + 8 L | P | per layer: weights then biases |
+//! | 56 + 8 L | P | per layer: its parameters |
 //! | 60 + 8 L + P - 4 | 4 | CRC-32 of every byte before it |
 //!
-//! Weight type 0 is f32: `inputs x outputs` weights stored input-major (the
-//! weight from input `i` to output `o` at `i * outputs + o`), then `outputs`
-//! biases. Type 1 is reserved for int8 (quantised actors, a later version).
+//! Weight type 0 (f32, version 1): `inputs x outputs` weights stored
+//! input-major (the weight from input `i` to output `o` at `i * outputs + o`),
+//! then `outputs` biases.
+//!
+//! Weight type 1 (int8, version 2), the TFLite Micro scheme (see
+//! [`crate::multiply_by_quantized_multiplier`]). With `I` and `O` the inputs and outputs rounded up to
+//! multiples of 4 (padding is zero):
+//!
+//! | bytes | field |
+//! |---|---|
+//! | 8 | input tensor: f32 scale, i32 zero point |
+//! | 8 | output tensor: f32 scale, i32 zero point |
+//! | 16 O | per output channel: i32 bias (at scale `s_in * s_w`), i32 multiplier, i32 shift, f32 weight scale `s_w` |
+//! | O I | int8 weights in blocks of 4 outputs: block `b`, then input group `g` of 4, then output `j` of the block, then the group's 4 inputs |
+//!
+//! The blocked order lets one 32-bit load feed `SXTB16`/`SMLAD` with four
+//! weights of one output while the four outputs of a block share each loaded
+//! pair of inputs. A layer's input tensor is the previous layer's output
+//! tensor; hidden int8 layers are ReLU or identity (tanh only on the last,
+//! applied to its dequantised output).
 
 use crate::crc32::crc32;
 use crate::observation::ObservationLayout;
-use crate::scenario::{EvaderKind, Scenario};
+use crate::scenario::{EvaderKind, Scenario, ScenarioParams};
 use core::fmt;
 
-/// The format version this core reads and writes.
+/// The format version of float actors.
 pub const ACTOR_FORMAT_VERSION: u16 = 1;
+/// The format version of int8 (quantised) actors.
+pub const INT8_ACTOR_FORMAT_VERSION: u16 = 2;
 const MAGIC: [u8; 4] = *b"CRLA";
 const HEADER: usize = 56;
 const LAYER_ENTRY: usize = 8;
@@ -68,6 +89,8 @@ impl Activation {
 pub enum WeightType {
     /// 32-bit floats.
     F32 = 0,
+    /// int8 weights with int32 biases and requantisation parameters.
+    Int8 = 1,
 }
 
 /// The scenario an actor was trained in, as recorded in its file.
@@ -132,6 +155,82 @@ pub struct ActorMeta {
     pub scenario: ScenarioSummary,
     /// Identifier of the training run that made it.
     pub run_id: u64,
+}
+
+impl ActorMeta {
+    /// The parameters of the obstacle-free scenario this file records: team
+    /// sizes from the layout, the rest from the summary, other values at
+    /// their defaults. Obstacles are not recorded, so an actor with obstacle
+    /// slots needs its scenario from elsewhere.
+    #[must_use]
+    pub fn scenario_params(&self) -> ScenarioParams {
+        let s = &self.scenario;
+        let mut p = ScenarioParams::new(
+            usize::from(self.layout.pursuers),
+            usize::from(self.layout.evaders),
+            s.evader,
+        );
+        p.step_limit = usize::from(s.step_limit);
+        p.arena_width = s.arena_width;
+        p.arena_height = s.arena_height;
+        p.pursuer_speed = s.pursuer_speed;
+        p.evader_speed = s.evader_speed;
+        p.dt = s.dt;
+        p.capture_radius = s.capture_radius;
+        p
+    }
+}
+
+/// How real values map to the int8 values of one tensor:
+/// `real = scale * (q - zero_point)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TensorQuant {
+    /// Step between neighbouring int8 values; finite and positive.
+    pub scale: f32,
+    /// The int8 value of real zero, in `-128..=127`.
+    pub zero_point: i32,
+}
+
+/// One output channel of an int8 layer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Channel {
+    /// Bias at scale `s_in * weight_scale` (zero point 0).
+    pub bias: i32,
+    /// Q31 multiplier of `s_in * weight_scale / s_out` (see
+    /// [`crate::quantize_multiplier`]).
+    pub multiplier: i32,
+    /// Its power-of-two exponent, `-31..=30` (positive shifts left).
+    pub shift: i32,
+    /// Bits of the f32 weight scale `s_w`, finite and positive.
+    pub weight_scale_bits: u32,
+}
+
+impl Channel {
+    /// The weight scale `s_w`.
+    #[must_use]
+    pub fn weight_scale(&self) -> f32 {
+        f32::from_bits(self.weight_scale_bits)
+    }
+}
+
+/// One int8 layer to write: `weights[i * outputs + o]` connects input `i` to
+/// output `o` (input-major, as in [`LayerSpec`]); the writer blocks them.
+#[derive(Clone, Copy, Debug)]
+pub struct Int8LayerSpec<'a> {
+    /// Inputs.
+    pub inputs: usize,
+    /// Outputs.
+    pub outputs: usize,
+    /// Nonlinearity after the layer: ReLU or identity, tanh on the last only.
+    pub activation: Activation,
+    /// The input tensor's quantisation (the previous layer's output's).
+    pub input: TensorQuant,
+    /// The output tensor's quantisation.
+    pub output: TensorQuant,
+    /// `outputs` channels.
+    pub channels: &'a [Channel],
+    /// `inputs * outputs` weights, input-major, in `-127..=127`.
+    pub weights: &'a [i8],
 }
 
 /// One layer to write: `weights[i * outputs + o]` connects input `i` to output `o`.
@@ -260,6 +359,13 @@ pub enum ActorError {
         /// Bytes available.
         got: usize,
     },
+    /// An int8 layer's quantisation parameters cannot be right.
+    BadQuantisation {
+        /// The layer.
+        layer: usize,
+        /// What is wrong.
+        reason: &'static str,
+    },
 }
 
 impl fmt::Display for ActorError {
@@ -274,7 +380,7 @@ impl fmt::Display for ActorError {
             Self::BadMagic => f.write_str("not a Corral actor file (bad magic)"),
             Self::UnsupportedVersion { found } => write!(
                 f,
-                "actor format version {found} is not supported (this core reads {ACTOR_FORMAT_VERSION})"
+                "actor format version {found} is not supported (this core reads {ACTOR_FORMAT_VERSION} and {INT8_ACTOR_FORMAT_VERSION})"
             ),
             Self::TrailingBytes { expected, got } => {
                 write!(
@@ -356,6 +462,9 @@ impl fmt::Display for ActorError {
             Self::BufferTooSmall { needed, got } => {
                 write!(f, "actor needs {needed} bytes, the buffer holds {got}")
             }
+            Self::BadQuantisation { layer, reason } => {
+                write!(f, "actor file: int8 layer {layer} {reason}")
+            }
         }
     }
 }
@@ -373,26 +482,46 @@ pub struct LayerView<'a> {
     pub activation: Activation,
     /// Storage of the parameters.
     pub weight_type: WeightType,
-    /// The raw parameter bytes: weights then biases.
+    /// The raw parameter bytes (see the module table).
     pub params: &'a [u8],
 }
 
 fn read_f32(bytes: &[u8], index: usize) -> f32 {
-    let at = index * 4;
-    f32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]])
+    f32::from_bits(u32_at(bytes, index * 4))
 }
 
-impl LayerView<'_> {
-    /// Weight from input `i` to output `o`.
+/// Rounds a layer width up to whole blocks of 4.
+pub(crate) const fn padded(n: usize) -> usize {
+    n.div_ceil(4) * 4
+}
+
+/// Bytes before an int8 layer's channel table: the two tensors.
+const TENSORS: usize = 16;
+/// Bytes of one int8 channel record.
+const CHANNEL: usize = 16;
+
+impl<'a> LayerView<'a> {
+    /// Weight from input `i` to output `o` (dequantised for int8 layers).
     #[must_use]
     pub fn weight(&self, i: usize, o: usize) -> f32 {
-        read_f32(self.params, i * self.outputs + o)
+        match self.weight_type {
+            WeightType::F32 => read_f32(self.params, i * self.outputs + o),
+            WeightType::Int8 => {
+                f32::from(self.weight_q(i, o)) * self.channel(o).weight_scale()
+            }
+        }
     }
 
-    /// Bias of output `o`.
+    /// Bias of output `o` (dequantised for int8 layers).
     #[must_use]
     pub fn bias(&self, o: usize) -> f32 {
-        read_f32(self.params, self.inputs * self.outputs + o)
+        match self.weight_type {
+            WeightType::F32 => read_f32(self.params, self.inputs * self.outputs + o),
+            WeightType::Int8 => {
+                let c = self.channel(o);
+                c.bias as f32 * (self.input_quant().scale * c.weight_scale())
+            }
+        }
     }
 
     /// The weight bytes of input `i`: `outputs` little-endian f32 values.
@@ -404,10 +533,65 @@ impl LayerView<'_> {
     pub(crate) fn bias_bytes(&self) -> &[u8] {
         &self.params[self.inputs * self.outputs * 4..]
     }
+
+    fn tensor(&self, at: usize) -> TensorQuant {
+        TensorQuant {
+            scale: read_f32(self.params, at / 4),
+            zero_point: u32_at(self.params, at + 4) as i32,
+        }
+    }
+
+    /// Quantisation of an int8 layer's input (meaningless for f32 layers).
+    #[must_use]
+    pub fn input_quant(&self) -> TensorQuant {
+        self.tensor(0)
+    }
+
+    /// Quantisation of an int8 layer's output (meaningless for f32 layers).
+    #[must_use]
+    pub fn output_quant(&self) -> TensorQuant {
+        self.tensor(8)
+    }
+
+    /// Channel `o` of an int8 layer, `o` below the padded output count.
+    #[must_use]
+    pub fn channel(&self, o: usize) -> Channel {
+        let at = TENSORS + CHANNEL * o;
+        Channel {
+            bias: u32_at(self.params, at) as i32,
+            multiplier: u32_at(self.params, at + 4) as i32,
+            shift: u32_at(self.params, at + 8) as i32,
+            weight_scale_bits: u32_at(self.params, at + 12),
+        }
+    }
+
+    /// The int8 weight from input `i` to output `o` of an int8 layer.
+    #[must_use]
+    pub fn weight_q(&self, i: usize, o: usize) -> i8 {
+        self.params[self.int8_weights_start() + blocked_index(padded(self.inputs), i, o)] as i8
+    }
+
+    pub(crate) fn int8_weights_start(&self) -> usize {
+        TENSORS + CHANNEL * padded(self.outputs)
+    }
 }
 
-fn param_bytes(inputs: usize, outputs: usize) -> usize {
-    4 * (inputs * outputs + outputs)
+/// Where the weight from input `i` to output `o` sits in an int8 layer's
+/// blocked weights with `inputs_padded` (padded) inputs.
+fn blocked_index(inputs_padded: usize, i: usize, o: usize) -> usize {
+    let (block, j) = (o / 4, o % 4);
+    let (group, t) = (i / 4, i % 4);
+    ((block * (inputs_padded / 4) + group) * 4 + j) * 4 + t
+}
+
+fn param_bytes(inputs: usize, outputs: usize, weight_type: WeightType) -> usize {
+    match weight_type {
+        WeightType::F32 => 4 * (inputs * outputs + outputs),
+        WeightType::Int8 => {
+            let (i, o) = (padded(inputs), padded(outputs));
+            TENSORS + CHANNEL * o + i * o
+        }
+    }
 }
 
 fn u16_at(b: &[u8], at: usize) -> u16 {
@@ -424,16 +608,19 @@ pub(crate) struct Parsed {
     pub(crate) meta: ActorMeta,
     pub(crate) layers: usize,
     pub(crate) max_width: usize,
+    pub(crate) weight_type: WeightType,
 }
 
 /// Layer `k` of a blob that [`parse`] accepted.
 pub(crate) fn layer(blob: &[u8], layers: usize, k: usize) -> LayerView<'_> {
+    let weight_type = version_weight_type(u16_at(blob, 4)).unwrap_or(WeightType::F32);
     let mut offset = HEADER + LAYER_ENTRY * layers;
     for j in 0..k {
         let e = HEADER + LAYER_ENTRY * j;
         offset += param_bytes(
             usize::from(u16_at(blob, e)),
             usize::from(u16_at(blob, e + 2)),
+            weight_type,
         );
     }
     let e = HEADER + LAYER_ENTRY * k;
@@ -445,8 +632,17 @@ pub(crate) fn layer(blob: &[u8], layers: usize, k: usize) -> LayerView<'_> {
         inputs,
         outputs,
         activation: Activation::from_code(blob[e + 4]).unwrap_or(Activation::Identity),
-        weight_type: WeightType::F32,
-        params: &blob[offset..offset + param_bytes(inputs, outputs)],
+        weight_type,
+        params: &blob[offset..offset + param_bytes(inputs, outputs, weight_type)],
+    }
+}
+
+/// The weight type every layer of a file of this version has.
+fn version_weight_type(version: u16) -> Option<WeightType> {
+    match version {
+        ACTOR_FORMAT_VERSION => Some(WeightType::F32),
+        INT8_ACTOR_FORMAT_VERSION => Some(WeightType::Int8),
+        _ => None,
     }
 }
 
@@ -462,9 +658,9 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
         return Err(ActorError::BadMagic);
     }
     let version = u16_at(blob, 4);
-    if version != ACTOR_FORMAT_VERSION {
+    let Some(weight_type) = version_weight_type(version) else {
         return Err(ActorError::UnsupportedVersion { found: version });
-    }
+    };
     let layers = usize::from(u16_at(blob, 6));
     if !(1..=MAX_LAYERS).contains(&layers) {
         return Err(ActorError::LayerCount { count: layers });
@@ -546,7 +742,7 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
                 code: blob[e + 4],
             });
         }
-        if blob[e + 5] != WeightType::F32 as u8 {
+        if blob[e + 5] != weight_type as u8 {
             return Err(ActorError::UnsupportedWeightType {
                 layer: k,
                 code: blob[e + 5],
@@ -579,9 +775,22 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
                 reason: "has a different number of inputs than the previous layer's outputs",
             });
         }
+        if weight_type == WeightType::Int8
+            && blob[e + 4] == Activation::Tanh as u8
+            && k + 1 < layers
+        {
+            return Err(ActorError::BadQuantisation {
+                layer: k,
+                reason: "uses tanh, which int8 layers only support as the last layer",
+            });
+        }
         prev_outputs = outputs;
-        max_width = max_width.max(outputs);
-        implied += param_bytes(inputs, outputs);
+        max_width = match weight_type {
+            WeightType::F32 => max_width.max(outputs),
+            // int8 inference packs inputs and outputs in whole blocks.
+            WeightType::Int8 => max_width.max(padded(outputs)).max(padded(inputs)),
+        };
+        implied = implied.saturating_add(param_bytes(inputs, outputs, weight_type));
     }
     if implied != declared {
         return Err(ActorError::ParameterBytes { declared, implied });
@@ -593,12 +802,21 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
     }
     for k in 0..layers {
         let view = layer(blob, layers, k);
-        if view
-            .params
-            .chunks_exact(4)
-            .any(|c| !f32::from_le_bytes([c[0], c[1], c[2], c[3]]).is_finite())
-        {
-            return Err(ActorError::NonFiniteParameter { layer: k });
+        match weight_type {
+            WeightType::F32 => {
+                if view
+                    .params
+                    .chunks_exact(4)
+                    .any(|c| !f32::from_le_bytes([c[0], c[1], c[2], c[3]]).is_finite())
+                {
+                    return Err(ActorError::NonFiniteParameter { layer: k });
+                }
+            }
+            WeightType::Int8 => {
+                let previous = (k > 0).then(|| layer(blob, layers, k - 1).output_quant());
+                check_int8(&view, previous)
+                    .map_err(|reason| ActorError::BadQuantisation { layer: k, reason })?;
+            }
         }
     }
     let agent = (blob[12] != ANY_AGENT).then_some(blob[12]);
@@ -614,7 +832,55 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
         },
         layers,
         max_width,
+        weight_type,
     })
+}
+
+/// What is wrong with an int8 layer's parameters, if anything; `previous`
+/// is the previous layer's output tensor.
+fn check_int8(view: &LayerView<'_>, previous: Option<TensorQuant>) -> Result<(), &'static str> {
+    let (input, output) = (view.input_quant(), view.output_quant());
+    for t in [input, output] {
+        if !(t.scale.is_finite() && t.scale > 0.0) {
+            return Err("has a tensor scale that is not a positive finite number");
+        }
+        if !(-128..=127).contains(&t.zero_point) {
+            return Err("has a tensor zero point outside -128..=127");
+        }
+    }
+    if previous.is_some_and(|p| p.scale.to_bits() != input.scale.to_bits() || p.zero_point != input.zero_point) {
+        return Err("reads its input with other quantisation than the previous layer wrote it");
+    }
+    for o in 0..padded(view.outputs) {
+        let c = view.channel(o);
+        if o >= view.outputs {
+            if c != (Channel { bias: 0, multiplier: 0, shift: 0, weight_scale_bits: 0 }) {
+                return Err("has a padding channel that is not zero");
+            }
+            continue;
+        }
+        if !(c.weight_scale().is_finite() && c.weight_scale() > 0.0) {
+            return Err("has a weight scale that is not a positive finite number");
+        }
+        if c.multiplier < 0 || !(-31..=30).contains(&c.shift) {
+            return Err("has a negative multiplier or a shift outside -31..=30");
+        }
+    }
+    let (ip, op) = (padded(view.inputs), padded(view.outputs));
+    let weights = &view.params[view.int8_weights_start()..];
+    for o in 0..op {
+        for i in 0..ip {
+            let w = weights[blocked_index(ip, i, o)] as i8;
+            let pad = o >= view.outputs || i >= view.inputs;
+            if pad && w != 0 {
+                return Err("has a padding weight that is not zero");
+            }
+            if w == i8::MIN {
+                return Err("has a weight of -128 (symmetric weights lie in -127..=127)");
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Bytes an actor with these layers takes.
@@ -623,6 +889,16 @@ pub fn encoded_len(layers: &[LayerSpec<'_>]) -> usize {
     let params = layers.iter().fold(0usize, |sum, l| {
         let weights = l.inputs.saturating_mul(l.outputs).saturating_add(l.outputs);
         sum.saturating_add(weights.saturating_mul(4))
+    });
+    (HEADER + LAYER_ENTRY * layers.len() + CRC).saturating_add(params)
+}
+
+/// Bytes an int8 actor with these layers takes.
+#[must_use]
+pub fn encoded_len_int8(layers: &[Int8LayerSpec<'_>]) -> usize {
+    let params = layers.iter().fold(0usize, |sum, l| {
+        let (i, o) = (padded(l.inputs.min(MAX_WIDTH)), padded(l.outputs.min(MAX_WIDTH)));
+        sum.saturating_add(TENSORS + CHANNEL * o + i * o)
     });
     (HEADER + LAYER_ENTRY * layers.len() + CRC).saturating_add(params)
 }
@@ -654,6 +930,81 @@ pub fn write_actor(
         }
     }
     let total = encoded_len(layers);
+    let out = start_blob(meta, ACTOR_FORMAT_VERSION, layers.len(), total, out)?;
+    let mut at = HEADER + LAYER_ENTRY * layers.len();
+    for (k, l) in layers.iter().enumerate() {
+        write_layer_entry(out, k, l.inputs, l.outputs, l.activation, WeightType::F32);
+        for v in l.weights.iter().chain(l.biases) {
+            out[at..at + 4].copy_from_slice(&v.to_le_bytes());
+            at += 4;
+        }
+    }
+    seal(out)
+}
+
+/// Encodes an int8 actor (format version 2) into the start of `out` and
+/// returns its length; parsed back before returning, like [`write_actor`].
+pub fn write_int8_actor(
+    meta: &ActorMeta,
+    layers: &[Int8LayerSpec<'_>],
+    out: &mut [u8],
+) -> Result<usize, ActorError> {
+    if !(1..=MAX_LAYERS).contains(&layers.len()) {
+        return Err(ActorError::LayerCount {
+            count: layers.len(),
+        });
+    }
+    for (k, l) in layers.iter().enumerate() {
+        if l.inputs > MAX_WIDTH || l.outputs > MAX_WIDTH {
+            return Err(ActorError::LayerShape {
+                layer: k,
+                reason: "is wider than 1024",
+            });
+        }
+        if l.weights.len() != l.inputs * l.outputs || l.channels.len() != l.outputs {
+            return Err(ActorError::LayerShape {
+                layer: k,
+                reason: "has a weight or channel count that does not match its sizes",
+            });
+        }
+    }
+    let total = encoded_len_int8(layers);
+    let out = start_blob(meta, INT8_ACTOR_FORMAT_VERSION, layers.len(), total, out)?;
+    let mut at = HEADER + LAYER_ENTRY * layers.len();
+    for (k, l) in layers.iter().enumerate() {
+        write_layer_entry(out, k, l.inputs, l.outputs, l.activation, WeightType::Int8);
+        for t in [l.input, l.output] {
+            out[at..at + 4].copy_from_slice(&t.scale.to_le_bytes());
+            out[at + 4..at + 8].copy_from_slice(&t.zero_point.to_le_bytes());
+            at += 8;
+        }
+        for c in l.channels {
+            for v in [c.bias as u32, c.multiplier as u32, c.shift as u32, c.weight_scale_bits] {
+                out[at..at + 4].copy_from_slice(&v.to_le_bytes());
+                at += 4;
+            }
+        }
+        // Padding channels stay zero.
+        at += CHANNEL * (padded(l.outputs) - l.outputs);
+        let ip = padded(l.inputs);
+        for i in 0..l.inputs {
+            for o in 0..l.outputs {
+                out[at + blocked_index(ip, i, o)] = l.weights[i * l.outputs + o] as u8;
+            }
+        }
+        at += ip * padded(l.outputs);
+    }
+    seal(out)
+}
+
+/// Checks the buffer, zeroes it and writes the header of an actor blob.
+fn start_blob<'o>(
+    meta: &ActorMeta,
+    version: u16,
+    layers: usize,
+    total: usize,
+    out: &'o mut [u8],
+) -> Result<&'o mut [u8], ActorError> {
     if out.len() < total {
         return Err(ActorError::BufferTooSmall {
             needed: total,
@@ -663,8 +1014,8 @@ pub fn write_actor(
     let out = &mut out[..total];
     out.fill(0);
     out[..4].copy_from_slice(&MAGIC);
-    out[4..6].copy_from_slice(&ACTOR_FORMAT_VERSION.to_le_bytes());
-    out[6..8].copy_from_slice(&(layers.len() as u16).to_le_bytes());
+    out[4..6].copy_from_slice(&version.to_le_bytes());
+    out[6..8].copy_from_slice(&(layers as u16).to_le_bytes());
     out[8] = ObservationLayout::VERSION;
     out[9] = meta.layout.pursuers;
     out[10] = meta.layout.evaders;
@@ -679,20 +1030,29 @@ pub fn write_actor(
         out[16 + 4 * k..20 + 4 * k].copy_from_slice(&v.to_le_bytes());
     }
     out[40..48].copy_from_slice(&meta.run_id.to_le_bytes());
-    let params = total - HEADER - LAYER_ENTRY * layers.len() - CRC;
+    let params = total - HEADER - LAYER_ENTRY * layers - CRC;
     out[48..52].copy_from_slice(&(params as u32).to_le_bytes());
-    let mut at = HEADER + LAYER_ENTRY * layers.len();
-    for (k, l) in layers.iter().enumerate() {
-        let e = HEADER + LAYER_ENTRY * k;
-        out[e..e + 2].copy_from_slice(&(l.inputs as u16).to_le_bytes());
-        out[e + 2..e + 4].copy_from_slice(&(l.outputs as u16).to_le_bytes());
-        out[e + 4] = l.activation as u8;
-        out[e + 5] = WeightType::F32 as u8;
-        for v in l.weights.iter().chain(l.biases) {
-            out[at..at + 4].copy_from_slice(&v.to_le_bytes());
-            at += 4;
-        }
-    }
+    Ok(out)
+}
+
+fn write_layer_entry(
+    out: &mut [u8],
+    k: usize,
+    inputs: usize,
+    outputs: usize,
+    activation: Activation,
+    weight_type: WeightType,
+) {
+    let e = HEADER + LAYER_ENTRY * k;
+    out[e..e + 2].copy_from_slice(&(inputs as u16).to_le_bytes());
+    out[e + 2..e + 4].copy_from_slice(&(outputs as u16).to_le_bytes());
+    out[e + 4] = activation as u8;
+    out[e + 5] = weight_type as u8;
+}
+
+/// Writes the checksum of a filled blob and parses it back.
+fn seal(out: &mut [u8]) -> Result<usize, ActorError> {
+    let total = out.len();
     let crc = crc32(&out[..total - CRC]);
     out[total - CRC..].copy_from_slice(&crc.to_le_bytes());
     parse(out)?;

@@ -3,8 +3,8 @@
 //! Everything here is `no_std` and allocation-free: the pursuit-evasion game
 //! (scenario, dynamics, evader strategies), the observation builder shared by
 //! training and firmware, the greedy pursuit policy, and compact actor inference
-//! over the versioned actor file format. Callers pass every buffer; running out of
-//! room is an error value, never a panic.
+//! (f32, or integer-only int8) over the versioned actor file format. Callers
+//! pass every buffer; running out of room is an error value, never a panic.
 //!
 //! A game in brief:
 //!
@@ -32,13 +32,15 @@ mod geometry;
 mod math;
 mod observation;
 mod pursuit;
+mod quant;
 mod rng;
 mod scenario;
 
 pub use actor::{Actor, InferenceError};
 pub use actor_format::{
-    ACTOR_FORMAT_VERSION, Activation, ActorError, ActorMeta, LayerSpec, LayerView, ScenarioSummary,
-    WeightType, encoded_len, write_actor,
+    ACTOR_FORMAT_VERSION, Activation, ActorError, ActorMeta, Channel, INT8_ACTOR_FORMAT_VERSION,
+    Int8LayerSpec, LayerSpec, LayerView, ScenarioSummary, TensorQuant, WeightType, encoded_len,
+    encoded_len_int8, write_actor, write_int8_actor,
 };
 pub use dynamics::{StepError, StepInfo, step};
 pub use evader::{EvaderStrategy, Evaders, GreedyEscape, NonlinearPath};
@@ -47,6 +49,10 @@ pub use geometry::{Circle, ConvexPolygon, GeometryError, MAX_POLYGON_VERTICES, O
 pub use math::Vec2;
 pub use observation::{ObservationError, ObservationLayout, observe};
 pub use pursuit::{Assignment, GreedyPursuit, PursuitError};
+pub use quant::{
+    multiply_by_quantized_multiplier, quantize, quantize_multiplier, rounding_divide_by_pot,
+    saturating_rounding_doubling_high_mul,
+};
 pub use rng::Rng;
 pub use scenario::{
     EvaderKind, MAX_EVADERS, MAX_OBSTACLE_SLOTS, MAX_OBSTACLES, MAX_PURSUERS, MAX_STEPS, Scenario,

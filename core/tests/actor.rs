@@ -2,7 +2,7 @@
 //! reference MLP, and a typed error for every malformed blob.
 
 use corral_core::{
-    ACTOR_FORMAT_VERSION, Activation, Actor, ActorError, ActorMeta, EvaderKind, InferenceError,
+    INT8_ACTOR_FORMAT_VERSION, Activation, Actor, ActorError, ActorMeta, EvaderKind, InferenceError,
     LayerSpec, ObservationLayout, Rng, Scenario, ScenarioParams, ScenarioSummary, encoded_len,
     write_actor,
 };
@@ -251,9 +251,9 @@ fn resealed_but_inconsistent_blobs_get_the_right_error() {
     magic[0] = b'X';
     assert_eq!(Actor::parse(&magic).unwrap_err(), ActorError::BadMagic);
     assert_eq!(
-        edit(4, &(ACTOR_FORMAT_VERSION + 1).to_le_bytes()).unwrap_err(),
+        edit(4, &(INT8_ACTOR_FORMAT_VERSION + 1).to_le_bytes()).unwrap_err(),
         ActorError::UnsupportedVersion {
-            found: ACTOR_FORMAT_VERSION + 1
+            found: INT8_ACTOR_FORMAT_VERSION + 1
         }
     );
     assert_eq!(

@@ -1,0 +1,329 @@
+//! Integer arithmetic of int8 actors, the TensorFlow Lite Micro scheme:
+//! `real = scale * (q - zero_point)`, weights symmetric per output channel,
+//! activations asymmetric per tensor, int32 biases at `s_in * s_w`, and
+//! requantisation by a Q31 multiplier and a power-of-two shift.
+//!
+//! The rounding is the reference kernels' (gemmlowp's), so an actor gives the
+//! same int8 activations here as in TFLite Micro or CMSIS-NN.
+//!
+//! The dot products use Cortex-M4 DSP instructions (`SXTB16`, `SMLAD`) when
+//! built for a DSP-capable Arm core and the same integer arithmetic in plain
+//! Rust elsewhere; both give the same bits.
+
+/// `(m, shift)` with `real ≈ m * 2^(shift - 31)`, `m` in `[2^30, 2^31)`:
+/// TFLite's `QuantizeMultiplier`. Zero, negative, non-finite and too small
+/// values give `(0, 0)` (the output is then the zero point); values of
+/// `2^31` or more are capped at the largest representable multiplier.
+#[must_use]
+pub fn quantize_multiplier(real: f64) -> (i32, i32) {
+    if !(real.is_finite() && real > 0.0) {
+        return (0, 0);
+    }
+    let (fraction, mut shift) = libm::frexp(real);
+    // fraction in [0.5, 1): Q31 with rounding may reach 2^31 exactly.
+    let mut q = libm::round(fraction * (1u64 << 31) as f64) as i64;
+    if q == 1 << 31 {
+        q /= 2;
+        shift += 1;
+    }
+    if shift < -31 {
+        return (0, 0);
+    }
+    if shift > 30 {
+        return (i32::MAX, 30);
+    }
+    (q as i32, shift)
+}
+
+/// `round(a * b / 2^31)`, halves rounded up, saturating the one overflow
+/// (`i32::MIN * i32::MIN`): gemmlowp's `SaturatingRoundingDoublingHighMul`.
+///
+/// The reference adds a sign-dependent nudge and truncates towards zero;
+/// for a negative product that truncation is the floor of the product plus
+/// `2^30`, the same as for a positive one, so one arithmetic shift does both.
+#[must_use]
+#[inline]
+pub fn saturating_rounding_doubling_high_mul(a: i32, b: i32) -> i32 {
+    if a == i32::MIN && b == i32::MIN {
+        return i32::MAX;
+    }
+    ((i64::from(a) * i64::from(b) + (1 << 30)) >> 31) as i32
+}
+
+/// `x / 2^exponent` rounded to nearest, halves away from zero, for
+/// `exponent` in `0..=31`: gemmlowp's `RoundingDivideByPOT`.
+#[must_use]
+#[inline]
+pub fn rounding_divide_by_pot(x: i32, exponent: u32) -> i32 {
+    let exponent = exponent.min(31);
+    let mask = ((1i64 << exponent) - 1) as i32;
+    let remainder = x & mask;
+    let threshold = (mask >> 1) + i32::from(x < 0);
+    (x >> exponent) + i32::from(remainder > threshold)
+}
+
+/// `x * m * 2^(shift - 31)` with the reference rounding:
+/// TFLite's `MultiplyByQuantizedMultiplier`. A positive `shift` multiplies
+/// first (wrapping, as the reference's int32 product does in practice);
+/// `shift` is limited to `-31..=30`.
+#[must_use]
+#[inline]
+pub fn multiply_by_quantized_multiplier(x: i32, m: i32, shift: i32) -> i32 {
+    let shift = shift.clamp(-31, 30);
+    let left = shift.max(0) as u32;
+    let right = (-shift).max(0) as u32;
+    rounding_divide_by_pot(
+        saturating_rounding_doubling_high_mul(x.wrapping_shl(left), m),
+        right,
+    )
+}
+
+/// The int8 value nearest `x / scale + zero_point`, halves away from zero
+/// (TFLite's `Quantize`); NaN gives the zero point.
+#[must_use]
+pub fn quantize(x: f32, scale: f32, zero_point: i32) -> i8 {
+    let q = libm::roundf(x / scale);
+    // `as` saturates (and maps NaN to 0), so huge values cannot wrap round.
+    (q as i32).saturating_add(zero_point).clamp(-128, 127) as i8
+}
+
+/// Eight bytes of int8 weights `w` against four pre-expanded inputs packed as
+/// `xa = (x0, x2)` and `xb = (x1, x3)` (low half first): adds
+/// `w0 x0 + w1 x1 + w2 x2 + w3 x3` to `acc` for one word of weights.
+#[inline(always)]
+pub(crate) fn dot4(acc: i32, w: u32, xa: u32, xb: u32) -> i32 {
+    smlad(sxtb16_ror8(w), xb, smlad(sxtb16(w), xa, acc))
+}
+
+/// Packs four int16 values as the two words [`dot4`] reads.
+#[must_use]
+#[inline]
+pub(crate) fn pack4(x: [i16; 4]) -> (u32, u32) {
+    let half = |v: i16| u32::from(v as u16);
+    (
+        half(x[0]) | (half(x[2]) << 16),
+        half(x[1]) | (half(x[3]) << 16),
+    )
+}
+
+#[cfg(all(target_arch = "arm", target_feature = "dsp"))]
+mod dsp {
+    use core::arch::asm;
+
+    /// Bytes 0 and 2 of `w`, sign-extended into the two halfwords.
+    #[inline(always)]
+    pub(crate) fn sxtb16(w: u32) -> u32 {
+        let r;
+        // SAFETY: a register-only instruction of every DSP-capable core.
+        unsafe { asm!("sxtb16 {r}, {w}", r = lateout(reg) r, w = in(reg) w, options(pure, nomem, nostack, preserves_flags)) };
+        r
+    }
+
+    /// Bytes 1 and 3 of `w`, sign-extended into the two halfwords.
+    #[inline(always)]
+    pub(crate) fn sxtb16_ror8(w: u32) -> u32 {
+        let r;
+        // SAFETY: as above.
+        unsafe { asm!("sxtb16 {r}, {w}, ror #8", r = lateout(reg) r, w = in(reg) w, options(pure, nomem, nostack, preserves_flags)) };
+        r
+    }
+
+    /// `acc + a.lo * b.lo + a.hi * b.hi` over signed halfwords, wrapping.
+    #[inline(always)]
+    pub(crate) fn smlad(a: u32, b: u32, acc: i32) -> i32 {
+        let r;
+        // SAFETY: as above; SMLAD sets only the sticky Q flag.
+        unsafe { asm!("smlad {r}, {a}, {b}, {acc}", r = lateout(reg) r, a = in(reg) a, b = in(reg) b, acc = in(reg) acc, options(pure, nomem, nostack)) };
+        r
+    }
+}
+
+#[cfg(not(all(target_arch = "arm", target_feature = "dsp")))]
+mod dsp {
+    fn halves(v: u32) -> (i32, i32) {
+        (i32::from(v as u16 as i16), i32::from((v >> 16) as u16 as i16))
+    }
+
+    fn join(lo: i32, hi: i32) -> u32 {
+        (lo as u16 as u32) | ((hi as u16 as u32) << 16)
+    }
+
+    /// Bytes 0 and 2 of `w`, sign-extended into the two halfwords.
+    #[inline(always)]
+    pub(crate) fn sxtb16(w: u32) -> u32 {
+        join(i32::from(w as u8 as i8), i32::from((w >> 16) as u8 as i8))
+    }
+
+    /// Bytes 1 and 3 of `w`, sign-extended into the two halfwords.
+    #[inline(always)]
+    pub(crate) fn sxtb16_ror8(w: u32) -> u32 {
+        sxtb16(w.rotate_right(8))
+    }
+
+    /// `acc + a.lo * b.lo + a.hi * b.hi` over signed halfwords, wrapping.
+    #[inline(always)]
+    pub(crate) fn smlad(a: u32, b: u32, acc: i32) -> i32 {
+        let ((a0, a1), (b0, b1)) = (halves(a), halves(b));
+        acc.wrapping_add(a0 * b0).wrapping_add(a1 * b1)
+    }
+}
+
+use dsp::{smlad, sxtb16, sxtb16_ror8};
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// gemmlowp's definition, written out step by step as the oracle.
+    fn reference_srdhm(a: i32, b: i32) -> i32 {
+        let overflow = a == b && a == i32::MIN;
+        let ab = i64::from(a) * i64::from(b);
+        let nudge: i64 = if ab >= 0 { 1 << 30 } else { 1 - (1 << 30) };
+        // Rust's `/` truncates towards zero, as C++'s does.
+        let high = ((ab + nudge) / (1i64 << 31)) as i32;
+        if overflow { i32::MAX } else { high }
+    }
+
+    fn reference_rdbpot(x: i32, exponent: u32) -> i32 {
+        let mask = ((1i64 << exponent) - 1) as i32;
+        let remainder = x & mask;
+        let threshold = (mask >> 1) + if x < 0 { 1 } else { 0 };
+        (x >> exponent) + if remainder > threshold { 1 } else { 0 }
+    }
+
+    fn reference_mbqm(x: i32, m: i32, shift: i32) -> i32 {
+        let left = if shift > 0 { shift } else { 0 };
+        let right = if shift > 0 { 0 } else { -shift };
+        reference_rdbpot(
+            reference_srdhm(x.wrapping_mul(1 << left), m),
+            right as u32,
+        )
+    }
+
+    const EDGES: [i32; 15] = [
+        i32::MIN,
+        i32::MIN + 1,
+        -(1 << 30) - 1,
+        -(1 << 30),
+        -65_536,
+        -3,
+        -2,
+        -1,
+        0,
+        1,
+        2,
+        3,
+        1 << 30,
+        i32::MAX - 1,
+        i32::MAX,
+    ];
+
+    #[test]
+    fn high_mul_matches_the_reference_on_edges() {
+        for a in EDGES {
+            for b in EDGES {
+                assert_eq!(
+                    saturating_rounding_doubling_high_mul(a, b),
+                    reference_srdhm(a, b),
+                    "{a} * {b}"
+                );
+            }
+        }
+        assert_eq!(
+            saturating_rounding_doubling_high_mul(i32::MIN, i32::MIN),
+            i32::MAX
+        );
+        // Exact halves: +0.5 rounds up, -0.5 rounds up too (towards +inf).
+        assert_eq!(saturating_rounding_doubling_high_mul(1, 1 << 30), 1);
+        assert_eq!(saturating_rounding_doubling_high_mul(-1, 1 << 30), 0);
+    }
+
+    #[test]
+    fn divide_by_pot_rounds_halves_away_from_zero() {
+        assert_eq!(rounding_divide_by_pot(5, 1), 3);
+        assert_eq!(rounding_divide_by_pot(-5, 1), -3);
+        assert_eq!(rounding_divide_by_pot(-6, 2), -2);
+        assert_eq!(rounding_divide_by_pot(-7, 2), -2);
+        assert_eq!(rounding_divide_by_pot(i32::MAX, 1), 1 << 30);
+        assert_eq!(rounding_divide_by_pot(i32::MIN, 31), -1);
+        for x in EDGES {
+            for e in 0..=31 {
+                assert_eq!(rounding_divide_by_pot(x, e), reference_rdbpot(x, e), "{x} >> {e}");
+            }
+        }
+    }
+
+    #[test]
+    fn requantisation_matches_the_reference() {
+        let multipliers = [0, 1 << 30, 1_518_500_250, i32::MAX - 1, i32::MAX, i32::MIN];
+        for x in EDGES {
+            for m in multipliers {
+                for shift in -31..=30 {
+                    assert_eq!(
+                        multiply_by_quantized_multiplier(x, m, shift),
+                        reference_mbqm(x, m, shift),
+                        "{x} * {m} << {shift}"
+                    );
+                }
+            }
+        }
+        let mut rng = crate::Rng::new(3);
+        for _ in 0..100_000 {
+            let x = rng.next_u64() as i32 >> (rng.next_u64() % 24);
+            let m = (rng.next_u64() as u32 >> 1) as i32;
+            let shift = (rng.next_u64() % 40) as i32 - 31;
+            assert_eq!(
+                multiply_by_quantized_multiplier(x, m, shift),
+                reference_mbqm(x, m, shift)
+            );
+        }
+    }
+
+    #[test]
+    fn quantize_multiplier_is_tflites() {
+        assert_eq!(quantize_multiplier(0.5), (1 << 30, 0));
+        assert_eq!(quantize_multiplier(1.0), (1 << 30, 1));
+        assert_eq!(quantize_multiplier(0.25), (1 << 30, -1));
+        // Rounding up to 2^31 moves to the next exponent.
+        assert_eq!(quantize_multiplier(1.0 - 1e-12), (1 << 30, 1));
+        assert_eq!(quantize_multiplier(0.0), (0, 0));
+        assert_eq!(quantize_multiplier(-1.0), (0, 0));
+        assert_eq!(quantize_multiplier(f64::NAN), (0, 0));
+        assert_eq!(quantize_multiplier(1e-12), (0, 0));
+        assert_eq!(quantize_multiplier(1e12), (i32::MAX, 30));
+        for real in [0.003_921_568_6, 0.1, 0.72, 3.7, 1234.5] {
+            let (m, shift) = quantize_multiplier(real);
+            let back = f64::from(m) * 2f64.powi(shift - 31);
+            assert!((back / real - 1.0).abs() < 1e-9, "{real}");
+            assert!((1 << 30..=i32::MAX).contains(&m));
+            // And applying it is the rounded product.
+            let x = 1_000_000;
+            let y = multiply_by_quantized_multiplier(x, m, shift);
+            assert!((f64::from(y) - real * f64::from(x)).abs() <= 0.5 + 1e-6 * real * 1e6);
+        }
+    }
+
+    #[test]
+    fn saturation_and_rounding_of_inputs() {
+        assert_eq!(quantize(0.0, 0.1, -5), -5);
+        assert_eq!(quantize(0.25, 0.1, 0), 3); // 2.5 rounds away from zero
+        assert_eq!(quantize(-0.25, 0.1, 0), -3);
+        assert_eq!(quantize(1e30, 0.1, 0), 127);
+        assert_eq!(quantize(-1e30, 0.1, 100), -128);
+        assert_eq!(quantize(f32::NAN, 0.1, 7), 7);
+    }
+
+    #[test]
+    fn dot4_is_the_four_products() {
+        let mut rng = crate::Rng::new(9);
+        for _ in 0..10_000 {
+            let w: [i8; 4] = core::array::from_fn(|_| rng.next_u64() as i8);
+            let x: [i16; 4] = core::array::from_fn(|_| (rng.next_u64() % 511) as i16 - 255);
+            let acc = rng.next_u64() as i32 >> 4;
+            let word = u32::from_le_bytes(w.map(|v| v as u8));
+            let (xa, xb) = pack4(x);
+            let want = (0..4).fold(acc, |s, k| s + i32::from(w[k]) * i32::from(x[k]));
+            assert_eq!(dot4(acc, word, xa, xb), want);
+        }
+    }
+}
