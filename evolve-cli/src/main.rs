@@ -98,6 +98,31 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Re-export an actor file, quantised to int8 (format version 2) with
+    /// activation ranges calibrated on episodes the float actor plays.
+    Export {
+        /// The float actor file.
+        actor: PathBuf,
+        /// Quantisation; without it the actor is checked and copied as it is.
+        #[arg(long, value_enum)]
+        quantize: Option<Quantize>,
+        /// Output file.
+        #[arg(short, long)]
+        out: PathBuf,
+        /// Calibration scenario, a preset or TOML file (default: the one the
+        /// actor records; needed for actors that observe obstacles).
+        #[arg(long)]
+        scenario: Option<String>,
+        /// Episodes to calibrate on.
+        #[arg(long, default_value_t = 200)]
+        calibration_episodes: usize,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Quantize {
+    /// TFLite Micro's int8 scheme: per-channel weights, per-tensor activations.
+    Int8,
 }
 
 #[derive(Subcommand)]
@@ -693,6 +718,19 @@ fn run() -> Result<()> {
             }
         }
         Command::Evolve(args) => evolve(&args)?,
+        Command::Export {
+            actor,
+            quantize,
+            out,
+            scenario,
+            calibration_episodes,
+        } => export(
+            &actor,
+            quantize,
+            &out,
+            scenario.as_deref(),
+            calibration_episodes,
+        )?,
         Command::Knowledge { command, base } => knowledge(command, &base)?,
         Command::Eval {
             scenario,
@@ -732,6 +770,45 @@ fn run() -> Result<()> {
         }
     }
     Ok(())
+}
+
+fn export(
+    path: &std::path::Path,
+    quantize: Option<Quantize>,
+    out: &std::path::Path,
+    scenario: Option<&str>,
+    episodes: usize,
+) -> Result<()> {
+    let blob = std::fs::read(path).with_context(|| format!("reading actor {}", path.display()))?;
+    let actor =
+        Actor::parse(&blob).map_err(|e| anyhow::anyhow!("actor {}: {e}", path.display()))?;
+    let written = match quantize {
+        None => blob.clone(),
+        Some(Quantize::Int8) => {
+            let scenario = match scenario {
+                Some(s) => scenario_file::load(s, None)?.scenario,
+                None => Scenario::new(&actor.meta().scenario_params(), &[]).with_context(|| {
+                    "the scenario the actor records is not playable without obstacles: \
+                     give --scenario"
+                })?,
+            };
+            let ranges = corral_trainer::quantize::calibrate(
+                &actor,
+                &scenario,
+                episodes,
+                corral_trainer::quantize::CALIBRATION_SEED,
+            )?;
+            let q = corral_trainer::quantize::quantize_actor(&actor, &ranges)?;
+            println!(
+                "int8 actor: {} bytes (float {}), calibrated on {} observations from {episodes} episodes",
+                q.len(),
+                blob.len(),
+                ranges.observations
+            );
+            q
+        }
+    };
+    std::fs::write(out, &written).with_context(|| format!("writing {}", out.display()))
 }
 
 fn main() -> ExitCode {

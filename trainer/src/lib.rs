@@ -14,6 +14,7 @@ pub mod export;
 pub mod maddpg;
 pub mod nn;
 pub mod program;
+pub mod quantize;
 pub mod replay;
 pub mod reward;
 pub mod scenario_file;

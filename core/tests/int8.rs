@@ -1,0 +1,264 @@
+//! int8 actors: round trips of format version 2, integer inference against a
+//! float reference of the same quantised model, and a typed error for every
+//! malformed int8 blob.
+
+use corral_core::{
+    Activation, Actor, ActorError, ActorMeta, Channel, EvaderKind, INT8_ACTOR_FORMAT_VERSION,
+    Int8LayerSpec, ObservationLayout, Rng, Scenario, ScenarioParams, ScenarioSummary, TensorQuant,
+    WeightType, encoded_len_int8, quantize, quantize_multiplier, write_int8_actor,
+};
+
+/// A random quantised MLP: weights, channels and tensors of each layer.
+struct Model {
+    sizes: Vec<usize>,
+    tensors: Vec<TensorQuant>,
+    weights: Vec<Vec<i8>>,
+    channels: Vec<Vec<Channel>>,
+}
+
+fn random_model(sizes: &[usize], seed: u64) -> Model {
+    let mut rng = Rng::new(seed);
+    let tensors: Vec<TensorQuant> = (0..sizes.len())
+        .map(|k| TensorQuant {
+            scale: rng.range(0.005, 0.05),
+            // Hidden (ReLU) tensors start at zero, like calibrated ones.
+            zero_point: if k == 0 || k + 1 == sizes.len() {
+                (rng.range(-20.0, 20.0)) as i32
+            } else {
+                -128
+            },
+        })
+        .collect();
+    let mut weights = Vec::new();
+    let mut channels = Vec::new();
+    for (k, w) in sizes.windows(2).enumerate() {
+        weights.push(
+            (0..w[0] * w[1])
+                .map(|_| rng.range(-127.0, 127.0) as i8)
+                .collect(),
+        );
+        channels.push(
+            (0..w[1])
+                .map(|_| {
+                    let s_w = rng.range(0.2, 1.0) / 127.0 / (w[0] as f32).sqrt();
+                    let s = f64::from(tensors[k].scale) * f64::from(s_w);
+                    let (multiplier, shift) =
+                        quantize_multiplier(s / f64::from(tensors[k + 1].scale));
+                    Channel {
+                        bias: (rng.range(-0.2, 0.2) / s as f32) as i32,
+                        multiplier,
+                        shift,
+                        weight_scale_bits: s_w.to_bits(),
+                    }
+                })
+                .collect(),
+        );
+    }
+    Model {
+        sizes: sizes.to_vec(),
+        tensors,
+        weights,
+        channels,
+    }
+}
+
+fn scenario_3v1() -> Scenario {
+    Scenario::new(&ScenarioParams::new(3, 1, EvaderKind::Greedy), &[]).unwrap()
+}
+
+fn specs(m: &Model, last: Activation) -> Vec<Int8LayerSpec<'_>> {
+    (0..m.sizes.len() - 1)
+        .map(|k| Int8LayerSpec {
+            inputs: m.sizes[k],
+            outputs: m.sizes[k + 1],
+            activation: if k + 2 == m.sizes.len() {
+                last
+            } else {
+                Activation::Relu
+            },
+            input: m.tensors[k],
+            output: m.tensors[k + 1],
+            channels: &m.channels[k],
+            weights: &m.weights[k],
+        })
+        .collect()
+}
+
+fn encode(m: &Model, last: Activation) -> Vec<u8> {
+    let sc = scenario_3v1();
+    let meta = ActorMeta {
+        layout: ObservationLayout::for_scenario(&sc),
+        agent: None,
+        scenario: ScenarioSummary::of(&sc),
+        run_id: 5,
+    };
+    let specs = specs(m, last);
+    let mut blob = vec![0; encoded_len_int8(&specs)];
+    let n = write_int8_actor(&meta, &specs, &mut blob).unwrap();
+    assert_eq!(n, blob.len());
+    blob
+}
+
+/// Float reference: dequantised parameters, f64 sums, every layer's output
+/// rounded to its int8 grid; the last layer's output before activation.
+fn reference(m: &Model, obs: &[f32]) -> Vec<f64> {
+    let t0 = m.tensors[0];
+    let mut x: Vec<f64> = obs
+        .iter()
+        .map(|v| {
+            let q = i32::from(quantize(*v, t0.scale, t0.zero_point));
+            f64::from(t0.scale) * f64::from(q - t0.zero_point)
+        })
+        .collect();
+    for k in 0..m.sizes.len() - 1 {
+        let (ni, no) = (m.sizes[k], m.sizes[k + 1]);
+        let (s_in, out) = (f64::from(m.tensors[k].scale), m.tensors[k + 1]);
+        let hidden = k + 2 < m.sizes.len();
+        x = (0..no)
+            .map(|o| {
+                let c = m.channels[k][o];
+                let s_w = f64::from(c.weight_scale());
+                let y = (0..ni).fold(f64::from(c.bias) * s_in * s_w, |s, i| {
+                    s + s_w * f64::from(m.weights[k][i * no + o]) * x[i]
+                });
+                let low = if hidden { out.zero_point } else { -128 };
+                let q = ((y / f64::from(out.scale)).round() as i32 + out.zero_point).clamp(low, 127);
+                f64::from(out.scale) * f64::from(q - out.zero_point)
+            })
+            .collect();
+    }
+    x
+}
+
+#[test]
+fn integer_inference_is_within_one_step_of_the_float_reference() {
+    for (seed, sizes) in [(1, vec![11, 64, 64, 2]), (2, vec![11, 7, 2]), (3, vec![11, 2])] {
+        let m = random_model(&sizes, seed);
+        let blob = encode(&m, Activation::Identity);
+        let actor = Actor::parse(&blob).unwrap();
+        assert_eq!(actor.weight_type(), WeightType::Int8);
+        assert_eq!(&blob[4..6], &INT8_ACTOR_FORMAT_VERSION.to_le_bytes());
+        let step = f64::from(m.tensors[sizes.len() - 1].scale);
+        let mut scratch = vec![0.0; actor.scratch_len()];
+        let mut rng = Rng::new(seed);
+        let mut exact = 0;
+        for _ in 0..2000 {
+            let obs: Vec<f32> = (0..11).map(|_| rng.range(-2.0, 2.0)).collect();
+            let got = actor.forward(&obs, &mut scratch).unwrap();
+            let want = reference(&m, &obs);
+            for (g, w) in got.iter().zip(&want) {
+                assert!((f64::from(*g) - w).abs() <= step * 1.0001, "{sizes:?}: {g} vs {w}");
+                exact += usize::from((f64::from(*g) - w).abs() < step * 1e-3);
+            }
+        }
+        // Nearly always the same grid point: only ties and the multiplier's
+        // 2^-31 error can move a value by one step.
+        assert!(exact > 3900, "{sizes:?}: {exact} of 4000 exact");
+        // The dequantised parameters read back as written.
+        let l = actor.layer(0).unwrap();
+        let (c, w) = (m.channels[0][1], m.weights[0][5 * sizes[1] + 1]);
+        assert_eq!(l.channel(1), c);
+        assert_eq!(l.weight_q(5, 1), w);
+        assert_eq!(l.weight(5, 1), f32::from(w) * c.weight_scale());
+    }
+}
+
+#[test]
+fn a_final_tanh_is_applied_to_the_dequantised_output() {
+    let m = random_model(&[11, 16, 2], 4);
+    let (lin, tanh) = (encode(&m, Activation::Identity), encode(&m, Activation::Tanh));
+    let (lin, tanh) = (Actor::parse(&lin).unwrap(), Actor::parse(&tanh).unwrap());
+    let mut scratch = vec![0.0; lin.scratch_len()];
+    let obs = [0.3; 11];
+    let y = lin.forward(&obs, &mut scratch).unwrap();
+    let t = tanh.forward(&obs, &mut scratch).unwrap();
+    assert_eq!(t, y.map(libm::tanhf));
+    // Scratch: one widest layer rounded up to blocks of 4.
+    assert_eq!(lin.scratch_len(), 16);
+    assert!(lin.forward(&obs, &mut [0.0; 15]).is_err());
+}
+
+fn reseal(mut b: Vec<u8>) -> Vec<u8> {
+    let n = b.len() - 4;
+    let crc = crc32(&b[..n]);
+    b[n..].copy_from_slice(&crc.to_le_bytes());
+    b
+}
+
+/// The same CRC-32 (IEEE) the format uses.
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut crc = !0u32;
+    for b in bytes {
+        crc ^= u32::from(*b);
+        for _ in 0..8 {
+            crc = if crc & 1 != 0 { (crc >> 1) ^ 0xEDB8_8320 } else { crc >> 1 };
+        }
+    }
+    !crc
+}
+
+#[test]
+fn malformed_int8_blobs_get_the_right_error() {
+    // 11 -> 6 -> 2: padded 12 -> 8 -> 4.
+    let m = random_model(&[11, 6, 2], 6);
+    let blob = encode(&m, Activation::Tanh);
+    let table = 56;
+    let l0 = table + 16;
+    let l0_channels = l0 + 16;
+    let l0_weights = l0_channels + 16 * 8;
+    let l1 = l0_weights + 8 * 12;
+    let edit = |at: usize, bytes: &[u8]| {
+        let mut b = blob.clone();
+        b[at..at + bytes.len()].copy_from_slice(bytes);
+        Actor::parse(&reseal(b)).map(|_| ())
+    };
+    let bad = |reason: &str, layer: usize, r: Result<(), ActorError>| match r {
+        Err(ActorError::BadQuantisation { layer: l, reason: got }) => {
+            assert_eq!(l, layer);
+            assert!(got.contains(reason), "{got}");
+            // The message names the layer and the fault.
+            let text = r.unwrap_err().to_string();
+            assert!(text.contains(&format!("int8 layer {layer}")) && text.contains(reason));
+        }
+        other => panic!("expected {reason:?}, got {other:?}"),
+    };
+    assert!(Actor::parse(&blob).is_ok());
+    // A float layer in an int8 file, and an int8 layer in a float file.
+    assert_eq!(
+        edit(table + 5, &[0]).unwrap_err(),
+        ActorError::UnsupportedWeightType { layer: 0, code: 0 }
+    );
+    assert_eq!(
+        edit(4, &1u16.to_le_bytes()).unwrap_err(),
+        ActorError::UnsupportedWeightType { layer: 0, code: 1 }
+    );
+    bad("tensor scale", 0, edit(l0, &0f32.to_le_bytes()));
+    bad("tensor scale", 0, edit(l0, &f32::NAN.to_le_bytes()));
+    bad("zero point", 0, edit(l0 + 4, &200i32.to_le_bytes()));
+    bad("previous layer", 1, edit(l1, &1.5f32.to_le_bytes()));
+    bad("weight scale", 0, edit(l0_channels + 12, &(-1f32).to_le_bytes()));
+    bad("negative multiplier", 0, edit(l0_channels + 4, &(-5i32).to_le_bytes()));
+    bad("shift", 0, edit(l0_channels + 8, &31i32.to_le_bytes()));
+    // Channel 6 and 7 pad the 6 outputs to 8.
+    bad("padding channel", 0, edit(l0_channels + 16 * 6, &1i32.to_le_bytes()));
+    // Input 11 pads the 11 inputs to 12: the last byte of output 0's group 2.
+    bad("padding weight", 0, edit(l0_weights + 2 * 16 + 3, &[1]));
+    bad("-128", 0, edit(l0_weights, &[0x80]));
+    // tanh on a hidden layer.
+    bad("tanh", 0, edit(table + 4, &[Activation::Tanh as u8]));
+    // A parameter count that does not match the padded layers.
+    let mut short = blob.clone();
+    short.truncate(short.len() - 5);
+    assert!(matches!(
+        Actor::parse(&short),
+        Err(ActorError::Truncated { .. } | ActorError::ChecksumMismatch { .. })
+    ));
+    // Writing refuses inconsistent specs.
+    let mut specs = specs(&m, Activation::Tanh);
+    specs[0].channels = &m.channels[0][..5];
+    let meta = *Actor::parse(&blob).unwrap().meta();
+    assert!(matches!(
+        write_int8_actor(&meta, &specs, &mut vec![0; 4096]),
+        Err(ActorError::LayerShape { layer: 0, .. })
+    ));
+}

@@ -1,0 +1,203 @@
+//! int8 quantisation of exported actors, the TensorFlow Lite Micro scheme:
+//! activation ranges calibrated on observations recorded while the float
+//! actor plays real episodes, symmetric per-channel weights, int32 biases and
+//! Q31 requantisation multipliers; written as an actor file of format
+//! version 2. Also the float reference of a quantised actor, for tests.
+
+use anyhow::{Context, Result, bail};
+use corral_core::{
+    Activation, Actor, ActorMeta, Channel, Game, Int8LayerSpec, LayerView, MAX_PURSUERS,
+    Scenario, TensorQuant, Vec2, WeightType, encoded_len_int8, quantize, quantize_multiplier,
+    write_int8_actor,
+};
+
+/// Seed of the first calibration episode: apart from training's episode
+/// seeds and from [`crate::eval::EVAL_SEED`], so evaluation never scores an
+/// actor on the episodes it was calibrated on.
+pub const CALIBRATION_SEED: u64 = 1 << 41;
+
+/// Smallest and largest value each tensor took: the observation first,
+/// then each layer's output (after ReLU; before a final tanh, which is
+/// applied to the dequantised output).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ranges {
+    /// `[min, max]` per tensor.
+    pub tensors: Vec<[f32; 2]>,
+    /// Observations seen.
+    pub observations: usize,
+}
+
+/// Plays `episodes` episodes of `scenario` (seeds from `seed`) with the
+/// float actor flying every pursuer and records every tensor's range.
+pub fn calibrate(actor: &Actor<'_>, scenario: &Scenario, episodes: usize, seed: u64) -> Result<Ranges> {
+    if actor.weight_type() != WeightType::F32 {
+        bail!("calibration needs a float actor");
+    }
+    if episodes == 0 {
+        bail!("calibration needs at least one episode");
+    }
+    actor
+        .check_scenario(scenario)
+        .context("the actor does not fit the calibration scenario")?;
+    let n = scenario.pursuers();
+    let layers: Vec<LayerView<'_>> = (0..actor.layer_count()).filter_map(|k| actor.layer(k)).collect();
+    let mut ranges = Ranges {
+        tensors: vec![[f32::INFINITY, f32::NEG_INFINITY]; layers.len() + 1],
+        observations: 0,
+    };
+    let mut obs = vec![0.0; actor.observation_len()];
+    let mut scratch = vec![0.0; actor.scratch_len()];
+    for e in 0..episodes as u64 {
+        let mut game = Game::new(scenario, seed + e)?;
+        let mut actions = [Vec2::ZERO; MAX_PURSUERS];
+        while !game.state().done() {
+            for (i, a) in actions[..n].iter_mut().enumerate() {
+                game.observe(i, &mut obs)?;
+                record(&layers, &obs, &mut ranges.tensors);
+                ranges.observations += 1;
+                *a = actor.act(&obs, &mut scratch)?;
+            }
+            game.step(&actions[..n])?;
+        }
+    }
+    Ok(ranges)
+}
+
+/// One float forward pass, widening each tensor's range.
+fn record(layers: &[LayerView<'_>], obs: &[f32], tensors: &mut [[f32; 2]]) {
+    let widen = |r: &mut [f32; 2], v: &[f32]| {
+        for x in v {
+            r[0] = r[0].min(*x);
+            r[1] = r[1].max(*x);
+        }
+    };
+    widen(&mut tensors[0], obs);
+    let mut x = obs.to_vec();
+    for (k, l) in layers.iter().enumerate() {
+        let mut y: Vec<f32> = (0..l.outputs)
+            .map(|o| (0..l.inputs).fold(l.bias(o), |s, i| s + l.weight(i, o) * x[i]))
+            .collect();
+        if l.activation == Activation::Relu {
+            y.iter_mut().for_each(|v| *v = v.max(0.0));
+        }
+        widen(&mut tensors[k + 1], &y);
+        if l.activation == Activation::Tanh {
+            y.iter_mut().for_each(|v| *v = v.tanh());
+        }
+        x = y;
+    }
+}
+
+/// The asymmetric int8 quantisation of a range widened to hold zero (so
+/// zero is exact, as TFLite requires).
+#[must_use]
+pub fn tensor_quant(range: [f32; 2]) -> TensorQuant {
+    let lo = f64::from(range[0].min(0.0));
+    let hi = f64::from(range[1].max(0.0)).max(lo + 1e-6);
+    let scale = ((hi - lo) / 255.0) as f32;
+    let zero_point = (-128.0 - lo / f64::from(scale)).round().clamp(-128.0, 127.0) as i32;
+    TensorQuant { scale, zero_point }
+}
+
+/// Quantises a float actor with calibrated `ranges` into an int8 actor file.
+pub fn quantize_actor(actor: &Actor<'_>, ranges: &Ranges) -> Result<Vec<u8>> {
+    let layers: Vec<LayerView<'_>> = (0..actor.layer_count()).filter_map(|k| actor.layer(k)).collect();
+    if ranges.tensors.len() != layers.len() + 1 {
+        bail!(
+            "{} tensor ranges for an actor with {} layers",
+            ranges.tensors.len(),
+            layers.len()
+        );
+    }
+    if let Some(k) = layers[..layers.len() - 1]
+        .iter()
+        .position(|l| l.activation == Activation::Tanh)
+    {
+        bail!("layer {k} is a hidden tanh layer, which int8 actors do not support");
+    }
+    let quants: Vec<TensorQuant> = ranges.tensors.iter().map(|r| tensor_quant(*r)).collect();
+    let mut weights = Vec::with_capacity(layers.len());
+    let mut channels = Vec::with_capacity(layers.len());
+    for (k, l) in layers.iter().enumerate() {
+        let (s_in, s_out) = (f64::from(quants[k].scale), f64::from(quants[k + 1].scale));
+        let mut q = vec![0i8; l.inputs * l.outputs];
+        let mut ch = Vec::with_capacity(l.outputs);
+        for o in 0..l.outputs {
+            let largest = (0..l.inputs).fold(0.0f32, |m, i| m.max(l.weight(i, o).abs()));
+            let s_w = if largest > 0.0 { largest / 127.0 } else { 1.0 };
+            for i in 0..l.inputs {
+                q[i * l.outputs + o] = (l.weight(i, o) / s_w).round().clamp(-127.0, 127.0) as i8;
+            }
+            let bias_scale = s_in * f64::from(s_w);
+            let bias = (f64::from(l.bias(o)) / bias_scale)
+                .round()
+                .clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32;
+            let (multiplier, shift) = quantize_multiplier(bias_scale / s_out);
+            ch.push(Channel {
+                bias,
+                multiplier,
+                shift,
+                weight_scale_bits: s_w.to_bits(),
+            });
+        }
+        weights.push(q);
+        channels.push(ch);
+    }
+    let specs: Vec<Int8LayerSpec<'_>> = layers
+        .iter()
+        .enumerate()
+        .map(|(k, l)| Int8LayerSpec {
+            inputs: l.inputs,
+            outputs: l.outputs,
+            activation: l.activation,
+            input: quants[k],
+            output: quants[k + 1],
+            channels: &channels[k],
+            weights: &weights[k],
+        })
+        .collect();
+    let meta: ActorMeta = *actor.meta();
+    let mut blob = vec![0u8; encoded_len_int8(&specs)];
+    write_int8_actor(&meta, &specs, &mut blob)
+        .map_err(|e| anyhow::anyhow!("writing the int8 actor: {e}"))?;
+    Ok(blob)
+}
+
+/// Calibrates `actor` on `episodes` episodes of `scenario` and quantises it.
+pub fn quantize_int8(actor: &Actor<'_>, scenario: &Scenario, episodes: usize) -> Result<Vec<u8>> {
+    let ranges = calibrate(actor, scenario, episodes, CALIBRATION_SEED)?;
+    quantize_actor(actor, &ranges)
+}
+
+/// The float reference of an int8 actor: dequantised weights and biases,
+/// products and sums in f64, each layer's output rounded to its int8 grid.
+/// Returns the last layer's dequantised outputs before its activation.
+pub fn reference_forward(actor: &Actor<'_>, obs: &[f32]) -> Result<Vec<f64>> {
+    if actor.weight_type() != WeightType::Int8 {
+        bail!("the float reference is of int8 actors");
+    }
+    let first = actor.layer(0).context("actor without layers")?;
+    let q = first.input_quant();
+    let mut x: Vec<f64> = obs
+        .iter()
+        .map(|v| f64::from(q.scale) * f64::from(i32::from(quantize(*v, q.scale, q.zero_point)) - q.zero_point))
+        .collect();
+    for k in 0..actor.layer_count() {
+        let l = actor.layer(k).context("missing layer")?;
+        let (s_in, out) = (f64::from(l.input_quant().scale), l.output_quant());
+        let low = if l.activation == Activation::Relu { out.zero_point } else { -128 };
+        x = (0..l.outputs)
+            .map(|o| {
+                let c = l.channel(o);
+                let s_w = f64::from(c.weight_scale());
+                let y = (0..l.inputs).fold(f64::from(c.bias) * s_in * s_w, |s, i| {
+                    s + s_w * f64::from(l.weight_q(i, o)) * x[i]
+                });
+                let q = ((y / f64::from(out.scale)).round() as i64 + i64::from(out.zero_point))
+                    .clamp(i64::from(low), 127);
+                f64::from(out.scale) * (q - i64::from(out.zero_point)) as f64
+            })
+            .collect();
+    }
+    Ok(x)
+}
