@@ -1,0 +1,106 @@
+//! int8 quantisation of a really trained actor (the firmware's committed
+//! 2x64 3v1 actor, made by `firmware/make-actors`): integer inference against
+//! the float reference of the quantised model, and the evaluation loss.
+
+use corral_core::{Actor, Game, Scenario, Vec2, WeightType};
+use corral_trainer::eval::{EVAL_SEED, Policy, evaluate};
+use corral_trainer::quantize::{calibrate, quantize_actor, quantize_int8, reference_forward};
+
+fn trained() -> Vec<u8> {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../firmware/actors/3v1-greedy.crla");
+    std::fs::read(path).unwrap()
+}
+
+fn scenario_of(actor: &Actor<'_>) -> Scenario {
+    Scenario::new(&actor.meta().scenario_params(), &[]).unwrap()
+}
+
+#[test]
+fn int8_inference_is_within_one_step_of_the_float_reference_on_played_states() {
+    let blob = trained();
+    let float = Actor::parse(&blob).unwrap();
+    let sc = scenario_of(&float);
+    let q = quantize_int8(&float, &sc, 50).unwrap();
+    let int8 = Actor::parse(&q).unwrap();
+    assert_eq!(int8.weight_type(), WeightType::Int8);
+    assert_eq!(int8.meta(), float.meta());
+    let last = int8.layer(int8.layer_count() - 1).unwrap();
+    let step = f64::from(last.output_quant().scale);
+    let mut scratch = vec![0.0; int8.scratch_len().max(float.scratch_len())];
+    let mut obs = vec![0.0; int8.observation_len()];
+    let (mut states, mut exact) = (0, 0);
+    for seed in 0..20 {
+        let mut game = Game::new(&sc, EVAL_SEED + seed).unwrap();
+        let mut actions = [Vec2::ZERO; 3];
+        while !game.state().done() {
+            for (i, a) in actions.iter_mut().enumerate() {
+                game.observe(i, &mut obs).unwrap();
+                let got = int8.forward(&obs, &mut scratch).unwrap();
+                let want = reference_forward(&int8, &obs).unwrap();
+                for (g, w) in got.iter().zip(&want) {
+                    // The last layer is tanh, which shrinks differences.
+                    let diff = (f64::from(*g) - w.tanh()).abs();
+                    assert!(diff <= step * 1.0001, "{g} vs {}", w.tanh());
+                    exact += usize::from(diff < 1e-6);
+                }
+                states += 1;
+                *a = int8.act(&obs, &mut scratch).unwrap();
+            }
+            game.step(&actions).unwrap();
+        }
+    }
+    assert!(exact * 100 >= 2 * states * 99, "{exact} of {} exact", 2 * states);
+}
+
+#[test]
+fn int8_evaluation_loses_under_a_point_and_five_percent_of_steps() {
+    let blob = trained();
+    let float = Actor::parse(&blob).unwrap();
+    let sc = scenario_of(&float);
+    let q = quantize_int8(&float, &sc, 200).unwrap();
+    let int8 = Actor::parse(&q).unwrap();
+    // int8 weights: about a third of the float file.
+    assert!(q.len() * 2 < blob.len(), "{} vs {}", q.len(), blob.len());
+    let eval = |a: Actor<'_>| evaluate(&sc, Policy::Actors(&[a]), 1000, EVAL_SEED, 2, &|_| {});
+    let (f, i) = (eval(float).unwrap(), eval(int8).unwrap());
+    assert!(f.success_rate > 0.9, "the fixture is trained: {f:?}");
+    assert!(
+        i.success_rate >= f.success_rate - 0.01,
+        "success {} vs {}",
+        i.success_rate,
+        f.success_rate
+    );
+    assert!(
+        i.mean_capture_steps <= f.mean_capture_steps * 1.05,
+        "steps {} vs {}",
+        i.mean_capture_steps,
+        f.mean_capture_steps
+    );
+}
+
+#[test]
+fn calibration_records_every_tensor_and_refuses_misuse() {
+    let blob = trained();
+    let float = Actor::parse(&blob).unwrap();
+    let sc = scenario_of(&float);
+    let r = calibrate(&float, &sc, 5, 0).unwrap();
+    assert_eq!(r.tensors.len(), float.layer_count() + 1);
+    assert!(r.observations > 5 * 3);
+    // Hidden ReLU tensors start at zero; the observation spans [-2, 2] at most.
+    assert_eq!(r.tensors[1][0], 0.0);
+    assert!(r.tensors[0][0] >= -2.0 && r.tensors[0][1] <= 2.0);
+    assert!(calibrate(&float, &sc, 0, 0).is_err());
+    let q = quantize_actor(&float, &r).unwrap();
+    let int8 = Actor::parse(&q).unwrap();
+    let again = calibrate(&int8, &sc, 1, 0).unwrap_err().to_string();
+    assert!(again.contains("float actor"), "{again}");
+    let mut short = r.clone();
+    short.tensors.pop();
+    assert!(quantize_actor(&float, &short).is_err());
+    let other = Scenario::new(
+        &corral_core::ScenarioParams::new(4, 2, corral_core::EvaderKind::Greedy),
+        &[],
+    )
+    .unwrap();
+    assert!(calibrate(&float, &other, 1, 0).is_err());
+}
