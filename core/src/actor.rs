@@ -230,17 +230,26 @@ fn dense_int8(layer: &LayerView<'_>, input: &[f32], out: &mut [f32]) -> [i32; 4]
     } else {
         -128
     };
-    let block_bytes = input.len() * 8;
-    let weights = &layer.params[layer.int8_weights_start()..];
+    let p = layer.params;
+    let start = layer.int8_weights_start();
+    // Whole blocks of 4 outputs: 64 bytes of channels, 16 bytes of weights
+    // per group of 4 inputs; fixed-size chunks keep bounds checks out of the loop.
+    let (channels, _) = p[..start][16..].as_chunks::<64>();
+    let (inputs, _) = input.as_chunks::<2>();
+    let (cells, _) = out.as_chunks_mut::<2>();
     let mut q = [0i32; 4];
-    for (b, (w, cells)) in weights
-        .chunks_exact(block_bytes)
-        .zip(out.chunks_exact_mut(2))
-        .enumerate()
+    for ((ch, w), cells) in channels
+        .iter()
+        .zip(p[start..].chunks_exact(16 * inputs.len()))
+        .zip(cells)
     {
-        let channels: [_; 4] = core::array::from_fn(|j| layer.channel(4 * b + j));
-        let mut acc = channels.map(|c| c.bias);
-        for (w, x) in w.chunks_exact(16).zip(input.chunks_exact(2)) {
+        let field = |j: usize, f: usize| {
+            let at = 16 * j + 4 * f;
+            u32::from_le_bytes([ch[at], ch[at + 1], ch[at + 2], ch[at + 3]]) as i32
+        };
+        let mut acc: [i32; 4] = core::array::from_fn(|j| field(j, 0));
+        let (w, _) = w.as_chunks::<16>();
+        for (w, x) in w.iter().zip(inputs) {
             let (xa, xb) = (x[0].to_bits(), x[1].to_bits());
             for (j, acc) in acc.iter_mut().enumerate() {
                 let word = u32::from_le_bytes([w[4 * j], w[4 * j + 1], w[4 * j + 2], w[4 * j + 3]]);
@@ -249,8 +258,7 @@ fn dense_int8(layer: &LayerView<'_>, input: &[f32], out: &mut [f32]) -> [i32; 4]
         }
         let mut v = [0i16; 4];
         for j in 0..4 {
-            let c = &channels[j];
-            let y = multiply_by_quantized_multiplier(acc[j], c.multiplier, c.shift);
+            let y = multiply_by_quantized_multiplier(acc[j], field(j, 1), field(j, 2));
             q[j] = y.saturating_add(zero).clamp(low, 127);
             v[j] = (q[j] - zero) as i16;
         }

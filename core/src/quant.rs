@@ -7,7 +7,7 @@
 //! same int8 activations here as in TFLite Micro or CMSIS-NN.
 //!
 //! The dot products use Cortex-M4 DSP instructions (`SXTB16`, `SMLAD`) when
-//! built for a DSP-capable Arm core and the same integer arithmetic in plain
+//! built for a `thumbv7em` core (see build.rs) and the same integer arithmetic in plain
 //! Rust elsewhere; both give the same bits.
 
 /// `(m, shift)` with `real ≈ m * 2^(shift - 31)`, `m` in `[2^30, 2^31)`:
@@ -106,7 +106,7 @@ pub(crate) fn pack4(x: [i16; 4]) -> (u32, u32) {
     )
 }
 
-#[cfg(all(target_arch = "arm", target_feature = "dsp"))]
+#[cfg(corral_arm_dsp)]
 mod dsp {
     use core::arch::asm;
 
@@ -138,7 +138,7 @@ mod dsp {
     }
 }
 
-#[cfg(not(all(target_arch = "arm", target_feature = "dsp")))]
+#[cfg(not(corral_arm_dsp))]
 mod dsp {
     fn halves(v: u32) -> (i32, i32) {
         (i32::from(v as u16 as i16), i32::from((v >> 16) as u16 as i16))
