@@ -18,9 +18,9 @@
 use crate::actor_format::{
     self, Activation, ActorError, ActorMeta, LayerView, Parsed, WeightType, padded,
 };
-use crate::quant::{dot4, multiply_by_quantized_multiplier, pack4, quantize};
 use crate::math::{Vec2, clamp_to_unit_disk};
 use crate::observation::ObservationLayout;
+use crate::quant::{dot4, multiply_by_quantized_multiplier, pack4, quantize};
 use crate::scenario::Scenario;
 use core::fmt;
 
@@ -247,15 +247,19 @@ fn dense_int8(layer: &LayerView<'_>, input: &[f32], out: &mut [f32]) -> [i32; 4]
             let at = 16 * j + 4 * f;
             u32::from_le_bytes([ch[at], ch[at + 1], ch[at + 2], ch[at + 3]]) as i32
         };
-        let mut acc: [i32; 4] = core::array::from_fn(|j| field(j, 0));
+        // Four named accumulators stay in registers even at opt-level "s".
+        let [mut a0, mut a1, mut a2, mut a3] = [0, 1, 2, 3].map(|j| field(j, 0));
         let (w, _) = w.as_chunks::<16>();
         for (w, x) in w.iter().zip(inputs) {
             let (xa, xb) = (x[0].to_bits(), x[1].to_bits());
-            for (j, acc) in acc.iter_mut().enumerate() {
-                let word = u32::from_le_bytes([w[4 * j], w[4 * j + 1], w[4 * j + 2], w[4 * j + 3]]);
-                *acc = dot4(*acc, word, xa, xb);
-            }
+            let word =
+                |j: usize| u32::from_le_bytes([w[4 * j], w[4 * j + 1], w[4 * j + 2], w[4 * j + 3]]);
+            a0 = dot4(a0, word(0), xa, xb);
+            a1 = dot4(a1, word(1), xa, xb);
+            a2 = dot4(a2, word(2), xa, xb);
+            a3 = dot4(a3, word(3), xa, xb);
         }
+        let acc = [a0, a1, a2, a3];
         let mut v = [0i16; 4];
         for j in 0..4 {
             let y = multiply_by_quantized_multiplier(acc[j], field(j, 1), field(j, 2));

@@ -506,9 +506,7 @@ impl<'a> LayerView<'a> {
     pub fn weight(&self, i: usize, o: usize) -> f32 {
         match self.weight_type {
             WeightType::F32 => read_f32(self.params, i * self.outputs + o),
-            WeightType::Int8 => {
-                f32::from(self.weight_q(i, o)) * self.channel(o).weight_scale()
-            }
+            WeightType::Int8 => f32::from(self.weight_q(i, o)) * self.channel(o).weight_scale(),
         }
     }
 
@@ -848,13 +846,20 @@ fn check_int8(view: &LayerView<'_>, previous: Option<TensorQuant>) -> Result<(),
             return Err("has a tensor zero point outside -128..=127");
         }
     }
-    if previous.is_some_and(|p| p.scale.to_bits() != input.scale.to_bits() || p.zero_point != input.zero_point) {
+    if previous.is_some_and(|p| {
+        p.scale.to_bits() != input.scale.to_bits() || p.zero_point != input.zero_point
+    }) {
         return Err("reads its input with other quantisation than the previous layer wrote it");
     }
     for o in 0..padded(view.outputs) {
         let c = view.channel(o);
         if o >= view.outputs {
-            if c != (Channel { bias: 0, multiplier: 0, shift: 0, weight_scale_bits: 0 }) {
+            if c != (Channel {
+                bias: 0,
+                multiplier: 0,
+                shift: 0,
+                weight_scale_bits: 0,
+            }) {
                 return Err("has a padding channel that is not zero");
             }
             continue;
@@ -897,7 +902,10 @@ pub fn encoded_len(layers: &[LayerSpec<'_>]) -> usize {
 #[must_use]
 pub fn encoded_len_int8(layers: &[Int8LayerSpec<'_>]) -> usize {
     let params = layers.iter().fold(0usize, |sum, l| {
-        let (i, o) = (padded(l.inputs.min(MAX_WIDTH)), padded(l.outputs.min(MAX_WIDTH)));
+        let (i, o) = (
+            padded(l.inputs.min(MAX_WIDTH)),
+            padded(l.outputs.min(MAX_WIDTH)),
+        );
         sum.saturating_add(TENSORS + CHANNEL * o + i * o)
     });
     (HEADER + LAYER_ENTRY * layers.len() + CRC).saturating_add(params)
@@ -979,7 +987,12 @@ pub fn write_int8_actor(
             at += 8;
         }
         for c in l.channels {
-            for v in [c.bias as u32, c.multiplier as u32, c.shift as u32, c.weight_scale_bits] {
+            for v in [
+                c.bias as u32,
+                c.multiplier as u32,
+                c.shift as u32,
+                c.weight_scale_bits,
+            ] {
                 out[at..at + 4].copy_from_slice(&v.to_le_bytes());
                 at += 4;
             }

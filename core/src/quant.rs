@@ -115,7 +115,9 @@ mod dsp {
     pub(crate) fn sxtb16(w: u32) -> u32 {
         let r;
         // SAFETY: a register-only instruction of every DSP-capable core.
-        unsafe { asm!("sxtb16 {r}, {w}", r = lateout(reg) r, w = in(reg) w, options(pure, nomem, nostack, preserves_flags)) };
+        unsafe {
+            asm!("sxtb16 {r}, {w}", r = lateout(reg) r, w = in(reg) w, options(pure, nomem, nostack, preserves_flags))
+        };
         r
     }
 
@@ -124,7 +126,9 @@ mod dsp {
     pub(crate) fn sxtb16_ror8(w: u32) -> u32 {
         let r;
         // SAFETY: as above.
-        unsafe { asm!("sxtb16 {r}, {w}, ror #8", r = lateout(reg) r, w = in(reg) w, options(pure, nomem, nostack, preserves_flags)) };
+        unsafe {
+            asm!("sxtb16 {r}, {w}, ror #8", r = lateout(reg) r, w = in(reg) w, options(pure, nomem, nostack, preserves_flags))
+        };
         r
     }
 
@@ -133,7 +137,9 @@ mod dsp {
     pub(crate) fn smlad(a: u32, b: u32, acc: i32) -> i32 {
         let r;
         // SAFETY: as above; SMLAD sets only the sticky Q flag.
-        unsafe { asm!("smlad {r}, {a}, {b}, {acc}", r = lateout(reg) r, a = in(reg) a, b = in(reg) b, acc = in(reg) acc, options(pure, nomem, nostack)) };
+        unsafe {
+            asm!("smlad {r}, {a}, {b}, {acc}", r = lateout(reg) r, a = in(reg) a, b = in(reg) b, acc = in(reg) acc, options(pure, nomem, nostack))
+        };
         r
     }
 }
@@ -141,7 +147,10 @@ mod dsp {
 #[cfg(not(corral_arm_dsp))]
 mod dsp {
     fn halves(v: u32) -> (i32, i32) {
-        (i32::from(v as u16 as i16), i32::from((v >> 16) as u16 as i16))
+        (
+            i32::from(v as u16 as i16),
+            i32::from((v >> 16) as u16 as i16),
+        )
     }
 
     fn join(lo: i32, hi: i32) -> u32 {
@@ -194,10 +203,7 @@ mod tests {
     fn reference_mbqm(x: i32, m: i32, shift: i32) -> i32 {
         let left = if shift > 0 { shift } else { 0 };
         let right = if shift > 0 { 0 } else { -shift };
-        reference_rdbpot(
-            reference_srdhm(x.wrapping_mul(1 << left), m),
-            right as u32,
-        )
+        reference_rdbpot(reference_srdhm(x.wrapping_mul(1 << left), m), right as u32)
     }
 
     const EDGES: [i32; 15] = [
@@ -248,7 +254,11 @@ mod tests {
         assert_eq!(rounding_divide_by_pot(i32::MIN, 31), -1);
         for x in EDGES {
             for e in 0..=31 {
-                assert_eq!(rounding_divide_by_pot(x, e), reference_rdbpot(x, e), "{x} >> {e}");
+                assert_eq!(
+                    rounding_divide_by_pot(x, e),
+                    reference_rdbpot(x, e),
+                    "{x} >> {e}"
+                );
             }
         }
     }

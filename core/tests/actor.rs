@@ -2,9 +2,9 @@
 //! reference MLP, and a typed error for every malformed blob.
 
 use corral_core::{
-    INT8_ACTOR_FORMAT_VERSION, Activation, Actor, ActorError, ActorMeta, EvaderKind, InferenceError,
-    LayerSpec, ObservationLayout, Rng, Scenario, ScenarioParams, ScenarioSummary, encoded_len,
-    write_actor,
+    Activation, Actor, ActorError, ActorMeta, EvaderKind, INT8_ACTOR_FORMAT_VERSION,
+    InferenceError, LayerSpec, ObservationLayout, Rng, Scenario, ScenarioParams, ScenarioSummary,
+    encoded_len, write_actor,
 };
 
 /// Weights and biases of one layer, input-major.

@@ -122,7 +122,8 @@ fn reference(m: &Model, obs: &[f32]) -> Vec<f64> {
                     s + s_w * f64::from(m.weights[k][i * no + o]) * x[i]
                 });
                 let low = if hidden { out.zero_point } else { -128 };
-                let q = ((y / f64::from(out.scale)).round() as i32 + out.zero_point).clamp(low, 127);
+                let q =
+                    ((y / f64::from(out.scale)).round() as i32 + out.zero_point).clamp(low, 127);
                 f64::from(out.scale) * f64::from(q - out.zero_point)
             })
             .collect();
@@ -132,7 +133,11 @@ fn reference(m: &Model, obs: &[f32]) -> Vec<f64> {
 
 #[test]
 fn integer_inference_is_within_one_step_of_the_float_reference() {
-    for (seed, sizes) in [(1, vec![11, 64, 64, 2]), (2, vec![11, 7, 2]), (3, vec![11, 2])] {
+    for (seed, sizes) in [
+        (1, vec![11, 64, 64, 2]),
+        (2, vec![11, 7, 2]),
+        (3, vec![11, 2]),
+    ] {
         let m = random_model(&sizes, seed);
         let blob = encode(&m, Activation::Identity);
         let actor = Actor::parse(&blob).unwrap();
@@ -147,7 +152,10 @@ fn integer_inference_is_within_one_step_of_the_float_reference() {
             let got = actor.forward(&obs, &mut scratch).unwrap();
             let want = reference(&m, &obs);
             for (g, w) in got.iter().zip(&want) {
-                assert!((f64::from(*g) - w).abs() <= step * 1.0001, "{sizes:?}: {g} vs {w}");
+                assert!(
+                    (f64::from(*g) - w).abs() <= step * 1.0001,
+                    "{sizes:?}: {g} vs {w}"
+                );
                 exact += usize::from((f64::from(*g) - w).abs() < step * 1e-3);
             }
         }
@@ -166,7 +174,10 @@ fn integer_inference_is_within_one_step_of_the_float_reference() {
 #[test]
 fn a_final_tanh_is_applied_to_the_dequantised_output() {
     let m = random_model(&[11, 16, 2], 4);
-    let (lin, tanh) = (encode(&m, Activation::Identity), encode(&m, Activation::Tanh));
+    let (lin, tanh) = (
+        encode(&m, Activation::Identity),
+        encode(&m, Activation::Tanh),
+    );
     let (lin, tanh) = (Actor::parse(&lin).unwrap(), Actor::parse(&tanh).unwrap());
     let mut scratch = vec![0.0; lin.scratch_len()];
     let obs = [0.3; 11];
@@ -191,7 +202,11 @@ fn crc32(bytes: &[u8]) -> u32 {
     for b in bytes {
         crc ^= u32::from(*b);
         for _ in 0..8 {
-            crc = if crc & 1 != 0 { (crc >> 1) ^ 0xEDB8_8320 } else { crc >> 1 };
+            crc = if crc & 1 != 0 {
+                (crc >> 1) ^ 0xEDB8_8320
+            } else {
+                crc >> 1
+            };
         }
     }
     !crc
@@ -213,7 +228,10 @@ fn malformed_int8_blobs_get_the_right_error() {
         Actor::parse(&reseal(b)).map(|_| ())
     };
     let bad = |reason: &str, layer: usize, r: Result<(), ActorError>| match r {
-        Err(ActorError::BadQuantisation { layer: l, reason: got }) => {
+        Err(ActorError::BadQuantisation {
+            layer: l,
+            reason: got,
+        }) => {
             assert_eq!(l, layer);
             assert!(got.contains(reason), "{got}");
             // The message names the layer and the fault.
@@ -236,11 +254,23 @@ fn malformed_int8_blobs_get_the_right_error() {
     bad("tensor scale", 0, edit(l0, &f32::NAN.to_le_bytes()));
     bad("zero point", 0, edit(l0 + 4, &200i32.to_le_bytes()));
     bad("previous layer", 1, edit(l1, &1.5f32.to_le_bytes()));
-    bad("weight scale", 0, edit(l0_channels + 12, &(-1f32).to_le_bytes()));
-    bad("negative multiplier", 0, edit(l0_channels + 4, &(-5i32).to_le_bytes()));
+    bad(
+        "weight scale",
+        0,
+        edit(l0_channels + 12, &(-1f32).to_le_bytes()),
+    );
+    bad(
+        "negative multiplier",
+        0,
+        edit(l0_channels + 4, &(-5i32).to_le_bytes()),
+    );
     bad("shift", 0, edit(l0_channels + 8, &31i32.to_le_bytes()));
     // Channel 6 and 7 pad the 6 outputs to 8.
-    bad("padding channel", 0, edit(l0_channels + 16 * 6, &1i32.to_le_bytes()));
+    bad(
+        "padding channel",
+        0,
+        edit(l0_channels + 16 * 6, &1i32.to_le_bytes()),
+    );
     // Input 11 pads the 11 inputs to 12: the last byte of output 0's group 2.
     bad("padding weight", 0, edit(l0_weights + 2 * 16 + 3, &[1]));
     bad("-128", 0, edit(l0_weights, &[0x80]));

@@ -215,7 +215,13 @@ mod measure {
             }
         });
         let steps = game.state().step().max(1);
-        hprintln!("stack peak {} bytes", stack_peak());
+        hprintln!(
+            "stack peak {} bytes (Scenario {} bytes, Game {} bytes, scratch {} bytes)",
+            stack_peak(),
+            size_of::<Scenario>(),
+            size_of::<Game<'_>>(),
+            size_of::<[f32; SCRATCH]>()
+        );
         hprintln!("instructions per tick {:.2}", per_tick);
         hprintln!(
             "inference {:?} {:.0} instructions, {} MACs, {:.3} instructions per MAC",

@@ -34,11 +34,21 @@ fn run_firmware(actor: &str) -> String {
         .env_remove("CARGO_ENCODED_RUSTFLAGS")
         .status()
         .expect("running cargo for the firmware");
-    assert!(build.success(), "building the firmware failed (scripts/setup adds the target)");
+    assert!(
+        build.success(),
+        "building the firmware failed (scripts/setup adds the target)"
+    );
     let elf = target.join("thumbv7em-none-eabihf/release/corral-firmware");
     let out = Command::new("timeout")
         .arg("120")
-        .args(["qemu-system-arm", "-cpu", "cortex-m4", "-machine", "mps2-an386", "-nographic"])
+        .args([
+            "qemu-system-arm",
+            "-cpu",
+            "cortex-m4",
+            "-machine",
+            "mps2-an386",
+            "-nographic",
+        ])
         .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
         .arg(&elf)
         .output()
@@ -70,9 +80,11 @@ fn parse(text: &str) -> Vec<Episode> {
         match f.as_slice() {
             ["a", step, i, x, y] => {
                 let bits = |s: &str| f32::from_bits(u32::from_str_radix(s, 16).unwrap());
-                current
-                    .commands
-                    .push((step.parse().unwrap(), i.parse().unwrap(), Vec2::new(bits(x), bits(y))));
+                current.commands.push((
+                    step.parse().unwrap(),
+                    i.parse().unwrap(),
+                    Vec2::new(bits(x), bits(y)),
+                ));
             }
             ["end", seed, steps, success] => {
                 current.seed = seed.parse().unwrap();
@@ -118,7 +130,10 @@ fn both(actor: &str) -> Vec<(Episode, Episode)> {
     let actor = Actor::parse(&bytes).unwrap();
     let scenario = Scenario::new(&actor.meta().scenario_params(), &[]).unwrap();
     let episodes = parse(&text);
-    assert!(!episodes.is_empty(), "the firmware reported no episode: {text}");
+    assert!(
+        !episodes.is_empty(),
+        "the firmware reported no episode: {text}"
+    );
     episodes
         .into_iter()
         .map(|fw| {
@@ -136,13 +151,23 @@ fn firmware_episodes_match_the_host() {
     }
     let (mut commands, mut identical) = (0, 0);
     for (fw, host) in both("actors/3v1-greedy.crla") {
-        assert_eq!((fw.steps, fw.success), (host.steps, host.success), "f32 seed {}", fw.seed);
+        assert_eq!(
+            (fw.steps, fw.success),
+            (host.steps, host.success),
+            "f32 seed {}",
+            fw.seed
+        );
         assert_eq!(fw.commands.len(), host.commands.len());
         for ((t, i, a), (_, _, b)) in fw.commands.iter().zip(&host.commands) {
             let d = (*a - *b).abs().max_element();
-            assert!(d <= F32_TOLERANCE, "f32 seed {} step {t} pursuer {i}: {a} vs {b}", fw.seed);
+            assert!(
+                d <= F32_TOLERANCE,
+                "f32 seed {} step {t} pursuer {i}: {a} vs {b}",
+                fw.seed
+            );
             commands += 1;
-            identical += usize::from(a.to_array().map(f32::to_bits) == b.to_array().map(f32::to_bits));
+            identical +=
+                usize::from(a.to_array().map(f32::to_bits) == b.to_array().map(f32::to_bits));
         }
     }
     println!("f32 actor: {identical} of {commands} commands bit-identical");

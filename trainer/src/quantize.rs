@@ -6,8 +6,8 @@
 
 use anyhow::{Context, Result, bail};
 use corral_core::{
-    Activation, Actor, ActorMeta, Channel, Game, Int8LayerSpec, LayerView, MAX_PURSUERS,
-    Scenario, TensorQuant, Vec2, WeightType, encoded_len_int8, quantize, quantize_multiplier,
+    Activation, Actor, ActorMeta, Channel, Game, Int8LayerSpec, LayerView, MAX_PURSUERS, Scenario,
+    TensorQuant, Vec2, WeightType, encoded_len_int8, quantize, quantize_multiplier,
     write_int8_actor,
 };
 
@@ -29,7 +29,12 @@ pub struct Ranges {
 
 /// Plays `episodes` episodes of `scenario` (seeds from `seed`) with the
 /// float actor flying every pursuer and records every tensor's range.
-pub fn calibrate(actor: &Actor<'_>, scenario: &Scenario, episodes: usize, seed: u64) -> Result<Ranges> {
+pub fn calibrate(
+    actor: &Actor<'_>,
+    scenario: &Scenario,
+    episodes: usize,
+    seed: u64,
+) -> Result<Ranges> {
     if actor.weight_type() != WeightType::F32 {
         bail!("calibration needs a float actor");
     }
@@ -40,7 +45,9 @@ pub fn calibrate(actor: &Actor<'_>, scenario: &Scenario, episodes: usize, seed: 
         .check_scenario(scenario)
         .context("the actor does not fit the calibration scenario")?;
     let n = scenario.pursuers();
-    let layers: Vec<LayerView<'_>> = (0..actor.layer_count()).filter_map(|k| actor.layer(k)).collect();
+    let layers: Vec<LayerView<'_>> = (0..actor.layer_count())
+        .filter_map(|k| actor.layer(k))
+        .collect();
     let mut ranges = Ranges {
         tensors: vec![[f32::INFINITY, f32::NEG_INFINITY]; layers.len() + 1],
         observations: 0,
@@ -95,13 +102,17 @@ pub fn tensor_quant(range: [f32; 2]) -> TensorQuant {
     let lo = f64::from(range[0].min(0.0));
     let hi = f64::from(range[1].max(0.0)).max(lo + 1e-6);
     let scale = ((hi - lo) / 255.0) as f32;
-    let zero_point = (-128.0 - lo / f64::from(scale)).round().clamp(-128.0, 127.0) as i32;
+    let zero_point = (-128.0 - lo / f64::from(scale))
+        .round()
+        .clamp(-128.0, 127.0) as i32;
     TensorQuant { scale, zero_point }
 }
 
 /// Quantises a float actor with calibrated `ranges` into an int8 actor file.
 pub fn quantize_actor(actor: &Actor<'_>, ranges: &Ranges) -> Result<Vec<u8>> {
-    let layers: Vec<LayerView<'_>> = (0..actor.layer_count()).filter_map(|k| actor.layer(k)).collect();
+    let layers: Vec<LayerView<'_>> = (0..actor.layer_count())
+        .filter_map(|k| actor.layer(k))
+        .collect();
     if ranges.tensors.len() != layers.len() + 1 {
         bail!(
             "{} tensor ranges for an actor with {} layers",
@@ -180,12 +191,19 @@ pub fn reference_forward(actor: &Actor<'_>, obs: &[f32]) -> Result<Vec<f64>> {
     let q = first.input_quant();
     let mut x: Vec<f64> = obs
         .iter()
-        .map(|v| f64::from(q.scale) * f64::from(i32::from(quantize(*v, q.scale, q.zero_point)) - q.zero_point))
+        .map(|v| {
+            f64::from(q.scale)
+                * f64::from(i32::from(quantize(*v, q.scale, q.zero_point)) - q.zero_point)
+        })
         .collect();
     for k in 0..actor.layer_count() {
         let l = actor.layer(k).context("missing layer")?;
         let (s_in, out) = (f64::from(l.input_quant().scale), l.output_quant());
-        let low = if l.activation == Activation::Relu { out.zero_point } else { -128 };
+        let low = if l.activation == Activation::Relu {
+            out.zero_point
+        } else {
+            -128
+        };
         x = (0..l.outputs)
             .map(|o| {
                 let c = l.channel(o);

@@ -7,7 +7,10 @@ use corral_trainer::eval::{EVAL_SEED, Policy, evaluate};
 use corral_trainer::quantize::{calibrate, quantize_actor, quantize_int8, reference_forward};
 
 fn trained() -> Vec<u8> {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../firmware/actors/3v1-greedy.crla");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../firmware/actors/3v1-greedy.crla"
+    );
     std::fs::read(path).unwrap()
 }
 
@@ -49,7 +52,11 @@ fn int8_inference_is_within_one_step_of_the_float_reference_on_played_states() {
             game.step(&actions).unwrap();
         }
     }
-    assert!(exact * 100 >= 2 * states * 99, "{exact} of {} exact", 2 * states);
+    assert!(
+        exact * 100 >= 2 * states * 99,
+        "{exact} of {} exact",
+        2 * states
+    );
 }
 
 #[test]
