@@ -20,7 +20,7 @@ use crate::actor_format::{
 };
 use crate::math::{Vec2, clamp_to_unit_disk};
 use crate::observation::ObservationLayout;
-use crate::quant::{dot4, multiply_by_quantized_multiplier, pack4, quantize};
+use crate::quant::{dot4, pack4, quantize, requantize};
 use crate::scenario::Scenario;
 use core::fmt;
 
@@ -262,8 +262,8 @@ fn dense_int8(layer: &LayerView<'_>, input: &[f32], out: &mut [f32]) -> [i32; 4]
         let acc = [a0, a1, a2, a3];
         let mut v = [0i16; 4];
         for j in 0..4 {
-            let y = multiply_by_quantized_multiplier(acc[j], field(j, 1), field(j, 2));
-            q[j] = y.saturating_add(zero).clamp(low, 127);
+            let y = requantize(acc[j], field(j, 1), field(j, 2));
+            q[j] = y.saturating_add(zero).max(low).min(127);
             v[j] = (q[j] - zero) as i16;
         }
         let (xa, xb) = pack4(v);

@@ -78,6 +78,18 @@ pub fn multiply_by_quantized_multiplier(x: i32, m: i32, shift: i32) -> i32 {
     )
 }
 
+/// [`multiply_by_quantized_multiplier`] for parameters the actor parser
+/// has checked (`m >= 0`, `shift` in `-31..=30`): the saturating case
+/// `i32::MIN * i32::MIN` cannot occur, which saves its test per output.
+#[must_use]
+#[inline(always)]
+pub(crate) fn requantize(x: i32, m: i32, shift: i32) -> i32 {
+    let left = shift.max(0) as u32;
+    let right = (-shift).max(0) as u32;
+    let high = (i64::from(x.wrapping_shl(left)) * i64::from(m) + (1 << 30)) >> 31;
+    rounding_divide_by_pot(high as i32, right)
+}
+
 /// The int8 value nearest `x / scale + zero_point`, halves away from zero
 /// (TFLite's `Quantize`); NaN gives the zero point.
 #[must_use]
@@ -286,6 +298,24 @@ mod tests {
                 multiply_by_quantized_multiplier(x, m, shift),
                 reference_mbqm(x, m, shift)
             );
+        }
+    }
+
+    #[test]
+    fn requantize_is_the_reference_for_checked_parameters() {
+        let mut rng = crate::Rng::new(4);
+        for _ in 0..100_000 {
+            let x = rng.next_u64() as i32 >> (rng.next_u64() % 32);
+            let m = (rng.next_u64() as u32 >> 1) as i32;
+            let shift = (rng.next_u64() % 62) as i32 - 31;
+            assert_eq!(requantize(x, m, shift), reference_mbqm(x, m, shift));
+        }
+        for x in EDGES {
+            for shift in -31..=30 {
+                for m in [0, 1 << 30, i32::MAX] {
+                    assert_eq!(requantize(x, m, shift), reference_mbqm(x, m, shift));
+                }
+            }
         }
     }
 

@@ -25,8 +25,10 @@ fn run_firmware(actor: &str) -> String {
     let root = root();
     let target = root.join("target/firmware");
     let build = Command::new(env!("CARGO"))
-        .args(["build", "--release", "--locked", "--manifest-path"])
-        .arg(root.join("firmware/Cargo.toml"))
+        .args(["build", "--release", "--locked"])
+        // Cargo reads firmware/.cargo/config.toml (target, linker script)
+        // from the directory it runs in.
+        .current_dir(root.join("firmware"))
         .env("CARGO_TARGET_DIR", &target)
         .env("CORRAL_ACTOR", actor)
         // Host flags from the outer build must not reach the Cortex-M build.
