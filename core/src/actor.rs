@@ -180,7 +180,7 @@ impl<'a> Actor<'a> {
     fn forward_int8(&self, obs: &[f32], scratch: &mut [f32]) -> [f32; 2] {
         let (mut a, mut b) = scratch.split_at_mut(scratch.len() / 2);
         let first = actor_format::layer(self.blob, self.parsed.layers, 0);
-        let q = first.input_quant();
+        let q = first.input_tensor();
         // Quantised observation, minus its zero point, in blocks of 4.
         for (cells, x) in a.chunks_exact_mut(2).zip(obs.chunks(4)) {
             let mut v = [0i16; 4];
@@ -199,7 +199,7 @@ impl<'a> Actor<'a> {
             core::mem::swap(&mut a, &mut b);
         }
         let layer = actor_format::layer(self.blob, self.parsed.layers, self.parsed.layers - 1);
-        let out = layer.output_quant();
+        let out = layer.output_tensor();
         let real = |q: i32| {
             let y = out.scale * (q - out.zero_point) as f32;
             match layer.activation {
@@ -223,7 +223,7 @@ impl<'a> Actor<'a> {
 /// for the next layer. Returns the int8 outputs of the last block (the
 /// actor's outputs when this is the last layer).
 fn dense_int8(layer: &LayerView<'_>, input: &[f32], out: &mut [f32]) -> [i32; 4] {
-    let zero = layer.output_quant().zero_point;
+    let zero = layer.output_tensor().zero_point;
     // ReLU fused into the clamp: real zero is the zero point.
     let low = if layer.activation == Activation::Relu {
         zero.max(-128)

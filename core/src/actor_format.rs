@@ -506,7 +506,9 @@ impl<'a> LayerView<'a> {
     pub fn weight(&self, i: usize, o: usize) -> f32 {
         match self.weight_type {
             WeightType::F32 => read_f32(self.params, i * self.outputs + o),
-            WeightType::Int8 => f32::from(self.weight_q(i, o)) * self.channel(o).weight_scale(),
+            WeightType::Int8 => {
+                f32::from(self.weight_q_at(i, o)) * self.channel_at(o).weight_scale()
+            }
         }
     }
 
@@ -516,8 +518,8 @@ impl<'a> LayerView<'a> {
         match self.weight_type {
             WeightType::F32 => read_f32(self.params, self.inputs * self.outputs + o),
             WeightType::Int8 => {
-                let c = self.channel(o);
-                c.bias as f32 * (self.input_quant().scale * c.weight_scale())
+                let c = self.channel_at(o);
+                c.bias as f32 * (self.input_tensor().scale * c.weight_scale())
             }
         }
     }
@@ -539,21 +541,47 @@ impl<'a> LayerView<'a> {
         }
     }
 
-    /// Quantisation of an int8 layer's input (meaningless for f32 layers).
+    fn is_int8(&self) -> bool {
+        self.weight_type == WeightType::Int8
+    }
+
+    /// Quantisation of an int8 layer's input; `None` for f32 layers.
     #[must_use]
-    pub fn input_quant(&self) -> TensorQuant {
+    pub fn input_quant(&self) -> Option<TensorQuant> {
+        self.is_int8().then(|| self.input_tensor())
+    }
+
+    /// Quantisation of an int8 layer's output; `None` for f32 layers.
+    #[must_use]
+    pub fn output_quant(&self) -> Option<TensorQuant> {
+        self.is_int8().then(|| self.output_tensor())
+    }
+
+    /// Channel `o` of an int8 layer; `None` for f32 layers or a missing output.
+    #[must_use]
+    pub fn channel(&self, o: usize) -> Option<Channel> {
+        (self.is_int8() && o < self.outputs).then(|| self.channel_at(o))
+    }
+
+    /// The int8 weight from input `i` to output `o`; `None` for f32 layers
+    /// or a missing input or output.
+    #[must_use]
+    pub fn weight_q(&self, i: usize, o: usize) -> Option<i8> {
+        (self.is_int8() && i < self.inputs && o < self.outputs).then(|| self.weight_q_at(i, o))
+    }
+
+    /// The input tensor of an int8 layer.
+    pub(crate) fn input_tensor(&self) -> TensorQuant {
         self.tensor(0)
     }
 
-    /// Quantisation of an int8 layer's output (meaningless for f32 layers).
-    #[must_use]
-    pub fn output_quant(&self) -> TensorQuant {
+    /// The output tensor of an int8 layer.
+    pub(crate) fn output_tensor(&self) -> TensorQuant {
         self.tensor(8)
     }
 
     /// Channel `o` of an int8 layer, `o` below the padded output count.
-    #[must_use]
-    pub fn channel(&self, o: usize) -> Channel {
+    fn channel_at(&self, o: usize) -> Channel {
         let at = TENSORS + CHANNEL * o;
         Channel {
             bias: u32_at(self.params, at) as i32,
@@ -563,9 +591,7 @@ impl<'a> LayerView<'a> {
         }
     }
 
-    /// The int8 weight from input `i` to output `o` of an int8 layer.
-    #[must_use]
-    pub fn weight_q(&self, i: usize, o: usize) -> i8 {
+    fn weight_q_at(&self, i: usize, o: usize) -> i8 {
         self.params[self.int8_weights_start() + blocked_index(padded(self.inputs), i, o)] as i8
     }
 
@@ -811,7 +837,7 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
                 }
             }
             WeightType::Int8 => {
-                let previous = (k > 0).then(|| layer(blob, layers, k - 1).output_quant());
+                let previous = (k > 0).then(|| layer(blob, layers, k - 1).output_tensor());
                 check_int8(&view, previous)
                     .map_err(|reason| ActorError::BadQuantisation { layer: k, reason })?;
             }
@@ -837,7 +863,7 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
 /// What is wrong with an int8 layer's parameters, if anything; `previous`
 /// is the previous layer's output tensor.
 fn check_int8(view: &LayerView<'_>, previous: Option<TensorQuant>) -> Result<(), &'static str> {
-    let (input, output) = (view.input_quant(), view.output_quant());
+    let (input, output) = (view.input_tensor(), view.output_tensor());
     for t in [input, output] {
         if !(t.scale.is_finite() && t.scale > 0.0) {
             return Err("has a tensor scale that is not a positive finite number");
@@ -852,7 +878,7 @@ fn check_int8(view: &LayerView<'_>, previous: Option<TensorQuant>) -> Result<(),
         return Err("reads its input with other quantisation than the previous layer wrote it");
     }
     for o in 0..padded(view.outputs) {
-        let c = view.channel(o);
+        let c = view.channel_at(o);
         if o >= view.outputs {
             if c != (Channel {
                 bias: 0,

@@ -165,8 +165,10 @@ fn integer_inference_is_within_one_step_of_the_float_reference() {
         // The dequantised parameters read back as written.
         let l = actor.layer(0).unwrap();
         let (c, w) = (m.channels[0][1], m.weights[0][5 * sizes[1] + 1]);
-        assert_eq!(l.channel(1), c);
-        assert_eq!(l.weight_q(5, 1), w);
+        assert_eq!(l.channel(1), Some(c));
+        assert_eq!(l.weight_q(5, 1), Some(w));
+        assert_eq!(l.channel(sizes[1]), None);
+        assert_eq!(l.weight_q(sizes[0], 0), None);
         assert_eq!(l.weight(5, 1), f32::from(w) * c.weight_scale());
     }
 }

@@ -180,6 +180,14 @@ pub fn quantize_int8(actor: &Actor<'_>, scenario: &Scenario, episodes: usize) ->
     quantize_actor(actor, &ranges)
 }
 
+/// Stands in for channels a checked int8 layer always has.
+const ZERO_CHANNEL: Channel = Channel {
+    bias: 0,
+    multiplier: 0,
+    shift: 0,
+    weight_scale_bits: 0,
+};
+
 /// The float reference of an int8 actor: dequantised weights and biases,
 /// products and sums in f64, each layer's output rounded to its int8 grid.
 /// Returns the last layer's dequantised outputs before its activation.
@@ -188,7 +196,7 @@ pub fn reference_forward(actor: &Actor<'_>, obs: &[f32]) -> Result<Vec<f64>> {
         bail!("the float reference is of int8 actors");
     }
     let first = actor.layer(0).context("actor without layers")?;
-    let q = first.input_quant();
+    let q = first.input_quant().context("not an int8 layer")?;
     let mut x: Vec<f64> = obs
         .iter()
         .map(|v| {
@@ -198,7 +206,10 @@ pub fn reference_forward(actor: &Actor<'_>, obs: &[f32]) -> Result<Vec<f64>> {
         .collect();
     for k in 0..actor.layer_count() {
         let l = actor.layer(k).context("missing layer")?;
-        let (s_in, out) = (f64::from(l.input_quant().scale), l.output_quant());
+        let (Some(input), Some(out)) = (l.input_quant(), l.output_quant()) else {
+            bail!("layer {k} is not an int8 layer");
+        };
+        let s_in = f64::from(input.scale);
         let low = if l.activation == Activation::Relu {
             out.zero_point
         } else {
@@ -206,10 +217,10 @@ pub fn reference_forward(actor: &Actor<'_>, obs: &[f32]) -> Result<Vec<f64>> {
         };
         x = (0..l.outputs)
             .map(|o| {
-                let c = l.channel(o);
+                let c = l.channel(o).unwrap_or(ZERO_CHANNEL);
                 let s_w = f64::from(c.weight_scale());
                 let y = (0..l.inputs).fold(f64::from(c.bias) * s_in * s_w, |s, i| {
-                    s + s_w * f64::from(l.weight_q(i, o)) * x[i]
+                    s + s_w * f64::from(l.weight_q(i, o).unwrap_or(0)) * x[i]
                 });
                 let q = ((y / f64::from(out.scale)).round() as i64 + i64::from(out.zero_point))
                     .clamp(i64::from(low), 127);

@@ -28,7 +28,7 @@ fn int8_inference_is_within_one_step_of_the_float_reference_on_played_states() {
     assert_eq!(int8.weight_type(), WeightType::Int8);
     assert_eq!(int8.meta(), float.meta());
     let last = int8.layer(int8.layer_count() - 1).unwrap();
-    let step = f64::from(last.output_quant().scale);
+    let step = f64::from(last.output_quant().unwrap().scale);
     let mut scratch = vec![0.0; int8.scratch_len().max(float.scratch_len())];
     let mut obs = vec![0.0; int8.observation_len()];
     let (mut states, mut exact) = (0, 0);
