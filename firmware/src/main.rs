@@ -9,7 +9,8 @@
 //! counts (see `firmware/measure`).
 //!
 //! The game runs in f32; a fixed-point game would be one more feature
-//! choosing the core's fixed-point scalar in `play` and `measure`.
+//! choosing the core's fixed-point scalar where `step` and `play` name the
+//! game.
 #![no_std]
 #![no_main]
 
@@ -163,11 +164,11 @@ mod measure {
     /// Iterations of the calibration loop: two instructions each.
     const LOOP: u32 = 1_000_000;
 
-    fn ticks(syst: &SYST, f: impl FnOnce()) -> u32 {
+    /// SysTick ticks `f` takes (the counter runs down, 24 bits wide).
+    fn ticks(f: impl FnOnce()) -> u32 {
         let start = SYST::get_current();
         f();
         let end = SYST::get_current();
-        let _ = syst;
         start.wrapping_sub(end) & 0x00FF_FFFF
     }
 
@@ -180,7 +181,7 @@ mod measure {
         syst.set_reload(0x00FF_FFFF);
         syst.clear_current();
         syst.enable_counter();
-        let calibration = ticks(&syst, || {
+        let calibration = ticks(|| {
             // SAFETY: a register-only countdown loop.
             unsafe {
                 core::arch::asm!("2:", "subs {n}, #1", "bne 2b", n = inout(reg) LOOP => _, options(nomem, nostack));
@@ -191,12 +192,12 @@ mod measure {
         let mut obs = [0.0; MAX_OBSERVATION];
         let len = check("observing", game.observe(0, &mut obs));
         let mut scratch = [0.0; SCRATCH];
-        let inference = ticks(&syst, || {
+        let inference = ticks(|| {
             for _ in 0..INFERENCES {
                 black_box(actor.forward(black_box(&obs[..len]), &mut scratch).ok());
             }
         });
-        let empty = ticks(&syst, || {
+        let empty = ticks(|| {
             for _ in 0..INFERENCES {
                 black_box((black_box(&obs[..len]), &mut scratch));
             }
@@ -209,7 +210,7 @@ mod measure {
             .sum();
         let mut actions = [Vec2::ZERO; MAX_PURSUERS];
         let actions = &mut actions[..scenario.pursuers()];
-        let episode = ticks(&syst, || {
+        let episode = ticks(|| {
             while !game.state().done() {
                 step(&mut game, actor, actions, &mut scratch);
             }
