@@ -7,7 +7,8 @@
 //! `replay`, `maddpg` (the learner), `train` (the loop), `eval`
 //! (trials on fixed seeds), `reference` (the oracle bound and the planner:
 //! what is possible), `aapc` (the scripted AAPC + APF baseline), `export`
-//! (actor files) and `scenario_file` (TOML scenarios and presets).
+//! (actor files), `quantize` (int8 actors calibrated on played episodes) and
+//! `scenario_file` (TOML scenarios and presets).
 
 pub mod aapc;
 pub mod apollonius;
@@ -16,6 +17,7 @@ pub mod export;
 pub mod maddpg;
 pub mod nn;
 pub mod program;
+pub mod quantize;
 pub mod reference;
 pub mod replay;
 pub mod reward;
