@@ -4,7 +4,8 @@
 //! One module per stage: `sim` (many games at once), `reward` (the reward
 //! interface and the expert reward), `nn` (small MLPs with explicit
 //! backward), `program` (sandboxed reward programs) with `apollonius`,
-//! `replay`, `maddpg` (the learner), `train` (the loop), `eval`
+//! `replay`, `maddpg` (the learner), `train` (the loop), `qmix` (the
+//! QMIX baseline's learner and loop), `eval`
 //! (trials on fixed seeds), `export` (actor files) and `scenario_file`
 //! (TOML scenarios and presets).
 
@@ -14,6 +15,7 @@ pub mod export;
 pub mod maddpg;
 pub mod nn;
 pub mod program;
+pub mod qmix;
 pub mod replay;
 pub mod reward;
 pub mod scenario_file;
