@@ -146,7 +146,11 @@ impl QmixConfig {
                 "must be in [0, 1]",
             ),
             (unit(self.epsilon_end), "epsilon_end", "must be in [0, 1]"),
-            (self.epsilon_steps >= 1, "epsilon_steps", "must be at least 1"),
+            (
+                self.epsilon_steps >= 1,
+                "epsilon_steps",
+                "must be at least 1",
+            ),
             (
                 self.grad_clip.is_finite() && self.grad_clip > 0.0,
                 "grad_clip",
@@ -338,13 +342,32 @@ fn mix_backward(
         }
     }
     let [_, g1, gb, gf, gv] = grads;
-    nets.w1
-        .backward(s, batch, &mut m.tapes[0], &dw1, Some(g1.as_mut_slice()), None);
-    nets.b1
-        .backward(s, batch, &mut m.tapes[1], &db1, Some(gb.as_mut_slice()), None);
-    nets.wf
-        .backward(s, batch, &mut m.tapes[2], &dwf, Some(gf.as_mut_slice()), None);
-    nets.v.backward(s, batch, &mut m.tapes[3], g, Some(gv.as_mut_slice()), None);
+    nets.w1.backward(
+        s,
+        batch,
+        &mut m.tapes[0],
+        &dw1,
+        Some(g1.as_mut_slice()),
+        None,
+    );
+    nets.b1.backward(
+        s,
+        batch,
+        &mut m.tapes[1],
+        &db1,
+        Some(gb.as_mut_slice()),
+        None,
+    );
+    nets.wf.backward(
+        s,
+        batch,
+        &mut m.tapes[2],
+        &dwf,
+        Some(gf.as_mut_slice()),
+        None,
+    );
+    nets.v
+        .backward(s, batch, &mut m.tapes[3], g, Some(gv.as_mut_slice()), None);
 }
 
 /// Sampled transitions; states are the observation rows.
@@ -472,18 +495,35 @@ impl Learner {
         let (n, a, rows) = (self.n, self.actions(), batch.reward.len());
         agent_inputs(&batch.next_obs, n, self.d, &mut self.x_next);
         let chosen: Vec<usize> = if self.cfg.double_q {
-            let q = self.online.agent.forward(&self.x_next, rows * n, &mut self.tape);
+            let q = self
+                .online
+                .agent
+                .forward(&self.x_next, rows * n, &mut self.tape);
             q.chunks_exact(a).map(argmax).collect()
         } else {
             Vec::new()
         };
-        let q = self.target.agent.forward(&self.x_next, rows * n, &mut self.tape);
+        let q = self
+            .target
+            .agent
+            .forward(&self.x_next, rows * n, &mut self.tape);
         self.q.clear();
         for (r, row) in q.chunks_exact(a).enumerate() {
-            let k = if self.cfg.double_q { chosen[r] } else { argmax(row) };
+            let k = if self.cfg.double_q {
+                chosen[r]
+            } else {
+                argmax(row)
+            };
             self.q.push(row[k]);
         }
-        mix(&self.target, &self.q, &batch.next_obs, rows, n, &mut self.mix);
+        mix(
+            &self.target,
+            &self.q,
+            &batch.next_obs,
+            rows,
+            n,
+            &mut self.mix,
+        );
         self.y.clear();
         for b in 0..rows {
             let boot = self.cfg.gamma * (1.0 - batch.terminal[b]) * self.mix.q_tot[b];
@@ -569,7 +609,10 @@ impl Learner {
             adam.step(&mut net.params, g);
         }
         self.updates += 1;
-        if self.updates.is_multiple_of(self.cfg.target_update_every as u64) {
+        if self
+            .updates
+            .is_multiple_of(self.cfg.target_update_every as u64)
+        {
             self.target.clone_from(&self.online);
         }
         loss as f32
@@ -610,7 +653,10 @@ impl Pilot for QmixPolicy {
         }
         let (n, d) = (scenario.pursuers(), layout.len());
         if actions.len() != n {
-            bail!("{n} pursuers need {n} commands, the buffer holds {}", actions.len());
+            bail!(
+                "{n} pursuers need {n} commands, the buffer holds {}",
+                actions.len()
+            );
         }
         let mut obs = vec![0.0; n * d];
         for (i, o) in obs.chunks_exact_mut(d).enumerate() {
@@ -771,7 +817,17 @@ mod tests {
         let base = m.q_tot.clone();
         let mut grads = nets.all().map(|net| vec![0.0; net.params.len()]);
         let mut dq = Vec::new();
-        mix_backward(nets, &q, &s, rows, n, &mut m, &vec![1.0; rows], &mut grads, &mut dq);
+        mix_backward(
+            nets,
+            &q,
+            &s,
+            rows,
+            n,
+            &mut m,
+            &vec![1.0; rows],
+            &mut grads,
+            &mut dq,
+        );
         assert!(dq.iter().all(|g| *g >= 0.0), "a negative dQ_tot/dq: {dq:?}");
         assert!(dq.iter().any(|g| *g > 0.0), "the mixer ignores the agents");
         for i in 0..n {
