@@ -837,12 +837,10 @@ mod tests {
                     up[b * n + i] += step;
                 }
                 mix(nets, &up, &s, rows, n, &mut m);
-                for b in 0..rows {
+                for (b, (before, after)) in base.iter().zip(&m.q_tot).enumerate() {
                     assert!(
-                        m.q_tot[b] >= base[b],
-                        "raising q_{i} by {step} lowered Q_tot in row {b}: {} -> {}",
-                        base[b],
-                        m.q_tot[b]
+                        after >= before,
+                        "raising q_{i} by {step} lowered Q_tot in row {b}: {before} -> {after}"
                     );
                 }
             }

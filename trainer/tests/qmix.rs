@@ -1,0 +1,210 @@
+//! The QMIX baseline end to end: it learns, it is deterministic, it refuses
+//! bad settings by name, and its policy runs in the evaluation harness.
+//! (Mixing monotonicity and the loss gradient are unit tests in `qmix.rs`,
+//! where the mixer is visible.)
+
+use corral_core::{EvaderKind, Scenario, ScenarioParams};
+use corral_trainer::eval::{EVAL_SEED, Policy, evaluate};
+use corral_trainer::program::{Limits, ProgramReward};
+use corral_trainer::qmix::{QmixConfig, QmixPolicy, train_qmix};
+use corral_trainer::reward::{ExpertReward, Reward};
+
+mod common;
+use common::Collect;
+
+fn scenario(pursuers: usize) -> Scenario {
+    Scenario::new(&ScenarioParams::new(pursuers, 1, EvaderKind::Greedy), &[]).unwrap()
+}
+
+/// A run small enough for a debug-build test.
+fn small(seed: u64, env_steps: u64) -> QmixConfig {
+    QmixConfig {
+        seed,
+        env_steps,
+        envs: 8,
+        warmup: 1_000,
+        update_every: 8,
+        hidden: 32,
+        batch: 64,
+        epsilon_steps: env_steps / 2,
+        target_update_every: 100,
+        lr: 1e-3,
+        ..QmixConfig::default()
+    }
+}
+
+fn run(sc: &Scenario, cfg: &QmixConfig) -> (QmixPolicy, Collect) {
+    let mut rec = Collect::default();
+    let policy = train_qmix(sc, &mut ExpertReward::default(), cfg, &mut rec).unwrap();
+    (policy, rec)
+}
+
+#[test]
+fn qmix_learns_to_capture_where_its_untrained_self_cannot() {
+    let sc = scenario(2);
+    let cfg = small(1, 50_000);
+    let (trained, rec) = run(&sc, &cfg);
+    // No update happens before the warm-up: the initial networks.
+    let (untrained, _) = run(
+        &sc,
+        &QmixConfig {
+            env_steps: 8,
+            ..cfg
+        },
+    );
+    let eval =
+        |p: &QmixPolicy| evaluate(&sc, Policy::Pilot(p), 300, EVAL_SEED, 2, &|_| {}).unwrap();
+    let (before, after) = (eval(&untrained), eval(&trained));
+    eprintln!(
+        "untrained {:.3} ({:.1} steps), trained {:.3} ({:.1} steps), last progress {:?}",
+        before.success_rate,
+        before.mean_capture_steps,
+        after.success_rate,
+        after.mean_capture_steps,
+        rec.progress.last()
+    );
+    assert!(
+        after.success_rate >= 0.6 && after.success_rate >= before.success_rate + 0.5,
+        "trained {} vs untrained {}",
+        after.success_rate,
+        before.success_rate
+    );
+}
+
+#[test]
+fn training_is_deterministic_and_records_everything() {
+    let sc = scenario(3);
+    let cfg = small(4, 3_000);
+    let (a, rec) = run(&sc, &cfg);
+    let (b, _) = run(&sc, &cfg);
+    let (c, _) = run(&sc, &QmixConfig { seed: 5, ..cfg });
+    assert_eq!(a, b, "same seed and settings must give the same policy");
+    assert_ne!(a, c);
+    assert_eq!(a.agent().inputs(), 11 + 3, "observation and one-hot id");
+    assert_eq!(a.agent().outputs(), 17, "stop and 16 headings");
+    assert!(!rec.episodes.is_empty());
+    for e in &rec.episodes {
+        assert!(e.steps >= 1 && e.steps <= 50);
+        assert_eq!(e.returns.len(), 3);
+        assert_eq!(e.components.len(), 3);
+    }
+    let last = rec.progress.last().unwrap();
+    assert_eq!(last.env_steps, 3_000);
+    assert!(last.updates > 0 && last.losses.critic.is_finite());
+    assert!((last.noise - 0.05).abs() < 1e-6, "epsilon reached its end");
+    let one = evaluate(&sc, Policy::Pilot(&a), 40, EVAL_SEED, 1, &|_| {}).unwrap();
+    let two = evaluate(&sc, Policy::Pilot(&a), 40, EVAL_SEED, 2, &|_| {}).unwrap();
+    assert_eq!(one, two, "the greedy policy is deterministic");
+}
+
+#[test]
+fn unusable_settings_are_refused_by_name() {
+    let sc = scenario(2);
+    let bad = [
+        (
+            QmixConfig {
+                envs: 0,
+                ..small(0, 100)
+            },
+            "`envs`",
+        ),
+        (
+            QmixConfig {
+                headings: 0,
+                ..small(0, 100)
+            },
+            "`headings`",
+        ),
+        (
+            QmixConfig {
+                headings: 65,
+                ..small(0, 100)
+            },
+            "`headings`",
+        ),
+        (
+            QmixConfig {
+                gamma: 1.5,
+                ..small(0, 100)
+            },
+            "`gamma`",
+        ),
+        (
+            QmixConfig {
+                lr: f32::NAN,
+                ..small(0, 100)
+            },
+            "`lr`",
+        ),
+        (
+            QmixConfig {
+                replay: 10,
+                ..small(0, 100)
+            },
+            "`batch`",
+        ),
+        (
+            QmixConfig {
+                epsilon_end: -0.1,
+                ..small(0, 100)
+            },
+            "`epsilon_end`",
+        ),
+        (
+            QmixConfig {
+                target_update_every: 0,
+                ..small(0, 100)
+            },
+            "`target_update_every`",
+        ),
+        (
+            QmixConfig {
+                grad_clip: 0.0,
+                ..small(0, 100)
+            },
+            "`grad_clip`",
+        ),
+        (
+            QmixConfig {
+                embed: 0,
+                ..small(0, 100)
+            },
+            "`embed`",
+        ),
+    ];
+    for (cfg, field) in bad {
+        let err = train_qmix(
+            &sc,
+            &mut ExpertReward::default(),
+            &cfg,
+            &mut Collect::default(),
+        )
+        .err()
+        .unwrap();
+        assert!(err.to_string().contains(field), "{field}: {err}");
+    }
+    assert!(QmixConfig::default().validate().is_ok());
+    // Settings files spell every field; unknown ones are errors.
+    let cfg: QmixConfig = toml::from_str("headings = 8\ngamma = 0.9").unwrap();
+    assert_eq!((cfg.headings, cfg.gamma, cfg.embed), (8, 0.9, 32));
+    assert!(toml::from_str::<QmixConfig>("heading = 8").is_err());
+}
+
+#[test]
+fn a_policy_only_flies_the_team_it_was_trained_for() {
+    let (policy, _) = run(&scenario(2), &small(0, 8));
+    let err = evaluate(&scenario(3), Policy::Pilot(&policy), 5, 0, 1, &|_| {}).unwrap_err();
+    assert!(err.to_string().contains("trained for 2v1"), "{err:#}");
+}
+
+#[test]
+fn the_apollonius_reward_charges_for_the_dominance_area() {
+    let source = include_str!("../../knowledge/rewards/apollonius.rhai");
+    let sc = scenario(3);
+    let mut reward = ProgramReward::new(source, &sc, Limits::default()).unwrap();
+    assert_eq!(reward.components(), ["area", "capture", "time"]);
+    let mut rec = Collect::default();
+    train_qmix(&sc, &mut reward, &small(0, 400), &mut rec).unwrap();
+    let area = rec.episodes.iter().map(|e| e.components[0]).sum::<f32>();
+    assert!(area < 0.0, "free evaders have an area to pay for: {area}");
+}
