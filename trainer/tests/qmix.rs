@@ -9,6 +9,8 @@ use corral_trainer::program::{Limits, ProgramReward};
 use corral_trainer::qmix::{QmixConfig, QmixPolicy, train_qmix};
 use corral_trainer::reward::{ExpertReward, Reward};
 
+// `small_config` there is for MADDPG runs; this file only needs `Collect`.
+#[allow(dead_code)]
 mod common;
 use common::Collect;
 
