@@ -270,6 +270,10 @@ struct Mix {
     hidden: Vec<f32>,
     /// Q_tot per row.
     q_tot: Vec<f32>,
+    /// The backward pass's gradients with respect to the raw `w1`, `b1`, `wf`.
+    dw1: Vec<f32>,
+    db1: Vec<f32>,
+    dwf: Vec<f32>,
 }
 
 fn elu(z: f32) -> f32 {
@@ -322,52 +326,41 @@ fn mix_backward(
     dq: &mut Vec<f32>,
 ) {
     let e = nets.b1.outputs();
-    let mut dw1 = vec![0.0; batch * n * e];
-    let mut db1 = vec![0.0; batch * e];
-    let mut dwf = vec![0.0; batch * e];
+    let Mix {
+        tapes,
+        w1,
+        wf,
+        hidden,
+        dw1,
+        db1,
+        dwf,
+        ..
+    } = m;
+    dw1.resize(batch * n * e, 0.0);
+    db1.resize(batch * e, 0.0);
+    dwf.resize(batch * e, 0.0);
     dq.clear();
     dq.resize(batch * n, 0.0);
     for b in 0..batch {
         for k in 0..e {
-            let (h, wf) = (m.hidden[b * e + k], m.wf[b * e + k]);
+            let (h, wf) = (hidden[b * e + k], wf[b * e + k]);
             dwf[b * e + k] = g[b] * h * wf.signum();
             // elu'(z) is 1 above zero and exp(z) = h + 1 below.
             let dz = g[b] * wf.abs() * if h > 0.0 { 1.0 } else { h + 1.0 };
             db1[b * e + k] = dz;
             for i in 0..n {
-                let w = m.w1[(b * n + i) * e + k];
+                let w = w1[(b * n + i) * e + k];
                 dw1[(b * n + i) * e + k] = q[b * n + i] * dz * w.signum();
                 dq[b * n + i] += w.abs() * dz;
             }
         }
     }
     let [_, g1, gb, gf, gv] = grads;
-    nets.w1.backward(
-        s,
-        batch,
-        &mut m.tapes[0],
-        &dw1,
-        Some(g1.as_mut_slice()),
-        None,
-    );
-    nets.b1.backward(
-        s,
-        batch,
-        &mut m.tapes[1],
-        &db1,
-        Some(gb.as_mut_slice()),
-        None,
-    );
-    nets.wf.backward(
-        s,
-        batch,
-        &mut m.tapes[2],
-        &dwf,
-        Some(gf.as_mut_slice()),
-        None,
-    );
-    nets.v
-        .backward(s, batch, &mut m.tapes[3], g, Some(gv.as_mut_slice()), None);
+    let [t1, tb, tf, tv] = tapes;
+    nets.w1.backward(s, batch, t1, dw1, Some(g1), None);
+    nets.b1.backward(s, batch, tb, db1, Some(gb), None);
+    nets.wf.backward(s, batch, tf, dwf, Some(gf), None);
+    nets.v.backward(s, batch, tv, g, Some(gv), None);
 }
 
 /// Sampled transitions; states are the observation rows.
@@ -457,6 +450,8 @@ struct Learner {
     x_next: Vec<f32>,
     q: Vec<f32>,
     y: Vec<f32>,
+    next_actions: Vec<usize>,
+    dq_tot: Vec<f32>,
     dq: Vec<f32>,
     dout: Vec<f32>,
 }
@@ -480,6 +475,8 @@ impl Learner {
             x_next: Vec::new(),
             q: Vec::new(),
             y: Vec::new(),
+            next_actions: Vec::new(),
+            dq_tot: Vec::new(),
             dq: Vec::new(),
             dout: Vec::new(),
         }
@@ -494,28 +491,25 @@ impl Learner {
     fn targets(&mut self, batch: &Batch) {
         let (n, a, rows) = (self.n, self.actions(), batch.reward.len());
         agent_inputs(&batch.next_obs, n, self.d, &mut self.x_next);
-        let chosen: Vec<usize> = if self.cfg.double_q {
-            let q = self
-                .online
-                .agent
-                .forward(&self.x_next, rows * n, &mut self.tape);
-            q.chunks_exact(a).map(argmax).collect()
+        // Double Q picks with the online network; plain Q picks with the target.
+        let picker = if self.cfg.double_q {
+            &self.online.agent
         } else {
-            Vec::new()
+            &self.target.agent
         };
+        let q = picker.forward(&self.x_next, rows * n, &mut self.tape);
+        self.next_actions.clear();
+        self.next_actions.extend(q.chunks_exact(a).map(argmax));
         let q = self
             .target
             .agent
             .forward(&self.x_next, rows * n, &mut self.tape);
         self.q.clear();
-        for (r, row) in q.chunks_exact(a).enumerate() {
-            let k = if self.cfg.double_q {
-                chosen[r]
-            } else {
-                argmax(row)
-            };
-            self.q.push(row[k]);
-        }
+        self.q.extend(
+            q.chunks_exact(a)
+                .zip(&self.next_actions)
+                .map(|(row, k)| row[*k]),
+        );
         mix(
             &self.target,
             &self.q,
@@ -546,11 +540,11 @@ impl Learner {
         );
         mix(&self.online, &self.q, &batch.obs, rows, n, &mut self.mix);
         let mut loss = 0.0f64;
-        let mut g = Vec::with_capacity(rows);
+        self.dq_tot.clear();
         for (qt, y) in self.mix.q_tot.iter().zip(&self.y) {
             let err = qt - y;
             loss += f64::from(err * err);
-            g.push(2.0 * err / rows as f32);
+            self.dq_tot.push(2.0 * err / rows as f32);
         }
         if backprop {
             mix_backward(
@@ -560,7 +554,7 @@ impl Learner {
                 rows,
                 n,
                 &mut self.mix,
-                &g,
+                &self.dq_tot,
                 &mut self.grads,
                 &mut self.dq,
             );
@@ -909,6 +903,43 @@ mod tests {
                 checked += usize::from(g != 0.0);
             }
             assert!(checked > 0, "network {k} got no gradient");
+        }
+    }
+
+    #[test]
+    fn targets_bootstrap_unfinished_episodes_only() {
+        let (n, d) = (2, 4);
+        let cfg = QmixConfig {
+            headings: 4,
+            gamma: 0.9,
+            ..QmixConfig::default()
+        };
+        let mut rng = Rng::new(8);
+        let mut learner = Learner::new(&cfg, n, d, &mut rng);
+        let batch = random_batch(16, n, d, cfg.headings + 1, &mut rng);
+        assert!(batch.terminal.contains(&1.0) && batch.terminal.contains(&0.0));
+        // With the target equal to the online network, double Q picks the same actions.
+        learner.targets(&batch);
+        let double = learner.y.clone();
+        learner.cfg.double_q = false;
+        learner.targets(&batch);
+        assert_eq!(learner.y, double);
+        // Both differ once the online network moves away from the target.
+        learner
+            .online
+            .agent
+            .params
+            .iter_mut()
+            .for_each(|p| *p = -*p);
+        learner.cfg.double_q = true;
+        learner.targets(&batch);
+        assert_ne!(learner.y, double);
+        for (b, y) in learner.y.iter().enumerate() {
+            if batch.terminal[b] == 1.0 {
+                assert_eq!(*y, batch.reward[b], "row {b} ended in capture");
+            } else {
+                assert_ne!(*y, batch.reward[b], "row {b} bootstraps");
+            }
         }
     }
 
