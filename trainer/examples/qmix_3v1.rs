@@ -1,9 +1,9 @@
 //! Trains the "Apollonius partitions + QMIX" baseline and evaluates it on
 //! 1000 trials, beside greedy pursuit. Rerun with
-//! `cargo run --release -p corral-trainer --example qmix_3v1 -- [STEPS] [SEED] [SCENARIO] [REWARD]`
+//! `cargo run --release -p corral-trainer --example qmix_3v1 -- [STEPS] [SEED] [SCENARIO] [REWARD] [SETTINGS]`
 //! (defaults: 300000 transitions, seed 0, `3v1-greedy`,
-//! `knowledge/rewards/apollonius.rhai`; `expert` for the trainer's
-//! `ExpertReward`).
+//! `knowledge/rewards/apollonius.rhai`, or `expert` for the trainer's
+//! `ExpertReward`; SETTINGS is TOML for `QmixConfig`, e.g. `"lr = 1e-3"`).
 
 use anyhow::{Context, Result};
 use corral_trainer::eval::{EVAL_SEED, Policy, evaluate};
@@ -75,10 +75,11 @@ fn main() -> Result<()> {
         let source = std::fs::read_to_string(&path).with_context(|| format!("reading {path}"))?;
         Box::new(ProgramReward::new(&source, &scenario, Limits::default())?)
     };
+    let settings: QmixConfig = toml::from_str(&arg(4, "")).context("reading SETTINGS")?;
     let cfg = QmixConfig {
         seed,
         env_steps: steps,
-        ..QmixConfig::default()
+        ..settings
     };
     println!("{cfg:?}");
     let t = Instant::now();

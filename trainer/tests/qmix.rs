@@ -5,7 +5,7 @@
 
 use corral_core::{EvaderKind, Scenario, ScenarioParams};
 use corral_trainer::eval::{EVAL_SEED, Policy, evaluate};
-use corral_trainer::program::{Limits, ProgramReward};
+use corral_trainer::program::{Limits, Program, ProgramReward, check, sample_states};
 use corral_trainer::qmix::{QmixConfig, QmixPolicy, train_qmix};
 use corral_trainer::reward::{ExpertReward, Reward};
 
@@ -202,6 +202,14 @@ fn a_policy_only_flies_the_team_it_was_trained_for() {
 #[test]
 fn the_apollonius_reward_charges_for_the_dominance_area() {
     let source = include_str!("../../knowledge/rewards/apollonius.rhai");
+    // What `corral reward check` runs, on both table sizes.
+    let program = Program::compile(source, Limits::default()).unwrap();
+    for (n, m) in [(3, 1), (4, 2)] {
+        let sc = Scenario::new(&ScenarioParams::new(n, m, EvaderKind::Greedy), &[]).unwrap();
+        let stats = check(&program, &sample_states(&sc, 6, 1).unwrap()).unwrap();
+        let (_, [lo, _, hi]) = &stats[0];
+        assert!(*lo < 0.0 && *hi <= 0.0, "{n}v{m} area: {stats:?}");
+    }
     let sc = scenario(3);
     let mut reward = ProgramReward::new(source, &sc, Limits::default()).unwrap();
     assert_eq!(reward.components(), ["area", "capture", "time"]);
