@@ -414,9 +414,8 @@ impl Buffer {
 
     fn sample(&self, batch: usize, rng: &mut Rng, out: &mut Batch) {
         let (w, n) = (self.row, self.n);
-        for v in [&mut out.obs, &mut out.next_obs] {
-            v.clear();
-        }
+        out.obs.clear();
+        out.next_obs.clear();
         out.actions.clear();
         out.reward.clear();
         out.terminal.clear();
