@@ -12,6 +12,7 @@ use crate::run::{self, Bars, RewardChoice, write_atomic};
 use anyhow::{Context, Result, bail};
 use corral_core::{EvaderKind, Scenario};
 use corral_trainer::eval::{self, EVAL_SEED, EvalResult, Policy};
+use corral_trainer::qmix::QmixConfig;
 use corral_trainer::reference::{Oracle, Planner};
 use corral_trainer::scenario_file::{self, NamedScenario};
 use corral_trainer::train::TrainConfig;
@@ -181,6 +182,8 @@ pub struct ExperimentConfig {
     pub candidates: usize,
     /// Who designs the reward programs (`offline` or `llm`).
     pub designer: String,
+    /// QMIX's settings.
+    pub qmix: QmixConfig,
 }
 
 impl ExperimentConfig {
@@ -197,6 +200,7 @@ impl ExperimentConfig {
             iterations: 4,
             candidates: 4,
             designer: "offline".into(),
+            qmix: QmixConfig::default(),
         }
     }
 
@@ -211,6 +215,12 @@ impl ExperimentConfig {
         cfg.train.envs = 8;
         cfg.train.maddpg.batch = 64;
         cfg.train.maddpg.replay = 8192;
+        cfg.qmix.env_steps = 2_000;
+        cfg.qmix.warmup = 500;
+        cfg.qmix.envs = 8;
+        cfg.qmix.batch = 64;
+        cfg.qmix.replay = 8192;
+        cfg.qmix.epsilon_steps = 1_000;
         cfg.iterations = 2;
         cfg.candidates = 1;
         cfg
@@ -231,7 +241,8 @@ impl ExperimentConfig {
         if let Some((_, field, why)) = checks.iter().find(|(ok, _, _)| !ok) {
             bail!("invalid experiment setting `{field}`: {why}");
         }
-        self.train.validate()
+        self.train.validate()?;
+        self.qmix.validate()
     }
 }
 
@@ -678,7 +689,19 @@ fn run_unit(
             };
             (r, false)
         }
-        Method::ApolloniusQmix => bail!("{} is not merged yet", method.key()),
+        Method::ApolloniusQmix => {
+            let reward = RewardChoice::Program(APOLLONIUS_PATH.into(), APOLLONIUS.into());
+            let mut q = cfg.qmix.clone();
+            q.seed = seed;
+            if run_dir.exists() {
+                std::fs::remove_dir_all(&run_dir)
+                    .with_context(|| format!("clearing the unfinished {}", run_dir.display()))?;
+            }
+            (
+                run::qmix_run(&named, &reward, &q, &run_dir, cfg.trials)?,
+                true,
+            )
+        }
         Method::ApolloniusMaddpg => {
             let reward = RewardChoice::Program(APOLLONIUS_PATH.into(), APOLLONIUS.into());
             let mut train = cfg.train.clone();

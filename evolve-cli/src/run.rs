@@ -6,6 +6,7 @@ use corral_core::Actor;
 use corral_trainer::eval::{self, EvalResult, Policy};
 use corral_trainer::export::actor_bytes;
 use corral_trainer::program::{Limits, ProgramReward};
+use corral_trainer::qmix::{QmixConfig, train_qmix};
 use corral_trainer::reward::{ExpertReward, Reward};
 use corral_trainer::scenario_file::NamedScenario;
 use corral_trainer::sim::Episode;
@@ -114,6 +115,14 @@ impl RewardChoice {
         Ok(Self::Program(path, source))
     }
 
+    /// `expert`, or the program's path, as manifests record it.
+    fn name(&self) -> String {
+        match self {
+            Self::Expert => "expert".into(),
+            Self::Program(path, _) => path.display().to_string(),
+        }
+    }
+
     fn build(&self, scenario: &NamedScenario) -> Result<Box<dyn Reward>> {
         Ok(match self {
             Self::Expert => Box::new(ExpertReward::default()),
@@ -158,13 +167,10 @@ pub fn train_run(
         dir.display()
     );
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let reward_name = match reward {
-        RewardChoice::Expert => "expert".to_string(),
-        RewardChoice::Program(path, source) => {
-            write_atomic(&dir.join("reward.rhai"), source.as_bytes())?;
-            path.display().to_string()
-        }
-    };
+    if let RewardChoice::Program(_, source) = reward {
+        write_atomic(&dir.join("reward.rhai"), source.as_bytes())?;
+    }
+    let reward_name = reward.name();
     let mut manifest = provenance(scenario);
     manifest.insert("reward".into(), json!(reward_name));
     manifest.insert("train".into(), serde_json::to_value(cfg)?);
@@ -225,6 +231,60 @@ pub fn train_run(
         eval,
         train_seconds,
     })
+}
+
+/// Trains QMIX with `reward` and evaluates its greedy policy; the manifest,
+/// episode and progress records and `eval.json` go to `dir` as for MADDPG
+/// (QMIX's Q network is not an actor file: it runs on the host only).
+pub fn qmix_run(
+    scenario: &NamedScenario,
+    reward: &RewardChoice,
+    cfg: &QmixConfig,
+    dir: &Path,
+    trials: usize,
+) -> Result<EvalResult> {
+    let mut reward_fn = reward.build(scenario)?;
+    anyhow::ensure!(
+        !dir.join("manifest.json").exists(),
+        "{} already holds a run: choose another directory",
+        dir.display()
+    );
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let mut manifest = provenance(scenario);
+    manifest.insert("learner".into(), json!("qmix"));
+    manifest.insert("reward".into(), json!(reward.name()));
+    manifest.insert("qmix".into(), serde_json::to_value(cfg)?);
+    write_atomic(
+        &dir.join("manifest.json"),
+        serde_json::to_string_pretty(&manifest)?.as_bytes(),
+    )?;
+    let open = |name: &str| -> Result<BufWriter<File>> {
+        Ok(BufWriter::new(
+            File::create(dir.join(name)).with_context(|| format!("creating {name}"))?,
+        ))
+    };
+    let mut records = Records {
+        episodes: open("episodes.jsonl")?,
+        progress: open("progress.jsonl")?,
+        bar: ProgressBar::hidden(),
+    };
+    let trained = train_qmix(&scenario.scenario, reward_fn.as_mut(), cfg, &mut records);
+    let flushed = records.episodes.flush().and(records.progress.flush());
+    let policy = trained?;
+    flushed?;
+    let eval = eval::evaluate(
+        &scenario.scenario,
+        Policy::Pilot(&policy),
+        trials,
+        EVAL_SEED,
+        1,
+        &|_| {},
+    )?;
+    write_atomic(
+        &dir.join("eval.json"),
+        serde_json::to_string_pretty(&eval)?.as_bytes(),
+    )?;
+    Ok(eval)
 }
 
 pub use corral_trainer::eval::EVAL_SEED;

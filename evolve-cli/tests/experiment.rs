@@ -125,7 +125,13 @@ fn quick_table1_computes_every_cell() {
         &dir,
         &cells,
         &methods,
-        &["apollonius-maddpg", "full", "rag-only", "evolution-only"],
+        &[
+            "apollonius-maddpg",
+            "apollonius-qmix",
+            "full",
+            "rag-only",
+            "evolution-only",
+        ],
     );
     let md = std::fs::read_to_string(dir.join("table.md")).unwrap();
     // The paper's own figures sit beside ours.
