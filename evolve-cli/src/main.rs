@@ -164,9 +164,15 @@ struct ExperimentArgs {
     /// Evaluation trials per method and cell.
     #[arg(long)]
     trials: Option<usize>,
-    /// Transitions to train each MADDPG policy for.
+    /// Transitions to train each MADDPG or QMIX policy for.
     #[arg(long)]
     env_steps: Option<u64>,
+    /// Generations of the evolving rows.
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// Candidates per generation.
+    #[arg(long)]
+    candidates: Option<usize>,
     /// Units (method, cell, seed) run at once (default: the cores).
     #[arg(long)]
     workers: Option<usize>,
@@ -207,6 +213,13 @@ fn experiment(a: &ExperimentArgs) -> Result<()> {
         }
         if let Some(v) = a.env_steps {
             cfg.train.env_steps = v;
+            cfg.qmix.env_steps = v;
+        }
+        if let Some(v) = a.iterations {
+            cfg.iterations = v;
+        }
+        if let Some(v) = a.candidates {
+            cfg.candidates = v;
         }
         if let Some(v) = a.workers {
             cfg.workers = v;
