@@ -18,7 +18,7 @@ pub const MAX_EVADERS: usize = 8;
 pub const MAX_OBSTACLES: usize = 16;
 /// Most obstacles a pursuer observes (the nearest ones).
 pub const MAX_OBSTACLE_SLOTS: usize = 4;
-/// Longest episode, in steps (the nonlinear path is tabulated up to here).
+/// Longest episode, in steps.
 pub const MAX_STEPS: usize = 512;
 
 /// How the evaders move.
@@ -145,9 +145,6 @@ pub struct Scenario<S: Real = f32> {
     params: ScenarioParams,
     obstacles: [Obstacle<S>; MAX_OBSTACLES],
     obstacle_count: usize,
-    /// cos and sin of eq. 8's time offset at each step: the offset depends only
-    /// on the step index, so tabulating it keeps trigonometry off the step path.
-    path_rotation: [S::Vec; MAX_STEPS],
     half_extent: S::Vec,
     pursuer_step: S,
     evader_step: S,
@@ -311,17 +308,11 @@ impl Scenario<f32> {
             }
             stored[i] = *o;
         }
-        let mut path_rotation = [Vec2::ZERO; MAX_STEPS];
-        for (k, rot) in path_rotation.iter_mut().enumerate() {
-            let off = path_offset(k as f32 * p.dt);
-            *rot = Vec2::new(libm::cosf(off), libm::sinf(off));
-        }
         let e_step = p.evader_speed * p.dt;
         let scenario = Self {
             params: *p,
             obstacles: stored,
             obstacle_count: obstacles.len(),
-            path_rotation,
             half_extent: half,
             pursuer_step: p.pursuer_speed * p.dt,
             evader_step: e_step,
@@ -366,7 +357,6 @@ impl Scenario<f32> {
             params: self.params,
             obstacles,
             obstacle_count: self.obstacle_count,
-            path_rotation: self.path_rotation.map(v),
             half_extent: v(self.half_extent),
             pursuer_step: T::from_f32(self.pursuer_step),
             evader_step: T::from_f32(self.evader_step),
@@ -453,8 +443,13 @@ impl<S: Real> Scenario<S> {
 
     /// cos and sin of eq. 8's offset at `step` (clamped to the table).
     #[must_use]
+    ///
+    /// Computed per call with the pure-Rust `libm` in f32, so every target and
+    /// number type gets the same values; a table of them would cost 4 KiB of
+    /// an MCU's RAM in every scenario.
     pub(crate) fn path_rotation(&self, step: usize) -> S::Vec {
-        self.path_rotation[step.min(MAX_STEPS - 1)]
+        let off = path_offset(step.min(MAX_STEPS - 1) as f32 * self.params.dt);
+        S::Vec::from_vec2(Vec2::new(libm::cosf(off), libm::sinf(off)))
     }
 }
 

@@ -8,14 +8,14 @@
 //! SysTick instead; under QEMU's `-icount shift=0` those are instruction
 //! counts (see `firmware/measure`).
 //!
-//! The game runs in f32; a fixed-point game would be one more feature
-//! choosing the core's fixed-point scalar where `step` and `play` name the
-//! game.
+//! With the `fixed` feature the game runs in the core's Q12.20 fixed point
+//! (for MCUs without an FPU): observations are converted to f32 for the
+//! actor, whose int8 path then quantises them, and its commands back.
 #![no_std]
 #![no_main]
 
 use core::fmt::Display;
-use corral_core::{Actor, Game, Scenario, Vec2};
+use corral_core::{Actor, Evaders, Game, Real, Scenario, Vector};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 
@@ -24,6 +24,15 @@ use cortex_m_semihosting::{debug, hprintln};
 struct Aligned<T: ?Sized>(T);
 
 static ACTOR: &Aligned<[u8]> = &Aligned(*include_bytes!(env!("CORRAL_ACTOR_PATH")));
+
+/// The number type the game is played in.
+#[cfg(feature = "fixed")]
+type Num = corral_core::Fixed;
+/// The number type the game is played in.
+#[cfg(not(feature = "fixed"))]
+type Num = f32;
+/// A game in that number type.
+type NumGame<'s> = Game<'s, Evaders<Num>, Num>;
 
 /// Seeds of the episodes played.
 #[cfg(not(feature = "measure"))]
@@ -61,14 +70,15 @@ fn main() -> ! {
     #[cfg(feature = "measure")]
     measure::paint_stack();
     let actor = check("parsing the embedded actor", Actor::parse(&ACTOR.0));
-    let scenario = check(
+    let recorded = check(
         "the scenario the actor records",
         Scenario::new(&actor.meta().scenario_params(), &[]),
     );
     check(
         "the actor and its scenario",
-        actor.check_scenario(&scenario),
+        actor.check_scenario(&recorded),
     );
+    let scenario: Scenario<Num> = check("converting the scenario", recorded.convert());
     if actor.scratch_len() > SCRATCH {
         fail(
             "the actor needs more scratch than the firmware has",
@@ -85,11 +95,21 @@ fn main() -> ! {
 }
 
 /// Lets every pursuer act on its own observation, then steps the game.
-fn step(game: &mut Game<'_>, actor: &Actor<'_>, actions: &mut [Vec2], scratch: &mut [f32]) {
-    let mut obs = [0.0; MAX_OBSERVATION];
+fn step(
+    game: &mut NumGame<'_>,
+    actor: &Actor<'_>,
+    actions: &mut [<Num as Real>::Vec],
+    scratch: &mut [f32],
+) {
+    let mut obs = [Num::ZERO; MAX_OBSERVATION];
+    let mut input = [0.0f32; MAX_OBSERVATION];
     for (i, a) in actions.iter_mut().enumerate() {
         let len = check("observing", game.observe(i, &mut obs));
-        *a = check("inference", actor.act(&obs[..len], scratch));
+        for (to, from) in input.iter_mut().zip(&obs[..len]) {
+            *to = from.to_f32();
+        }
+        let command = check("inference", actor.act(&input[..len], scratch));
+        *a = Vector::from_vec2(command);
     }
     check("stepping", game.step(actions));
 }
@@ -97,15 +117,16 @@ fn step(game: &mut Game<'_>, actor: &Actor<'_>, actions: &mut [Vec2], scratch: &
 /// One episode, printing `a STEP PURSUER XBITS YBITS` per command and
 /// `end SEED STEPS SUCCESS` at the end.
 #[cfg(not(feature = "measure"))]
-fn play(actor: &Actor<'_>, scenario: &Scenario, seed: u64) {
+fn play(actor: &Actor<'_>, scenario: &Scenario<Num>, seed: u64) {
     let mut game = check("placing the agents", Game::new(scenario, seed));
-    let mut actions = [Vec2::ZERO; corral_core::MAX_PURSUERS];
+    let mut actions = [<<Num as Real>::Vec as Vector>::ZERO; corral_core::MAX_PURSUERS];
     let actions = &mut actions[..scenario.pursuers()];
     let mut scratch = [0.0; SCRATCH];
     while !game.state().done() {
         let t = game.state().step();
         step(&mut game, actor, actions, &mut scratch);
         for (i, a) in actions.iter().enumerate() {
+            let a = a.to_vec2();
             hprintln!("a {} {} {:08x} {:08x}", t, i, a.x.to_bits(), a.y.to_bits());
         }
     }
@@ -119,9 +140,9 @@ mod measure {
     //! time advances a fixed amount per instruction: the ratio of ticks to
     //! instructions comes from a loop of known length.
 
-    use super::{MAX_OBSERVATION, SCRATCH, check, step};
+    use super::{MAX_OBSERVATION, Num, NumGame, SCRATCH, check, step};
     use core::hint::black_box;
-    use corral_core::{Actor, Game, MAX_PURSUERS, Scenario, Vec2};
+    use corral_core::{Actor, Game, MAX_PURSUERS, Real, Scenario, Vector};
     use cortex_m::peripheral::{SYST, syst::SystClkSource};
     use cortex_m_semihosting::hprintln;
 
@@ -172,7 +193,7 @@ mod measure {
         start.wrapping_sub(end) & 0x00FF_FFFF
     }
 
-    pub(super) fn run(actor: &Actor<'_>, scenario: &Scenario) {
+    pub(super) fn run(actor: &Actor<'_>, scenario: &Scenario<Num>) {
         let Some(p) = cortex_m::Peripherals::take() else {
             super::fail("measuring", "the core peripherals are taken");
         };
@@ -189,8 +210,12 @@ mod measure {
         });
         let per_tick = f64::from(2 * LOOP) / f64::from(calibration);
         let mut game = check("placing the agents", Game::new(scenario, 0));
-        let mut obs = [0.0; MAX_OBSERVATION];
-        let len = check("observing", game.observe(0, &mut obs));
+        let mut observed = [Num::ZERO; MAX_OBSERVATION];
+        let len = check("observing", game.observe(0, &mut observed));
+        let mut obs = [0.0f32; MAX_OBSERVATION];
+        for (to, from) in obs.iter_mut().zip(&observed[..len]) {
+            *to = from.to_f32();
+        }
         let mut scratch = [0.0; SCRATCH];
         let inference = ticks(|| {
             for _ in 0..INFERENCES {
@@ -208,7 +233,7 @@ mod measure {
             .filter_map(|k| actor.layer(k))
             .map(|l| l.inputs * l.outputs)
             .sum();
-        let mut actions = [Vec2::ZERO; MAX_PURSUERS];
+        let mut actions = [<<Num as Real>::Vec as Vector>::ZERO; MAX_PURSUERS];
         let actions = &mut actions[..scenario.pursuers()];
         let episode = ticks(|| {
             while !game.state().done() {
@@ -219,8 +244,8 @@ mod measure {
         hprintln!(
             "stack peak {} bytes (Scenario {} bytes, Game {} bytes, scratch {} bytes)",
             stack_peak(),
-            size_of::<Scenario>(),
-            size_of::<Game<'_>>(),
+            size_of::<Scenario<Num>>(),
+            size_of::<NumGame<'_>>(),
             size_of::<[f32; SCRATCH]>()
         );
         hprintln!("instructions per tick {:.2}", per_tick);

@@ -6,9 +6,15 @@
 //! been bit-identical too: IEEE-754 single operations in a fixed order and
 //! the pure-Rust `libm` give the same bits on both).
 //!
-//! Needs the thumbv7em-none-eabihf target and qemu-system-arm (`scripts/setup`).
+//! The fixed-point game (the firmware's `fixed` feature) with the int8 actor
+//! must match the host's fixed-point game bit for bit too, built for the
+//! Cortex-M4F and for the Cortex-M0 (thumbv6m, no FPU, no DSP instructions;
+//! booted on the M4F board, whose core runs ARMv6-M code).
+//!
+//! Needs the thumbv7em-none-eabihf and thumbv6m-none-eabi targets and
+//! qemu-system-arm (`scripts/setup`).
 
-use corral_core::{Actor, Game, MAX_PURSUERS, Scenario, Vec2};
+use corral_core::{Actor, Fixed, Game, MAX_PURSUERS, Real, Scenario, Vec2, Vector};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -19,13 +25,27 @@ fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
+/// The firmware's build: the Cortex-M4F in f32, or a fixed-point game.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Build {
+    M4,
+    M4Fixed,
+    M0Fixed,
+}
+
 /// Builds the firmware with `actor` (relative to `firmware/`) and returns
 /// what it printed on QEMU.
-fn run_firmware(actor: &str) -> String {
+fn run_firmware(actor: &str, build: Build) -> String {
     let root = root();
     let target = root.join("target/firmware");
-    let build = Command::new(env!("CARGO"))
-        .args(["build", "--release", "--locked"])
+    let triple = match build {
+        Build::M4 | Build::M4Fixed => "thumbv7em-none-eabihf",
+        Build::M0Fixed => "thumbv6m-none-eabi",
+    };
+    let features = if build == Build::M4 { "" } else { "fixed" };
+    let status = Command::new(env!("CARGO"))
+        .args(["build", "--release", "--locked", "--target", triple])
+        .args(["--features", features])
         // Cargo reads firmware/.cargo/config.toml (target, linker script)
         // from the directory it runs in.
         .current_dir(root.join("firmware"))
@@ -37,10 +57,10 @@ fn run_firmware(actor: &str) -> String {
         .status()
         .expect("running cargo for the firmware");
     assert!(
-        build.success(),
+        status.success(),
         "building the firmware failed (scripts/setup adds the target)"
     );
-    let elf = target.join("thumbv7em-none-eabihf/release/corral-firmware");
+    let elf = target.join(triple).join("release/corral-firmware");
     let out = Command::new("timeout")
         .arg("120")
         .args([
@@ -100,13 +120,13 @@ fn parse(text: &str) -> Vec<Episode> {
     episodes
 }
 
-/// The same episode played by the core on the host.
-fn host_episode(actor: &Actor<'_>, scenario: &Scenario, seed: u64) -> Episode {
+/// The same episode played by the core on the host, in number type `S`.
+fn host_episode<S: Real>(actor: &Actor<'_>, scenario: &Scenario<S>, seed: u64) -> Episode {
     let mut game = Game::new(scenario, seed).unwrap();
     let n = scenario.pursuers();
-    let mut obs = vec![0.0; actor.observation_len()];
+    let mut obs = vec![S::ZERO; actor.observation_len()];
     let mut scratch = vec![0.0; actor.scratch_len()];
-    let mut actions = [Vec2::ZERO; MAX_PURSUERS];
+    let mut actions = [S::Vec::ZERO; MAX_PURSUERS];
     let mut e = Episode {
         seed,
         ..Episode::default()
@@ -115,8 +135,9 @@ fn host_episode(actor: &Actor<'_>, scenario: &Scenario, seed: u64) -> Episode {
         let t = game.state().step();
         for (i, a) in actions[..n].iter_mut().enumerate() {
             game.observe(i, &mut obs).unwrap();
-            *a = actor.act(&obs, &mut scratch).unwrap();
-            e.commands.push((t, i, *a));
+            let input: Vec<f32> = obs.iter().map(|v| v.to_f32()).collect();
+            *a = S::Vec::from_vec2(actor.act(&input, &mut scratch).unwrap());
+            e.commands.push((t, i, a.to_vec2()));
         }
         game.step(&actions[..n]).unwrap();
     }
@@ -126,8 +147,8 @@ fn host_episode(actor: &Actor<'_>, scenario: &Scenario, seed: u64) -> Episode {
 }
 
 /// Runs the firmware with `actor` and returns (firmware, host) episodes.
-fn both(actor: &str) -> Vec<(Episode, Episode)> {
-    let text = run_firmware(actor);
+fn both(actor: &str, build: Build) -> Vec<(Episode, Episode)> {
+    let text = run_firmware(actor, build);
     let bytes = std::fs::read(root().join("firmware").join(actor)).unwrap();
     let actor = Actor::parse(&bytes).unwrap();
     let scenario = Scenario::new(&actor.meta().scenario_params(), &[]).unwrap();
@@ -139,7 +160,11 @@ fn both(actor: &str) -> Vec<(Episode, Episode)> {
     episodes
         .into_iter()
         .map(|fw| {
-            let host = host_episode(&actor, &scenario, fw.seed);
+            let host = if build == Build::M4 {
+                host_episode(&actor, &scenario, fw.seed)
+            } else {
+                host_episode(&actor, &scenario.convert::<Fixed>().unwrap(), fw.seed)
+            };
             (fw, host)
         })
         .collect()
@@ -148,11 +173,13 @@ fn both(actor: &str) -> Vec<(Episode, Episode)> {
 #[test]
 fn firmware_episodes_match_the_host() {
     // One test, so the two firmware builds never share the target dir at once.
-    for (fw, host) in both("actors/3v1-greedy-int8.crla") {
-        assert_eq!(fw, host, "int8 actor, seed {}", fw.seed);
+    for build in [Build::M4, Build::M4Fixed, Build::M0Fixed] {
+        for (fw, host) in both("actors/3v1-greedy-int8.crla", build) {
+            assert_eq!(fw, host, "int8 actor, {build:?}, seed {}", fw.seed);
+        }
     }
     let (mut commands, mut identical) = (0, 0);
-    for (fw, host) in both("actors/3v1-greedy.crla") {
+    for (fw, host) in both("actors/3v1-greedy.crla", Build::M4) {
         assert_eq!(
             (fw.steps, fw.success),
             (host.steps, host.success),
