@@ -3,7 +3,7 @@
 //! 95% confidence intervals.
 
 use anyhow::{Context, Result, bail};
-use corral_core::{Actor, Game, GreedyPursuit, MAX_PURSUERS, Scenario, Vec2};
+use corral_core::{Actor, Game, GreedyPursuit, MAX_PURSUERS, Scenario, State, StepInfo, Vec2};
 use serde::{Deserialize, Serialize};
 
 /// Seed of the first evaluation trial of `corral eval`, the evolution loop
@@ -74,7 +74,8 @@ fn bunched(evader: Vec2, pursuers: &[Vec2]) -> bool {
     widest >= 4.0 * std::f32::consts::FRAC_PI_3
 }
 
-fn check_actors(scenario: &Scenario, actors: &[Actor<'_>]) -> Result<()> {
+/// Checks that `actors` fit `scenario`: one shared, or one per pursuer in order.
+pub fn check_actors(scenario: &Scenario, actors: &[Actor<'_>]) -> Result<()> {
     if actors.len() != 1 && actors.len() != scenario.pursuers() {
         bail!(
             "give one shared actor or one per pursuer ({}), not {}",
@@ -102,6 +103,17 @@ fn check_actors(scenario: &Scenario, actors: &[Actor<'_>]) -> Result<()> {
 
 /// Plays one trial.
 pub fn trial(scenario: &Scenario, policy: Policy<'_>, seed: u64) -> Result<Trial> {
+    trial_observed(scenario, policy, seed, &mut |_, _, _| Ok(()))
+}
+
+/// Plays one trial, showing `on_step` the state after every step with what
+/// happened in it and the actions played (the recorder's view of a trial).
+pub fn trial_observed(
+    scenario: &Scenario,
+    policy: Policy<'_>,
+    seed: u64,
+    on_step: &mut dyn FnMut(&State, &StepInfo, &[Vec2]) -> Result<()>,
+) -> Result<Trial> {
     let n = scenario.pursuers();
     let mut game = Game::new(scenario, seed)?;
     let mut actions = [Vec2::ZERO; MAX_PURSUERS];
@@ -130,6 +142,7 @@ pub fn trial(scenario: &Scenario, policy: Policy<'_>, seed: u64) -> Result<Trial
             }
         }
         let info = game.step(&actions[..n])?;
+        on_step(game.state(), &info, &actions[..n])?;
         out.contacts += info.teammate_contact.count_ones() as usize;
         let s = game.state();
         if let Some(j) = s.captured().iter().position(|c| !c) {

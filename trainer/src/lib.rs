@@ -5,7 +5,8 @@
 //! interface and the expert reward), `nn` (small MLPs with explicit
 //! backward), `program` (sandboxed reward programs) with `apollonius`,
 //! `replay`, `maddpg` (the learner), `train` (the loop), `eval`
-//! (trials on fixed seeds), `export` (actor files) and `scenario_file`
+//! (trials on fixed seeds), `record`
+//! (episodes as MCAP files for Foxglove, and back), `export` (actor files) and `scenario_file`
 //! (TOML scenarios and presets).
 
 pub mod apollonius;
@@ -14,6 +15,7 @@ pub mod export;
 pub mod maddpg;
 pub mod nn;
 pub mod program;
+pub mod record;
 pub mod replay;
 pub mod reward;
 pub mod scenario_file;
