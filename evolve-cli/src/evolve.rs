@@ -579,11 +579,12 @@ fn ledger_total(spent: &llm::Ledger, designer: &dyn Designer) -> llm::Ledger {
 /// A finished training as a candidate result: analysed, or failed with
 /// its error.
 fn finish(
-    sc: &corral_core::Scenario,
+    named: &NamedScenario,
     job: &TrainJob,
     attempts: usize,
     out: Result<crate::run::TrainOutcome>,
 ) -> Result<CandidateResult> {
+    let sc = &named.scenario;
     let mut r = CandidateResult {
         label: job.label.clone(),
         status: "failed".into(),
@@ -604,6 +605,7 @@ fn finish(
                 &names,
                 sc.pursuers(),
             )?);
+            record_candidate(named, job, &o)?;
             r.status = "trained".into();
             r.eval = Some(o.eval);
             r.train_seconds = o.train_seconds;
@@ -611,6 +613,40 @@ fn finish(
         Err(e) => r.error = Some(format!("{e:#}")),
     }
     Ok(r)
+}
+
+/// Episodes recorded per trained candidate (`episodes.mcap` beside its
+/// program), on the same seeds for every candidate.
+pub const RECORDED_EPISODES: usize = 2;
+
+/// Records a trained candidate's first evaluation episodes with its reward.
+fn record_candidate(
+    named: &NamedScenario,
+    job: &TrainJob,
+    o: &crate::run::TrainOutcome,
+) -> Result<()> {
+    let blobs: Vec<Vec<u8>> = o
+        .actors
+        .iter()
+        .map(|p| std::fs::read(p).with_context(|| format!("reading {}", p.display())))
+        .collect::<Result<_>>()?;
+    let actors: Vec<corral_core::Actor<'_>> = blobs
+        .iter()
+        .map(|b| corral_core::Actor::parse(b).map_err(|e| anyhow::anyhow!("{e}")))
+        .collect::<Result<_>>()?;
+    let reward =
+        crate::run::RewardChoice::Program(PathBuf::from("program.rhai"), job.source.clone());
+    let path = job.dir.with_file_name("episodes.mcap");
+    crate::run::record(
+        named,
+        corral_trainer::eval::Policy::Actors(&actors),
+        &reward,
+        &format!("{} (train/actor.crla)", job.label),
+        RECORDED_EPISODES,
+        &path,
+    )
+    .with_context(|| format!("recording {}", job.label))?;
+    Ok(())
 }
 
 /// The run: fresh in `dir`, or continued when `resume` is set.
@@ -632,16 +668,7 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
     cfg.validate()?;
     let named: NamedScenario = scenario_file::load(&cfg.scenario, cfg.evader.as_deref())?;
     let sc = &named.scenario;
-    let p = sc.params();
-    let task = Task {
-        scenario: named.name.clone(),
-        pursuers: sc.pursuers(),
-        evaders: sc.evaders(),
-        evader: format!("{:?}", p.evader).to_lowercase(),
-        obstacles: sc.obstacles().len(),
-        capture_radius: p.capture_radius,
-        step_limit: p.step_limit,
-    };
+    let task = Task::of(&named);
     if !resume {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let mut manifest = crate::run::provenance(&named);
@@ -812,7 +839,7 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
         let shared = Mutex::new((results, None::<anyhow::Error>));
         let done = |k: usize, out: Result<crate::run::TrainOutcome>| {
             let (c, attempts, job) = &jobs[k];
-            let r = finish(sc, job, *attempts, out);
+            let r = finish(&named, job, *attempts, out);
             let mut guard = shared.lock().unwrap_or_else(|e| e.into_inner());
             match r.and_then(|r| {
                 write_json(&dir.join(&job.label).join("result.json"), &r)?;
@@ -892,6 +919,10 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
     let actor = std::fs::read(dir.join(&best.label).join("train/actor.crla"))
         .context("the best candidate's actor")?;
     write_atomic(&fdir.join("actor.crla"), &actor)?;
+    // Runs made before recordings existed have none to copy.
+    if let Ok(episodes) = std::fs::read(dir.join(&best.label).join("episodes.mcap")) {
+        write_atomic(&fdir.join("episodes.mcap"), &episodes)?;
+    }
     let outcome = Outcome {
         dir: dir.to_path_buf(),
         generations,
@@ -911,6 +942,12 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
     };
     write_json(&dir.join("outcome.json"), &outcome)?;
     write_atomic(&dir.join("summary.md"), summary(&outcome).as_bytes())?;
+    crate::report::write(dir, &dir.join("report.html")).with_context(|| {
+        format!(
+            "the run in {} finished, but its report could not be written (retry with `corral report`)",
+            dir.display()
+        )
+    })?;
     Ok(outcome)
 }
 

@@ -8,4 +8,5 @@ pub mod evolve;
 pub mod executor;
 pub mod prompts;
 pub mod rag;
+pub mod report;
 pub mod run;

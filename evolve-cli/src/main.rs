@@ -94,9 +94,31 @@ enum Command {
         /// Trials.
         #[arg(long, default_value_t = 1000)]
         trials: usize,
+        /// Also record the first trials as an MCAP file for Foxglove.
+        #[arg(long, value_name = "FILE.mcap")]
+        record: Option<PathBuf>,
+        /// Trials recorded with --record.
+        #[arg(long, default_value_t = 3, requires = "record")]
+        record_episodes: usize,
+        /// Reward whose components the recording logs: `expert` or a program file.
+        #[arg(long, default_value = "expert", requires = "record")]
+        reward: String,
         /// Print the result as JSON.
         #[arg(long)]
         json: bool,
+    },
+    /// Summarise an MCAP recording: scenario, agents, steps and captures per episode.
+    Replay {
+        /// The recording (from `corral eval --record` or an evolution run).
+        file: PathBuf,
+    },
+    /// Write the HTML report of an evolution run (RUN_DIR/report.html).
+    Report {
+        /// The run directory.
+        run_dir: PathBuf,
+        /// Where to write it (default RUN_DIR/report.html).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
 }
 
@@ -519,6 +541,48 @@ impl ScenarioArgs {
     }
 }
 
+fn replay(file: &std::path::Path) -> Result<()> {
+    use corral_trainer::record::Recording;
+    let rec = Recording::read_file(file)?;
+    let sc = &rec.scenario.scenario;
+    let a = &rec.about;
+    println!(
+        "{}: {} ({} pursuers, {} evaders, {} obstacles), {} episodes",
+        file.display(),
+        rec.scenario.name,
+        sc.pursuers(),
+        sc.evaders(),
+        sc.obstacles().len(),
+        rec.episodes.len()
+    );
+    println!("actor: {}", a.actor);
+    let parts = if a.components.is_empty() {
+        "no components".to_string()
+    } else {
+        a.components.join(", ")
+    };
+    println!("reward: {} ({parts})", a.reward);
+    let (mut steps, mut captures, mut successes) = (0, 0, 0);
+    for (k, e) in rec.episodes.iter().enumerate() {
+        println!(
+            "episode {k}: seed {}, {} steps, {} of {} evaders captured{}",
+            e.seed,
+            e.steps(),
+            e.captures(),
+            sc.evaders(),
+            if e.success() { ", success" } else { "" }
+        );
+        steps += e.steps();
+        captures += e.captures();
+        successes += usize::from(e.success());
+    }
+    println!(
+        "total: {steps} steps, {captures} captures, {successes} of {} episodes successful",
+        rec.episodes.len()
+    );
+    Ok(())
+}
+
 #[derive(Clone, Copy, ValueEnum)]
 enum Baseline {
     Greedy,
@@ -693,16 +757,36 @@ fn run() -> Result<()> {
             }
         }
         Command::Evolve(args) => evolve(&args)?,
+        Command::Replay { file } => replay(&file)?,
+        Command::Report { run_dir, out } => {
+            let out = out.unwrap_or_else(|| run_dir.join("report.html"));
+            let bytes = corral_evolve::report::write(&run_dir, &out)?;
+            println!("report {} ({bytes} bytes)", out.display());
+        }
         Command::Knowledge { command, base } => knowledge(command, &base)?,
         Command::Eval {
             scenario,
             actor,
             baseline,
             trials,
+            record,
+            record_episodes,
+            reward,
             json,
         } => {
             let named = scenario.load()?;
+            let record = |policy: Policy<'_>, who: &str| -> Result<()> {
+                if let Some(path) = &record {
+                    let reward = run::RewardChoice::parse(&reward)?;
+                    run::record(&named, policy, &reward, who, record_episodes, path)?;
+                    if !json {
+                        println!("recorded {record_episodes} episodes in {}", path.display());
+                    }
+                }
+                Ok(())
+            };
             let result = if baseline.is_some() {
+                record(Policy::Greedy, "greedy pursuit")?;
                 run::evaluate(&named, Policy::Greedy, trials, bars(json))?
             } else {
                 let blobs: Vec<Vec<u8>> = actor
@@ -718,6 +802,8 @@ fn run() -> Result<()> {
                         Actor::parse(b).map_err(|e| anyhow::anyhow!("actor {}: {e}", p.display()))
                     })
                     .collect::<Result<_>>()?;
+                let who: Vec<String> = actor.iter().map(|p| p.display().to_string()).collect();
+                record(Policy::Actors(&actors), &who.join(", "))?;
                 run::evaluate(&named, Policy::Actors(&actors), trials, bars(json))?
             };
             print_eval(

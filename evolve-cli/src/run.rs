@@ -6,6 +6,7 @@ use corral_core::Actor;
 use corral_trainer::eval::{self, EvalResult, Policy};
 use corral_trainer::export::actor_bytes;
 use corral_trainer::program::{Limits, ProgramReward};
+use corral_trainer::record::{About, Recording};
 use corral_trainer::reward::{ExpertReward, Reward};
 use corral_trainer::scenario_file::NamedScenario;
 use corral_trainer::sim::Episode;
@@ -228,6 +229,35 @@ pub fn train_run(
 }
 
 pub use corral_trainer::eval::EVAL_SEED;
+
+/// Plays the first `episodes` evaluation trials (seeds from [`EVAL_SEED`])
+/// with `policy`, logs `reward`'s components, and writes them to `path` as
+/// MCAP. Every candidate of a run is recorded on the same seeds, so their
+/// recordings show the same starts.
+pub fn record(
+    scenario: &NamedScenario,
+    policy: Policy<'_>,
+    reward: &RewardChoice,
+    actor: &str,
+    episodes: usize,
+    path: &Path,
+) -> Result<Recording> {
+    let mut reward_fn = reward.build(scenario)?;
+    let (name, program) = match reward {
+        RewardChoice::Expert => ("expert".to_string(), String::new()),
+        RewardChoice::Program(p, source) => (p.display().to_string(), source.clone()),
+    };
+    let about = About {
+        actor: actor.to_string(),
+        reward: name,
+        reward_program: program,
+        components: Vec::new(),
+    };
+    let seeds: Vec<u64> = (0..episodes as u64).map(|k| EVAL_SEED + k).collect();
+    let rec = Recording::play(scenario, policy, Some(reward_fn.as_mut()), &seeds, about)?;
+    rec.write_file(path)?;
+    Ok(rec)
+}
 
 /// Evaluates with a progress bar on all cores.
 pub fn evaluate(

@@ -47,6 +47,22 @@ pub struct Task {
 }
 
 impl Task {
+    /// The task of playing `named`.
+    #[must_use]
+    pub fn of(named: &corral_trainer::scenario_file::NamedScenario) -> Self {
+        let sc = &named.scenario;
+        let p = sc.params();
+        Self {
+            scenario: named.name.clone(),
+            pursuers: sc.pursuers(),
+            evaders: sc.evaders(),
+            evader: format!("{:?}", p.evader).to_lowercase(),
+            obstacles: sc.obstacles().len(),
+            capture_radius: p.capture_radius,
+            step_limit: p.step_limit,
+        }
+    }
+
     /// One line for prompts and queries.
     pub fn describe(&self) -> String {
         format!(

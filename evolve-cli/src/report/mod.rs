@@ -1,0 +1,823 @@
+//! The run report: one self-contained HTML page (inline CSS and SVG, no
+//! scripts, nothing fetched) telling an evolution run from its directory:
+//! the task and the retrieved knowledge, every generation's programs with
+//! their design comments and a labelled diff against the program they were
+//! made from, the analyzer's figures (F(r), variance, eq. 7's MSE against
+//! epsilon), training curves, recorded episodes of generation 0's best
+//! against the final reward's, the evaluation table, and what it cost.
+//!
+//! Everything read from the run is untrusted text (reward programs come from
+//! a model) and goes through [`esc`]. The page depends only on the run's
+//! files, so the same run gives the same bytes.
+
+mod diff;
+mod svg;
+
+use crate::analyzer::SPARSE;
+use crate::designer::{Reply, Task};
+use crate::evolve::{CandidateResult, EvolveConfig, Generation, Outcome};
+use crate::run::write_atomic;
+use anyhow::{Context, Result};
+use corral_trainer::eval::EvalResult;
+use corral_trainer::program::{Limits, ProgramReward};
+use corral_trainer::record::Recording;
+use corral_trainer::reward::Reward;
+use corral_trainer::scenario_file::{self, NamedScenario};
+use serde_json::Value;
+use std::fmt::Write;
+use std::path::Path;
+use svg::{Bar, Chart, PALETTE, Rule, Series};
+
+/// Escapes text for HTML content and attribute values.
+#[must_use]
+pub fn esc(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&#39;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// One candidate as the report shows it.
+struct Candidate {
+    result: CandidateResult,
+    program: Option<String>,
+    names: Vec<String>,
+    replies: Vec<Reply>,
+    /// Training episodes binned: (env steps, success rate, team return).
+    curve: Vec<(f64, f64, f64)>,
+}
+
+/// What the report reads from a run directory.
+struct Run {
+    name: String,
+    config: EvolveConfig,
+    scenario: NamedScenario,
+    knowledge: Value,
+    generations: Vec<(Generation, Vec<Candidate>)>,
+    outcome: Option<Outcome>,
+}
+
+fn json(path: &Path) -> Result<Value> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{} is not valid JSON", path.display()))
+}
+
+fn typed<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
+    serde_json::from_value(json(path)?).with_context(|| format!("{} is corrupt", path.display()))
+}
+
+/// Bins of training episodes for the curves.
+const CURVE_BINS: usize = 40;
+
+fn curve(path: &Path) -> Result<Vec<(f64, f64, f64)>> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Ok(Vec::new());
+    };
+    let mut eps = Vec::new();
+    for (k, line) in text.lines().enumerate() {
+        let v: Value = serde_json::from_str(line)
+            .with_context(|| format!("{} line {} is not JSON", path.display(), k + 1))?;
+        let returns: Vec<f64> = v["returns"]
+            .as_array()
+            .map(|a| a.iter().filter_map(Value::as_f64).collect())
+            .unwrap_or_default();
+        let team = returns.iter().sum::<f64>() / returns.len().max(1) as f64;
+        eps.push((
+            v["env_steps"].as_f64().unwrap_or(0.0),
+            f64::from(u8::from(v["success"].as_bool().unwrap_or(false))),
+            team,
+        ));
+    }
+    let per = eps.len().div_ceil(CURVE_BINS).max(1);
+    Ok(eps
+        .chunks(per)
+        .map(|c| {
+            let k = c.len() as f64;
+            let s = c
+                .iter()
+                .fold((0.0, 0.0, 0.0), |a, e| (a.0 + e.0, a.1 + e.1, a.2 + e.2));
+            (s.0 / k, s.1 / k, s.2 / k)
+        })
+        .collect())
+}
+
+fn component_names(source: &str, scenario: &NamedScenario) -> Vec<String> {
+    ProgramReward::new(source, &scenario.scenario, Limits::default())
+        .map(|p| p.components().to_vec())
+        .unwrap_or_default()
+}
+
+impl Run {
+    fn load(dir: &Path) -> Result<Self> {
+        let manifest = json(&dir.join("manifest.json"))
+            .with_context(|| format!("{} is not an evolution run", dir.display()))?;
+        let config: EvolveConfig = serde_json::from_value(manifest["config"].clone())
+            .with_context(|| format!("{}/manifest.json: its config", dir.display()))?;
+        let toml = manifest["scenario_toml"]
+            .as_str()
+            .with_context(|| format!("{}/manifest.json lacks scenario_toml", dir.display()))?;
+        let mut scenario = scenario_file::parse(toml, "the run's manifest")?;
+        if let Some(n) = manifest["scenario_name"].as_str() {
+            scenario.name = n.to_string();
+        }
+        let kpath = dir.join("knowledge.json");
+        let knowledge = if kpath.exists() {
+            json(&kpath)?
+        } else {
+            Value::Null
+        };
+        let mut generations = Vec::new();
+        for it in 0.. {
+            let gdir = dir.join(format!("iter-{it:02}"));
+            let spath = gdir.join("summary.json");
+            if !spath.exists() {
+                break;
+            }
+            let g: Generation = typed(&spath)?;
+            let mut cands = Vec::new();
+            for r in &g.candidates {
+                let cdir = dir.join(&r.label);
+                let program = std::fs::read_to_string(cdir.join("program.rhai")).ok();
+                let mut replies = Vec::new();
+                for attempt in 0.. {
+                    let p = cdir.join(format!("reply-{attempt}.json"));
+                    if !p.exists() {
+                        break;
+                    }
+                    replies.push(typed::<Reply>(&p)?);
+                }
+                cands.push(Candidate {
+                    names: program
+                        .as_deref()
+                        .map(|s| component_names(s, &scenario))
+                        .unwrap_or_default(),
+                    curve: curve(&cdir.join("train/episodes.jsonl"))?,
+                    result: r.clone(),
+                    program,
+                    replies,
+                });
+            }
+            generations.push((g, cands));
+        }
+        let opath = dir.join("outcome.json");
+        let outcome = if opath.exists() {
+            Some(typed::<Outcome>(&opath)?)
+        } else {
+            None
+        };
+        let name = dir.file_name().map_or_else(
+            || dir.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        );
+        Ok(Self {
+            name,
+            config,
+            scenario,
+            knowledge,
+            generations,
+            outcome,
+        })
+    }
+
+    fn candidate(&self, label: &str) -> Option<&Candidate> {
+        self.generations
+            .iter()
+            .flat_map(|(_, c)| c)
+            .find(|c| c.result.label == label)
+    }
+
+    fn best(&self) -> Option<&str> {
+        self.outcome.as_ref().map(|o| o.best.as_str()).or_else(|| {
+            self.generations
+                .last()
+                .and_then(|(g, _)| g.best_so_far.as_deref())
+        })
+    }
+}
+
+/// Writes the report of the run in `run_dir` to `out`; returns its size.
+pub fn write(run_dir: &Path, out: &Path) -> Result<usize> {
+    let html = render(run_dir)?;
+    write_atomic(out, html.as_bytes())?;
+    Ok(html.len())
+}
+
+/// The report of the run in `run_dir`, as HTML.
+pub fn render(run_dir: &Path) -> Result<String> {
+    let run = Run::load(run_dir)?;
+    let mut h = String::new();
+    let title = format!("Corral evolution report: {}", run.name);
+    let _ = write!(
+        h,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{}</title><style>{CSS}</style></head><body>\n<h1>{}</h1>\n",
+        esc(&title),
+        esc(&title)
+    );
+    headline(&mut h, &run);
+    task(&mut h, &run);
+    knowledge(&mut h, &run);
+    iterations(&mut h, &run);
+    analyzer_figures(&mut h, &run);
+    training(&mut h, &run);
+    trajectories(&mut h, run_dir, &run)?;
+    evaluation(&mut h, &run);
+    cost(&mut h, &run);
+    h.push_str("</body></html>\n");
+    Ok(h)
+}
+
+const CSS: &str = "body{font:14px/1.45 system-ui,sans-serif;margin:24px auto;max-width:1100px;color:#222;padding:0 16px}\
+h1{font-size:24px}h2{border-bottom:1px solid #ccc;padding-bottom:4px;margin-top:32px}\
+table{border-collapse:collapse;margin:8px 0}td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}\
+td:first-child,th:first-child,td.text{text-align:left}tr.best{background:#eef6e8}\
+pre{background:#f6f6f6;padding:8px;overflow-x:auto;font-size:12px}\
+pre.diff .add{background:#e6ffec;display:block}pre.diff .del{background:#ffebe9;display:block}\
+.label{display:inline-block;background:#e8eefc;border:1px solid #99b;border-radius:3px;padding:0 6px;margin-right:4px;font-size:12px}\
+figure{margin:12px 0;display:inline-block;vertical-align:top}figcaption{font-size:12px;color:#555;max-width:640px}\
+svg text{font-size:11px;fill:#333}svg .rule{fill:#555}.note{color:#666}\
+.comments{color:#444;font-style:italic;white-space:pre-wrap}";
+
+fn pct(x: f64) -> String {
+    format!("{:.1}%", 100.0 * x)
+}
+
+fn steps(e: &EvalResult) -> String {
+    if e.mean_capture_steps.is_finite() {
+        format!("{:.2}", e.mean_capture_steps)
+    } else {
+        "-".into()
+    }
+}
+
+fn headline(h: &mut String, run: &Run) {
+    let Some(o) = &run.outcome else {
+        h.push_str("<p class=\"note\">The run has not finished: no outcome.json yet; this report shows what exists.</p>\n");
+        return;
+    };
+    let _ = write!(
+        h,
+        "<p>Best reward: <b>{}</b>, success {} with {} mean capture steps over {} trials",
+        esc(&o.best),
+        pct(o.best_eval.success_rate),
+        steps(&o.best_eval),
+        o.best_eval.trials
+    );
+    if let Some(f) = &o.first_eval {
+        let _ = write!(
+            h,
+            "; generation 0's best: {}, {} steps",
+            pct(f.success_rate),
+            steps(f)
+        );
+    }
+    let _ = writeln!(
+        h,
+        "; greedy pursuit on the same trials: {}, {} steps. Designer: {}.</p>",
+        pct(o.greedy.success_rate),
+        steps(&o.greedy),
+        esc(&o.designer)
+    );
+}
+
+fn task(h: &mut String, run: &Run) {
+    let c = &run.config;
+    let _ = writeln!(
+        h,
+        "<h2 id=\"task\">Task</h2>\n<p>{}</p>",
+        esc(&Task::of(&run.scenario).describe())
+    );
+    h.push_str("<table class=\"settings\"><tr><th>setting</th><th>value</th></tr>\n");
+    let rows: [(&str, String); 9] = [
+        ("designer", c.designer.clone()),
+        ("generations at most", c.iterations.to_string()),
+        ("candidates per generation", c.candidates.to_string()),
+        ("epsilon (eq. 7)", format!("{}", c.epsilon)),
+        ("seed", c.seed.to_string()),
+        ("evaluation trials", c.trials.to_string()),
+        ("training env steps", c.train.env_steps.to_string()),
+        ("retrieval", if c.rag { "on" } else { "off" }.to_string()),
+        (
+            "LLM",
+            if c.designer == "llm" {
+                format!("{} at {}", c.llm.model, c.llm.base_url)
+            } else {
+                "none".into()
+            },
+        ),
+    ];
+    for (k, v) in rows {
+        let _ = writeln!(
+            h,
+            "<tr><td>{}</td><td class=\"text\">{}</td></tr>",
+            esc(k),
+            esc(&v)
+        );
+    }
+    let _ = writeln!(
+        h,
+        "</table>\n<details><summary>Scenario TOML</summary><pre>{}</pre></details>",
+        esc(&run.scenario.source)
+    );
+}
+
+fn knowledge(h: &mut String, run: &Run) {
+    h.push_str("<h2 id=\"knowledge\">Retrieved knowledge</h2>\n");
+    let k = &run.knowledge;
+    match &k["retrieval"] {
+        Value::String(s) => {
+            let _ = writeln!(h, "<p>Retrieval: {}</p>", esc(s));
+        }
+        r => {
+            if let Some(qs) = r["queries"].as_array() {
+                h.push_str(
+                    "<table class=\"queries\"><tr><th>query</th><th>chunks retrieved</th></tr>\n",
+                );
+                for q in qs {
+                    let hits: Vec<String> = q["hits"]
+                        .as_array()
+                        .map(|a| a.iter().filter_map(Value::as_str).map(esc).collect())
+                        .unwrap_or_default();
+                    let _ = writeln!(
+                        h,
+                        "<tr><td>{}</td><td class=\"text\">{}</td></tr>",
+                        esc(q["query"].as_str().unwrap_or("")),
+                        hits.join("<br>")
+                    );
+                }
+                h.push_str("</table>\n");
+            }
+        }
+    }
+    let chunks = k["chunks"].as_array().map_or(&[][..], Vec::as_slice);
+    if chunks.is_empty() {
+        h.push_str("<p class=\"note\">No knowledge was retrieved.</p>\n");
+    }
+    for c in chunks {
+        let _ = writeln!(
+            h,
+            "<details class=\"chunk\"><summary>{} <code>{}</code></summary><pre>{}</pre></details>",
+            esc(c["heading"].as_str().unwrap_or("")),
+            esc(c["id"].as_str().unwrap_or("")),
+            esc(c["text"].as_str().unwrap_or(""))
+        );
+    }
+}
+
+/// The program's leading comment block: the designer's reasoning.
+fn design_comments(program: &str) -> String {
+    program
+        .lines()
+        .take_while(|l| l.trim_start().starts_with("//") || l.trim().is_empty())
+        .map(|l| l.trim_start().trim_start_matches('/').trim())
+        .collect::<Vec<_>>()
+        .join("\n")
+        .trim()
+        .to_string()
+}
+
+fn iterations(h: &mut String, run: &Run) {
+    h.push_str("<h2 id=\"iterations\">Reward programs, generation by generation</h2>\n");
+    let mut parent: Option<&str> = None;
+    for (g, cands) in &run.generations {
+        let _ = write!(
+            h,
+            "<h3>Generation {}</h3>\n<p>Best: {}; best so far: {}",
+            g.iteration,
+            esc(g.best.as_deref().unwrap_or("none")),
+            esc(g.best_so_far.as_deref().unwrap_or("none"))
+        );
+        if let Some(m) = g.mse {
+            let _ = write!(
+                h,
+                "; MSE against the previous generation's best (eq. 7) {m:.5}"
+            );
+        }
+        if g.converged {
+            h.push_str(", converged");
+        }
+        h.push_str(".</p>\n");
+        let from = parent.and_then(|p| run.candidate(p));
+        for c in cands {
+            let r = &c.result;
+            let _ = write!(
+                h,
+                "<div class=\"candidate\"><h4>{} <small>({})</small></h4>\n",
+                esc(&r.label),
+                esc(&r.status)
+            );
+            if let Some(e) = &r.error {
+                let _ = writeln!(h, "<p class=\"note\">{}</p>", esc(e));
+            }
+            let Some(src) = &c.program else {
+                h.push_str("</div>\n");
+                continue;
+            };
+            let comments = design_comments(src);
+            if !comments.is_empty() {
+                let _ = writeln!(h, "<div class=\"comments\">{}</div>", esc(&comments));
+            }
+            if let Some(p) = from.filter(|p| p.program.is_some()) {
+                let old = p.program.as_deref().unwrap_or("");
+                let d = diff::lines(old, src);
+                let labels = diff::classify(&d, &p.names, &c.names);
+                let _ = write!(h, "<p>Against {}: ", esc(&p.result.label));
+                if labels.is_empty() {
+                    h.push_str("<span class=\"label\">no change to the code</span>");
+                }
+                for l in &labels {
+                    let _ = write!(h, "<span class=\"label\">{}</span>", esc(l));
+                }
+                h.push_str("</p>\n<details><summary>diff</summary><pre class=\"diff\">");
+                for l in &d {
+                    let _ = match l {
+                        diff::Line::Same(t) => writeln!(h, "  {}", esc(t)),
+                        diff::Line::Added(t) => {
+                            write!(h, "<span class=\"add\">+ {}</span>", esc(t))
+                        }
+                        diff::Line::Removed(t) => {
+                            write!(h, "<span class=\"del\">- {}</span>", esc(t))
+                        }
+                    };
+                }
+                h.push_str("</pre></details>\n");
+            }
+            let _ = writeln!(
+                h,
+                "<details><summary>program</summary><pre class=\"program\">{}</pre></details></div>",
+                esc(src)
+            );
+        }
+        parent = g.best_so_far.as_deref().or(parent);
+    }
+}
+
+fn figure(h: &mut String, kind: &str, svg: &str, caption: &str) {
+    let _ = writeln!(
+        h,
+        "<figure class=\"figure\" data-kind=\"{kind}\">{svg}<figcaption>{}</figcaption></figure>",
+        esc(caption)
+    );
+}
+
+fn color(k: usize) -> String {
+    PALETTE[k % PALETTE.len()].to_string()
+}
+
+fn analyzer_figures(h: &mut String, run: &Run) {
+    h.push_str("<h2 id=\"analyzer\">The analyzer's figures</h2>\n");
+    let mut bars = Vec::new();
+    for (g, cands) in &run.generations {
+        for c in cands {
+            let Some(a) = &c.result.analysis else {
+                continue;
+            };
+            for s in &a.components {
+                bars.push(Bar {
+                    label: format!("{} {}", c.result.label, s.name),
+                    value: s.sparsity,
+                    color: color(g.iteration),
+                });
+            }
+            bars.push(Bar {
+                label: format!("{} (total)", c.result.label),
+                value: a.total_sparsity,
+                color: "#444".into(),
+            });
+        }
+    }
+    figure(
+        h,
+        "sparsity",
+        &svg::bar_rows("Sparsity F(r)", &bars, Some((SPARSE, "too sparse below"))),
+        "F(r) (eq. 5): the share of pursuer-steps at which each component (and the total) is non-zero, per trained candidate; colour by generation.",
+    );
+    let trained = |f: &dyn Fn(&crate::analyzer::Analysis) -> f64| -> Vec<Series> {
+        run.generations
+            .iter()
+            .flat_map(|(_, c)| c)
+            .filter_map(|c| {
+                let a = c.result.analysis.as_ref()?;
+                Some((c, f(a)))
+            })
+            .fold(Vec::<Series>::new(), |mut v, (c, y)| {
+                let cand = c.result.label.rsplit('/').next().unwrap_or("").to_string();
+                let it = iteration_of(&c.result.label);
+                match v.iter_mut().find(|s| s.name == cand) {
+                    Some(s) => s.points.push((it, y)),
+                    None => {
+                        let k = v.len();
+                        v.push(Series {
+                            name: cand,
+                            color: color(k),
+                            points: vec![(it, y)],
+                            markers: true,
+                        });
+                    }
+                }
+                v
+            })
+    };
+    let chart = |title, y_label, log_y| Chart {
+        title,
+        x_label: "generation",
+        y_label,
+        log_y,
+    };
+    figure(
+        h,
+        "variance",
+        &svg::line_chart(
+            &chart("Within-episode variance", "variance (eq. 6)", false),
+            &trained(&|a| a.mean_variance),
+            &[],
+        ),
+        "Mean over training episodes of the within-episode variance of the team's step reward (eq. 6), per candidate slot and generation.",
+    );
+    let mse: Vec<(f64, f64)> = run
+        .generations
+        .iter()
+        .filter_map(|(g, _)| g.mse.map(|m| (g.iteration as f64, m)))
+        .collect();
+    let eps = run.config.epsilon;
+    figure(
+        h,
+        "mse",
+        &svg::line_chart(
+            &chart("MSE against epsilon", "MSE (eq. 7), log scale", true),
+            &[Series {
+                name: "best vs previous".into(),
+                color: color(0),
+                points: mse,
+                markers: true,
+            }],
+            &[Rule {
+                y: eps,
+                label: format!("epsilon {eps}"),
+            }],
+        ),
+        "Eq. 7: mean squared difference of consecutive generations' best rewards on the benchmark states; the loop stops below epsilon (dashed).",
+    );
+}
+
+fn iteration_of(label: &str) -> f64 {
+    label
+        .strip_prefix("iter-")
+        .and_then(|s| s.split('/').next())
+        .and_then(|s| s.parse::<f64>().ok())
+        .unwrap_or(0.0)
+}
+
+fn training(h: &mut String, run: &Run) {
+    h.push_str("<h2 id=\"training\">Training curves</h2>\n");
+    let all: Vec<&Candidate> = run
+        .generations
+        .iter()
+        .flat_map(|(_, c)| c)
+        .filter(|c| !c.curve.is_empty())
+        .collect();
+    let series = |pick: &dyn Fn(&(f64, f64, f64)) -> f64| -> Vec<Series> {
+        all.iter()
+            .enumerate()
+            .map(|(k, c)| Series {
+                name: c.result.label.clone(),
+                color: color(k),
+                points: c.curve.iter().map(|p| (p.0, pick(p))).collect(),
+                markers: false,
+            })
+            .collect()
+    };
+    let chart = |title, y_label| Chart {
+        title,
+        x_label: "env steps",
+        y_label,
+        log_y: false,
+    };
+    figure(
+        h,
+        "training-success",
+        &svg::line_chart(
+            &chart("Training success", "success rate"),
+            &series(&|p| p.1),
+            &[],
+        ),
+        "Share of training episodes (with exploration noise) that captured every evader, in bins over training.",
+    );
+    figure(
+        h,
+        "training-return",
+        &svg::line_chart(
+            &chart("Training return", "team return"),
+            &series(&|p| p.2),
+            &[],
+        ),
+        "The pursuers' mean undiscounted episode return under each candidate's own reward (scales differ between rewards).",
+    );
+}
+
+fn trajectories(h: &mut String, dir: &Path, run: &Run) -> Result<()> {
+    h.push_str(
+        "<h2 id=\"trajectories\">Recorded episodes: generation 0 against the final reward</h2>\n",
+    );
+    let first = run.generations.first().and_then(|(g, _)| g.best.as_deref());
+    let shown: Vec<(&str, &str)> = match (first, run.best()) {
+        (Some(a), Some(b)) if a != b => vec![("generation 0's best", a), ("final", b)],
+        (Some(a), _) => vec![("generation 0's best, also the final", a)],
+        _ => Vec::new(),
+    };
+    if shown.is_empty() {
+        h.push_str("<p class=\"note\">No trained candidate.</p>\n");
+    }
+    for (what, label) in shown {
+        let path = dir.join(label).join("episodes.mcap");
+        if !path.exists() {
+            let _ = writeln!(
+                h,
+                "<p class=\"note\">{}: no recording ({} is missing).</p>",
+                esc(label),
+                esc(&path.display().to_string())
+            );
+            continue;
+        }
+        let rec = Recording::read_file(&path)?;
+        let _ = writeln!(
+            h,
+            "<div class=\"episodes\"><h3>{} ({})</h3>",
+            esc(what),
+            esc(label)
+        );
+        for ep in &rec.episodes {
+            let caption = format!(
+                "{label}, seed {}: {} steps, {} of {} evaders captured",
+                ep.seed,
+                ep.steps(),
+                ep.captures(),
+                rec.scenario.scenario.evaders()
+            );
+            figure(
+                h,
+                "trajectory",
+                &svg::episode_picture(&rec.scenario.scenario, ep, &caption),
+                &caption,
+            );
+        }
+        h.push_str("</div>\n");
+    }
+    h.push_str("<p class=\"note\">Pursuers blue, evaders red; hollow circles are the starts, the faint circle the capture radius, a cross a capture. The MCAP files beside each candidate open in Foxglove.</p>\n");
+    Ok(())
+}
+
+fn evaluation(h: &mut String, run: &Run) {
+    h.push_str("<h2 id=\"evaluation\">Evaluation</h2>\n<table class=\"evaluation\"><tr><th>candidate</th><th>status</th><th>success</th><th>95% interval</th><th>mean capture steps</th><th>95% interval</th><th>contacts per trial</th><th>bunched</th><th>replies</th><th>train s</th></tr>\n");
+    let best = run.best();
+    let row = |h: &mut String,
+               label: &str,
+               status: &str,
+               e: Option<&EvalResult>,
+               extra: [String; 2],
+               best: bool| {
+        let cells = match e {
+            Some(e) => [
+                pct(e.success_rate),
+                format!(
+                    "{:.1}-{:.1}%",
+                    100.0 * e.success_ci[0],
+                    100.0 * e.success_ci[1]
+                ),
+                steps(e),
+                if e.mean_capture_steps.is_finite() {
+                    format!("{:.2}-{:.2}", e.capture_steps_ci[0], e.capture_steps_ci[1])
+                } else {
+                    "-".into()
+                },
+                format!("{:.2}", e.contacts_per_trial),
+                pct(e.bunched_share),
+            ],
+            None => std::array::from_fn(|_| "-".to_string()),
+        };
+        let _ = writeln!(
+            h,
+            "<tr{}><td>{}</td><td class=\"text\">{}</td><td>{}</td><td>{}</td></tr>",
+            if best { " class=\"best\"" } else { "" },
+            esc(label),
+            esc(status),
+            cells.join("</td><td>"),
+            extra.join("</td><td>")
+        );
+    };
+    for (_, cands) in &run.generations {
+        for c in cands {
+            let r = &c.result;
+            let is_best = best == Some(r.label.as_str());
+            let status = if is_best {
+                format!("{} (best)", r.status)
+            } else {
+                r.status.clone()
+            };
+            row(
+                h,
+                &r.label,
+                &status,
+                r.eval.as_ref(),
+                [r.attempts.to_string(), format!("{:.1}", r.train_seconds)],
+                is_best,
+            );
+        }
+    }
+    if let Some(o) = &run.outcome {
+        row(
+            h,
+            "greedy pursuit (eq. 9)",
+            "baseline",
+            Some(&o.greedy),
+            ["-".into(), "-".into()],
+            false,
+        );
+    }
+    h.push_str("</table>\n<p class=\"note\">Every candidate is evaluated on the same seeded trials; capture steps are the mean over successful trials.</p>\n");
+}
+
+fn cost(h: &mut String, run: &Run) {
+    h.push_str("<h2 id=\"cost\">Cost: tokens and time</h2>\n<table class=\"cost\"><tr><th>generation</th><th>replies</th><th>from cache</th><th>prompt tokens</th><th>completion tokens</th><th>training s</th></tr>\n");
+    let mut total = (0usize, 0usize, 0u64, 0u64, 0.0f64);
+    for (g, cands) in &run.generations {
+        let replies = cands.iter().map(|c| c.replies.len()).sum::<usize>();
+        let cached = cands
+            .iter()
+            .flat_map(|c| &c.replies)
+            .filter(|r| r.cached)
+            .count();
+        let prompt = cands
+            .iter()
+            .flat_map(|c| &c.replies)
+            .map(|r| r.prompt_tokens)
+            .sum::<u64>();
+        let completion = cands
+            .iter()
+            .flat_map(|c| &c.replies)
+            .map(|r| r.completion_tokens)
+            .sum::<u64>();
+        let secs = cands.iter().map(|c| c.result.train_seconds).sum::<f64>();
+        total = (
+            total.0 + replies,
+            total.1 + cached,
+            total.2 + prompt,
+            total.3 + completion,
+            total.4 + secs,
+        );
+        let _ = writeln!(
+            h,
+            "<tr><td>{}</td><td>{replies}</td><td>{cached}</td><td>{prompt}</td><td>{completion}</td><td>{secs:.1}</td></tr>",
+            g.iteration
+        );
+    }
+    let _ = writeln!(
+        h,
+        "<tr><td>all</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.1}</td></tr></table>",
+        total.0, total.1, total.2, total.3, total.4
+    );
+    match run.outcome.as_ref().and_then(|o| o.ledger.as_ref()) {
+        Some(l) => {
+            let _ = writeln!(
+                h,
+                "<p>Designer ledger: {} requests ({} retries, {} answered from cache), {} prompt and {} completion tokens billed, ${:.4}.</p>",
+                l.requests,
+                l.retries,
+                l.cache_hits,
+                l.prompt_tokens,
+                l.completion_tokens,
+                l.cost_usd
+            );
+        }
+        None => h.push_str(
+            "<p class=\"note\">The designer calls no model: no tokens were billed.</p>\n",
+        ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn escaping_covers_markup_and_quotes() {
+        assert_eq!(
+            esc(r#"</pre><script>alert("x")</script> & 'y'"#),
+            "&lt;/pre&gt;&lt;script&gt;alert(&quot;x&quot;)&lt;/script&gt; &amp; &#39;y&#39;"
+        );
+    }
+
+    #[test]
+    fn design_comments_are_the_leading_comment_block() {
+        let p = "// Reward for 3 pursuers\n//   closing from x\n\nfn reward(s) { // not this\n}\n// nor this\n";
+        assert_eq!(design_comments(p), "Reward for 3 pursuers\nclosing from x");
+    }
+}
