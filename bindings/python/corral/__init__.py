@@ -11,6 +11,8 @@ compute.
 - :class:`Scenario`: a preset or TOML scenario and its fields.
 - :func:`rollout`: one episode as numpy trajectories; :func:`evaluate`: the
   trainer's evaluation over many trials.
+- :func:`load_recording`: an MCAP episode recording (``corral eval --record``,
+  evolution runs) as numpy arrays (needs ``mcap``).
 - :class:`ParallelEnv`: the game as a PettingZoo Parallel environment
   (needs ``pettingzoo`` and ``gymnasium``: ``pip install corral[env]``).
 """
@@ -33,6 +35,7 @@ from ._corral import (
     load_actor,
     rollout,
 )
+from .recording import RecordingError, load_recording
 
 if TYPE_CHECKING:
     from .env import ParallelEnv
@@ -45,11 +48,13 @@ __all__ = [
     "ActorFileError",
     "Game",
     "ParallelEnv",
+    "RecordingError",
     "Scenario",
     "ScenarioError",
     "evaluate",
     "export_actor",
     "load_actor",
+    "load_recording",
     "rollout",
 ]
 
