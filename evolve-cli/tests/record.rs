@@ -107,7 +107,7 @@ fn a_recording_is_mcap_with_json_messages_on_every_topic() {
     // The steps replay counts are the ones recorded.
     let steps: usize = stdout
         .lines()
-        .filter_map(|l| l.split(", ").nth(1)?.strip_suffix(" steps")?.parse().ok())
+        .filter_map(|l| l.split(", ").nth(1)?.strip_suffix(" steps")?.parse::<usize>().ok())
         .sum();
     assert_eq!(steps, scenes - 3, "{stdout}");
 }
@@ -123,7 +123,7 @@ fn damaged_recordings_are_refused_naming_the_file_and_the_fault() {
     let dir = temp_dir("damaged");
     let good = std::fs::read(record(&dir, "3v1")).unwrap();
     let cases: Vec<(&str, Vec<u8>, &str)> = vec![
-        ("truncated", good[..good.len() / 2].to_vec(), "ended in the middle of a record"),
+        ("truncated", good[..good.len() / 2].to_vec(), "the file is truncated"),
         ("empty", Vec::new(), "not an MCAP file"),
         ("text", b"step,x,y\n1,0.5,0.5\n".to_vec(), "not an MCAP file"),
         (

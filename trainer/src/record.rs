@@ -281,7 +281,20 @@ impl Recording {
     }
 }
 
+/// What every MCAP file starts and ends with.
+const MAGIC: &[u8] = b"\x89MCAP0\r\n";
+
 fn read(bytes: &[u8]) -> Result<Recording> {
+    // The two faults users meet most, named before the parser's own words.
+    ensure!(
+        bytes.starts_with(MAGIC),
+        "not an MCAP file: it does not start with MCAP's magic bytes"
+    );
+    ensure!(
+        bytes.len() > MAGIC.len() && bytes.ends_with(MAGIC),
+        "the file is truncated: its {} bytes do not end with MCAP's closing magic bytes",
+        bytes.len()
+    );
     let mut meta = None;
     for record in mcap::read::LinearReader::new(bytes).context("not an MCAP file")? {
         if let mcap::records::Record::Metadata(m) = record.context("a damaged record")?
