@@ -35,7 +35,11 @@ fn record(dir: &Path, scenario: &str) -> PathBuf {
         "--record-episodes",
         "3",
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     path
 }
 
@@ -50,7 +54,10 @@ fn a_recording_is_mcap_with_json_messages_on_every_topic() {
         let m = m.unwrap();
         let schema = m.channel.schema.as_ref().unwrap();
         assert_eq!(
-            (schema.encoding.as_str(), m.channel.message_encoding.as_str()),
+            (
+                schema.encoding.as_str(),
+                m.channel.message_encoding.as_str()
+            ),
             ("jsonschema", "json")
         );
         let expected = match m.channel.topic.as_str() {
@@ -71,7 +78,15 @@ fn a_recording_is_mcap_with_json_messages_on_every_topic() {
                 .collect();
             assert_eq!(
                 ids,
-                ["arena", "pursuer/0", "pursuer/1", "pursuer/2", "pursuer/3", "evader/0", "evader/1"]
+                [
+                    "arena",
+                    "pursuer/0",
+                    "pursuer/1",
+                    "pursuer/2",
+                    "pursuer/3",
+                    "evader/0",
+                    "evader/1"
+                ]
             );
             // 4v2-obstacles has discs and polygons: drawn in the arena entity.
             let arena = &v["entities"][0];
@@ -96,7 +111,11 @@ fn a_recording_is_mcap_with_json_messages_on_every_topic() {
 
     let out = corral(&["replay", path.to_str().unwrap()]);
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(
         stdout.contains("4 pursuers, 2 evaders, 4 obstacles), 3 episodes")
             && stdout.contains("actor: greedy pursuit")
@@ -107,7 +126,13 @@ fn a_recording_is_mcap_with_json_messages_on_every_topic() {
     // The steps replay counts are the ones recorded.
     let steps: usize = stdout
         .lines()
-        .filter_map(|l| l.split(", ").nth(1)?.strip_suffix(" steps")?.parse::<usize>().ok())
+        .filter_map(|l| {
+            l.split(", ")
+                .nth(1)?
+                .strip_suffix(" steps")?
+                .parse::<usize>()
+                .ok()
+        })
         .sum();
     assert_eq!(steps, scenes - 3, "{stdout}");
 }
@@ -123,9 +148,17 @@ fn damaged_recordings_are_refused_naming_the_file_and_the_fault() {
     let dir = temp_dir("damaged");
     let good = std::fs::read(record(&dir, "3v1")).unwrap();
     let cases: Vec<(&str, Vec<u8>, &str)> = vec![
-        ("truncated", good[..good.len() / 2].to_vec(), "the file is truncated"),
+        (
+            "truncated",
+            good[..good.len() / 2].to_vec(),
+            "the file is truncated",
+        ),
         ("empty", Vec::new(), "not an MCAP file"),
-        ("text", b"step,x,y\n1,0.5,0.5\n".to_vec(), "not an MCAP file"),
+        (
+            "text",
+            b"step,x,y\n1,0.5,0.5\n".to_vec(),
+            "not an MCAP file",
+        ),
         (
             "crc",
             {
@@ -149,7 +182,10 @@ fn damaged_recordings_are_refused_naming_the_file_and_the_fault() {
     }
     // A valid MCAP file that Corral did not write.
     let foreign = dir.join("foreign.mcap");
-    let mut w = mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(&foreign).unwrap())).unwrap();
+    let mut w = mcap::Writer::new(std::io::BufWriter::new(
+        std::fs::File::create(&foreign).unwrap(),
+    ))
+    .unwrap();
     w.finish().unwrap();
     drop(w);
     let err = replay_error(&foreign);

@@ -43,7 +43,11 @@ fn run() -> &'static Path {
             "--out",
             run.to_str().unwrap(),
         ]);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         run
     })
 }
@@ -57,7 +61,9 @@ fn the_report_is_self_contained_complete_and_reproducible() {
     let run = run();
     let html = std::fs::read_to_string(run.join("report.html")).unwrap();
     // Nothing loaded from elsewhere, nothing run.
-    for banned in ["<script", "<link", "<img", "<iframe", " src=", " href=", "url("] {
+    for banned in [
+        "<script", "<link", "<img", "<iframe", " src=", " href=", "url(",
+    ] {
         assert!(!html.contains(banned), "the report contains {banned}");
     }
     for id in [
@@ -70,9 +76,18 @@ fn the_report_is_self_contained_complete_and_reproducible() {
         "evaluation",
         "cost",
     ] {
-        assert!(html.contains(&format!("<h2 id=\"{id}\">")), "no {id} section");
+        assert!(
+            html.contains(&format!("<h2 id=\"{id}\">")),
+            "no {id} section"
+        );
     }
-    for kind in ["sparsity", "variance", "mse", "training-success", "training-return"] {
+    for kind in [
+        "sparsity",
+        "variance",
+        "mse",
+        "training-success",
+        "training-return",
+    ] {
         assert_eq!(
             count(&html, &format!("data-kind=\"{kind}\"")),
             1,
@@ -81,10 +96,19 @@ fn the_report_is_self_contained_complete_and_reproducible() {
     }
     // Both generations' programs, the second labelled against its parent.
     assert_eq!(count(&html, "<pre class=\"program\">"), 4);
-    let labels = ["weight adjustment", "component adjustment", "new component", "removal"];
+    let labels = [
+        "weight adjustment",
+        "component adjustment",
+        "new component",
+        "removal",
+    ];
     let labelled = count(&html, "<span class=\"label\">");
     assert!(labelled >= 2, "{labelled} labels");
-    assert!(labels.iter().any(|l| html.contains(&format!("<span class=\"label\">{l}"))));
+    assert!(
+        labels
+            .iter()
+            .any(|l| html.contains(&format!("<span class=\"label\">{l}")))
+    );
     // Generation 0's best against the final one, two recorded episodes each
     // (one picture set when generation 0's best stayed the best).
     let outcome: serde_json::Value =
@@ -109,7 +133,11 @@ fn the_report_is_self_contained_complete_and_reproducible() {
         "--out",
         again.to_str().unwrap(),
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert_eq!(std::fs::read_to_string(&again).unwrap(), html);
 }
 
@@ -135,7 +163,11 @@ fn untrusted_program_text_is_escaped() {
     let text = std::fs::read_to_string(&program).unwrap();
     std::fs::write(&program, format!("{hostile}{text}")).unwrap();
     let out = corral(&["report", copy.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let html = std::fs::read_to_string(copy.join("report.html")).unwrap();
     assert!(!html.contains("<script") && !html.contains("<img"));
     assert!(html.contains(
@@ -174,7 +206,11 @@ fn the_report_renders_in_headless_chromium() {
     let dir = temp_dir("chromium");
     let url = format!("file://{}", run.join("report.html").display());
     let dom = chromium(&dir.join("profile-dom"), &["--dump-dom", &url]);
-    assert!(dom.status.success(), "{}", String::from_utf8_lossy(&dom.stderr));
+    assert!(
+        dom.status.success(),
+        "{}",
+        String::from_utf8_lossy(&dom.stderr)
+    );
     let dom = String::from_utf8_lossy(&dom.stdout);
     // The browser's DOM, not our text: every figure parsed as SVG with
     // marks in it, every table with filled cells.
@@ -187,7 +223,10 @@ fn the_report_renders_in_headless_chromium() {
             .iter()
             .map(|m| count(f, m))
             .sum::<usize>();
-        assert!(marks > 0 || f.contains("no data"), "an empty figure: {f:.300}");
+        assert!(
+            marks > 0 || f.contains("no data"),
+            "an empty figure: {f:.300}"
+        );
     }
     let tables: Vec<&str> = dom.split("<table").skip(1).collect();
     assert!(tables.len() >= 4, "{} tables", tables.len());
@@ -205,7 +244,11 @@ fn the_report_renders_in_headless_chromium() {
             &url,
         ],
     );
-    assert!(shot.status.success(), "{}", String::from_utf8_lossy(&shot.stderr));
+    assert!(
+        shot.status.success(),
+        "{}",
+        String::from_utf8_lossy(&shot.stderr)
+    );
     let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png).unwrap()));
     let mut reader = decoder.read_info().unwrap();
     let mut buf = vec![0; reader.output_buffer_size().unwrap()];
@@ -213,7 +256,10 @@ fn the_report_renders_in_headless_chromium() {
     assert_eq!((info.width, info.height), (1200, 2400));
     let channels = info.color_type.samples();
     let pixels: Vec<&[u8]> = buf[..info.buffer_size()].chunks(channels).collect();
-    let inked = pixels.iter().filter(|p| p[..3].iter().any(|c| *c < 200)).count();
+    let inked = pixels
+        .iter()
+        .filter(|p| p[..3].iter().any(|c| *c < 200))
+        .count();
     let colours: std::collections::BTreeSet<&[u8]> = pixels.iter().map(|p| &p[..3]).collect();
     // Text, axes and coloured series: a blank or error page has neither.
     assert!(
