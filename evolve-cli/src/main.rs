@@ -299,6 +299,7 @@ fn evolve(a: &EvolveArgs) -> Result<()> {
     } else {
         print!("{}", summary(&outcome));
         println!("run {}", outcome.dir.display());
+        println!("report {}", outcome.dir.join("report.html").display());
         println!(
             "final reward {}, actor {}",
             outcome.dir.join("final/reward.rhai").display(),

@@ -106,13 +106,17 @@ pub fn trial(scenario: &Scenario, policy: Policy<'_>, seed: u64) -> Result<Trial
     trial_observed(scenario, policy, seed, &mut |_, _, _| Ok(()))
 }
 
-/// Plays one trial, showing `on_step` the state after every step with what
-/// happened in it and the actions played (the recorder's view of a trial).
+/// Sees every step of a trial: the state after it, what happened in it, and
+/// the actions played.
+pub type OnStep<'a> = dyn FnMut(&State, &StepInfo, &[Vec2]) -> Result<()> + 'a;
+
+/// Plays one trial, showing `on_step` every step (the recorder's view of a
+/// trial).
 pub fn trial_observed(
     scenario: &Scenario,
     policy: Policy<'_>,
     seed: u64,
-    on_step: &mut dyn FnMut(&State, &StepInfo, &[Vec2]) -> Result<()>,
+    on_step: &mut OnStep<'_>,
 ) -> Result<Trial> {
     let n = scenario.pursuers();
     let mut game = Game::new(scenario, seed)?;

@@ -408,9 +408,9 @@ fn iterations(h: &mut String, run: &Run) {
         let from = parent.and_then(|p| run.candidate(p));
         for c in cands {
             let r = &c.result;
-            let _ = write!(
+            let _ = writeln!(
                 h,
-                "<div class=\"candidate\"><h4>{} <small>({})</small></h4>\n",
+                "<div class=\"candidate\"><h4>{} <small>({})</small></h4>",
                 esc(&r.label),
                 esc(&r.status)
             );

@@ -307,7 +307,8 @@ pub fn bar_rows(title: &str, bars: &[Bar], threshold: Option<(f64, &str)>) -> St
 pub fn episode_picture(sc: &Scenario, ep: &EpisodeLog, title: &str) -> String {
     let size = 300.0;
     let h = sc.half_extent();
-    let scale = (size - 20.0) / (2.0 * h.x.max(h.y)) as f64;
+    // A margin for the labels and capture circles of agents at the walls.
+    let scale = (size - 56.0) / (2.0 * h.x.max(h.y)) as f64;
     let px = |p: Vec2| {
         (
             size / 2.0 + f64::from(p.x) * scale,
