@@ -1,14 +1,26 @@
 //! Actor inference: an MLP read in place from its file bytes and evaluated
 //! into caller-provided scratch memory.
 //!
-//! Each output sums its inputs in input order with separate multiplies and
-//! adds (Rust never fuses them), so the firmware and the host produce the same
-//! bits; looping over inputs outermost keeps that order while letting the
-//! compiler vectorise across outputs.
+//! f32 layers: each output sums its inputs in input order with separate
+//! multiplies and adds (Rust never fuses them), so the firmware and the host
+//! produce the same bits; looping over inputs outermost keeps that order while
+//! letting the compiler vectorise across outputs.
+//!
+//! int8 layers are integer-only: the observation is quantised once, each layer
+//! accumulates in int32 and requantises to int8, and only the last layer's
+//! two outputs are dequantised (then tanh, if the layer has it) into the f32
+//! command. Dequantising rather than a lookup table keeps the output at full
+//! resolution for two multiplies and two tanh per inference. The int8 path
+//! keeps its inputs as packed pairs of int16 (value minus zero point, the
+//! operand of `SMLAD`) in the same 32-bit scratch cells an f32 actor uses,
+//! stored by bit pattern, so callers size one buffer for either kind.
 
-use crate::actor_format::{self, Activation, ActorError, ActorMeta, LayerView, Parsed};
+use crate::actor_format::{
+    self, Activation, ActorError, ActorMeta, LayerView, Parsed, WeightType, padded,
+};
 use crate::math::{Vec2, clamp_to_unit_disk};
 use crate::observation::ObservationLayout;
+use crate::quant::{dot4, pack4, quantize, requantize};
 use crate::scenario::Scenario;
 use core::fmt;
 
@@ -95,10 +107,20 @@ impl<'a> Actor<'a> {
         self.parsed.meta.layout.len()
     }
 
-    /// Scratch values [`Actor::forward`] needs: two of the widest layer.
+    /// Scratch values [`Actor::forward`] needs: two of the widest layer
+    /// (f32), or one of the widest layer rounded up to whole blocks (int8).
     #[must_use]
     pub fn scratch_len(&self) -> usize {
-        2 * self.parsed.max_width
+        match self.parsed.weight_type {
+            WeightType::F32 => 2 * self.parsed.max_width,
+            WeightType::Int8 => self.parsed.max_width,
+        }
+    }
+
+    /// How the actor's parameters are stored.
+    #[must_use]
+    pub fn weight_type(&self) -> WeightType {
+        self.parsed.weight_type
     }
 
     /// The file's bytes.
@@ -132,13 +154,17 @@ impl<'a> Actor<'a> {
         if let Some(index) = obs.iter().position(|v| !v.is_finite()) {
             return Err(InferenceError::NonFiniteObservation { index });
         }
-        let width = self.parsed.max_width;
-        if scratch.len() < 2 * width {
+        let needed = self.scratch_len();
+        if scratch.len() < needed {
             return Err(InferenceError::ScratchTooSmall {
-                needed: 2 * width,
+                needed,
                 got: scratch.len(),
             });
         }
+        if self.parsed.weight_type == WeightType::Int8 {
+            return Ok(self.forward_int8(obs, &mut scratch[..needed]));
+        }
+        let width = self.parsed.max_width;
         let (mut a, mut b) = scratch[..2 * width].split_at_mut(width);
         for k in 0..self.parsed.layers {
             let layer = actor_format::layer(self.blob, self.parsed.layers, k);
@@ -149,11 +175,102 @@ impl<'a> Actor<'a> {
         Ok([a[0], a[1]])
     }
 
+    /// int8 inference on a checked observation; `scratch` holds
+    /// [`Actor::scratch_len`] cells.
+    fn forward_int8(&self, obs: &[f32], scratch: &mut [f32]) -> [f32; 2] {
+        let (mut a, mut b) = scratch.split_at_mut(scratch.len() / 2);
+        let first = actor_format::layer(self.blob, self.parsed.layers, 0);
+        let q = first.input_tensor();
+        // Quantised observation, minus its zero point, in blocks of 4.
+        for (cells, x) in a.chunks_exact_mut(2).zip(obs.chunks(4)) {
+            let mut v = [0i16; 4];
+            for (v, x) in v.iter_mut().zip(x) {
+                *v = i16::from(quantize(*x, q.scale, q.zero_point)) - q.zero_point as i16;
+            }
+            let (xa, xb) = pack4(v);
+            cells[0] = f32::from_bits(xa);
+            cells[1] = f32::from_bits(xb);
+        }
+        let mut last = [0i32; 4];
+        for k in 0..self.parsed.layers {
+            let layer = actor_format::layer(self.blob, self.parsed.layers, k);
+            let groups = padded(layer.inputs) / 4;
+            last = dense_int8(&layer, &a[..2 * groups], b);
+            core::mem::swap(&mut a, &mut b);
+        }
+        let layer = actor_format::layer(self.blob, self.parsed.layers, self.parsed.layers - 1);
+        let out = layer.output_tensor();
+        let real = |q: i32| {
+            let y = out.scale * (q - out.zero_point) as f32;
+            match layer.activation {
+                Activation::Tanh => libm::tanhf(y),
+                Activation::Relu => y.max(0.0),
+                Activation::Identity => y,
+            }
+        };
+        [real(last[0]), real(last[1])]
+    }
+
     /// The velocity command for `obs`: the outputs limited to the unit disk.
     pub fn act(&self, obs: &[f32], scratch: &mut [f32]) -> Result<Vec2, InferenceError> {
         let [x, y] = self.forward(obs, scratch)?;
         Ok(clamp_to_unit_disk(Vec2::new(x, y)))
     }
+}
+
+/// One int8 layer: `input` holds the packed inputs minus their zero point
+/// (two cells per block of 4), `out` receives the outputs packed the same way
+/// for the next layer. Returns the int8 outputs of the last block (the
+/// actor's outputs when this is the last layer).
+fn dense_int8(layer: &LayerView<'_>, input: &[f32], out: &mut [f32]) -> [i32; 4] {
+    let zero = layer.output_tensor().zero_point;
+    // ReLU fused into the clamp: real zero is the zero point.
+    let low = if layer.activation == Activation::Relu {
+        zero.max(-128)
+    } else {
+        -128
+    };
+    let p = layer.params;
+    let start = layer.int8_weights_start();
+    // Whole blocks of 4 outputs: 64 bytes of channels, 16 bytes of weights
+    // per group of 4 inputs; fixed-size chunks keep bounds checks out of the loop.
+    let (channels, _) = p[..start][16..].as_chunks::<64>();
+    let (inputs, _) = input.as_chunks::<2>();
+    let (cells, _) = out.as_chunks_mut::<2>();
+    let mut q = [0i32; 4];
+    for ((ch, w), cells) in channels
+        .iter()
+        .zip(p[start..].chunks_exact(16 * inputs.len()))
+        .zip(cells)
+    {
+        let field = |j: usize, f: usize| {
+            let at = 16 * j + 4 * f;
+            u32::from_le_bytes([ch[at], ch[at + 1], ch[at + 2], ch[at + 3]]) as i32
+        };
+        // Four named accumulators stay in registers even at opt-level "s".
+        let [mut a0, mut a1, mut a2, mut a3] = [0, 1, 2, 3].map(|j| field(j, 0));
+        let (w, _) = w.as_chunks::<16>();
+        for (w, x) in w.iter().zip(inputs) {
+            let (xa, xb) = (x[0].to_bits(), x[1].to_bits());
+            let word =
+                |j: usize| u32::from_le_bytes([w[4 * j], w[4 * j + 1], w[4 * j + 2], w[4 * j + 3]]);
+            a0 = dot4(a0, word(0), xa, xb);
+            a1 = dot4(a1, word(1), xa, xb);
+            a2 = dot4(a2, word(2), xa, xb);
+            a3 = dot4(a3, word(3), xa, xb);
+        }
+        let acc = [a0, a1, a2, a3];
+        let mut v = [0i16; 4];
+        for j in 0..4 {
+            let y = requantize(acc[j], field(j, 1), field(j, 2));
+            q[j] = y.saturating_add(zero).max(low).min(127);
+            v[j] = (q[j] - zero) as i16;
+        }
+        let (xa, xb) = pack4(v);
+        cells[0] = f32::from_bits(xa);
+        cells[1] = f32::from_bits(xb);
+    }
+    q
 }
 
 /// `out = activation(W^T input + b)` for one f32 layer.

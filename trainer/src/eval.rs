@@ -10,13 +10,23 @@ use serde::{Deserialize, Serialize};
 /// and the Python package: apart from training's episode seeds.
 pub const EVAL_SEED: u64 = 1 << 40;
 
+/// A team policy that sees the whole state: scripted baselines, planners
+/// and learners whose policies are not actor files. It is shared by the
+/// evaluation threads, so it keeps no state between calls.
+pub trait Pilot: Sync {
+    /// Writes one command per pursuer into `actions` (one entry each).
+    fn act(&self, scenario: &Scenario, state: &State, actions: &mut [Vec2]) -> Result<()>;
+}
+
 /// Who flies the pursuers.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy)]
 pub enum Policy<'a> {
     /// Eq. 9.
     Greedy,
     /// Exported actors: one shared by the team, or one per pursuer.
     Actors(&'a [Actor<'a>]),
+    /// Any other team policy.
+    Pilot(&'a dyn Pilot),
 }
 
 /// What an evaluation found.
@@ -30,9 +40,11 @@ pub struct EvalResult {
     pub success_rate: f64,
     /// Wilson 95% interval of the success rate.
     pub success_ci: [f64; 2],
-    /// Mean steps of the successful trials.
+    /// Mean steps of the successful trials (NaN without any; `null` in JSON).
+    #[serde(with = "nan_as_null")]
     pub mean_capture_steps: f64,
     /// Normal 95% interval of the mean capture steps.
+    #[serde(with = "nan_as_null")]
     pub capture_steps_ci: [f64; 2],
     /// Seed of the first trial (trial `k` uses `seed + k`).
     pub seed: u64,
@@ -41,6 +53,46 @@ pub struct EvalResult {
     /// Share of the steps with a free evader at which the pursuers around
     /// it were bunched: all within a half-plane's third (a 120-degree arc).
     pub bunched_share: f64,
+}
+
+/// JSON has no NaN: serde_json writes it as `null`, which must read back as NaN
+/// (a run with no capture has no mean capture time, and must still resume).
+mod nan_as_null {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub(super) trait Nullable: Sized {
+        type Json: Serialize + for<'de> Deserialize<'de>;
+        fn to_json(&self) -> Self::Json;
+        fn from_json(j: Self::Json) -> Self;
+    }
+
+    impl Nullable for f64 {
+        type Json = Option<f64>;
+        fn to_json(&self) -> Option<f64> {
+            self.is_finite().then_some(*self)
+        }
+        fn from_json(j: Option<f64>) -> f64 {
+            j.unwrap_or(f64::NAN)
+        }
+    }
+
+    impl Nullable for [f64; 2] {
+        type Json = [Option<f64>; 2];
+        fn to_json(&self) -> Self::Json {
+            self.map(|v| v.to_json())
+        }
+        fn from_json(j: Self::Json) -> Self {
+            j.map(f64::from_json)
+        }
+    }
+
+    pub(super) fn serialize<T: Nullable, S: Serializer>(v: &T, s: S) -> Result<S::Ok, S::Error> {
+        v.to_json().serialize(s)
+    }
+
+    pub(super) fn deserialize<'de, T: Nullable, D: Deserializer<'de>>(d: D) -> Result<T, D::Error> {
+        T::Json::deserialize(d).map(T::from_json)
+    }
 }
 
 /// How one trial went.
@@ -127,7 +179,7 @@ pub fn trial_observed(
             .map(|a| a.scratch_len().max(a.observation_len()))
             .max()
             .unwrap_or(0),
-        Policy::Greedy => 0,
+        Policy::Greedy | Policy::Pilot(_) => 0,
     };
     let mut scratch = vec![0.0; width];
     let mut obs = vec![0.0; width];
@@ -137,6 +189,7 @@ pub fn trial_observed(
             Policy::Greedy => {
                 GreedyPursuit::default().act(scenario, game.state(), &mut actions[..n])?
             }
+            Policy::Pilot(p) => p.act(scenario, game.state(), &mut actions[..n])?,
             Policy::Actors(actors) => {
                 for (i, a) in actions[..n].iter_mut().enumerate() {
                     let actor = &actors[if actors.len() == 1 { 0 } else { i }];
@@ -213,7 +266,9 @@ pub fn evaluate(
     Ok(r)
 }
 
-fn summarise(trials: usize, steps: &[f64], seed: u64) -> EvalResult {
+/// The result of `trials` trials of which those in `steps` (their step
+/// counts) succeeded; contacts and bunching are left at zero.
+pub fn summarise(trials: usize, steps: &[f64], seed: u64) -> EvalResult {
     let z = 1.96;
     let successes = steps.len();
     let n = trials.max(1) as f64;
@@ -262,6 +317,20 @@ mod tests {
         let all = summarise(1000, &vec![5.0; 1000], 0);
         assert_eq!(all.success_ci[1], 1.0);
         assert!(all.success_ci[0] > 0.99);
+    }
+
+    #[test]
+    fn a_result_without_captures_survives_json() {
+        let none = summarise(10, &[], 3);
+        assert!(none.mean_capture_steps.is_nan());
+        let text = serde_json::to_string(&none).unwrap();
+        assert!(text.contains("\"mean_capture_steps\":null"), "{text}");
+        let back: EvalResult = serde_json::from_str(&text).unwrap();
+        assert!(back.mean_capture_steps.is_nan() && back.capture_steps_ci[1].is_nan());
+        let some = summarise(4, &[10.0, 20.0], 3);
+        let back: EvalResult =
+            serde_json::from_str(&serde_json::to_string(&some).unwrap()).unwrap();
+        assert_eq!(back, some);
     }
 
     #[test]

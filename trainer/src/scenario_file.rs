@@ -3,12 +3,12 @@
 //! value the core rejects, naming the field.
 
 use anyhow::{Context, Result, bail};
-use corral_core::{EvaderKind, Obstacle, Scenario, ScenarioParams, Vec2};
+use corral_core::{EvaderKind, Obstacle, Placement, Scenario, ScenarioParams, Vec2};
 use serde::Deserialize;
 use std::path::Path;
 
 /// The presets shipped with Corral, by name.
-pub const PRESETS: [(&str, &str); 5] = [
+pub const PRESETS: [(&str, &str); 6] = [
     ("3v1-greedy", include_str!("../scenarios/3v1-greedy.toml")),
     (
         "3v1-nonlinear",
@@ -23,6 +23,10 @@ pub const PRESETS: [(&str, &str); 5] = [
         "4v2-obstacles",
         include_str!("../scenarios/4v2-obstacles.toml"),
     ),
+    (
+        "4v2-corridors",
+        include_str!("../scenarios/4v2-corridors.toml"),
+    ),
 ];
 
 #[derive(Debug, Deserialize)]
@@ -30,6 +34,16 @@ pub const PRESETS: [(&str, &str); 5] = [
 enum EvaderField {
     Greedy,
     Nonlinear,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "lowercase")]
+enum PlacementField {
+    Uniform,
+    Ring {
+        evader_half_width: f32,
+        pursuer_band: f32,
+    },
 }
 
 #[derive(Debug, Deserialize)]
@@ -63,6 +77,7 @@ struct ScenarioFile {
     min_separation: Option<f32>,
     min_start_distance: Option<f32>,
     agent_radius: Option<f32>,
+    placement: Option<PlacementField>,
     #[serde(default)]
     obstacles: Vec<ObstacleField>,
 }
@@ -102,6 +117,16 @@ pub fn parse(text: &str, origin: &str) -> Result<NamedScenario> {
         min_start_distance,
         agent_radius
     );
+    p.placement = match file.placement {
+        None | Some(PlacementField::Uniform) => Placement::Uniform,
+        Some(PlacementField::Ring {
+            evader_half_width,
+            pursuer_band,
+        }) => Placement::Ring {
+            evader_half_width,
+            pursuer_band,
+        },
+    };
     let mut obstacles = Vec::with_capacity(file.obstacles.len());
     for (i, o) in file.obstacles.iter().enumerate() {
         let built = match o {
@@ -132,25 +157,27 @@ pub fn load(spec: &str, evader: Option<&str>) -> Result<NamedScenario> {
         _ => spec.to_string(),
     };
     if let Some((_, text)) = PRESETS.iter().find(|(n, _)| *n == preset_name) {
-        return parse(text, &preset_name);
+        let named = parse(text, &preset_name)?;
+        return match evader {
+            // A full preset name with another evader: the same game, that evader.
+            Some(e) if evader_kind(e)? != named.scenario.params().evader => {
+                with_evader(text, &preset_name, e)
+            }
+            _ => Ok(named),
+        };
     }
     let path = Path::new(spec);
     if path.extension().is_some_and(|e| e == "toml") {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("reading scenario file {}", path.display()))?;
         let mut named = parse(&text, &path.display().to_string())?;
-        if let Some(e) = evader {
-            let wanted = if e == "greedy" {
-                EvaderKind::Greedy
-            } else {
-                EvaderKind::Nonlinear
-            };
-            if named.scenario.params().evader != wanted {
-                bail!(
-                    "scenario file {} sets another evader than --evader {e}",
-                    path.display()
-                );
-            }
+        if let Some(e) = evader
+            && named.scenario.params().evader != evader_kind(e)?
+        {
+            bail!(
+                "scenario file {} sets another evader than --evader {e}",
+                path.display()
+            );
         }
         named.name = path
             .file_stem()
@@ -162,4 +189,26 @@ pub fn load(spec: &str, evader: Option<&str>) -> Result<NamedScenario> {
         "unknown scenario `{preset_name}`: use a TOML file or one of {}",
         names.join(", ")
     )
+}
+
+fn evader_kind(name: &str) -> Result<EvaderKind> {
+    match name {
+        "greedy" => Ok(EvaderKind::Greedy),
+        "nonlinear" => Ok(EvaderKind::Nonlinear),
+        other => bail!("unknown evader strategy `{other}`: use greedy or nonlinear"),
+    }
+}
+
+/// Preset `name` with its evader strategy replaced by `evader`, recorded as
+/// the TOML that was played.
+fn with_evader(text: &str, name: &str, evader: &str) -> Result<NamedScenario> {
+    let mut table: toml::Table = toml::from_str(text).with_context(|| format!("preset {name}"))?;
+    let renamed = format!("{name}-{evader}");
+    table.insert("evader".into(), evader.into());
+    table.insert("name".into(), renamed.clone().into());
+    let source = format!(
+        "# The {name} preset with {evader} evaders.\n{}",
+        toml::to_string(&table)?
+    );
+    parse(&source, &renamed)
 }
