@@ -11,9 +11,9 @@
 //!
 //! A metadata record `corral.recording` holds the scenario (its TOML), the
 //! seeds, the actor, the reward and its program. Chunks are zstd-compressed:
-//! the scene repeats the trails in every message, and zstd shrinks it about
-//! twelvefold (330 kB to 28 kB for two greedy-pursuit episodes), worth its
-//! C library; lz4 is left out.
+//! the scene repeats the trails in every message, and zstd shrinks a file
+//! about twelvefold (measured: 330 kB to 28 kB for two greedy-pursuit
+//! episodes), worth its C library; lz4 is left out.
 
 use crate::eval::{self, Policy};
 use crate::reward::{Reward, RewardInput};
