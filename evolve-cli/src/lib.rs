@@ -13,4 +13,5 @@ pub mod executor;
 pub mod experiment;
 pub mod prompts;
 pub mod rag;
+pub mod report;
 pub mod run;

@@ -6,9 +6,10 @@
 //! backward), `program` (sandboxed reward programs) with `apollonius`,
 //! `replay`, `maddpg` (the learner), `train` (the loop), `qmix` (the
 //! QMIX baseline's learner and loop), `eval` (trials on fixed seeds),
-//! `reference` (the oracle bound and the planner: what is possible), `aapc`
-//! (the scripted AAPC + APF baseline), `export` (actor files), `quantize`
-//! (int8 actors calibrated on played episodes) and `scenario_file` (TOML
+//! `record` (episodes as MCAP files for Foxglove, and back), `reference`
+//! (the oracle bound and the planner: what is possible), `aapc` (the
+//! scripted AAPC + APF baseline), `export` (actor files), `quantize` (int8
+//! actors calibrated on played episodes) and `scenario_file` (TOML
 //! scenarios and presets).
 
 pub mod aapc;
@@ -20,6 +21,7 @@ pub mod nn;
 pub mod program;
 pub mod qmix;
 pub mod quantize;
+pub mod record;
 pub mod reference;
 pub mod replay;
 pub mod reward;
