@@ -121,6 +121,9 @@ enum Command {
         /// Where to write it (default RUN_DIR/report.html).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Also write every figure into this folder, as SVG and PNG.
+        #[arg(long)]
+        figures: Option<PathBuf>,
     },
     /// Re-export an actor file, quantised to int8 (format version 2) with
     /// activation ranges calibrated on episodes the float actor plays.
@@ -888,10 +891,18 @@ fn run() -> Result<()> {
         }
         Command::Evolve(args) => evolve(&args)?,
         Command::Replay { file } => replay(&file)?,
-        Command::Report { run_dir, out } => {
+        Command::Report {
+            run_dir,
+            out,
+            figures,
+        } => {
             let out = out.unwrap_or_else(|| run_dir.join("report.html"));
             let bytes = corral_evolve::report::write(&run_dir, &out)?;
             println!("report {} ({bytes} bytes)", out.display());
+            if let Some(dir) = figures {
+                let files = corral_evolve::report::figures::export(&run_dir, &dir)?;
+                println!("{} figure files in {}", files.len(), dir.display());
+            }
         }
         Command::Experiment(args) => experiment(&args)?,
         Command::Export {

@@ -11,6 +11,7 @@
 //! files, so the same run gives the same bytes.
 
 mod diff;
+pub mod figures;
 mod svg;
 
 use crate::analyzer::SPARSE;
@@ -226,6 +227,7 @@ pub fn render(run_dir: &Path) -> Result<String> {
     task(&mut h, &run);
     knowledge(&mut h, &run);
     iterations(&mut h, &run);
+    evolution(&mut h, &run);
     analyzer_figures(&mut h, &run);
     training(&mut h, &run);
     trajectories(&mut h, run_dir, &run)?;
@@ -458,6 +460,44 @@ fn iterations(h: &mut String, run: &Run) {
         }
         parent = g.best_so_far.as_deref().or(parent);
     }
+}
+
+/// The best program so far generation by generation, with the paper's
+/// labels for what changed (its Fig. 3).
+fn evolution(h: &mut String, run: &Run) {
+    let mut rows = Vec::new();
+    let mut previous: Option<&Candidate> = None;
+    for (g, _) in &run.generations {
+        let Some(best) = g.best_so_far.as_deref().and_then(|b| run.candidate(b)) else {
+            continue;
+        };
+        let changes = match (previous, &best.program) {
+            (Some(p), Some(src)) if p.result.label != best.result.label => {
+                let d = diff::lines(p.program.as_deref().unwrap_or(""), src);
+                diff::classify(&d, &p.names, &best.names)
+            }
+            _ => Vec::new(),
+        };
+        let eval = best.result.eval.as_ref();
+        rows.push(svg::LineageRow {
+            generation: g.iteration,
+            label: best.result.label.clone(),
+            success: eval.map_or(0.0, |e| e.success_rate),
+            steps: eval.map_or(f64::NAN, |e| e.mean_capture_steps),
+            components: best.names.clone(),
+            changes,
+        });
+        previous = Some(best);
+    }
+    if rows.is_empty() {
+        return;
+    }
+    figure(
+        h,
+        "evolution",
+        &svg::lineage("The reward program's evolution", &rows),
+        "The best reward program so far after each generation, its components, and how it differs from the generation before (weight adjustment, component adjustment, new component, removal).",
+    );
 }
 
 fn figure(h: &mut String, kind: &str, svg: &str, caption: &str) {

@@ -452,3 +452,82 @@ mod tests {
         assert!(s.contains("a &lt;b&gt;") && s.contains("<polyline"));
     }
 }
+
+/// One generation's best reward so far, for [`lineage`].
+pub struct LineageRow {
+    /// Generation.
+    pub generation: usize,
+    /// The candidate's label.
+    pub label: String,
+    /// Its success rate and mean capture steps.
+    pub success: f64,
+    /// Mean capture steps.
+    pub steps: f64,
+    /// Its reward components.
+    pub components: Vec<String>,
+    /// How it differs from the previous generation's best (empty: the same).
+    pub changes: Vec<String>,
+}
+
+/// The reward program's evolution (the paper's Fig. 3): one band per
+/// generation with the best program so far, its components and what changed.
+pub fn lineage(title: &str, rows: &[LineageRow]) -> String {
+    const ROW: f64 = 62.0;
+    let height = TOP + 24.0 + ROW * rows.len() as f64;
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        r#"<svg viewBox="0 0 {W} {height:.0}" width="{W}" height="{height:.0}" role="img" aria-label="{}">"#,
+        esc(title)
+    );
+    let _ = write!(
+        s,
+        r##"<text x="8" y="{:.0}" font-weight="bold">{}</text>"##,
+        TOP + 4.0,
+        esc(title)
+    );
+    for (k, r) in rows.iter().enumerate() {
+        let y = TOP + 20.0 + ROW * k as f64;
+        let color = PALETTE[k % PALETTE.len()];
+        let _ = write!(
+            s,
+            r##"<rect x="4" y="{y:.0}" width="{:.0}" height="{:.0}" fill="{color}" fill-opacity="0.08" stroke="{color}"/>"##,
+            W - 8.0,
+            ROW - 6.0
+        );
+        let steps = if r.steps.is_finite() {
+            format!("{:.2} steps", r.steps)
+        } else {
+            "no capture".into()
+        };
+        let _ = write!(
+            s,
+            r##"<text x="12" y="{:.0}" font-weight="bold">generation {}: {} ({:.1}% success, {steps})</text>"##,
+            y + 16.0,
+            r.generation,
+            esc(&r.label),
+            100.0 * r.success
+        );
+        let _ = write!(
+            s,
+            r##"<text x="12" y="{:.0}">components: {}</text>"##,
+            y + 33.0,
+            esc(&r.components.join(", "))
+        );
+        let changes = if k == 0 {
+            "the first design".to_string()
+        } else if r.changes.is_empty() {
+            "kept from the generation before".to_string()
+        } else {
+            r.changes.join("; ")
+        };
+        let _ = write!(
+            s,
+            r##"<text x="12" y="{:.0}" fill="{color}">{}</text>"##,
+            y + 50.0,
+            esc(&changes)
+        );
+    }
+    s.push_str("</svg>");
+    s
+}
