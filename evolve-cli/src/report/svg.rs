@@ -419,40 +419,6 @@ pub fn episode_picture(sc: &Scenario, ep: &EpisodeLog, title: &str) -> String {
     s
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn ticks_are_round_and_cover_the_range() {
-        assert_eq!(ticks(0.0, 1.0), [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]);
-        let t = ticks(3.0, 48.0);
-        assert!(t.first().unwrap() >= &3.0 && t.last().unwrap() <= &48.0 && t.len() >= 4);
-        assert_eq!(label(0.25), "0.25");
-        assert_eq!(label(2e-6), "2e-6");
-    }
-
-    #[test]
-    fn a_chart_without_data_says_so() {
-        let c = Chart {
-            title: "t",
-            x_label: "x",
-            y_label: "y",
-            log_y: true,
-        };
-        let s = line_chart(&c, &[], &[]);
-        assert!(s.contains("no data"));
-        let series = Series {
-            name: "a <b>".into(),
-            color: "#000".into(),
-            points: vec![(1.0, 0.5), (2.0, 0.25)],
-            markers: true,
-        };
-        let s = line_chart(&c, &[series], &[]);
-        assert!(s.contains("a &lt;b&gt;") && s.contains("<polyline"));
-    }
-}
-
 /// One generation's best reward so far, for [`lineage`].
 pub struct LineageRow {
     /// Generation.
@@ -530,4 +496,38 @@ pub fn lineage(title: &str, rows: &[LineageRow]) -> String {
     }
     s.push_str("</svg>");
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ticks_are_round_and_cover_the_range() {
+        assert_eq!(ticks(0.0, 1.0), [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]);
+        let t = ticks(3.0, 48.0);
+        assert!(t.first().unwrap() >= &3.0 && t.last().unwrap() <= &48.0 && t.len() >= 4);
+        assert_eq!(label(0.25), "0.25");
+        assert_eq!(label(2e-6), "2e-6");
+    }
+
+    #[test]
+    fn a_chart_without_data_says_so() {
+        let c = Chart {
+            title: "t",
+            x_label: "x",
+            y_label: "y",
+            log_y: true,
+        };
+        let s = line_chart(&c, &[], &[]);
+        assert!(s.contains("no data"));
+        let series = Series {
+            name: "a <b>".into(),
+            color: "#000".into(),
+            points: vec![(1.0, 0.5), (2.0, 0.25)],
+            markers: true,
+        };
+        let s = line_chart(&c, &[series], &[]);
+        assert!(s.contains("a &lt;b&gt;") && s.contains("<polyline"));
+    }
 }
