@@ -8,10 +8,9 @@
 //! [--layout preset|bars|pockets|corridors] [--no-planner] [--horizon H]
 //! [--passes K]`
 //!
-//! Placements: `uniform` is the core's (uniform over the arena); `ring` puts
-//! the evaders in the central 0.6 x 0.6 square and the pursuers in the band
-//! within 0.2 of the walls, which the core cannot draw yet, so this example
-//! draws them and starts with `State::from_positions`.
+//! Placements: `uniform` is `ScenarioParams::new`'s (uniform over the arena);
+//! `ring` is the presets' `Placement::Ring` (evaders in the central 0.6 x 0.6
+//! square, pursuers within 0.2 of the walls, every agent 0.2 from the others).
 //!
 //! What it showed (1000 trials a cell): keeping the speed ratio at 0.7 and
 //! starting `ring` roughly doubles the gap between greedy pursuit and the
@@ -25,8 +24,8 @@
 
 use anyhow::{Context, Result, bail};
 use corral_core::{
-    EvaderKind, EvaderStrategy, Evaders, GreedyPursuit, MAX_PURSUERS, Obstacle, Rng, Scenario,
-    ScenarioParams, State, Vec2, step,
+    EvaderKind, Evaders, GreedyPursuit, MAX_PURSUERS, Obstacle, Scenario, ScenarioParams, State,
+    Vec2, step,
 };
 use corral_trainer::aapc::Aapc;
 use corral_trainer::eval::{EVAL_SEED, Pilot};
@@ -161,54 +160,10 @@ fn obstacles(layout: &str) -> Result<Vec<Obstacle>> {
 }
 
 /// A start state and the evaders' strategy reset for it.
-fn start(scenario: &Scenario, placement: Placement, seed: u64) -> Result<(State, Evaders)> {
+fn start(scenario: &Scenario, seed: u64) -> Result<(State, Evaders)> {
     let mut evaders = Evaders::for_scenario(scenario);
-    match placement {
-        Placement::Uniform => {
-            let state = State::reset(scenario, &mut evaders, seed)?;
-            Ok((state, evaders))
-        }
-        Placement::Ring => {
-            let mut rng = Rng::new(seed);
-            let half = scenario.half_extent();
-            let p = scenario.params();
-            let free = |c: Vec2, placed: &[Vec2]| {
-                scenario
-                    .obstacles()
-                    .iter()
-                    .all(|o| o.distance(c) >= p.agent_radius.max(1e-3))
-                    && placed
-                        .iter()
-                        .all(|q| (*q - c).length() >= p.min_separation.max(p.min_start_distance))
-            };
-            let mut placed = Vec::new();
-            let mut draw = |near_wall: bool, placed: &mut Vec<Vec2>| -> Result<Vec2> {
-                for _ in 0..4096 {
-                    let c = Vec2::new(rng.range(-half.x, half.x), rng.range(-half.y, half.y));
-                    let band = (half - c.abs()).min_element();
-                    let ok = if near_wall {
-                        band <= 0.2
-                    } else {
-                        c.abs().max_element() <= 0.3
-                    };
-                    if ok && free(c, placed) {
-                        placed.push(c);
-                        return Ok(c);
-                    }
-                }
-                bail!("no free start spot on seed {seed}")
-            };
-            let pursuers = (0..p.pursuers)
-                .map(|_| draw(true, &mut placed))
-                .collect::<Result<Vec<_>>>()?;
-            let evader_pos = (0..p.evaders)
-                .map(|_| draw(false, &mut placed))
-                .collect::<Result<Vec<_>>>()?;
-            let state = State::from_positions(scenario, &pursuers, &evader_pos)?;
-            evaders.reset(scenario, &state, &mut rng);
-            Ok((state, evaders))
-        }
-    }
+    let state = State::reset(scenario, &mut evaders, seed)?;
+    Ok((state, evaders))
 }
 
 /// One game: (success, steps, pursuer-steps touching an obstacle).
@@ -277,13 +232,7 @@ fn paired(greedy: &Row, reference: &Row) -> (f64, usize) {
 /// its pursuer-steps touching an obstacle.
 type Method<'a> = dyn Fn(&State, &Evaders) -> Result<(Option<usize>, usize)> + Sync + 'a;
 
-fn run(
-    scenario: &Scenario,
-    placement: Placement,
-    trials: usize,
-    threads: usize,
-    method: &Method<'_>,
-) -> Result<Row> {
+fn run(scenario: &Scenario, trials: usize, threads: usize, method: &Method<'_>) -> Result<Row> {
     let t0 = Instant::now();
     let chunk = trials.div_ceil(threads);
     let parts: Vec<Result<Row>> = std::thread::scope(|s| {
@@ -292,7 +241,7 @@ fn run(
                 s.spawn(move || {
                     let mut row = Row::default();
                     for k in t * chunk..((t + 1) * chunk).min(trials) {
-                        let (state, evaders) = start(scenario, placement, EVAL_SEED + k as u64)?;
+                        let (state, evaders) = start(scenario, EVAL_SEED + k as u64)?;
                         let (steps, touches) = method(&state, &evaders)?;
                         row.steps.push(steps);
                         row.touches += touches;
@@ -381,15 +330,27 @@ fn main() -> Result<()> {
     for &ratio in &ratios {
         for &placement in &placements {
             for cell in &cells {
-                let params = ScenarioParams {
-                    evader_speed: 0.5 * ratio,
-                    ..ScenarioParams::new(cell.pursuers, cell.evaders, cell.kind)
+                let base = ScenarioParams::new(cell.pursuers, cell.evaders, cell.kind);
+                let params = match placement {
+                    Placement::Uniform => ScenarioParams {
+                        evader_speed: 0.5 * ratio,
+                        ..base
+                    },
+                    // The presets' calibrated starts.
+                    Placement::Ring => ScenarioParams {
+                        evader_speed: 0.5 * ratio,
+                        min_separation: 0.2,
+                        placement: corral_core::Placement::Ring {
+                            evader_half_width: 0.3,
+                            pursuer_band: 0.2,
+                        },
+                        ..base
+                    },
                 };
                 let scenario = Scenario::new(&params, if cell.obstacles { &layout } else { &[] })
                     .map_err(|e| anyhow::anyhow!("{}: {e}", cell.name))?;
                 let greedy = run(
                     &scenario,
-                    placement,
                     trials,
                     threads,
                     &pilot_method(&scenario, &Greedy),
@@ -398,10 +359,7 @@ fn main() -> Result<()> {
                     EvaderKind::Nonlinear => {
                         let oracle = Oracle::new(&scenario)?;
                         let bound = move |s: &State, e: &Evaders| Ok((oracle.bound_from(s, e)?, 0));
-                        (
-                            "oracle",
-                            run(&scenario, placement, trials, threads, &bound)?,
-                        )
+                        ("oracle", run(&scenario, trials, threads, &bound)?)
                     }
                     EvaderKind::Greedy if skip_planner => ("planner", Row::default()),
                     EvaderKind::Greedy => {
@@ -414,13 +372,12 @@ fn main() -> Result<()> {
                                 .context("--passes")?,
                         };
                         let m = pilot_method(&scenario, &planner);
-                        ("planner", run(&scenario, placement, trials, threads, &m)?)
+                        ("planner", run(&scenario, trials, threads, &m)?)
                     }
                 };
                 let aapc = if cell.obstacles {
                     Some(run(
                         &scenario,
-                        placement,
                         trials,
                         threads,
                         &pilot_method(&scenario, &Aapc::default()),
