@@ -151,6 +151,44 @@ pub fn provenance(scenario: &NamedScenario) -> serde_json::Map<String, serde_jso
     .collect()
 }
 
+/// Makes the new run directory `dir`: its manifest (how the run is made,
+/// with the learner's settings under `settings.0`), the reward program if
+/// there is one, and the records training writes into.
+fn open_run(
+    scenario: &NamedScenario,
+    reward: &RewardChoice,
+    dir: &Path,
+    settings: (&str, serde_json::Value),
+    bar: ProgressBar,
+) -> Result<Records> {
+    anyhow::ensure!(
+        !dir.join("manifest.json").exists(),
+        "{} already holds a run: choose another --out",
+        dir.display()
+    );
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    if let RewardChoice::Program(_, source) = reward {
+        write_atomic(&dir.join("reward.rhai"), source.as_bytes())?;
+    }
+    let mut manifest = provenance(scenario);
+    manifest.insert("reward".into(), json!(reward.name()));
+    manifest.insert(settings.0.into(), settings.1);
+    write_atomic(
+        &dir.join("manifest.json"),
+        serde_json::to_string_pretty(&manifest)?.as_bytes(),
+    )?;
+    let open = |name: &str| -> Result<BufWriter<File>> {
+        Ok(BufWriter::new(
+            File::create(dir.join(name)).with_context(|| format!("creating {name}"))?,
+        ))
+    };
+    Ok(Records {
+        episodes: open("episodes.jsonl")?,
+        progress: open("progress.jsonl")?,
+        bar,
+    })
+}
+
 /// Trains with `reward`, exports, evaluates; everything in `dir`.
 pub fn train_run(
     scenario: &NamedScenario,
@@ -162,34 +200,14 @@ pub fn train_run(
 ) -> Result<TrainOutcome> {
     let mut reward_fn = reward.build(scenario)?;
     anyhow::ensure!(trials >= 1, "evaluation needs at least one trial");
-    anyhow::ensure!(
-        !dir.join("manifest.json").exists(),
-        "{} already holds a run: choose another --out",
-        dir.display()
-    );
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    if let RewardChoice::Program(_, source) = reward {
-        write_atomic(&dir.join("reward.rhai"), source.as_bytes())?;
-    }
-    let reward_name = reward.name();
-    let mut manifest = provenance(scenario);
-    manifest.insert("reward".into(), json!(reward_name));
-    manifest.insert("train".into(), serde_json::to_value(cfg)?);
-    write_atomic(
-        &dir.join("manifest.json"),
-        serde_json::to_string_pretty(&manifest)?.as_bytes(),
+    let settings = serde_json::to_value(cfg)?;
+    let mut records = open_run(
+        scenario,
+        reward,
+        dir,
+        ("train", settings),
+        bar(bars, cfg.env_steps, "train"),
     )?;
-    let open = |name: &str| -> Result<BufWriter<File>> {
-        Ok(BufWriter::new(
-            File::create(dir.join(name)).with_context(|| format!("creating {name}"))?,
-        ))
-    };
-    let pb = bar(bars, cfg.env_steps, "train");
-    let mut records = Records {
-        episodes: open("episodes.jsonl")?,
-        progress: open("progress.jsonl")?,
-        bar: pb,
-    };
     let start = std::time::Instant::now();
     let trained = train(&scenario.scenario, reward_fn.as_mut(), cfg, &mut records);
     // Whatever happened, keep every record written so far; a training error
@@ -245,30 +263,14 @@ pub fn qmix_run(
     trials: usize,
 ) -> Result<EvalResult> {
     let mut reward_fn = reward.build(scenario)?;
-    anyhow::ensure!(
-        !dir.join("manifest.json").exists(),
-        "{} already holds a run: choose another directory",
-        dir.display()
-    );
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let mut manifest = provenance(scenario);
-    manifest.insert("learner".into(), json!("qmix"));
-    manifest.insert("reward".into(), json!(reward.name()));
-    manifest.insert("qmix".into(), serde_json::to_value(cfg)?);
-    write_atomic(
-        &dir.join("manifest.json"),
-        serde_json::to_string_pretty(&manifest)?.as_bytes(),
+    let settings = serde_json::to_value(cfg)?;
+    let mut records = open_run(
+        scenario,
+        reward,
+        dir,
+        ("qmix", settings),
+        ProgressBar::hidden(),
     )?;
-    let open = |name: &str| -> Result<BufWriter<File>> {
-        Ok(BufWriter::new(
-            File::create(dir.join(name)).with_context(|| format!("creating {name}"))?,
-        ))
-    };
-    let mut records = Records {
-        episodes: open("episodes.jsonl")?,
-        progress: open("progress.jsonl")?,
-        bar: ProgressBar::hidden(),
-    };
     let trained = train_qmix(&scenario.scenario, reward_fn.as_mut(), cfg, &mut records);
     let flushed = records.episodes.flush().and(records.progress.flush());
     let policy = trained?;
