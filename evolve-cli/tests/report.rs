@@ -219,10 +219,15 @@ fn the_report_renders_in_headless_chromium() {
     for f in &figures {
         let f = f.split("</figure>").next().unwrap();
         assert!(f.contains("<svg"), "a figure without SVG: {f:.200}");
-        let marks = ["<polyline", "<rect class=\"bar\"", "<circle"]
-            .iter()
-            .map(|m| count(f, m))
-            .sum::<usize>();
+        let marks = [
+            "<polyline",
+            "<rect class=\"bar\"",
+            "<rect class=\"band\"",
+            "<circle",
+        ]
+        .iter()
+        .map(|m| count(f, m))
+        .sum::<usize>();
         assert!(
             marks > 0 || f.contains("no data"),
             "an empty figure: {f:.300}"

@@ -457,7 +457,7 @@ pub fn lineage(title: &str, rows: &[LineageRow]) -> String {
         let color = PALETTE[k % PALETTE.len()];
         let _ = write!(
             s,
-            r##"<rect x="4" y="{y:.0}" width="{:.0}" height="{:.0}" fill="{color}" fill-opacity="0.08" stroke="{color}"/>"##,
+            r##"<rect class="band" x="4" y="{y:.0}" width="{:.0}" height="{:.0}" fill="{color}" fill-opacity="0.08" stroke="{color}"/>"##,
             W - 8.0,
             ROW - 6.0
         );
