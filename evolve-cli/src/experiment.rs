@@ -507,30 +507,66 @@ fn commit() -> String {
         )
 }
 
+/// How [`run`] starts.
+#[derive(Clone, Copy, Debug)]
+pub enum Start<'a> {
+    /// A new experiment with this config, in a folder that holds none.
+    New(&'a ExperimentConfig),
+    /// Go on with the experiment in the folder, with its recorded config;
+    /// `seeds` raises its number of training seeds (the finished units of
+    /// the first seeds are kept).
+    Resume {
+        /// The new number of training seeds, if more.
+        seeds: Option<usize>,
+    },
+}
+
 /// Runs (or resumes) the experiment in `dir` and writes `table.md`,
 /// `table.csv` and `table.json` there; `log` hears of each finished unit.
-pub fn run(
-    cfg: &ExperimentConfig,
-    dir: &Path,
-    resume: bool,
-    log: &(dyn Fn(&str) + Sync),
-) -> Result<Table> {
+pub fn run(start: Start<'_>, dir: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<Table> {
     let manifest_path = dir.join("manifest.json");
-    let cfg: ExperimentConfig = if resume {
-        let text = std::fs::read_to_string(&manifest_path)
-            .with_context(|| format!("{} is not an experiment to resume", dir.display()))?;
-        let m: serde_json::Value = serde_json::from_str(&text)
-            .with_context(|| format!("{} is corrupt", manifest_path.display()))?;
-        serde_json::from_value(m["config"].clone())
-            .with_context(|| format!("the config in {}", manifest_path.display()))?
-    } else {
-        if manifest_path.exists() {
-            bail!(
-                "{} already holds an experiment: resume it with --resume or choose another --out",
-                dir.display()
-            );
+    let resume = matches!(start, Start::Resume { .. });
+    let cfg: ExperimentConfig = match start {
+        Start::Resume { seeds } => {
+            let text = std::fs::read_to_string(&manifest_path)
+                .with_context(|| format!("{} is not an experiment to resume", dir.display()))?;
+            let mut m: serde_json::Value = serde_json::from_str(&text)
+                .with_context(|| format!("{} is corrupt", manifest_path.display()))?;
+            let mut cfg: ExperimentConfig = serde_json::from_value(m["config"].clone())
+                .with_context(|| format!("the config in {}", manifest_path.display()))?;
+            if let Some(n) = seeds.filter(|&n| n != cfg.seeds) {
+                if n < cfg.seeds {
+                    bail!(
+                        "{} was run with {} training seeds: --seeds can raise that, not lower it",
+                        dir.display(),
+                        cfg.seeds
+                    );
+                }
+                cfg.seeds = n;
+                m["config"] = serde_json::to_value(&cfg)?;
+                // Each extension is recorded beside the original command.
+                let record = serde_json::json!({
+                    "seeds": n,
+                    "command": std::env::args().collect::<Vec<_>>(),
+                    "commit": commit(),
+                });
+                match m["extended"].as_array_mut() {
+                    Some(list) => list.push(record),
+                    None => m["extended"] = serde_json::json!([record]),
+                }
+                write_atomic(&manifest_path, serde_json::to_string_pretty(&m)?.as_bytes())?;
+            }
+            cfg
         }
-        cfg.clone()
+        Start::New(cfg) => {
+            if manifest_path.exists() {
+                bail!(
+                    "{} already holds an experiment: resume it with --resume or choose another --out",
+                    dir.display()
+                );
+            }
+            cfg.clone()
+        }
     };
     cfg.validate()?;
     std::fs::create_dir_all(dir.join("units"))

@@ -181,45 +181,45 @@ struct ExperimentArgs {
     #[arg(value_enum, required_unless_present = "resume")]
     table: Option<TableArg>,
     /// Tiny budgets: the whole pipeline in minutes (for CI), not a result.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     quick: bool,
-    /// Training seeds of every learning method.
+    /// Training seeds of every learning method (with --resume: raise the
+    /// recorded number; the finished seeds are kept).
     #[arg(long)]
     seeds: Option<usize>,
     /// Evaluation trials per method and cell.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     trials: Option<usize>,
     /// Transitions to train each MADDPG or QMIX policy for.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     env_steps: Option<u64>,
     /// Generations of the evolving rows.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     iterations: Option<usize>,
     /// Candidates per generation.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     candidates: Option<usize>,
     /// Units (method, cell, seed) run at once (default: the cores).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     workers: Option<usize>,
     /// Reward designer of the evolving rows (`offline` or `llm`).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     designer: Option<String>,
     /// Results folder (default results/{table}, or runs/{table}-quick__{time}).
     #[arg(long, conflicts_with = "resume")]
     out: Option<PathBuf>,
-    /// Continue the experiment in this folder with its recorded settings.
+    /// Continue the experiment in this folder with its recorded settings
+    /// (only --seeds may change them).
     #[arg(long)]
     resume: Option<PathBuf>,
 }
 
 fn experiment(a: &ExperimentArgs) -> Result<()> {
-    use corral_evolve::experiment::{ExperimentConfig, TableId, run};
+    use corral_evolve::experiment::{ExperimentConfig, Start, TableId, run};
     let log = |line: &str| eprintln!("{line}");
     let (table, dir) = if let Some(dir) = &a.resume {
-        (
-            run(&ExperimentConfig::full(TableId::Table1), dir, true, &log)?,
-            dir.clone(),
-        )
+        let start = Start::Resume { seeds: a.seeds };
+        (run(start, dir, &log)?, dir.clone())
     } else {
         let id = match a.table {
             Some(TableArg::Table2) => TableId::Table2,
@@ -262,7 +262,7 @@ fn experiment(a: &ExperimentArgs) -> Result<()> {
                 PathBuf::from("results").join(id.name())
             }
         });
-        (run(&cfg, &dir, false, &log)?, dir)
+        (run(Start::New(&cfg), &dir, &log)?, dir)
     };
     print!("{}", table.markdown());
     println!("\nresults in {}", dir.display());

@@ -210,6 +210,39 @@ fn quick_table2_computes_every_cell_and_resumes() {
     );
     assert!(dir.join("table.md").exists());
 
+    // More training seeds: only the new seeds' learning units run, and the
+    // manifest records the change; fewer seeds are refused.
+    let out = corral(&[
+        "experiment",
+        "--resume",
+        dir.to_str().unwrap(),
+        "--seeds",
+        "2",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(log.matches(" seed 1: ").count(), 6, "{log}");
+    assert_eq!(log.matches("] 4v2-corridors").count(), 6, "{log}");
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["config"]["seeds"], 2);
+    assert_eq!(manifest["extended"][0]["seeds"], 2);
+    let csv = std::fs::read_to_string(dir.join("table.csv")).unwrap();
+    assert!(csv.contains(",full,2,"), "{csv}");
+    let out = corral(&[
+        "experiment",
+        "--resume",
+        dir.to_str().unwrap(),
+        "--seeds",
+        "1",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not lower"));
+
     // A corrupt unit is named, not silently redone.
     std::fs::write(&kept, "{ not json").unwrap();
     let out = corral(&["experiment", "--resume", dir.to_str().unwrap()]);
