@@ -24,11 +24,10 @@ use crate::maddpg::Losses;
 use crate::nn::{Adam, Mlp, Tape};
 use crate::reward::Reward;
 use crate::sim::{StepBatch, VecEnv};
-use crate::train::{Progress, Recorder};
+use crate::train::{Meter, Recorder};
 use anyhow::{Result, bail};
 use corral_core::{Activation, ObservationLayout, Rng, Scenario, State, Vec2};
 use serde::{Deserialize, Serialize};
-use std::time::Instant;
 
 /// QMIX's settings. Network sizes, learning rate, clip, epsilon schedule
 /// and double Q follow pymarl's QMIX; the rest is scaled to this game's
@@ -696,15 +695,9 @@ pub fn train_qmix(
     let mut x = Vec::new();
     let mut tape = Tape::default();
     let mut obs_before = Vec::new();
-    let (mut steps, mut due) = (0u64, 0usize);
-    let (mut loss_sum, mut loss_count) = (0.0f32, 0u32);
-    let (mut done_eps, mut done_ok) = (0usize, 0usize);
-    let report_every = 50_000u64.max(cfg.envs as u64);
-    let mut next_report = report_every;
-    let start = Instant::now();
-    let mut update_time = 0.0f64;
-    while steps < cfg.env_steps {
-        let frac = (steps as f32 / cfg.epsilon_steps as f32).min(1.0);
+    let mut meter = Meter::new(cfg.envs);
+    while meter.steps() < cfg.env_steps {
+        let frac = (meter.steps() as f32 / cfg.epsilon_steps as f32).min(1.0);
         let epsilon = cfg.epsilon_start + (cfg.epsilon_end - cfg.epsilon_start) * frac;
         agent_inputs(&env.obs, n, d, &mut x);
         let q = learner.online.agent.forward(&x, cfg.envs * n, &mut tape);
@@ -731,41 +724,17 @@ pub fn train_qmix(
                 step.terminal[k],
             );
         }
-        steps += cfg.envs as u64;
-        for ep in &step.finished {
-            done_eps += 1;
-            done_ok += usize::from(ep.success);
-            recorder.episode(steps, ep)?;
-        }
+        meter.stepped(cfg.envs, &step.finished, recorder)?;
         if buffer.len >= cfg.warmup.max(cfg.batch) {
-            due += cfg.envs;
-            let t = Instant::now();
-            while due >= cfg.update_every {
-                due -= cfg.update_every;
+            meter.update(cfg.envs, cfg.update_every, || {
                 buffer.sample(cfg.batch, &mut rng, &mut batch);
-                loss_sum += learner.update(&batch);
-                loss_count += 1;
-            }
-            update_time += t.elapsed().as_secs_f64();
-        }
-        if steps >= next_report || steps >= cfg.env_steps {
-            next_report += report_every;
-            let secs = start.elapsed().as_secs_f64();
-            recorder.progress(&Progress {
-                env_steps: steps,
-                updates: learner.updates,
-                losses: Losses {
-                    critic: loss_sum / loss_count.max(1) as f32,
+                Losses {
+                    critic: learner.update(&batch),
                     actor: 0.0,
-                },
-                noise: epsilon,
-                env_steps_per_s: steps as f64 / (secs - update_time).max(1e-9),
-                updates_per_s: learner.updates as f64 / update_time.max(1e-9),
-                success_rate: done_ok as f64 / done_eps.max(1) as f64,
-                reward_share: env.reward_seconds / secs.max(1e-9),
-            })?;
-            (loss_sum, loss_count, done_eps, done_ok) = (0.0, 0, 0, 0);
+                }
+            });
         }
+        meter.report(cfg.env_steps, epsilon, env.reward_seconds, recorder)?;
     }
     Ok(QmixPolicy {
         agent: learner.online.agent,

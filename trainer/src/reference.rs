@@ -11,8 +11,8 @@
 use crate::eval::Pilot;
 use anyhow::{Context, Result, bail, ensure};
 use corral_core::{
-    EvaderKind, EvaderStrategy, Evaders, GreedyEscape, MAX_PURSUERS, Scenario, ScenarioParams,
-    State, Vec2, step,
+    EvaderKind, EvaderStrategy, Evaders, GreedyEscape, GreedyPursuit, MAX_PURSUERS, Scenario,
+    ScenarioParams, State, Vec2, step,
 };
 
 /// Slack added to the capture radius in the bound, so that rounding in the
@@ -326,20 +326,6 @@ impl Default for Planner {
     }
 }
 
-/// The nearest free evader to `p`, if any (ties: lowest index).
-fn nearest_free(state: &State, p: Vec2) -> Option<usize> {
-    let mut best = None;
-    let mut best_d = f32::INFINITY;
-    for (j, e) in state.evaders().iter().enumerate() {
-        let d = (*e - p).length_squared();
-        if !state.captured()[j] && d < best_d {
-            best_d = d;
-            best = Some(j);
-        }
-    }
-    best
-}
-
 /// The direction from `p` that meets a point starting at `e` and moving by
 /// `v` a step, at `speed` a step; straight at `e` when it cannot be met.
 fn intercept(p: Vec2, e: Vec2, v: Vec2, speed: f32) -> Vec2 {
@@ -369,7 +355,7 @@ impl Rule {
         let p = state.pursuers()[i];
         let target = match self.aim {
             Aim::Evader(j) if !state.captured()[j] => Some(j),
-            _ => nearest_free(state, p),
+            _ => GreedyPursuit::default().target(scenario, state, i),
         };
         let Some(j) = target else {
             return Vec2::ZERO;

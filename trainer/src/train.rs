@@ -157,6 +157,112 @@ fn gaussian(rng: &mut Rng) -> f32 {
     (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
 }
 
+/// The bookkeeping every training loop shares: transitions counted,
+/// finished episodes passed to the recorder, update rounds run on schedule
+/// and timed, and a progress report every 50k transitions and at the end.
+pub(crate) struct Meter {
+    steps: u64,
+    updates: u64,
+    due: usize,
+    losses: Losses,
+    rounds: u32,
+    episodes: usize,
+    successes: usize,
+    every: u64,
+    next: u64,
+    start: Instant,
+    update_time: f64,
+}
+
+impl Meter {
+    /// A meter for `envs` games stepped together.
+    pub(crate) fn new(envs: usize) -> Self {
+        let every = 50_000u64.max(envs as u64);
+        Self {
+            steps: 0,
+            updates: 0,
+            due: 0,
+            losses: Losses::default(),
+            rounds: 0,
+            episodes: 0,
+            successes: 0,
+            every,
+            next: every,
+            start: Instant::now(),
+            update_time: 0.0,
+        }
+    }
+
+    /// Transitions so far.
+    pub(crate) fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Counts one step of `envs` games and records the episodes it ended.
+    pub(crate) fn stepped(
+        &mut self,
+        envs: usize,
+        finished: &[Episode],
+        recorder: &mut dyn Recorder,
+    ) -> Result<()> {
+        self.steps += envs as u64;
+        for ep in finished {
+            self.episodes += 1;
+            self.successes += usize::from(ep.success);
+            recorder.episode(self.steps, ep)?;
+        }
+        Ok(())
+    }
+
+    /// Runs the update rounds now due, one per `every` transitions since
+    /// warm-up ended (call once per step after warm-up).
+    pub(crate) fn update(&mut self, envs: usize, every: usize, mut round: impl FnMut() -> Losses) {
+        self.due += envs;
+        let t = Instant::now();
+        while self.due >= every {
+            self.due -= every;
+            let l = round();
+            self.losses.critic += l.critic;
+            self.losses.actor += l.actor;
+            self.rounds += 1;
+            self.updates += 1;
+        }
+        self.update_time += t.elapsed().as_secs_f64();
+    }
+
+    /// Reports progress when a report is due or training (`end`
+    /// transitions) is over; the averages restart after each report.
+    pub(crate) fn report(
+        &mut self,
+        end: u64,
+        noise: f32,
+        reward_seconds: f64,
+        recorder: &mut dyn Recorder,
+    ) -> Result<()> {
+        if self.steps < self.next && self.steps < end {
+            return Ok(());
+        }
+        self.next += self.every;
+        let secs = self.start.elapsed().as_secs_f64();
+        let c = self.rounds.max(1) as f32;
+        recorder.progress(&Progress {
+            env_steps: self.steps,
+            updates: self.updates,
+            losses: Losses {
+                critic: self.losses.critic / c,
+                actor: self.losses.actor / c,
+            },
+            noise,
+            env_steps_per_s: self.steps as f64 / (secs - self.update_time).max(1e-9),
+            updates_per_s: self.updates as f64 / self.update_time.max(1e-9),
+            success_rate: self.successes as f64 / self.episodes.max(1) as f64,
+            reward_share: reward_seconds / secs.max(1e-9),
+        })?;
+        (self.losses, self.rounds, self.episodes, self.successes) = (Losses::default(), 0, 0, 0);
+        Ok(())
+    }
+}
+
 /// Trains pursuers on `scenario` with `reward`; returns the learner.
 pub fn train(
     scenario: &Scenario,
@@ -181,15 +287,10 @@ pub fn train(
     let mut actions = vec![Vec2::ZERO; cfg.envs * n];
     let mut flat = vec![0.0f32; cfg.envs * n * 2];
     let mut obs_before = Vec::new();
-    let (mut steps, mut updates, mut due) = (0u64, 0u64, 0usize);
-    let (mut loss_sum, mut loss_count) = (Losses::default(), 0u32);
-    let (mut done_eps, mut done_ok) = (0usize, 0usize);
-    let report_every = 50_000u64.max(cfg.envs as u64);
-    let mut next_report = report_every;
-    let start = Instant::now();
-    let mut update_time = 0.0f64;
-    while steps < cfg.env_steps {
-        let frac = (steps as f32 / (cfg.noise_decay * cfg.env_steps as f32).max(1.0)).min(1.0);
+    let mut meter = Meter::new(cfg.envs);
+    while meter.steps() < cfg.env_steps {
+        let frac =
+            (meter.steps() as f32 / (cfg.noise_decay * cfg.env_steps as f32).max(1.0)).min(1.0);
         let noise = cfg.noise_start + (cfg.noise_end - cfg.noise_start) * frac;
         learner.act(&env.obs, &mut raw);
         // Noise is clamped to the actor's output box [-1, 1]^2 and stored as
@@ -214,44 +315,13 @@ pub fn train(
                 batch.terminal[k],
             );
         }
-        steps += cfg.envs as u64;
-        for ep in &batch.finished {
-            done_eps += 1;
-            done_ok += usize::from(ep.success);
-            recorder.episode(steps, ep)?;
-        }
+        meter.stepped(cfg.envs, &batch.finished, recorder)?;
         if replay.len() >= cfg.warmup.max(cfg.maddpg.batch) {
-            due += cfg.envs;
-            let t = Instant::now();
-            while due >= cfg.update_every {
-                due -= cfg.update_every;
-                let l = learner.update(&replay, &mut rng);
-                loss_sum.critic += l.critic;
-                loss_sum.actor += l.actor;
-                loss_count += 1;
-                updates += 1;
-            }
-            update_time += t.elapsed().as_secs_f64();
+            meter.update(cfg.envs, cfg.update_every, || {
+                learner.update(&replay, &mut rng)
+            });
         }
-        if steps >= next_report || steps >= cfg.env_steps {
-            next_report += report_every;
-            let secs = start.elapsed().as_secs_f64();
-            let c = loss_count.max(1) as f32;
-            recorder.progress(&Progress {
-                env_steps: steps,
-                updates,
-                losses: Losses {
-                    critic: loss_sum.critic / c,
-                    actor: loss_sum.actor / c,
-                },
-                noise,
-                env_steps_per_s: steps as f64 / (secs - update_time).max(1e-9),
-                updates_per_s: updates as f64 / update_time.max(1e-9),
-                success_rate: done_ok as f64 / done_eps.max(1) as f64,
-                reward_share: env.reward_seconds / secs.max(1e-9),
-            })?;
-            (loss_sum, loss_count, done_eps, done_ok) = (Losses::default(), 0, 0, 0);
-        }
+        meter.report(cfg.env_steps, noise, env.reward_seconds, recorder)?;
     }
     Ok(learner)
 }
