@@ -474,6 +474,10 @@ enum KnowledgeCommand {
         /// Print the figures as JSON.
         #[arg(long)]
         json: bool,
+        /// Also list, for the fused ranking, each query with an answer
+        /// outside the top k and where its answers ranked.
+        #[arg(long)]
+        misses: bool,
     },
 }
 
@@ -539,7 +543,7 @@ impl From<RankMode> for rag::Mode {
 }
 
 fn knowledge(command: KnowledgeCommand, args: &KnowledgeArgs) -> Result<()> {
-    let base = args.open()?;
+    let mut base = args.open()?;
     match command {
         KnowledgeCommand::Build { json: true } => {
             let v: Vec<_> = base
@@ -609,19 +613,37 @@ fn knowledge(command: KnowledgeCommand, args: &KnowledgeArgs) -> Result<()> {
                 );
             }
         }
-        KnowledgeCommand::Eval { queries, k, json } => {
+        KnowledgeCommand::Eval {
+            queries,
+            k,
+            json,
+            misses,
+        } => {
             let set = rag::queries::load(&queries)?;
             let mut rows = Vec::new();
-            for (name, mode) in [
-                ("lexical", rag::Mode::Lexical),
-                ("dense", rag::Mode::Dense),
-                ("fused", rag::Mode::Fused),
-            ] {
-                if mode != rag::Mode::Lexical && !base.has_dense() {
+            // Each ranking without links, then with them when the base has any.
+            for follow in [false, true] {
+                if follow && !base.has_links() {
                     continue;
                 }
-                rows.push((name, rag::queries::evaluate(&base, &set, mode, k)?));
+                base.follow_links = follow;
+                for (name, mode) in [
+                    ("lexical", rag::Mode::Lexical),
+                    ("dense", rag::Mode::Dense),
+                    ("fused", rag::Mode::Fused),
+                ] {
+                    if mode != rag::Mode::Lexical && !base.has_dense() {
+                        continue;
+                    }
+                    let name = if follow {
+                        format!("{name}+links")
+                    } else {
+                        name.to_string()
+                    };
+                    rows.push((name, rag::queries::evaluate(&base, &set, mode, k)?));
+                }
             }
+            base.follow_links = true;
             if json {
                 let v: serde_json::Map<_, _> = rows
                     .iter()
@@ -636,14 +658,31 @@ fn knowledge(command: KnowledgeCommand, args: &KnowledgeArgs) -> Result<()> {
             } else {
                 println!("{} queries, {} chunks", set.len(), base.chunks().len());
                 println!(
-                    "{:<8} {:>9} {:>6} {:>6}",
+                    "{:<13} {:>9} {:>6} {:>6}",
                     "ranking",
                     format!("recall@{k}"),
                     "MRR",
                     format!("hit@{k}")
                 );
                 for (n, s) in rows {
-                    println!("{n:<8} {:>9.3} {:>6.3} {:>6.3}", s.recall, s.mrr, s.hit);
+                    println!("{n:<13} {:>9.3} {:>6.3} {:>6.3}", s.recall, s.mrr, s.hit);
+                }
+            }
+            if misses {
+                let mode = if base.has_dense() {
+                    rag::Mode::Fused
+                } else {
+                    rag::Mode::Lexical
+                };
+                for o in rag::queries::outcomes(&base, &set, mode)? {
+                    if o.ranks.iter().all(|r| r.is_some_and(|r| r < k)) {
+                        continue;
+                    }
+                    println!("\n{}", o.query.text);
+                    for (label, rank) in o.query.relevant.iter().zip(&o.ranks) {
+                        let at = rank.map_or("-".to_string(), |r| (r + 1).to_string());
+                        println!("  {at:>3}  {label}");
+                    }
                 }
             }
         }

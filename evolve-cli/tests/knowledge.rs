@@ -215,18 +215,62 @@ fn without_the_model_retrieval_is_lexical_and_says_so() {
     assert!(String::from_utf8_lossy(&out.stdout).starts_with("1. a/ring"));
 }
 
+/// A `related` line lifts the sections it names with its own hit, both
+/// ways, and a link to nothing is named once and otherwise ignored.
+#[test]
+fn related_sections_come_up_with_a_hit() {
+    let docs = temp_dir("links-docs");
+    std::fs::write(
+        docs.join("a.md"),
+        "# A\n\n## Ring\n<!-- related: b/spacing | b/nowhere -->\n\nSpace the pursuers evenly around the evader.\n\n## Walls\n\nKeep off the arena edge.\n",
+    )
+    .unwrap();
+    std::fs::write(
+        docs.join("b.md"),
+        "# B\n\n## Spacing\n\nPenalise teammates that crowd one another.\n",
+    )
+    .unwrap();
+    let mut base = KnowledgeBase::build(&Options {
+        dirs: vec![docs.clone()],
+        model: None,
+        cache_dir: docs.join("cache"),
+    })
+    .unwrap();
+    assert_eq!(
+        base.dangling,
+        [("a/ring".to_string(), "b/nowhere".to_string())]
+    );
+    let warnings = base.warnings();
+    assert!(
+        warnings.len() == 1 && warnings[0].contains("`b/nowhere`"),
+        "{warnings:?}"
+    );
+    let ids = |base: &KnowledgeBase, q: &str| -> Vec<String> {
+        let hits = base.query(q, 5, Mode::Lexical).unwrap();
+        hits.iter().map(|h| h.chunk.id.clone()).collect()
+    };
+    assert_eq!(ids(&base, "evenly around"), ["a/ring", "b/spacing"]);
+    // The link works from the named side too, and the hit stays first.
+    assert_eq!(ids(&base, "crowd teammates"), ["b/spacing", "a/ring"]);
+    assert!(!base.chunks()[1].text.contains("related"));
+    base.follow_links = false;
+    assert_eq!(ids(&base, "evenly around"), ["a/ring"]);
+}
+
 /// The shipped base on its labelled query set: a guard against a change
-/// that makes retrieval worse (measured: fused recall@5 0.76, hit@5 0.95;
-/// the floors leave a margin for edits of the documents).
+/// that makes retrieval worse (measured: fused recall@5 0.80 with links and
+/// 0.76 without, hit@5 0.975; the floors leave a margin for edits of the
+/// documents).
 #[test]
 fn the_labelled_queries_are_answered() {
     let cache = temp_dir("shipped-cache");
-    let base = KnowledgeBase::build(&Options {
+    let mut base = KnowledgeBase::build(&Options {
         cache_dir: cache,
         ..Options::default()
     })
     .unwrap();
     assert!(base.rejected.is_empty(), "{:?}", base.rejected);
+    assert!(base.dangling.is_empty(), "{:?}", base.dangling);
     let set = rag::queries::load(
         &Path::new(env!("CARGO_MANIFEST_DIR")).join("../knowledge/queries.toml"),
     )
@@ -234,11 +278,17 @@ fn the_labelled_queries_are_answered() {
     assert!(set.len() >= 40);
     let fused = rag::queries::evaluate(&base, &set, Mode::Fused, 5).unwrap();
     let lexical = rag::queries::evaluate(&base, &set, Mode::Lexical, 5).unwrap();
-    eprintln!("fused {fused:?}, lexical {lexical:?}");
-    assert!(fused.recall >= 0.7 && fused.hit >= 0.9, "fused {fused:?}");
+    base.follow_links = false;
+    let unlinked = rag::queries::evaluate(&base, &set, Mode::Fused, 5).unwrap();
+    eprintln!("fused {fused:?}, lexical {lexical:?}, fused without links {unlinked:?}");
+    assert!(fused.recall >= 0.75 && fused.hit >= 0.9, "fused {fused:?}");
     assert!(
         fused.mrr >= lexical.mrr,
         "fused {fused:?}, lexical {lexical:?}"
+    );
+    assert!(
+        fused.recall > unlinked.recall,
+        "links {fused:?}, without {unlinked:?}"
     );
 }
 

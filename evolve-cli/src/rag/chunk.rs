@@ -11,7 +11,9 @@
 //!
 //! A line `<!-- asks: question? | question? -->` lists questions the
 //! section answers (doc2query): the indexes read them, the designer is shown
-//! the text without them.
+//! the text without them. A line `<!-- related: doc/slug | doc/slug -->`
+//! names the sections a reader of this one needs next ("see also"); the
+//! ranking lets a strong hit lift the sections it is linked with.
 
 use anyhow::{Result, bail};
 
@@ -31,10 +33,12 @@ pub struct Chunk {
     pub document: String,
     /// Headings from the document's title down to this chunk's section.
     pub heading_path: Vec<String>,
-    /// The chunk's lines, as written, without its `asks` lines.
+    /// The chunk's lines, as written, without its `asks` and `related` lines.
     pub text: String,
     /// Questions the chunk answers, from its `<!-- asks: .. -->` lines.
     pub questions: Vec<String>,
+    /// Ids of related sections, from its `<!-- related: .. -->` lines.
+    pub related: Vec<String>,
     /// First line (0-based) and one past the last line in the document.
     pub lines: (usize, usize),
 }
@@ -82,11 +86,13 @@ pub fn document_text<'a>(name: &str, bytes: &'a [u8]) -> Result<&'a str> {
     Ok(text)
 }
 
-/// The questions of an `<!-- asks: a? | b? -->` line.
-fn asks(line: &str) -> Option<Vec<String>> {
+/// The items of a `<!-- {key}: a | b -->` line.
+fn meta(key: &str, line: &str) -> Option<Vec<String>> {
     let body = line
         .trim()
-        .strip_prefix("<!-- asks:")?
+        .strip_prefix("<!-- ")?
+        .strip_prefix(key)?
+        .strip_prefix(':')?
         .strip_suffix("-->")?;
     Some(
         body.split('|')
@@ -94,6 +100,11 @@ fn asks(line: &str) -> Option<Vec<String>> {
             .filter(|q| !q.is_empty())
             .collect(),
     )
+}
+
+/// Whether `line` is index metadata (`asks` or `related`), not shown text.
+fn is_meta(line: &str) -> bool {
+    meta("asks", line).is_some() || meta("related", line).is_some()
 }
 
 /// `# Heading` -> (level, "Heading").
@@ -171,12 +182,11 @@ fn paragraphs(lines: &[&str], start: usize, end: usize) -> Vec<(usize, usize)> {
     out
 }
 
-/// Characters of the lines shown to a reader (`asks` lines are index
-/// metadata and do not count).
+/// Characters of the lines shown to a reader (metadata lines do not count).
 fn chars(lines: &[&str], (a, b): (usize, usize)) -> usize {
     lines[a..b]
         .iter()
-        .filter(|l| asks(l).is_none())
+        .filter(|l| !is_meta(l))
         .map(|l| l.chars().count() + 1)
         .sum()
 }
@@ -232,14 +242,17 @@ pub fn chunk(document: &str, text: &str) -> Vec<Chunk> {
             let shown: Vec<&str> = lines[a..b]
                 .iter()
                 .copied()
-                .filter(|l| asks(l).is_none())
+                .filter(|l| !is_meta(l))
                 .collect();
-            out.push(Chunk {
-                questions: lines[a..b]
+            let items = |key| {
+                lines[a..b]
                     .iter()
-                    .filter_map(|l| asks(l))
+                    .filter_map(move |l| meta(key, l))
                     .flatten()
-                    .collect(),
+            };
+            out.push(Chunk {
+                questions: items("asks").collect(),
+                related: items("related").collect(),
                 id: match k {
                     0 => id.clone(),
                     k => format!("{id}.{}", k + 1),
@@ -267,7 +280,7 @@ pub fn chunk(document: &str, text: &str) -> Vec<Chunk> {
 mod tests {
     use super::*;
 
-    const DOC: &str = "# Guide\n<!-- asks: what is this? | why? -->\n\nIntro text.\n\n## Pure pursuit\n\nHead straight at the evader.\n\n```rhai\n# not a heading\n```\n\n### Leading the target\n\nAim ahead.\n\n## Pure pursuit\n\nAgain.\n";
+    const DOC: &str = "# Guide\n<!-- asks: what is this? | why? -->\n\nIntro text.\n\n## Pure pursuit\n<!-- related: geo/leading-the-target | other/x -->\n\nHead straight at the evader.\n\n```rhai\n# not a heading\n```\n\n### Leading the target\n\nAim ahead.\n\n## Pure pursuit\n\nAgain.\n";
 
     #[test]
     fn headings_give_ids_and_paths() {
@@ -289,6 +302,9 @@ mod tests {
         assert!(c[1].text.contains("# not a heading"), "{}", c[1].text);
         assert_eq!(c[0].questions, ["what is this?", "why?"]);
         assert!(!c[0].text.contains("asks"), "{}", c[0].text);
+        assert_eq!(c[1].related, ["geo/leading-the-target", "other/x"]);
+        assert!(c[0].related.is_empty());
+        assert!(!c[1].text.contains("related"), "{}", c[1].text);
     }
 
     #[test]

@@ -131,6 +131,12 @@ pub struct KnowledgeBase {
     pub dense: Dense,
     /// Files that were not indexed.
     pub rejected: Vec<Rejected>,
+    /// For each chunk, the chunks it is linked with (either way).
+    links: Vec<Vec<usize>>,
+    /// `related` ids that name no chunk, as (chunk id, link).
+    pub dangling: Vec<(String, String)>,
+    /// Whether rankings let hits lift their linked sections (on by default).
+    pub follow_links: bool,
     /// Time to read, chunk and index (including embedding on a cache miss).
     pub build_time: Duration,
 }
@@ -163,6 +169,38 @@ fn indexed_text(c: &Chunk) -> String {
         }
     }
     out
+}
+
+/// Whether chunk `id` belongs to the section `label` (the section's first
+/// chunk, or a further part `{label}.2`, ...).
+pub fn in_section(label: &str, id: &str) -> bool {
+    id == label || id.strip_prefix(label).is_some_and(|r| r.starts_with('.'))
+}
+
+/// The chunks each chunk is linked with, both ways (a link names every part
+/// of a section), and the links that name nothing.
+fn resolve_links(chunks: &[Chunk]) -> (Vec<Vec<usize>>, Vec<(String, String)>) {
+    let mut links = vec![Vec::new(); chunks.len()];
+    let mut dangling = Vec::new();
+    for (i, c) in chunks.iter().enumerate() {
+        for to in &c.related {
+            let hits: Vec<usize> = (0..chunks.len())
+                .filter(|&j| j != i && in_section(to, &chunks[j].id))
+                .collect();
+            if hits.is_empty() {
+                dangling.push((c.id.clone(), to.clone()));
+            }
+            for j in hits {
+                links[i].push(j);
+                links[j].push(i);
+            }
+        }
+    }
+    for l in &mut links {
+        l.sort_unstable();
+        l.dedup();
+    }
+    (links, dangling)
 }
 
 /// Documents under `dirs`, as (name, path, text), sorted by name; bad files go
@@ -233,6 +271,7 @@ impl KnowledgeBase {
             .collect();
         let texts: Vec<String> = chunks.iter().map(indexed_text).collect();
         let lexical = lexical::Bm25::build(texts.iter().map(String::as_str));
+        let (links, dangling) = resolve_links(&chunks);
         let mut base = Self {
             chunks,
             lexical,
@@ -240,6 +279,9 @@ impl KnowledgeBase {
             vectors: Vec::new(),
             dense: Dense::Off,
             rejected,
+            links,
+            dangling,
+            follow_links: true,
             build_time: Duration::ZERO,
         };
         if let Some(dir) = &options.model {
@@ -285,6 +327,11 @@ impl KnowledgeBase {
         &self.chunks
     }
 
+    /// Whether any section names related ones.
+    pub fn has_links(&self) -> bool {
+        self.links.iter().any(|l| !l.is_empty())
+    }
+
     /// Whether queries can be ranked densely.
     pub fn has_dense(&self) -> bool {
         self.embedder.is_some()
@@ -297,6 +344,9 @@ impl KnowledgeBase {
             .rejected
             .iter()
             .map(|r| format!("skipped {}: {}", r.path.display(), r.reason))
+            .chain(self.dangling.iter().map(|(from, to)| {
+                format!("section `{from}` is related to `{to}`, which is no chunk of the base: the link is ignored")
+            }))
             .collect();
         if let Dense::Unavailable(why) = &self.dense {
             out.push(format!(
@@ -307,24 +357,29 @@ impl KnowledgeBase {
     }
 
     /// The `k` best chunks for `query`. Dense and fused ranking fall back to
-    /// lexical when the model is unavailable (see [`KnowledgeBase::notice`]).
+    /// lexical when the model is unavailable (see [`KnowledgeBase::warnings`]).
     pub fn query(&self, query: &str, k: usize, mode: Mode) -> Result<Vec<Hit<'_>>> {
         let lexical = || {
             let s = self.lexical.scores(query);
             ranking(s.into_iter().map(|x| (x > 0.0).then_some(x)))
         };
-        let ranked = match (mode, &self.embedder) {
-            (Mode::Lexical, _) | (_, None) => lexical(),
-            (Mode::Dense, Some(e)) => self.dense_ranking(e, query)?,
-            (Mode::Fused, Some(e)) => {
-                let mut fused = vec![0.0f32; self.chunks.len()];
-                for list in [lexical(), self.dense_ranking(e, query)?] {
-                    for (rank, (i, _)) in list.into_iter().enumerate() {
-                        fused[i] += 1.0 / (RRF_K + rank as f32 + 1.0);
-                    }
-                }
-                ranking(fused.into_iter().map(|x| (x > 0.0).then_some(x)))
-            }
+        let mut lists = match (mode, &self.embedder) {
+            (Mode::Lexical, _) | (_, None) => vec![lexical()],
+            (Mode::Dense, Some(e)) => vec![self.dense_ranking(e, query)?],
+            (Mode::Fused, Some(e)) => vec![lexical(), self.dense_ranking(e, query)?],
+        };
+        if self.follow_links && self.has_links() {
+            let first = if lists.len() == 1 {
+                lists[0].clone()
+            } else {
+                fuse(self.chunks.len(), &lists)
+            };
+            lists.push(self.linked(&first));
+        }
+        let ranked = if lists.len() == 1 {
+            lists.remove(0)
+        } else {
+            fuse(self.chunks.len(), &lists)
         };
         Ok(ranked
             .into_iter()
@@ -342,6 +397,35 @@ impl KnowledgeBase {
             self.vectors.iter().map(|v| Some(dense::cosine(&q, v))),
         ))
     }
+
+    /// The ranking by links: a chunk is placed where it or its best-placed
+    /// neighbour stood in `first` (itself first on a tie), so the sections a
+    /// top hit names come up with it.
+    fn linked(&self, first: &[(usize, f32)]) -> Vec<(usize, f32)> {
+        let mut place = vec![None; self.chunks.len()];
+        for (rank, (i, _)) in first.iter().enumerate() {
+            place[*i] = Some(2 * rank);
+        }
+        ranking(self.links.iter().enumerate().map(|(i, ns)| {
+            let via = ns.iter().filter_map(|&n| place[n]).min().map(|p| p + 1);
+            place[i]
+                .into_iter()
+                .chain(via)
+                .min()
+                .map(|key| -(key as f32))
+        }))
+    }
+}
+
+/// Reciprocal-rank fusion of rankings of `n` chunks.
+fn fuse(n: usize, lists: &[Vec<(usize, f32)>]) -> Vec<(usize, f32)> {
+    let mut fused = vec![0.0f32; n];
+    for list in lists {
+        for (rank, (i, _)) in list.iter().enumerate() {
+            fused[*i] += 1.0 / (RRF_K + rank as f32 + 1.0);
+        }
+    }
+    ranking(fused.into_iter().map(|x| (x > 0.0).then_some(x)))
 }
 
 /// Indices of the present scores, best first (ties by index, so the order is

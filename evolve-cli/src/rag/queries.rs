@@ -1,7 +1,7 @@
 //! The labelled query set: questions a designer asks, each with the
 //! sections that answer it, and the retrieval figures computed on it.
 
-use super::{KnowledgeBase, Mode};
+use super::{KnowledgeBase, Mode, in_section as matches};
 use anyhow::{Context, Result, bail};
 use serde::Deserialize;
 use std::path::Path;
@@ -52,18 +52,24 @@ pub struct Scores {
     pub hit: f64,
 }
 
-fn matches(label: &str, id: &str) -> bool {
-    id == label || id.strip_prefix(label).is_some_and(|r| r.starts_with('.'))
+/// Where one query's answers ranked.
+#[derive(Clone, Debug)]
+pub struct Outcome<'q> {
+    /// The query.
+    pub query: &'q LabelledQuery,
+    /// For each of its labels, the 0-based rank of the first chunk it
+    /// matches (`None` when the ranking does not hold it).
+    pub ranks: Vec<Option<usize>>,
 }
 
-/// Recall@`k` and MRR of `mode` on `queries`. A label that names no chunk
-/// of the base is an error, so a renamed heading cannot go unnoticed.
-pub fn evaluate(
+/// The rank of every label of every query under `mode`. A label that names
+/// no chunk of the base is an error, so a renamed heading cannot go
+/// unnoticed.
+pub fn outcomes<'q>(
     base: &KnowledgeBase,
-    queries: &[LabelledQuery],
+    queries: &'q [LabelledQuery],
     mode: Mode,
-    k: usize,
-) -> Result<Scores> {
+) -> Result<Vec<Outcome<'q>>> {
     for q in queries {
         for label in &q.relevant {
             if !base.chunks().iter().any(|c| matches(label, &c.id)) {
@@ -74,27 +80,45 @@ pub fn evaluate(
             }
         }
     }
+    queries
+        .iter()
+        .map(|q| {
+            let ranked = base.query(&q.text, base.chunks().len(), mode)?;
+            let ranks = q
+                .relevant
+                .iter()
+                .map(|l| ranked.iter().position(|h| matches(l, &h.chunk.id)))
+                .collect();
+            Ok(Outcome { query: q, ranks })
+        })
+        .collect()
+}
+
+/// Recall@`k` and MRR of `mode` on `queries`.
+pub fn evaluate(
+    base: &KnowledgeBase,
+    queries: &[LabelledQuery],
+    mode: Mode,
+    k: usize,
+) -> Result<Scores> {
+    Ok(scores(&outcomes(base, queries, mode)?, k))
+}
+
+/// Recall@`k`, MRR and hit@`k` of a set of outcomes.
+pub fn scores(outcomes: &[Outcome<'_>], k: usize) -> Scores {
     let (mut recall, mut mrr, mut hit) = (0.0, 0.0, 0.0);
-    for q in queries {
-        let ranked = base.query(&q.text, base.chunks().len(), mode)?;
-        let found = q
-            .relevant
-            .iter()
-            .filter(|l| ranked.iter().take(k).any(|h| matches(l, &h.chunk.id)))
-            .count();
-        recall += found as f64 / q.relevant.len() as f64;
-        if let Some(r) = ranked
-            .iter()
-            .position(|h| q.relevant.iter().any(|l| matches(l, &h.chunk.id)))
-        {
+    for o in outcomes {
+        let found = o.ranks.iter().filter(|r| r.is_some_and(|r| r < k)).count();
+        recall += found as f64 / o.ranks.len() as f64;
+        if let Some(r) = o.ranks.iter().flatten().min() {
             mrr += 1.0 / (r + 1) as f64;
-            hit += f64::from(u8::from(r < k));
+            hit += f64::from(u8::from(*r < k));
         }
     }
-    let n = queries.len().max(1) as f64;
-    Ok(Scores {
+    let n = outcomes.len().max(1) as f64;
+    Scores {
         recall: recall / n,
         mrr: mrr / n,
         hit: hit / n,
-    })
+    }
 }
