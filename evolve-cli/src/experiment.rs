@@ -278,7 +278,11 @@ pub struct CellSummary {
     pub mean_steps: f64,
     /// 95% interval, as for success.
     pub steps_ci: [f64; 2],
-    /// Share of greedy pursuit's gap to the reference row that this row closes.
+    /// Mean steps over every trial, a failed one counting as the step limit:
+    /// unlike `mean_steps` it cannot improve by failing the hard trials.
+    pub steps_all: f64,
+    /// Share of greedy pursuit's gap to the reference row that this row
+    /// closes, on `steps_all`.
     pub gap_closed: Option<f64>,
 }
 
@@ -301,20 +305,31 @@ fn interval(values: &[f64], single: [f64; 2]) -> (f64, [f64; 2]) {
     (mean, [mean - half, mean + half])
 }
 
-/// Summarises one row in one cell (`None` without results).
+/// Summarises one row in one cell (`None` without results), for a cell
+/// whose episodes end after `step_limit` steps.
 #[must_use]
-pub fn summarise(units: &[&UnitResult]) -> Option<CellSummary> {
+pub fn summarise(units: &[&UnitResult], step_limit: usize) -> Option<CellSummary> {
     let first = units.first()?;
     let rates: Vec<f64> = units.iter().map(|u| u.eval.success_rate).collect();
     let steps: Vec<f64> = units.iter().map(|u| u.eval.mean_capture_steps).collect();
     let (success_rate, success_ci) = interval(&rates, first.eval.success_ci);
     let (mean_steps, steps_ci) = interval(&steps, first.eval.capture_steps_ci);
+    let limit = step_limit as f64;
+    let all = |u: &&UnitResult| {
+        let s = u.eval.success_rate;
+        if s > 0.0 {
+            s * u.eval.mean_capture_steps + (1.0 - s) * limit
+        } else {
+            limit
+        }
+    };
     Some(CellSummary {
         seeds: units.len(),
         success_rate,
         success_ci,
         mean_steps,
         steps_ci,
+        steps_all: units.iter().map(all).sum::<f64>() / units.len() as f64,
         gap_closed: None,
     })
 }
@@ -331,7 +346,8 @@ pub struct Table {
 }
 
 impl Table {
-    fn build(cfg: &ExperimentConfig, units: &[UnitResult]) -> Self {
+    /// The table of `units`; `limits` holds each cell's step limit.
+    fn build(cfg: &ExperimentConfig, units: &[UnitResult], limits: &[usize]) -> Self {
         let cells = cfg.table.cells();
         let mut rows: Vec<(Method, Vec<Option<CellSummary>>)> = cfg
             .table
@@ -340,12 +356,13 @@ impl Table {
             .map(|m| {
                 let per_cell = cells
                     .iter()
-                    .map(|(sc, ev)| {
+                    .zip(limits)
+                    .map(|((sc, ev), limit)| {
                         let mine: Vec<&UnitResult> = units
                             .iter()
                             .filter(|u| u.method == *m && u.scenario == *sc && u.evader == *ev)
                             .collect();
-                        summarise(&mine)
+                        summarise(&mine, *limit)
                     })
                     .collect();
                 (*m, per_cell)
@@ -354,7 +371,7 @@ impl Table {
         let find = |rows: &[(Method, Vec<Option<CellSummary>>)], m: Method, c: usize| {
             rows.iter()
                 .find(|(k, _)| *k == m)
-                .and_then(|(_, s)| s[c].as_ref().map(|s| s.mean_steps))
+                .and_then(|(_, s)| s[c].as_ref().map(|s| s.steps_all))
         };
         for c in 0..cells.len() {
             let greedy = find(&rows, Method::Greedy, c);
@@ -364,7 +381,7 @@ impl Table {
                     && *m != Method::Greedy
                     && g - r > 1e-9
                 {
-                    s.gap_closed = Some((g - s.mean_steps) / (g - r));
+                    s.gap_closed = Some((g - s.steps_all) / (g - r));
                 }
             }
         }
@@ -411,7 +428,7 @@ impl Table {
             }
             s.push('\n');
         }
-        s.push_str("\nShare of the gap between greedy pursuit and the reference row closed (mean steps):\n\n| Method |");
+        s.push_str("\nShare of the gap between greedy pursuit and the reference row closed, in mean steps over all trials (a failed trial counts as the step limit), with those means:\n\n| Method |");
         for (sc, ev) in cells {
             let _ = write!(s, " {sc} {ev} |");
         }
@@ -419,14 +436,14 @@ impl Table {
         s.push_str(&"---|".repeat(cells.len()));
         s.push('\n');
         for (m, per_cell) in &self.rows {
-            if matches!(m, Method::Greedy | Method::Reference) {
-                continue;
-            }
             let _ = write!(s, "| {} |", m.label(&designer_name(&self.designer)));
             for cell in per_cell {
-                match cell.as_ref().and_then(|c| c.gap_closed) {
-                    Some(g) => {
-                        let _ = write!(s, " {:.0}% |", g * 100.0);
+                match cell {
+                    Some(c) => {
+                        let gap = c
+                            .gap_closed
+                            .map_or("-".to_string(), |g| format!("{:.0}%", g * 100.0));
+                        let _ = write!(s, " {gap} ({:.2}) |", c.steps_all);
                     }
                     None => s.push_str(" - |"),
                 }
@@ -440,7 +457,7 @@ impl Table {
     #[must_use]
     pub fn csv(&self) -> String {
         let mut s = String::from(
-            "table,scenario,evader,method,seeds,success_rate,success_lo,success_hi,mean_steps,steps_lo,steps_hi,gap_closed,paper_success_rate,paper_mean_steps\n",
+            "table,scenario,evader,method,seeds,success_rate,success_lo,success_hi,mean_steps,steps_lo,steps_hi,steps_all,gap_closed,paper_success_rate,paper_mean_steps\n",
         );
         for (m, per_cell) in &self.rows {
             for (c, cell) in per_cell.iter().enumerate() {
@@ -450,7 +467,7 @@ impl Table {
                 let _ = match cell {
                     Some(x) => writeln!(
                         s,
-                        "{},{sc},{ev},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{}",
+                        "{},{sc},{ev},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{}",
                         self.table.name(),
                         m.key(),
                         x.seeds,
@@ -460,13 +477,14 @@ impl Table {
                         x.mean_steps,
                         x.steps_ci[0],
                         x.steps_ci[1],
+                        x.steps_all,
                         opt(x.gap_closed),
                         opt(p.map(|p| p.0)),
                         opt(p.map(|p| p.1)),
                     ),
                     None => writeln!(
                         s,
-                        "{},{sc},{ev},{},0,,,,,,,,{},{}",
+                        "{},{sc},{ev},{},0,,,,,,,,,{},{}",
                         self.table.name(),
                         m.key(),
                         opt(p.map(|p| p.0)),
@@ -650,7 +668,13 @@ pub fn run(start: Start<'_>, dir: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<
         )));
     }
     let units = results.into_inner().expect("results lock");
-    let table = Table::build(&cfg, &units);
+    let limits = cfg
+        .table
+        .cells()
+        .iter()
+        .map(|(sc, ev)| scenario_file::load(sc, Some(ev)).map(|s| s.scenario.params().step_limit))
+        .collect::<Result<Vec<_>>>()?;
+    let table = Table::build(&cfg, &units, &limits);
     write_atomic(&dir.join("table.md"), table.markdown().as_bytes())?;
     write_atomic(&dir.join("table.csv"), table.csv().as_bytes())?;
     write_atomic(

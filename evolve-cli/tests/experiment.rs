@@ -85,6 +85,31 @@ fn check_table(dir: &Path, cells: &[(&str, &str)], methods: &[&str], learning: &
         );
         assert_eq!(unit["eval"]["successes"], direct["successes"]);
     }
+    // Steps over all trials count a failure as the 50-step limit, and the gap
+    // closed is measured on them.
+    let num = |r: &Vec<String>, i: usize| -> f64 { r[i].parse().unwrap() };
+    for (sc, ev) in cells {
+        let row = |m: &str| {
+            rows.iter()
+                .find(|r| r[1] == *sc && r[2] == *ev && r[3] == m)
+                .unwrap()
+        };
+        let (g, r) = (num(row("greedy"), 11), num(row("reference"), 11));
+        for m in methods {
+            let x = row(m);
+            let rate = num(x, 5);
+            let all = if rate > 0.0 {
+                rate * num(x, 8) + (1.0 - rate) * 50.0
+            } else {
+                50.0
+            };
+            assert!((num(x, 11) - all).abs() < 1e-3, "{x:?}");
+            if *m != "greedy" && g - r > 1e-6 {
+                let gap = (g - num(x, 11)) / (g - r);
+                assert!((num(x, 12) - gap).abs() < 1e-3, "{x:?}");
+            }
+        }
+    }
     let md = std::fs::read_to_string(dir.join("table.md")).unwrap();
     assert!(!md.contains("not run"), "{md}");
     let manifest = json(&dir.join("manifest.json"));
