@@ -311,9 +311,18 @@ fn interval(values: &[f64], single: [f64; 2]) -> (f64, [f64; 2]) {
 pub fn summarise(units: &[&UnitResult], step_limit: usize) -> Option<CellSummary> {
     let first = units.first()?;
     let rates: Vec<f64> = units.iter().map(|u| u.eval.success_rate).collect();
-    let steps: Vec<f64> = units.iter().map(|u| u.eval.mean_capture_steps).collect();
+    // A seed without a single capture has no mean steps: the steps average
+    // the seeds that captured (NaN when none did).
+    let capturing: Vec<&&UnitResult> = units.iter().filter(|u| u.eval.successes > 0).collect();
+    let steps: Vec<f64> = capturing
+        .iter()
+        .map(|u| u.eval.mean_capture_steps)
+        .collect();
     let (success_rate, success_ci) = interval(&rates, first.eval.success_ci);
-    let (mean_steps, steps_ci) = interval(&steps, first.eval.capture_steps_ci);
+    let (mean_steps, steps_ci) = match capturing.first() {
+        Some(c) => interval(&steps, c.eval.capture_steps_ci),
+        None => (f64::NAN, [f64::NAN; 2]),
+    };
     let limit = step_limit as f64;
     let all = |u: &&UnitResult| {
         let s = u.eval.success_rate;
@@ -413,13 +422,16 @@ impl Table {
                 });
                 match cell {
                     Some(x) => {
-                        let _ = write!(
-                            s,
-                            " {:.1}%{ps} | {:.2} ± {:.2}{pt} |",
-                            x.success_rate * 100.0,
-                            x.mean_steps,
-                            (x.steps_ci[1] - x.steps_ci[0]) / 2.0
-                        );
+                        let steps = if x.mean_steps.is_nan() {
+                            "no capture".to_string()
+                        } else {
+                            format!(
+                                "{:.2} ± {:.2}",
+                                x.mean_steps,
+                                (x.steps_ci[1] - x.steps_ci[0]) / 2.0
+                            )
+                        };
+                        let _ = write!(s, " {:.1}%{ps} | {steps}{pt} |", x.success_rate * 100.0);
                     }
                     None => {
                         let _ = write!(s, " not run{ps} | not run{pt} |");
@@ -463,20 +475,23 @@ impl Table {
             for (c, cell) in per_cell.iter().enumerate() {
                 let (sc, ev) = self.table.cells()[c];
                 let p = paper(self.table, *m, c);
-                let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.4}"));
+                let opt = |v: Option<f64>| {
+                    v.filter(|v| v.is_finite())
+                        .map_or(String::new(), |v| format!("{v:.4}"))
+                };
                 let _ = match cell {
                     Some(x) => writeln!(
                         s,
-                        "{},{sc},{ev},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{}",
+                        "{},{sc},{ev},{},{},{:.4},{:.4},{:.4},{},{},{},{:.4},{},{},{}",
                         self.table.name(),
                         m.key(),
                         x.seeds,
                         x.success_rate,
                         x.success_ci[0],
                         x.success_ci[1],
-                        x.mean_steps,
-                        x.steps_ci[0],
-                        x.steps_ci[1],
+                        opt(Some(x.mean_steps)),
+                        opt(Some(x.steps_ci[0])),
+                        opt(Some(x.steps_ci[1])),
                         x.steps_all,
                         opt(x.gap_closed),
                         opt(p.map(|p| p.0)),
@@ -818,3 +833,33 @@ fn oracle_eval(scenario: &Scenario, trials: usize) -> Result<EvalResult> {
 /// The expert reward of the Apollonius baselines, shipped with the knowledge base.
 const APOLLONIUS: &str = include_str!("../../knowledge/rewards/apollonius.rhai");
 const APOLLONIUS_PATH: &str = "knowledge/rewards/apollonius.rhai";
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn unit(seed: u64, capture_steps: &[f64]) -> UnitResult {
+        UnitResult {
+            scenario: "4v2".into(),
+            evader: "greedy".into(),
+            method: Method::ApolloniusQmix,
+            seed,
+            eval: eval::summarise(10, capture_steps, EVAL_SEED),
+            seconds: 0.0,
+            run_dir: None,
+        }
+    }
+
+    /// A seed that captured nothing counts in the success rate and, at the
+    /// step limit, in the steps over all trials, but not in the mean steps.
+    #[test]
+    fn a_seed_without_captures_has_no_mean_steps() {
+        let (a, b) = (unit(0, &[20.0, 30.0]), unit(1, &[]));
+        let s = summarise(&[&a, &b], 50).unwrap();
+        assert!((s.success_rate - 0.1).abs() < 1e-12);
+        assert_eq!(s.mean_steps, 25.0);
+        assert!((s.steps_all - (0.2 * 25.0 + 0.8 * 50.0 + 50.0) / 2.0).abs() < 1e-9);
+        let none = summarise(&[&b], 50).unwrap();
+        assert!(none.mean_steps.is_nan() && none.steps_all == 50.0);
+    }
+}
