@@ -113,7 +113,14 @@ fn check_table(dir: &Path, cells: &[(&str, &str)], methods: &[&str], learning: &
     let md = std::fs::read_to_string(dir.join("table.md")).unwrap();
     assert!(!md.contains("not run"), "{md}");
     let manifest = json(&dir.join("manifest.json"));
-    assert!(manifest["commit"].is_string() && manifest["config"]["trials"] == 50);
+    // The commit of the source the binary was built from (tests run in a checkout).
+    let commit = manifest["commit"].as_str().unwrap();
+    let head = commit.strip_suffix("-dirty").unwrap_or(commit);
+    assert!(
+        head.len() == 40 && head.bytes().all(|b| b.is_ascii_hexdigit()),
+        "{commit}"
+    );
+    assert_eq!(manifest["config"]["trials"], 50);
 }
 
 #[test]
