@@ -476,7 +476,7 @@ enum KnowledgeCommand {
         json: bool,
         /// Also list, for the fused ranking, each query with an answer
         /// outside the top k and where its answers ranked.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "json")]
         misses: bool,
     },
 }

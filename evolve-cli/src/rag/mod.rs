@@ -180,17 +180,29 @@ pub fn in_section(label: &str, id: &str) -> bool {
 /// The chunks each chunk is linked with, both ways (a link names every part
 /// of a section), and the links that name nothing.
 fn resolve_links(chunks: &[Chunk]) -> (Vec<Vec<usize>>, Vec<(String, String)>) {
+    // Slugs hold no '.', so a chunk's section is its id without a `.{k}`
+    // part number after the last '/'.
+    let section = |id: &str| -> String {
+        match id.rsplit_once('.') {
+            Some((head, part)) if !part.is_empty() && part.bytes().all(|b| b.is_ascii_digit()) => {
+                head.to_string()
+            }
+            _ => id.to_string(),
+        }
+    };
+    let mut parts: std::collections::HashMap<String, Vec<usize>> = Default::default();
+    for (j, c) in chunks.iter().enumerate() {
+        parts.entry(section(&c.id)).or_default().push(j);
+    }
     let mut links = vec![Vec::new(); chunks.len()];
     let mut dangling = Vec::new();
     for (i, c) in chunks.iter().enumerate() {
         for to in &c.related {
-            let hits: Vec<usize> = (0..chunks.len())
-                .filter(|&j| j != i && in_section(to, &chunks[j].id))
-                .collect();
-            if hits.is_empty() {
+            let Some(hits) = parts.get(to) else {
                 dangling.push((c.id.clone(), to.clone()));
-            }
-            for j in hits {
+                continue;
+            };
+            for &j in hits.iter().filter(|&&j| j != i) {
                 links[i].push(j);
                 links[j].push(i);
             }
@@ -369,18 +381,10 @@ impl KnowledgeBase {
             (Mode::Fused, Some(e)) => vec![lexical(), self.dense_ranking(e, query)?],
         };
         if self.follow_links && self.has_links() {
-            let first = if lists.len() == 1 {
-                lists[0].clone()
-            } else {
-                fuse(self.chunks.len(), &lists)
-            };
+            let first = fuse(self.chunks.len(), &lists);
             lists.push(self.linked(&first));
         }
-        let ranked = if lists.len() == 1 {
-            lists.remove(0)
-        } else {
-            fuse(self.chunks.len(), &lists)
-        };
+        let ranked = fuse(self.chunks.len(), &lists);
         Ok(ranked
             .into_iter()
             .take(k)
@@ -417,8 +421,12 @@ impl KnowledgeBase {
     }
 }
 
-/// Reciprocal-rank fusion of rankings of `n` chunks.
+/// Reciprocal-rank fusion of rankings of `n` chunks; a single ranking is
+/// kept as it is, with its own scores.
 fn fuse(n: usize, lists: &[Vec<(usize, f32)>]) -> Vec<(usize, f32)> {
+    if let [only] = lists {
+        return only.clone();
+    }
     let mut fused = vec![0.0f32; n];
     for list in lists {
         for (rank, (i, _)) in list.iter().enumerate() {
