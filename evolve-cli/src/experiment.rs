@@ -527,40 +527,6 @@ fn unit_path(dir: &Path, scenario: &str, evader: &str, method: Method, seed: u64
     ))
 }
 
-/// The git commit of the source tree the binary was built from (not of the
-/// working directory, which may be another checkout), with `-dirty` when its
-/// tracked source differs from it; `unknown` outside a checkout.
-fn commit() -> String {
-    let git = |args: &[&str]| {
-        std::process::Command::new("git")
-            .arg("-C")
-            .arg(env!("CARGO_MANIFEST_DIR"))
-            .args(args)
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-    };
-    match git(&["rev-parse", "HEAD"]) {
-        Some(head) => {
-            // Only what builds the binary counts: results written by this very
-            // experiment are tracked files too.
-            let source = [
-                "../core",
-                "../trainer",
-                ".",
-                "../knowledge",
-                "../Cargo.lock",
-            ];
-            let mut args = vec!["status", "--porcelain", "--untracked-files=no", "--"];
-            args.extend(source);
-            let dirty = git(&args).is_some_and(|s| !s.is_empty());
-            if dirty { format!("{head}-dirty") } else { head }
-        }
-        None => "unknown".into(),
-    }
-}
-
 /// How [`run`] starts.
 #[derive(Clone, Copy, Debug)]
 pub enum Start<'a> {
@@ -602,7 +568,7 @@ pub fn run(start: Start<'_>, dir: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<
                 let record = serde_json::json!({
                     "seeds": n,
                     "command": std::env::args().collect::<Vec<_>>(),
-                    "commit": commit(),
+                    "commit": run::commit(),
                 });
                 match m["extended"].as_array_mut() {
                     Some(list) => list.push(record),
@@ -629,7 +595,7 @@ pub fn run(start: Start<'_>, dir: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<
         let manifest = serde_json::json!({
             "config": cfg,
             "command": std::env::args().collect::<Vec<_>>(),
-            "commit": commit(),
+            "commit": run::commit(),
             "corral_version": env!("CARGO_PKG_VERSION"),
             "rustc": env!("CORRAL_RUSTC_VERSION"),
             "eval_seed": EVAL_SEED,

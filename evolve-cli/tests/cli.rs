@@ -89,6 +89,12 @@ fn train_then_eval_the_exported_actor() {
         serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest["train"]["seed"], 3);
     assert!(manifest["rustc"].as_str().unwrap().starts_with("rustc "));
+    // Tests run in a checkout, so the run names the commit it was built from.
+    let commit = manifest["commit"].as_str().unwrap();
+    assert!(
+        commit.len() >= 40 && commit[..40].bytes().all(|b| b.is_ascii_hexdigit()),
+        "{commit}"
+    );
     assert_eq!(manifest["train"]["env_steps"], 6000);
     assert!(
         manifest["scenario_toml"]
