@@ -11,7 +11,7 @@ use corral_trainer::record::{About, Recording};
 use corral_trainer::reward::{ExpertReward, Reward};
 use corral_trainer::scenario_file::NamedScenario;
 use corral_trainer::sim::Episode;
-use corral_trainer::train::{Progress, Recorder, TrainConfig, train};
+use corral_trainer::train::{Checkpoint, Progress, Recorder, TrainConfig, train};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde_json::json;
 use std::fs::File;
@@ -55,6 +55,9 @@ pub fn bar(bars: Bars<'_>, len: u64, what: &str) -> ProgressBar {
 struct Records {
     episodes: BufWriter<File>,
     progress: BufWriter<File>,
+    /// `checkpoints.jsonl`, made at the first checkpoint (QMIX has none).
+    checkpoints: Option<BufWriter<File>>,
+    dir: PathBuf,
     bar: ProgressBar,
 }
 
@@ -80,6 +83,20 @@ impl Recorder for Records {
             p.losses.critic,
             p.env_steps_per_s
         ));
+        Ok(())
+    }
+
+    fn checkpoint(&mut self, c: &Checkpoint) -> Result<()> {
+        if self.checkpoints.is_none() {
+            let path = self.dir.join("checkpoints.jsonl");
+            let file =
+                File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+            self.checkpoints = Some(BufWriter::new(file));
+        }
+        if let Some(w) = self.checkpoints.as_mut() {
+            writeln!(w, "{}", serde_json::to_string(c)?)?;
+            w.flush()?;
+        }
         Ok(())
     }
 }
@@ -220,6 +237,8 @@ fn open_run(
     Ok(Records {
         episodes: open("episodes.jsonl")?,
         progress: open("progress.jsonl")?,
+        checkpoints: None,
+        dir: dir.to_path_buf(),
         bar,
     })
 }
@@ -247,7 +266,11 @@ pub fn train_run(
     let trained = train(&scenario.scenario, reward_fn.as_mut(), cfg, &mut records);
     // Whatever happened, keep every record written so far; a training error
     // is reported before a flush error.
-    let flushed = records.episodes.flush().and(records.progress.flush());
+    let flushed = records
+        .episodes
+        .flush()
+        .and(records.progress.flush())
+        .and(records.checkpoints.as_mut().map_or(Ok(()), |c| c.flush()));
     let learner = trained?;
     flushed?;
     let train_seconds = start.elapsed().as_secs_f64();
@@ -307,7 +330,11 @@ pub fn qmix_run(
         ProgressBar::hidden(),
     )?;
     let trained = train_qmix(&scenario.scenario, reward_fn.as_mut(), cfg, &mut records);
-    let flushed = records.episodes.flush().and(records.progress.flush());
+    let flushed = records
+        .episodes
+        .flush()
+        .and(records.progress.flush())
+        .and(records.checkpoints.as_mut().map_or(Ok(()), |c| c.flush()));
     let policy = trained?;
     flushed?;
     let eval = eval::evaluate(

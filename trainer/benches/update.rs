@@ -39,7 +39,7 @@ fn update_rounds(c: &mut Criterion) {
                 "per_agent_actors"
             };
             group.bench_function(format!("{name}/batch{batch}"), |b| {
-                b.iter(|| black_box(learner.update(&replay, &mut rng)));
+                b.iter(|| black_box(learner.update(&replay, 1.0, &mut rng)));
             });
         }
     }

@@ -35,6 +35,10 @@ pub struct MaddpgConfig {
     pub action_reg: f32,
     /// One actor for all pursuers.
     pub share_actor: bool,
+    /// Divide rewards by the running standard deviation of the discounted
+    /// return, so the critic's targets keep one scale whatever the reward
+    /// program's weights (Engstrom et al. 2020, "reward scaling").
+    pub scale_rewards: bool,
 }
 
 impl Default for MaddpgConfig {
@@ -50,6 +54,7 @@ impl Default for MaddpgConfig {
             grad_clip: 0.5,
             action_reg: 1e-3,
             share_actor: true,
+            scale_rewards: true,
         }
     }
 }
@@ -166,6 +171,19 @@ impl Maddpg {
         &self.actors[if self.cfg.share_actor { 0 } else { i }].net
     }
 
+    /// Copies of the current actors.
+    pub fn actors_now(&self) -> Vec<Mlp> {
+        self.actors.iter().map(|a| a.net.clone()).collect()
+    }
+
+    /// Puts back actors taken by [`Maddpg::actors_now`] (targets, critics
+    /// and optimisers stay as they are).
+    pub fn restore_actors(&mut self, actors: Vec<Mlp>) {
+        for (a, net) in self.actors.iter_mut().zip(actors) {
+            a.net = net;
+        }
+    }
+
     /// Number of distinct actors.
     pub fn actor_count(&self) -> usize {
         self.actors.len()
@@ -223,7 +241,8 @@ impl Maddpg {
     }
 
     /// One update round: every critic, then every actor, then the targets.
-    pub fn update(&mut self, replay: &Replay, rng: &mut Rng) -> Losses {
+    /// Stored rewards are multiplied by `reward_scale`.
+    pub fn update(&mut self, replay: &Replay, reward_scale: f32, rng: &mut Rng) -> Losses {
         let (n, d, bsz) = (self.agents, self.obs_dim, self.cfg.batch);
         let mut batch = std::mem::take(&mut self.batch);
         replay.sample(bsz, rng, &mut batch);
@@ -261,7 +280,7 @@ impl Maddpg {
             let q = c.net.forward(&self.x, bsz, &mut self.critic_tape);
             let mut loss = 0.0;
             for b in 0..bsz {
-                let y = batch.rewards[b * n + i]
+                let y = reward_scale * batch.rewards[b * n + i]
                     + self.cfg.gamma * (1.0 - batch.terminal[b]) * q_next[b];
                 let err = q[b] - y;
                 loss += err * err;

@@ -1,12 +1,14 @@
 //! The training loop: batched games, exploration noise on a schedule, the
 //! replay buffer, MADDPG updates, and per-episode records.
 
+use crate::eval::{self, Policy};
+use crate::export::actor_bytes;
 use crate::maddpg::{Losses, Maddpg, MaddpgConfig};
 use crate::replay::Replay;
 use crate::reward::Reward;
 use crate::sim::{Episode, StepBatch, VecEnv};
 use anyhow::Result;
-use corral_core::{Rng, Scenario, Vec2};
+use corral_core::{Actor, Rng, Scenario, Vec2};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
@@ -30,6 +32,10 @@ pub struct TrainConfig {
     pub noise_end: f32,
     /// Fraction of the run over which the noise decays linearly.
     pub noise_decay: f32,
+    /// Transitions between checkpoint trials; 0 keeps the last actor.
+    pub checkpoint_every: u64,
+    /// Trials per checkpoint, on seeds of their own (`CHECKPOINT_SEED`).
+    pub checkpoint_trials: usize,
     /// MADDPG's settings.
     pub maddpg: MaddpgConfig,
 }
@@ -45,6 +51,8 @@ impl Default for TrainConfig {
             noise_start: 0.5,
             noise_end: 0.05,
             noise_decay: 0.6,
+            checkpoint_every: 25_000,
+            checkpoint_trials: 200,
             maddpg: MaddpgConfig::default(),
         }
     }
@@ -54,10 +62,15 @@ impl TrainConfig {
     /// Checks every setting, naming the first one that cannot work.
     pub fn validate(&self) -> Result<()> {
         let m = &self.maddpg;
-        let checks: [(bool, &str, &str); 14] = [
+        let checks: [(bool, &str, &str); 15] = [
             (self.envs >= 1, "envs", "must be at least 1"),
             (self.env_steps >= 1, "env_steps", "must be at least 1"),
             (self.update_every >= 1, "update_every", "must be at least 1"),
+            (
+                self.checkpoint_every == 0 || self.checkpoint_trials >= 1,
+                "checkpoint_trials",
+                "must be at least 1 while checkpoint_every is set",
+            ),
             (
                 self.noise_start.is_finite() && self.noise_start >= 0.0,
                 "noise_start",
@@ -142,12 +155,105 @@ pub struct Progress {
     pub reward_share: f64,
 }
 
+/// Seed of the first checkpoint trial: apart from training's episodes and
+/// from the evaluation trials at `eval::EVAL_SEED`, so choosing a
+/// checkpoint never sees the trials it is judged on.
+pub const CHECKPOINT_SEED: u64 = 1 << 41;
+
+/// The deterministic actor's trials at one point of training.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Checkpoint {
+    /// Transitions so far.
+    pub env_steps: u64,
+    /// Success rate over the checkpoint trials.
+    pub success_rate: f64,
+    /// Mean steps over all trials, a failure counting as the step limit.
+    pub steps_all: f64,
+    /// Whether this actor is the best so far (the one training returns).
+    pub best: bool,
+}
+
 /// Receives what training produces.
 pub trait Recorder {
     /// A finished training episode.
     fn episode(&mut self, env_steps: u64, episode: &Episode) -> Result<()>;
     /// A periodic progress report.
     fn progress(&mut self, progress: &Progress) -> Result<()>;
+    /// A checkpoint's trials.
+    fn checkpoint(&mut self, _checkpoint: &Checkpoint) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// Plays the checkpoint trials with the learner's current actors.
+fn checkpoint_trials(scenario: &Scenario, learner: &Maddpg, trials: usize) -> Result<(f64, f64)> {
+    let shared = learner.actor_count() == 1;
+    let blobs = (0..learner.actor_count())
+        .map(|i| actor_bytes(learner.actor(i), scenario, (!shared).then_some(i as u8), 0))
+        .collect::<Result<Vec<_>>>()?;
+    let actors = blobs
+        .iter()
+        .map(|b| Actor::parse(b))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| anyhow::anyhow!("re-reading a checkpoint's actor: {e}"))?;
+    let r = eval::evaluate(
+        scenario,
+        Policy::Actors(&actors),
+        trials,
+        CHECKPOINT_SEED,
+        1,
+        &|_| {},
+    )?;
+    let limit = scenario.params().step_limit as f64;
+    let caught = if r.successes == 0 {
+        0.0
+    } else {
+        r.successes as f64 * r.mean_capture_steps
+    };
+    let failed = (r.trials - r.successes) as f64 * limit;
+    Ok((r.success_rate, (caught + failed) / r.trials as f64))
+}
+
+/// The running scale of rewards: one over the standard deviation of every
+/// pursuer's discounted return so far (Welford), 1 until there is data.
+struct ReturnScale {
+    returns: Vec<f64>,
+    count: f64,
+    mean: f64,
+    m2: f64,
+}
+
+impl ReturnScale {
+    fn new(slots: usize) -> Self {
+        Self {
+            returns: vec![0.0; slots],
+            count: 0.0,
+            mean: 0.0,
+            m2: 0.0,
+        }
+    }
+
+    /// Adds one step's rewards of `envs` games, `n` pursuers each.
+    fn push(&mut self, rewards: &[f32], done: &[bool], n: usize, gamma: f32) {
+        for (k, (ret, r)) in self.returns.iter_mut().zip(rewards).enumerate() {
+            *ret = f64::from(gamma) * *ret + f64::from(*r);
+            self.count += 1.0;
+            let delta = *ret - self.mean;
+            self.mean += delta / self.count;
+            self.m2 += delta * (*ret - self.mean);
+            if done[k / n] {
+                *ret = 0.0;
+            }
+        }
+    }
+
+    fn scale(&self) -> f32 {
+        if self.count < 2.0 {
+            return 1.0;
+        }
+        let std = (self.m2 / (self.count - 1.0)).sqrt();
+        if std > 1e-6 { (1.0 / std) as f32 } else { 1.0 }
+    }
 }
 
 /// A unit normal sample by Box-Muller.
@@ -263,7 +369,11 @@ impl Meter {
     }
 }
 
-/// Trains pursuers on `scenario` with `reward`; returns the learner.
+/// Trains pursuers on `scenario` with `reward`; returns the learner, its
+/// actors those of the best checkpoint when checkpoints are on. MADDPG's
+/// policy can fall apart late in a run (3v1 with the paper's final reward:
+/// 73% success after 1M transitions, 50% after 3M), so the run keeps the
+/// best actor it saw rather than the last.
 pub fn train(
     scenario: &Scenario,
     reward: &mut dyn Reward,
@@ -288,6 +398,10 @@ pub fn train(
     let mut flat = vec![0.0f32; cfg.envs * n * 2];
     let mut obs_before = Vec::new();
     let mut meter = Meter::new(cfg.envs);
+    let mut scale = ReturnScale::new(cfg.envs * n);
+    // The best checkpoint's actors and its mean steps over all trials.
+    let mut best: Option<(Vec<crate::nn::Mlp>, f64)> = None;
+    let mut next_checkpoint = cfg.checkpoint_every;
     while meter.steps() < cfg.env_steps {
         let frac =
             (meter.steps() as f32 / (cfg.noise_decay * cfg.env_steps as f32).max(1.0)).min(1.0);
@@ -316,12 +430,65 @@ pub fn train(
             );
         }
         meter.stepped(cfg.envs, &batch.finished, recorder)?;
+        if cfg.maddpg.scale_rewards {
+            scale.push(&batch.rewards, &batch.done, n, cfg.maddpg.gamma);
+        }
         if replay.len() >= cfg.warmup.max(cfg.maddpg.batch) {
+            let s = scale.scale();
             meter.update(cfg.envs, cfg.update_every, || {
-                learner.update(&replay, &mut rng)
+                learner.update(&replay, s, &mut rng)
             });
         }
         meter.report(cfg.env_steps, noise, env.reward_seconds, recorder)?;
+        let end = meter.steps() >= cfg.env_steps;
+        if cfg.checkpoint_every > 0 && (meter.steps() >= next_checkpoint || end) {
+            next_checkpoint += cfg.checkpoint_every;
+            let (success_rate, steps_all) =
+                checkpoint_trials(scenario, &learner, cfg.checkpoint_trials)?;
+            let better = best.as_ref().is_none_or(|(_, b)| steps_all < *b);
+            if better {
+                best = Some((learner.actors_now(), steps_all));
+            }
+            recorder.checkpoint(&Checkpoint {
+                env_steps: meter.steps(),
+                success_rate,
+                steps_all,
+                best: better,
+            })?;
+        }
+    }
+    if let Some((actors, _)) = best {
+        learner.restore_actors(actors);
     }
     Ok(learner)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ReturnScale;
+
+    /// Rewards of three pursuers in two games over a few steps, with an
+    /// episode ending in the second game at step 2.
+    fn scale_of(factor: f32) -> f32 {
+        let mut s = ReturnScale::new(6);
+        for t in 0..5 {
+            let r: Vec<f32> = (0..6)
+                .map(|k| factor * ((k + t) % 4) as f32 - 1.0 * factor)
+                .collect();
+            let done = [false, t == 2];
+            s.push(&r, &done, 3, 0.9);
+        }
+        s.scale()
+    }
+
+    #[test]
+    fn the_reward_scale_follows_the_rewards_scale() {
+        let one = scale_of(1.0);
+        assert!(one.is_finite() && one > 0.0 && one != 1.0);
+        // Rewards 250 times larger are scaled 250 times smaller.
+        let big = scale_of(250.0);
+        assert!((big * 250.0 / one - 1.0).abs() < 1e-5, "{one} {big}");
+        // Without data there is nothing to scale by.
+        assert_eq!(ReturnScale::new(3).scale(), 1.0);
+    }
 }

@@ -10,7 +10,7 @@ use corral_trainer::export::actor_bytes;
 use corral_trainer::nn::{Adam, Mlp, Tape, clip_grad_norm, soft_update};
 use corral_trainer::replay::{Replay, Transitions};
 use corral_trainer::reward::{ExpertReward, Reward, RewardInput};
-use corral_trainer::train::{TrainConfig, train};
+use corral_trainer::train::{CHECKPOINT_SEED, TrainConfig, train};
 
 mod common;
 use common::Collect;
@@ -273,6 +273,45 @@ fn training_is_deterministic_and_records_everything() {
     let actor = Actor::parse(&a).unwrap();
     let r = evaluate(&sc, Policy::Actors(&[actor]), 50, 0, 2, &|_| {}).unwrap();
     assert_eq!(r.trials, 50);
+}
+
+#[test]
+fn training_returns_the_best_checkpoint() {
+    let sc = Scenario::new(&ScenarioParams::new(3, 1, EvaderKind::Greedy), &[]).unwrap();
+    let mut cfg = small_config(2);
+    cfg.checkpoint_every = 4_000;
+    cfg.checkpoint_trials = 40;
+    let mut rec = Collect::default();
+    let learner = train(&sc, &mut ExpertReward::default(), &cfg, &mut rec).unwrap();
+    // One every 4,000 transitions, the last at the end.
+    assert_eq!(rec.checkpoints.len(), 5);
+    assert_eq!(rec.checkpoints.last().unwrap().env_steps, 20_000);
+    let mut lowest = f64::INFINITY;
+    for c in &rec.checkpoints {
+        assert!((0.0..=1.0).contains(&c.success_rate));
+        assert!(c.steps_all > 0.0 && c.steps_all <= 50.0);
+        assert_eq!(c.best, c.steps_all < lowest, "{:?}", rec.checkpoints);
+        lowest = lowest.min(c.steps_all);
+    }
+    // The returned actor plays the checkpoint trials as the best one did.
+    let blob = actor_bytes(learner.actor(0), &sc, None, 0).unwrap();
+    let actor = Actor::parse(&blob).unwrap();
+    let r = evaluate(
+        &sc,
+        Policy::Actors(&[actor]),
+        40,
+        CHECKPOINT_SEED,
+        1,
+        &|_| {},
+    )
+    .unwrap();
+    let caught = if r.successes > 0 {
+        r.successes as f64 * r.mean_capture_steps
+    } else {
+        0.0
+    };
+    let all = (caught + (r.trials - r.successes) as f64 * 50.0) / r.trials as f64;
+    assert!((all - lowest).abs() < 1e-9, "{all} against {lowest}");
 }
 
 #[test]

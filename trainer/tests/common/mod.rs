@@ -1,7 +1,7 @@
 //! Pieces shared by the trainer's test files.
 
 use corral_trainer::sim::Episode;
-use corral_trainer::train::{Progress, Recorder, TrainConfig};
+use corral_trainer::train::{Checkpoint, Progress, Recorder, TrainConfig};
 
 /// Keeps everything training reports.
 #[derive(Default)]
@@ -10,6 +10,8 @@ pub struct Collect {
     pub episodes: Vec<Episode>,
     /// Progress reports.
     pub progress: Vec<Progress>,
+    /// Checkpoint trials.
+    pub checkpoints: Vec<Checkpoint>,
 }
 
 impl Recorder for Collect {
@@ -19,6 +21,10 @@ impl Recorder for Collect {
     }
     fn progress(&mut self, p: &Progress) -> anyhow::Result<()> {
         self.progress.push(*p);
+        Ok(())
+    }
+    fn checkpoint(&mut self, c: &Checkpoint) -> anyhow::Result<()> {
+        self.checkpoints.push(*c);
         Ok(())
     }
 }
