@@ -8,6 +8,7 @@
 //! depends on nothing but its own settings.
 
 use crate::evolve::{self, EvolveConfig};
+use crate::rag::dense;
 use crate::run::{self, Bars, RewardChoice, write_atomic};
 use anyhow::{Context, Result, bail};
 use corral_core::{EvaderKind, Scenario};
@@ -541,6 +542,16 @@ pub enum Start<'a> {
     },
 }
 
+/// The retrieval the RAG rows get on this machine (recorded in the
+/// manifest, so that a resumed table never mixes fused and lexical-only
+/// units), and why it is lexical when it is.
+fn retrieval() -> (&'static str, Option<String>) {
+    match dense::Embedder::load(&dense::default_model_dir()) {
+        Ok(_) => ("fused (BM25 and all-MiniLM-L6-v2)", None),
+        Err(e) => ("lexical only (BM25)", Some(format!("{e:#}"))),
+    }
+}
+
 /// Runs (or resumes) the experiment in `dir` and writes `table.md`,
 /// `table.csv` and `table.json` there; `log` hears of each finished unit.
 pub fn run(start: Start<'_>, dir: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<Table> {
@@ -554,6 +565,18 @@ pub fn run(start: Start<'_>, dir: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<
                 .with_context(|| format!("{} is corrupt", manifest_path.display()))?;
             let mut cfg: ExperimentConfig = serde_json::from_value(m["config"].clone())
                 .with_context(|| format!("the config in {}", manifest_path.display()))?;
+            if let Some(was) = m["retrieval"].as_str() {
+                let (now, why) = retrieval();
+                if was != now {
+                    bail!(
+                        "{} was run with {was} retrieval, but here it would be {now}{}: \
+                         resuming would mix the two in the RAG rows (run scripts/fetch-model, \
+                         or point CORRAL_MODEL_DIR at the model the run used)",
+                        dir.display(),
+                        why.map(|w| format!(" ({w})")).unwrap_or_default()
+                    );
+                }
+            }
             if let Some(n) = seeds.filter(|&n| n != cfg.seeds) {
                 if n < cfg.seeds {
                     bail!(
@@ -596,6 +619,7 @@ pub fn run(start: Start<'_>, dir: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<
             "config": cfg,
             "command": std::env::args().collect::<Vec<_>>(),
             "commit": run::commit(),
+            "retrieval": retrieval().0,
             "corral_version": env!("CARGO_PKG_VERSION"),
             "rustc": env!("CORRAL_RUSTC_VERSION"),
             "eval_seed": EVAL_SEED,

@@ -275,6 +275,30 @@ fn quick_table2_computes_every_cell_and_resumes() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("not lower"));
 
+    // Resuming where retrieval would differ is refused. The model is pointed
+    // at an empty folder: a table made with it cannot go on without it,
+    // while one made without it (no model on this machine) goes on as it was.
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap();
+    let was = manifest["retrieval"].as_str().unwrap().to_string();
+    let empty = dir.join("no-model");
+    std::fs::create_dir_all(&empty).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_corral"))
+        .args(["experiment", "--resume", dir.to_str().unwrap()])
+        .env("CORRAL_MODEL_DIR", &empty)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    if was.starts_with("fused") {
+        assert!(!out.status.success());
+        assert!(
+            err.contains("would mix") && err.contains("no-model"),
+            "{err}"
+        );
+    } else {
+        assert!(out.status.success(), "{err}");
+    }
+
     // A corrupt unit is named, not silently redone.
     std::fs::write(&kept, "{ not json").unwrap();
     let out = corral(&["experiment", "--resume", dir.to_str().unwrap()]);
