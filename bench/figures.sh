@@ -6,10 +6,10 @@
 # results/{table}/figures/{cell}/, and the final reward program beside them.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-# CORRAL_BIN: an already built `corral` (default: build the release one).
+# TABLE: one table only (table1 or table2). CORRAL_BIN: an already built `corral` (default: build the release one).
 if [ -z "${CORRAL_BIN:-}" ]; then cargo build --release --locked -p corral-evolve; fi
 corral=${CORRAL_BIN:-target/release/corral}
-for run in results/table*/runs/*__full__*; do
+for run in results/${TABLE:-table*}/runs/*__full__*; do
   [ -f "$run/outcome.json" ] || continue
   table=${run%%/runs/*}
   cell=$(basename "$run"); cell=${cell%%__full__*}
