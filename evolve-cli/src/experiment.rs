@@ -324,22 +324,17 @@ pub fn summarise(units: &[&UnitResult], step_limit: usize) -> Option<CellSummary
         Some(c) => interval(&steps, c.eval.capture_steps_ci),
         None => (f64::NAN, [f64::NAN; 2]),
     };
-    let limit = step_limit as f64;
-    let all = |u: &&UnitResult| {
-        let s = u.eval.success_rate;
-        if s > 0.0 {
-            s * u.eval.mean_capture_steps + (1.0 - s) * limit
-        } else {
-            limit
-        }
-    };
     Some(CellSummary {
         seeds: units.len(),
         success_rate,
         success_ci,
         mean_steps,
         steps_ci,
-        steps_all: units.iter().map(all).sum::<f64>() / units.len() as f64,
+        steps_all: units
+            .iter()
+            .map(|u| u.eval.steps_all(step_limit))
+            .sum::<f64>()
+            / units.len() as f64,
         gap_closed: None,
     })
 }

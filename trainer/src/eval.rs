@@ -55,6 +55,18 @@ pub struct EvalResult {
     pub bunched_share: f64,
 }
 
+impl EvalResult {
+    /// Mean steps over all trials, a failed trial counting as `step_limit`:
+    /// a policy cannot look fast by failing the hard trials.
+    pub fn steps_all(&self, step_limit: usize) -> f64 {
+        let limit = step_limit as f64;
+        if self.successes == 0 {
+            return limit;
+        }
+        self.success_rate * self.mean_capture_steps + (1.0 - self.success_rate) * limit
+    }
+}
+
 /// JSON has no NaN: serde_json writes it as `null`, which must read back as NaN
 /// (a run with no capture has no mean capture time, and must still resume).
 mod nan_as_null {

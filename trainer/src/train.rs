@@ -204,14 +204,7 @@ fn checkpoint_trials(scenario: &Scenario, learner: &Maddpg, trials: usize) -> Re
         1,
         &|_| {},
     )?;
-    let limit = scenario.params().step_limit as f64;
-    let caught = if r.successes == 0 {
-        0.0
-    } else {
-        r.successes as f64 * r.mean_capture_steps
-    };
-    let failed = (r.trials - r.successes) as f64 * limit;
-    Ok((r.success_rate, (caught + failed) / r.trials as f64))
+    Ok((r.success_rate, r.steps_all(scenario.params().step_limit)))
 }
 
 /// The running scale of rewards: one over the standard deviation of every

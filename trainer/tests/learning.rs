@@ -305,12 +305,7 @@ fn training_returns_the_best_checkpoint() {
         &|_| {},
     )
     .unwrap();
-    let caught = if r.successes > 0 {
-        r.successes as f64 * r.mean_capture_steps
-    } else {
-        0.0
-    };
-    let all = (caught + (r.trials - r.successes) as f64 * 50.0) / r.trials as f64;
+    let all = r.steps_all(50);
     assert!((all - lowest).abs() < 1e-9, "{all} against {lowest}");
 }
 
