@@ -99,6 +99,24 @@ pub enum Method {
 }
 
 impl Method {
+    /// Every method, in table order.
+    pub const ALL: [Method; 8] = [
+        Self::Greedy,
+        Self::ApolloniusMaddpg,
+        Self::ApolloniusQmix,
+        Self::AapcApf,
+        Self::Full,
+        Self::RagOnly,
+        Self::EvolutionOnly,
+        Self::Reference,
+    ];
+
+    /// The method a [`Method::key`] names.
+    #[must_use]
+    pub fn from_key(key: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.key() == key)
+    }
+
     /// The kebab-case name used in files.
     #[must_use]
     pub fn key(self) -> &'static str {
@@ -523,6 +541,24 @@ fn unit_path(dir: &Path, scenario: &str, evader: &str, method: Method, seed: u64
     ))
 }
 
+/// Deletes a unit's result and its run directory, if there are any.
+fn remove_unit(dir: &Path, scenario: &str, evader: &str, method: Method, seed: u64) -> Result<()> {
+    let unit = unit_path(dir, scenario, evader, method, seed);
+    if unit.exists() {
+        std::fs::remove_file(&unit).with_context(|| format!("removing {}", unit.display()))?;
+    }
+    let runs = run_dir(dir, scenario, evader, method, seed);
+    if runs.exists() {
+        std::fs::remove_dir_all(&runs).with_context(|| format!("removing {}", runs.display()))?;
+    }
+    Ok(())
+}
+
+fn run_dir(dir: &Path, scenario: &str, evader: &str, method: Method, seed: u64) -> PathBuf {
+    dir.join("runs")
+        .join(format!("{scenario}-{evader}__{}__{seed}", method.key()))
+}
+
 /// How [`run`] starts.
 #[derive(Clone, Copy, Debug)]
 pub enum Start<'a> {
@@ -534,6 +570,9 @@ pub enum Start<'a> {
     Resume {
         /// The new number of training seeds, if more.
         seeds: Option<usize>,
+        /// Methods whose units are deleted and run again (after a change to
+        /// the designer, say); the manifest records each rerun.
+        rerun: &'a [Method],
     },
 }
 
@@ -553,7 +592,7 @@ pub fn run(start: Start<'_>, dir: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<
     let manifest_path = dir.join("manifest.json");
     let resume = matches!(start, Start::Resume { .. });
     let cfg: ExperimentConfig = match start {
-        Start::Resume { seeds } => {
+        Start::Resume { seeds, rerun } => {
             let text = std::fs::read_to_string(&manifest_path)
                 .with_context(|| format!("{} is not an experiment to resume", dir.display()))?;
             let mut m: serde_json::Value = serde_json::from_str(&text)
@@ -593,6 +632,30 @@ pub fn run(start: Start<'_>, dir: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<
                     None => m["extended"] = serde_json::json!([record]),
                 }
                 write_atomic(&manifest_path, serde_json::to_string_pretty(&m)?.as_bytes())?;
+            }
+            if !rerun.is_empty() {
+                if let Some(m) = rerun.iter().find(|m| !cfg.table.methods().contains(m)) {
+                    bail!("{} has no `{}` row to rerun", cfg.table.name(), m.key());
+                }
+                // Recorded before anything is deleted, so an interrupted
+                // rerun is still on file when it is resumed.
+                let record = serde_json::json!({
+                    "methods": rerun.iter().map(|m| m.key()).collect::<Vec<_>>(),
+                    "command": std::env::args().collect::<Vec<_>>(),
+                    "commit": run::commit(),
+                });
+                match m["reruns"].as_array_mut() {
+                    Some(list) => list.push(record),
+                    None => m["reruns"] = serde_json::json!([record]),
+                }
+                write_atomic(&manifest_path, serde_json::to_string_pretty(&m)?.as_bytes())?;
+                for (sc, ev) in cfg.table.cells() {
+                    for &method in rerun {
+                        for seed in 0..cfg.seeds as u64 {
+                            remove_unit(dir, sc, ev, method, seed)?;
+                        }
+                    }
+                }
             }
             cfg
         }
@@ -742,9 +805,7 @@ fn run_unit(
 ) -> Result<UnitResult> {
     let start = Instant::now();
     let named: NamedScenario = scenario_file::load(scenario, Some(evader))?;
-    let run_dir = root
-        .join("runs")
-        .join(format!("{scenario}-{evader}__{}__{seed}", method.key()));
+    let run_dir = run_dir(root, scenario, evader, method, seed);
     let threads = 1;
     let evaluate = |policy: Policy<'_>| {
         eval::evaluate(

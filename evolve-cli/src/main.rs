@@ -212,13 +212,30 @@ struct ExperimentArgs {
     /// (only --seeds may change them).
     #[arg(long)]
     resume: Option<PathBuf>,
+    /// With --resume: delete these rows' units and run them again, e.g.
+    /// `--rerun full,rag-only` after a change to the designer.
+    #[arg(long, value_delimiter = ',', requires = "resume")]
+    rerun: Vec<String>,
 }
 
 fn experiment(a: &ExperimentArgs) -> Result<()> {
-    use corral_evolve::experiment::{ExperimentConfig, Start, TableId, run};
+    use corral_evolve::experiment::{ExperimentConfig, Method, Start, TableId, run};
     let log = |line: &str| eprintln!("{line}");
     let (table, dir) = if let Some(dir) = &a.resume {
-        let start = Start::Resume { seeds: a.seeds };
+        let rerun = a
+            .rerun
+            .iter()
+            .map(|k| {
+                Method::from_key(k).ok_or_else(|| {
+                    let keys: Vec<&str> = Method::ALL.iter().map(|m| m.key()).collect();
+                    anyhow::anyhow!("--rerun: no method `{k}` (one of {})", keys.join(", "))
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let start = Start::Resume {
+            seeds: a.seeds,
+            rerun: &rerun,
+        };
         (run(start, dir, &log)?, dir.clone())
     } else {
         let id = match a.table {

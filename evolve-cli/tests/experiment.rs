@@ -275,6 +275,51 @@ fn quick_table2_computes_every_cell_and_resumes() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("not lower"));
 
+    // A rerun of one row: its units (both seeds, both cells) run again and
+    // the manifest records it; the other rows are left alone. Unknown or
+    // absent rows are refused by name.
+    let other = dir.join("units/4v2-corridors-greedy__rag-only__1.json");
+    let other_time = std::fs::metadata(&other).unwrap().modified().unwrap();
+    let out = corral(&[
+        "experiment",
+        "--resume",
+        dir.to_str().unwrap(),
+        "--rerun",
+        "full",
+    ]);
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{log}");
+    assert_eq!(log.matches("] 4v2-corridors").count(), 4, "{log}");
+    assert_eq!(log.matches(" full seed ").count(), 4, "{log}");
+    let manifest = json(&dir.join("manifest.json"));
+    assert_eq!(manifest["reruns"][0]["methods"][0], "full");
+    assert_eq!(
+        std::fs::metadata(&other).unwrap().modified().unwrap(),
+        other_time
+    );
+    for (bad, says) in [
+        ("fool", "no method `fool`"),
+        ("apollonius-qmix", "no `apollonius-qmix` row"),
+    ] {
+        let out = corral(&[
+            "experiment",
+            "--resume",
+            dir.to_str().unwrap(),
+            "--rerun",
+            bad,
+        ]);
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(says), "{err}");
+    }
+    assert_eq!(
+        json(&dir.join("manifest.json"))["reruns"]
+            .as_array()
+            .unwrap()
+            .len(),
+        1
+    );
+
     // Resuming where retrieval would differ is refused. The model is pointed
     // at an empty folder: a table made with it cannot go on without it,
     // while one made without it (no model on this machine) goes on as it was.

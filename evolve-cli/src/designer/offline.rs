@@ -7,9 +7,10 @@
 //! candidate, one more retrieved component. Later generations start from the
 //! best program's genome (recorded in its comments) and apply the edits the
 //! paper observes its LLM making: weight adjustment, component adjustment,
-//! new component, component removal, chosen from the feedback (low capture
-//! rate, a dominant or constant component, bunching, collisions, slow
-//! captures) first, then at random, so the candidates of a generation differ.
+//! new component, component removal, chosen from the feedback (a capture
+//! bonus that drowns the dense terms, low capture rate, a dominant or
+//! constant component, bunching, collisions, slow captures) first, then at
+//! random, so the candidates of a generation differ.
 
 use super::{Designer, Knowledge, Parent, Reply, Request, Stage};
 use anyhow::{Result, bail};
@@ -201,10 +202,13 @@ impl Offline {
         lib: &[Component],
         genes: &[Gene],
         parent: &Parent,
+        tried: &[Vec<Gene>],
     ) -> Vec<(Vec<Gene>, String)> {
         let comp = |id: &str| lib.iter().find(|c| c.id == id);
         let kind = |g: &Gene| comp(&g.id).map_or(Kind::Other, |c| c.kind);
         let has = |k: Kind| genes.iter().any(|g| kind(g) == k);
+        // A bonus this run dropped on purpose is not added back.
+        let had_capture = tried.iter().flatten().any(|g| kind(g) == Kind::Capture);
         let add = |k: Kind| -> Option<Vec<Gene>> {
             let c = lib
                 .iter()
@@ -225,14 +229,58 @@ impl Offline {
         };
         let (e, a) = (&parent.eval, &parent.analysis);
         let mut out: Vec<(Option<Vec<Gene>>, String)> = Vec::new();
+        // The capture gene's share of the reward's magnitude (all its names).
+        let capture_share: f64 = a
+            .components
+            .iter()
+            .filter(|c| {
+                genes.iter().any(|g| {
+                    kind(g) == Kind::Capture
+                        && comp(&g.id).is_some_and(|x| x.names.contains(&c.name))
+                })
+            })
+            .map(|c| c.share)
+            .sum();
+        // A bonus holding most of the magnitude drowns the dense terms once
+        // the learner scales returns by their spread. Measured in 4v2 with a
+        // closing term: a bonus of 250 gave 58% success, 2.5 gave 90%, none
+        // 99% (knowledge/docs/failure-modes.md). So shrink it to a tenth of
+        // the magnitude, or drop it.
+        if capture_share > crate::analyzer::DOMINANT {
+            let f = (1.0 - capture_share) / (9.0 * capture_share);
+            let why = format!(
+                "it holds {:.0}% of the reward's magnitude and drowns the dense terms",
+                100.0 * capture_share
+            );
+            out.push((
+                scale(Kind::Capture, f),
+                format!(
+                    "weight adjustment: capture bonus x{f:.4} to a tenth of the magnitude, {why}"
+                ),
+            ));
+            if genes.len() > 1 {
+                out.push((
+                    Some(
+                        genes
+                            .iter()
+                            .filter(|g| kind(g) != Kind::Capture)
+                            .cloned()
+                            .collect(),
+                    ),
+                    format!("component removed: the capture bonus, {why}"),
+                ));
+            }
+        }
         if e.success_rate < 0.95 {
             let why = format!("capture rate {:.1}% is low", 100.0 * e.success_rate);
             if has(Kind::Capture) {
-                out.push((
-                    scale(Kind::Capture, 2.0),
-                    format!("weight adjustment: capture bonus x2, {why}"),
-                ));
-            } else {
+                if capture_share <= crate::analyzer::DOMINANT {
+                    out.push((
+                        scale(Kind::Capture, 2.0),
+                        format!("weight adjustment: capture bonus x2, {why}"),
+                    ));
+                }
+            } else if !had_capture {
                 out.push((
                     add(Kind::Capture),
                     format!("new component: a capture bonus, {why}"),
@@ -575,7 +623,7 @@ impl Designer for Offline {
                 // candidates of this generation included), else a random one.
                 let tried: Vec<Vec<Gene>> = req.tried.iter().filter_map(|t| genome(t)).collect();
                 let fresh = self
-                    .proposals(&lib, &g, parent)
+                    .proposals(&lib, &g, parent, &tried)
                     .into_iter()
                     .find(|(genes, _)| !tried.contains(genes));
                 match fresh {
@@ -647,6 +695,92 @@ mod tests {
         let renamed = prefix_functions(code, "c1_");
         assert!(renamed.contains("fn c1_near(s)") && renamed.contains("fn c1_reward(s)"));
         assert!(renamed.contains("c1_near(s) * 2.0") && renamed.contains("s.near(1)"));
+    }
+
+    fn parent(genes: &[Gene], lib: &[Component], success: f64, shares: &[(&str, f64)]) -> Parent {
+        let components = shares
+            .iter()
+            .map(|&(name, share)| crate::analyzer::ComponentStats {
+                name: name.into(),
+                samples: vec![],
+                max: 1.0,
+                mean: 1.0,
+                min: 1.0,
+                sparsity: 0.5,
+                share,
+                relative_std: 0.5,
+            })
+            .collect();
+        Parent {
+            label: "iter-00/cand-0".into(),
+            source: compose(lib, genes, &[]).unwrap(),
+            eval: corral_trainer::eval::EvalResult {
+                trials: 100,
+                successes: (100.0 * success) as usize,
+                success_rate: success,
+                success_ci: [success, success],
+                mean_capture_steps: 30.0,
+                capture_steps_ci: [30.0, 30.0],
+                seed: 0,
+                contacts_per_trial: 0.0,
+                bunched_share: 0.0,
+            },
+            analysis: crate::analyzer::Analysis {
+                components,
+                ..Default::default()
+            },
+        }
+    }
+
+    #[test]
+    fn a_capture_bonus_that_drowns_the_dense_terms_is_shrunk_or_dropped() {
+        let sc = corral_trainer::scenario_file::load("4v2", Some("nonlinear"))
+            .unwrap()
+            .scenario;
+        let d = Offline::new(&sc).unwrap();
+        let chunk = |id: &str, heading: &str, code: &str| Knowledge {
+            id: id.into(),
+            heading: heading.into(),
+            text: format!("Why.\n```rhai\n{code}\n```\n"),
+        };
+        let lib = d.library(&[
+            chunk(
+                "t/closing",
+                "Distance closing",
+                "fn reward(s) { let out = []; for i in 0..s.n_pursuers { out.push(5.0 * s.closing(i, 0)); } #{ distance: out } }",
+            ),
+            chunk(
+                "t/capture",
+                "Capture bonus",
+                "fn reward(s) { #{ capture: 250.0 * s.captures_now } }",
+            ),
+        ]);
+        let (genes, _) = d.first_generation(&lib, 0);
+        assert_eq!(genes.len(), 2);
+        let tried = vec![genes.clone()];
+
+        // 95% of the magnitude and a low capture rate: shrink to a tenth, or
+        // drop; never double.
+        let p = parent(&genes, &lib, 0.6, &[("capture", 0.95), ("distance", 0.05)]);
+        let props = d.proposals(&lib, &genes, &p, &tried);
+        let capture = |g: &[Gene]| g.iter().find(|x| x.id == "t/capture").map(|x| x.weight);
+        let f = capture(&props[0].0).unwrap();
+        assert!((f - 0.05 / (9.0 * 0.95)).abs() < 1e-12, "{f}");
+        assert!(props[0].1.contains("drowns"), "{}", props[0].1);
+        assert_eq!(capture(&props[1].0), None);
+        assert!(props[1].0.iter().any(|g| g.id == "t/closing"));
+        assert!(!props.iter().any(|(_, why)| why.contains("x2")));
+
+        // Once dropped, a low capture rate does not bring it back.
+        let dropped = props[1].0.clone();
+        let p = parent(&dropped, &lib, 0.6, &[("distance", 1.0)]);
+        let props = d.proposals(&lib, &dropped, &p, &tried);
+        assert!(props.iter().all(|(g, _)| capture(g).is_none()));
+
+        // A bonus holding half the magnitude is doubled when captures are rare.
+        let p = parent(&genes, &lib, 0.6, &[("capture", 0.5), ("distance", 0.5)]);
+        let props = d.proposals(&lib, &genes, &p, &tried);
+        assert_eq!(capture(&props[0].0), Some(2.0));
     }
 
     #[test]
