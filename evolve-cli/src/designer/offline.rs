@@ -8,9 +8,10 @@
 //! best program's genome (recorded in its comments) and apply the edits the
 //! paper observes its LLM making: weight adjustment, component adjustment,
 //! new component, component removal, chosen from the feedback (a capture
-//! bonus that drowns the dense terms, low capture rate, a dominant or
-//! constant component, bunching, collisions, slow captures) first, then at
-//! random, so the candidates of a generation differ.
+//! bonus that drowns the dense terms, time penalties outweighing the closing
+//! term, low capture rate, a dominant or constant component, bunching,
+//! collisions, slow captures) first, then at random, so the candidates of a
+//! generation differ.
 
 use super::{Designer, Knowledge, Parent, Reply, Request, Stage};
 use anyhow::{Result, bail};
@@ -103,6 +104,12 @@ struct Gene {
 }
 
 const GENOME_TAG: &str = "// genome: ";
+
+/// A capture bonus holding more than this share of the reward's magnitude
+/// is shrunk or dropped. Bonuses near half did well in the measurements
+/// (94-98% success in 4v2 beside a minus-distance term); from three quarters
+/// up they did not.
+const BONUS_SHARE: f64 = 0.5;
 
 /// The offline designer.
 pub struct Offline {
@@ -229,24 +236,27 @@ impl Offline {
         };
         let (e, a) = (&parent.eval, &parent.analysis);
         let mut out: Vec<(Option<Vec<Gene>>, String)> = Vec::new();
-        // The capture gene's share of the reward's magnitude (all its names).
-        let capture_share: f64 = a
-            .components
-            .iter()
-            .filter(|c| {
-                genes.iter().any(|g| {
-                    kind(g) == Kind::Capture
-                        && comp(&g.id).is_some_and(|x| x.names.contains(&c.name))
+        // A kind's share of the reward's magnitude (all its genes' names).
+        let share_of = |k: Kind| -> f64 {
+            a.components
+                .iter()
+                .filter(|c| {
+                    genes.iter().any(|g| {
+                        kind(g) == k && comp(&g.id).is_some_and(|x| x.names.contains(&c.name))
+                    })
                 })
-            })
-            .map(|c| c.share)
-            .sum();
+                .map(|c| c.share)
+                .sum()
+        };
+        let capture_share = share_of(Kind::Capture);
+        // The knowledge: keep time penalties below the closing term.
+        let time_outweighs = has(Kind::Time) && share_of(Kind::Time) >= share_of(Kind::Closing);
         // A bonus holding most of the magnitude drowns the dense terms once
         // the learner scales returns by their spread. Measured in 4v2 with a
         // closing term: a bonus of 250 gave 58% success, 2.5 gave 90%, none
         // 99% (knowledge/docs/failure-modes.md). So shrink it to a tenth of
         // the magnitude, or drop it.
-        if capture_share > crate::analyzer::DOMINANT {
+        if capture_share > BONUS_SHARE {
             let f = (1.0 - capture_share) / (9.0 * capture_share);
             let why = format!(
                 "it holds {:.0}% of the reward's magnitude and drowns the dense terms",
@@ -270,11 +280,29 @@ impl Offline {
                     format!("component removed: the capture bonus, {why}"),
                 ));
             }
+            let dense: Vec<Gene> = genes
+                .iter()
+                .filter(|g| !matches!(kind(g), Kind::Capture | Kind::Time))
+                .cloned()
+                .collect();
+            if time_outweighs && !dense.is_empty() {
+                out.push((
+                    Some(dense),
+                    format!(
+                        "component removed: the capture bonus and the time penalties, {why}, and without it the penalties would outweigh the closing term"
+                    ),
+                ));
+            }
+        } else if time_outweighs {
+            out.push((
+                scale(Kind::Time, 0.5),
+                "weight adjustment: time penalties x0.5, they outweigh the closing term".into(),
+            ));
         }
         if e.success_rate < 0.95 {
             let why = format!("capture rate {:.1}% is low", 100.0 * e.success_rate);
             if has(Kind::Capture) {
-                if capture_share <= crate::analyzer::DOMINANT {
+                if capture_share <= BONUS_SHARE {
                     out.push((
                         scale(Kind::Capture, 2.0),
                         format!("weight adjustment: capture bonus x2, {why}"),
@@ -294,7 +322,12 @@ impl Offline {
             else {
                 continue;
             };
-            if c.share > crate::analyzer::DOMINANT && kind(&genes[pos]) != Kind::Capture {
+            // Halving the only component changes nothing: the learner
+            // scales rewards.
+            if c.share > crate::analyzer::DOMINANT
+                && kind(&genes[pos]) != Kind::Capture
+                && genes.len() > 1
+            {
                 let mut v = genes.to_vec();
                 v[pos].weight *= 0.5;
                 out.push((
@@ -776,9 +809,56 @@ mod tests {
         let p = parent(&dropped, &lib, 0.6, &[("distance", 1.0)]);
         let props = d.proposals(&lib, &dropped, &p, &tried);
         assert!(props.iter().all(|(g, _)| capture(g).is_none()));
+        // Nor is a lone component halved for dominating.
+        assert!(
+            !props.iter().any(|(_, why)| why.contains("dominates")),
+            "{props:?}"
+        );
 
-        // A bonus holding half the magnitude is doubled when captures are rare.
-        let p = parent(&genes, &lib, 0.6, &[("capture", 0.5), ("distance", 0.5)]);
+        // Three quarters is still too much.
+        let p = parent(&genes, &lib, 0.99, &[("capture", 0.75), ("distance", 0.25)]);
+        let props = d.proposals(&lib, &genes, &p, &tried);
+        assert!(props[0].1.contains("drowns"), "{}", props[0].1);
+
+        // With a time penalty that would outweigh the closing term once the
+        // bonus is gone, dropping both is offered too; without the bonus, the
+        // penalty is halved.
+        let lib = d.library(&[
+            chunk(
+                "t/closing",
+                "Distance closing",
+                "fn reward(s) { let out = []; for i in 0..s.n_pursuers { out.push(5.0 * s.closing(i, 0)); } #{ distance: out } }",
+            ),
+            chunk(
+                "t/capture",
+                "Capture bonus",
+                "fn reward(s) { #{ capture: 250.0 * s.captures_now } }",
+            ),
+            chunk("t/time", "Time penalty", "fn reward(s) { #{ time: -0.1 } }"),
+        ]);
+        let gene = |id: &str| Gene {
+            id: id.into(),
+            weight: 1.0,
+            tweak: None,
+        };
+        let three = vec![gene("t/closing"), gene("t/capture"), gene("t/time")];
+        let p = parent(
+            &three,
+            &lib,
+            0.6,
+            &[("capture", 0.95), ("distance", 0.02), ("time", 0.03)],
+        );
+        let props = d.proposals(&lib, &three, &p, &tried);
+        assert_eq!(props[2].0, vec![gene("t/closing")], "{props:?}");
+        let two = vec![gene("t/closing"), gene("t/time")];
+        let p = parent(&two, &lib, 0.6, &[("distance", 0.4), ("time", 0.6)]);
+        let props = d.proposals(&lib, &two, &p, &tried);
+        let time = props[0].0.iter().find(|g| g.id == "t/time").unwrap();
+        assert_eq!(time.weight, 0.5, "{props:?}");
+
+        // A bonus holding under half the magnitude is doubled when captures
+        // are rare.
+        let p = parent(&genes, &lib, 0.6, &[("capture", 0.45), ("distance", 0.55)]);
         let props = d.proposals(&lib, &genes, &p, &tried);
         assert_eq!(capture(&props[0].0), Some(2.0));
     }
