@@ -637,10 +637,7 @@ fn record_candidate(
         .iter()
         .map(|p| std::fs::read(p).with_context(|| format!("reading {}", p.display())))
         .collect::<Result<_>>()?;
-    let actors: Vec<corral_core::Actor<'_>> = blobs
-        .iter()
-        .map(|b| corral_core::Actor::parse(b).map_err(|e| anyhow::anyhow!("{e}")))
-        .collect::<Result<_>>()?;
+    let actors = corral_trainer::export::parse_team(&blobs)?;
     let reward =
         crate::run::RewardChoice::Program(PathBuf::from("program.rhai"), job.source.clone());
     let path = job.dir.with_file_name("episodes.mcap");

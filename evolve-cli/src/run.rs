@@ -2,9 +2,8 @@
 //! its manifest, records, exported actor and evaluation.
 
 use anyhow::{Context, Result};
-use corral_core::Actor;
 use corral_trainer::eval::{self, EvalResult, Policy};
-use corral_trainer::export::actor_bytes;
+use corral_trainer::export::{parse_team, team_bytes};
 use corral_trainer::program::{Limits, ProgramReward};
 use corral_trainer::qmix::{QmixConfig, train_qmix};
 use corral_trainer::record::{About, Recording};
@@ -277,26 +276,18 @@ pub fn train_run(
     records.bar.finish_and_clear();
 
     let run_id = cfg.seed;
+    let blobs = team_bytes(&learner, &scenario.scenario, run_id)?;
     let mut actors = Vec::new();
-    let mut blobs = Vec::new();
-    for i in 0..learner.actor_count() {
-        let shared = learner.actor_count() == 1;
-        let agent = (!shared).then_some(i as u8);
-        let blob = actor_bytes(learner.actor(i), &scenario.scenario, agent, run_id)?;
-        let path = dir.join(if shared {
+    for (i, blob) in blobs.iter().enumerate() {
+        let path = dir.join(if blobs.len() == 1 {
             "actor.crla".to_string()
         } else {
             format!("actor-{i}.crla")
         });
-        write_atomic(&path, &blob)?;
+        write_atomic(&path, blob)?;
         actors.push(path);
-        blobs.push(blob);
     }
-    let parsed: Vec<Actor<'_>> = blobs
-        .iter()
-        .map(|b| Actor::parse(b))
-        .collect::<Result<_, _>>()
-        .map_err(|e| anyhow::anyhow!("re-reading the exported actor: {e}"))?;
+    let parsed = parse_team(&blobs)?;
     let eval = evaluate(scenario, Policy::Actors(&parsed), trials, bars)?;
     write_atomic(
         &dir.join("eval.json"),

@@ -1,9 +1,11 @@
 //! Trained actors written in the core's actor format.
 
+use crate::maddpg::Maddpg;
 use crate::nn::Mlp;
 use anyhow::Result;
 use corral_core::{
-    ActorMeta, LayerSpec, ObservationLayout, Scenario, ScenarioSummary, encoded_len, write_actor,
+    Actor, ActorMeta, LayerSpec, ObservationLayout, Scenario, ScenarioSummary, encoded_len,
+    write_actor,
 };
 
 /// Encodes `mlp` as an actor file for `scenario`; `agent` is `None` for an
@@ -37,4 +39,30 @@ pub fn actor_bytes(
     write_actor(&meta, &specs, &mut blob)
         .map_err(|e| anyhow::anyhow!("exporting the actor: {e}"))?;
     Ok(blob)
+}
+
+/// The actor files of a trained team: one shared by every pursuer, or one
+/// per pursuer in pursuer order.
+pub fn team_bytes(learner: &Maddpg, scenario: &Scenario, run_id: u64) -> Result<Vec<Vec<u8>>> {
+    let shared = learner.actor_count() == 1;
+    (0..learner.actor_count())
+        .map(|i| {
+            actor_bytes(
+                learner.actor(i),
+                scenario,
+                (!shared).then_some(i as u8),
+                run_id,
+            )
+        })
+        .collect()
+}
+
+/// Reads back what [`team_bytes`] wrote, so the team is played as the
+/// core will play it.
+pub fn parse_team(blobs: &[Vec<u8>]) -> Result<Vec<Actor<'_>>> {
+    blobs
+        .iter()
+        .map(|b| Actor::parse(b))
+        .collect::<Result<_, _>>()
+        .map_err(|e| anyhow::anyhow!("re-reading an exported actor: {e}"))
 }

@@ -2,13 +2,13 @@
 //! replay buffer, MADDPG updates, and per-episode records.
 
 use crate::eval::{self, Policy};
-use crate::export::actor_bytes;
+use crate::export::{parse_team, team_bytes};
 use crate::maddpg::{Losses, Maddpg, MaddpgConfig};
 use crate::replay::Replay;
 use crate::reward::Reward;
 use crate::sim::{Episode, StepBatch, VecEnv};
 use anyhow::Result;
-use corral_core::{Actor, Rng, Scenario, Vec2};
+use corral_core::{Rng, Scenario, Vec2};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
@@ -187,15 +187,8 @@ pub trait Recorder {
 
 /// Plays the checkpoint trials with the learner's current actors.
 fn checkpoint_trials(scenario: &Scenario, learner: &Maddpg, trials: usize) -> Result<(f64, f64)> {
-    let shared = learner.actor_count() == 1;
-    let blobs = (0..learner.actor_count())
-        .map(|i| actor_bytes(learner.actor(i), scenario, (!shared).then_some(i as u8), 0))
-        .collect::<Result<Vec<_>>>()?;
-    let actors = blobs
-        .iter()
-        .map(|b| Actor::parse(b))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| anyhow::anyhow!("re-reading a checkpoint's actor: {e}"))?;
+    let blobs = team_bytes(learner, scenario, 0)?;
+    let actors = parse_team(&blobs)?;
     let r = eval::evaluate(
         scenario,
         Policy::Actors(&actors),

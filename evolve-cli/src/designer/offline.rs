@@ -776,18 +776,17 @@ mod tests {
             heading: heading.into(),
             text: format!("Why.\n```rhai\n{code}\n```\n"),
         };
-        let lib = d.library(&[
-            chunk(
-                "t/closing",
-                "Distance closing",
-                "fn reward(s) { let out = []; for i in 0..s.n_pursuers { out.push(5.0 * s.closing(i, 0)); } #{ distance: out } }",
-            ),
-            chunk(
-                "t/capture",
-                "Capture bonus",
-                "fn reward(s) { #{ capture: 250.0 * s.captures_now } }",
-            ),
-        ]);
+        let closing = chunk(
+            "t/closing",
+            "Distance closing",
+            "fn reward(s) { let out = []; for i in 0..s.n_pursuers { out.push(5.0 * s.closing(i, 0)); } #{ distance: out } }",
+        );
+        let bonus = chunk(
+            "t/capture",
+            "Capture bonus",
+            "fn reward(s) { #{ capture: 250.0 * s.captures_now } }",
+        );
+        let lib = d.library(&[closing.clone(), bonus.clone()]);
         let (genes, _) = d.first_generation(&lib, 0);
         assert_eq!(genes.len(), 2);
         let tried = vec![genes.clone()];
@@ -824,16 +823,8 @@ mod tests {
         // bonus is gone, dropping both is offered too; without the bonus, the
         // penalty is halved.
         let lib = d.library(&[
-            chunk(
-                "t/closing",
-                "Distance closing",
-                "fn reward(s) { let out = []; for i in 0..s.n_pursuers { out.push(5.0 * s.closing(i, 0)); } #{ distance: out } }",
-            ),
-            chunk(
-                "t/capture",
-                "Capture bonus",
-                "fn reward(s) { #{ capture: 250.0 * s.captures_now } }",
-            ),
+            closing,
+            bonus,
             chunk("t/time", "Time penalty", "fn reward(s) { #{ time: -0.1 } }"),
         ]);
         let gene = |id: &str| Gene {
