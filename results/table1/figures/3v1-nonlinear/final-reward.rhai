@@ -1,10 +1,10 @@
 // Reward for 3 pursuers against 1 nonlinear evader (0 obstacles); capture within 0.1 in 50 steps.
-// Offline designer, generation 1, candidate 0: 3 components from 5 retrieved ones.
+// Offline designer, generation 1, candidate 2: 3 components from 5 retrieved ones.
 // Change from iter-00/cand-1 (success 100.0%, 17.89 steps): weight adjustment: formation term x1.5, pursuers bunched at 37% of steps.
 //
 // Components (weight x the example's own scale):
 // - `distance` (weight 1.0, from reward-components/distance-closing-per-pursuer): Pays each pursuer for the distance it cut this step towards the free evader that was nearest before the step: the basic dense signal for chasing and catching. Reach for it first, in 3v1 or 4v2, when pursuers wander or learning is slow; weight 1 to 20 (5 in the paper, so a full-speed step earns at most about 0.4).
-// - `capture`, `finisher` (weight 1.0, from reward-components/capture-bonus-with-a-finisher-share): Defines success: 250 to the whole team per evader caught this step, plus 25 to each pursuer within the capture radius of it, so the one making the catch gets extra credit. Every program needs it; size the team bonus (10 to 300) above ten times the largest per-step dense reward, or pursuers hover instead of finishing.
+// - `capture`, `finisher` (weight 1.0, from reward-components/capture-bonus-with-a-finisher-share): Defines success: 250 to the whole team per evader caught this step, plus 25 to each pursuer within the capture radius of it, so the one making the catch gets extra credit. It is the usual definition of success; size the team bonus (10 to 300) above ten times the largest per-step dense reward, or pursuers hover instead of finishing, but if it then holds most of the reward's magnitude it drowns the dense terms: shrink or drop it.
 // - `spacing` (weight 1.5, from reward-components/even-spacing-at-2-pi-over-n-for-any-team): Rewards the k pursuers nearest each free evader for spreading evenly around it: (2 pi / k) over the widest gap between bearings, 1 when even, times 2, team-shared. The widest gap is where the evader breaks out, so this extends eq. 10 to 4v2 and any team size.
 // genome: [{"id":"reward-components/distance-closing-per-pursuer","weight":1.0},{"id":"reward-components/capture-bonus-with-a-finisher-share","weight":1.0},{"id":"reward-components/even-spacing-at-2-pi-over-n-for-any-team","weight":1.5}]
 

@@ -1,11 +1,11 @@
 // Reward for 4 pursuers against 2 greedy evaders (3 obstacles); capture within 0.1 in 50 steps.
-// Offline designer, generation 0, candidate 0: 2 components from 6 retrieved ones.
-// Design: the closing and capture terms the knowledge suggests first.
+// Offline designer, generation 1, candidate 0: 2 components from 6 retrieved ones.
+// Change from iter-00/cand-0 (success 10.2%, 41.75 steps): weight adjustment: capture bonus x0.0031 to a tenth of the magnitude, it holds 97% of the reward's magnitude and drowns the dense terms.
 //
 // Components (weight x the example's own scale):
 // - `distance` (weight 1.0, from reward-components/distance-closing-per-pursuer): Pays each pursuer for the distance it cut this step towards the free evader that was nearest before the step: the basic dense signal for chasing and catching. Reach for it first, in 3v1 or 4v2, when pursuers wander or learning is slow; weight 1 to 20 (5 in the paper, so a full-speed step earns at most about 0.4).
-// - `capture`, `finisher` (weight 1.0, from reward-components/capture-bonus-with-a-finisher-share): Defines success: 250 to the whole team per evader caught this step, plus 25 to each pursuer within the capture radius of it, so the one making the catch gets extra credit. Every program needs it; size the team bonus (10 to 300) above ten times the largest per-step dense reward, or pursuers hover instead of finishing.
-// genome: [{"id":"reward-components/distance-closing-per-pursuer","weight":1.0},{"id":"reward-components/capture-bonus-with-a-finisher-share","weight":1.0}]
+// - `capture`, `finisher` (weight 0.0030894552374145005, from reward-components/capture-bonus-with-a-finisher-share): Defines success: 250 to the whole team per evader caught this step, plus 25 to each pursuer within the capture radius of it, so the one making the catch gets extra credit. It is the usual definition of success; size the team bonus (10 to 300) above ten times the largest per-step dense reward, or pursuers hover instead of finishing, but if it then holds most of the reward's magnitude it drowns the dense terms: shrink or drop it.
+// genome: [{"id":"reward-components/distance-closing-per-pursuer","weight":1.0},{"id":"reward-components/capture-bonus-with-a-finisher-share","weight":0.0030894552374145005}]
 
 // Individual credit: each pursuer is paid for its own approach.
 // Targets use prev_distance so they do not flip mid-step.
@@ -50,7 +50,7 @@ fn reward(s) {
     let m0 = c0_reward(s);
     out["distance"] = 1.0 * m0["distance"];
     let m1 = c1_reward(s);
-    out["capture"] = 1.0 * m1["capture"];
-    out["finisher"] = 1.0 * m1["finisher"];
+    out["capture"] = 0.0030894552374145005 * m1["capture"];
+    out["finisher"] = 0.0030894552374145005 * m1["finisher"];
     out
 }
