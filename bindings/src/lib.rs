@@ -29,7 +29,7 @@ create_exception!(
     "A scenario that cannot be loaded or played; the message names the field."
 );
 
-pub use corral_trainer::eval::EVAL_SEED;
+pub use corral_trainer::sim::eval::EVAL_SEED;
 
 /// Corral's actors and game from Python.
 #[pymodule]

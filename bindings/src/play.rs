@@ -10,9 +10,10 @@ use crate::{ActorFileError, ScenarioError};
 use corral_core::{
     Evaders, GreedyPursuit, MAX_PURSUERS, ObservationLayout, State, StepInfo, Vec2, observe, step,
 };
-use corral_trainer::eval::{self, Policy};
-use corral_trainer::program::{Limits, ProgramReward};
-use corral_trainer::reward::{ExpertReward, Reward, RewardInput};
+use corral_trainer::sim::eval::{self, Policy};
+use corral_trainer::reward::program::{Limits, ProgramReward};
+use corral_trainer::reward::expert::ExpertReward;
+use corral_trainer::reward::{Reward, RewardInput};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PySequence};
@@ -88,7 +89,7 @@ fn push_positions(out: &mut Vec<f32>, ps: &[Vec2]) {
     }
 }
 
-/// Plays one episode as `corral_trainer::eval::trial` does, recording it.
+/// Plays one episode as `corral_trainer::sim::eval::trial` does, recording it.
 fn play(
     scenario: &corral_core::Scenario,
     actors: &[CoreActor<'_>],

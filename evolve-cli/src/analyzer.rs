@@ -6,8 +6,8 @@
 
 use anyhow::{Context, Result, bail};
 use corral_core::{Evaders, GreedyPursuit, Rng, Scenario, State, Vec2};
-use corral_trainer::program::{Program, ProgramState};
 use corral_trainer::reward::RewardInput;
+use corral_trainer::reward::program::{Program, ProgramState};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -359,7 +359,7 @@ pub fn mse(a: &Program, b: &Program, states: &[ProgramState]) -> Result<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use corral_trainer::program::Limits;
+    use corral_trainer::reward::program::Limits;
 
     fn scenario() -> Scenario {
         corral_trainer::scenario_file::load("3v1", Some("greedy"))

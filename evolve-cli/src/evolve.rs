@@ -19,10 +19,10 @@ use crate::prompts::{self, Rendered, Templates};
 use crate::rag;
 use crate::run::{Bars, write_atomic};
 use anyhow::{Context, Result, bail};
-use corral_trainer::eval::EvalResult;
-use corral_trainer::program::{Limits, Program, STATE_API, check, sample_states};
+use corral_trainer::learn::train::TrainConfig;
+use corral_trainer::reward::program::{Limits, Program, STATE_API, check, sample_states};
 use corral_trainer::scenario_file::{self, NamedScenario};
-use corral_trainer::train::TrainConfig;
+use corral_trainer::sim::eval::EvalResult;
 use indicatif::MultiProgress;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -450,7 +450,7 @@ fn render(
 /// sampled states; the error is the text the repair prompt quotes.
 fn validate(
     reply: &str,
-    states: &[corral_trainer::program::ProgramState],
+    states: &[corral_trainer::reward::program::ProgramState],
 ) -> Result<String, String> {
     let code = designer::extract_program(reply)?;
     let program = Program::compile(&code, Limits::default()).map_err(|e| e.to_string())?;
@@ -465,7 +465,7 @@ struct Session<'a> {
     templates: &'a Templates,
     task: &'a Task,
     knowledge: &'a [Knowledge],
-    check_states: &'a [corral_trainer::program::ProgramState],
+    check_states: &'a [corral_trainer::reward::program::ProgramState],
     spent: &'a llm::Ledger,
 }
 
@@ -603,10 +603,13 @@ fn finish(
     };
     match out {
         Ok(o) => {
-            let names =
-                corral_trainer::program::ProgramReward::new(&job.source, sc, Limits::default())
-                    .map(|p| corral_trainer::reward::Reward::components(&p).to_vec())
-                    .map_err(|e| anyhow::anyhow!("{e}"))?;
+            let names = corral_trainer::reward::program::ProgramReward::new(
+                &job.source,
+                sc,
+                Limits::default(),
+            )
+            .map(|p| corral_trainer::reward::Reward::components(&p).to_vec())
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
             r.analysis = Some(analyzer::analyse(
                 &job.dir.join("episodes.jsonl"),
                 &names,
@@ -643,7 +646,7 @@ fn record_candidate(
     let path = job.dir.with_file_name("episodes.mcap");
     crate::run::record(
         named,
-        corral_trainer::eval::Policy::Actors(&actors),
+        corral_trainer::sim::eval::Policy::Actors(&actors),
         &reward,
         &format!("{} (train/actor.crla)", job.label),
         RECORDED_EPISODES,
@@ -936,7 +939,7 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
         first_eval,
         greedy: crate::run::evaluate(
             &named,
-            corral_trainer::eval::Policy::Greedy,
+            corral_trainer::sim::eval::Policy::Greedy,
             cfg.trials,
             Bars::Hidden,
         )?,

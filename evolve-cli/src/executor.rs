@@ -3,8 +3,8 @@
 
 use crate::run::{self, Bars, RewardChoice, TrainOutcome};
 use anyhow::Result;
+use corral_trainer::learn::train::TrainConfig;
 use corral_trainer::scenario_file::NamedScenario;
-use corral_trainer::train::TrainConfig;
 use std::path::PathBuf;
 use std::sync::Mutex;
 

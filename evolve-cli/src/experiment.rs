@@ -12,11 +12,11 @@ use crate::rag::dense;
 use crate::run::{self, Bars, RewardChoice, write_atomic};
 use anyhow::{Context, Result, bail};
 use corral_core::{EvaderKind, Scenario};
-use corral_trainer::eval::{self, EVAL_SEED, EvalResult, Policy};
-use corral_trainer::qmix::QmixConfig;
-use corral_trainer::reference::{Oracle, Planner};
+use corral_trainer::baselines::reference::{Oracle, Planner};
+use corral_trainer::learn::qmix::QmixConfig;
+use corral_trainer::learn::train::TrainConfig;
 use corral_trainer::scenario_file::{self, NamedScenario};
-use corral_trainer::train::TrainConfig;
+use corral_trainer::sim::eval::{self, EVAL_SEED, EvalResult, Policy};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -820,7 +820,7 @@ fn run_unit(
     let (eval, used_dir) = match method {
         Method::Greedy => (evaluate(Policy::Greedy)?, false),
         Method::AapcApf => {
-            let pilot = corral_trainer::aapc::Aapc::default();
+            let pilot = corral_trainer::baselines::aapc::Aapc::default();
             (evaluate(Policy::Pilot(&pilot))?, false)
         }
         Method::Reference => {

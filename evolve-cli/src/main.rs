@@ -4,9 +4,9 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 use corral_core::{Actor, EvaderKind, Scenario, ScenarioParams};
 use corral_evolve::{demo, rag, run};
-use corral_trainer::eval::{EvalResult, Policy};
+use corral_trainer::learn::train::TrainConfig;
 use corral_trainer::scenario_file;
-use corral_trainer::train::TrainConfig;
+use corral_trainer::sim::eval::{EvalResult, Policy};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -919,7 +919,7 @@ fn run() -> Result<()> {
                     episodes,
                 },
         } => {
-            use corral_trainer::program::{Limits, Program, check, sample_states};
+            use corral_trainer::reward::program::{Limits, Program, check, sample_states};
             let named = scenario.load()?;
             let source = std::fs::read_to_string(&file)
                 .with_context(|| format!("reading reward program {}", file.display()))?;
@@ -1051,13 +1051,13 @@ fn export(
                      give --scenario"
                 })?,
             };
-            let ranges = corral_trainer::quantize::calibrate(
+            let ranges = corral_trainer::export::quantize::calibrate(
                 &actor,
                 &scenario,
                 episodes,
-                corral_trainer::quantize::CALIBRATION_SEED,
+                corral_trainer::export::quantize::CALIBRATION_SEED,
             )?;
-            let q = corral_trainer::quantize::quantize_actor(&actor, &ranges)?;
+            let q = corral_trainer::export::quantize::quantize_actor(&actor, &ranges)?;
             println!(
                 "int8 actor: {} bytes (float {}), calibrated on {} observations from {episodes} episodes",
                 q.len(),

@@ -2,15 +2,16 @@
 //! its manifest, records, exported actor and evaluation.
 
 use anyhow::{Context, Result};
-use corral_trainer::eval::{self, EvalResult, Policy};
 use corral_trainer::export::{parse_team, team_bytes};
-use corral_trainer::program::{Limits, ProgramReward};
-use corral_trainer::qmix::{QmixConfig, train_qmix};
+use corral_trainer::learn::qmix::{QmixConfig, train_qmix};
+use corral_trainer::learn::train::{Checkpoint, Progress, Recorder, TrainConfig, train};
 use corral_trainer::record::{About, Recording};
-use corral_trainer::reward::{ExpertReward, Reward};
+use corral_trainer::reward::Reward;
+use corral_trainer::reward::expert::ExpertReward;
+use corral_trainer::reward::program::{Limits, ProgramReward};
 use corral_trainer::scenario_file::NamedScenario;
-use corral_trainer::sim::Episode;
-use corral_trainer::train::{Checkpoint, Progress, Recorder, TrainConfig, train};
+use corral_trainer::sim::batch::Episode;
+use corral_trainer::sim::eval::{self, EvalResult, Policy};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde_json::json;
 use std::fs::File;
@@ -343,7 +344,7 @@ pub fn qmix_run(
     Ok(eval)
 }
 
-pub use corral_trainer::eval::EVAL_SEED;
+pub use corral_trainer::sim::eval::EVAL_SEED;
 
 /// Plays the first `episodes` evaluation trials (seeds from [`EVAL_SEED`])
 /// with `policy`, logs `reward`'s components, and writes them to `path` as

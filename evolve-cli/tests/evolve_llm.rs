@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 use common::{Reply, Seen, Server};
 use corral_evolve::designer::extract_program;
 use corral_evolve::prompts::{Templates, fill};
-use corral_trainer::program::{Limits, Program, check, sample_states};
+use corral_trainer::reward::program::{Limits, Program, check, sample_states};
 use corral_trainer::scenario_file;
 use serde_json::{Value, json};
 

@@ -296,7 +296,7 @@ fn the_labelled_queries_are_answered() {
 /// contract checks, so the designer never retrieves broken code.
 #[test]
 fn the_documents_reward_examples_pass_their_checks() {
-    use corral_trainer::program::{Limits, Program, check, sample_states};
+    use corral_trainer::reward::program::{Limits, Program, check, sample_states};
     let scenario = corral_trainer::scenario_file::load("3v1", Some("greedy")).unwrap();
     let states = sample_states(&scenario.scenario, 4, 0).unwrap();
     let mut examples = 0;

@@ -3,8 +3,9 @@
 //! sampled from real episodes.
 
 use corral_core::{EvaderKind, Evaders, Rng, Scenario, ScenarioParams, State, StepInfo, Vec2};
-use corral_trainer::program::{Limits, Program, ProgramState};
-use corral_trainer::reward::{ExpertReward, Reward, RewardInput};
+use corral_trainer::reward::expert::ExpertReward;
+use corral_trainer::reward::program::{Limits, Program, ProgramState};
+use corral_trainer::reward::{Reward, RewardInput};
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 

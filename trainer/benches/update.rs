@@ -2,8 +2,8 @@
 //! and critics, the shapes of `bench/peers/maddpg_torch.py`).
 
 use corral_core::Rng;
-use corral_trainer::maddpg::{Maddpg, MaddpgConfig};
-use corral_trainer::replay::Replay;
+use corral_trainer::learn::maddpg::{Maddpg, MaddpgConfig};
+use corral_trainer::learn::replay::Replay;
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 

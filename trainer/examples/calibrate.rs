@@ -27,9 +27,9 @@ use corral_core::{
     EvaderKind, Evaders, GreedyPursuit, MAX_PURSUERS, Obstacle, Scenario, ScenarioParams, State,
     Vec2, step,
 };
-use corral_trainer::aapc::Aapc;
-use corral_trainer::eval::{EVAL_SEED, Pilot};
-use corral_trainer::reference::{Oracle, Planner};
+use corral_trainer::baselines::aapc::Aapc;
+use corral_trainer::baselines::reference::{Oracle, Planner};
+use corral_trainer::sim::eval::{EVAL_SEED, Pilot};
 use std::time::Instant;
 
 /// Greedy pursuit (eq. 9) as a pilot, so every method runs through one loop.

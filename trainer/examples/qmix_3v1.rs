@@ -6,13 +6,14 @@
 //! `ExpertReward`; SETTINGS is TOML for `QmixConfig`, e.g. `"lr = 1e-3"`).
 
 use anyhow::{Context, Result};
-use corral_trainer::eval::{EVAL_SEED, Policy, evaluate};
-use corral_trainer::program::{Limits, ProgramReward};
-use corral_trainer::qmix::{QmixConfig, train_qmix};
-use corral_trainer::reward::{ExpertReward, Reward};
+use corral_trainer::learn::qmix::{QmixConfig, train_qmix};
+use corral_trainer::learn::train::{Progress, Recorder};
+use corral_trainer::reward::Reward;
+use corral_trainer::reward::expert::ExpertReward;
+use corral_trainer::reward::program::{Limits, ProgramReward};
 use corral_trainer::scenario_file;
-use corral_trainer::sim::Episode;
-use corral_trainer::train::{Progress, Recorder};
+use corral_trainer::sim::batch::Episode;
+use corral_trainer::sim::eval::{EVAL_SEED, Policy, evaluate};
 use std::time::Instant;
 
 /// Prints the progress reports with the mean reward components per

@@ -1,30 +1,26 @@
 //! Corral's trainer: turns a reward into a trained, exported and evaluated
 //! team of pursuers on the core's game.
 //!
-//! One module per stage: `sim` (many games at once), `reward` (the reward
-//! interface and the expert reward), `nn` (small MLPs with explicit
-//! backward), `program` (sandboxed reward programs) with `apollonius`,
-//! `replay`, `maddpg` (the learner), `train` (the loop), `qmix` (the
-//! QMIX baseline's learner and loop), `eval` (trials on fixed seeds),
-//! `record` (episodes as MCAP files for Foxglove, and back), `reference`
-//! (the oracle bound and the planner: what is possible), `aapc` (the
-//! scripted AAPC + APF baseline), `export` (actor files), `quantize` (int8
-//! actors calibrated on played episodes) and `scenario_file` (TOML
-//! scenarios and presets).
+//! One folder per stage, data flowing down the list: `scenario_file` (TOML
+//! scenarios and presets), `sim` (many games at once, evaluation on fixed
+//! seeds), `reward` (the reward interface, the expert reward, sandboxed
+//! reward programs), `learn` (networks, replay, MADDPG, QMIX, the training
+//! loop), `baselines` (Apollonius, AAPC + APF, the reference rows: what is
+//! possible), `record` (episodes as MCAP files for Foxglove, and back) and
+//! `export` (actor files, int8 quantisation).
+//!
+//! Features keep what a user does not need out of the build: `programs`
+//! (reward programs: Rhai), `learn` (the learners and export: gemm) and
+//! `record` (MCAP with zstd). All are on by default; the Python bindings
+//! take only `programs`.
 
-pub mod aapc;
-pub mod apollonius;
-pub mod eval;
+pub mod baselines;
+#[cfg(feature = "learn")]
 pub mod export;
-pub mod maddpg;
-pub mod nn;
-pub mod program;
-pub mod qmix;
-pub mod quantize;
+#[cfg(feature = "learn")]
+pub mod learn;
+#[cfg(feature = "record")]
 pub mod record;
-pub mod reference;
-pub mod replay;
 pub mod reward;
 pub mod scenario_file;
 pub mod sim;
-pub mod train;

@@ -5,12 +5,13 @@
 use corral_core::{
     Activation, Actor, EvaderKind, Rng, Scenario, ScenarioParams, State, StepInfo, Vec2,
 };
-use corral_trainer::eval::{Policy, evaluate};
 use corral_trainer::export::actor_bytes;
-use corral_trainer::nn::{Adam, Mlp, Tape, clip_grad_norm, soft_update};
-use corral_trainer::replay::{Replay, Transitions};
-use corral_trainer::reward::{ExpertReward, Reward, RewardInput};
-use corral_trainer::train::{CHECKPOINT_SEED, TrainConfig, train};
+use corral_trainer::learn::nn::{Adam, Mlp, Tape, clip_grad_norm, soft_update};
+use corral_trainer::learn::replay::{Replay, Transitions};
+use corral_trainer::learn::train::{CHECKPOINT_SEED, TrainConfig, train};
+use corral_trainer::reward::expert::ExpertReward;
+use corral_trainer::reward::{Reward, RewardInput};
+use corral_trainer::sim::eval::{Policy, evaluate};
 
 mod common;
 use common::Collect;

@@ -3,9 +3,11 @@
 //! bounded time with a clear error while training keeps what it recorded.
 
 use corral_core::{EvaderKind, Evaders, Rng, Scenario, ScenarioParams, State, Vec2};
-use corral_trainer::program::{Limits, Program, ProgramReward, ProgramState, check, sample_states};
+use corral_trainer::learn::train::train;
 use corral_trainer::reward::RewardInput;
-use corral_trainer::train::train;
+use corral_trainer::reward::program::{
+    Limits, Program, ProgramReward, ProgramState, check, sample_states,
+};
 use std::time::{Duration, Instant};
 
 mod common;

@@ -4,10 +4,11 @@
 //! where the mixer is visible.)
 
 use corral_core::{EvaderKind, Scenario, ScenarioParams};
-use corral_trainer::eval::{EVAL_SEED, Policy, evaluate};
-use corral_trainer::program::{Limits, Program, ProgramReward, check, sample_states};
-use corral_trainer::qmix::{QmixConfig, QmixPolicy, train_qmix};
-use corral_trainer::reward::{ExpertReward, Reward};
+use corral_trainer::learn::qmix::{QmixConfig, QmixPolicy, train_qmix};
+use corral_trainer::reward::Reward;
+use corral_trainer::reward::expert::ExpertReward;
+use corral_trainer::reward::program::{Limits, Program, ProgramReward, check, sample_states};
+use corral_trainer::sim::eval::{EVAL_SEED, Policy, evaluate};
 
 // `small_config` there is for MADDPG runs; this file only needs `Collect`.
 #[allow(dead_code)]

@@ -3,8 +3,10 @@
 //! the float reference of the quantised model, and the evaluation loss.
 
 use corral_core::{Actor, Game, Scenario, Vec2, WeightType};
-use corral_trainer::eval::{EVAL_SEED, Policy, evaluate};
-use corral_trainer::quantize::{calibrate, quantize_actor, quantize_int8, reference_forward};
+use corral_trainer::export::quantize::{
+    calibrate, quantize_actor, quantize_int8, reference_forward,
+};
+use corral_trainer::sim::eval::{EVAL_SEED, Policy, evaluate};
 
 fn trained() -> Vec<u8> {
     let path = concat!(

@@ -3,12 +3,12 @@
 //! keeps off obstacles and captures more often than greedy pursuit among them.
 
 use corral_core::{EvaderKind, Evaders, Scenario, ScenarioParams, State, Vec2};
-use corral_trainer::aapc::Aapc;
-use corral_trainer::eval::{EVAL_SEED, Pilot, Policy, evaluate, trial};
-use corral_trainer::reference::{
+use corral_trainer::baselines::aapc::Aapc;
+use corral_trainer::baselines::reference::{
     Oracle, Paths, Planner, lower_bound, oracle_bound, oracle_summary,
 };
 use corral_trainer::scenario_file::load;
+use corral_trainer::sim::eval::{EVAL_SEED, Pilot, Policy, evaluate, trial};
 
 fn scenario(n: usize, m: usize, kind: EvaderKind, ratio: f32) -> Scenario {
     let p = ScenarioParams {

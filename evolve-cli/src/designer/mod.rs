@@ -12,7 +12,7 @@ pub mod replay;
 use crate::analyzer::Analysis;
 use crate::prompts::Rendered;
 use anyhow::Result;
-use corral_trainer::eval::EvalResult;
+use corral_trainer::sim::eval::EvalResult;
 use serde::{Deserialize, Serialize};
 
 /// Why the designer is asked.

@@ -16,7 +16,7 @@
 use super::{Designer, Knowledge, Parent, Reply, Request, Stage};
 use anyhow::{Result, bail};
 use corral_core::{Rng, Scenario};
-use corral_trainer::program::{Limits, Program, ProgramState, check, sample_states};
+use corral_trainer::reward::program::{Limits, Program, ProgramState, check, sample_states};
 use serde::{Deserialize, Serialize};
 
 /// What a component is for, read from its names and heading.
@@ -747,7 +747,7 @@ mod tests {
         Parent {
             label: "iter-00/cand-0".into(),
             source: compose(lib, genes, &[]).unwrap(),
-            eval: corral_trainer::eval::EvalResult {
+            eval: corral_trainer::sim::eval::EvalResult {
                 trials: 100,
                 successes: (100.0 * success) as usize,
                 success_rate: success,

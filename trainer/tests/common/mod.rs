@@ -1,7 +1,7 @@
 //! Pieces shared by the trainer's test files.
 
-use corral_trainer::sim::Episode;
-use corral_trainer::train::{Checkpoint, Progress, Recorder, TrainConfig};
+use corral_trainer::learn::train::{Checkpoint, Progress, Recorder, TrainConfig};
+use corral_trainer::sim::batch::Episode;
 
 /// Keeps everything training reports.
 #[derive(Default)]

@@ -1,12 +1,15 @@
-//! Trained actors written in the core's actor format.
+//! Trained actors written in the core's actor format, as f32 files here and
+//! as int8 files calibrated on played episodes (`quantize`).
 
-use crate::maddpg::Maddpg;
-use crate::nn::Mlp;
+use crate::learn::maddpg::Maddpg;
+use crate::learn::nn::Mlp;
 use anyhow::Result;
 use corral_core::{
     Actor, ActorMeta, LayerSpec, ObservationLayout, Scenario, ScenarioSummary, encoded_len,
     write_actor,
 };
+
+pub mod quantize;
 
 /// Encodes `mlp` as an actor file for `scenario`; `agent` is `None` for an
 /// actor shared by the team.

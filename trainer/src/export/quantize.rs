@@ -12,7 +12,7 @@ use corral_core::{
 };
 
 /// Seed of the first calibration episode: apart from training's episode
-/// seeds and from [`crate::eval::EVAL_SEED`], so evaluation never scores an
+/// seeds and from [`crate::sim::eval::EVAL_SEED`], so evaluation never scores an
 /// actor on the episodes it was calibrated on.
 pub const CALIBRATION_SEED: u64 = 1 << 41;
 

@@ -1,12 +1,12 @@
 //! The training loop: batched games, exploration noise on a schedule, the
 //! replay buffer, MADDPG updates, and per-episode records.
 
-use crate::eval::{self, Policy};
 use crate::export::{parse_team, team_bytes};
-use crate::maddpg::{Losses, Maddpg, MaddpgConfig};
-use crate::replay::Replay;
+use crate::learn::maddpg::{Losses, Maddpg, MaddpgConfig};
+use crate::learn::replay::Replay;
 use crate::reward::Reward;
-use crate::sim::{Episode, StepBatch, VecEnv};
+use crate::sim::batch::{Episode, StepBatch, VecEnv};
+use crate::sim::eval::{self, Policy};
 use anyhow::Result;
 use corral_core::{Rng, Scenario, Vec2};
 use serde::{Deserialize, Serialize};
@@ -386,7 +386,7 @@ pub fn train(
     let mut meter = Meter::new(cfg.envs);
     let mut scale = ReturnScale::new(cfg.envs * n);
     // The best checkpoint's actors and its mean steps over all trials.
-    let mut best: Option<(Vec<crate::nn::Mlp>, f64)> = None;
+    let mut best: Option<(Vec<crate::learn::nn::Mlp>, f64)> = None;
     let mut next_checkpoint = cfg.checkpoint_every;
     while meter.steps() < cfg.env_steps {
         let frac =

@@ -15,9 +15,9 @@
 //! about twelvefold (measured: 330 kB to 28 kB for two greedy-pursuit
 //! episodes), worth its C library; lz4 is left out.
 
-use crate::eval::{self, Policy};
 use crate::reward::{Reward, RewardInput};
 use crate::scenario_file::{self, NamedScenario};
+use crate::sim::eval::{self, Policy};
 use anyhow::{Context, Result, anyhow, bail, ensure};
 use corral_core::{Obstacle, Scenario, Vec2};
 use serde_json::{Map, Value, json};
@@ -879,7 +879,7 @@ fn reward_schema(names: &[String]) -> Value {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::reward::ExpertReward;
+    use crate::reward::expert::ExpertReward;
 
     fn recording() -> Recording {
         let named = scenario_file::load("4v2-obstacles", None).unwrap();

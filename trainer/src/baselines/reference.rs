@@ -8,7 +8,7 @@
 //!   knows the evaders' rule and searches pursuer plans by playing the real
 //!   game forward: an empirical reference (a good team), not a bound.
 
-use crate::eval::Pilot;
+use crate::sim::eval::Pilot;
 use anyhow::{Context, Result, bail, ensure};
 use corral_core::{
     EvaderKind, EvaderStrategy, Evaders, GreedyEscape, GreedyPursuit, MAX_PURSUERS, Scenario,
@@ -249,7 +249,7 @@ pub fn oracle_bound(scenario: &Scenario, seed: u64) -> Result<Option<usize>> {
 }
 
 /// The oracle bound on the seeds `seed..seed + trials` (evaluation starts
-/// at [`crate::eval::EVAL_SEED`]), summarised.
+/// at [`crate::sim::eval::EVAL_SEED`]), summarised.
 pub fn oracle_summary(scenario: &Scenario, trials: usize, seed: u64) -> Result<BoundSummary> {
     let oracle = Oracle::new(scenario)?;
     let mut bounds = Vec::with_capacity(trials);

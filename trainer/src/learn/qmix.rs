@@ -19,12 +19,12 @@
 //!   Slower commands only help where braking matters; here capture time is
 //!   the measure, and 16 headings cost at most cos(11.25 deg) = 2% of speed.
 
-use crate::eval::Pilot;
-use crate::maddpg::Losses;
-use crate::nn::{Adam, Mlp, Tape};
+use crate::learn::maddpg::Losses;
+use crate::learn::nn::{Adam, Mlp, Tape};
+use crate::learn::train::{Meter, Recorder};
 use crate::reward::Reward;
-use crate::sim::{StepBatch, VecEnv};
-use crate::train::{Meter, Recorder};
+use crate::sim::batch::{StepBatch, VecEnv};
+use crate::sim::eval::Pilot;
 use anyhow::{Result, bail};
 use corral_core::{Activation, ObservationLayout, Rng, Scenario, State, Vec2};
 use serde::{Deserialize, Serialize};
