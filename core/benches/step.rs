@@ -9,8 +9,8 @@
 
 use corral_core::{
     Activation, Actor, ActorMeta, EvaderKind, Evaders, LayerSpec, ObservationLayout, Obstacle,
-    Real, Rng, Scenario, ScenarioParams, ScenarioSummary, State, Vec2, Vector, encoded_len,
-    observe, step, write_actor,
+    Real, Rng, Scenario, ScenarioParams, ScenarioSummary, State, Vec2, encoded_len, observe, step,
+    write_actor,
 };
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
@@ -108,7 +108,7 @@ fn env_steps(c: &mut Criterion) {
 
         #[cfg(feature = "fixed")]
         {
-            use corral_core::{Fixed, FixedVec2};
+            use corral_core::{Fixed, FixedVec2, Vector};
             let fx = sc.convert::<Fixed>().unwrap();
             let actions: Vec<FixedVec2> =
                 actions.iter().map(|a| FixedVec2::from_vec2(*a)).collect();

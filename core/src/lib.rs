@@ -22,43 +22,39 @@
 //! ```
 #![cfg_attr(not(test), no_std)]
 
-mod actor;
-mod actor_format;
-mod crc32;
-mod dynamics;
-mod evader;
-#[cfg(feature = "fixed")]
-mod fixed;
 mod game;
-mod geometry;
-mod math;
-mod observation;
-mod pursuit;
-mod quant;
-mod rng;
-mod scenario;
+mod nn;
+mod num;
 
-pub use actor::{Actor, InferenceError};
-pub use actor_format::{
-    ACTOR_FORMAT_VERSION, Activation, ActorError, ActorMeta, Channel, INT8_ACTOR_FORMAT_VERSION,
-    Int8LayerSpec, LayerSpec, LayerView, ScenarioSummary, TensorQuant, WeightType, encoded_len,
-    encoded_len_int8, write_actor, write_int8_actor,
+// The public API, each name from the file that defines it (see
+// scripts/check-cycles): the same names as before the crate was split into
+// folders, so no caller changes.
+pub use game::Game;
+pub use game::dynamics::{StepError, StepInfo, step};
+pub use game::evader::{EvaderStrategy, Evaders, GreedyEscape, NonlinearPath};
+pub use game::geometry::{Circle, ConvexPolygon, GeometryError, MAX_POLYGON_VERTICES, Obstacle};
+pub use game::observation::{ObservationError, ObservationLayout, observe};
+pub use game::params::{
+    EvaderKind, MAX_EVADERS, MAX_OBSTACLE_SLOTS, MAX_OBSTACLES, MAX_PURSUERS, MAX_STEPS, Placement,
+    ScenarioParams,
 };
-pub use dynamics::{StepError, StepInfo, step};
-pub use evader::{EvaderStrategy, Evaders, GreedyEscape, NonlinearPath};
-#[cfg(feature = "fixed")]
-pub use fixed::{Fixed, FixedVec2};
-pub use game::{Game, PlacementError, State};
-pub use geometry::{Circle, ConvexPolygon, GeometryError, MAX_POLYGON_VERTICES, Obstacle};
-pub use math::{Real, Vec2, Vector};
-pub use observation::{ObservationError, ObservationLayout, observe};
-pub use pursuit::{Assignment, GreedyPursuit, PursuitError};
-pub use quant::{
+pub use game::placement::PlacementError;
+pub use game::pursuit::{Assignment, GreedyPursuit, PursuitError};
+pub use game::scenario::{Scenario, ScenarioError};
+pub use game::state::State;
+pub use nn::actor::{Actor, InferenceError};
+pub use nn::format::f32::{LayerSpec, encoded_len};
+pub use nn::format::file::{write_actor, write_int8_actor};
+pub use nn::format::header::{
+    ACTOR_FORMAT_VERSION, Activation, ActorError, ActorMeta, INT8_ACTOR_FORMAT_VERSION, LayerView,
+    ScenarioSummary, WeightType,
+};
+pub use nn::format::int8::{Channel, Int8LayerSpec, TensorQuant, encoded_len_int8};
+pub use nn::quant::{
     multiply_by_quantized_multiplier, quantize, quantize_multiplier, rounding_divide_by_pot,
     saturating_rounding_doubling_high_mul,
 };
-pub use rng::Rng;
-pub use scenario::{
-    EvaderKind, MAX_EVADERS, MAX_OBSTACLE_SLOTS, MAX_OBSTACLES, MAX_PURSUERS, MAX_STEPS, Placement,
-    Scenario, ScenarioError, ScenarioParams,
-};
+#[cfg(feature = "fixed")]
+pub use num::fixed::{Fixed, FixedVec2};
+pub use num::real::{Real, Vec2, Vector};
+pub use num::rng::Rng;

@@ -2,13 +2,19 @@
 //! its assigned evader. The paper's first baseline, and a policy a pursuer can
 //! fly onboard without a network.
 
-use crate::game::State;
-use crate::math::{Real, Vector, unit};
-use crate::scenario::{MAX_PURSUERS, Scenario};
+use super::params::MAX_PURSUERS;
+use super::scenario::Scenario;
+use super::state::State;
+use crate::num::real::{Real, Vector, unit};
 use core::fmt;
 
 /// Which evader each pursuer chases.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "lowercase")
+)]
 pub enum Assignment {
     /// The nearest evader not yet captured (ties: lowest index).
     #[default]

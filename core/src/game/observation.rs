@@ -16,9 +16,10 @@
 //! The length is fixed for a scenario: `2 + 5M + 2(N-1) + 2S` with
 //! `S = min(obstacles, 4)` slots.
 
-use crate::game::State;
-use crate::math::{Real, Vector};
-use crate::scenario::{MAX_EVADERS, MAX_OBSTACLE_SLOTS, MAX_PURSUERS, Scenario};
+use super::params::{MAX_EVADERS, MAX_OBSTACLE_SLOTS, MAX_PURSUERS};
+use super::scenario::Scenario;
+use super::state::State;
+use crate::num::real::{Real, Vector};
 use core::fmt;
 
 /// The shape of an observation: what an actor file records so it is only run

@@ -5,10 +5,11 @@
 //! without trigonometry. Motion slides along obstacle surfaces (swept, so a
 //! fast agent cannot tunnel through a thin one) and is clamped to the arena.
 
-use crate::evader::EvaderStrategy;
-use crate::game::State;
-use crate::math::{Real, Vector, clamp_to_unit_disk};
-use crate::scenario::{MAX_EVADERS, Scenario};
+use super::evader::EvaderStrategy;
+use super::params::MAX_EVADERS;
+use super::scenario::Scenario;
+use super::state::State;
+use crate::num::real::{Real, Vector, clamp_to_unit_disk};
 use core::fmt;
 
 /// Gap kept between an agent and a surface it slid against, so the next

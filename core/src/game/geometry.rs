@@ -7,7 +7,7 @@
 //! queries are a few lines of arithmetic that the fixed-point game shares.
 //! Shapes are built and checked in f32, then converted for another [`Real`].
 
-use crate::math::{Real, Vec2, Vector, unit};
+use crate::num::real::{Real, Vec2, Vector, unit};
 use core::fmt;
 
 /// Most vertices a convex polygon obstacle may have.

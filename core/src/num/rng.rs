@@ -1,7 +1,7 @@
 //! A small seeded generator (SplitMix64): the same stream on every target, no
 //! dependency, and cheap to copy into each game.
 
-use crate::math::{Vec2, sqrt};
+use super::real::{Vec2, sqrt};
 
 /// Deterministic pseudo-random numbers for placement and strategies.
 #[derive(Clone, Debug)]

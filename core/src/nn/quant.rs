@@ -289,7 +289,7 @@ mod tests {
                 }
             }
         }
-        let mut rng = crate::Rng::new(3);
+        let mut rng = crate::num::rng::Rng::new(3);
         for _ in 0..100_000 {
             let x = rng.next_u64() as i32 >> (rng.next_u64() % 24);
             let m = (rng.next_u64() as u32 >> 1) as i32;
@@ -303,7 +303,7 @@ mod tests {
 
     #[test]
     fn requantize_is_the_reference_for_checked_parameters() {
-        let mut rng = crate::Rng::new(4);
+        let mut rng = crate::num::rng::Rng::new(4);
         for _ in 0..100_000 {
             let x = rng.next_u64() as i32 >> (rng.next_u64() % 32);
             let m = (rng.next_u64() as u32 >> 1) as i32;
@@ -355,7 +355,7 @@ mod tests {
 
     #[test]
     fn dot4_is_the_four_products() {
-        let mut rng = crate::Rng::new(9);
+        let mut rng = crate::num::rng::Rng::new(9);
         for _ in 0..10_000 {
             let w: [i8; 4] = core::array::from_fn(|_| rng.next_u64() as i8);
             let x: [i16; 4] = core::array::from_fn(|_| (rng.next_u64() % 511) as i16 - 255);

@@ -8,7 +8,7 @@
 //! already ask of f32. Products and quotients round to nearest, so errors do
 //! not drift one way over an episode.
 
-use crate::math::{Real, Vec2, Vector};
+use super::real::{Real, Vec2, Vector};
 use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
 const FRAC: u32 = 20;

@@ -15,13 +15,13 @@
 //! operand of `SMLAD`) in the same 32-bit scratch cells an f32 actor uses,
 //! stored by bit pattern, so callers size one buffer for either kind.
 
-use crate::actor_format::{
-    self, Activation, ActorError, ActorMeta, LayerView, Parsed, WeightType, padded,
-};
-use crate::math::{Vec2, clamp_to_unit_disk};
-use crate::observation::ObservationLayout;
-use crate::quant::{dot4, pack4, quantize, requantize};
-use crate::scenario::Scenario;
+use super::format::file::{self, Parsed};
+use super::format::header::{Activation, ActorError, ActorMeta, LayerView, WeightType};
+use super::format::int8::padded;
+use super::quant::{dot4, pack4, quantize, requantize};
+use crate::game::observation::ObservationLayout;
+use crate::game::scenario::Scenario;
+use crate::num::real::{Vec2, clamp_to_unit_disk};
 use core::fmt;
 
 /// A validated actor borrowing its bytes.
@@ -80,7 +80,7 @@ impl core::error::Error for InferenceError {}
 impl<'a> Actor<'a> {
     /// Parses and checks an actor file (see [`crate::ACTOR_FORMAT_VERSION`]).
     pub fn parse(blob: &'a [u8]) -> Result<Self, ActorError> {
-        actor_format::parse(blob).map(|parsed| Self { blob, parsed })
+        file::parse(blob).map(|parsed| Self { blob, parsed })
     }
 
     /// What the file says about the actor.
@@ -98,7 +98,7 @@ impl<'a> Actor<'a> {
     /// Layer `k`, if the actor has that many.
     #[must_use]
     pub fn layer(&self, k: usize) -> Option<LayerView<'a>> {
-        (k < self.parsed.layers).then(|| actor_format::layer(self.blob, self.parsed.layers, k))
+        (k < self.parsed.layers).then(|| file::layer(self.blob, self.parsed.layers, k))
     }
 
     /// Values an observation has.
@@ -167,7 +167,7 @@ impl<'a> Actor<'a> {
         let width = self.parsed.max_width;
         let (mut a, mut b) = scratch[..2 * width].split_at_mut(width);
         for k in 0..self.parsed.layers {
-            let layer = actor_format::layer(self.blob, self.parsed.layers, k);
+            let layer = file::layer(self.blob, self.parsed.layers, k);
             let input: &[f32] = if k == 0 { obs } else { &a[..layer.inputs] };
             dense(&layer, input, &mut b[..layer.outputs]);
             core::mem::swap(&mut a, &mut b);
@@ -179,7 +179,7 @@ impl<'a> Actor<'a> {
     /// [`Actor::scratch_len`] cells.
     fn forward_int8(&self, obs: &[f32], scratch: &mut [f32]) -> [f32; 2] {
         let (mut a, mut b) = scratch.split_at_mut(scratch.len() / 2);
-        let first = actor_format::layer(self.blob, self.parsed.layers, 0);
+        let first = file::layer(self.blob, self.parsed.layers, 0);
         let q = first.input_tensor();
         // Quantised observation, minus its zero point, in blocks of 4.
         for (cells, x) in a.chunks_exact_mut(2).zip(obs.chunks(4)) {
@@ -193,12 +193,12 @@ impl<'a> Actor<'a> {
         }
         let mut last = [0i32; 4];
         for k in 0..self.parsed.layers {
-            let layer = actor_format::layer(self.blob, self.parsed.layers, k);
+            let layer = file::layer(self.blob, self.parsed.layers, k);
             let groups = padded(layer.inputs) / 4;
             last = dense_int8(&layer, &a[..2 * groups], b);
             core::mem::swap(&mut a, &mut b);
         }
-        let layer = actor_format::layer(self.blob, self.parsed.layers, self.parsed.layers - 1);
+        let layer = file::layer(self.blob, self.parsed.layers, self.parsed.layers - 1);
         let out = layer.output_tensor();
         let real = |q: i32| {
             let y = out.scale * (q - out.zero_point) as f32;

@@ -10,10 +10,11 @@
 //!   blocked head-on or in a corner, it leaves along the surface in the
 //!   direction that keeps it farther from the nearest pursuer.
 
-use crate::game::State;
-use crate::math::{Real, Vector, rotate, rotate_back, unit};
-use crate::rng::Rng;
-use crate::scenario::{EvaderKind, MAX_EVADERS, Scenario};
+use super::params::{EvaderKind, MAX_EVADERS};
+use super::scenario::Scenario;
+use super::state::State;
+use crate::num::real::{Real, Vector, rotate, rotate_back, unit};
+use crate::num::rng::Rng;
 
 /// How evaders choose their velocity commands, in the game's number type `S`.
 pub trait EvaderStrategy<S: Real = f32> {

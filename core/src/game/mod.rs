@@ -1,0 +1,103 @@
+//! The pursuit-evasion game, and [`Game`], which bundles a scenario, a state
+//! and the evaders' strategy for callers that play one game (with
+//! [`State::reset`], which starts an episode from a seed).
+//!
+//! The files depend on each other in one direction only, each importing from
+//! the file that defines an item: `params` (plain values and limits), then
+//! `geometry`, `placement`, `scenario`, `state`, then `evader`, `dynamics`,
+//! `observation` and `pursuit`, and this file last.
+
+pub(crate) mod dynamics;
+pub(crate) mod evader;
+pub(crate) mod geometry;
+pub(crate) mod observation;
+pub(crate) mod params;
+pub(crate) mod placement;
+pub(crate) mod pursuit;
+pub(crate) mod scenario;
+pub(crate) mod state;
+
+use crate::num::real::Real;
+use crate::num::rng::Rng;
+use dynamics::{StepError, StepInfo, step};
+use evader::{EvaderStrategy, Evaders};
+use observation::{ObservationError, observe};
+use placement::{PlacementError, place_agents};
+use scenario::Scenario;
+use state::State;
+
+impl<S: Real> State<S> {
+    /// A fresh episode of `scenario` whose start positions and evader strategy
+    /// state are fixed by `seed`.
+    pub fn reset<E: EvaderStrategy<S> + ?Sized>(
+        scenario: &Scenario<S>,
+        evaders: &mut E,
+        seed: u64,
+    ) -> Result<Self, PlacementError> {
+        let mut rng = Rng::new(seed);
+        let start = place_agents(scenario.params(), scenario.obstacles(), &mut rng)?;
+        let state = State::at_start(scenario, &start);
+        evaders.reset(scenario, &state, &mut rng);
+        Ok(state)
+    }
+}
+
+/// One game: a scenario, its state and the evaders' strategy, played in
+/// number type `S`.
+#[derive(Clone, Debug)]
+pub struct Game<'s, E: EvaderStrategy<S> = Evaders, S: Real = f32> {
+    scenario: &'s Scenario<S>,
+    state: State<S>,
+    evaders: E,
+}
+
+impl<'s, S: Real> Game<'s, Evaders<S>, S> {
+    /// A game with the scenario's own evader strategy, reset with `seed`.
+    pub fn new(scenario: &'s Scenario<S>, seed: u64) -> Result<Self, PlacementError> {
+        Self::with_strategy(scenario, Evaders::for_scenario(scenario), seed)
+    }
+}
+
+impl<'s, S: Real, E: EvaderStrategy<S>> Game<'s, E, S> {
+    /// A game whose evaders follow `evaders`, reset with `seed`.
+    pub fn with_strategy(
+        scenario: &'s Scenario<S>,
+        mut evaders: E,
+        seed: u64,
+    ) -> Result<Self, PlacementError> {
+        let state = State::reset(scenario, &mut evaders, seed)?;
+        Ok(Self {
+            scenario,
+            state,
+            evaders,
+        })
+    }
+
+    /// Starts a new episode from `seed`.
+    pub fn reset(&mut self, seed: u64) -> Result<(), PlacementError> {
+        self.state = State::reset(self.scenario, &mut self.evaders, seed)?;
+        Ok(())
+    }
+
+    /// Plays one step with one velocity command per pursuer (see [`step`]).
+    pub fn step(&mut self, actions: &[S::Vec]) -> Result<StepInfo, StepError> {
+        step(self.scenario, &mut self.state, &mut self.evaders, actions)
+    }
+
+    /// Writes pursuer `i`'s observation into `out` (see [`observe`]).
+    pub fn observe(&self, i: usize, out: &mut [S]) -> Result<usize, ObservationError> {
+        observe(self.scenario, &self.state, i, out)
+    }
+
+    /// The current state.
+    #[must_use]
+    pub fn state(&self) -> &State<S> {
+        &self.state
+    }
+
+    /// The scenario being played.
+    #[must_use]
+    pub fn scenario(&self) -> &'s Scenario<S> {
+        self.scenario
+    }
+}

@@ -1,0 +1,297 @@
+//! Whole actor files: [`parse`] checks every byte of one (header, layer
+//! table, each version's parameters, checksum) without copying, [`layer`]
+//! finds a layer in a checked file, and the writers encode a file with the
+//! version's layers and seal it with its checksum, parsing it back.
+
+use super::f32::{LayerSpec, encode_f32, f32_param_bytes, f32_params_finite};
+use super::header::{
+    ANY_AGENT, Activation, ActorError, ActorMeta, CRC, HEADER, LAYER_ENTRY, LayerView, MAGIC,
+    MAX_LAYERS, MAX_WIDTH, ScenarioSummary, WeightType, read_f32, u16_at, u32_at,
+    version_weight_type,
+};
+use super::int8::{Int8LayerSpec, check_int8, encode_int8, int8_param_bytes, padded};
+use crate::game::observation::ObservationLayout;
+use crate::game::params::{EvaderKind, MAX_STEPS};
+use crate::num::crc32::crc32;
+
+impl LayerView<'_> {
+    /// Weight from input `i` to output `o` (dequantised for int8 layers).
+    #[must_use]
+    pub fn weight(&self, i: usize, o: usize) -> f32 {
+        match self.weight_type {
+            WeightType::F32 => read_f32(self.params, i * self.outputs + o),
+            WeightType::Int8 => {
+                f32::from(self.weight_q_at(i, o)) * self.channel_at(o).weight_scale()
+            }
+        }
+    }
+
+    /// Bias of output `o` (dequantised for int8 layers).
+    #[must_use]
+    pub fn bias(&self, o: usize) -> f32 {
+        match self.weight_type {
+            WeightType::F32 => read_f32(self.params, self.inputs * self.outputs + o),
+            WeightType::Int8 => {
+                let c = self.channel_at(o);
+                c.bias as f32 * (self.input_tensor().scale * c.weight_scale())
+            }
+        }
+    }
+}
+
+fn param_bytes(inputs: usize, outputs: usize, weight_type: WeightType) -> usize {
+    match weight_type {
+        WeightType::F32 => f32_param_bytes(inputs, outputs),
+        WeightType::Int8 => int8_param_bytes(inputs, outputs),
+    }
+}
+
+/// The checked pieces of a blob: header values and the byte ranges of layers.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Parsed {
+    pub(crate) meta: ActorMeta,
+    pub(crate) layers: usize,
+    pub(crate) max_width: usize,
+    pub(crate) weight_type: WeightType,
+}
+
+/// Layer `k` of a blob that [`parse`] accepted.
+pub(crate) fn layer(blob: &[u8], layers: usize, k: usize) -> LayerView<'_> {
+    let weight_type = version_weight_type(u16_at(blob, 4)).unwrap_or(WeightType::F32);
+    let mut offset = HEADER + LAYER_ENTRY * layers;
+    for j in 0..k {
+        let e = HEADER + LAYER_ENTRY * j;
+        offset += param_bytes(
+            usize::from(u16_at(blob, e)),
+            usize::from(u16_at(blob, e + 2)),
+            weight_type,
+        );
+    }
+    let e = HEADER + LAYER_ENTRY * k;
+    let (inputs, outputs) = (
+        usize::from(u16_at(blob, e)),
+        usize::from(u16_at(blob, e + 2)),
+    );
+    LayerView {
+        inputs,
+        outputs,
+        activation: Activation::from_code(blob[e + 4]).unwrap_or(Activation::Identity),
+        weight_type,
+        params: &blob[offset..offset + param_bytes(inputs, outputs, weight_type)],
+    }
+}
+
+/// Checks every byte of `blob` and returns its header values.
+pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
+    if blob.len() < HEADER + CRC {
+        return Err(ActorError::Truncated {
+            needed: HEADER + CRC,
+            got: blob.len(),
+        });
+    }
+    if blob[..4] != MAGIC {
+        return Err(ActorError::BadMagic);
+    }
+    let version = u16_at(blob, 4);
+    let Some(weight_type) = version_weight_type(version) else {
+        return Err(ActorError::UnsupportedVersion { found: version });
+    };
+    let layers = usize::from(u16_at(blob, 6));
+    if !(1..=MAX_LAYERS).contains(&layers) {
+        return Err(ActorError::LayerCount { count: layers });
+    }
+    let declared = u32_at(blob, 48) as usize;
+    // Checked: on a 32-bit target a forged size must not wrap round.
+    let total = (HEADER + LAYER_ENTRY * layers + CRC).saturating_add(declared);
+    if blob.len() < total {
+        return Err(ActorError::Truncated {
+            needed: total,
+            got: blob.len(),
+        });
+    }
+    if blob.len() > total {
+        return Err(ActorError::TrailingBytes {
+            expected: total,
+            got: blob.len(),
+        });
+    }
+    let stored = u32_at(blob, total - CRC);
+    let computed = crc32(&blob[..total - CRC]);
+    if stored != computed {
+        return Err(ActorError::ChecksumMismatch { stored, computed });
+    }
+    // From here the content is what its writer wrote: check that it makes sense.
+    if let Some(k) = blob[52..56].iter().position(|b| *b != 0) {
+        return Err(ActorError::ReservedNotZero { offset: 52 + k });
+    }
+    let layout = ObservationLayout {
+        pursuers: blob[9],
+        evaders: blob[10],
+        obstacle_slots: blob[11],
+    };
+    if blob[8] != ObservationLayout::VERSION || !layout.is_valid() {
+        return Err(ActorError::BadLayout);
+    }
+    let evader = match blob[13] {
+        0 => EvaderKind::Nonlinear,
+        1 => EvaderKind::Greedy,
+        _ => return Err(ActorError::BadScenario),
+    };
+    let f = |k: usize| {
+        f32::from_le_bytes([
+            blob[16 + 4 * k],
+            blob[17 + 4 * k],
+            blob[18 + 4 * k],
+            blob[19 + 4 * k],
+        ])
+    };
+    let scenario = ScenarioSummary {
+        evader,
+        step_limit: u16_at(blob, 14),
+        arena_width: f(0),
+        arena_height: f(1),
+        pursuer_speed: f(2),
+        evader_speed: f(3),
+        dt: f(4),
+        capture_radius: f(5),
+    };
+    let steps_ok = (1..=MAX_STEPS).contains(&usize::from(scenario.step_limit));
+    if !steps_ok || scenario.floats().iter().any(|v| !v.is_finite()) {
+        return Err(ActorError::BadScenario);
+    }
+    if blob[12] != ANY_AGENT && blob[12] >= layout.pursuers {
+        return Err(ActorError::BadAgent { agent: blob[12] });
+    }
+    let mut implied = 0usize;
+    let mut max_width = 0usize;
+    let mut prev_outputs = layout.len();
+    for k in 0..layers {
+        let e = HEADER + LAYER_ENTRY * k;
+        let (inputs, outputs) = (
+            usize::from(u16_at(blob, e)),
+            usize::from(u16_at(blob, e + 2)),
+        );
+        if Activation::from_code(blob[e + 4]).is_none() {
+            return Err(ActorError::BadActivation {
+                layer: k,
+                code: blob[e + 4],
+            });
+        }
+        if blob[e + 5] != weight_type as u8 {
+            return Err(ActorError::UnsupportedWeightType {
+                layer: k,
+                code: blob[e + 5],
+            });
+        }
+        if blob[e + 6] != 0 || blob[e + 7] != 0 {
+            return Err(ActorError::ReservedNotZero { offset: e + 6 });
+        }
+        if inputs == 0 || outputs == 0 {
+            return Err(ActorError::LayerShape {
+                layer: k,
+                reason: "has zero inputs or outputs",
+            });
+        }
+        if inputs > MAX_WIDTH || outputs > MAX_WIDTH {
+            return Err(ActorError::LayerShape {
+                layer: k,
+                reason: "is wider than 1024",
+            });
+        }
+        if k == 0 && inputs != layout.len() {
+            return Err(ActorError::InputMismatch {
+                observation: layout.len(),
+                inputs,
+            });
+        }
+        if k > 0 && inputs != prev_outputs {
+            return Err(ActorError::LayerShape {
+                layer: k,
+                reason: "has a different number of inputs than the previous layer's outputs",
+            });
+        }
+        if weight_type == WeightType::Int8
+            && blob[e + 4] == Activation::Tanh as u8
+            && k + 1 < layers
+        {
+            return Err(ActorError::BadQuantisation {
+                layer: k,
+                reason: "uses tanh, which int8 layers only support as the last layer",
+            });
+        }
+        prev_outputs = outputs;
+        max_width = match weight_type {
+            WeightType::F32 => max_width.max(outputs),
+            // int8 inference packs inputs and outputs in whole blocks.
+            WeightType::Int8 => max_width.max(padded(outputs)).max(padded(inputs)),
+        };
+        implied = implied.saturating_add(param_bytes(inputs, outputs, weight_type));
+    }
+    if implied != declared {
+        return Err(ActorError::ParameterBytes { declared, implied });
+    }
+    if prev_outputs != 2 {
+        return Err(ActorError::OutputNotVelocity {
+            outputs: prev_outputs,
+        });
+    }
+    for k in 0..layers {
+        let view = layer(blob, layers, k);
+        match weight_type {
+            WeightType::F32 => {
+                if !f32_params_finite(&view) {
+                    return Err(ActorError::NonFiniteParameter { layer: k });
+                }
+            }
+            WeightType::Int8 => {
+                let previous = (k > 0).then(|| layer(blob, layers, k - 1).output_tensor());
+                check_int8(&view, previous)
+                    .map_err(|reason| ActorError::BadQuantisation { layer: k, reason })?;
+            }
+        }
+    }
+    let agent = (blob[12] != ANY_AGENT).then_some(blob[12]);
+    let run_id = u64::from_le_bytes([
+        blob[40], blob[41], blob[42], blob[43], blob[44], blob[45], blob[46], blob[47],
+    ]);
+    Ok(Parsed {
+        meta: ActorMeta {
+            layout,
+            agent,
+            scenario,
+            run_id,
+        },
+        layers,
+        max_width,
+        weight_type,
+    })
+}
+
+/// Encodes an actor into the start of `out` and returns its length. The result
+/// is parsed back before returning, so a written actor is always loadable.
+pub fn write_actor(
+    meta: &ActorMeta,
+    layers: &[LayerSpec<'_>],
+    out: &mut [u8],
+) -> Result<usize, ActorError> {
+    seal(encode_f32(meta, layers, out)?)
+}
+
+/// Encodes an int8 actor (format version 2) into the start of `out` and
+/// returns its length; parsed back before returning, like [`write_actor`].
+pub fn write_int8_actor(
+    meta: &ActorMeta,
+    layers: &[Int8LayerSpec<'_>],
+    out: &mut [u8],
+) -> Result<usize, ActorError> {
+    seal(encode_int8(meta, layers, out)?)
+}
+
+/// Writes the checksum of a filled blob and parses it back.
+fn seal(out: &mut [u8]) -> Result<usize, ActorError> {
+    let total = out.len();
+    let crc = crc32(&out[..total - CRC]);
+    out[total - CRC..].copy_from_slice(&crc.to_le_bytes());
+    parse(out)?;
+    Ok(total)
+}

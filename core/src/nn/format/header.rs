@@ -1,0 +1,488 @@
+//! The actor file format: a little-endian blob that firmware can
+//! `include_bytes!` and run in place. Version 1 holds f32 layers, version 2
+//! int8 layers (a quantised actor); the header and layer table are the same.
+//! Parsing never copies and never reads out of bounds; every malformed blob is
+//! an [`ActorError`].
+//!
+//! | offset | bytes | field |
+//! |---|---|---|
+//! | 0 | 4 | magic `CRLA` |
+//! | 4 | 2 | format version (1: f32, 2: int8) |
+//! | 6 | 2 | layer count `L` (1 to 16) |
+//! | 8 | 1 | observation layout version |
+//! | 9 | 3 | layout: pursuers, evaders, obstacle slots |
+//! | 12 | 1 | pursuer this actor was trained for (255: any, shared parameters) |
+//! | 13 | 1 | evader strategy trained against (0 nonlinear, 1 greedy) |
+//! | 14 | 2 | step limit |
+//! | 16 | 24 | f32: arena width, arena height, pursuer speed, evader speed, dt, capture radius |
+//! | 40 | 8 | training run id |
+//! | 48 | 4 | parameter bytes `P` |
+//! | 52 | 4 | reserved, zero |
+//! | 56 | 8 L | per layer: u16 inputs, u16 outputs, u8 activation, u8 weight type, u16 reserved (zero) |
+//! | 56 + 8 L | P | per layer: its parameters |
+//! | 60 + 8 L + P - 4 | 4 | CRC-32 of every byte before it |
+//!
+//! This file holds the header, the layer table, what a file says about
+//! itself ([`ActorMeta`]), the errors, and the byte helpers the parser and
+//! the writers share; `f32.rs` and `int8.rs` hold each version's layers and
+//! `file.rs` checks and writes whole files.
+
+use crate::game::observation::ObservationLayout;
+use crate::game::params::{EvaderKind, ScenarioParams};
+use crate::game::scenario::Scenario;
+use core::fmt;
+
+/// The format version of float actors.
+pub const ACTOR_FORMAT_VERSION: u16 = 1;
+/// The format version of int8 (quantised) actors.
+pub const INT8_ACTOR_FORMAT_VERSION: u16 = 2;
+pub(super) const MAGIC: [u8; 4] = *b"CRLA";
+pub(super) const HEADER: usize = 56;
+pub(super) const LAYER_ENTRY: usize = 8;
+pub(super) const CRC: usize = 4;
+/// Most layers in an actor.
+pub const MAX_LAYERS: usize = 16;
+/// Widest layer an actor may have.
+pub const MAX_WIDTH: usize = 1024;
+/// Agent byte meaning "any pursuer" (parameters shared by the team).
+pub(super) const ANY_AGENT: u8 = 255;
+
+/// Nonlinearity after a layer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "lowercase")
+)]
+#[repr(u8)]
+pub enum Activation {
+    /// None.
+    Identity = 0,
+    /// `max(x, 0)`.
+    Relu = 1,
+    /// `tanh(x)`.
+    Tanh = 2,
+}
+
+impl Activation {
+    pub(super) fn from_code(code: u8) -> Option<Self> {
+        [Self::Identity, Self::Relu, Self::Tanh]
+            .into_iter()
+            .find(|a| *a as u8 == code)
+    }
+}
+
+/// How a layer's parameters are stored.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "lowercase")
+)]
+#[repr(u8)]
+pub enum WeightType {
+    /// 32-bit floats.
+    F32 = 0,
+    /// int8 weights with int32 biases and requantisation parameters.
+    Int8 = 1,
+}
+
+/// The scenario an actor was trained in, as recorded in its file.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ScenarioSummary {
+    /// Evader strategy trained against.
+    pub evader: EvaderKind,
+    /// Step limit.
+    pub step_limit: u16,
+    /// Arena width.
+    pub arena_width: f32,
+    /// Arena height.
+    pub arena_height: f32,
+    /// Pursuer maximum speed.
+    pub pursuer_speed: f32,
+    /// Evader maximum speed.
+    pub evader_speed: f32,
+    /// Step length in seconds.
+    pub dt: f32,
+    /// Capture radius.
+    pub capture_radius: f32,
+}
+
+impl ScenarioSummary {
+    /// The summary of `scenario`.
+    #[must_use]
+    pub fn of(scenario: &Scenario) -> Self {
+        let p = scenario.params();
+        Self {
+            evader: p.evader,
+            step_limit: p.step_limit as u16,
+            arena_width: p.arena_width,
+            arena_height: p.arena_height,
+            pursuer_speed: p.pursuer_speed,
+            evader_speed: p.evader_speed,
+            dt: p.dt,
+            capture_radius: p.capture_radius,
+        }
+    }
+
+    pub(super) fn floats(&self) -> [f32; 6] {
+        [
+            self.arena_width,
+            self.arena_height,
+            self.pursuer_speed,
+            self.evader_speed,
+            self.dt,
+            self.capture_radius,
+        ]
+    }
+}
+
+/// What an actor file says about itself besides its layers.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ActorMeta {
+    /// The observation layout the actor reads.
+    pub layout: ObservationLayout,
+    /// The pursuer it was trained for; `None` when the team shares it (stored
+    /// as 255, so `Some(255)` is not representable).
+    pub agent: Option<u8>,
+    /// The scenario it was trained in.
+    pub scenario: ScenarioSummary,
+    /// Identifier of the training run that made it.
+    pub run_id: u64,
+}
+
+impl ActorMeta {
+    /// The parameters of the obstacle-free scenario this file records: team
+    /// sizes from the layout, the rest from the summary, other values at
+    /// their defaults. Obstacles are not recorded, so an actor with obstacle
+    /// slots needs its scenario from elsewhere.
+    #[must_use]
+    pub fn scenario_params(&self) -> ScenarioParams {
+        let s = &self.scenario;
+        let mut p = ScenarioParams::new(
+            usize::from(self.layout.pursuers),
+            usize::from(self.layout.evaders),
+            s.evader,
+        );
+        p.step_limit = usize::from(s.step_limit);
+        p.arena_width = s.arena_width;
+        p.arena_height = s.arena_height;
+        p.pursuer_speed = s.pursuer_speed;
+        p.evader_speed = s.evader_speed;
+        p.dt = s.dt;
+        p.capture_radius = s.capture_radius;
+        p
+    }
+}
+
+/// A malformed or unusable actor file.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum ActorError {
+    /// The blob is shorter than its header says.
+    Truncated {
+        /// Bytes the header implies.
+        needed: usize,
+        /// Bytes present.
+        got: usize,
+    },
+    /// The blob does not start with the actor magic.
+    BadMagic,
+    /// A format version this core does not read.
+    UnsupportedVersion {
+        /// Version in the file.
+        found: u16,
+    },
+    /// Bytes follow the checksum.
+    TrailingBytes {
+        /// Bytes the header implies.
+        expected: usize,
+        /// Bytes present.
+        got: usize,
+    },
+    /// The checksum does not match the content: the file is corrupt.
+    ChecksumMismatch {
+        /// Checksum stored in the file.
+        stored: u32,
+        /// Checksum of the content.
+        computed: u32,
+    },
+    /// A reserved byte is not zero.
+    ReservedNotZero {
+        /// Its offset.
+        offset: usize,
+    },
+    /// The layer count is outside 1 to 16.
+    LayerCount {
+        /// Count in the file.
+        count: usize,
+    },
+    /// An activation code is unknown.
+    BadActivation {
+        /// The layer.
+        layer: usize,
+        /// The code.
+        code: u8,
+    },
+    /// A weight type this core cannot run.
+    UnsupportedWeightType {
+        /// The layer.
+        layer: usize,
+        /// The code.
+        code: u8,
+    },
+    /// A layer's sizes are zero, too wide, or do not chain to the previous layer.
+    LayerShape {
+        /// The layer.
+        layer: usize,
+        /// What is wrong.
+        reason: &'static str,
+    },
+    /// The layers' parameters do not add up to the declared byte count.
+    ParameterBytes {
+        /// Bytes declared in the header.
+        declared: usize,
+        /// Bytes the layer table implies.
+        implied: usize,
+    },
+    /// A weight or bias is NaN or infinite.
+    NonFiniteParameter {
+        /// The layer.
+        layer: usize,
+    },
+    /// The recorded observation layout is outside the core's limits.
+    BadLayout,
+    /// The recorded scenario holds an unknown strategy, a step limit outside
+    /// 1 to 512 or a non-finite value.
+    BadScenario,
+    /// The recorded pursuer index is not in the team (255 means any pursuer).
+    BadAgent {
+        /// The index in the file.
+        agent: u8,
+    },
+    /// The first layer does not read an observation of the recorded layout.
+    InputMismatch {
+        /// Observation length of the layout.
+        observation: usize,
+        /// Inputs of the first layer.
+        inputs: usize,
+    },
+    /// The last layer does not give a 2-D velocity command.
+    OutputNotVelocity {
+        /// Outputs of the last layer.
+        outputs: usize,
+    },
+    /// The actor was trained for another observation layout than the scenario's.
+    LayoutMismatch {
+        /// Layout of the scenario.
+        scenario: ObservationLayout,
+        /// Layout in the actor file.
+        actor: ObservationLayout,
+    },
+    /// The output buffer is too small for the encoded actor.
+    BufferTooSmall {
+        /// Bytes needed.
+        needed: usize,
+        /// Bytes available.
+        got: usize,
+    },
+    /// An int8 layer's quantisation parameters cannot be right.
+    BadQuantisation {
+        /// The layer.
+        layer: usize,
+        /// What is wrong.
+        reason: &'static str,
+    },
+}
+
+impl fmt::Display for ActorError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Truncated { needed, got } => {
+                write!(
+                    f,
+                    "actor file truncated: {got} bytes, its header implies {needed}"
+                )
+            }
+            Self::BadMagic => f.write_str("not a Corral actor file (bad magic)"),
+            Self::UnsupportedVersion { found } => write!(
+                f,
+                "actor format version {found} is not supported (this core reads {ACTOR_FORMAT_VERSION} and {INT8_ACTOR_FORMAT_VERSION})"
+            ),
+            Self::TrailingBytes { expected, got } => {
+                write!(
+                    f,
+                    "actor file has {got} bytes, its header implies {expected}"
+                )
+            }
+            Self::ChecksumMismatch { stored, computed } => write!(
+                f,
+                "actor file is corrupt: checksum {stored:#010x} stored, {computed:#010x} computed"
+            ),
+            Self::ReservedNotZero { offset } => {
+                write!(
+                    f,
+                    "actor file: reserved byte at offset {offset} is not zero"
+                )
+            }
+            Self::LayerCount { count } => {
+                write!(f, "actor file: {count} layers, expected 1 to {MAX_LAYERS}")
+            }
+            Self::BadActivation { layer, code } => {
+                write!(
+                    f,
+                    "actor file: layer {layer} has unknown activation code {code}"
+                )
+            }
+            Self::UnsupportedWeightType { layer, code } => {
+                write!(
+                    f,
+                    "actor file: layer {layer} has unsupported weight type {code}"
+                )
+            }
+            Self::LayerShape { layer, reason } => write!(f, "actor file: layer {layer} {reason}"),
+            Self::ParameterBytes { declared, implied } => write!(
+                f,
+                "actor file: header declares {declared} parameter bytes, the layers need {implied}"
+            ),
+            Self::NonFiniteParameter { layer } => {
+                write!(
+                    f,
+                    "actor file: layer {layer} holds a NaN or infinite parameter"
+                )
+            }
+            Self::BadLayout => {
+                f.write_str("actor file: observation layout outside the core's limits")
+            }
+            Self::BadAgent { agent } => {
+                write!(
+                    f,
+                    "actor file: trained for pursuer {agent}, which the team does not have"
+                )
+            }
+            Self::BadScenario => f.write_str(
+                "actor file: recorded scenario has an unknown strategy or non-finite value",
+            ),
+            Self::InputMismatch {
+                observation,
+                inputs,
+            } => write!(
+                f,
+                "actor file: first layer reads {inputs} inputs, the observation has {observation}"
+            ),
+            Self::OutputNotVelocity { outputs } => {
+                write!(
+                    f,
+                    "actor file: last layer gives {outputs} outputs, a velocity needs 2"
+                )
+            }
+            Self::LayoutMismatch { scenario, actor } => write!(
+                f,
+                "actor trained for {}v{} with {} obstacle slots cannot run in a {}v{} scenario with {}",
+                actor.pursuers,
+                actor.evaders,
+                actor.obstacle_slots,
+                scenario.pursuers,
+                scenario.evaders,
+                scenario.obstacle_slots
+            ),
+            Self::BufferTooSmall { needed, got } => {
+                write!(f, "actor needs {needed} bytes, the buffer holds {got}")
+            }
+            Self::BadQuantisation { layer, reason } => {
+                write!(f, "actor file: int8 layer {layer} {reason}")
+            }
+        }
+    }
+}
+
+impl core::error::Error for ActorError {}
+
+/// A parsed layer, borrowing its parameters from the blob.
+#[derive(Clone, Copy, Debug)]
+pub struct LayerView<'a> {
+    /// Inputs.
+    pub inputs: usize,
+    /// Outputs.
+    pub outputs: usize,
+    /// Nonlinearity after the layer.
+    pub activation: Activation,
+    /// Storage of the parameters.
+    pub weight_type: WeightType,
+    /// The raw parameter bytes (see the module table).
+    pub params: &'a [u8],
+}
+
+pub(super) fn read_f32(bytes: &[u8], index: usize) -> f32 {
+    f32::from_bits(u32_at(bytes, index * 4))
+}
+
+pub(super) fn u16_at(b: &[u8], at: usize) -> u16 {
+    u16::from_le_bytes([b[at], b[at + 1]])
+}
+
+pub(super) fn u32_at(b: &[u8], at: usize) -> u32 {
+    u32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
+}
+
+/// The weight type every layer of a file of this version has.
+pub(super) fn version_weight_type(version: u16) -> Option<WeightType> {
+    match version {
+        ACTOR_FORMAT_VERSION => Some(WeightType::F32),
+        INT8_ACTOR_FORMAT_VERSION => Some(WeightType::Int8),
+        _ => None,
+    }
+}
+
+/// Checks the buffer, zeroes it and writes the header of an actor blob.
+pub(super) fn start_blob<'o>(
+    meta: &ActorMeta,
+    version: u16,
+    layers: usize,
+    total: usize,
+    out: &'o mut [u8],
+) -> Result<&'o mut [u8], ActorError> {
+    if out.len() < total {
+        return Err(ActorError::BufferTooSmall {
+            needed: total,
+            got: out.len(),
+        });
+    }
+    let out = &mut out[..total];
+    out.fill(0);
+    out[..4].copy_from_slice(&MAGIC);
+    out[4..6].copy_from_slice(&version.to_le_bytes());
+    out[6..8].copy_from_slice(&(layers as u16).to_le_bytes());
+    out[8] = ObservationLayout::VERSION;
+    out[9] = meta.layout.pursuers;
+    out[10] = meta.layout.evaders;
+    out[11] = meta.layout.obstacle_slots;
+    out[12] = meta.agent.unwrap_or(ANY_AGENT);
+    out[13] = match meta.scenario.evader {
+        EvaderKind::Nonlinear => 0,
+        EvaderKind::Greedy => 1,
+    };
+    out[14..16].copy_from_slice(&meta.scenario.step_limit.to_le_bytes());
+    for (k, v) in meta.scenario.floats().iter().enumerate() {
+        out[16 + 4 * k..20 + 4 * k].copy_from_slice(&v.to_le_bytes());
+    }
+    out[40..48].copy_from_slice(&meta.run_id.to_le_bytes());
+    let params = total - HEADER - LAYER_ENTRY * layers - CRC;
+    out[48..52].copy_from_slice(&(params as u32).to_le_bytes());
+    Ok(out)
+}
+
+pub(super) fn write_layer_entry(
+    out: &mut [u8],
+    k: usize,
+    inputs: usize,
+    outputs: usize,
+    activation: Activation,
+    weight_type: WeightType,
+) {
+    let e = HEADER + LAYER_ENTRY * k;
+    out[e..e + 2].copy_from_slice(&(inputs as u16).to_le_bytes());
+    out[e + 2..e + 4].copy_from_slice(&(outputs as u16).to_le_bytes());
+    out[e + 4] = activation as u8;
+    out[e + 5] = weight_type as u8;
+}

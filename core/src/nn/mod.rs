@@ -1,0 +1,6 @@
+//! Actor inference: an MLP read in place from the bytes of its versioned
+//! file format, in f32 or integer-only int8, and the int8 arithmetic.
+
+pub(crate) mod actor;
+pub(crate) mod format;
+pub(crate) mod quant;
