@@ -4,15 +4,14 @@
 //! the mean squared difference of two generations' rewards on a fixed
 //! benchmark set of states (eq. 7).
 
-use anyhow::{Context, Result, bail};
+use crate::run_dir::evolve::{Analysis, ComponentStats, SPARSE};
+use crate::run_dir::train::TrainDir;
+use anyhow::{Result, bail};
 use corral_core::{Evaders, GreedyPursuit, Rng, Scenario, State, Vec2};
 use corral_trainer::reward::RewardInput;
 use corral_trainer::reward::program::{Program, ProgramState};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
 
-/// Below this F(r) a component rarely speaks to the learner.
-pub const SPARSE: f64 = 0.05;
 /// A component whose episode sums vary by less than this (relative standard
 /// deviation) while it fires at every step teaches nothing.
 pub const CONSTANT: f64 = 0.01;
@@ -21,62 +20,6 @@ pub const CONSTANT: f64 = 0.01;
 pub const DOMINANT: f64 = 0.8;
 /// Sampled values per component in the feedback (Eureka shows about ten).
 const SAMPLES: usize = 10;
-
-/// One component over training.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct ComponentStats {
-    /// Its name.
-    pub name: String,
-    /// Its sum per episode (over steps and pursuers), sampled evenly over training.
-    pub samples: Vec<f64>,
-    /// Largest, mean and smallest episode sum.
-    pub max: f64,
-    /// Mean episode sum.
-    pub mean: f64,
-    /// Smallest episode sum.
-    pub min: f64,
-    /// F(r): share of pursuer-steps at which it was non-zero.
-    pub sparsity: f64,
-    /// Its share of the summed magnitudes of all components.
-    pub share: f64,
-    /// Standard deviation of its episode sums over their mean magnitude.
-    pub relative_std: f64,
-}
-
-/// The analyzer's report on one training run.
-#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
-pub struct Analysis {
-    /// Training episodes read.
-    pub episodes: usize,
-    /// Per component.
-    pub components: Vec<ComponentStats>,
-    /// F(r) of the total reward.
-    pub total_sparsity: f64,
-    /// Mean over episodes of the within-episode variance of the team's step reward (eq. 6).
-    pub mean_variance: f64,
-    /// Mean over episodes of the largest step-to-step change, in standard deviations.
-    pub jump_ratio: f64,
-    /// Success rate of the last fifth of training episodes.
-    pub late_success: f64,
-    /// The team's mean episode return, sampled over training.
-    pub returns: Vec<f64>,
-    /// What looks wrong, in words for the designer.
-    pub flags: Vec<String>,
-    /// Eq. 7 against the previous generation's best, once known.
-    pub mse_vs_previous: Option<f64>,
-}
-
-#[derive(Deserialize)]
-struct EpisodeLine {
-    steps: usize,
-    success: bool,
-    returns: Vec<f64>,
-    components: Vec<f64>,
-    nonzero: Vec<u64>,
-    total_nonzero: u64,
-    reward_variance: f64,
-    max_jump: f64,
-}
 
 fn sample(values: &[f64]) -> Vec<f64> {
     if values.len() <= SAMPLES {
@@ -87,14 +30,11 @@ fn sample(values: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-/// Reads a training run's `episodes.jsonl` and reports on its reward.
-pub fn analyse(episodes: &Path, names: &[String], pursuers: usize) -> Result<Analysis> {
-    let text = std::fs::read_to_string(episodes)
-        .with_context(|| format!("reading {}", episodes.display()))?;
-    let mut eps = Vec::new();
-    for (k, line) in text.lines().enumerate() {
-        let e: EpisodeLine = serde_json::from_str(line)
-            .with_context(|| format!("{} line {}", episodes.display(), k + 1))?;
+/// Reads a training run's episode records and reports on its reward.
+pub fn analyse(train: &TrainDir, names: &[String], pursuers: usize) -> Result<Analysis> {
+    let episodes = train.episodes();
+    let eps = train.read_episodes()?;
+    for (k, e) in eps.iter().enumerate() {
         if e.components.len() != names.len() || e.nonzero.len() != names.len() {
             bail!(
                 "{} line {}: {} components, expected {}",
@@ -104,7 +44,6 @@ pub fn analyse(episodes: &Path, names: &[String], pursuers: usize) -> Result<Ana
                 names.len()
             );
         }
-        eps.push(e);
     }
     if eps.is_empty() {
         bail!("{}: training finished no episode", episodes.display());
@@ -407,6 +346,7 @@ mod tests {
         for k in 0..50 {
             let close = 1.0 + (k % 7) as f64;
             let line = serde_json::json!({
+                "captures": u8::from(k > 10), "env_steps": 20 * k, "seed": k,
                 "steps": 20, "success": k > 10, "returns": [close, close, close],
                 "components": [close, 250.0 * f64::from(k > 10), -6.0],
                 "nonzero": [60, u32::from(k > 10), 60], "total_nonzero": 60,
@@ -416,7 +356,8 @@ mod tests {
         }
         std::fs::write(&path, text).unwrap();
         let names = ["distance", "capture", "time"].map(String::from);
-        let a = analyse(&path, &names, 3).unwrap();
+        let train = TrainDir::new(&dir);
+        let a = analyse(&train, &names, 3).unwrap();
         assert_eq!(a.episodes, 50);
         assert!((a.components[0].sparsity - 1.0).abs() < 1e-12);
         assert!(a.components[1].sparsity < SPARSE);
@@ -430,7 +371,7 @@ mod tests {
         assert_eq!(a.components[0].samples.len(), 10);
         // A broken record names its line.
         std::fs::write(&path, "{\"steps\": 3}\n").unwrap();
-        let e = format!("{:#}", analyse(&path, &names, 3).unwrap_err());
+        let e = format!("{:#}", analyse(&train, &names, 3).unwrap_err());
         assert!(e.contains("line 1"), "{e}");
     }
 }

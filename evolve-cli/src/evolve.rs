@@ -12,232 +12,33 @@
 //! killed run and, since every seed derives from the run's seed and the
 //! candidate's place, reaches the same result.
 
-use crate::analyzer::{self, Analysis, Benchmark};
-use crate::designer::{self, Designer, Knowledge, Parent, Reply, Request, Stage, Task, llm};
+use crate::analyzer::{self, Benchmark};
+use crate::designer::{self, Designer, Parent, Request, Stage};
 use crate::executor::{Executor, LocalThreads, TrainJob};
+use crate::llm;
 use crate::prompts::{self, Rendered, Templates};
 use crate::rag;
-use crate::run::{Bars, write_atomic};
+use crate::run::{Bars, RewardChoice, TrainOutcome};
+use crate::run_dir::evolve::{
+    CandidateDir, CandidateResult, CandidateStatus, DesignerKind, EvolveConfig, EvolveDir,
+    EvolveManifest, Generation, Knowledge, KnowledgeRecord, Outcome, Reply, Retrieval,
+    RetrievalQuery, Task, candidate_label,
+};
+use crate::run_dir::{Provenance, read_json, write_atomic, write_json};
 use anyhow::{Context, Result, bail};
-use corral_trainer::learn::train::TrainConfig;
 use corral_trainer::reward::program::{Limits, Program, STATE_API, check, sample_states};
 use corral_trainer::scenario_file::{self, NamedScenario};
 use corral_trainer::sim::eval::EvalResult;
 use indicatif::MultiProgress;
-use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Mutex;
 use std::time::Duration;
-
-/// An LLM endpoint as the run records it (the key stays in the environment).
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct LlmSettings {
-    /// Base URL of the OpenAI-compatible API.
-    pub base_url: String,
-    /// Model name.
-    pub model: String,
-    /// Environment variable holding the API key.
-    pub api_key_env: String,
-    /// Sampling temperature.
-    pub temperature: f64,
-    /// Longest reply.
-    pub max_tokens: u32,
-    /// Seconds per attempt.
-    pub timeout_s: f64,
-    /// Retries on 429, 5xx and transport faults.
-    pub max_retries: u32,
-    /// First backoff between retries, doubling (a Retry-After header wins).
-    pub backoff_s: f64,
-    /// Price of a million prompt tokens, for the ledger.
-    pub usd_per_million_input: f64,
-    /// Price of a million completion tokens.
-    pub usd_per_million_output: f64,
-}
-
-impl Default for LlmSettings {
-    fn default() -> Self {
-        let d = llm::LlmConfig::deepseek();
-        Self {
-            base_url: d.base_url,
-            model: d.model,
-            api_key_env: d.api_key_env,
-            temperature: d.temperature,
-            max_tokens: d.max_tokens,
-            timeout_s: d.timeout.as_secs_f64(),
-            max_retries: d.max_retries,
-            backoff_s: d.backoff.as_secs_f64(),
-            usd_per_million_input: d.usd_per_million_input,
-            usd_per_million_output: d.usd_per_million_output,
-        }
-    }
-}
-
-/// How a run is made; recorded in its manifest and reread on `--resume`.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct EvolveConfig {
-    /// Scenario preset or TOML file.
-    pub scenario: String,
-    /// Evader strategy for short preset names.
-    pub evader: Option<String>,
-    /// `offline`, `llm` or `replay`.
-    pub designer: String,
-    /// The endpoint, for `llm`.
-    pub llm: LlmSettings,
-    /// The recorded run, for `replay`.
-    pub replay: Option<PathBuf>,
-    /// Generations at most.
-    pub iterations: usize,
-    /// Candidates per generation.
-    pub candidates: usize,
-    /// Repair requests per candidate at most.
-    pub max_repairs: usize,
-    /// Convergence threshold on eq. 7's MSE.
-    pub epsilon: f64,
-    /// Seed of everything.
-    pub seed: u64,
-    /// Evaluation trials per candidate.
-    pub trials: usize,
-    /// Candidates trained at once.
-    pub workers: usize,
-    /// Retrieve knowledge (off: the "evolution without retrieval" ablation).
-    pub rag: bool,
-    /// Chunks retrieved for the task.
-    pub knowledge_k: usize,
-    /// Extra knowledge folders.
-    pub docs: Vec<PathBuf>,
-    /// Prompt templates folder (defaults built in).
-    pub prompts: Option<PathBuf>,
-    /// Training settings of every candidate (its seed is derived per candidate).
-    pub train: TrainConfig,
-}
-
-impl Default for EvolveConfig {
-    fn default() -> Self {
-        Self {
-            scenario: "3v1".into(),
-            evader: Some("greedy".into()),
-            designer: "offline".into(),
-            llm: LlmSettings::default(),
-            replay: None,
-            iterations: 4,
-            candidates: 4,
-            max_repairs: 3,
-            epsilon: 1e-3,
-            seed: 0,
-            trials: 1000,
-            workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
-            rag: true,
-            knowledge_k: 6,
-            docs: Vec::new(),
-            prompts: None,
-            train: TrainConfig::default(),
-        }
-    }
-}
-
-impl EvolveConfig {
-    /// Checks the settings, naming the first that cannot work.
-    pub fn validate(&self) -> Result<()> {
-        let checks = [
-            (self.iterations >= 1, "iterations", "must be at least 1"),
-            (self.candidates >= 1, "candidates", "must be at least 1"),
-            (self.trials >= 1, "trials", "must be at least 1"),
-            (self.workers >= 1, "workers", "must be at least 1"),
-            (self.epsilon >= 0.0, "epsilon", "must be zero or positive"),
-            (
-                self.llm.timeout_s.is_finite()
-                    && self.llm.timeout_s > 0.0
-                    && self.llm.timeout_s <= 3600.0,
-                "llm.timeout_s",
-                "must be a positive number of seconds, at most 3600",
-            ),
-            (
-                self.llm.backoff_s.is_finite() && (0.0..=60.0).contains(&self.llm.backoff_s),
-                "llm.backoff_s",
-                "must be between 0 and 60 seconds",
-            ),
-            (
-                self.llm.temperature.is_finite() && (0.0..=2.0).contains(&self.llm.temperature),
-                "llm.temperature",
-                "must be between 0 and 2",
-            ),
-            (
-                ["offline", "llm", "replay"].contains(&self.designer.as_str()),
-                "designer",
-                "must be offline, llm or replay",
-            ),
-        ];
-        if let Some((_, field, why)) = checks.iter().find(|(ok, _, _)| !ok) {
-            bail!("invalid evolve setting `{field}`: {why}");
-        }
-        self.train.validate()
-    }
-}
-
-/// What became of one candidate.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct CandidateResult {
-    /// `iter-01/cand-2`.
-    pub label: String,
-    /// `trained`, `invalid` (no usable program after the repairs) or `failed` (training stopped).
-    pub status: String,
-    /// Why it is not trained.
-    pub error: Option<String>,
-    /// Replies it took.
-    pub attempts: usize,
-    /// Its evaluation.
-    pub eval: Option<EvalResult>,
-    /// The analyzer's report.
-    pub analysis: Option<Analysis>,
-    /// Seconds of training.
-    pub train_seconds: f64,
-}
-
-/// One generation's outcome.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Generation {
-    /// Generation index.
-    pub iteration: usize,
-    /// Its candidates.
-    pub candidates: Vec<CandidateResult>,
-    /// Its best trained candidate.
-    pub best: Option<String>,
-    /// The best so far over all generations.
-    pub best_so_far: Option<String>,
-    /// Eq. 7 between this generation's best and the previous one's.
-    pub mse: Option<f64>,
-    /// The loop stops here.
-    pub converged: bool,
-}
-
-/// What a finished run leaves.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Outcome {
-    /// The run directory.
-    pub dir: PathBuf,
-    /// Every generation.
-    pub generations: Vec<Generation>,
-    /// The designer that wrote the programs (of the last process, on resume).
-    pub designer: String,
-    /// The winning candidate.
-    pub best: String,
-    /// Its evaluation.
-    pub best_eval: EvalResult,
-    /// Generation 0's best, for comparison.
-    pub first_eval: Option<EvalResult>,
-    /// Greedy pursuit (eq. 9) on the same trials, for scale.
-    pub greedy: EvalResult,
-    /// Token and cost ledger of the designer, if it calls a model.
-    pub ledger: Option<llm::Ledger>,
-}
 
 /// A seed for one part of a run (generation, candidate, ...), derived from
 /// the run's seed. The run's seed is scrambled before the first part joins
 /// it: xor-ing them directly gave run 1's generation 0 the seeds of run 0's
 /// generation 1, so runs with different seeds trained identical candidates.
-fn mix(seed: u64, parts: &[u64]) -> u64 {
+fn derive_seed(seed: u64, parts: &[u64]) -> u64 {
     let scramble = |mut h: u64| {
         h = h.wrapping_mul(0xff51_afd7_ed55_8ccd);
         h ^ (h >> 33)
@@ -247,19 +48,6 @@ fn mix(seed: u64, parts: &[u64]) -> u64 {
         h = scramble(h ^ p);
     }
     h
-}
-
-fn write_json(path: &Path, v: &impl Serialize) -> Result<()> {
-    if let Some(d) = path.parent() {
-        std::fs::create_dir_all(d)?;
-    }
-    write_atomic(path, serde_json::to_string_pretty(v)?.as_bytes())
-}
-
-fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{} is corrupt", path.display()))
 }
 
 fn better(a: &EvalResult, b: &EvalResult) -> bool {
@@ -293,7 +81,7 @@ fn knowledge_queries(task: &Task) -> Vec<String> {
     q
 }
 
-fn retrieve(cfg: &EvolveConfig, task: &Task) -> Result<(Vec<Knowledge>, serde_json::Value)> {
+fn retrieve(cfg: &EvolveConfig, task: &Task) -> Result<(Vec<Knowledge>, Retrieval)> {
     let defaults = rag::Options::default();
     let mut dirs = defaults.dirs.clone();
     dirs.extend(cfg.docs.iter().cloned());
@@ -306,7 +94,10 @@ fn retrieve(cfg: &EvolveConfig, task: &Task) -> Result<(Vec<Knowledge>, serde_js
     for (i, q) in knowledge_queries(task).into_iter().enumerate() {
         let k = if i == 0 { cfg.knowledge_k } else { 2 };
         let hits = base.query(&q, k, rag::Mode::Fused)?;
-        log.push(serde_json::json!({"query": q, "hits": hits.iter().map(|h| &h.chunk.id).collect::<Vec<_>>()}));
+        log.push(RetrievalQuery {
+            hits: hits.iter().map(|h| h.chunk.id.clone()).collect(),
+            query: q,
+        });
         for h in hits {
             if !out.iter().any(|x| x.id == h.chunk.id) {
                 out.push(Knowledge {
@@ -318,7 +109,13 @@ fn retrieve(cfg: &EvolveConfig, task: &Task) -> Result<(Vec<Knowledge>, serde_js
         }
     }
     let dense = format!("{:?}", base.dense);
-    Ok((out, serde_json::json!({"queries": log, "dense": dense})))
+    Ok((
+        out,
+        Retrieval::Queries {
+            dense,
+            queries: log,
+        },
+    ))
 }
 
 fn knowledge_text(k: &[Knowledge]) -> String {
@@ -461,7 +258,7 @@ fn validate(
 /// What stays fixed while the designer is asked for candidates.
 struct Session<'a> {
     cfg: &'a EvolveConfig,
-    dir: &'a Path,
+    run: &'a EvolveDir,
     templates: &'a Templates,
     task: &'a Task,
     knowledge: &'a [Knowledge],
@@ -494,7 +291,7 @@ impl Session<'_> {
     /// the limit. Recorded replies are reused (resume), new ones recorded.
     fn design(&self, designer: &mut dyn Designer, a: &Asked<'_>) -> Result<Designed> {
         let (it, c) = (a.iteration, a.candidate);
-        let cdir = self.dir.join(format!("iter-{it:02}/cand-{c}"));
+        let cand = self.run.candidate(it, c);
         let mut failure: Option<(String, String)> = None;
         let mut attempts = 0;
         for attempt in 0..=self.cfg.max_repairs {
@@ -512,11 +309,11 @@ impl Session<'_> {
                 self.cfg.trials,
                 f,
             )?;
-            let reply_file = designer::replay::reply_path(self.dir, it, c, attempt);
+            let reply_file = cand.reply(attempt);
             let reply: Reply = if reply_file.exists() {
                 read_json(&reply_file)?
             } else {
-                write_json(&cdir.join(format!("prompt-{attempt}.json")), &prompt)?;
+                write_json(&cand.prompt(attempt), &prompt)?;
                 let req = Request {
                     iteration: it,
                     candidate: c,
@@ -528,7 +325,7 @@ impl Session<'_> {
                     tried: a.tried,
                     failure: f,
                     prompt: &prompt,
-                    seed: mix(self.cfg.seed, &[it as u64, c as u64, attempt as u64]),
+                    seed: derive_seed(self.cfg.seed, &[it as u64, c as u64, attempt as u64]),
                 };
                 match designer.design(&req) {
                     Ok(r) => r,
@@ -546,10 +343,7 @@ impl Session<'_> {
             attempts = attempt + 1;
             write_json(&reply_file, &reply)?;
             if designer.ledger().is_some() {
-                write_json(
-                    &self.dir.join("ledger.json"),
-                    &ledger_total(self.spent, designer),
-                )?;
+                write_json(&self.run.ledger(), &ledger_total(self.spent, designer))?;
             }
             match validate(&reply.text, self.check_states) {
                 Ok(code) => return Ok(Designed::Program { code, attempts }),
@@ -587,14 +381,15 @@ fn ledger_total(spent: &llm::Ledger, designer: &dyn Designer) -> llm::Ledger {
 /// its error.
 fn finish(
     named: &NamedScenario,
+    cand: &CandidateDir,
     job: &TrainJob,
     attempts: usize,
-    out: Result<crate::run::TrainOutcome>,
+    out: Result<TrainOutcome>,
 ) -> Result<CandidateResult> {
     let sc = &named.scenario;
     let mut r = CandidateResult {
         label: job.label.clone(),
-        status: "failed".into(),
+        status: CandidateStatus::Failed,
         error: None,
         attempts,
         eval: None,
@@ -610,13 +405,9 @@ fn finish(
             )
             .map(|p| corral_trainer::reward::Reward::components(&p).to_vec())
             .map_err(|e| anyhow::anyhow!("{e}"))?;
-            r.analysis = Some(analyzer::analyse(
-                &job.dir.join("episodes.jsonl"),
-                &names,
-                sc.pursuers(),
-            )?);
-            record_candidate(named, job, &o)?;
-            r.status = "trained".into();
+            r.analysis = Some(analyzer::analyse(&cand.train(), &names, sc.pursuers())?);
+            record_candidate(named, cand, job, &o)?;
+            r.status = CandidateStatus::Trained;
             r.eval = Some(o.eval);
             r.train_seconds = o.train_seconds;
         }
@@ -632,8 +423,9 @@ pub const RECORDED_EPISODES: usize = 2;
 /// Records a trained candidate's first evaluation episodes with its reward.
 fn record_candidate(
     named: &NamedScenario,
+    cand: &CandidateDir,
     job: &TrainJob,
-    o: &crate::run::TrainOutcome,
+    o: &TrainOutcome,
 ) -> Result<()> {
     let blobs: Vec<Vec<u8>> = o
         .actors
@@ -641,16 +433,14 @@ fn record_candidate(
         .map(|p| std::fs::read(p).with_context(|| format!("reading {}", p.display())))
         .collect::<Result<_>>()?;
     let actors = corral_trainer::export::parse_team(&blobs)?;
-    let reward =
-        crate::run::RewardChoice::Program(PathBuf::from("program.rhai"), job.source.clone());
-    let path = job.dir.with_file_name("episodes.mcap");
+    let reward = RewardChoice::Program("program.rhai".into(), job.source.clone());
     crate::run::record(
         named,
         corral_trainer::sim::eval::Policy::Actors(&actors),
         &reward,
         &format!("{} (train/actor.crla)", job.label),
         RECORDED_EPISODES,
-        &path,
+        &cand.episodes(),
     )
     .with_context(|| format!("recording {}", job.label))?;
     Ok(())
@@ -658,11 +448,12 @@ fn record_candidate(
 
 /// The run: fresh in `dir`, or continued when `resume` is set.
 pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Result<Outcome> {
-    let manifest_path = dir.join("manifest.json");
+    let run = EvolveDir::new(dir);
+    let manifest_path = run.manifest();
     let cfg: EvolveConfig = if resume {
-        let m: serde_json::Value = read_json(&manifest_path)
+        let m: EvolveManifest = read_json(&manifest_path)
             .with_context(|| format!("{} is not a run to resume", dir.display()))?;
-        serde_json::from_value(m["config"].clone()).context("the manifest's config")?
+        m.config
     } else {
         if manifest_path.exists() {
             bail!(
@@ -678,38 +469,40 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
     let task = Task::of(&named);
     if !resume {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        let mut manifest = crate::run::provenance(&named);
-        manifest.insert("config".into(), serde_json::to_value(&cfg)?);
+        let manifest = EvolveManifest {
+            provenance: Provenance::of(&named),
+            config: cfg.clone(),
+        };
         write_json(&manifest_path, &manifest)?;
     }
     let templates = Templates::load(cfg.prompts.as_deref())?;
     // Knowledge and the benchmark set are made once and reread on resume.
-    let kpath = dir.join("knowledge.json");
+    let kpath = run.knowledge();
     let knowledge: Vec<Knowledge> = if kpath.exists() {
-        read_json::<serde_json::Value>(&kpath).and_then(|v| {
-            serde_json::from_value(v["chunks"].clone()).context("knowledge.json chunks")
-        })?
-    } else if cfg.rag {
-        let (k, log) = retrieve(&cfg, &task)?;
-        write_json(&kpath, &serde_json::json!({"retrieval": log, "chunks": k}))?;
-        k
+        read_json::<KnowledgeRecord>(&kpath)?.chunks
     } else {
-        write_json(
-            &kpath,
-            &serde_json::json!({"retrieval": "off (--no-rag)", "chunks": []}),
-        )?;
-        Vec::new()
+        let record = if cfg.rag {
+            let (chunks, retrieval) = retrieve(&cfg, &task)?;
+            KnowledgeRecord { retrieval, chunks }
+        } else {
+            KnowledgeRecord {
+                retrieval: Retrieval::Off("off (--no-rag)".into()),
+                chunks: Vec::new(),
+            }
+        };
+        write_json(&kpath, &record)?;
+        record.chunks
     };
-    let bpath = dir.join("benchmark.json");
+    let bpath = run.benchmark();
     let bench: Benchmark = if bpath.exists() {
         read_json(&bpath)?
     } else {
-        let b = Benchmark::build(sc, mix(cfg.seed, &[0xbe]))?;
+        let b = Benchmark::build(sc, derive_seed(cfg.seed, &[0xbe]))?;
         write_json(&bpath, &b)?;
         b
     };
     let bench_states = bench.program_states(sc)?;
-    let check_states = sample_states(sc, 8, mix(cfg.seed, &[0xc4]))?;
+    let check_states = sample_states(sc, 8, derive_seed(cfg.seed, &[0xc4]))?;
 
     let llm_cfg = {
         let mut c = llm::LlmConfig::deepseek();
@@ -724,13 +517,13 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
         c.usd_per_million_input = cfg.llm.usd_per_million_input;
         c.usd_per_million_output = cfg.llm.usd_per_million_output;
         // A rerun or resume asks nothing twice.
-        c.cache_dir = Some(dir.join("llm-cache"));
+        c.cache_dir = Some(run.llm_cache());
         c
     };
-    let mut designer: Box<dyn Designer> = match cfg.designer.as_str() {
-        "offline" => Box::new(designer::offline::Offline::new(sc)?),
-        "llm" => Box::new(designer::LlmDesigner::new(llm_cfg)?),
-        _ => Box::new(designer::replay::Replay::open(
+    let mut designer: Box<dyn Designer> = match cfg.designer {
+        DesignerKind::Offline => Box::new(designer::offline::Offline::new(sc)?),
+        DesignerKind::Llm => Box::new(designer::llm::LlmDesigner::new(llm_cfg)?),
+        DesignerKind::Replay => Box::new(designer::replay::Replay::open(
             cfg.replay.as_deref().ok_or_else(|| {
                 anyhow::anyhow!("the replay designer needs the recorded run (--replay DIR)")
             })?,
@@ -738,7 +531,7 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
     };
 
     // What earlier processes of this run spent with the designer.
-    let lpath = dir.join("ledger.json");
+    let lpath = run.ledger();
     let spent: llm::Ledger = if lpath.exists() {
         read_json(&lpath)?
     } else {
@@ -746,7 +539,7 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
     };
     let ctx = Session {
         cfg: &cfg,
-        dir,
+        run: &run,
         templates: &templates,
         task: &task,
         knowledge: &knowledge,
@@ -773,12 +566,12 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
         let mut jobs = Vec::new();
         let mut sources: Vec<Option<String>> = vec![None; cfg.candidates];
         for (c, slot) in results.iter_mut().enumerate() {
-            let label = format!("iter-{it:02}/cand-{c}");
-            let cdir = dir.join(&label);
-            let rpath = cdir.join("result.json");
+            let label = candidate_label(it, c);
+            let cand = run.candidate(it, c);
+            let rpath = cand.result();
             if rpath.exists() {
                 let r: CandidateResult = read_json(&rpath)?;
-                if let Ok(src) = std::fs::read_to_string(cdir.join("program.rhai")) {
+                if let Ok(src) = std::fs::read_to_string(cand.program()) {
                     tried.push(src.clone());
                     sources[c] = Some(src);
                 }
@@ -786,7 +579,7 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
                 *slot = Some(r);
                 continue;
             }
-            std::fs::create_dir_all(&cdir)?;
+            std::fs::create_dir_all(cand.path())?;
             let asked = Asked {
                 iteration: it,
                 candidate: c,
@@ -795,14 +588,14 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
             };
             match ctx.design(designer.as_mut(), &asked)? {
                 Designed::Program { code, attempts } => {
-                    write_atomic(&cdir.join("program.rhai"), code.as_bytes())?;
-                    let tdir = cdir.join("train");
+                    write_atomic(&cand.program(), code.as_bytes())?;
+                    let tdir = cand.train().path().to_path_buf();
                     if tdir.exists() {
                         // A training the last process did not finish.
                         std::fs::remove_dir_all(&tdir)?;
                     }
                     let mut tc = cfg.train.clone();
-                    tc.seed = mix(cfg.seed, &[it as u64, c as u64, 0x7a]);
+                    tc.seed = derive_seed(cfg.seed, &[it as u64, c as u64, 0x7a]);
                     jobs.push((
                         c,
                         attempts,
@@ -823,7 +616,11 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
                 } => {
                     let r = CandidateResult {
                         label,
-                        status: if unanswered { "unanswered" } else { "invalid" }.into(),
+                        status: if unanswered {
+                            CandidateStatus::Unanswered
+                        } else {
+                            CandidateStatus::Invalid
+                        },
                         error: Some(error),
                         attempts,
                         eval: None,
@@ -833,7 +630,7 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
                     // A designer that could not answer is asked again on
                     // resume; a candidate out of repairs is final.
                     if unanswered {
-                        write_json(&cdir.join("designer-error.json"), &r)?;
+                        write_json(&cand.designer_error(), &r)?;
                     } else {
                         write_json(&rpath, &r)?;
                     }
@@ -844,12 +641,12 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
         }
         let list: Vec<TrainJob> = jobs.iter().map(|(_, _, j)| j.clone()).collect();
         let shared = Mutex::new((results, None::<anyhow::Error>));
-        let done = |k: usize, out: Result<crate::run::TrainOutcome>| {
+        let done = |k: usize, out: Result<TrainOutcome>| {
             let (c, attempts, job) = &jobs[k];
-            let r = finish(&named, job, *attempts, out);
+            let r = finish(&named, &run.candidate_at(&job.label), job, *attempts, out);
             let mut guard = shared.lock().unwrap_or_else(|e| e.into_inner());
             match r.and_then(|r| {
-                write_json(&dir.join(&job.label).join("result.json"), &r)?;
+                write_json(&run.candidate_at(&job.label).result(), &r)?;
                 Ok(r)
             }) {
                 Ok(r) => guard.0[*c] = Some(r),
@@ -907,7 +704,7 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
             converged,
             candidates: results,
         };
-        write_json(&dir.join(format!("iter-{it:02}/summary.json")), &g)?;
+        write_json(&run.generation(it), &g)?;
         generations.push(g);
         if converged {
             break;
@@ -920,15 +717,14 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
             dir.display()
         );
     };
-    let fdir = dir.join("final");
-    std::fs::create_dir_all(&fdir)?;
-    write_atomic(&fdir.join("reward.rhai"), best.source.as_bytes())?;
-    let actor = std::fs::read(dir.join(&best.label).join("train/actor.crla"))
-        .context("the best candidate's actor")?;
-    write_atomic(&fdir.join("actor.crla"), &actor)?;
+    std::fs::create_dir_all(run.final_dir())?;
+    write_atomic(&run.final_reward(), best.source.as_bytes())?;
+    let winner = run.candidate_at(&best.label);
+    let actor = std::fs::read(winner.train().actor(0, 1)).context("the best candidate's actor")?;
+    write_atomic(&run.final_actor(), &actor)?;
     // Runs made before recordings existed have none to copy.
-    if let Ok(episodes) = std::fs::read(dir.join(&best.label).join("episodes.mcap")) {
-        write_atomic(&fdir.join("episodes.mcap"), &episodes)?;
+    if let Ok(episodes) = std::fs::read(winner.episodes()) {
+        write_atomic(&run.final_episodes(), &episodes)?;
     }
     let outcome = Outcome {
         dir: dir.to_path_buf(),
@@ -947,9 +743,9 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
             .ledger()
             .map(|_| ledger_total(&spent, designer.as_ref())),
     };
-    write_json(&dir.join("outcome.json"), &outcome)?;
-    write_atomic(&dir.join("summary.md"), summary(&outcome).as_bytes())?;
-    crate::report::write(dir, &dir.join("report.html")).with_context(|| {
+    write_json(&run.outcome(), &outcome)?;
+    write_atomic(&run.summary(), summary(&outcome).as_bytes())?;
+    crate::report::write(dir, &run.report()).with_context(|| {
         format!(
             "the run in {} finished, but its report could not be written (retry with `corral report`)",
             dir.display()
@@ -974,7 +770,7 @@ pub fn summary(o: &Outcome) -> String {
             let status = if o.best == c.label {
                 format!("{} (best)", c.status)
             } else {
-                c.status.clone()
+                c.status.to_string()
             };
             s.push_str(&format!(
                 "| {} | {status} | {succ} | {steps} | {} | {:.0} |\n",
@@ -1022,7 +818,7 @@ pub fn summary(o: &Outcome) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::mix;
+    use super::derive_seed;
     use std::collections::HashSet;
 
     /// Every (run seed, generation, candidate, attempt) gets its own seed.
@@ -1034,7 +830,7 @@ mod tests {
                 for c in 0..8u64 {
                     for attempt in 0..3u64 {
                         assert!(
-                            seen.insert(mix(seed, &[it, c, attempt])),
+                            seen.insert(derive_seed(seed, &[it, c, attempt])),
                             "seed {seed}, generation {it}, candidate {c}, attempt {attempt}"
                         );
                     }

@@ -7,9 +7,11 @@
 //! moment it ends, so a long run resumes where it stopped and a unit's result
 //! depends on nothing but its own settings.
 
-use crate::evolve::{self, EvolveConfig};
+use crate::evolve;
 use crate::rag::dense;
-use crate::run::{self, Bars, RewardChoice, write_atomic};
+use crate::run::{self, Bars, RewardChoice};
+use crate::run_dir::evolve::{DesignerKind, EvolveConfig};
+use crate::run_dir::{commit, write_atomic};
 use anyhow::{Context, Result, bail};
 use corral_core::{EvaderKind, Scenario};
 use corral_trainer::baselines::reference::{Oracle, Planner};
@@ -199,8 +201,8 @@ pub struct ExperimentConfig {
     pub iterations: usize,
     /// Candidates per generation.
     pub candidates: usize,
-    /// Who designs the reward programs (`offline` or `llm`).
-    pub designer: String,
+    /// Who designs the reward programs.
+    pub designer: DesignerKind,
     /// QMIX's settings.
     pub qmix: QmixConfig,
 }
@@ -218,7 +220,7 @@ impl ExperimentConfig {
             train: TrainConfig::default(),
             iterations: 4,
             candidates: 4,
-            designer: "offline".into(),
+            designer: DesignerKind::Offline,
             qmix: QmixConfig::default(),
         }
     }
@@ -362,8 +364,8 @@ pub fn summarise(units: &[&UnitResult], step_limit: usize) -> Option<CellSummary
 pub struct Table {
     /// Which table.
     pub table: TableId,
-    /// Row labels' designer name.
-    pub designer: String,
+    /// Who designed the rows' programs.
+    pub designer: DesignerKind,
     /// `(method, one summary per cell)`, in row order.
     pub rows: Vec<(Method, Vec<Option<CellSummary>>)>,
 }
@@ -410,7 +412,7 @@ impl Table {
         }
         Self {
             table: cfg.table,
-            designer: cfg.designer.clone(),
+            designer: cfg.designer,
             rows,
         }
     }
@@ -428,7 +430,7 @@ impl Table {
         s.push_str(&"---|---|".repeat(cells.len()));
         s.push('\n');
         for (m, per_cell) in &self.rows {
-            let _ = write!(s, "| {} |", m.label(&designer_name(&self.designer)));
+            let _ = write!(s, "| {} |", m.label(designer_name(&self.designer)));
             for (c, cell) in per_cell.iter().enumerate() {
                 let p = paper(self.table, *m, c);
                 let (ps, pt) = p.map_or((String::new(), String::new()), |(r, t)| {
@@ -462,7 +464,7 @@ impl Table {
         s.push_str(&"---|".repeat(cells.len()));
         s.push('\n');
         for (m, per_cell) in &self.rows {
-            let _ = write!(s, "| {} |", m.label(&designer_name(&self.designer)));
+            let _ = write!(s, "| {} |", m.label(designer_name(&self.designer)));
             for cell in per_cell {
                 match cell {
                     Some(c) => {
@@ -526,11 +528,11 @@ impl Table {
     }
 }
 
-fn designer_name(designer: &str) -> String {
+fn designer_name(designer: &DesignerKind) -> &'static str {
     match designer {
-        "offline" => "Offline designer".into(),
-        "llm" => "LLM".into(),
-        other => other.into(),
+        DesignerKind::Offline => "Offline designer",
+        DesignerKind::Llm => "LLM",
+        DesignerKind::Replay => "replay",
     }
 }
 
@@ -625,7 +627,7 @@ pub fn run(start: Start<'_>, dir: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<
                 let record = serde_json::json!({
                     "seeds": n,
                     "command": std::env::args().collect::<Vec<_>>(),
-                    "commit": run::commit(),
+                    "commit": commit(),
                 });
                 match m["extended"].as_array_mut() {
                     Some(list) => list.push(record),
@@ -642,7 +644,7 @@ pub fn run(start: Start<'_>, dir: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<
                 let record = serde_json::json!({
                     "methods": rerun.iter().map(|m| m.key()).collect::<Vec<_>>(),
                     "command": std::env::args().collect::<Vec<_>>(),
-                    "commit": run::commit(),
+                    "commit": commit(),
                 });
                 match m["reruns"].as_array_mut() {
                     Some(list) => list.push(record),
@@ -676,7 +678,7 @@ pub fn run(start: Start<'_>, dir: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<
         let manifest = serde_json::json!({
             "config": cfg,
             "command": std::env::args().collect::<Vec<_>>(),
-            "commit": run::commit(),
+            "commit": commit(),
             "retrieval": retrieval().0,
             "corral_version": env!("CARGO_PKG_VERSION"),
             "rustc": env!("CORRAL_RUSTC_VERSION"),
@@ -780,7 +782,7 @@ fn evolve_unit(
     let ec = EvolveConfig {
         scenario: scenario.into(),
         evader: Some(evader.into()),
-        designer: cfg.designer.clone(),
+        designer: cfg.designer,
         iterations,
         candidates: cfg.candidates,
         seed,

@@ -1,8 +1,10 @@
 //! Corral's host side: the `corral` command's stages, one module each, in
 //! the order of the paper's loop: `rag` (retrieve knowledge), `designer` and
-//! `prompts` (write reward programs), `analyzer` (check them), `run` and
-//! `executor` (train and evaluate candidates), `evolve` (the loop and its run
-//! directory), and `experiment` (the paper's tables). `demo` plays the greedy
+//! `prompts` (write reward programs, `llm` being the model's HTTP client),
+//! `analyzer` (check them), `run` and `executor` (train and evaluate
+//! candidates), `evolve` (the loop), `experiment` (the paper's tables) and
+//! `report` (the run as a page). `run_dir` names every file a run leaves and
+//! its type: stages hand each other data through it. `demo` plays the greedy
 //! baseline.
 
 pub mod analyzer;
@@ -11,7 +13,9 @@ pub mod designer;
 pub mod evolve;
 pub mod executor;
 pub mod experiment;
+pub mod llm;
 pub mod prompts;
 pub mod rag;
 pub mod report;
 pub mod run;
+pub mod run_dir;

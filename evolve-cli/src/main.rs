@@ -3,6 +3,7 @@
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 use corral_core::{Actor, EvaderKind, Scenario, ScenarioParams};
+use corral_evolve::run_dir::evolve::DesignerKind;
 use corral_evolve::{demo, rag, run};
 use corral_trainer::learn::train::TrainConfig;
 use corral_trainer::scenario_file;
@@ -202,9 +203,9 @@ struct ExperimentArgs {
     /// Units (method, cell, seed) run at once (default: the cores).
     #[arg(long, conflicts_with = "resume")]
     workers: Option<usize>,
-    /// Reward designer of the evolving rows (`offline` or `llm`).
-    #[arg(long, conflicts_with = "resume")]
-    designer: Option<String>,
+    /// Reward designer of the evolving rows.
+    #[arg(long, value_enum, conflicts_with = "resume")]
+    designer: Option<DesignerKind>,
     /// Results folder (default results/{table}, or runs/{table}-quick__{time}).
     #[arg(long, conflicts_with = "resume")]
     out: Option<PathBuf>,
@@ -266,8 +267,8 @@ fn experiment(a: &ExperimentArgs) -> Result<()> {
         if let Some(v) = a.workers {
             cfg.workers = v;
         }
-        if let Some(v) = &a.designer {
-            cfg.designer.clone_from(v);
+        if let Some(v) = a.designer {
+            cfg.designer = v;
         }
         let dir = a.out.clone().unwrap_or_else(|| {
             if a.quick {
@@ -295,9 +296,9 @@ struct EvolveArgs {
     /// Evader strategy, for the short preset names (default: greedy).
     #[arg(long, value_enum)]
     evader: Option<Evader>,
-    /// Designer: `offline` (default without an endpoint), `llm` or `replay`.
-    #[arg(long, value_parser = ["offline", "llm", "replay"])]
-    designer: Option<String>,
+    /// Designer (default: offline, or llm with an endpoint).
+    #[arg(long, value_enum)]
+    designer: Option<DesignerKind>,
     /// OpenAI-compatible base URL (default: DeepSeek's, or $CORRAL_LLM_URL); implies `--designer llm`.
     #[arg(long, env = "CORRAL_LLM_URL")]
     llm_url: Option<String>,
@@ -358,7 +359,8 @@ struct EvolveArgs {
 }
 
 fn evolve(a: &EvolveArgs) -> Result<()> {
-    use corral_evolve::evolve::{EvolveConfig, evolve, summary};
+    use corral_evolve::evolve::{evolve, summary};
+    use corral_evolve::run_dir::evolve::EvolveConfig;
     let outcome = if let Some(dir) = &a.resume {
         evolve(&EvolveConfig::default(), dir, true, a.json)?
     } else {
@@ -386,10 +388,10 @@ fn evolve(a: &EvolveArgs) -> Result<()> {
         }
         if let Some(url) = &a.llm_url {
             cfg.llm.base_url.clone_from(url);
-            cfg.designer = "llm".into();
+            cfg.designer = DesignerKind::Llm;
         }
-        if let Some(d) = &a.designer {
-            cfg.designer.clone_from(d);
+        if let Some(d) = a.designer {
+            cfg.designer = d;
         }
         if let Some(m) = &a.llm_model {
             cfg.llm.model.clone_from(m);
@@ -424,7 +426,7 @@ fn evolve(a: &EvolveArgs) -> Result<()> {
         }
         cfg.prompts = a.prompts.clone().or(cfg.prompts);
         cfg.docs.extend(a.docs.iter().cloned());
-        if cfg.designer == "llm"
+        if cfg.designer == DesignerKind::Llm
             && cfg.llm.base_url.starts_with("https://")
             && std::env::var_os(&cfg.llm.api_key_env).is_none()
         {

@@ -3,7 +3,7 @@
 //! `--prompts DIR` replaces any of `system.md`, `initial.md`, `feedback.md`
 //! and `repair.md` with the user's own.
 
-use crate::designer::llm::ChatMessage;
+use crate::llm::ChatMessage;
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use std::path::Path;

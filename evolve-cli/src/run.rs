@@ -1,6 +1,8 @@
 //! `corral train` and `corral eval`: a training run in its own directory with
 //! its manifest, records, exported actor and evaluation.
 
+use crate::run_dir::train::{EpisodeRecord, LearnerSettings, TrainDir, TrainManifest};
+use crate::run_dir::{Provenance, write_atomic};
 use anyhow::{Context, Result};
 use corral_trainer::export::{parse_team, team_bytes};
 use corral_trainer::learn::qmix::{QmixConfig, train_qmix};
@@ -13,17 +15,9 @@ use corral_trainer::scenario_file::NamedScenario;
 use corral_trainer::sim::batch::Episode;
 use corral_trainer::sim::eval::{self, EvalResult, Policy};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
-use serde_json::json;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
-
-/// Writes `bytes` to `path` atomically (temporary file, then rename).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
-}
 
 /// Where progress bars go.
 #[derive(Clone, Copy)]
@@ -57,18 +51,13 @@ struct Records {
     progress: BufWriter<File>,
     /// `checkpoints.jsonl`, made at the first checkpoint (QMIX has none).
     checkpoints: Option<BufWriter<File>>,
-    dir: PathBuf,
+    dir: TrainDir,
     bar: ProgressBar,
 }
 
 impl Recorder for Records {
     fn episode(&mut self, env_steps: u64, e: &Episode) -> Result<()> {
-        let line = json!({
-            "env_steps": env_steps, "seed": e.seed, "steps": e.steps, "captures": e.captures,
-            "success": e.success, "returns": e.returns, "components": e.components,
-            "nonzero": e.nonzero, "total_nonzero": e.total_nonzero,
-            "reward_variance": e.reward_variance, "max_jump": e.max_jump,
-        });
+        let line = serde_json::to_string(&EpisodeRecord::of(env_steps, e))?;
         writeln!(self.episodes, "{line}")?;
         Ok(())
     }
@@ -88,7 +77,7 @@ impl Recorder for Records {
 
     fn checkpoint(&mut self, c: &Checkpoint) -> Result<()> {
         if self.checkpoints.is_none() {
-            let path = self.dir.join("checkpoints.jsonl");
+            let path = self.dir.checkpoints();
             let file =
                 File::create(&path).with_context(|| format!("creating {}", path.display()))?;
             self.checkpoints = Some(BufWriter::new(file));
@@ -152,93 +141,47 @@ impl RewardChoice {
     }
 }
 
-/// The git commit of the source tree the binary was built from (not of the
-/// working directory, which may be another checkout), with `-dirty` when its
-/// tracked source differs from it; `unknown` outside a checkout.
-pub fn commit() -> String {
-    let git = |args: &[&str]| {
-        std::process::Command::new("git")
-            .arg("-C")
-            .arg(env!("CARGO_MANIFEST_DIR"))
-            .args(args)
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-    };
-    match git(&["rev-parse", "HEAD"]) {
-        Some(head) => {
-            // Only what builds the binary counts: results written by this very
-            // experiment are tracked files too.
-            let source = [
-                "../core",
-                "../trainer",
-                ".",
-                "../knowledge",
-                "../Cargo.lock",
-            ];
-            let mut args = vec!["status", "--porcelain", "--untracked-files=no", "--"];
-            args.extend(source);
-            let dirty = git(&args).is_some_and(|s| !s.is_empty());
-            if dirty { format!("{head}-dirty") } else { head }
-        }
-        None => "unknown".into(),
-    }
-}
-
-/// How a run was made, for its manifest: the command, the commit, the
-/// versions and the scenario as played.
-pub fn provenance(scenario: &NamedScenario) -> serde_json::Map<String, serde_json::Value> {
-    [
-        ("command", json!(std::env::args().collect::<Vec<_>>())),
-        ("commit", json!(commit())),
-        ("corral_version", json!(env!("CARGO_PKG_VERSION"))),
-        ("rustc", json!(env!("CORRAL_RUSTC_VERSION"))),
-        ("target", json!(std::env::consts::ARCH)),
-        ("scenario_name", json!(scenario.name)),
-        ("scenario_toml", json!(scenario.source)),
-    ]
-    .into_iter()
-    .map(|(k, v)| (k.to_string(), v))
-    .collect()
-}
-
 /// Makes the new run directory `dir`: its manifest (how the run is made,
 /// with the learner's settings under `settings.0`), the reward program if
 /// there is one, and the records training writes into.
 fn open_run(
     scenario: &NamedScenario,
     reward: &RewardChoice,
-    dir: &Path,
-    settings: (&str, serde_json::Value),
+    run: &TrainDir,
+    learner: LearnerSettings,
     bar: ProgressBar,
 ) -> Result<Records> {
+    let dir = run.path();
     anyhow::ensure!(
-        !dir.join("manifest.json").exists(),
+        !run.manifest().exists(),
         "{} already holds a run: choose another --out",
         dir.display()
     );
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     if let RewardChoice::Program(_, source) = reward {
-        write_atomic(&dir.join("reward.rhai"), source.as_bytes())?;
+        write_atomic(&run.reward_program(), source.as_bytes())?;
     }
-    let mut manifest = provenance(scenario);
-    manifest.insert("reward".into(), json!(reward.name()));
-    manifest.insert(settings.0.into(), settings.1);
+    let manifest = TrainManifest {
+        provenance: Provenance::of(scenario),
+        reward: reward.name(),
+        learner,
+    };
     write_atomic(
-        &dir.join("manifest.json"),
+        &run.manifest(),
         serde_json::to_string_pretty(&manifest)?.as_bytes(),
     )?;
-    let open = |name: &str| -> Result<BufWriter<File>> {
-        Ok(BufWriter::new(
-            File::create(dir.join(name)).with_context(|| format!("creating {name}"))?,
-        ))
+    let open = |path: PathBuf| -> Result<BufWriter<File>> {
+        let file = File::create(&path).with_context(|| {
+            let name = path.file_name().unwrap_or_default().to_string_lossy();
+            format!("creating {name}")
+        })?;
+        Ok(BufWriter::new(file))
     };
     Ok(Records {
-        episodes: open("episodes.jsonl")?,
-        progress: open("progress.jsonl")?,
+        episodes: open(run.episodes())?,
+        progress: open(run.progress())?,
         checkpoints: None,
-        dir: dir.to_path_buf(),
+        dir: run.clone(),
         bar,
     })
 }
@@ -254,12 +197,12 @@ pub fn train_run(
 ) -> Result<TrainOutcome> {
     let mut reward_fn = reward.build(scenario)?;
     anyhow::ensure!(trials >= 1, "evaluation needs at least one trial");
-    let settings = serde_json::to_value(cfg)?;
+    let run = TrainDir::new(dir);
     let mut records = open_run(
         scenario,
         reward,
-        dir,
-        ("train", settings),
+        &run,
+        LearnerSettings::Maddpg(cfg.clone()),
         bar(bars, cfg.env_steps, "train"),
     )?;
     let start = std::time::Instant::now();
@@ -280,20 +223,13 @@ pub fn train_run(
     let blobs = team_bytes(&learner, &scenario.scenario, run_id)?;
     let mut actors = Vec::new();
     for (i, blob) in blobs.iter().enumerate() {
-        let path = dir.join(if blobs.len() == 1 {
-            "actor.crla".to_string()
-        } else {
-            format!("actor-{i}.crla")
-        });
+        let path = run.actor(i, blobs.len());
         write_atomic(&path, blob)?;
         actors.push(path);
     }
     let parsed = parse_team(&blobs)?;
     let eval = evaluate(scenario, Policy::Actors(&parsed), trials, bars)?;
-    write_atomic(
-        &dir.join("eval.json"),
-        serde_json::to_string_pretty(&eval)?.as_bytes(),
-    )?;
+    write_atomic(&run.eval(), serde_json::to_string_pretty(&eval)?.as_bytes())?;
     Ok(TrainOutcome {
         dir: dir.to_path_buf(),
         actors,
@@ -313,12 +249,12 @@ pub fn qmix_run(
     trials: usize,
 ) -> Result<EvalResult> {
     let mut reward_fn = reward.build(scenario)?;
-    let settings = serde_json::to_value(cfg)?;
+    let run = TrainDir::new(dir);
     let mut records = open_run(
         scenario,
         reward,
-        dir,
-        ("qmix", settings),
+        &run,
+        LearnerSettings::Qmix(cfg.clone()),
         ProgressBar::hidden(),
     )?;
     let trained = train_qmix(&scenario.scenario, reward_fn.as_mut(), cfg, &mut records);
@@ -337,10 +273,7 @@ pub fn qmix_run(
         1,
         &|_| {},
     )?;
-    write_atomic(
-        &dir.join("eval.json"),
-        serde_json::to_string_pretty(&eval)?.as_bytes(),
-    )?;
+    write_atomic(&run.eval(), serde_json::to_string_pretty(&eval)?.as_bytes())?;
     Ok(eval)
 }
 

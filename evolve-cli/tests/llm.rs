@@ -7,7 +7,7 @@ use std::net::TcpListener;
 use std::time::{Duration, Instant};
 
 use common::{Reply, Server};
-use corral_evolve::designer::llm::{ChatMessage, LlmClient, LlmConfig, LlmError};
+use corral_evolve::llm::{ChatMessage, LlmClient, LlmConfig, LlmError};
 use serde_json::json;
 
 /// A configuration for the server at `base_url`: no key, fast retries, no cache.

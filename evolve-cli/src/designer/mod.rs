@@ -9,8 +9,9 @@ pub mod llm;
 pub mod offline;
 pub mod replay;
 
-use crate::analyzer::Analysis;
+use crate::llm::Ledger;
 use crate::prompts::Rendered;
+use crate::run_dir::evolve::{Analysis, Knowledge, Reply, Task};
 use anyhow::Result;
 use corral_trainer::sim::eval::EvalResult;
 use serde::{Deserialize, Serialize};
@@ -25,68 +26,6 @@ pub enum Stage {
     Feedback,
     /// The last reply had no usable program or failed its checks.
     Repair,
-}
-
-/// The game the reward is for.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Task {
-    /// Scenario name (`3v1_greedy`, ...).
-    pub scenario: String,
-    /// Pursuers.
-    pub pursuers: usize,
-    /// Evaders.
-    pub evaders: usize,
-    /// Evader strategy (`greedy` or `nonlinear`).
-    pub evader: String,
-    /// Obstacles in the arena.
-    pub obstacles: usize,
-    /// Capture radius.
-    pub capture_radius: f32,
-    /// Steps per episode.
-    pub step_limit: usize,
-}
-
-impl Task {
-    /// The task of playing `named`.
-    #[must_use]
-    pub fn of(named: &corral_trainer::scenario_file::NamedScenario) -> Self {
-        let sc = &named.scenario;
-        let p = sc.params();
-        Self {
-            scenario: named.name.clone(),
-            pursuers: sc.pursuers(),
-            evaders: sc.evaders(),
-            evader: format!("{:?}", p.evader).to_lowercase(),
-            obstacles: sc.obstacles().len(),
-            capture_radius: p.capture_radius,
-            step_limit: p.step_limit,
-        }
-    }
-
-    /// One line for prompts and queries.
-    pub fn describe(&self) -> String {
-        format!(
-            "{} pursuers against {} {} evader{} ({} obstacles); capture within {} in {} steps",
-            self.pursuers,
-            self.evaders,
-            self.evader,
-            if self.evaders == 1 { "" } else { "s" },
-            self.obstacles,
-            self.capture_radius,
-            self.step_limit
-        )
-    }
-}
-
-/// A retrieved knowledge chunk as the designer sees it.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Knowledge {
-    /// Chunk id.
-    pub id: String,
-    /// Heading path.
-    pub heading: String,
-    /// Text.
-    pub text: String,
 }
 
 /// The best program so far and what became of it.
@@ -130,22 +69,6 @@ pub struct Request<'a> {
     pub seed: u64,
 }
 
-/// A designer's answer.
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
-pub struct Reply {
-    /// The reply as written, program and all.
-    pub text: String,
-    /// Tokens sent (0 for designers without a model).
-    pub prompt_tokens: u64,
-    /// Tokens received.
-    pub completion_tokens: u64,
-    /// Served from a cache, at no cost.
-    pub cached: bool,
-    /// The model stopped at its token limit: the reply is cut off.
-    #[serde(default)]
-    pub truncated: bool,
-}
-
 /// A reward designer.
 pub trait Designer {
     /// Backend name for the manifest.
@@ -153,7 +76,7 @@ pub trait Designer {
     /// Answers one request.
     fn design(&mut self, request: &Request<'_>) -> Result<Reply>;
     /// Token and cost ledger so far, for designers that call a model.
-    fn ledger(&self) -> Option<llm::Ledger> {
+    fn ledger(&self) -> Option<Ledger> {
         None
     }
 }
@@ -180,46 +103,6 @@ pub fn extract_program(reply: &str) -> Result<String, String> {
         return Ok(reply.to_string());
     }
     Err("the reply has no code block defining `fn reward(s)`: answer with the whole program in one ```rhai block".into())
-}
-
-/// A designer backed by an OpenAI-compatible chat model.
-pub struct LlmDesigner {
-    client: llm::LlmClient,
-    label: String,
-}
-
-impl LlmDesigner {
-    /// A designer speaking to the endpoint of `config`.
-    pub fn new(config: llm::LlmConfig) -> Result<Self> {
-        let label = format!("llm ({} at {})", config.model, config.base_url);
-        Ok(Self {
-            client: llm::LlmClient::new(config)?,
-            label,
-        })
-    }
-}
-
-impl Designer for LlmDesigner {
-    fn name(&self) -> String {
-        self.label.clone()
-    }
-
-    fn design(&mut self, request: &Request<'_>) -> Result<Reply> {
-        let c = self
-            .client
-            .complete(&request.prompt.messages, request.seed)?;
-        Ok(Reply {
-            text: c.text,
-            prompt_tokens: c.prompt_tokens,
-            completion_tokens: c.completion_tokens,
-            cached: c.cached,
-            truncated: c.finish_reason.as_deref() == Some("length"),
-        })
-    }
-
-    fn ledger(&self) -> Option<llm::Ledger> {
-        Some(self.client.ledger().clone())
-    }
 }
 
 #[cfg(test)]

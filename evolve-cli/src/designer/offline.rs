@@ -733,7 +733,7 @@ mod tests {
     fn parent(genes: &[Gene], lib: &[Component], success: f64, shares: &[(&str, f64)]) -> Parent {
         let components = shares
             .iter()
-            .map(|&(name, share)| crate::analyzer::ComponentStats {
+            .map(|&(name, share)| crate::run_dir::evolve::ComponentStats {
                 name: name.into(),
                 samples: vec![],
                 max: 1.0,
@@ -758,7 +758,7 @@ mod tests {
                 contacts_per_trial: 0.0,
                 bunched_share: 0.0,
             },
-            analysis: crate::analyzer::Analysis {
+            analysis: crate::run_dir::evolve::Analysis {
                 components,
                 ..Default::default()
             },

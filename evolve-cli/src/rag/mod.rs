@@ -25,24 +25,6 @@ const RRF_K: f32 = 60.0;
 /// File extensions read as documents.
 const EXTENSIONS: [&str; 3] = ["md", "markdown", "txt"];
 
-/// 64-bit FNV-1a over several byte strings (each length-prefixed, so that
-/// moving a byte from one to the next changes the hash).
-pub fn fnv1a(parts: &[&[u8]]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut eat = |b: u8| {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    };
-    for p in parts {
-        (p.len() as u64)
-            .to_le_bytes()
-            .into_iter()
-            .for_each(&mut eat);
-        p.iter().copied().for_each(&mut eat);
-    }
-    h
-}
-
 /// The knowledge documents shipped with Corral.
 pub fn shipped_docs() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../knowledge/docs")
@@ -308,7 +290,7 @@ impl KnowledgeBase {
                     for (c, t) in base.chunks.iter().zip(&texts) {
                         parts.extend([c.id.as_bytes(), t.as_bytes()]);
                     }
-                    let key = fnv1a(&parts);
+                    let key = dense::fnv1a(&parts);
                     let file = options.cache_dir.join(format!("knowledge-{key:016x}.bin"));
                     let ids: Vec<&str> = base.chunks.iter().map(|c| c.id.as_str()).collect();
                     match read_cache(&file, &ids) {

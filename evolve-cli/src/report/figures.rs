@@ -2,7 +2,7 @@
 //! standalone SVG and as a PNG rasterised with resvg.
 
 use super::render;
-use crate::run::write_atomic;
+use crate::run_dir::write_atomic;
 use anyhow::{Context, Result};
 use resvg::{tiny_skia, usvg};
 use std::collections::BTreeMap;

@@ -12,39 +12,25 @@
 
 mod diff;
 pub mod figures;
+mod markup;
 mod svg;
 
-use crate::analyzer::SPARSE;
-use crate::designer::{Reply, Task};
-use crate::evolve::{CandidateResult, EvolveConfig, Generation, Outcome};
-use crate::run::write_atomic;
+use crate::run_dir::evolve::{
+    Analysis, CandidateResult, DesignerKind, EvolveConfig, EvolveDir, EvolveManifest, Generation,
+    KnowledgeRecord, Outcome, Reply, Retrieval, SPARSE, Task,
+};
+use crate::run_dir::train::TrainDir;
+use crate::run_dir::{read_json, write_atomic};
 use anyhow::{Context, Result};
 use corral_trainer::record::Recording;
 use corral_trainer::reward::Reward;
 use corral_trainer::reward::program::{Limits, ProgramReward};
 use corral_trainer::scenario_file::{self, NamedScenario};
 use corral_trainer::sim::eval::EvalResult;
-use serde_json::Value;
+use markup::esc;
 use std::fmt::Write;
 use std::path::Path;
 use svg::{Bar, Chart, PALETTE, Rule, Series};
-
-/// Escapes text for HTML content and attribute values.
-#[must_use]
-pub fn esc(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&#39;"),
-            c => out.push(c),
-        }
-    }
-    out
-}
 
 /// One candidate as the report shows it.
 struct Candidate {
@@ -61,43 +47,27 @@ struct Run {
     name: String,
     config: EvolveConfig,
     scenario: NamedScenario,
-    knowledge: Value,
+    knowledge: Option<KnowledgeRecord>,
     generations: Vec<(Generation, Vec<Candidate>)>,
     outcome: Option<Outcome>,
-}
-
-fn json(path: &Path) -> Result<Value> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{} is not valid JSON", path.display()))
-}
-
-fn typed<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
-    serde_json::from_value(json(path)?).with_context(|| format!("{} is corrupt", path.display()))
 }
 
 /// Bins of training episodes for the curves.
 const CURVE_BINS: usize = 40;
 
-fn curve(path: &Path) -> Result<Vec<(f64, f64, f64)>> {
-    let Ok(text) = std::fs::read_to_string(path) else {
+fn curve(train: &TrainDir) -> Result<Vec<(f64, f64, f64)>> {
+    // A candidate that never trained has no records.
+    if !train.episodes().exists() {
         return Ok(Vec::new());
-    };
-    let mut eps = Vec::new();
-    for (k, line) in text.lines().enumerate() {
-        let v: Value = serde_json::from_str(line)
-            .with_context(|| format!("{} line {} is not JSON", path.display(), k + 1))?;
-        let returns: Vec<f64> = v["returns"]
-            .as_array()
-            .map(|a| a.iter().filter_map(Value::as_f64).collect())
-            .unwrap_or_default();
-        let team = returns.iter().sum::<f64>() / returns.len().max(1) as f64;
-        eps.push((
-            v["env_steps"].as_f64().unwrap_or(0.0),
-            f64::from(u8::from(v["success"].as_bool().unwrap_or(false))),
-            team,
-        ));
     }
+    let eps: Vec<(f64, f64, f64)> = train
+        .read_episodes()?
+        .iter()
+        .map(|e| {
+            let team = e.returns.iter().sum::<f64>() / e.returns.len().max(1) as f64;
+            (e.env_steps as f64, f64::from(u8::from(e.success)), team)
+        })
+        .collect();
     let per = eps.len().div_ceil(CURVE_BINS).max(1);
     Ok(eps
         .chunks(per)
@@ -119,49 +89,44 @@ fn component_names(source: &str, scenario: &NamedScenario) -> Vec<String> {
 
 impl Run {
     fn load(dir: &Path) -> Result<Self> {
-        let manifest = json(&dir.join("manifest.json"))
+        let run = EvolveDir::new(dir);
+        let manifest: EvolveManifest = read_json(&run.manifest())
             .with_context(|| format!("{} is not an evolution run", dir.display()))?;
-        let config: EvolveConfig = serde_json::from_value(manifest["config"].clone())
-            .with_context(|| format!("{}/manifest.json: its config", dir.display()))?;
-        let toml = manifest["scenario_toml"]
-            .as_str()
-            .with_context(|| format!("{}/manifest.json lacks scenario_toml", dir.display()))?;
-        let mut scenario = scenario_file::parse(toml, "the run's manifest")?;
-        if let Some(n) = manifest["scenario_name"].as_str() {
-            scenario.name = n.to_string();
-        }
-        let kpath = dir.join("knowledge.json");
+        let config = manifest.config;
+        let mut scenario =
+            scenario_file::parse(&manifest.provenance.scenario_toml, "the run's manifest")?;
+        scenario.name = manifest.provenance.scenario_name;
+        let kpath = run.knowledge();
         let knowledge = if kpath.exists() {
-            json(&kpath)?
+            Some(read_json(&kpath)?)
         } else {
-            Value::Null
+            None
         };
         let mut generations = Vec::new();
         for it in 0.. {
-            let gdir = dir.join(format!("iter-{it:02}"));
-            let spath = gdir.join("summary.json");
+            let spath = run.generation(it);
             if !spath.exists() {
                 break;
             }
-            let g: Generation = typed(&spath)?;
+            let g: Generation = read_json(&spath)?;
             let mut cands = Vec::new();
             for r in &g.candidates {
-                let cdir = dir.join(&r.label);
-                let program = std::fs::read_to_string(cdir.join("program.rhai")).ok();
+                let cand = run.candidate_at(&r.label);
+                let program = std::fs::read_to_string(cand.program()).ok();
                 let mut replies = Vec::new();
                 for attempt in 0.. {
-                    let p = cdir.join(format!("reply-{attempt}.json"));
+                    let p = cand.reply(attempt);
                     if !p.exists() {
                         break;
                     }
-                    replies.push(typed::<Reply>(&p)?);
+                    replies.push(read_json::<Reply>(&p)?);
                 }
                 cands.push(Candidate {
                     names: program
                         .as_deref()
                         .map(|s| component_names(s, &scenario))
                         .unwrap_or_default(),
-                    curve: curve(&cdir.join("train/episodes.jsonl"))?,
+                    curve: curve(&cand.train())?,
                     result: r.clone(),
                     program,
                     replies,
@@ -169,9 +134,9 @@ impl Run {
             }
             generations.push((g, cands));
         }
-        let opath = dir.join("outcome.json");
+        let opath = run.outcome();
         let outcome = if opath.exists() {
-            Some(typed::<Outcome>(&opath)?)
+            Some(read_json::<Outcome>(&opath)?)
         } else {
             None
         };
@@ -299,7 +264,7 @@ fn task(h: &mut String, run: &Run) {
     );
     h.push_str("<table class=\"settings\"><tr><th>setting</th><th>value</th></tr>\n");
     let rows: [(&str, String); 9] = [
-        ("designer", c.designer.clone()),
+        ("designer", c.designer.to_string()),
         ("generations at most", c.iterations.to_string()),
         ("candidates per generation", c.candidates.to_string()),
         ("epsilon (eq. 7)", format!("{}", c.epsilon)),
@@ -309,7 +274,7 @@ fn task(h: &mut String, run: &Run) {
         ("retrieval", if c.rag { "on" } else { "off" }.to_string()),
         (
             "LLM",
-            if c.designer == "llm" {
+            if c.designer == DesignerKind::Llm {
                 format!("{} at {}", c.llm.model, c.llm.base_url)
             } else {
                 "none".into()
@@ -333,33 +298,28 @@ fn task(h: &mut String, run: &Run) {
 
 fn knowledge(h: &mut String, run: &Run) {
     h.push_str("<h2 id=\"knowledge\">Retrieved knowledge</h2>\n");
-    let k = &run.knowledge;
-    match &k["retrieval"] {
-        Value::String(s) => {
+    match run.knowledge.as_ref().map(|k| &k.retrieval) {
+        Some(Retrieval::Off(s)) => {
             let _ = writeln!(h, "<p>Retrieval: {}</p>", esc(s));
         }
-        r => {
-            if let Some(qs) = r["queries"].as_array() {
-                h.push_str(
-                    "<table class=\"queries\"><tr><th>query</th><th>chunks retrieved</th></tr>\n",
+        Some(Retrieval::Queries { queries, .. }) => {
+            h.push_str(
+                "<table class=\"queries\"><tr><th>query</th><th>chunks retrieved</th></tr>\n",
+            );
+            for q in queries {
+                let hits: Vec<String> = q.hits.iter().map(|id| esc(id)).collect();
+                let _ = writeln!(
+                    h,
+                    "<tr><td>{}</td><td class=\"text\">{}</td></tr>",
+                    esc(&q.query),
+                    hits.join("<br>")
                 );
-                for q in qs {
-                    let hits: Vec<String> = q["hits"]
-                        .as_array()
-                        .map(|a| a.iter().filter_map(Value::as_str).map(esc).collect())
-                        .unwrap_or_default();
-                    let _ = writeln!(
-                        h,
-                        "<tr><td>{}</td><td class=\"text\">{}</td></tr>",
-                        esc(q["query"].as_str().unwrap_or("")),
-                        hits.join("<br>")
-                    );
-                }
-                h.push_str("</table>\n");
             }
+            h.push_str("</table>\n");
         }
+        None => {}
     }
-    let chunks = k["chunks"].as_array().map_or(&[][..], Vec::as_slice);
+    let chunks = run.knowledge.as_ref().map_or(&[][..], |k| &k.chunks);
     if chunks.is_empty() {
         h.push_str("<p class=\"note\">No knowledge was retrieved.</p>\n");
     }
@@ -367,9 +327,9 @@ fn knowledge(h: &mut String, run: &Run) {
         let _ = writeln!(
             h,
             "<details class=\"chunk\"><summary>{} <code>{}</code></summary><pre>{}</pre></details>",
-            esc(c["heading"].as_str().unwrap_or("")),
-            esc(c["id"].as_str().unwrap_or("")),
-            esc(c["text"].as_str().unwrap_or(""))
+            esc(&c.heading),
+            esc(&c.id),
+            esc(&c.text)
         );
     }
 }
@@ -414,7 +374,7 @@ fn iterations(h: &mut String, run: &Run) {
                 h,
                 "<div class=\"candidate\"><h4>{} <small>({})</small></h4>",
                 esc(&r.label),
-                esc(&r.status)
+                esc(&r.status.to_string())
             );
             if let Some(e) = &r.error {
                 let _ = writeln!(h, "<p class=\"note\">{}</p>", esc(e));
@@ -540,7 +500,7 @@ fn analyzer_figures(h: &mut String, run: &Run) {
         &svg::bar_rows("Sparsity F(r)", &bars, Some((SPARSE, "too sparse below"))),
         "F(r) (eq. 5): the share of pursuer-steps at which each component (and the total) is non-zero, per trained candidate; colour by generation.",
     );
-    let trained = |f: &dyn Fn(&crate::analyzer::Analysis) -> f64| -> Vec<Series> {
+    let trained = |f: &dyn Fn(&Analysis) -> f64| -> Vec<Series> {
         run.generations
             .iter()
             .flat_map(|(_, c)| c)
@@ -760,7 +720,7 @@ fn evaluation(h: &mut String, run: &Run) {
             let status = if is_best {
                 format!("{} (best)", r.status)
             } else {
-                r.status.clone()
+                r.status.to_string()
             };
             row(
                 h,
@@ -846,14 +806,6 @@ fn cost(h: &mut String, run: &Run) {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn escaping_covers_markup_and_quotes() {
-        assert_eq!(
-            esc(r#"</pre><script>alert("x")</script> & 'y'"#),
-            "&lt;/pre&gt;&lt;script&gt;alert(&quot;x&quot;)&lt;/script&gt; &amp; &#39;y&#39;"
-        );
-    }
 
     #[test]
     fn design_comments_are_the_leading_comment_block() {

@@ -2,7 +2,7 @@
 //! rows, and top-down pictures of recorded episodes. Every number is
 //! written with fixed precision, so a run always gives the same page.
 
-use super::esc;
+use super::markup::esc;
 use corral_core::{Obstacle, Scenario, Vec2};
 use corral_trainer::record::EpisodeLog;
 use std::fmt::Write;

@@ -1,0 +1,704 @@
+//! A blocking client for OpenAI-compatible chat-completion servers (DeepSeek,
+//! OpenAI, llama.cpp, vLLM, ...), with retries, a response cache and a cost
+//! ledger.
+//!
+//! Retry policy, per [`LlmClient::complete`] call, up to
+//! `1 + max_retries` attempts:
+//!
+//! | outcome | retried |
+//! |---|---|
+//! | HTTP 408, 429, 5xx | yes |
+//! | timeout, connection failure, body cut short | yes |
+//! | a 200 whose body is not JSON | yes: a cut or mangled transfer (a proxy's page, a stream closed early) looks exactly like this |
+//! | any other 4xx | no: the request itself is wrong (key, model, size) |
+//! | a 200 that is valid JSON without `choices[0].message.content` | no: the server meant it |
+//! | a bad URL, an unusable key, TLS failures | no |
+//!
+//! Before retry `n` (1-based) the client sleeps `backoff * 2^(n-1)`, or what
+//! the server's `Retry-After` asks for, both capped at [`MAX_BACKOFF`].
+
+use std::fmt;
+use std::fs;
+use std::io;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::thread;
+use std::time::{Duration, SystemTime};
+
+use anyhow::{Context, ensure};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use sha2::{Digest, Sha256};
+
+/// The longest the client ever sleeps between two attempts, whatever the
+/// backoff or a server's `Retry-After` say.
+pub const MAX_BACKOFF: Duration = Duration::from_secs(60);
+
+/// How many characters of an error reply's body an [`LlmError`] quotes.
+const EXCERPT_CHARS: usize = 300;
+
+/// Where and how to ask for completions.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LlmConfig {
+    /// The API root, e.g. `https://api.deepseek.com` or
+    /// `http://127.0.0.1:8080/v1`; requests go to `{base_url}/chat/completions`.
+    pub base_url: String,
+    /// The model name sent with every request, e.g. `deepseek-chat`.
+    pub model: String,
+    /// The name of the environment variable holding the API key. When it is
+    /// unset or empty no `Authorization` header is sent (local servers need none).
+    pub api_key_env: String,
+    /// Sampling temperature.
+    pub temperature: f64,
+    /// The most tokens a reply may have.
+    pub max_tokens: u32,
+    /// The limit on one attempt, from connecting to the last byte of the reply.
+    pub timeout: Duration,
+    /// How many times a failed attempt is repeated when the failure is
+    /// transient (see the module docs).
+    pub max_retries: u32,
+    /// The sleep before the first retry; it doubles for every further one.
+    pub backoff: Duration,
+    /// A directory of cached replies, one file per distinct request; `None`
+    /// caches nothing.
+    pub cache_dir: Option<PathBuf>,
+    /// Price of a million prompt tokens, in US dollars.
+    pub usd_per_million_input: f64,
+    /// Price of a million completion tokens, in US dollars.
+    pub usd_per_million_output: f64,
+}
+
+impl LlmConfig {
+    /// The paper's backbone, DeepSeek V3 (`deepseek-chat`) on DeepSeek's own
+    /// API, keyed by `DEEPSEEK_API_KEY`, without a cache.
+    #[must_use]
+    pub fn deepseek() -> Self {
+        Self {
+            base_url: "https://api.deepseek.com".into(),
+            model: "deepseek-chat".into(),
+            api_key_env: "DEEPSEEK_API_KEY".into(),
+            temperature: 1.0,
+            max_tokens: 4096,
+            // Long reward programs take DeepSeek tens of seconds at busy hours.
+            timeout: Duration::from_secs(120),
+            max_retries: 4,
+            backoff: Duration::from_secs(2),
+            cache_dir: None,
+            // List prices (cache-miss input, output) at the time of writing;
+            // they change, so they are configuration rather than constants.
+            usd_per_million_input: 0.27,
+            usd_per_million_output: 1.10,
+        }
+    }
+}
+
+/// One message of a chat.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ChatMessage {
+    /// `system`, `user` or `assistant`.
+    pub role: String,
+    /// The message's text.
+    pub content: String,
+}
+
+impl ChatMessage {
+    /// A `system` message.
+    #[must_use]
+    pub fn system(content: impl Into<String>) -> Self {
+        Self {
+            role: "system".into(),
+            content: content.into(),
+        }
+    }
+
+    /// A `user` message.
+    #[must_use]
+    pub fn user(content: impl Into<String>) -> Self {
+        Self {
+            role: "user".into(),
+            content: content.into(),
+        }
+    }
+}
+
+/// A reply, from the server or from the cache.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Completion {
+    /// `choices[0].message.content`.
+    pub text: String,
+    /// `usage.prompt_tokens` (0 when the server did not say).
+    pub prompt_tokens: u64,
+    /// `usage.completion_tokens` (0 when the server did not say).
+    pub completion_tokens: u64,
+    /// Whether the reply came from the cache (and so cost nothing).
+    pub cached: bool,
+    /// HTTP attempts this call made: 0 for a cache hit.
+    pub attempts: u32,
+    /// `choices[0].finish_reason`: `length` means the reply was cut at
+    /// `max_tokens`.
+    #[serde(default)]
+    pub finish_reason: Option<String>,
+}
+
+/// What a client has spent so far.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Ledger {
+    /// HTTP requests sent, retries included.
+    pub requests: u64,
+    /// Calls answered from the cache, without a request.
+    pub cache_hits: u64,
+    /// Requests that repeated a failed one.
+    pub retries: u64,
+    /// Prompt tokens billed.
+    pub prompt_tokens: u64,
+    /// Completion tokens billed.
+    pub completion_tokens: u64,
+    /// The billed tokens at the configured prices, in US dollars.
+    pub cost_usd: f64,
+}
+
+/// Why a completion failed. Every variant says how many attempts were made.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum LlmError {
+    /// The last attempt ran past the configured timeout.
+    Timeout {
+        /// The per-attempt limit.
+        after: Duration,
+        /// Attempts made.
+        attempts: u32,
+    },
+    /// The connection could not be made or broke before the reply's headers.
+    Connection {
+        /// The endpoint.
+        url: String,
+        /// What the transport said.
+        message: String,
+        /// Attempts made.
+        attempts: u32,
+    },
+    /// The server answered with an error status.
+    Status {
+        /// The HTTP status.
+        status: u16,
+        /// The endpoint.
+        url: String,
+        /// The first 300 characters of the reply's body.
+        body: String,
+        /// Attempts made.
+        attempts: u32,
+    },
+    /// The reply's body ended before its announced length.
+    Truncated {
+        /// The endpoint.
+        url: String,
+        /// What the transport said.
+        message: String,
+        /// Attempts made.
+        attempts: u32,
+    },
+    /// A 200 whose body does not parse as JSON.
+    NotJson {
+        /// The endpoint.
+        url: String,
+        /// The parser's error.
+        message: String,
+        /// Attempts made.
+        attempts: u32,
+    },
+    /// A 200 whose JSON has no `choices[0].message.content` string.
+    NoContent {
+        /// The first 300 characters of the reply's body.
+        body: String,
+        /// Attempts made.
+        attempts: u32,
+    },
+    /// The request cannot be sent at all (bad URL or key, TLS failure).
+    Request {
+        /// The endpoint.
+        url: String,
+        /// What went wrong.
+        message: String,
+        /// Attempts made.
+        attempts: u32,
+    },
+}
+
+impl LlmError {
+    /// How many HTTP attempts were made before giving up.
+    #[must_use]
+    pub fn attempts(&self) -> u32 {
+        match self {
+            Self::Timeout { attempts, .. }
+            | Self::Connection { attempts, .. }
+            | Self::Status { attempts, .. }
+            | Self::Truncated { attempts, .. }
+            | Self::NotJson { attempts, .. }
+            | Self::NoContent { attempts, .. }
+            | Self::Request { attempts, .. } => *attempts,
+        }
+    }
+
+    /// Whether another attempt might succeed (see the module docs).
+    #[must_use]
+    pub fn is_retryable(&self) -> bool {
+        match self {
+            Self::Timeout { .. }
+            | Self::Connection { .. }
+            | Self::Truncated { .. }
+            | Self::NotJson { .. } => true,
+            Self::Status { status, .. } => matches!(status, 408 | 429 | 500..=599),
+            Self::NoContent { .. } | Self::Request { .. } => false,
+        }
+    }
+
+    fn attempts_mut(&mut self) -> &mut u32 {
+        match self {
+            Self::Timeout { attempts, .. }
+            | Self::Connection { attempts, .. }
+            | Self::Status { attempts, .. }
+            | Self::Truncated { attempts, .. }
+            | Self::NotJson { attempts, .. }
+            | Self::NoContent { attempts, .. }
+            | Self::Request { attempts, .. } => attempts,
+        }
+    }
+}
+
+impl fmt::Display for LlmError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Timeout { after, .. } => {
+                write!(f, "timed out after {} s", after.as_secs_f64())?;
+            }
+            Self::Connection { url, message, .. } => {
+                write!(f, "connection to {url} failed: {message}")?;
+            }
+            Self::Status {
+                status, url, body, ..
+            } => write!(f, "HTTP {status} from {url}: {body}")?,
+            Self::Truncated { url, message, .. } => {
+                write!(f, "the body from {url} ended early (truncated): {message}")?;
+            }
+            Self::NotJson { url, message, .. } => {
+                write!(f, "the reply from {url} is not JSON: {message}")?;
+            }
+            Self::NoContent { body, .. } => {
+                write!(f, "the reply has no choices[0].message.content: {body}")?;
+            }
+            Self::Request { url, message, .. } => {
+                write!(f, "cannot send a request to {url}: {message}")?;
+            }
+        }
+        let n = self.attempts();
+        write!(f, " ({n} attempt{})", if n == 1 { "" } else { "s" })
+    }
+}
+
+impl std::error::Error for LlmError {}
+
+/// A chat-completion client; see the module docs for its retry policy.
+pub struct LlmClient {
+    config: LlmConfig,
+    url: String,
+    api_key: Option<String>,
+    agent: ureq::Agent,
+    ledger: Ledger,
+}
+
+// By hand, so that the API key never reaches a log.
+impl fmt::Debug for LlmClient {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("LlmClient")
+            .field("url", &self.url)
+            .field("model", &self.config.model)
+            .field("has_api_key", &self.api_key.is_some())
+            .field("ledger", &self.ledger)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The request body, and (serialised) the cache key: field order is fixed by
+/// the struct, so equal requests give equal bytes.
+#[derive(Serialize)]
+struct Request<'a> {
+    model: &'a str,
+    messages: &'a [ChatMessage],
+    temperature: f64,
+    max_tokens: u32,
+    seed: u64,
+    stream: bool,
+}
+
+/// A cache file: the request it answers (so a file can be audited, and a
+/// mismatch is a miss) and the reply.
+#[derive(Serialize, Deserialize)]
+struct CacheEntry {
+    request: Value,
+    text: String,
+    prompt_tokens: u64,
+    completion_tokens: u64,
+    #[serde(default)]
+    finish_reason: Option<String>,
+}
+
+/// What one attempt came to, before the retry decision.
+struct Failure {
+    error: LlmError,
+    retry_after: Option<Duration>,
+}
+
+impl From<LlmError> for Failure {
+    fn from(error: LlmError) -> Self {
+        Self {
+            error,
+            retry_after: None,
+        }
+    }
+}
+
+impl LlmClient {
+    /// A client for `config`. Reads the API key from the environment once,
+    /// here, and creates the cache directory.
+    pub fn new(config: LlmConfig) -> anyhow::Result<Self> {
+        let base = config.base_url.trim_end_matches('/');
+        ensure!(
+            base.starts_with("http://") || base.starts_with("https://"),
+            "the LLM base URL {:?} is not http:// or https://",
+            config.base_url
+        );
+        ensure!(
+            config.temperature.is_finite(),
+            "the LLM temperature is {}",
+            config.temperature
+        );
+        ensure!(
+            [config.usd_per_million_input, config.usd_per_million_output]
+                .iter()
+                .all(|p| p.is_finite() && *p >= 0.0),
+            "the LLM prices must be finite and not negative"
+        );
+        if let Some(dir) = &config.cache_dir {
+            fs::create_dir_all(dir)
+                .with_context(|| format!("creating the LLM cache {}", dir.display()))?;
+        }
+        let url = format!("{base}/chat/completions");
+        let api_key = std::env::var(&config.api_key_env)
+            .ok()
+            .filter(|key| !key.is_empty());
+        let agent = ureq::Agent::config_builder()
+            .timeout_global(Some(config.timeout))
+            // Error statuses come back as responses, so their bodies can be quoted.
+            .http_status_as_error(false)
+            .build()
+            .into();
+        Ok(Self {
+            config,
+            url,
+            api_key,
+            agent,
+            ledger: Ledger::default(),
+        })
+    }
+
+    /// One chat completion; `seed` is sent as the request's `seed` field and is
+    /// part of the cache key. A cached reply costs nothing and sends nothing.
+    pub fn complete(
+        &mut self,
+        messages: &[ChatMessage],
+        seed: u64,
+    ) -> Result<Completion, LlmError> {
+        let request = Request {
+            model: &self.config.model,
+            messages,
+            temperature: self.config.temperature,
+            max_tokens: self.config.max_tokens,
+            seed,
+            stream: false,
+        };
+        let body = serde_json::to_vec(&request).map_err(|e| LlmError::Request {
+            url: self.url.clone(),
+            message: format!("the request does not serialise: {e}"),
+            attempts: 0,
+        })?;
+        let cache_file = self
+            .config
+            .cache_dir
+            .as_deref()
+            .map(|dir| dir.join(format!("{}.json", sha256_hex(&body))));
+        if let Some(hit) = cache_file.as_deref().and_then(|p| read_cache(p, &body)) {
+            self.ledger.cache_hits += 1;
+            return Ok(hit);
+        }
+
+        let mut attempts = 0;
+        loop {
+            attempts += 1;
+            self.ledger.requests += 1;
+            match self.attempt(&body) {
+                Ok(mut completion) => {
+                    completion.attempts = attempts;
+                    self.bill(&completion);
+                    if let Some(path) = &cache_file {
+                        // A reply that was paid for is returned even if it
+                        // cannot be cached; the next run just asks again.
+                        let _ = write_cache(path, &body, &completion);
+                    }
+                    return Ok(completion);
+                }
+                Err(Failure {
+                    mut error,
+                    retry_after,
+                }) => {
+                    *error.attempts_mut() = attempts;
+                    if !error.is_retryable() || attempts > self.config.max_retries {
+                        return Err(error);
+                    }
+                    thread::sleep(retry_delay(self.config.backoff, attempts, retry_after));
+                    self.ledger.retries += 1;
+                }
+            }
+        }
+    }
+
+    /// What this client has spent so far.
+    #[must_use]
+    pub fn ledger(&self) -> &Ledger {
+        &self.ledger
+    }
+
+    /// The configuration it was built with.
+    #[must_use]
+    pub fn config(&self) -> &LlmConfig {
+        &self.config
+    }
+
+    /// One HTTP request; errors carry `attempts: 0` for the caller to fill in.
+    fn attempt(&self, body: &[u8]) -> Result<Completion, Failure> {
+        let mut request = self
+            .agent
+            .post(&self.url)
+            .header("Content-Type", "application/json");
+        if let Some(key) = &self.api_key {
+            request = request.header("Authorization", format!("Bearer {key}"));
+        }
+        let mut response = request.send(body).map_err(|e| self.transport_error(e))?;
+        let status = response.status().as_u16();
+        let retry_after = response
+            .headers()
+            .get("retry-after")
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| parse_retry_after(v, SystemTime::now()));
+        let bytes = response
+            .body_mut()
+            .read_to_vec()
+            .map_err(|e| self.body_error(e))?;
+        if status != 200 {
+            return Err(Failure {
+                error: LlmError::Status {
+                    status,
+                    url: self.url.clone(),
+                    body: excerpt(&bytes),
+                    attempts: 0,
+                },
+                retry_after,
+            });
+        }
+        let reply: Value = serde_json::from_slice(&bytes).map_err(|e| LlmError::NotJson {
+            url: self.url.clone(),
+            message: e.to_string(),
+            attempts: 0,
+        })?;
+        let text = reply
+            .pointer("/choices/0/message/content")
+            .and_then(Value::as_str)
+            .ok_or_else(|| LlmError::NoContent {
+                body: excerpt(&bytes),
+                attempts: 0,
+            })?;
+        let count = |pointer| reply.pointer(pointer).and_then(Value::as_u64).unwrap_or(0);
+        Ok(Completion {
+            text: text.to_owned(),
+            prompt_tokens: count("/usage/prompt_tokens"),
+            completion_tokens: count("/usage/completion_tokens"),
+            cached: false,
+            attempts: 0,
+            finish_reason: reply
+                .pointer("/choices/0/finish_reason")
+                .and_then(Value::as_str)
+                .map(str::to_owned),
+        })
+    }
+
+    fn bill(&mut self, completion: &Completion) {
+        let ledger = &mut self.ledger;
+        ledger.prompt_tokens += completion.prompt_tokens;
+        ledger.completion_tokens += completion.completion_tokens;
+        ledger.cost_usd += (completion.prompt_tokens as f64 * self.config.usd_per_million_input
+            + completion.completion_tokens as f64 * self.config.usd_per_million_output)
+            / 1e6;
+    }
+
+    /// Classifies a failure to send the request or to receive the headers.
+    fn transport_error(&self, error: ureq::Error) -> Failure {
+        let url = self.url.clone();
+        let error = match error {
+            ureq::Error::Timeout(_) => LlmError::Timeout {
+                after: self.config.timeout,
+                attempts: 0,
+            },
+            ureq::Error::Io(_)
+            | ureq::Error::Protocol(_)
+            | ureq::Error::HostNotFound
+            | ureq::Error::ConnectionFailed => LlmError::Connection {
+                url,
+                message: error.to_string(),
+                attempts: 0,
+            },
+            // Bad URLs and header values, TLS and redirect failures: the same
+            // request would fail the same way.
+            other => LlmError::Request {
+                url,
+                message: other.to_string(),
+                attempts: 0,
+            },
+        };
+        error.into()
+    }
+
+    /// Classifies a failure while reading the body.
+    fn body_error(&self, error: ureq::Error) -> Failure {
+        let error = match error {
+            ureq::Error::Timeout(_) => LlmError::Timeout {
+                after: self.config.timeout,
+                attempts: 0,
+            },
+            other => LlmError::Truncated {
+                url: self.url.clone(),
+                message: other.to_string(),
+                attempts: 0,
+            },
+        };
+        error.into()
+    }
+}
+
+/// The sleep before retrying after attempt `attempt` (1-based) failed: the
+/// server's `Retry-After` if it sent one, else `backoff * 2^(attempt-1)`;
+/// never more than [`MAX_BACKOFF`].
+#[must_use]
+pub fn retry_delay(backoff: Duration, attempt: u32, retry_after: Option<Duration>) -> Duration {
+    let doubled = || backoff.saturating_mul(2u32.saturating_pow(attempt.saturating_sub(1)));
+    retry_after.unwrap_or_else(doubled).min(MAX_BACKOFF)
+}
+
+/// A `Retry-After` header's wait, given as seconds or as an HTTP date
+/// (a date in the past means no wait); `None` if it is neither.
+#[must_use]
+pub fn parse_retry_after(value: &str, now: SystemTime) -> Option<Duration> {
+    let value = value.trim();
+    if let Ok(seconds) = value.parse::<u64>() {
+        return Some(Duration::from_secs(seconds));
+    }
+    let at = httpdate::parse_http_date(value).ok()?;
+    Some(at.duration_since(now).unwrap_or(Duration::ZERO))
+}
+
+fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// The first [`EXCERPT_CHARS`] characters of a body, for error messages.
+fn excerpt(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes)
+        .chars()
+        .take(EXCERPT_CHARS)
+        .collect()
+}
+
+/// A cached reply for `request`, or `None` for a miss: no file, an unreadable
+/// or corrupt one, or one written for another request.
+fn read_cache(path: &Path, request: &[u8]) -> Option<Completion> {
+    let entry: CacheEntry = serde_json::from_slice(&fs::read(path).ok()?).ok()?;
+    let request: Value = serde_json::from_slice(request).ok()?;
+    (entry.request == request).then_some(Completion {
+        text: entry.text,
+        prompt_tokens: entry.prompt_tokens,
+        completion_tokens: entry.completion_tokens,
+        cached: true,
+        attempts: 0,
+        finish_reason: entry.finish_reason,
+    })
+}
+
+/// Writes a cache file atomically (a unique temporary file, then a rename), so
+/// a crash or a concurrent writer never leaves half a file behind.
+fn write_cache(path: &Path, request: &[u8], completion: &Completion) -> io::Result<()> {
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let entry = CacheEntry {
+        request: serde_json::from_slice(request)?,
+        text: completion.text.clone(),
+        prompt_tokens: completion.prompt_tokens,
+        completion_tokens: completion.completion_tokens,
+        finish_reason: completion.finish_reason.clone(),
+    };
+    let tmp = path.with_extension(format!(
+        "tmp-{}-{}",
+        std::process::id(),
+        COUNTER.fetch_add(1, Ordering::Relaxed)
+    ));
+    fs::write(&tmp, serde_json::to_vec_pretty(&entry)?)?;
+    fs::rename(&tmp, path).inspect_err(|_| {
+        let _ = fs::remove_file(&tmp);
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn backoff_doubles_and_is_capped() {
+        let base = Duration::from_millis(500);
+        let delays: Vec<_> = (1..=4).map(|n| retry_delay(base, n, None)).collect();
+        assert_eq!(delays, [500, 1000, 2000, 4000].map(Duration::from_millis));
+        assert_eq!(retry_delay(base, 40, None), MAX_BACKOFF);
+        assert_eq!(
+            retry_delay(base, 3, Some(Duration::from_secs(7))),
+            Duration::from_secs(7)
+        );
+        assert_eq!(
+            retry_delay(base, 1, Some(Duration::from_secs(3600))),
+            MAX_BACKOFF
+        );
+    }
+
+    #[test]
+    fn retry_after_reads_seconds_and_dates() {
+        let now = httpdate::parse_http_date("Wed, 21 Oct 2015 07:28:00 GMT").unwrap();
+        assert_eq!(
+            parse_retry_after(" 12 ", now),
+            Some(Duration::from_secs(12))
+        );
+        assert_eq!(
+            parse_retry_after("Wed, 21 Oct 2015 07:28:30 GMT", now),
+            Some(Duration::from_secs(30))
+        );
+        assert_eq!(
+            parse_retry_after("Wed, 21 Oct 2015 07:00:00 GMT", now),
+            Some(Duration::ZERO)
+        );
+        assert_eq!(parse_retry_after("soon", now), None);
+        assert_eq!(parse_retry_after("-1", now), None);
+    }
+
+    #[test]
+    fn excerpts_cut_on_characters() {
+        let long = "é".repeat(400);
+        assert_eq!(excerpt(long.as_bytes()).chars().count(), EXCERPT_CHARS);
+        assert_eq!(excerpt(b"\xff ok"), "\u{fffd} ok");
+    }
+}

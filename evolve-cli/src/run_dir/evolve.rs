@@ -1,0 +1,598 @@
+//! An evolution run's directory: the manifest (how the run is made), the
+//! retrieved knowledge, the benchmark set, the designer's ledger and cache,
+//! one folder per candidate (`iter-{it:02}/cand-{c}`: prompts, replies, the
+//! program, its result, its training), one summary per generation, and at
+//! the end the winner (`final/`), the outcome, `summary.md` and the report.
+
+use super::Provenance;
+use super::train::TrainDir;
+use crate::llm;
+use anyhow::{Result, bail};
+use corral_trainer::learn::train::TrainConfig;
+use corral_trainer::sim::eval::EvalResult;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// The paths of one evolution run.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct EvolveDir(PathBuf);
+
+impl EvolveDir {
+    /// The evolution run in `dir`.
+    #[must_use]
+    pub fn new(dir: impl Into<PathBuf>) -> Self {
+        Self(dir.into())
+    }
+
+    /// The directory itself.
+    #[must_use]
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+
+    /// `manifest.json`: an [`EvolveManifest`].
+    #[must_use]
+    pub fn manifest(&self) -> PathBuf {
+        self.0.join("manifest.json")
+    }
+
+    /// `knowledge.json`: a [`KnowledgeRecord`].
+    #[must_use]
+    pub fn knowledge(&self) -> PathBuf {
+        self.0.join("knowledge.json")
+    }
+
+    /// `benchmark.json`: the analyzer's fixed benchmark states (eq. 7).
+    #[must_use]
+    pub fn benchmark(&self) -> PathBuf {
+        self.0.join("benchmark.json")
+    }
+
+    /// `ledger.json`: the designer's spending over every process of the run.
+    #[must_use]
+    pub fn ledger(&self) -> PathBuf {
+        self.0.join("ledger.json")
+    }
+
+    /// `llm-cache/`: the model's replies by request, so nothing is asked twice.
+    #[must_use]
+    pub fn llm_cache(&self) -> PathBuf {
+        self.0.join("llm-cache")
+    }
+
+    /// Candidate `c` of generation `it`.
+    #[must_use]
+    pub fn candidate(&self, it: usize, c: usize) -> CandidateDir {
+        self.candidate_at(&candidate_label(it, c))
+    }
+
+    /// The candidate with `label` (`iter-01/cand-2`), as results name it.
+    #[must_use]
+    pub fn candidate_at(&self, label: &str) -> CandidateDir {
+        CandidateDir(self.0.join(label))
+    }
+
+    /// `iter-{it:02}/summary.json`: generation `it`'s [`Generation`].
+    #[must_use]
+    pub fn generation(&self, it: usize) -> PathBuf {
+        self.0.join(format!("iter-{it:02}/summary.json"))
+    }
+
+    /// `final/`: the winning reward, its actor and its recording.
+    #[must_use]
+    pub fn final_dir(&self) -> PathBuf {
+        self.0.join("final")
+    }
+
+    /// `final/reward.rhai`.
+    #[must_use]
+    pub fn final_reward(&self) -> PathBuf {
+        self.final_dir().join("reward.rhai")
+    }
+
+    /// `final/actor.crla`.
+    #[must_use]
+    pub fn final_actor(&self) -> PathBuf {
+        self.final_dir().join("actor.crla")
+    }
+
+    /// `final/episodes.mcap`.
+    #[must_use]
+    pub fn final_episodes(&self) -> PathBuf {
+        self.final_dir().join("episodes.mcap")
+    }
+
+    /// `outcome.json`: the [`Outcome`].
+    #[must_use]
+    pub fn outcome(&self) -> PathBuf {
+        self.0.join("outcome.json")
+    }
+
+    /// `summary.md`: the table printed at the end.
+    #[must_use]
+    pub fn summary(&self) -> PathBuf {
+        self.0.join("summary.md")
+    }
+
+    /// `report.html`.
+    #[must_use]
+    pub fn report(&self) -> PathBuf {
+        self.0.join("report.html")
+    }
+}
+
+/// A candidate's label: `iter-{it:02}/cand-{c}`.
+#[must_use]
+pub fn candidate_label(it: usize, c: usize) -> String {
+    format!("iter-{it:02}/cand-{c}")
+}
+
+/// The paths of one candidate.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct CandidateDir(PathBuf);
+
+impl CandidateDir {
+    /// The directory itself.
+    #[must_use]
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+
+    /// `prompt-{attempt}.json`: what the designer was sent.
+    #[must_use]
+    pub fn prompt(&self, attempt: usize) -> PathBuf {
+        self.0.join(format!("prompt-{attempt}.json"))
+    }
+
+    /// `reply-{attempt}.json`: the designer's [`Reply`].
+    #[must_use]
+    pub fn reply(&self, attempt: usize) -> PathBuf {
+        self.0.join(format!("reply-{attempt}.json"))
+    }
+
+    /// `program.rhai`: the program that passed its checks.
+    #[must_use]
+    pub fn program(&self) -> PathBuf {
+        self.0.join("program.rhai")
+    }
+
+    /// `result.json`: the [`CandidateResult`]; a candidate with one is final.
+    #[must_use]
+    pub fn result(&self) -> PathBuf {
+        self.0.join("result.json")
+    }
+
+    /// `designer-error.json`: a designer that could not answer (asked again
+    /// on resume).
+    #[must_use]
+    pub fn designer_error(&self) -> PathBuf {
+        self.0.join("designer-error.json")
+    }
+
+    /// `train/`: the candidate's training run.
+    #[must_use]
+    pub fn train(&self) -> TrainDir {
+        TrainDir::new(self.0.join("train"))
+    }
+
+    /// `episodes.mcap`: the first evaluation episodes, recorded.
+    #[must_use]
+    pub fn episodes(&self) -> PathBuf {
+        self.0.join("episodes.mcap")
+    }
+}
+
+/// Which designer writes the programs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum DesignerKind {
+    /// The knowledge-grounded evolutionary designer: no network.
+    Offline,
+    /// An OpenAI-compatible chat model.
+    Llm,
+    /// The replies of a recorded run.
+    Replay,
+}
+
+impl fmt::Display for DesignerKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::Offline => "offline",
+            Self::Llm => "llm",
+            Self::Replay => "replay",
+        })
+    }
+}
+
+/// How an evolution run was made.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct EvolveManifest {
+    /// Command, commit, versions, scenario.
+    #[serde(flatten)]
+    pub provenance: Provenance,
+    /// The run's settings, reread on `--resume`.
+    pub config: EvolveConfig,
+}
+
+/// `knowledge.json`: what was retrieved, and the chunks the designer got.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct KnowledgeRecord {
+    /// The queries and their hits, or why there was no retrieval.
+    pub retrieval: Retrieval,
+    /// The chunks, in the order the designer saw them.
+    pub chunks: Vec<Knowledge>,
+}
+
+/// How the knowledge was retrieved.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Retrieval {
+    /// Why nothing was retrieved (`off (--no-rag)`).
+    Off(String),
+    /// The queries asked.
+    Queries {
+        /// The dense ranking's state (model loaded, cached, unavailable).
+        dense: String,
+        /// Each query and the chunks it returned.
+        queries: Vec<RetrievalQuery>,
+    },
+}
+
+/// One retrieval query and the ids of the chunks it returned, best first.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RetrievalQuery {
+    /// The chunk ids.
+    pub hits: Vec<String>,
+    /// The query.
+    pub query: String,
+}
+
+/// What became of a candidate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CandidateStatus {
+    /// Trained and evaluated.
+    Trained,
+    /// No usable program after the repairs.
+    Invalid,
+    /// The designer could not answer (asked again on resume).
+    Unanswered,
+    /// Training stopped with an error.
+    Failed,
+}
+
+impl fmt::Display for CandidateStatus {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::Trained => "trained",
+            Self::Invalid => "invalid",
+            Self::Unanswered => "unanswered",
+            Self::Failed => "failed",
+        })
+    }
+}
+
+/// An LLM endpoint as the run records it (the key stays in the environment).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct LlmSettings {
+    /// Base URL of the OpenAI-compatible API.
+    pub base_url: String,
+    /// Model name.
+    pub model: String,
+    /// Environment variable holding the API key.
+    pub api_key_env: String,
+    /// Sampling temperature.
+    pub temperature: f64,
+    /// Longest reply.
+    pub max_tokens: u32,
+    /// Seconds per attempt.
+    pub timeout_s: f64,
+    /// Retries on 429, 5xx and transport faults.
+    pub max_retries: u32,
+    /// First backoff between retries, doubling (a Retry-After header wins).
+    pub backoff_s: f64,
+    /// Price of a million prompt tokens, for the ledger.
+    pub usd_per_million_input: f64,
+    /// Price of a million completion tokens.
+    pub usd_per_million_output: f64,
+}
+
+impl Default for LlmSettings {
+    fn default() -> Self {
+        let d = llm::LlmConfig::deepseek();
+        Self {
+            base_url: d.base_url,
+            model: d.model,
+            api_key_env: d.api_key_env,
+            temperature: d.temperature,
+            max_tokens: d.max_tokens,
+            timeout_s: d.timeout.as_secs_f64(),
+            max_retries: d.max_retries,
+            backoff_s: d.backoff.as_secs_f64(),
+            usd_per_million_input: d.usd_per_million_input,
+            usd_per_million_output: d.usd_per_million_output,
+        }
+    }
+}
+
+/// How a run is made; recorded in its manifest and reread on `--resume`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct EvolveConfig {
+    /// Scenario preset or TOML file.
+    pub scenario: String,
+    /// Evader strategy for short preset names.
+    pub evader: Option<String>,
+    /// Who writes the programs.
+    pub designer: DesignerKind,
+    /// The endpoint, for `llm`.
+    pub llm: LlmSettings,
+    /// The recorded run, for `replay`.
+    pub replay: Option<PathBuf>,
+    /// Generations at most.
+    pub iterations: usize,
+    /// Candidates per generation.
+    pub candidates: usize,
+    /// Repair requests per candidate at most.
+    pub max_repairs: usize,
+    /// Convergence threshold on eq. 7's MSE.
+    pub epsilon: f64,
+    /// Seed of everything.
+    pub seed: u64,
+    /// Evaluation trials per candidate.
+    pub trials: usize,
+    /// Candidates trained at once.
+    pub workers: usize,
+    /// Retrieve knowledge (off: the "evolution without retrieval" ablation).
+    pub rag: bool,
+    /// Chunks retrieved for the task.
+    pub knowledge_k: usize,
+    /// Extra knowledge folders.
+    pub docs: Vec<PathBuf>,
+    /// Prompt templates folder (defaults built in).
+    pub prompts: Option<PathBuf>,
+    /// Training settings of every candidate (its seed is derived per candidate).
+    pub train: TrainConfig,
+}
+
+impl Default for EvolveConfig {
+    fn default() -> Self {
+        Self {
+            scenario: "3v1".into(),
+            evader: Some("greedy".into()),
+            designer: DesignerKind::Offline,
+            llm: LlmSettings::default(),
+            replay: None,
+            iterations: 4,
+            candidates: 4,
+            max_repairs: 3,
+            epsilon: 1e-3,
+            seed: 0,
+            trials: 1000,
+            workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            rag: true,
+            knowledge_k: 6,
+            docs: Vec::new(),
+            prompts: None,
+            train: TrainConfig::default(),
+        }
+    }
+}
+
+impl EvolveConfig {
+    /// Checks the settings, naming the first that cannot work.
+    pub fn validate(&self) -> Result<()> {
+        let checks = [
+            (self.iterations >= 1, "iterations", "must be at least 1"),
+            (self.candidates >= 1, "candidates", "must be at least 1"),
+            (self.trials >= 1, "trials", "must be at least 1"),
+            (self.workers >= 1, "workers", "must be at least 1"),
+            (self.epsilon >= 0.0, "epsilon", "must be zero or positive"),
+            (
+                self.llm.timeout_s.is_finite()
+                    && self.llm.timeout_s > 0.0
+                    && self.llm.timeout_s <= 3600.0,
+                "llm.timeout_s",
+                "must be a positive number of seconds, at most 3600",
+            ),
+            (
+                self.llm.backoff_s.is_finite() && (0.0..=60.0).contains(&self.llm.backoff_s),
+                "llm.backoff_s",
+                "must be between 0 and 60 seconds",
+            ),
+            (
+                self.llm.temperature.is_finite() && (0.0..=2.0).contains(&self.llm.temperature),
+                "llm.temperature",
+                "must be between 0 and 2",
+            ),
+        ];
+        if let Some((_, field, why)) = checks.iter().find(|(ok, _, _)| !ok) {
+            bail!("invalid evolve setting `{field}`: {why}");
+        }
+        self.train.validate()
+    }
+}
+
+/// What became of one candidate.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CandidateResult {
+    /// `iter-01/cand-2`.
+    pub label: String,
+    /// What became of it.
+    pub status: CandidateStatus,
+    /// Why it is not trained.
+    pub error: Option<String>,
+    /// Replies it took.
+    pub attempts: usize,
+    /// Its evaluation.
+    pub eval: Option<EvalResult>,
+    /// The analyzer's report.
+    pub analysis: Option<Analysis>,
+    /// Seconds of training.
+    pub train_seconds: f64,
+}
+
+/// One generation's outcome.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Generation {
+    /// Generation index.
+    pub iteration: usize,
+    /// Its candidates.
+    pub candidates: Vec<CandidateResult>,
+    /// Its best trained candidate.
+    pub best: Option<String>,
+    /// The best so far over all generations.
+    pub best_so_far: Option<String>,
+    /// Eq. 7 between this generation's best and the previous one's.
+    pub mse: Option<f64>,
+    /// The loop stops here.
+    pub converged: bool,
+}
+
+/// What a finished run leaves.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Outcome {
+    /// The run directory.
+    pub dir: PathBuf,
+    /// Every generation.
+    pub generations: Vec<Generation>,
+    /// The designer that wrote the programs (of the last process, on resume).
+    pub designer: String,
+    /// The winning candidate.
+    pub best: String,
+    /// Its evaluation.
+    pub best_eval: EvalResult,
+    /// Generation 0's best, for comparison.
+    pub first_eval: Option<EvalResult>,
+    /// Greedy pursuit (eq. 9) on the same trials, for scale.
+    pub greedy: EvalResult,
+    /// Token and cost ledger of the designer, if it calls a model.
+    pub ledger: Option<llm::Ledger>,
+}
+
+/// The game the reward is for.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Task {
+    /// Scenario name (`3v1_greedy`, ...).
+    pub scenario: String,
+    /// Pursuers.
+    pub pursuers: usize,
+    /// Evaders.
+    pub evaders: usize,
+    /// Evader strategy (`greedy` or `nonlinear`).
+    pub evader: String,
+    /// Obstacles in the arena.
+    pub obstacles: usize,
+    /// Capture radius.
+    pub capture_radius: f32,
+    /// Steps per episode.
+    pub step_limit: usize,
+}
+
+impl Task {
+    /// The task of playing `named`.
+    #[must_use]
+    pub fn of(named: &corral_trainer::scenario_file::NamedScenario) -> Self {
+        let sc = &named.scenario;
+        let p = sc.params();
+        Self {
+            scenario: named.name.clone(),
+            pursuers: sc.pursuers(),
+            evaders: sc.evaders(),
+            evader: format!("{:?}", p.evader).to_lowercase(),
+            obstacles: sc.obstacles().len(),
+            capture_radius: p.capture_radius,
+            step_limit: p.step_limit,
+        }
+    }
+
+    /// One line for prompts and queries.
+    pub fn describe(&self) -> String {
+        format!(
+            "{} pursuers against {} {} evader{} ({} obstacles); capture within {} in {} steps",
+            self.pursuers,
+            self.evaders,
+            self.evader,
+            if self.evaders == 1 { "" } else { "s" },
+            self.obstacles,
+            self.capture_radius,
+            self.step_limit
+        )
+    }
+}
+
+/// A retrieved knowledge chunk as the designer sees it.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Knowledge {
+    /// Chunk id.
+    pub id: String,
+    /// Heading path.
+    pub heading: String,
+    /// Text.
+    pub text: String,
+}
+
+/// A designer's answer.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Reply {
+    /// The reply as written, program and all.
+    pub text: String,
+    /// Tokens sent (0 for designers without a model).
+    pub prompt_tokens: u64,
+    /// Tokens received.
+    pub completion_tokens: u64,
+    /// Served from a cache, at no cost.
+    pub cached: bool,
+    /// The model stopped at its token limit: the reply is cut off.
+    #[serde(default)]
+    pub truncated: bool,
+}
+
+/// Below this F(r) a component rarely speaks to the learner.
+pub const SPARSE: f64 = 0.05;
+
+/// One component over training.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ComponentStats {
+    /// Its name.
+    pub name: String,
+    /// Its sum per episode (over steps and pursuers), sampled evenly over training.
+    pub samples: Vec<f64>,
+    /// Largest, mean and smallest episode sum.
+    pub max: f64,
+    /// Mean episode sum.
+    pub mean: f64,
+    /// Smallest episode sum.
+    pub min: f64,
+    /// F(r): share of pursuer-steps at which it was non-zero.
+    pub sparsity: f64,
+    /// Its share of the summed magnitudes of all components.
+    pub share: f64,
+    /// Standard deviation of its episode sums over their mean magnitude.
+    pub relative_std: f64,
+}
+
+/// The analyzer's report on one training run.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct Analysis {
+    /// Training episodes read.
+    pub episodes: usize,
+    /// Per component.
+    pub components: Vec<ComponentStats>,
+    /// F(r) of the total reward.
+    pub total_sparsity: f64,
+    /// Mean over episodes of the within-episode variance of the team's step reward (eq. 6).
+    pub mean_variance: f64,
+    /// Mean over episodes of the largest step-to-step change, in standard deviations.
+    pub jump_ratio: f64,
+    /// Success rate of the last fifth of training episodes.
+    pub late_success: f64,
+    /// The team's mean episode return, sampled over training.
+    pub returns: Vec<f64>,
+    /// What looks wrong, in words for the designer.
+    pub flags: Vec<String>,
+    /// Eq. 7 against the previous generation's best, once known.
+    pub mse_vs_previous: Option<f64>,
+}

@@ -1,0 +1,110 @@
+//! Every file a run leaves, by path and by type: the one place that names a
+//! run directory's files and says what each holds. A stage writes a record
+//! through the type here and every later stage (analyzer, evolution, report,
+//! experiments) reads it back through the same type.
+//!
+//! `train` is a training run (`corral train`, an evolution candidate, an
+//! experiment unit); `evolve` is an evolution run and its candidates. Files
+//! are written atomically (a temporary file, then a rename), so a killed
+//! process leaves either the old file or the new one.
+
+pub mod evolve;
+pub mod train;
+
+use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Writes `bytes` to `path` atomically (temporary file, then rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
+}
+
+/// Writes `v` as pretty JSON to `path`, making its folder first.
+pub fn write_json(path: &Path, v: &impl Serialize) -> Result<()> {
+    if let Some(d) = path.parent() {
+        std::fs::create_dir_all(d)?;
+    }
+    write_atomic(path, serde_json::to_string_pretty(v)?.as_bytes())
+}
+
+/// Reads the JSON record at `path`, naming the file when it is missing or
+/// does not hold a `T`.
+pub fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{} is corrupt", path.display()))
+}
+
+/// How a run was made, at the top of every manifest: the command, the
+/// commit, the versions and the scenario as played. Fields in alphabetical
+/// order, as the manifests have always been written.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Provenance {
+    /// The command line.
+    pub command: Vec<String>,
+    /// The commit of the binary's source ([`commit`]).
+    pub commit: String,
+    /// Corral's version.
+    pub corral_version: String,
+    /// The compiler that built the binary.
+    pub rustc: String,
+    /// The scenario's name.
+    pub scenario_name: String,
+    /// The scenario file as played.
+    pub scenario_toml: String,
+    /// The CPU architecture.
+    pub target: String,
+}
+
+impl Provenance {
+    /// This process's provenance for a run of `scenario`.
+    #[must_use]
+    pub fn of(scenario: &corral_trainer::scenario_file::NamedScenario) -> Self {
+        Self {
+            command: std::env::args().collect(),
+            commit: commit(),
+            corral_version: env!("CARGO_PKG_VERSION").into(),
+            rustc: env!("CORRAL_RUSTC_VERSION").into(),
+            scenario_name: scenario.name.clone(),
+            scenario_toml: scenario.source.clone(),
+            target: std::env::consts::ARCH.into(),
+        }
+    }
+}
+
+/// The git commit of the source tree the binary was built from (not of the
+/// working directory, which may be another checkout), with `-dirty` when its
+/// tracked source differs from it; `unknown` outside a checkout.
+pub fn commit() -> String {
+    let git = |args: &[&str]| {
+        std::process::Command::new("git")
+            .arg("-C")
+            .arg(env!("CARGO_MANIFEST_DIR"))
+            .args(args)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    match git(&["rev-parse", "HEAD"]) {
+        Some(head) => {
+            // Only what builds the binary counts: results written by this very
+            // experiment are tracked files too.
+            let source = [
+                "../core",
+                "../trainer",
+                ".",
+                "../knowledge",
+                "../Cargo.lock",
+            ];
+            let mut args = vec!["status", "--porcelain", "--untracked-files=no", "--"];
+            args.extend(source);
+            let dirty = git(&args).is_some_and(|s| !s.is_empty());
+            if dirty { format!("{head}-dirty") } else { head }
+        }
+        None => "unknown".into(),
+    }
+}
