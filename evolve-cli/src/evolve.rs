@@ -13,7 +13,7 @@
 //! candidate's place, reaches the same result.
 
 use crate::analyzer::{self, Benchmark};
-use crate::designer::{self, Designer, Parent, Request, Stage};
+use crate::designer::{self, Designer, Parent, Request, Stage, Tried};
 use crate::executor::{Executor, LocalThreads, TrainJob};
 use crate::llm;
 use crate::prompts::{self, Rendered, Templates};
@@ -271,13 +271,13 @@ struct Asked<'a> {
     iteration: usize,
     candidate: usize,
     parent: Option<&'a Parent>,
-    tried: &'a [String],
+    tried: &'a [Tried],
 }
 
 /// How asking for a candidate ended.
 enum Designed {
     /// A program that passes its checks, after this many replies.
-    Program { code: String, attempts: usize },
+    Program { program: Tried, attempts: usize },
     /// No usable program: out of repairs, or the designer could not answer.
     Failed {
         error: String,
@@ -346,7 +346,13 @@ impl Session<'_> {
                 write_json(&self.run.ledger(), &ledger_total(self.spent, designer))?;
             }
             match validate(&reply.text, self.check_states) {
-                Ok(code) => return Ok(Designed::Program { code, attempts }),
+                Ok(code) => {
+                    let program = Tried {
+                        source: code,
+                        genome: reply.genome,
+                    };
+                    return Ok(Designed::Program { program, attempts });
+                }
                 Err(e) if reply.truncated => {
                     let e = format!(
                         "the reply was cut off at the token limit ({e}): write a shorter program and fewer comments"
@@ -560,20 +566,23 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
     let mut best: Option<Parent> = None;
     let mut first_eval = None;
     let mut previous_best: Option<String> = None;
-    let mut tried: Vec<String> = Vec::new();
+    let mut tried: Vec<Tried> = Vec::new();
     for it in 0..cfg.iterations {
         let mut results: Vec<Option<CandidateResult>> = vec![None; cfg.candidates];
         let mut jobs = Vec::new();
-        let mut sources: Vec<Option<String>> = vec![None; cfg.candidates];
+        let mut sources: Vec<Option<Tried>> = vec![None; cfg.candidates];
         for (c, slot) in results.iter_mut().enumerate() {
             let label = candidate_label(it, c);
             let cand = run.candidate(it, c);
             let rpath = cand.result();
             if rpath.exists() {
                 let r: CandidateResult = read_json(&rpath)?;
-                if let Ok(src) = std::fs::read_to_string(cand.program()) {
-                    tried.push(src.clone());
-                    sources[c] = Some(src);
+                if let Ok(source) = std::fs::read_to_string(cand.program()) {
+                    let gpath = cand.genome();
+                    let genome = gpath.exists().then(|| read_json(&gpath)).transpose()?;
+                    let program = Tried { source, genome };
+                    tried.push(program.clone());
+                    sources[c] = Some(program);
                 }
                 overall.inc(1);
                 *slot = Some(r);
@@ -587,8 +596,11 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
                 tried: &tried,
             };
             match ctx.design(designer.as_mut(), &asked)? {
-                Designed::Program { code, attempts } => {
-                    write_atomic(&cand.program(), code.as_bytes())?;
+                Designed::Program { program, attempts } => {
+                    write_atomic(&cand.program(), program.source.as_bytes())?;
+                    if let Some(genome) = &program.genome {
+                        write_json(&cand.genome(), genome)?;
+                    }
                     let tdir = cand.train().path().to_path_buf();
                     if tdir.exists() {
                         // A training the last process did not finish.
@@ -602,12 +614,12 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
                         TrainJob {
                             label,
                             dir: tdir,
-                            source: code.clone(),
+                            source: program.source.clone(),
                             config: tc,
                         },
                     ));
-                    tried.push(code.clone());
-                    sources[c] = Some(code);
+                    tried.push(program.clone());
+                    sources[c] = Some(program);
                 }
                 Designed::Failed {
                     error,
@@ -671,11 +683,11 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
         }
         let mut mse = None;
         if let Some((c, e)) = gen_best {
-            let source = sources[c].clone().context("the best candidate's program")?;
+            let program = sources[c].clone().context("the best candidate's program")?;
             if let Some(prev) = &previous_best {
                 let a = Program::compile(prev, Limits::default())
                     .map_err(|e| anyhow::anyhow!("{e}"))?;
-                let b = Program::compile(&source, Limits::default())
+                let b = Program::compile(&program.source, Limits::default())
                     .map_err(|e| anyhow::anyhow!("{e}"))?;
                 mse = Some(analyzer::mse(&a, &b, &bench_states)?);
             }
@@ -688,12 +700,13 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
                 analysis.mse_vs_previous = mse;
                 best = Some(Parent {
                     label: results[c].label.clone(),
-                    source: source.clone(),
+                    source: program.source.clone(),
+                    genome: program.genome,
                     eval: e.clone(),
                     analysis,
                 });
             }
-            previous_best = Some(source);
+            previous_best = Some(program.source);
         }
         let converged = mse.is_some_and(|m| m < cfg.epsilon);
         let g = Generation {

@@ -38,6 +38,7 @@ impl Designer for LlmDesigner {
             completion_tokens: c.completion_tokens,
             cached: c.cached,
             truncated: c.finish_reason.as_deref() == Some("length"),
+            genome: None,
         })
     }
 

@@ -35,10 +35,22 @@ pub struct Parent {
     pub label: String,
     /// Its source.
     pub source: String,
+    /// Its genome, from designers that keep one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub genome: Option<serde_json::Value>,
     /// Its evaluation.
     pub eval: EvalResult,
     /// The analyzer's report on its training.
     pub analysis: Analysis,
+}
+
+/// A program tried earlier in the run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Tried {
+    /// Its source.
+    pub source: String,
+    /// Its genome, from designers that keep one.
+    pub genome: Option<serde_json::Value>,
 }
 
 /// Everything a designer may use for one request.
@@ -60,7 +72,7 @@ pub struct Request<'a> {
     pub parent: Option<&'a Parent>,
     /// Every program tried so far in the run, in order (so a designer can
     /// avoid repeating one).
-    pub tried: &'a [String],
+    pub tried: &'a [Tried],
     /// For repairs: the failed reply and its error, verbatim.
     pub failure: Option<(&'a str, &'a str)>,
     /// The rendered chat messages (what an LLM is sent).

@@ -5,7 +5,7 @@
 //! each with a weight and an optional adjustment of one of its constants. The
 //! first generation composes a closing term, a capture bonus and, per
 //! candidate, one more retrieved component. Later generations start from the
-//! best program's genome (recorded in its comments) and apply the edits the
+//! best program's genome (its `genome.json`) and apply the edits the
 //! paper observes its LLM making: weight adjustment, component adjustment,
 //! new component, component removal, chosen from the feedback (a capture
 //! bonus that drowns the dense terms, time penalties outweighing the closing
@@ -102,8 +102,6 @@ struct Gene {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     tweak: Option<(usize, f64)>,
 }
-
-const GENOME_TAG: &str = "// genome: ";
 
 /// A capture bonus holding more than this share of the reward's magnitude
 /// is shrunk or dropped. Bonuses near half did well in the measurements
@@ -618,10 +616,6 @@ fn compose(lib: &[Component], genes: &[Gene], header: &[String]) -> Result<Strin
             used.push(key);
         }
     }
-    out.push_str(&format!(
-        "{GENOME_TAG}{}\n\n",
-        serde_json::to_string(genes)?
-    ));
     out.push_str(&body);
     out.push_str(&format!(
         "fn reward(s) {{\n    let out = #{{}};\n{calls}    out\n}}\n"
@@ -629,9 +623,9 @@ fn compose(lib: &[Component], genes: &[Gene], header: &[String]) -> Result<Strin
     Ok(out)
 }
 
-fn genome(source: &str) -> Option<Vec<Gene>> {
-    let line = source.lines().find_map(|l| l.strip_prefix(GENOME_TAG))?;
-    serde_json::from_str(line).ok()
+/// The genes a program was composed of, from its recorded genome.
+fn genes_of(genome: Option<&serde_json::Value>) -> Option<Vec<Gene>> {
+    serde_json::from_value(genome?.clone()).ok()
 }
 
 impl Designer for Offline {
@@ -642,7 +636,9 @@ impl Designer for Offline {
     fn design(&mut self, req: &Request<'_>) -> Result<Reply> {
         let lib = self.library(req.knowledge);
         let mut rng = Rng::new(req.seed);
-        let inherited = req.parent.and_then(|p| genome(&p.source).map(|g| (p, g)));
+        let inherited = req
+            .parent
+            .and_then(|p| genes_of(p.genome.as_ref()).map(|g| (p, g)));
         let (genes, note) = match (req.stage, inherited) {
             (Stage::Initial, _) | (_, None) if req.attempt == 0 => {
                 self.first_generation(&lib, req.candidate)
@@ -654,7 +650,11 @@ impl Designer for Offline {
                     .collect();
                 // The first suggested edit nobody has tried yet (earlier
                 // candidates of this generation included), else a random one.
-                let tried: Vec<Vec<Gene>> = req.tried.iter().filter_map(|t| genome(t)).collect();
+                let tried: Vec<Vec<Gene>> = req
+                    .tried
+                    .iter()
+                    .filter_map(|t| genes_of(t.genome.as_ref()))
+                    .collect();
                 let fresh = self
                     .proposals(&lib, &g, parent, &tried)
                     .into_iter()
@@ -708,6 +708,7 @@ impl Designer for Offline {
         let program = compose(&lib, &genes, &header)?;
         Ok(Reply {
             text: format!("```rhai\n{program}```\n"),
+            genome: Some(serde_json::to_value(&genes)?),
             ..Reply::default()
         })
     }
@@ -747,6 +748,7 @@ mod tests {
         Parent {
             label: "iter-00/cand-0".into(),
             source: compose(lib, genes, &[]).unwrap(),
+            genome: Some(serde_json::to_value(genes).unwrap()),
             eval: corral_trainer::sim::eval::EvalResult {
                 trials: 100,
                 successes: (100.0 * success) as usize,

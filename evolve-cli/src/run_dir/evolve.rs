@@ -157,6 +157,12 @@ impl CandidateDir {
         self.0.join("program.rhai")
     }
 
+    /// `genome.json`: the program's genome, when its designer keeps one.
+    #[must_use]
+    pub fn genome(&self) -> PathBuf {
+        self.0.join("genome.json")
+    }
+
     /// `result.json`: the [`CandidateResult`]; a candidate with one is final.
     #[must_use]
     pub fn result(&self) -> PathBuf {
@@ -548,6 +554,10 @@ pub struct Reply {
     /// The model stopped at its token limit: the reply is cut off.
     #[serde(default)]
     pub truncated: bool,
+    /// The program's genome, from designers that evolve one (the offline
+    /// designer); kept as `genome.json` beside the program.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub genome: Option<serde_json::Value>,
 }
 
 /// Below this F(r) a component rarely speaks to the learner.
