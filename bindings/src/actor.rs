@@ -3,8 +3,8 @@
 //! core's format. Inference is the core's own `Actor::act`, so the actions are
 //! the bits the firmware computes.
 
-use crate::ActorFileError;
 use crate::arrays::{f32_array, shape_text, to_numpy};
+use crate::errors::ActorFileError;
 use crate::scenario::Scenario;
 use corral_core::{
     ACTOR_FORMAT_VERSION, Activation, ActorMeta, EvaderKind, LayerSpec, ObservationLayout,

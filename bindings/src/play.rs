@@ -5,15 +5,15 @@
 
 use crate::actor::Actor;
 use crate::arrays::{f32_array, shape_text, to_numpy};
+use crate::errors::{ActorFileError, ScenarioError};
 use crate::scenario::Scenario;
-use crate::{ActorFileError, ScenarioError};
 use corral_core::{
     Evaders, GreedyPursuit, MAX_PURSUERS, ObservationLayout, State, StepInfo, Vec2, observe, step,
 };
-use corral_trainer::sim::eval::{self, Policy};
-use corral_trainer::reward::program::{Limits, ProgramReward};
 use corral_trainer::reward::expert::ExpertReward;
+use corral_trainer::reward::program::{Limits, ProgramReward};
 use corral_trainer::reward::{Reward, RewardInput};
+use corral_trainer::sim::eval::{self, Policy};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PySequence};
@@ -195,7 +195,7 @@ pub fn rollout<'py>(
 /// `capture_steps_ci`, `seed`, `contacts_per_trial` and `bunched_share`.
 /// `actor` is as for `rollout`.
 #[pyfunction]
-#[pyo3(signature = (actor, scenario, trials=1000, seed=crate::EVAL_SEED, threads=None))]
+#[pyo3(signature = (actor, scenario, trials=1000, seed=corral_trainer::sim::eval::EVAL_SEED, threads=None))]
 pub fn evaluate<'py>(
     py: Python<'py>,
     actor: &Bound<'py, PyAny>,

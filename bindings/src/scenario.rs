@@ -1,7 +1,7 @@
 //! Scenarios from Python: the trainer's presets and TOML files, with every
 //! field readable.
 
-use crate::ScenarioError;
+use crate::errors::ScenarioError;
 use corral_core::{EvaderKind, ObservationLayout, Obstacle};
 use corral_trainer::scenario_file::{self, NamedScenario, PRESETS};
 use pyo3::prelude::*;
