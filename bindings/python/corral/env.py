@@ -2,7 +2,7 @@
 
 The pursuers are the agents (``pursuer_0`` ...); the evaders follow the
 scenario's scripted strategy. Observations are the core's (the layout in
-``core/src/observation.rs``), actions are velocity commands in the unit disk
+``core/src/game/observation.rs``), actions are velocity commands in the unit disk
 (``Box(-1, 1, (2,))``; the game limits longer ones to the disk), and rewards
 are the trainer's: the built-in expert reward or a Rhai reward program.
 """
