@@ -11,7 +11,7 @@ use corral_core::{
     Evaders, GreedyPursuit, MAX_PURSUERS, ObservationLayout, State, StepInfo, Vec2, observe, step,
 };
 use corral_trainer::reward::expert::ExpertReward;
-use corral_trainer::reward::program::{Limits, ProgramReward};
+use corral_trainer::reward::program::{CheckedProgram, Limits};
 use corral_trainer::reward::{Reward, RewardInput};
 use corral_trainer::sim::eval::{self, Policy};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
@@ -265,8 +265,9 @@ impl Game {
         let reward: Box<dyn Reward> = match reward {
             None => Box::new(ExpertReward::default()),
             Some(src) => Box::new(
-                ProgramReward::new(src, &s, Limits::default())
-                    .map_err(|e| PyValueError::new_err(format!("reward program: {e}")))?,
+                CheckedProgram::for_scenario(src, &s, Limits::default())
+                    .map_err(|e| PyValueError::new_err(format!("reward program: {e}")))?
+                    .reward(),
             ),
         };
         let mut evaders = Evaders::for_scenario(&s);

@@ -26,7 +26,9 @@ use crate::run_dir::evolve::{
 };
 use crate::run_dir::{Provenance, read_json, write_atomic, write_json};
 use anyhow::{Context, Result, bail};
-use corral_trainer::reward::program::{Limits, Program, STATE_API, check, sample_states};
+use corral_trainer::reward::program::{
+    CheckedProgram, Limits, ProgramState, STATE_API, sample_states,
+};
 use corral_trainer::scenario_file::{self, NamedScenario};
 use corral_trainer::sim::eval::EvalResult;
 use indicatif::MultiProgress;
@@ -245,14 +247,9 @@ fn render(
 
 /// Checks a reply: a program that compiles and passes the contract on
 /// sampled states; the error is the text the repair prompt quotes.
-fn validate(
-    reply: &str,
-    states: &[corral_trainer::reward::program::ProgramState],
-) -> Result<String, String> {
+fn validate(reply: &str, states: &[ProgramState]) -> Result<CheckedProgram, String> {
     let code = designer::extract_program(reply)?;
-    let program = Program::compile(&code, Limits::default()).map_err(|e| e.to_string())?;
-    check(&program, states).map_err(|e| e.to_string())?;
-    Ok(code)
+    CheckedProgram::check(&code, Limits::default(), states).map_err(|e| e.to_string())
 }
 
 /// What stays fixed while the designer is asked for candidates.
@@ -262,7 +259,7 @@ struct Session<'a> {
     templates: &'a Templates,
     task: &'a Task,
     knowledge: &'a [Knowledge],
-    check_states: &'a [corral_trainer::reward::program::ProgramState],
+    check_states: &'a [ProgramState],
     spent: &'a llm::Ledger,
 }
 
@@ -274,10 +271,17 @@ struct Asked<'a> {
     tried: &'a [Tried],
 }
 
+/// A candidate's program: as the designer is told about it, and checked.
+#[derive(Clone)]
+struct Candidate {
+    tried: Tried,
+    checked: CheckedProgram,
+}
+
 /// How asking for a candidate ended.
 enum Designed {
     /// A program that passes its checks, after this many replies.
-    Program { program: Tried, attempts: usize },
+    Program { program: Candidate, attempts: usize },
     /// No usable program: out of repairs, or the designer could not answer.
     Failed {
         error: String,
@@ -346,10 +350,13 @@ impl Session<'_> {
                 write_json(&self.run.ledger(), &ledger_total(self.spent, designer))?;
             }
             match validate(&reply.text, self.check_states) {
-                Ok(code) => {
-                    let program = Tried {
-                        source: code,
-                        genome: reply.genome,
+                Ok(checked) => {
+                    let program = Candidate {
+                        tried: Tried {
+                            source: checked.source().to_string(),
+                            genome: reply.genome,
+                        },
+                        checked,
                     };
                     return Ok(Designed::Program { program, attempts });
                 }
@@ -404,14 +411,11 @@ fn finish(
     };
     match out {
         Ok(o) => {
-            let names = corral_trainer::reward::program::ProgramReward::new(
-                &job.source,
-                sc,
-                Limits::default(),
-            )
-            .map(|p| corral_trainer::reward::Reward::components(&p).to_vec())
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
-            r.analysis = Some(analyzer::analyse(&cand.train(), &names, sc.pursuers())?);
+            r.analysis = Some(analyzer::analyse(
+                &cand.train(),
+                &job.program.names(),
+                sc.pursuers(),
+            )?);
             record_candidate(named, cand, job, &o)?;
             r.status = CandidateStatus::Trained;
             r.eval = Some(o.eval);
@@ -439,7 +443,7 @@ fn record_candidate(
         .map(|p| std::fs::read(p).with_context(|| format!("reading {}", p.display())))
         .collect::<Result<_>>()?;
     let actors = corral_trainer::export::parse_team(&blobs)?;
-    let reward = RewardChoice::Program("program.rhai".into(), job.source.clone());
+    let reward = RewardChoice::Program("program.rhai".into(), job.program.clone());
     crate::run::record(
         named,
         corral_trainer::sim::eval::Policy::Actors(&actors),
@@ -565,12 +569,12 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
     let mut generations: Vec<Generation> = Vec::new();
     let mut best: Option<Parent> = None;
     let mut first_eval = None;
-    let mut previous_best: Option<String> = None;
+    let mut previous_best: Option<CheckedProgram> = None;
     let mut tried: Vec<Tried> = Vec::new();
     for it in 0..cfg.iterations {
         let mut results: Vec<Option<CandidateResult>> = vec![None; cfg.candidates];
         let mut jobs = Vec::new();
-        let mut sources: Vec<Option<Tried>> = vec![None; cfg.candidates];
+        let mut programs: Vec<Option<Candidate>> = vec![None; cfg.candidates];
         for (c, slot) in results.iter_mut().enumerate() {
             let label = candidate_label(it, c);
             let cand = run.candidate(it, c);
@@ -580,9 +584,15 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
                 if let Ok(source) = std::fs::read_to_string(cand.program()) {
                     let gpath = cand.genome();
                     let genome = gpath.exists().then(|| read_json(&gpath)).transpose()?;
-                    let program = Tried { source, genome };
-                    tried.push(program.clone());
-                    sources[c] = Some(program);
+                    // It passed before; this process compiles it once more.
+                    let checked = CheckedProgram::check(&source, Limits::default(), &check_states)
+                        .map_err(|e| anyhow::anyhow!("{}: {e}", cand.program().display()))?;
+                    let program = Candidate {
+                        tried: Tried { source, genome },
+                        checked,
+                    };
+                    tried.push(program.tried.clone());
+                    programs[c] = Some(program);
                 }
                 overall.inc(1);
                 *slot = Some(r);
@@ -597,8 +607,8 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
             };
             match ctx.design(designer.as_mut(), &asked)? {
                 Designed::Program { program, attempts } => {
-                    write_atomic(&cand.program(), program.source.as_bytes())?;
-                    if let Some(genome) = &program.genome {
+                    write_atomic(&cand.program(), program.tried.source.as_bytes())?;
+                    if let Some(genome) = &program.tried.genome {
                         write_json(&cand.genome(), genome)?;
                     }
                     let tdir = cand.train().path().to_path_buf();
@@ -614,12 +624,12 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
                         TrainJob {
                             label,
                             dir: tdir,
-                            source: program.source.clone(),
+                            program: program.checked.clone(),
                             config: tc,
                         },
                     ));
-                    tried.push(program.clone());
-                    sources[c] = Some(program);
+                    tried.push(program.tried.clone());
+                    programs[c] = Some(program);
                 }
                 Designed::Failed {
                     error,
@@ -683,13 +693,15 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
         }
         let mut mse = None;
         if let Some((c, e)) = gen_best {
-            let program = sources[c].clone().context("the best candidate's program")?;
+            let program = programs[c]
+                .clone()
+                .context("the best candidate's program")?;
             if let Some(prev) = &previous_best {
-                let a = Program::compile(prev, Limits::default())
-                    .map_err(|e| anyhow::anyhow!("{e}"))?;
-                let b = Program::compile(&program.source, Limits::default())
-                    .map_err(|e| anyhow::anyhow!("{e}"))?;
-                mse = Some(analyzer::mse(&a, &b, &bench_states)?);
+                mse = Some(analyzer::mse(
+                    prev.program(),
+                    program.checked.program(),
+                    &bench_states,
+                )?);
             }
             if it == 0 {
                 first_eval = Some(e.clone());
@@ -700,13 +712,13 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
                 analysis.mse_vs_previous = mse;
                 best = Some(Parent {
                     label: results[c].label.clone(),
-                    source: program.source.clone(),
-                    genome: program.genome,
+                    source: program.tried.source,
+                    genome: program.tried.genome,
                     eval: e.clone(),
                     analysis,
                 });
             }
-            previous_best = Some(program.source);
+            previous_best = Some(program.checked);
         }
         let converged = mse.is_some_and(|m| m < cfg.epsilon);
         let g = Generation {

@@ -4,19 +4,20 @@
 use crate::run::{self, Bars, RewardChoice, TrainOutcome};
 use anyhow::Result;
 use corral_trainer::learn::train::TrainConfig;
+use corral_trainer::reward::program::CheckedProgram;
 use corral_trainer::scenario_file::NamedScenario;
 use std::path::PathBuf;
 use std::sync::Mutex;
 
 /// One candidate to train and evaluate: everything a remote worker needs.
-#[derive(Clone, Debug)]
+#[derive(Clone)]
 pub struct TrainJob {
     /// `iter-01/cand-2`.
     pub label: String,
     /// The run directory for its training.
     pub dir: PathBuf,
-    /// The reward program.
-    pub source: String,
+    /// The reward program, checked.
+    pub program: CheckedProgram,
     /// Training settings, seed included.
     pub config: TrainConfig,
 }
@@ -66,7 +67,7 @@ impl Executor for LocalThreads {
                         };
                         let Some(job) = jobs.get(k) else { break };
                         let reward =
-                            RewardChoice::Program(job.dir.join("reward.rhai"), job.source.clone());
+                            RewardChoice::Program(job.dir.join("reward.rhai"), job.program.clone());
                         let out =
                             run::train_run(scenario, &reward, &job.config, &job.dir, trials, bars)
                                 .map_err(|e| e.context(format!("training {}", job.label)));

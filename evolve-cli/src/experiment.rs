@@ -834,7 +834,7 @@ fn run_unit(
             (r, false)
         }
         Method::ApolloniusQmix => {
-            let reward = RewardChoice::Program(APOLLONIUS_PATH.into(), APOLLONIUS.into());
+            let reward = RewardChoice::program(APOLLONIUS_PATH.into(), APOLLONIUS, &named)?;
             let mut q = cfg.qmix.clone();
             q.seed = seed;
             if run_dir.exists() {
@@ -847,7 +847,7 @@ fn run_unit(
             )
         }
         Method::ApolloniusMaddpg => {
-            let reward = RewardChoice::Program(APOLLONIUS_PATH.into(), APOLLONIUS.into());
+            let reward = RewardChoice::program(APOLLONIUS_PATH.into(), APOLLONIUS, &named)?;
             let mut train = cfg.train.clone();
             train.seed = seed;
             if run_dir.exists() {

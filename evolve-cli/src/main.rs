@@ -871,8 +871,8 @@ fn run() -> Result<()> {
             trials,
             json,
         } => {
-            let reward = run::RewardChoice::parse(&reward)?;
             let named = scenario.load()?;
+            let reward = run::RewardChoice::load(&reward, &named)?;
             let mut cfg: TrainConfig = match &config {
                 Some(path) => toml::from_str(
                     &std::fs::read_to_string(path)
@@ -921,15 +921,13 @@ fn run() -> Result<()> {
                     episodes,
                 },
         } => {
-            use corral_trainer::reward::program::{Limits, Program, check, sample_states};
+            use corral_trainer::reward::program::{CheckedProgram, Limits, sample_states};
             let named = scenario.load()?;
             let source = std::fs::read_to_string(&file)
                 .with_context(|| format!("reading reward program {}", file.display()))?;
             let states = sample_states(&named.scenario, episodes, 0)?;
-            let result =
-                Program::compile(&source, Limits::default()).and_then(|p| check(&p, &states));
-            match result {
-                Ok(stats) => {
+            match CheckedProgram::check(&source, Limits::default(), &states) {
+                Ok(checked) => {
                     println!(
                         "{}: ok on {} sampled states of {}",
                         file.display(),
@@ -940,8 +938,11 @@ fn run() -> Result<()> {
                         "{:<24} {:>12} {:>12} {:>12}",
                         "component", "min", "mean", "max"
                     );
-                    for (name, [lo, mean, hi]) in stats {
-                        println!("{name:<24} {lo:>12.4} {mean:>12.4} {hi:>12.4}");
+                    for c in checked.components() {
+                        println!(
+                            "{:<24} {:>12.4} {:>12.4} {:>12.4}",
+                            c.name, c.min, c.mean, c.max
+                        );
                     }
                 }
                 Err(e) => anyhow::bail!("{}: {e}", file.display()),
@@ -990,7 +991,7 @@ fn run() -> Result<()> {
             let named = scenario.load()?;
             let record = |policy: Policy<'_>, who: &str| -> Result<()> {
                 if let Some(path) = &record {
-                    let reward = run::RewardChoice::parse(&reward)?;
+                    let reward = run::RewardChoice::load(&reward, &named)?;
                     run::record(&named, policy, &reward, who, record_episodes, path)?;
                     if !json {
                         println!("recorded {record_episodes} episodes in {}", path.display());

@@ -10,7 +10,7 @@ use corral_trainer::learn::train::{Checkpoint, Progress, Recorder, TrainConfig, 
 use corral_trainer::record::{About, Recording};
 use corral_trainer::reward::Reward;
 use corral_trainer::reward::expert::ExpertReward;
-use corral_trainer::reward::program::{Limits, ProgramReward};
+use corral_trainer::reward::program::{CheckedProgram, Limits};
 use corral_trainer::scenario_file::NamedScenario;
 use corral_trainer::sim::batch::Episode;
 use corral_trainer::sim::eval::{self, EvalResult, Policy};
@@ -106,20 +106,28 @@ pub struct TrainOutcome {
 pub enum RewardChoice {
     /// [`ExpertReward`].
     Expert,
-    /// A reward program's path and source.
-    Program(PathBuf, String),
+    /// A reward program's path and the program, checked.
+    Program(PathBuf, CheckedProgram),
 }
 
 impl RewardChoice {
-    /// `expert`, or a path to a reward program.
-    pub fn parse(spec: &str) -> Result<Self> {
+    /// `expert`, or a path to a reward program for `scenario`, read and
+    /// checked once.
+    pub fn load(spec: &str, scenario: &NamedScenario) -> Result<Self> {
         if spec == "expert" {
             return Ok(Self::Expert);
         }
         let path = PathBuf::from(spec);
         let source = std::fs::read_to_string(&path)
             .with_context(|| format!("reading reward program {spec} (or use `expert`)"))?;
-        Ok(Self::Program(path, source))
+        Self::program(path, &source, scenario)
+    }
+
+    /// The program `source`, known as `path`, checked for `scenario`.
+    pub fn program(path: PathBuf, source: &str, scenario: &NamedScenario) -> Result<Self> {
+        let program = CheckedProgram::for_scenario(source, &scenario.scenario, Limits::default())
+            .map_err(|e| anyhow::anyhow!("reward program {}: {e}", path.display()))?;
+        Ok(Self::Program(path, program))
     }
 
     /// `expert`, or the program's path, as manifests record it.
@@ -130,14 +138,11 @@ impl RewardChoice {
         }
     }
 
-    fn build(&self, scenario: &NamedScenario) -> Result<Box<dyn Reward>> {
-        Ok(match self {
+    fn build(&self) -> Box<dyn Reward> {
+        match self {
             Self::Expert => Box::new(ExpertReward::default()),
-            Self::Program(path, source) => Box::new(
-                ProgramReward::new(source, &scenario.scenario, Limits::default())
-                    .map_err(|e| anyhow::anyhow!("reward program {}: {e}", path.display()))?,
-            ),
-        })
+            Self::Program(_, program) => Box::new(program.reward()),
+        }
     }
 }
 
@@ -158,8 +163,8 @@ fn open_run(
         dir.display()
     );
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    if let RewardChoice::Program(_, source) = reward {
-        write_atomic(&run.reward_program(), source.as_bytes())?;
+    if let RewardChoice::Program(_, program) = reward {
+        write_atomic(&run.reward_program(), program.source().as_bytes())?;
     }
     let manifest = TrainManifest {
         provenance: Provenance::of(scenario),
@@ -195,7 +200,7 @@ pub fn train_run(
     trials: usize,
     bars: Bars<'_>,
 ) -> Result<TrainOutcome> {
-    let mut reward_fn = reward.build(scenario)?;
+    let mut reward_fn = reward.build();
     anyhow::ensure!(trials >= 1, "evaluation needs at least one trial");
     let run = TrainDir::new(dir);
     let mut records = open_run(
@@ -248,7 +253,7 @@ pub fn qmix_run(
     dir: &Path,
     trials: usize,
 ) -> Result<EvalResult> {
-    let mut reward_fn = reward.build(scenario)?;
+    let mut reward_fn = reward.build();
     let run = TrainDir::new(dir);
     let mut records = open_run(
         scenario,
@@ -291,10 +296,12 @@ pub fn record(
     episodes: usize,
     path: &Path,
 ) -> Result<Recording> {
-    let mut reward_fn = reward.build(scenario)?;
+    let mut reward_fn = reward.build();
     let (name, program) = match reward {
         RewardChoice::Expert => ("expert".to_string(), String::new()),
-        RewardChoice::Program(p, source) => (p.display().to_string(), source.clone()),
+        RewardChoice::Program(p, program) => {
+            (p.display().to_string(), program.source().to_string())
+        }
     };
     let about = About {
         actor: actor.to_string(),

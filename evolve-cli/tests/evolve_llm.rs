@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 use common::{Reply, Seen, Server};
 use corral_evolve::designer::extract_program;
 use corral_evolve::prompts::{Templates, fill};
-use corral_trainer::reward::program::{Limits, Program, check, sample_states};
+use corral_trainer::reward::program::{CheckedProgram, Limits, Program, sample_states};
 use corral_trainer::scenario_file;
 use serde_json::{Value, json};
 
@@ -146,10 +146,13 @@ fn assistant(text: &str) -> Value {
 /// (every scripted failure fails on the first state, whatever the seed).
 fn check_error(reply: &str) -> String {
     let code = extract_program(reply).unwrap();
-    let program = Program::compile(&code, Limits::default()).unwrap();
+    Program::compile(&code, Limits::default()).expect("the program compiles");
     let sc = scenario_file::load("3v1", Some("greedy")).unwrap().scenario;
     let states = sample_states(&sc, 1, 0).unwrap();
-    check(&program, &states).unwrap_err().to_string()
+    match CheckedProgram::check(&code, Limits::default(), &states) {
+        Ok(_) => panic!("the program passes its checks"),
+        Err(e) => e.to_string(),
+    }
 }
 
 /// One line per request, for failure messages: its seed, and the start

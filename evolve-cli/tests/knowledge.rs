@@ -296,7 +296,7 @@ fn the_labelled_queries_are_answered() {
 /// contract checks, so the designer never retrieves broken code.
 #[test]
 fn the_documents_reward_examples_pass_their_checks() {
-    use corral_trainer::reward::program::{Limits, Program, check, sample_states};
+    use corral_trainer::reward::program::{CheckedProgram, Limits, sample_states};
     let scenario = corral_trainer::scenario_file::load("3v1", Some("greedy")).unwrap();
     let states = sample_states(&scenario.scenario, 4, 0).unwrap();
     let mut examples = 0;
@@ -305,7 +305,7 @@ fn the_documents_reward_examples_pass_their_checks() {
         let text = std::fs::read_to_string(&path).unwrap();
         for block in text.split("```rhai\n").skip(1) {
             let code = block.split("\n```").next().unwrap();
-            let result = Program::compile(code, Limits::default()).and_then(|p| check(&p, &states));
+            let result = CheckedProgram::check(code, Limits::default(), &states);
             assert!(
                 result.is_ok(),
                 "{}: {:?}\n{code}",

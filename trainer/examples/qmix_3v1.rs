@@ -10,7 +10,7 @@ use corral_trainer::learn::qmix::{QmixConfig, train_qmix};
 use corral_trainer::learn::train::{Progress, Recorder};
 use corral_trainer::reward::Reward;
 use corral_trainer::reward::expert::ExpertReward;
-use corral_trainer::reward::program::{Limits, ProgramReward};
+use corral_trainer::reward::program::{CheckedProgram, Limits};
 use corral_trainer::scenario_file;
 use corral_trainer::sim::batch::Episode;
 use corral_trainer::sim::eval::{EVAL_SEED, Policy, evaluate};
@@ -74,7 +74,7 @@ fn main() -> Result<()> {
         Box::new(ExpertReward::default())
     } else {
         let source = std::fs::read_to_string(&path).with_context(|| format!("reading {path}"))?;
-        Box::new(ProgramReward::new(&source, &scenario, Limits::default())?)
+        Box::new(CheckedProgram::for_scenario(&source, &scenario, Limits::default())?.reward())
     };
     let settings: QmixConfig = toml::from_str(&arg(4, "")).context("reading SETTINGS")?;
     let cfg = QmixConfig {

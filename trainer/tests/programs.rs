@@ -6,7 +6,7 @@ use corral_core::{EvaderKind, Evaders, Rng, Scenario, ScenarioParams, State, Vec
 use corral_trainer::learn::train::train;
 use corral_trainer::reward::RewardInput;
 use corral_trainer::reward::program::{
-    Limits, Program, ProgramReward, ProgramState, check, sample_states,
+    CheckedProgram, Limits, Program, ProgramState, sample_states,
 };
 use std::time::{Duration, Instant};
 
@@ -33,15 +33,20 @@ fn the_examples_pass_the_contract() {
         ("final_3v1.rhai", 3, 1),
     ];
     for (name, n, m) in cases {
-        let program = Program::compile(&example(name), Limits::default()).unwrap();
         let states = sample_states(&scenario(n, m), 6, 1).unwrap();
-        let stats = check(&program, &states).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let checked = CheckedProgram::check(&example(name), Limits::default(), &states)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let stats = checked.components();
         assert!(
-            stats.iter().any(|(c, _)| c == "capture"),
+            stats.iter().any(|c| c.name == "capture"),
             "{name}: {stats:?}"
         );
-        for (c, [lo, mean, hi]) in &stats {
-            assert!(*lo <= mean + 1e-9 && *mean <= hi + 1e-9, "{name} {c}");
+        for c in stats {
+            assert!(
+                c.min <= c.mean + 1e-9 && c.mean <= c.max + 1e-9,
+                "{name} {}",
+                c.name
+            );
         }
     }
 }
@@ -108,8 +113,8 @@ fn the_final_reward_matches_its_formula_in_rust() {
 /// Compiles and runs `src` on a few sampled 3v1 states; returns the error text.
 fn failure(src: &str, limits: Limits) -> String {
     let start = Instant::now();
-    let result = Program::compile(src, limits)
-        .and_then(|p| check(&p, &sample_states(&scenario(3, 1), 2, 0).unwrap()).map(|_| ()));
+    let states = sample_states(&scenario(3, 1), 2, 0).unwrap();
+    let result = CheckedProgram::check(src, limits, &states).map(|_| ());
     assert!(
         start.elapsed() < Duration::from_secs(2),
         "took {:?}",
@@ -197,7 +202,9 @@ fn training_survives_a_program_that_fails_midway() {
     };
     let sc = Scenario::new(&p, &[]).unwrap();
     let src = "fn reward(s) { if s.step == 45 { loop { } } #{d: 5.0 * (dist(s.prev_pursuer(0), s.prev_evader(0)) - dist(s.pursuer(0), s.evader(0))), c: 10.0 * s.captures_now} }";
-    let mut reward = ProgramReward::new(src, &sc, Limits::default()).unwrap();
+    let mut reward = CheckedProgram::for_scenario(src, &sc, Limits::default())
+        .unwrap()
+        .reward();
     let mut rec = Collect::default();
     let err = train(&sc, &mut reward, &small_config(1, 8_000), &mut rec)
         .err()
@@ -216,7 +223,9 @@ fn training_survives_a_program_that_fails_midway() {
 fn the_examples_train() {
     for (name, n, m) in [("final_3v1.rhai", 3, 1), ("iteration0.rhai", 4, 2)] {
         let sc = scenario(n, m);
-        let mut reward = ProgramReward::new(&example(name), &sc, Limits::default()).unwrap();
+        let mut reward = CheckedProgram::for_scenario(&example(name), &sc, Limits::default())
+            .unwrap()
+            .reward();
         let mut rec = Collect::default();
         train(&sc, &mut reward, &small_config(2, 8_000), &mut rec).unwrap();
         assert!(!rec.episodes.is_empty());

@@ -7,7 +7,7 @@ use corral_core::{EvaderKind, Scenario, ScenarioParams};
 use corral_trainer::learn::qmix::{QmixConfig, QmixPolicy, train_qmix};
 use corral_trainer::reward::Reward;
 use corral_trainer::reward::expert::ExpertReward;
-use corral_trainer::reward::program::{Limits, Program, ProgramReward, check, sample_states};
+use corral_trainer::reward::program::{CheckedProgram, Limits, sample_states};
 use corral_trainer::sim::eval::{EVAL_SEED, Policy, evaluate};
 
 // `small_config` there is for MADDPG runs; this file only needs `Collect`.
@@ -204,15 +204,17 @@ fn a_policy_only_flies_the_team_it_was_trained_for() {
 fn the_apollonius_reward_charges_for_the_dominance_area() {
     let source = include_str!("../../knowledge/rewards/apollonius.rhai");
     // What `corral reward check` runs, on both table sizes.
-    let program = Program::compile(source, Limits::default()).unwrap();
     for (n, m) in [(3, 1), (4, 2)] {
         let sc = Scenario::new(&ScenarioParams::new(n, m, EvaderKind::Greedy), &[]).unwrap();
-        let stats = check(&program, &sample_states(&sc, 6, 1).unwrap()).unwrap();
-        let (_, [lo, _, hi]) = &stats[0];
-        assert!(*lo < 0.0 && *hi <= 0.0, "{n}v{m} area: {stats:?}");
+        let states = sample_states(&sc, 6, 1).unwrap();
+        let checked = CheckedProgram::check(source, Limits::default(), &states).unwrap();
+        let area = &checked.components()[0];
+        assert!(area.min < 0.0 && area.max <= 0.0, "{n}v{m} area: {area:?}");
     }
     let sc = scenario(3);
-    let mut reward = ProgramReward::new(source, &sc, Limits::default()).unwrap();
+    let mut reward = CheckedProgram::for_scenario(source, &sc, Limits::default())
+        .unwrap()
+        .reward();
     assert_eq!(reward.components(), ["area", "capture", "time"]);
     let mut rec = Collect::default();
     train_qmix(&sc, &mut reward, &small(0, 400), &mut rec).unwrap();

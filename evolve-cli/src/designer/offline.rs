@@ -16,7 +16,7 @@
 use super::{Designer, Knowledge, Parent, Reply, Request, Stage};
 use anyhow::{Result, bail};
 use corral_core::{Rng, Scenario};
-use corral_trainer::reward::program::{Limits, Program, ProgramState, check, sample_states};
+use corral_trainer::reward::program::{CheckedProgram, Limits, ProgramState, sample_states};
 use serde::{Deserialize, Serialize};
 
 /// What a component is for, read from its names and heading.
@@ -168,9 +168,8 @@ impl Offline {
 
     /// The component names `code` returns, if it passes its checks.
     fn names(&self, code: &str) -> Option<Vec<String>> {
-        let p = Program::compile(code, Limits::default()).ok()?;
-        let stats = check(&p, &self.probe).ok()?;
-        Some(stats.into_iter().map(|(n, _)| n).collect())
+        let checked = CheckedProgram::check(code, Limits::default(), &self.probe).ok()?;
+        Some(checked.names())
     }
 
     fn first_generation(&self, lib: &[Component], candidate: usize) -> (Vec<Gene>, String) {

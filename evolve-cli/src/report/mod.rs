@@ -23,8 +23,7 @@ use crate::run_dir::train::TrainDir;
 use crate::run_dir::{read_json, write_atomic};
 use anyhow::{Context, Result};
 use corral_trainer::record::Recording;
-use corral_trainer::reward::Reward;
-use corral_trainer::reward::program::{Limits, ProgramReward};
+use corral_trainer::reward::program::{CheckedProgram, Limits};
 use corral_trainer::scenario_file::{self, NamedScenario};
 use corral_trainer::sim::eval::EvalResult;
 use markup::esc;
@@ -82,8 +81,8 @@ fn curve(train: &TrainDir) -> Result<Vec<(f64, f64, f64)>> {
 }
 
 fn component_names(source: &str, scenario: &NamedScenario) -> Vec<String> {
-    ProgramReward::new(source, &scenario.scenario, Limits::default())
-        .map(|p| p.components().to_vec())
+    CheckedProgram::for_scenario(source, &scenario.scenario, Limits::default())
+        .map(|p| p.names())
         .unwrap_or_default()
 }
 

@@ -2,10 +2,12 @@
 //! defines `reward`, and returns the same finite components at every sampled
 //! state of the game.
 
-use super::sandbox::{Program, ProgramError};
+use super::reward::ProgramReward;
+use super::sandbox::{Limits, Program, ProgramError};
 use super::state::ProgramState;
 use crate::reward::RewardInput;
 use corral_core::{Evaders, GreedyPursuit, Rng, Scenario, State, Vec2};
+use std::sync::Arc;
 
 /// States to check a program on: whole episodes of `scenario` flown by
 /// greedy pursuit and by random commands, from fixed seeds.
@@ -40,13 +42,95 @@ pub fn sample_states(
     Ok(out)
 }
 
-/// The contract checks: compiles, defines `reward`, returns the same
-/// component names at every state, right array lengths, finite values.
-/// Returns the component names and each one's (min, mean, max) over `states`.
-pub fn check(
-    program: &Program,
-    states: &[ProgramState],
-) -> Result<Vec<(String, [f64; 3])>, ProgramError> {
+/// A reward program that passed the contract checks: it compiles, defines
+/// `reward`, and returns the same component names at every sampled state,
+/// with arrays of the right length and finite values. It holds its source,
+/// the compiled program (shared by every reward made from it, so a program
+/// is compiled once) and each component's range over the states.
+#[derive(Clone)]
+pub struct CheckedProgram {
+    source: Arc<str>,
+    program: Arc<Program>,
+    components: Vec<ComponentRange>,
+}
+
+/// One component's values over the sampled states and pursuers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ComponentRange {
+    /// Its name.
+    pub name: String,
+    /// Smallest value.
+    pub min: f64,
+    /// Mean value.
+    pub mean: f64,
+    /// Largest value.
+    pub max: f64,
+}
+
+impl CheckedProgram {
+    /// Compiles `source` and runs the contract checks on `states`; the error
+    /// says what failed and where (line, component, sampled state).
+    pub fn check(
+        source: &str,
+        limits: Limits,
+        states: &[ProgramState],
+    ) -> Result<Self, ProgramError> {
+        let program = Program::compile(source, limits)?;
+        let components = ranges(&program, states)?;
+        Ok(Self {
+            source: source.into(),
+            program: Arc::new(program),
+            components,
+        })
+    }
+
+    /// [`CheckedProgram::check`] on the first state of `scenario` (seed 0):
+    /// enough to learn the components of a program to train with. Programs
+    /// from a designer pass the checks on many states first.
+    pub fn for_scenario(
+        source: &str,
+        scenario: &Scenario,
+        limits: Limits,
+    ) -> Result<Self, ProgramError> {
+        let states =
+            sample_states(scenario, 1, 0).map_err(|e| ProgramError::plain(e.to_string()))?;
+        Self::check(source, limits, &states[..states.len().min(1)])
+    }
+
+    /// The program as written.
+    #[must_use]
+    pub fn source(&self) -> &str {
+        &self.source
+    }
+
+    /// The compiled program.
+    #[must_use]
+    pub fn program(&self) -> &Program {
+        &self.program
+    }
+
+    /// Each component's range, in the order the program returns them.
+    #[must_use]
+    pub fn components(&self) -> &[ComponentRange] {
+        &self.components
+    }
+
+    /// The component names, in order.
+    #[must_use]
+    pub fn names(&self) -> Vec<String> {
+        self.components.iter().map(|c| c.name.clone()).collect()
+    }
+
+    /// A training reward running this program.
+    #[must_use]
+    pub fn reward(&self) -> ProgramReward {
+        ProgramReward::new(Arc::clone(&self.program), self.names())
+    }
+}
+
+/// Runs `program` on every state, checking that the names stay the same,
+/// and sums each component's range.
+fn ranges(program: &Program, states: &[ProgramState]) -> Result<Vec<ComponentRange>, ProgramError> {
     let mut names: Option<Vec<String>> = None;
     let mut stats: Vec<[f64; 3]> = Vec::new();
     let mut count = 0usize;
@@ -83,6 +167,11 @@ pub fn check(
     Ok(names
         .into_iter()
         .zip(stats)
-        .map(|(name, [lo, sum, hi])| (name, [lo, sum / count.max(1) as f64, hi]))
+        .map(|(name, [min, sum, max])| ComponentRange {
+            name,
+            min,
+            mean: sum / count.max(1) as f64,
+            max,
+        })
         .collect())
 }

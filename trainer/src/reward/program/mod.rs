@@ -11,64 +11,20 @@
 //! runtime errors name the line and column, errors in the returned map name
 //! the component.
 //!
-//!
 //! One file per part: `sandbox` (the engine, its limits and the checks on a
 //! call's result), `state` (what a program sees), `api` (the functions it may
-//! call), `check` (the contract checks before training).
+//! call), `check` (the contract checks before training: a [`CheckedProgram`])
+//! and `reward` (a checked program as a training reward).
 #![doc = include_str!("api.md")]
 
 mod api;
 mod check;
+mod reward;
 mod sandbox;
 mod state;
 
 pub use api::STATE_API;
-pub use check::{check, sample_states};
+pub use check::{CheckedProgram, ComponentRange, sample_states};
+pub use reward::ProgramReward;
 pub use sandbox::{Components, Limits, MAX_MAGNITUDE, Program, ProgramError};
 pub use state::{ProgramState, V2};
-
-use crate::reward::{Reward, RewardError, RewardInput};
-use corral_core::Scenario;
-
-/// A reward program as a training [`Reward`]. Component names are fixed by
-/// a first call on a state of the scenario; a later call returning other
-/// names is an error.
-pub struct ProgramReward {
-    program: Program,
-    names: Vec<String>,
-    scratch: Vec<f64>,
-}
-
-impl ProgramReward {
-    /// Compiles `source` and learns its component names on a sampled state.
-    pub fn new(source: &str, scenario: &Scenario, limits: Limits) -> Result<Self, ProgramError> {
-        let program = Program::compile(source, limits)?;
-        let states =
-            sample_states(scenario, 1, 0).map_err(|e| ProgramError::plain(e.to_string()))?;
-        let first = states
-            .first()
-            .ok_or_else(|| ProgramError::plain("the scenario gave no state"))?;
-        let names = program.call(first)?.names;
-        Ok(Self {
-            program,
-            names,
-            scratch: Vec::new(),
-        })
-    }
-}
-
-impl Reward for ProgramReward {
-    fn components(&self) -> &[String] {
-        &self.names
-    }
-
-    fn evaluate(&mut self, input: &RewardInput<'_>, values: &mut [f32]) -> Result<(), RewardError> {
-        self.program
-            .call_into(&ProgramState::of(input), &self.names, &mut self.scratch)
-            .map_err(|e| RewardError(e.to_string()))?;
-        for (v, x) in values.iter_mut().zip(&self.scratch) {
-            *v = *x as f32;
-        }
-        Ok(())
-    }
-}

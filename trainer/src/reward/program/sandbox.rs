@@ -7,8 +7,7 @@ use super::state::{ProgramState, number};
 use rhai::{
     AST, CallFnOptions, Dynamic, Engine, EvalAltResult, OptimizationLevel, Position, Scope,
 };
-use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::cell::Cell;
 use std::time::Duration;
 
 /// CPU time the calling thread has used, in nanoseconds.
@@ -144,11 +143,18 @@ fn runtime_error(err: &EvalAltResult) -> ProgramError {
     ProgramError::at(err.position(), message)
 }
 
-/// A compiled reward program with its sandbox.
+thread_local! {
+    /// When the running call's CPU time is up, in [`thread_cpu_nanos`]; 0
+    /// until the call first looks. Per thread, so one compiled program can
+    /// serve calls on many threads at once.
+    static DEADLINE: Cell<u64> = const { Cell::new(0) };
+}
+
+/// A compiled reward program with its sandbox. It is `Sync`: threads share
+/// one compiled program, each call timed on its own thread's clock.
 pub struct Program {
     engine: Engine,
     ast: AST,
-    deadline: Arc<AtomicU64>,
 }
 
 /// One call's components: names (sorted) and per-pursuer values.
@@ -189,8 +195,6 @@ impl Program {
         engine.set_optimization_level(OptimizationLevel::Full);
         engine.on_print(|_| {});
         engine.on_debug(|_, _, _| {});
-        let deadline = Arc::new(AtomicU64::new(0));
-        let d = Arc::clone(&deadline);
         let budget = u64::try_from(limits.cpu_time.as_nanos()).unwrap_or(u64::MAX);
         // Reading the thread's clock is a system call: look every 256
         // operations, and start the clock at the first look (0 = not yet),
@@ -200,9 +204,9 @@ impl Program {
                 return None;
             }
             let now = thread_cpu_nanos();
-            match d.load(Ordering::Relaxed) {
+            match DEADLINE.get() {
                 0 => {
-                    d.store(now.saturating_add(budget), Ordering::Relaxed);
+                    DEADLINE.set(now.saturating_add(budget));
                     None
                 }
                 due => (now > due).then(|| Dynamic::from("time")),
@@ -221,16 +225,12 @@ impl Program {
                 "the program must define `fn reward(s)` taking the state and returning a map",
             ));
         }
-        Ok(Self {
-            engine,
-            ast,
-            deadline,
-        })
+        Ok(Self { engine, ast })
     }
 
     /// Runs `reward(s)` and returns its map, checked to be a non-empty map.
     fn run(&self, state: &ProgramState) -> Result<rhai::Map, ProgramError> {
-        self.deadline.store(0, Ordering::Relaxed);
+        DEADLINE.set(0);
         let mut scope = Scope::new();
         // The top level only defines functions: skip evaluating it per call.
         let options = CallFnOptions::new().eval_ast(false).rewind_scope(false);
