@@ -177,6 +177,49 @@ fn untrusted_program_text_is_escaped() {
 
 /// Debian's Chromium, headless, with the machine notes' flags (no
 /// background networking on a closed network) and a fresh profile.
+/// `corral report --figures` writes each figure on the page, and only
+/// those, as a standalone SVG and a PNG.
+#[test]
+fn every_figure_on_the_page_is_exported() {
+    let run = run();
+    let out = temp_dir("figures");
+    let done = corral(&[
+        "report",
+        run.to_str().unwrap(),
+        "--out",
+        out.join("report.html").to_str().unwrap(),
+        "--figures",
+        out.join("figures").to_str().unwrap(),
+    ]);
+    assert!(
+        done.status.success(),
+        "{}",
+        String::from_utf8_lossy(&done.stderr)
+    );
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let kinds: Vec<&str> = html
+        .split("data-kind=\"")
+        .skip(1)
+        .map(|k| k.split('"').next().unwrap())
+        .collect();
+    assert!(kinds.len() >= 7, "{} figures", kinds.len());
+    let mut seen = std::collections::BTreeMap::<&str, usize>::new();
+    for kind in &kinds {
+        let n = seen.entry(kind).or_default();
+        *n += 1;
+        let stem = out.join("figures").join(format!("{kind}-{n}"));
+        let svg = std::fs::read_to_string(stem.with_extension("svg")).unwrap();
+        assert!(
+            svg.starts_with("<svg xmlns=\"http://www.w3.org/2000/svg\""),
+            "{svg:.80}"
+        );
+        let png = std::fs::read(stem.with_extension("png")).unwrap();
+        assert_eq!(&png[1..4], b"PNG", "{}", stem.display());
+    }
+    let files = std::fs::read_dir(out.join("figures")).unwrap().count();
+    assert_eq!(files, 2 * kinds.len());
+}
+
 fn chromium(profile: &Path, args: &[&str]) -> std::process::Output {
     let bin = ["/usr/bin/chromium", "/usr/bin/chromium-browser"]
         .into_iter()

@@ -12,23 +12,6 @@ use std::path::{Path, PathBuf};
 const STYLE: &str =
     "<style>text{font:11px DejaVu Sans,sans-serif;fill:#333}.rule{fill:#555}</style>";
 
-/// Each figure of the page: its kind (`data-kind`) and its `<svg>` element.
-fn extract(html: &str) -> Vec<(String, String)> {
-    let mut out = Vec::new();
-    let mut rest = html;
-    while let Some(at) = rest.find("data-kind=\"") {
-        rest = &rest[at + 11..];
-        let Some(end) = rest.find('"') else { break };
-        let kind = rest[..end].to_string();
-        let (Some(open), Some(close)) = (rest.find("<svg"), rest.find("</svg>")) else {
-            break;
-        };
-        out.push((kind, rest[open..close + 6].to_string()));
-        rest = &rest[close..];
-    }
-    out
-}
-
 /// `svg` as a file of its own: the namespace and the styles it had in the page.
 fn standalone(svg: &str) -> String {
     let body = svg.strip_prefix("<svg").unwrap_or(svg);
@@ -58,16 +41,17 @@ fn png(svg: &str, options: &usvg::Options<'_>) -> Result<Vec<u8>> {
 /// Writes every figure of the report of `run_dir` into `out` as
 /// `{kind}-{n}.svg` and `.png`; returns the files written.
 pub fn export(run_dir: &Path, out: &Path) -> Result<Vec<PathBuf>> {
-    let html = render(run_dir)?;
+    let page = render(run_dir)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let mut options = usvg::Options::default();
     options.fontdb_mut().load_system_fonts();
     let mut seen: BTreeMap<String, usize> = BTreeMap::new();
     let mut files = Vec::new();
-    for (kind, svg) in extract(&html) {
-        let n = seen.entry(kind.clone()).or_default();
+    for fig in &page.figures {
+        let n = seen.entry(fig.kind.clone()).or_default();
         *n += 1;
-        let file = standalone(&svg);
+        let file = standalone(&fig.svg);
+        let kind = &fig.kind;
         let stem = out.join(format!("{kind}-{n}"));
         let (svg_path, png_path) = (stem.with_extension("svg"), stem.with_extension("png"));
         write_atomic(&svg_path, file.as_bytes())?;
@@ -83,14 +67,9 @@ mod tests {
     use super::*;
 
     #[test]
-    fn figures_are_found_and_made_standalone() {
-        let html = "<p>x</p><figure class=\"figure\" data-kind=\"mse\"><svg viewBox=\"0 0 10 10\" width=\"10\" height=\"10\"><rect width=\"5\" height=\"5\"/></svg><figcaption>c</figcaption></figure>\
-                    <figure class=\"figure\" data-kind=\"trajectory\"><svg width=\"4\" height=\"4\"></svg></figure>";
-        let found = extract(html);
-        assert_eq!(found.len(), 2);
-        assert_eq!(found[0].0, "mse");
-        assert!(found[0].1.starts_with("<svg") && found[0].1.ends_with("</svg>"));
-        let file = standalone(&found[0].1);
+    fn a_figure_is_made_standalone_and_rasterised() {
+        let svg = "<svg viewBox=\"0 0 10 10\" width=\"10\" height=\"10\"><rect width=\"5\" height=\"5\"/></svg>";
+        let file = standalone(svg);
         assert!(file.starts_with("<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox"));
         assert!(file.contains("<style>") && file.contains("<rect"));
         let bytes = png(&file, &usvg::Options::default()).unwrap();

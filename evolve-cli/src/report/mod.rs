@@ -171,15 +171,49 @@ impl Run {
 
 /// Writes the report of the run in `run_dir` to `out`; returns its size.
 pub fn write(run_dir: &Path, out: &Path) -> Result<usize> {
-    let html = render(run_dir)?;
-    write_atomic(out, html.as_bytes())?;
-    Ok(html.len())
+    let page = render(run_dir)?;
+    write_atomic(out, page.html.as_bytes())?;
+    Ok(page.html.len())
 }
 
-/// The report of the run in `run_dir`, as HTML.
-pub fn render(run_dir: &Path) -> Result<String> {
+/// A figure of the report, as a value: the page shows it and
+/// [`figures::export`] writes it to files, from the same SVG.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Figure {
+    /// What it shows (`sparsity`, `curves`, ...): its files' stem.
+    pub kind: String,
+    /// The `<svg>` element, as the page holds it.
+    pub svg: String,
+    /// The caption.
+    pub caption: String,
+}
+
+/// The rendered report: the HTML and its figures.
+#[derive(Clone, Debug, Default)]
+pub struct Page {
+    /// The whole page.
+    pub html: String,
+    /// Every figure on it, in page order.
+    pub figures: Vec<Figure>,
+}
+
+impl Page {
+    fn push_str(&mut self, s: &str) {
+        self.html.push_str(s);
+    }
+}
+
+impl std::fmt::Write for Page {
+    fn write_str(&mut self, s: &str) -> std::fmt::Result {
+        self.html.push_str(s);
+        Ok(())
+    }
+}
+
+/// The report of the run in `run_dir`.
+pub fn render(run_dir: &Path) -> Result<Page> {
     let run = Run::load(run_dir)?;
-    let mut h = String::new();
+    let mut h = Page::default();
     let title = format!("Corral evolution report: {}", run.name);
     let _ = write!(
         h,
@@ -224,7 +258,7 @@ fn steps(e: &EvalResult) -> String {
     }
 }
 
-fn headline(h: &mut String, run: &Run) {
+fn headline(h: &mut Page, run: &Run) {
     let Some(o) = &run.outcome else {
         h.push_str("<p class=\"note\">The run has not finished: no outcome.json yet; this report shows what exists.</p>\n");
         return;
@@ -254,7 +288,7 @@ fn headline(h: &mut String, run: &Run) {
     );
 }
 
-fn task(h: &mut String, run: &Run) {
+fn task(h: &mut Page, run: &Run) {
     let c = &run.config;
     let _ = writeln!(
         h,
@@ -295,7 +329,7 @@ fn task(h: &mut String, run: &Run) {
     );
 }
 
-fn knowledge(h: &mut String, run: &Run) {
+fn knowledge(h: &mut Page, run: &Run) {
     h.push_str("<h2 id=\"knowledge\">Retrieved knowledge</h2>\n");
     match run.knowledge.as_ref().map(|k| &k.retrieval) {
         Some(Retrieval::Off(s)) => {
@@ -345,7 +379,7 @@ fn design_comments(program: &str) -> String {
         .to_string()
 }
 
-fn iterations(h: &mut String, run: &Run) {
+fn iterations(h: &mut Page, run: &Run) {
     h.push_str("<h2 id=\"iterations\">Reward programs, generation by generation</h2>\n");
     let mut parent: Option<&str> = None;
     for (g, cands) in &run.generations {
@@ -423,7 +457,7 @@ fn iterations(h: &mut String, run: &Run) {
 
 /// The best program so far generation by generation, with the paper's
 /// labels for what changed (its Fig. 3).
-fn evolution(h: &mut String, run: &Run) {
+fn evolution(h: &mut Page, run: &Run) {
     let mut rows = Vec::new();
     let mut previous: Option<&Candidate> = None;
     for (g, _) in &run.generations {
@@ -459,19 +493,24 @@ fn evolution(h: &mut String, run: &Run) {
     );
 }
 
-fn figure(h: &mut String, kind: &str, svg: &str, caption: &str) {
+fn figure(h: &mut Page, kind: &str, svg: &str, caption: &str) {
     let _ = writeln!(
         h,
         "<figure class=\"figure\" data-kind=\"{kind}\">{svg}<figcaption>{}</figcaption></figure>",
         esc(caption)
     );
+    h.figures.push(Figure {
+        kind: kind.into(),
+        svg: svg.into(),
+        caption: caption.into(),
+    });
 }
 
 fn color(k: usize) -> String {
     PALETTE[k % PALETTE.len()].to_string()
 }
 
-fn analyzer_figures(h: &mut String, run: &Run) {
+fn analyzer_figures(h: &mut Page, run: &Run) {
     h.push_str("<h2 id=\"analyzer\">The analyzer's figures</h2>\n");
     let mut bars = Vec::new();
     for (g, cands) in &run.generations {
@@ -575,7 +614,7 @@ fn iteration_of(label: &str) -> f64 {
         .unwrap_or(0.0)
 }
 
-fn training(h: &mut String, run: &Run) {
+fn training(h: &mut Page, run: &Run) {
     h.push_str("<h2 id=\"training\">Training curves</h2>\n");
     let all: Vec<&Candidate> = run
         .generations
@@ -622,7 +661,7 @@ fn training(h: &mut String, run: &Run) {
     );
 }
 
-fn trajectories(h: &mut String, dir: &Path, run: &Run) -> Result<()> {
+fn trajectories(h: &mut Page, dir: &Path, run: &Run) -> Result<()> {
     h.push_str(
         "<h2 id=\"trajectories\">Recorded episodes: generation 0 against the final reward</h2>\n",
     );
@@ -674,10 +713,10 @@ fn trajectories(h: &mut String, dir: &Path, run: &Run) -> Result<()> {
     Ok(())
 }
 
-fn evaluation(h: &mut String, run: &Run) {
+fn evaluation(h: &mut Page, run: &Run) {
     h.push_str("<h2 id=\"evaluation\">Evaluation</h2>\n<table class=\"evaluation\"><tr><th>candidate</th><th>status</th><th>success</th><th>95% interval</th><th>mean capture steps</th><th>95% interval</th><th>contacts per trial</th><th>bunched</th><th>replies</th><th>train s</th></tr>\n");
     let best = run.best();
-    let row = |h: &mut String,
+    let row = |h: &mut Page,
                label: &str,
                status: &str,
                e: Option<&EvalResult>,
@@ -744,7 +783,7 @@ fn evaluation(h: &mut String, run: &Run) {
     h.push_str("</table>\n<p class=\"note\">Every candidate is evaluated on the same seeded trials; capture steps are the mean over successful trials.</p>\n");
 }
 
-fn cost(h: &mut String, run: &Run) {
+fn cost(h: &mut Page, run: &Run) {
     h.push_str("<h2 id=\"cost\">Cost: tokens and time</h2>\n<table class=\"cost\"><tr><th>generation</th><th>replies</th><th>from cache</th><th>prompt tokens</th><th>completion tokens</th><th>training s</th></tr>\n");
     let mut total = (0usize, 0usize, 0u64, 0u64, 0.0f64);
     for (g, cands) in &run.generations {
