@@ -153,7 +153,7 @@ pub fn parse(text: &str, origin: &str) -> Result<NamedScenario> {
 /// path to a TOML file.
 pub fn load(spec: &str, evader: Option<&str>) -> Result<NamedScenario> {
     let preset_name = match evader {
-        Some(e) if !spec.ends_with(".toml") && !spec.contains('-') => format!("{spec}-{e}"),
+        Some(e) if is_short(spec) => format!("{spec}-{e}"),
         _ => spec.to_string(),
     };
     if let Some((_, text)) = PRESETS.iter().find(|(n, _)| *n == preset_name) {
@@ -189,6 +189,37 @@ pub fn load(spec: &str, evader: Option<&str>) -> Result<NamedScenario> {
         "unknown scenario `{preset_name}`: use a TOML file or one of {}",
         names.join(", ")
     )
+}
+
+/// [`load`] with `evader`, or else the spec's [`default_evader`]: how the
+/// commands' `--scenario` and `--evader` become a scenario.
+pub fn load_with_evader(spec: &str, evader: Option<EvaderKind>) -> Result<NamedScenario> {
+    load(
+        spec,
+        evader.or_else(|| default_evader(spec)).map(evader_name),
+    )
+}
+
+/// The evader a spec plays when none is given: greedy for a short preset
+/// name (`3v1`), none for full preset names and files, which set their own.
+#[must_use]
+pub fn default_evader(spec: &str) -> Option<EvaderKind> {
+    is_short(spec).then_some(EvaderKind::Greedy)
+}
+
+/// A short preset name names no evader: neither a full preset name
+/// (`3v1-greedy`) nor a TOML file.
+fn is_short(spec: &str) -> bool {
+    !spec.contains('-') && !spec.ends_with(".toml")
+}
+
+/// The strategy's name in preset names, files and configs.
+#[must_use]
+pub fn evader_name(kind: EvaderKind) -> &'static str {
+    match kind {
+        EvaderKind::Greedy => "greedy",
+        EvaderKind::Nonlinear => "nonlinear",
+    }
 }
 
 fn evader_kind(name: &str) -> Result<EvaderKind> {

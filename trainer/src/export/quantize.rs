@@ -4,12 +4,14 @@
 //! Q31 requantisation multipliers; written as an actor file of format
 //! version 2. Also the float reference of a quantised actor, for tests.
 
+use crate::scenario_file;
 use anyhow::{Context, Result, bail};
 use corral_core::{
     Activation, Actor, ActorMeta, Channel, Game, Int8LayerSpec, LayerView, MAX_PURSUERS, Scenario,
     TensorQuant, Vec2, WeightType, encoded_len_int8, quantize, quantize_multiplier,
     write_int8_actor,
 };
+use std::path::Path;
 
 /// Seed of the first calibration episode: apart from training's episode
 /// seeds and from [`crate::sim::eval::EVAL_SEED`], so evaluation never scores an
@@ -178,6 +180,38 @@ pub fn quantize_actor(actor: &Actor<'_>, ranges: &Ranges) -> Result<Vec<u8>> {
 pub fn quantize_int8(actor: &Actor<'_>, scenario: &Scenario, episodes: usize) -> Result<Vec<u8>> {
     let ranges = calibrate(actor, scenario, episodes, CALIBRATION_SEED)?;
     quantize_actor(actor, &ranges)
+}
+
+/// A float actor file re-exported as int8 by [`quantize_file`].
+#[derive(Clone, Debug)]
+pub struct Int8File {
+    /// The int8 actor file.
+    pub bytes: Vec<u8>,
+    /// Size of the float actor file.
+    pub float_len: usize,
+    /// Observations the activation ranges were calibrated on.
+    pub observations: usize,
+}
+
+/// Reads the float actor file at `path` and quantises it, calibrated on
+/// `episodes` episodes of `scenario` (a preset or TOML file) or, without
+/// one, of the scenario the actor records, which has no obstacles.
+pub fn quantize_file(path: &Path, scenario: Option<&str>, episodes: usize) -> Result<Int8File> {
+    let blob = std::fs::read(path).with_context(|| format!("reading actor {}", path.display()))?;
+    let actor =
+        Actor::parse(&blob).map_err(|e| anyhow::anyhow!("actor {}: {e}", path.display()))?;
+    let scenario = match scenario {
+        Some(s) => scenario_file::load(s, None)?.scenario,
+        None => Scenario::new(&actor.meta().scenario_params(), &[]).with_context(
+            || "the scenario the actor records is not playable without obstacles: give --scenario",
+        )?,
+    };
+    let ranges = calibrate(&actor, &scenario, episodes, CALIBRATION_SEED)?;
+    Ok(Int8File {
+        bytes: quantize_actor(&actor, &ranges)?,
+        float_len: blob.len(),
+        observations: ranges.observations,
+    })
 }
 
 /// Stands in for channels a checked int8 layer always has.
