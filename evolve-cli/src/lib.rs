@@ -11,6 +11,7 @@ pub mod designer;
 pub mod evolve;
 pub mod executor;
 pub mod experiment;
+pub mod naming;
 pub mod prompts;
 pub mod rag;
 pub mod report;

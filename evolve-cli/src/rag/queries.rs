@@ -122,3 +122,65 @@ pub fn scores(outcomes: &[Outcome<'_>], k: usize) -> Scores {
         hit: hit / n,
     }
 }
+
+/// The figures of every ranking the base offers, named as `corral knowledge
+/// eval` prints them: lexical, then dense and fused when it has a model;
+/// then the same following links (`fused+links`, ...) when it has links.
+/// The base's `follow_links` is left as it was.
+pub fn evaluate_rankings(
+    base: &mut KnowledgeBase,
+    queries: &[LabelledQuery],
+    k: usize,
+) -> Result<Vec<(String, Scores)>> {
+    let follow_links = base.follow_links;
+    let rows = rankings(base, queries, k);
+    base.follow_links = follow_links;
+    rows
+}
+
+fn rankings(
+    base: &mut KnowledgeBase,
+    queries: &[LabelledQuery],
+    k: usize,
+) -> Result<Vec<(String, Scores)>> {
+    let mut rows = Vec::new();
+    for follow in [false, true] {
+        if follow && !base.has_links() {
+            continue;
+        }
+        base.follow_links = follow;
+        for (name, mode) in [
+            ("lexical", Mode::Lexical),
+            ("dense", Mode::Dense),
+            ("fused", Mode::Fused),
+        ] {
+            if mode != Mode::Lexical && !base.has_dense() {
+                continue;
+            }
+            let name = if follow {
+                format!("{name}+links")
+            } else {
+                name.to_string()
+            };
+            rows.push((name, evaluate(base, queries, mode, k)?));
+        }
+    }
+    Ok(rows)
+}
+
+/// The queries with an answer outside the top `k` of the best ranking the
+/// base offers (fused, or lexical without a model).
+pub fn misses<'q>(
+    base: &KnowledgeBase,
+    queries: &'q [LabelledQuery],
+    k: usize,
+) -> Result<Vec<Outcome<'q>>> {
+    let mode = if base.has_dense() {
+        Mode::Fused
+    } else {
+        Mode::Lexical
+    };
+    let mut all = outcomes(base, queries, mode)?;
+    all.retain(|o| !o.ranks.iter().all(|r| r.is_some_and(|r| r < k)));
+    Ok(all)
+}
