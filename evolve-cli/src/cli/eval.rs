@@ -1,0 +1,165 @@
+//! `corral eval` and `corral export`: exported actor files, evaluated over
+//! seeded trials or re-exported as int8.
+
+use super::ScenarioArgs;
+use anyhow::{Context, Result};
+use clap::ValueEnum;
+use corral_core::Actor;
+use corral_evolve::run;
+use corral_trainer::export::quantize;
+use corral_trainer::sim::eval::{EvalResult, Policy};
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args)]
+pub struct EvalArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// Actor file: one shared by the team, or one per pursuer in order.
+    #[arg(long, required_unless_present = "baseline")]
+    actor: Vec<PathBuf>,
+    /// A baseline in place of an actor.
+    #[arg(long, value_enum, conflicts_with = "actor")]
+    baseline: Option<Baseline>,
+    /// Trials.
+    #[arg(long, default_value_t = 1000)]
+    trials: usize,
+    /// Also record the first trials as an MCAP file for Foxglove.
+    #[arg(long, value_name = "FILE.mcap")]
+    record: Option<PathBuf>,
+    /// Trials recorded with --record.
+    #[arg(long, default_value_t = 3, requires = "record")]
+    record_episodes: usize,
+    /// Reward whose components the recording logs: `expert` or a program file.
+    #[arg(long, default_value = "expert", requires = "record")]
+    reward: String,
+    /// Print the result as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Baseline {
+    Greedy,
+}
+
+pub fn eval(a: &EvalArgs) -> Result<()> {
+    let named = a.scenario.load()?;
+    let record = |policy: Policy<'_>, who: &str| -> Result<()> {
+        if let Some(path) = &a.record {
+            let reward = run::RewardChoice::parse(&a.reward)?;
+            run::record(&named, policy, &reward, who, a.record_episodes, path)?;
+            if !a.json {
+                println!(
+                    "recorded {} episodes in {}",
+                    a.record_episodes,
+                    path.display()
+                );
+            }
+        }
+        Ok(())
+    };
+    let (what, result) = if a.baseline.is_some() {
+        record(Policy::Greedy, "greedy pursuit")?;
+        let r = run::evaluate(&named, Policy::Greedy, a.trials, bars(a.json))?;
+        ("greedy pursuit", r)
+    } else {
+        let blobs: Vec<Vec<u8>> = a
+            .actor
+            .iter()
+            .map(|p| read_actor(p))
+            .collect::<Result<_>>()?;
+        let actors: Vec<Actor<'_>> = blobs
+            .iter()
+            .zip(&a.actor)
+            .map(|(b, p)| parse_actor(b, p))
+            .collect::<Result<_>>()?;
+        let who: Vec<String> = a.actor.iter().map(|p| p.display().to_string()).collect();
+        record(Policy::Actors(&actors), &who.join(", "))?;
+        let r = run::evaluate(&named, Policy::Actors(&actors), a.trials, bars(a.json))?;
+        ("actor", r)
+    };
+    print_eval(what, &result, a.json)
+}
+
+#[derive(clap::Args)]
+pub struct ExportArgs {
+    /// The float actor file.
+    actor: PathBuf,
+    /// Quantisation; without it the actor is checked and copied as it is.
+    #[arg(long, value_enum)]
+    quantize: Option<Quantize>,
+    /// Output file.
+    #[arg(short, long)]
+    out: PathBuf,
+    /// Calibration scenario, a preset or TOML file (default: the one the
+    /// actor records; needed for actors that observe obstacles).
+    #[arg(long)]
+    scenario: Option<String>,
+    /// Episodes to calibrate on.
+    #[arg(long, default_value_t = 200)]
+    calibration_episodes: usize,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Quantize {
+    /// TFLite Micro's int8 scheme: per-channel weights, per-tensor activations.
+    Int8,
+}
+
+pub fn export(a: &ExportArgs) -> Result<()> {
+    let written = match a.quantize {
+        None => {
+            let blob = read_actor(&a.actor)?;
+            parse_actor(&blob, &a.actor)?;
+            blob
+        }
+        Some(Quantize::Int8) => {
+            let episodes = a.calibration_episodes;
+            let q = quantize::quantize_file(&a.actor, a.scenario.as_deref(), episodes)?;
+            println!(
+                "int8 actor: {} bytes (float {}), calibrated on {} observations from {episodes} episodes",
+                q.bytes.len(),
+                q.float_len,
+                q.observations
+            );
+            q.bytes
+        }
+    };
+    std::fs::write(&a.out, &written).with_context(|| format!("writing {}", a.out.display()))
+}
+
+fn read_actor(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).with_context(|| format!("reading actor {}", path.display()))
+}
+
+fn parse_actor<'a>(blob: &'a [u8], path: &Path) -> Result<Actor<'a>> {
+    Actor::parse(blob).map_err(|e| anyhow::anyhow!("actor {}: {e}", path.display()))
+}
+
+/// Bars on the terminal, unless the output is JSON.
+pub fn bars(json: bool) -> run::Bars<'static> {
+    if json {
+        run::Bars::Hidden
+    } else {
+        run::Bars::Terminal
+    }
+}
+
+pub fn print_eval(what: &str, r: &EvalResult, json: bool) -> Result<()> {
+    if json {
+        println!("{}", serde_json::to_string(r)?);
+    } else {
+        println!(
+            "{what}: success {:.1}% [{:.1}, {:.1}] over {} trials, mean capture steps {:.2} [{:.2}, {:.2}], seed {}",
+            100.0 * r.success_rate,
+            100.0 * r.success_ci[0],
+            100.0 * r.success_ci[1],
+            r.trials,
+            r.mean_capture_steps,
+            r.capture_steps_ci[0],
+            r.capture_steps_ci[1],
+            r.seed
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,176 @@
+//! `corral evolve`: the flags merged over the config file, then the loop.
+
+use super::{Evader, load_toml};
+use anyhow::Result;
+use corral_evolve::evolve::{EvolveConfig, evolve, summary};
+use corral_evolve::naming;
+use corral_trainer::scenario_file::{default_evader, evader_name};
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// A preset (3v1, 4v2, 4v2-obstacles, ...) or a scenario TOML file
+    /// (default: the config's, else 3v1).
+    #[arg(long)]
+    scenario: Option<String>,
+    /// Evader strategy, for the short preset names (default: greedy).
+    #[arg(long, value_enum)]
+    evader: Option<Evader>,
+    /// Designer: `offline` (default without an endpoint), `llm` or `replay`.
+    #[arg(long, value_parser = ["offline", "llm", "replay"])]
+    designer: Option<String>,
+    /// OpenAI-compatible base URL (default: DeepSeek's, or $CORRAL_LLM_URL); implies `--designer llm`.
+    #[arg(long, env = "CORRAL_LLM_URL")]
+    llm_url: Option<String>,
+    /// Model name (default deepseek-chat).
+    #[arg(long)]
+    llm_model: Option<String>,
+    /// Environment variable holding the API key (default DEEPSEEK_API_KEY).
+    #[arg(long)]
+    llm_key_env: Option<String>,
+    /// The recorded run whose replies `--designer replay` reuses.
+    #[arg(long)]
+    replay: Option<PathBuf>,
+    /// Generations at most.
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// Candidates per generation.
+    #[arg(long)]
+    candidates: Option<usize>,
+    /// Transitions to train each candidate for.
+    #[arg(long)]
+    env_steps: Option<u64>,
+    /// Evaluation trials per candidate.
+    #[arg(long)]
+    trials: Option<usize>,
+    /// Convergence threshold on the benchmark MSE (eq. 7).
+    #[arg(long)]
+    epsilon: Option<f64>,
+    /// Seed of the run.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Candidates trained at once (default: the cores).
+    #[arg(long)]
+    workers: Option<usize>,
+    /// Ablation: no knowledge retrieval.
+    #[arg(long)]
+    no_rag: bool,
+    /// Ablation: generation 0 only.
+    #[arg(long)]
+    no_evolution: bool,
+    /// TOML file of evolve settings (fields of EvolveConfig, `[train]` for training).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Folder of prompt templates replacing the built-in ones.
+    #[arg(long)]
+    prompts: Option<PathBuf>,
+    /// Extra knowledge folder (repeatable).
+    #[arg(long)]
+    docs: Vec<PathBuf>,
+    /// Run directory (default runs/evolve__{scenario}__{seed}__{time}).
+    #[arg(long, conflicts_with = "resume")]
+    out: Option<PathBuf>,
+    /// Continue the run in this directory with its recorded settings.
+    #[arg(long)]
+    resume: Option<PathBuf>,
+    /// Print the outcome as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(a: &Args) -> Result<()> {
+    let outcome = if let Some(dir) = &a.resume {
+        evolve(&EvolveConfig::default(), dir, true, a.json)?
+    } else {
+        let cfg = config(a)?;
+        let dir = a.out.clone().unwrap_or_else(|| {
+            let name = cfg.scenario.replace(['/', '.'], "_");
+            naming::timestamped_run(&format!("evolve__{name}__{}", cfg.seed))
+        });
+        evolve(&cfg, &dir, false, a.json)?
+    };
+    if a.json {
+        println!("{}", serde_json::to_string(&outcome)?);
+    } else {
+        print!("{}", summary(&outcome));
+        println!("run {}", outcome.dir.display());
+        println!("report {}", outcome.dir.join("report.html").display());
+        println!(
+            "final reward {}, actor {}",
+            outcome.dir.join("final/reward.rhai").display(),
+            outcome.dir.join("final/actor.crla").display()
+        );
+    }
+    Ok(())
+}
+
+/// The config file's settings (or the defaults) with the flags over them;
+/// refuses an HTTPS endpoint without its API key before any work starts.
+fn config(a: &Args) -> Result<EvolveConfig> {
+    let mut cfg: EvolveConfig = match &a.config {
+        Some(path) => load_toml(path, "evolve config")?,
+        None => EvolveConfig::default(),
+    };
+    if let Some(sc) = &a.scenario {
+        cfg.scenario.clone_from(sc);
+        // A new scenario drops the default evader unless one is given.
+        cfg.evader = None;
+    }
+    if let Some(e) = a.evader {
+        cfg.evader = Some(evader_name(e.into()).into());
+    }
+    if cfg.evader.is_none() {
+        cfg.evader = default_evader(&cfg.scenario).map(|k| evader_name(k).into());
+    }
+    if let Some(url) = &a.llm_url {
+        cfg.llm.base_url.clone_from(url);
+        cfg.designer = "llm".into();
+    }
+    if let Some(d) = &a.designer {
+        cfg.designer.clone_from(d);
+    }
+    if let Some(m) = &a.llm_model {
+        cfg.llm.model.clone_from(m);
+    }
+    if let Some(k) = &a.llm_key_env {
+        cfg.llm.api_key_env.clone_from(k);
+    }
+    cfg.replay = a.replay.clone().or(cfg.replay);
+    let set = |slot: &mut usize, v: Option<usize>| {
+        if let Some(v) = v {
+            *slot = v;
+        }
+    };
+    set(&mut cfg.iterations, a.iterations);
+    set(&mut cfg.candidates, a.candidates);
+    set(&mut cfg.trials, a.trials);
+    set(&mut cfg.workers, a.workers);
+    if let Some(s) = a.env_steps {
+        cfg.train.env_steps = s;
+    }
+    if let Some(e) = a.epsilon {
+        cfg.epsilon = e;
+    }
+    if let Some(s) = a.seed {
+        cfg.seed = s;
+    }
+    if a.no_rag {
+        cfg.rag = false;
+    }
+    if a.no_evolution {
+        cfg.iterations = 1;
+    }
+    cfg.prompts = a.prompts.clone().or(cfg.prompts);
+    cfg.docs.extend(a.docs.iter().cloned());
+    if cfg.designer == "llm"
+        && cfg.llm.base_url.starts_with("https://")
+        && std::env::var_os(&cfg.llm.api_key_env).is_none()
+    {
+        anyhow::bail!(
+            "the llm designer at {} needs an API key in ${} (or run offline: --designer offline)",
+            cfg.llm.base_url,
+            cfg.llm.api_key_env
+        );
+    }
+    Ok(cfg)
+}

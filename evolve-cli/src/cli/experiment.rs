@@ -1,0 +1,128 @@
+//! `corral experiment`: the paper's tables, new or resumed.
+
+use anyhow::Result;
+use clap::ValueEnum;
+use corral_evolve::experiment::{self, ExperimentConfig, Method, Start, TableId};
+use corral_evolve::naming;
+use std::path::PathBuf;
+
+#[derive(Clone, Copy, ValueEnum)]
+enum TableArg {
+    /// Table I: 3v1 and 4v2, nonlinear and greedy evaders.
+    Table1,
+    /// Table II: 4v2 among obstacles.
+    Table2,
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Which table.
+    #[arg(value_enum, required_unless_present = "resume")]
+    table: Option<TableArg>,
+    /// Tiny budgets: the whole pipeline in minutes (for CI), not a result.
+    #[arg(long, conflicts_with = "resume")]
+    quick: bool,
+    /// Training seeds of every learning method (with --resume: raise the
+    /// recorded number; the finished seeds are kept).
+    #[arg(long)]
+    seeds: Option<usize>,
+    /// Evaluation trials per method and cell.
+    #[arg(long, conflicts_with = "resume")]
+    trials: Option<usize>,
+    /// Transitions to train each MADDPG or QMIX policy for.
+    #[arg(long, conflicts_with = "resume")]
+    env_steps: Option<u64>,
+    /// Generations of the evolving rows.
+    #[arg(long, conflicts_with = "resume")]
+    iterations: Option<usize>,
+    /// Candidates per generation.
+    #[arg(long, conflicts_with = "resume")]
+    candidates: Option<usize>,
+    /// Units (method, cell, seed) run at once (default: the cores).
+    #[arg(long, conflicts_with = "resume")]
+    workers: Option<usize>,
+    /// Reward designer of the evolving rows (`offline` or `llm`).
+    #[arg(long, conflicts_with = "resume")]
+    designer: Option<String>,
+    /// Results folder (default results/{table}, or runs/{table}-quick__{time}).
+    #[arg(long, conflicts_with = "resume")]
+    out: Option<PathBuf>,
+    /// Continue the experiment in this folder with its recorded settings
+    /// (only --seeds may change them).
+    #[arg(long)]
+    resume: Option<PathBuf>,
+    /// With --resume: delete these rows' units and run them again, e.g.
+    /// `--rerun full,rag-only` after a change to the designer.
+    #[arg(long, value_delimiter = ',', requires = "resume")]
+    rerun: Vec<String>,
+}
+
+pub fn run(a: &Args) -> Result<()> {
+    let log = |line: &str| eprintln!("{line}");
+    let (table, dir) = if let Some(dir) = &a.resume {
+        let rerun = a
+            .rerun
+            .iter()
+            .map(|k| {
+                Method::from_key(k).ok_or_else(|| {
+                    let keys: Vec<&str> = Method::ALL.iter().map(|m| m.key()).collect();
+                    anyhow::anyhow!("--rerun: no method `{k}` (one of {})", keys.join(", "))
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let start = Start::Resume {
+            seeds: a.seeds,
+            rerun: &rerun,
+        };
+        (experiment::run(start, dir, &log)?, dir.clone())
+    } else {
+        let cfg = config(a);
+        let dir = a.out.clone().unwrap_or_else(|| {
+            if a.quick {
+                naming::timestamped_run(&format!("{}-quick", cfg.table.name()))
+            } else {
+                PathBuf::from("results").join(cfg.table.name())
+            }
+        });
+        (experiment::run(Start::New(&cfg), &dir, &log)?, dir)
+    };
+    print!("{}", table.markdown());
+    println!("\nresults in {}", dir.display());
+    Ok(())
+}
+
+/// The table's full or quick settings with the flags' overrides.
+fn config(a: &Args) -> ExperimentConfig {
+    let id = match a.table {
+        Some(TableArg::Table2) => TableId::Table2,
+        _ => TableId::Table1,
+    };
+    let mut cfg = if a.quick {
+        ExperimentConfig::quick(id)
+    } else {
+        ExperimentConfig::full(id)
+    };
+    if let Some(v) = a.seeds {
+        cfg.seeds = v;
+    }
+    if let Some(v) = a.trials {
+        cfg.trials = v;
+    }
+    if let Some(v) = a.env_steps {
+        cfg.train.env_steps = v;
+        cfg.qmix.env_steps = v;
+    }
+    if let Some(v) = a.iterations {
+        cfg.iterations = v;
+    }
+    if let Some(v) = a.candidates {
+        cfg.candidates = v;
+    }
+    if let Some(v) = a.workers {
+        cfg.workers = v;
+    }
+    if let Some(v) = &a.designer {
+        cfg.designer.clone_from(v);
+    }
+    cfg
+}

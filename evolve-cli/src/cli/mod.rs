@@ -1,0 +1,58 @@
+//! The commands' arguments, one module per family, and the glue they share:
+//! the evader flag, the scenario flags and TOML settings files.
+
+pub mod demo;
+pub mod eval;
+pub mod evolve;
+pub mod experiment;
+pub mod knowledge;
+pub mod replay;
+pub mod report;
+pub mod reward;
+pub mod train;
+
+use anyhow::{Context, Result};
+use clap::ValueEnum;
+use corral_core::EvaderKind;
+use corral_trainer::scenario_file::{self, NamedScenario};
+use serde::de::DeserializeOwned;
+use std::path::Path;
+
+// No doc comments on the variants: clap would print them as the values' help.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum Evader {
+    Greedy,
+    Nonlinear,
+}
+
+impl From<Evader> for EvaderKind {
+    fn from(e: Evader) -> Self {
+        match e {
+            Evader::Greedy => EvaderKind::Greedy,
+            Evader::Nonlinear => EvaderKind::Nonlinear,
+        }
+    }
+}
+
+#[derive(clap::Args)]
+pub struct ScenarioArgs {
+    /// A preset (3v1, 4v2, 4v2-obstacles, ...) or a scenario TOML file.
+    #[arg(long, default_value = "3v1")]
+    scenario: String,
+    /// Evader strategy, for the short preset names.
+    #[arg(long, value_enum)]
+    evader: Option<Evader>,
+}
+
+impl ScenarioArgs {
+    pub fn load(&self) -> Result<NamedScenario> {
+        scenario_file::load_with_evader(&self.scenario, self.evader.map(Into::into))
+    }
+}
+
+/// A settings file; `what` names it in parse errors (`training config`).
+pub fn load_toml<T: DeserializeOwned>(path: &Path, what: &str) -> Result<T> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    toml::from_str(&text).with_context(|| format!("reading {what} {}", path.display()))
+}

@@ -1,0 +1,73 @@
+//! `corral train`: MADDPG on a reward, then the exported team evaluated.
+
+use super::eval::{bars, print_eval};
+use super::{ScenarioArgs, load_toml};
+use anyhow::Result;
+use corral_evolve::naming;
+use corral_evolve::run::{RewardChoice, train_run};
+use corral_trainer::learn::train::TrainConfig;
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// Reward: `expert` (built in) or a reward program file (.rhai).
+    #[arg(long, default_value = "expert")]
+    reward: String,
+    /// Seed of the whole run (default: the config's, else 0).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Transitions to train for (default: the config's).
+    #[arg(long)]
+    env_steps: Option<u64>,
+    /// TOML file overriding training settings (fields of TrainConfig).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Run directory (default runs/{scenario}__maddpg__{seed}__{time}).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Evaluation trials after training.
+    #[arg(long, default_value_t = 1000)]
+    trials: usize,
+    /// Print the result as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let reward = RewardChoice::parse(&a.reward)?;
+    let named = a.scenario.load()?;
+    let mut cfg: TrainConfig = match &a.config {
+        Some(path) => load_toml(path, "training config")?,
+        None => TrainConfig::default(),
+    };
+    if let Some(seed) = a.seed {
+        cfg.seed = seed;
+    }
+    if let Some(s) = a.env_steps {
+        cfg.env_steps = s;
+    }
+    let dir = a.out.unwrap_or_else(|| {
+        naming::timestamped_run(&format!("{}__maddpg__{}", named.name, cfg.seed))
+    });
+    let outcome = train_run(&named, &reward, &cfg, &dir, a.trials, bars(a.json))?;
+    if a.json {
+        let v = serde_json::json!({
+            "run": outcome.dir, "actors": outcome.actors,
+            "train_seconds": outcome.train_seconds, "eval": outcome.eval,
+        });
+        println!("{v}");
+    } else {
+        println!(
+            "run {} ({:.0} s of training)",
+            outcome.dir.display(),
+            outcome.train_seconds
+        );
+        for actor in &outcome.actors {
+            println!("actor {}", actor.display());
+        }
+        print_eval("trained actor", &outcome.eval, false)?;
+    }
+    Ok(())
+}
