@@ -4,8 +4,8 @@
 //! `analyzer` (check them), `run` and `executor` (train and evaluate
 //! candidates), `evolve` (the loop), `experiment` (the paper's tables) and
 //! `report` (the run as a page). `run_dir` names every file a run leaves and
-//! its type: stages hand each other data through it. `demo` plays the greedy
-//! baseline.
+//! its type: stages hand each other data through it. `naming` names new run
+//! directories; `demo` plays the greedy baseline.
 
 pub mod analyzer;
 pub mod demo;
@@ -14,6 +14,7 @@ pub mod evolve;
 pub mod executor;
 pub mod experiment;
 pub mod llm;
+pub mod naming;
 pub mod prompts;
 pub mod rag;
 pub mod report;
