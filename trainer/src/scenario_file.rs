@@ -30,23 +30,6 @@ pub const PRESETS: [(&str, &str); 6] = [
 ];
 
 #[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields, rename_all = "lowercase")]
-enum EvaderField {
-    Greedy,
-    Nonlinear,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields, rename_all = "lowercase")]
-enum PlacementField {
-    Uniform,
-    Ring {
-        evader_half_width: f32,
-        pursuer_band: f32,
-    },
-}
-
-#[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct CircleField {
     center: [f32; 2],
@@ -66,7 +49,7 @@ struct ScenarioFile {
     name: Option<String>,
     pursuers: usize,
     evaders: usize,
-    evader: EvaderField,
+    evader: EvaderKind,
     arena_width: Option<f32>,
     arena_height: Option<f32>,
     pursuer_speed: Option<f32>,
@@ -77,7 +60,7 @@ struct ScenarioFile {
     min_separation: Option<f32>,
     min_start_distance: Option<f32>,
     agent_radius: Option<f32>,
-    placement: Option<PlacementField>,
+    placement: Option<Placement>,
     #[serde(default)]
     obstacles: Vec<ObstacleField>,
 }
@@ -97,11 +80,7 @@ pub struct NamedScenario {
 pub fn parse(text: &str, origin: &str) -> Result<NamedScenario> {
     let file: ScenarioFile =
         toml::from_str(text).with_context(|| format!("reading scenario {origin}"))?;
-    let kind = match file.evader {
-        EvaderField::Greedy => EvaderKind::Greedy,
-        EvaderField::Nonlinear => EvaderKind::Nonlinear,
-    };
-    let mut p = ScenarioParams::new(file.pursuers, file.evaders, kind);
+    let mut p = ScenarioParams::new(file.pursuers, file.evaders, file.evader);
     macro_rules! take {
         ($($f:ident),*) => { $(if let Some(v) = file.$f { p.$f = v; })* };
     }
@@ -117,16 +96,7 @@ pub fn parse(text: &str, origin: &str) -> Result<NamedScenario> {
         min_start_distance,
         agent_radius
     );
-    p.placement = match file.placement {
-        None | Some(PlacementField::Uniform) => Placement::Uniform,
-        Some(PlacementField::Ring {
-            evader_half_width,
-            pursuer_band,
-        }) => Placement::Ring {
-            evader_half_width,
-            pursuer_band,
-        },
-    };
+    p.placement = file.placement.unwrap_or(Placement::Uniform);
     let mut obstacles = Vec::with_capacity(file.obstacles.len());
     for (i, o) in file.obstacles.iter().enumerate() {
         let built = match o {
