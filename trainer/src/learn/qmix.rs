@@ -21,6 +21,7 @@
 
 use crate::learn::maddpg::Losses;
 use crate::learn::nn::{Adam, Mlp, Tape};
+use crate::learn::replay::{Replay, Transitions, Widths};
 use crate::learn::train::{Meter, Recorder};
 use crate::reward::Reward;
 use crate::sim::batch::{StepBatch, VecEnv};
@@ -362,75 +363,9 @@ fn mix_backward(
     nets.v.backward(s, batch, tv, g, Some(gv), None);
 }
 
-/// Sampled transitions; states are the observation rows.
-#[derive(Clone, Debug, Default)]
-struct Batch {
-    obs: Vec<f32>,
-    actions: Vec<u8>,
-    reward: Vec<f32>,
-    next_obs: Vec<f32>,
-    terminal: Vec<f32>,
-}
-
-/// A ring of team transitions: observations, discrete actions, team reward.
-struct Buffer {
-    capacity: usize,
-    len: usize,
-    next: usize,
-    n: usize,
-    row: usize,
-    data: Batch,
-}
-
-impl Buffer {
-    fn new(capacity: usize, n: usize, d: usize) -> Self {
-        Self {
-            capacity,
-            len: 0,
-            next: 0,
-            n,
-            row: n * d,
-            data: Batch {
-                obs: vec![0.0; capacity * n * d],
-                actions: vec![0; capacity * n],
-                reward: vec![0.0; capacity],
-                next_obs: vec![0.0; capacity * n * d],
-                terminal: vec![0.0; capacity],
-            },
-        }
-    }
-
-    fn push(&mut self, obs: &[f32], actions: &[u8], reward: f32, next: &[f32], terminal: bool) {
-        let (w, n, k) = (self.row, self.n, self.next);
-        self.data.obs[k * w..(k + 1) * w].copy_from_slice(obs);
-        self.data.actions[k * n..(k + 1) * n].copy_from_slice(actions);
-        self.data.reward[k] = reward;
-        self.data.next_obs[k * w..(k + 1) * w].copy_from_slice(next);
-        self.data.terminal[k] = f32::from(u8::from(terminal));
-        self.next = (k + 1) % self.capacity;
-        self.len = (self.len + 1).min(self.capacity);
-    }
-
-    fn sample(&self, batch: usize, rng: &mut Rng, out: &mut Batch) {
-        let (w, n) = (self.row, self.n);
-        out.obs.clear();
-        out.next_obs.clear();
-        out.actions.clear();
-        out.reward.clear();
-        out.terminal.clear();
-        for _ in 0..batch {
-            let k = (rng.next_u64() % self.len as u64) as usize;
-            out.obs
-                .extend_from_slice(&self.data.obs[k * w..(k + 1) * w]);
-            out.next_obs
-                .extend_from_slice(&self.data.next_obs[k * w..(k + 1) * w]);
-            out.actions
-                .extend_from_slice(&self.data.actions[k * n..(k + 1) * n]);
-            out.reward.push(self.data.reward[k]);
-            out.terminal.push(self.data.terminal[k]);
-        }
-    }
-}
+/// Sampled transitions: `u8` action indices, one team reward per row; states
+/// are the observation rows.
+type Batch = Transitions<u8>;
 
 /// Online and target networks with their optimisers and scratch space.
 struct Learner {
@@ -487,7 +422,7 @@ impl Learner {
     /// TD targets `r + gamma (1 - terminal) Q_tot'(s', a')` into `self.y`,
     /// with `a'` the online network's greedy actions under double Q.
     fn targets(&mut self, batch: &Batch) {
-        let (n, a, rows) = (self.n, self.actions(), batch.reward.len());
+        let (n, a, rows) = (self.n, self.actions(), batch.terminal.len());
         agent_inputs(&batch.next_obs, n, self.d, &mut self.x_next);
         // Double Q picks with the online network; plain Q picks with the target.
         let picker = if self.cfg.double_q {
@@ -519,14 +454,14 @@ impl Learner {
         self.y.clear();
         for b in 0..rows {
             let boot = self.cfg.gamma * (1.0 - batch.terminal[b]) * self.mix.q_tot[b];
-            self.y.push(batch.reward[b] + boot);
+            self.y.push(batch.rewards[b] + boot);
         }
     }
 
     /// Mean squared TD error against `self.y` of the online networks; with
     /// `backprop`, its gradient lands in `self.grads`.
     fn td_loss(&mut self, batch: &Batch, backprop: bool) -> f64 {
-        let (n, a, rows) = (self.n, self.actions(), batch.reward.len());
+        let (n, a, rows) = (self.n, self.actions(), batch.terminal.len());
         agent_inputs(&batch.obs, n, self.d, &mut self.x);
         let q_all = self.online.agent.forward(&self.x, rows * n, &mut self.tape);
         self.q.clear();
@@ -686,7 +621,14 @@ pub fn train_qmix(
     )?;
     let d = env.obs_dim();
     let mut learner = Learner::new(cfg, n, d, &mut rng);
-    let mut buffer = Buffer::new(cfg.replay, n, d);
+    let mut buffer = Replay::<u8>::with_widths(
+        cfg.replay,
+        Widths {
+            obs: n * d,
+            actions: n,
+            rewards: 1,
+        },
+    );
     let mut batch = Batch::default();
     let mut step = StepBatch::default();
     let a = learner.actions();
@@ -719,13 +661,13 @@ pub fn train_qmix(
             buffer.push(
                 &obs_before[k * row..(k + 1) * row],
                 &chosen[k * n..(k + 1) * n],
-                team,
+                &[team],
                 &step.next_obs[k * row..(k + 1) * row],
                 step.terminal[k],
             );
         }
         meter.stepped(cfg.envs, &step.finished, recorder)?;
-        if buffer.len >= cfg.warmup.max(cfg.batch) {
+        if buffer.len() >= cfg.warmup.max(cfg.batch) {
             meter.update(cfg.envs, cfg.update_every, || {
                 buffer.sample(cfg.batch, &mut rng, &mut batch);
                 Losses {
@@ -751,7 +693,7 @@ mod tests {
         let mut v = |len: usize, r: f32| (0..len).map(|_| rng.range(-r, r)).collect::<Vec<_>>();
         let obs = v(rows * n * d, 2.0);
         let next_obs = v(rows * n * d, 2.0);
-        let reward = v(rows, 3.0);
+        let rewards = v(rows, 3.0);
         let terminal = v(rows, 1.0)
             .into_iter()
             .map(|t| f32::from(u8::from(t > 0.5)))
@@ -762,7 +704,7 @@ mod tests {
         Batch {
             obs,
             actions,
-            reward,
+            rewards,
             next_obs,
             terminal,
         }
@@ -904,9 +846,9 @@ mod tests {
         assert_ne!(learner.y, double);
         for (b, y) in learner.y.iter().enumerate() {
             if batch.terminal[b] == 1.0 {
-                assert_eq!(*y, batch.reward[b], "row {b} ended in capture");
+                assert_eq!(*y, batch.rewards[b], "row {b} ended in capture");
             } else {
-                assert_ne!(*y, batch.reward[b], "row {b} bootstraps");
+                assert_ne!(*y, batch.rewards[b], "row {b} bootstraps");
             }
         }
     }
