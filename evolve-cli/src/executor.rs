@@ -4,9 +4,10 @@
 use crate::run::{self, Bars, RewardChoice, TrainOutcome};
 use anyhow::Result;
 use corral_trainer::learn::train::TrainConfig;
+use corral_trainer::pool;
 use corral_trainer::scenario_file::NamedScenario;
+use std::ops::ControlFlow;
 use std::path::PathBuf;
-use std::sync::Mutex;
 
 /// One candidate to train and evaluate: everything a remote worker needs.
 #[derive(Clone, Debug)]
@@ -53,27 +54,19 @@ impl Executor for LocalThreads {
         bars: Bars<'_>,
         done: &OnDone<'_>,
     ) {
-        let next = Mutex::new(0usize);
-        std::thread::scope(|s| {
-            for _ in 0..self.workers.clamp(1, jobs.len().max(1)) {
-                s.spawn(|| {
-                    loop {
-                        let k = {
-                            let mut n = next.lock().unwrap_or_else(|e| e.into_inner());
-                            let k = *n;
-                            *n += 1;
-                            k
-                        };
-                        let Some(job) = jobs.get(k) else { break };
-                        let reward =
-                            RewardChoice::Program(job.dir.join("reward.rhai"), job.source.clone());
-                        let out =
-                            run::train_run(scenario, &reward, &job.config, &job.dir, trials, bars)
-                                .map_err(|e| e.context(format!("training {}", job.label)));
-                        done(k, out);
-                    }
-                });
-            }
-        });
+        pool::for_each(
+            self.workers,
+            jobs.len(),
+            |k| {
+                let job = &jobs[k];
+                let reward = RewardChoice::Program(job.dir.join("reward.rhai"), job.source.clone());
+                run::train_run(scenario, &reward, &job.config, &job.dir, trials, bars)
+                    .map_err(|e| e.context(format!("training {}", job.label)))
+            },
+            |k, out| {
+                done(k, out);
+                ControlFlow::Continue(())
+            },
+        );
     }
 }

@@ -15,10 +15,12 @@ use corral_core::{EvaderKind, Scenario};
 use corral_trainer::baselines::reference::{Oracle, Planner};
 use corral_trainer::learn::qmix::QmixConfig;
 use corral_trainer::learn::train::TrainConfig;
+use corral_trainer::pool;
 use corral_trainer::scenario_file::{self, NamedScenario};
 use corral_trainer::sim::eval::{self, EVAL_SEED, EvalResult, Policy};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
@@ -709,42 +711,39 @@ pub fn run(start: Start<'_>, dir: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<
         }
     }
     let total = todo.len() + done.len();
-    let next = Mutex::new(todo.into_iter());
     let results = Mutex::new(done);
     let failure: Mutex<Option<anyhow::Error>> = Mutex::new(None);
-    std::thread::scope(|s| {
-        for _ in 0..cfg.workers {
-            s.spawn(|| {
-                loop {
-                    if failure.lock().map_or(true, |f| f.is_some()) {
-                        return;
-                    }
-                    let Some((sc, ev, m, seed)) = next.lock().ok().and_then(|mut n| n.next())
-                    else {
-                        return;
-                    };
-                    match run_unit(&cfg, dir, sc, ev, m, seed) {
-                        Ok(u) => {
-                            let mut all = results.lock().expect("results lock");
-                            all.push(u.clone());
-                            log(&format!(
-                                "[{}/{total}] {sc}-{ev} {} seed {seed}: {:.1}% success, {:.2} steps ({:.0} s)",
-                                all.len(),
-                                m.key(),
-                                u.eval.success_rate * 100.0,
-                                u.eval.mean_capture_steps,
-                                u.seconds
-                            ));
-                        }
-                        Err(e) => {
-                            let e = e.context(format!("{sc}-{ev} {} seed {seed}", m.key()));
-                            *failure.lock().expect("failure lock") = Some(e);
-                        }
-                    }
+    pool::for_each(
+        cfg.workers,
+        todo.len(),
+        |k| {
+            let (sc, ev, m, seed) = todo[k];
+            run_unit(&cfg, dir, sc, ev, m, seed)
+        },
+        |k, unit| {
+            let (sc, ev, m, seed) = todo[k];
+            match unit {
+                Ok(u) => {
+                    let mut all = results.lock().expect("results lock");
+                    all.push(u.clone());
+                    log(&format!(
+                        "[{}/{total}] {sc}-{ev} {} seed {seed}: {:.1}% success, {:.2} steps ({:.0} s)",
+                        all.len(),
+                        m.key(),
+                        u.eval.success_rate * 100.0,
+                        u.eval.mean_capture_steps,
+                        u.seconds
+                    ));
+                    ControlFlow::Continue(())
                 }
-            });
-        }
-    });
+                Err(e) => {
+                    let e = e.context(format!("{sc}-{ev} {} seed {seed}", m.key()));
+                    *failure.lock().expect("failure lock") = Some(e);
+                    ControlFlow::Break(())
+                }
+            }
+        },
+    );
     if let Some(e) = failure.into_inner().expect("failure lock") {
         return Err(e.context(format!(
             "the experiment stopped; finished units are kept: resume with --resume {}",

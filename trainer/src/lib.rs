@@ -7,7 +7,8 @@
 //! reward programs), `learn` (networks, replay, MADDPG, QMIX, the training
 //! loop), `baselines` (Apollonius, AAPC + APF, the reference rows: what is
 //! possible), `record` (episodes as MCAP files for Foxglove, and back) and
-//! `export` (actor files, int8 quantisation).
+//! `export` (actor files, int8 quantisation); `pool` runs independent jobs
+//! (trials, training runs) on worker threads.
 //!
 //! Features keep what a user does not need out of the build: `programs`
 //! (reward programs: Rhai), `learn` (the learners and export: gemm) and
@@ -19,6 +20,7 @@ pub mod baselines;
 pub mod export;
 #[cfg(feature = "learn")]
 pub mod learn;
+pub mod pool;
 #[cfg(feature = "record")]
 pub mod record;
 pub mod reward;

@@ -2,6 +2,7 @@
 //! baseline or exported actors, with success rate and capture time and their
 //! 95% confidence intervals.
 
+use crate::pool;
 use anyhow::{Context, Result, bail};
 use corral_core::{Actor, Game, GreedyPursuit, MAX_PURSUERS, Scenario, State, StepInfo, Vec2};
 use serde::{Deserialize, Serialize};
@@ -239,38 +240,21 @@ pub fn evaluate(
     if let Policy::Actors(a) = policy {
         check_actors(scenario, a)?;
     }
-    let threads = threads.clamp(1, trials.max(1));
-    let chunk = trials.div_ceil(threads);
-    let outcomes: Vec<Result<Vec<Trial>>> = std::thread::scope(|s| {
-        let handles: Vec<_> = (0..threads)
-            .map(|t| {
-                s.spawn(move || {
-                    (t * chunk..((t + 1) * chunk).min(trials))
-                        .map(|k| {
-                            let r = trial(scenario, policy, seed + k as u64);
-                            progress(1);
-                            r
-                        })
-                        .collect()
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().expect("evaluation thread panicked"))
-            .collect()
+    let outcomes = pool::map(threads, trials, |k| {
+        let r = trial(scenario, policy, seed.wrapping_add(k as u64));
+        progress(1);
+        r
     });
     let mut steps = Vec::new();
     let (mut contacts, mut bunched_steps, mut free_steps) = (0, 0, 0);
-    for part in outcomes {
-        for t in part? {
-            if t.success {
-                steps.push(t.steps as f64);
-            }
-            contacts += t.contacts;
-            bunched_steps += t.bunched_steps;
-            free_steps += t.steps;
+    for t in outcomes {
+        let t = t?;
+        if t.success {
+            steps.push(t.steps as f64);
         }
+        contacts += t.contacts;
+        bunched_steps += t.bunched_steps;
+        free_steps += t.steps;
     }
     let mut r = summarise(trials, &steps, seed);
     r.contacts_per_trial = contacts as f64 / trials as f64;
