@@ -7,13 +7,12 @@ use crate::actor::Actor;
 use crate::arrays::{f32_array, shape_text, to_numpy};
 use crate::scenario::Scenario;
 use crate::{ActorFileError, ScenarioError};
-use corral_core::{
-    Evaders, GreedyPursuit, MAX_PURSUERS, ObservationLayout, State, StepInfo, Vec2, observe, step,
-};
-use corral_trainer::sim::eval::{self, Policy};
-use corral_trainer::reward::program::{Limits, ProgramReward};
+use corral_core::{Evaders, ObservationLayout, State, StepInfo, Vec2, observe, step};
 use corral_trainer::reward::expert::ExpertReward;
+use corral_trainer::reward::program::{Limits, ProgramReward};
 use corral_trainer::reward::{Reward, RewardInput};
+use corral_trainer::sim::eval::{self, Policy};
+use corral_trainer::sim::rollout::{Observer, Step};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PySequence};
@@ -72,6 +71,7 @@ fn check_actors(scenario: &corral_core::Scenario, actors: &[CoreActor<'_>]) -> P
 }
 
 /// One recorded episode.
+#[derive(Default)]
 struct Episode {
     pursuers: Vec<f32>,
     evaders: Vec<f32>,
@@ -89,60 +89,49 @@ fn push_positions(out: &mut Vec<f32>, ps: &[Vec2]) {
     }
 }
 
-/// Plays one episode as `corral_trainer::sim::eval::trial` does, recording it.
+impl Episode {
+    fn positions(&mut self, s: &State) {
+        push_positions(&mut self.pursuers, s.pursuers());
+        push_positions(&mut self.evaders, s.evaders());
+        self.captured.extend_from_slice(s.captured());
+    }
+}
+
+impl Observer for Episode {
+    const OBSERVATIONS: bool = true;
+
+    fn reset(&mut self, game: &corral_core::Game<'_>) -> anyhow::Result<()> {
+        self.positions(game.state());
+        Ok(())
+    }
+
+    fn step(&mut self, step: &Step<'_>) -> anyhow::Result<()> {
+        self.observations.extend_from_slice(step.observations);
+        push_positions(&mut self.actions, step.actions);
+        self.positions(step.game.state());
+        Ok(())
+    }
+}
+
+/// Plays one episode through the trainer's rollout (trial `seed` of
+/// `evaluate`), recording it.
 fn play(
     scenario: &corral_core::Scenario,
     actors: &[CoreActor<'_>],
     seed: u64,
 ) -> Result<Episode, String> {
-    let n = scenario.pursuers();
-    let len = ObservationLayout::for_scenario(scenario).len();
-    let mut evaders = Evaders::for_scenario(scenario);
-    let mut state = State::reset(scenario, &mut evaders, seed).map_err(|e| e.to_string())?;
-    let width = actors.iter().map(CoreActor::scratch_len).max().unwrap_or(0);
-    let mut scratch = vec![0.0; width];
-    let mut obs = vec![0.0; len];
-    let mut actions = [Vec2::ZERO; MAX_PURSUERS];
-    let mut ep = Episode {
-        pursuers: Vec::new(),
-        evaders: Vec::new(),
-        actions: Vec::new(),
-        observations: Vec::new(),
-        captured: Vec::new(),
-        steps: 0,
-        success: false,
-        capture_steps: Vec::new(),
+    let policy = if actors.is_empty() {
+        Policy::Greedy
+    } else {
+        Policy::Actors(actors)
     };
-    let record = |ep: &mut Episode, s: &State| {
-        push_positions(&mut ep.pursuers, s.pursuers());
-        push_positions(&mut ep.evaders, s.evaders());
-        ep.captured.extend_from_slice(s.captured());
-    };
-    record(&mut ep, &state);
-    while !state.done() {
-        for i in 0..n {
-            observe(scenario, &state, i, &mut obs).map_err(|e| e.to_string())?;
-            ep.observations.extend_from_slice(&obs);
-        }
-        if actors.is_empty() {
-            GreedyPursuit::default()
-                .act(scenario, &state, &mut actions[..n])
-                .map_err(|e| e.to_string())?;
-        } else {
-            for (i, a) in actions[..n].iter_mut().enumerate() {
-                let actor = &actors[if actors.len() == 1 { 0 } else { i }];
-                let o = &ep.observations[ep.observations.len() - (n - i) * len..][..len];
-                *a = actor.act(o, &mut scratch).map_err(|e| e.to_string())?;
-            }
-        }
-        push_positions(&mut ep.actions, &actions[..n]);
-        step(scenario, &mut state, &mut evaders, &actions[..n]).map_err(|e| e.to_string())?;
-        record(&mut ep, &state);
-    }
-    ep.steps = state.step();
-    ep.success = state.success();
+    let mut ep = Episode::default();
+    let end = corral_trainer::sim::rollout::play(scenario, policy, seed, &mut ep)
+        .map_err(|e| format!("{e:#}"))?;
+    ep.steps = end.step();
+    ep.success = end.success();
     ep.capture_steps = (0..scenario.evaders())
-        .map(|j| state.capture_step(j).map_or(-1, |s| s as i64))
+        .map(|j| end.capture_step(j).map_or(-1, |s| s as i64))
         .collect();
     Ok(ep)
 }

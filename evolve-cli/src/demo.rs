@@ -1,34 +1,25 @@
 //! Greedy pursuit played on the core's game: one traced episode and a summary
-//! over many seeded episodes.
+//! over many seeded episodes, both through the trainer's evaluation.
 
-use anyhow::{Context, Result};
-use corral_core::{Game, GreedyPursuit, MAX_PURSUERS, Scenario, Vec2};
+use anyhow::Result;
+use corral_core::{Game, Scenario};
+use corral_trainer::sim::eval::{self, Policy, Trial};
+use corral_trainer::sim::rollout::{Observer, Step};
 
-/// How one episode ended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Outcome {
-    /// Every evader was captured within the step limit.
-    pub success: bool,
-    /// Steps played.
-    pub steps: usize,
+/// Shows the game after every step to a closure.
+struct Trace<F>(F);
+
+impl<F: FnMut(&Game<'_>)> Observer for Trace<F> {
+    fn step(&mut self, step: &Step<'_>) -> Result<()> {
+        (self.0)(step.game);
+        Ok(())
+    }
 }
 
 /// Plays one episode from `seed` with greedy pursuit; `trace` sees the game
 /// after every step.
-pub fn play(scenario: &Scenario, seed: u64, mut trace: impl FnMut(&Game<'_>)) -> Result<Outcome> {
-    let mut game = Game::new(scenario, seed).context("placing the agents")?;
-    let mut actions = [Vec2::ZERO; MAX_PURSUERS];
-    let actions = &mut actions[..scenario.pursuers()];
-    let policy = GreedyPursuit::default();
-    while !game.state().done() {
-        policy.act(scenario, game.state(), actions)?;
-        game.step(actions)?;
-        trace(&game);
-    }
-    Ok(Outcome {
-        success: game.state().success(),
-        steps: game.state().step(),
-    })
+pub fn play(scenario: &Scenario, seed: u64, trace: impl FnMut(&Game<'_>)) -> Result<Trial> {
+    eval::trial_observed(scenario, Policy::Greedy, seed, &mut Trace(trace))
 }
 
 /// Success rate and capture time over many episodes.
@@ -44,23 +35,19 @@ pub struct Summary {
 
 /// Plays `episodes` episodes with seeds `seed, seed + 1, ...`.
 pub fn summarise(scenario: &Scenario, seed: u64, episodes: usize) -> Result<Summary> {
-    let mut successes = 0;
-    let mut steps = 0usize;
-    for k in 0..episodes as u64 {
-        let outcome = play(scenario, seed.wrapping_add(k), |_| {})?;
-        if outcome.success {
-            successes += 1;
-            steps += outcome.steps;
-        }
+    // The evaluation refuses zero trials; the demo reports them as none.
+    if episodes == 0 {
+        return Ok(Summary {
+            episodes,
+            successes: 0,
+            mean_capture_steps: f64::NAN,
+        });
     }
-    let mean_capture_steps = if successes > 0 {
-        steps as f64 / successes as f64
-    } else {
-        f64::NAN
-    };
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let r = eval::evaluate(scenario, Policy::Greedy, episodes, seed, threads, &|_| {})?;
     Ok(Summary {
         episodes,
-        successes,
-        mean_capture_steps,
+        successes: r.successes,
+        mean_capture_steps: r.mean_capture_steps,
     })
 }

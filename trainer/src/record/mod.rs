@@ -18,8 +18,9 @@
 use crate::reward::{Reward, RewardInput};
 use crate::scenario_file::{self, NamedScenario};
 use crate::sim::eval::{self, Policy};
+use crate::sim::rollout::{self, Observer, Step};
 use anyhow::{Context, Result, anyhow, bail, ensure};
-use corral_core::{Obstacle, Scenario, Vec2};
+use corral_core::{Game, Obstacle, Scenario, Vec2};
 use serde_json::{Map, Value, json};
 use std::collections::BTreeMap;
 use std::io::{Cursor, Seek, Write};
@@ -103,6 +104,53 @@ pub struct About {
     pub components: Vec<String>,
 }
 
+/// Logs an episode's frames, scoring each step with the reward if given.
+struct Log<'a, 'r> {
+    scenario: &'a Scenario,
+    reward: Option<&'r mut dyn Reward>,
+    values: Vec<f32>,
+    frames: Vec<Frame>,
+}
+
+impl Observer for Log<'_, '_> {
+    fn reset(&mut self, game: &Game<'_>) -> Result<()> {
+        let s = game.state();
+        self.frames.push(Frame {
+            pursuers: s.pursuers().to_vec(),
+            evaders: s.evaders().to_vec(),
+            captured: s.captured().to_vec(),
+            actions: Vec::new(),
+            rewards: Vec::new(),
+        });
+        Ok(())
+    }
+
+    fn step(&mut self, step: &Step<'_>) -> Result<()> {
+        let state = step.game.state();
+        let mut rewards = Vec::new();
+        if let Some(r) = self.reward.as_deref_mut() {
+            self.values.fill(0.0);
+            let input = RewardInput {
+                scenario: self.scenario,
+                state,
+                info: step.info,
+                actions: step.actions,
+            };
+            r.evaluate(&input, &mut self.values)
+                .map_err(|e| anyhow!(e))?;
+            rewards.clone_from(&self.values);
+        }
+        self.frames.push(Frame {
+            pursuers: state.pursuers().to_vec(),
+            evaders: state.evaders().to_vec(),
+            captured: state.captured().to_vec(),
+            actions: step.actions.to_vec(),
+            rewards,
+        });
+        Ok(())
+    }
+}
+
 /// A set of recorded episodes of one scenario.
 #[derive(Clone, Debug)]
 pub struct Recording {
@@ -120,7 +168,7 @@ impl Recording {
     pub fn play(
         scenario: &NamedScenario,
         policy: Policy<'_>,
-        mut reward: Option<&mut dyn Reward>,
+        reward: Option<&mut dyn Reward>,
         seeds: &[u64],
         mut about: About,
     ) -> Result<Self> {
@@ -131,43 +179,17 @@ impl Recording {
         about.components = reward
             .as_ref()
             .map_or_else(Vec::new, |r| r.components().to_vec());
-        let n = sc.pursuers();
-        let mut values = vec![0.0; about.components.len() * n];
+        let mut log = Log {
+            scenario: sc,
+            reward,
+            values: vec![0.0; about.components.len() * sc.pursuers()],
+            frames: Vec::new(),
+        };
         let mut episodes = Vec::with_capacity(seeds.len());
         for &seed in seeds {
-            let mut frames: Vec<Frame> = Vec::new();
-            eval::trial_observed(sc, policy, seed, &mut |state, info, actions| {
-                if frames.is_empty() {
-                    frames.push(Frame {
-                        pursuers: state.prev_pursuers().to_vec(),
-                        evaders: state.prev_evaders().to_vec(),
-                        captured: vec![false; state.evaders().len()],
-                        actions: Vec::new(),
-                        rewards: Vec::new(),
-                    });
-                }
-                let mut rewards = Vec::new();
-                if let Some(r) = reward.as_deref_mut() {
-                    values.fill(0.0);
-                    let input = RewardInput {
-                        scenario: sc,
-                        state,
-                        info,
-                        actions,
-                    };
-                    r.evaluate(&input, &mut values).map_err(|e| anyhow!(e))?;
-                    rewards.clone_from(&values);
-                }
-                frames.push(Frame {
-                    pursuers: state.pursuers().to_vec(),
-                    evaders: state.evaders().to_vec(),
-                    captured: state.captured().to_vec(),
-                    actions: actions.to_vec(),
-                    rewards,
-                });
-                Ok(())
-            })
-            .with_context(|| format!("recording the episode of seed {seed}"))?;
+            rollout::play(sc, policy, seed, &mut log)
+                .with_context(|| format!("recording the episode of seed {seed}"))?;
+            let frames = std::mem::take(&mut log.frames);
             episodes.push(EpisodeLog { seed, frames });
         }
         Ok(Self {

@@ -3,8 +3,9 @@
 //! 95% confidence intervals.
 
 use crate::pool;
+use crate::sim::rollout::{self, Observer, Step};
 use anyhow::{Context, Result, bail};
-use corral_core::{Actor, Game, GreedyPursuit, MAX_PURSUERS, Scenario, State, StepInfo, Vec2};
+use corral_core::{Actor, Game, MAX_PURSUERS, Scenario, State, Vec2};
 use serde::{Deserialize, Serialize};
 
 /// Seed of the first evaluation trial of `corral eval`, the evolution loop
@@ -108,7 +109,7 @@ mod nan_as_null {
     }
 }
 
-/// How one trial went.
+/// How one trial (an episode played on a seed) went.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Trial {
     /// Every evader captured.
@@ -168,60 +169,49 @@ pub fn check_actors(scenario: &Scenario, actors: &[Actor<'_>]) -> Result<()> {
 
 /// Plays one trial.
 pub fn trial(scenario: &Scenario, policy: Policy<'_>, seed: u64) -> Result<Trial> {
-    trial_observed(scenario, policy, seed, &mut |_, _, _| Ok(()))
+    trial_observed(scenario, policy, seed, &mut ())
 }
 
-/// Sees every step of a trial: the state after it, what happened in it, and
-/// the actions played.
-pub type OnStep<'a> = dyn FnMut(&State, &StepInfo, &[Vec2]) -> Result<()> + 'a;
-
-/// Plays one trial, showing `on_step` every step (the recorder's view of a
-/// trial).
-pub fn trial_observed(
+/// Plays one trial, showing it to `observer` too.
+pub fn trial_observed<O: Observer>(
     scenario: &Scenario,
     policy: Policy<'_>,
     seed: u64,
-    on_step: &mut OnStep<'_>,
+    observer: &mut O,
 ) -> Result<Trial> {
-    let n = scenario.pursuers();
-    let mut game = Game::new(scenario, seed)?;
-    let mut actions = [Vec2::ZERO; MAX_PURSUERS];
-    let width = match policy {
-        Policy::Actors(a) => a
-            .iter()
-            .map(|a| a.scratch_len().max(a.observation_len()))
-            .max()
-            .unwrap_or(0),
-        Policy::Greedy | Policy::Pilot(_) => 0,
+    let mut count = Count {
+        trial: Trial::default(),
+        inner: observer,
     };
-    let mut scratch = vec![0.0; width];
-    let mut obs = vec![0.0; width];
-    let mut out = Trial::default();
-    while !game.state().done() {
-        match policy {
-            Policy::Greedy => {
-                GreedyPursuit::default().act(scenario, game.state(), &mut actions[..n])?
-            }
-            Policy::Pilot(p) => p.act(scenario, game.state(), &mut actions[..n])?,
-            Policy::Actors(actors) => {
-                for (i, a) in actions[..n].iter_mut().enumerate() {
-                    let actor = &actors[if actors.len() == 1 { 0 } else { i }];
-                    let len = game.observe(i, &mut obs)?;
-                    *a = actor.act(&obs[..len], &mut scratch)?;
-                }
-            }
-        }
-        let info = game.step(&actions[..n])?;
-        on_step(game.state(), &info, &actions[..n])?;
-        out.contacts += info.teammate_contact.count_ones() as usize;
-        let s = game.state();
-        if let Some(j) = s.captured().iter().position(|c| !c) {
-            out.bunched_steps += usize::from(bunched(s.evaders()[j], s.pursuers()));
-        }
+    let end = rollout::play(scenario, policy, seed, &mut count)?;
+    Ok(Trial {
+        success: end.success(),
+        steps: end.step(),
+        ..count.trial
+    })
+}
+
+/// Counts a trial's contacts and bunching while passing every step on.
+struct Count<'o, O> {
+    trial: Trial,
+    inner: &'o mut O,
+}
+
+impl<O: Observer> Observer for Count<'_, O> {
+    const OBSERVATIONS: bool = O::OBSERVATIONS;
+
+    fn reset(&mut self, game: &Game<'_>) -> Result<()> {
+        self.inner.reset(game)
     }
-    out.success = game.state().success();
-    out.steps = game.state().step();
-    Ok(out)
+
+    fn step(&mut self, step: &Step<'_>) -> Result<()> {
+        self.trial.contacts += step.info.teammate_contact.count_ones() as usize;
+        let s = step.game.state();
+        if let Some(j) = s.captured().iter().position(|c| !c) {
+            self.trial.bunched_steps += usize::from(bunched(s.evaders()[j], s.pursuers()));
+        }
+        self.inner.step(step)
+    }
 }
 
 /// Plays `trials` trials with seeds `seed..seed + trials` on `threads`
