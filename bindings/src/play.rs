@@ -11,7 +11,8 @@ use corral_core::{Evaders, ObservationLayout, State, StepInfo, Vec2, observe, st
 use corral_trainer::reward::expert::ExpertReward;
 use corral_trainer::reward::program::{CheckedProgram, Limits};
 use corral_trainer::reward::{Reward, RewardInput};
-use corral_trainer::sim::eval::{self, Policy};
+use corral_trainer::sim::eval;
+use corral_trainer::sim::rollout::Policy;
 use corral_trainer::sim::rollout::{Observer, Step};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;

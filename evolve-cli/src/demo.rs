@@ -3,7 +3,8 @@
 
 use anyhow::Result;
 use corral_core::{Game, Scenario};
-use corral_trainer::sim::eval::{self, Policy, Trial};
+use corral_trainer::sim::eval::{self, Trial};
+use corral_trainer::sim::rollout::Policy;
 use corral_trainer::sim::rollout::{Observer, Step};
 
 /// Shows the game after every step to a closure.

@@ -446,7 +446,7 @@ fn record_candidate(
     let reward = RewardChoice::Program("program.rhai".into(), job.program.clone());
     crate::run::record(
         named,
-        corral_trainer::sim::eval::Policy::Actors(&actors),
+        corral_trainer::sim::rollout::Policy::Actors(&actors),
         &reward,
         &format!("{} (train/actor.crla)", job.label),
         RECORDED_EPISODES,
@@ -760,7 +760,7 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
         first_eval,
         greedy: crate::run::evaluate(
             &named,
-            corral_trainer::sim::eval::Policy::Greedy,
+            corral_trainer::sim::rollout::Policy::Greedy,
             cfg.trials,
             Bars::Hidden,
         )?,

@@ -29,7 +29,8 @@ use corral_core::{
 };
 use corral_trainer::baselines::aapc::Aapc;
 use corral_trainer::baselines::reference::{Oracle, Planner};
-use corral_trainer::sim::eval::{EVAL_SEED, Pilot};
+use corral_trainer::sim::eval::EVAL_SEED;
+use corral_trainer::sim::rollout::Pilot;
 use std::time::Instant;
 
 /// Greedy pursuit (eq. 9) as a pilot, so every method runs through one loop.

@@ -13,7 +13,8 @@ use corral_trainer::reward::expert::ExpertReward;
 use corral_trainer::reward::program::{CheckedProgram, Limits};
 use corral_trainer::scenario_file;
 use corral_trainer::sim::batch::Episode;
-use corral_trainer::sim::eval::{EVAL_SEED, Policy, evaluate};
+use corral_trainer::sim::eval::{EVAL_SEED, evaluate};
+use corral_trainer::sim::rollout::Policy;
 use std::time::Instant;
 
 /// Prints the progress reports with the mean reward components per

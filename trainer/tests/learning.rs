@@ -11,7 +11,8 @@ use corral_trainer::learn::replay::{Replay, Transitions};
 use corral_trainer::learn::train::{CHECKPOINT_SEED, TrainConfig, train};
 use corral_trainer::reward::expert::ExpertReward;
 use corral_trainer::reward::{Reward, RewardInput};
-use corral_trainer::sim::eval::{Policy, evaluate};
+use corral_trainer::sim::eval::evaluate;
+use corral_trainer::sim::rollout::Policy;
 
 mod common;
 use common::Collect;

@@ -8,7 +8,8 @@ use corral_trainer::learn::qmix::{QmixConfig, QmixPolicy, train_qmix};
 use corral_trainer::reward::Reward;
 use corral_trainer::reward::expert::ExpertReward;
 use corral_trainer::reward::program::{CheckedProgram, Limits, sample_states};
-use corral_trainer::sim::eval::{EVAL_SEED, Policy, evaluate};
+use corral_trainer::sim::eval::{EVAL_SEED, evaluate};
+use corral_trainer::sim::rollout::Policy;
 
 // `small_config` there is for MADDPG runs; this file only needs `Collect`.
 #[allow(dead_code)]

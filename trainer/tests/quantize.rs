@@ -6,7 +6,8 @@ use corral_core::{Actor, Game, Scenario, Vec2, WeightType};
 use corral_trainer::export::quantize::{
     calibrate, quantize_actor, quantize_int8, reference_forward,
 };
-use corral_trainer::sim::eval::{EVAL_SEED, Policy, evaluate};
+use corral_trainer::sim::eval::{EVAL_SEED, evaluate};
+use corral_trainer::sim::rollout::Policy;
 
 fn trained() -> Vec<u8> {
     let path = concat!(

@@ -8,7 +8,8 @@ use corral_trainer::baselines::reference::{
     Oracle, Paths, Planner, lower_bound, oracle_bound, oracle_summary,
 };
 use corral_trainer::scenario_file::load;
-use corral_trainer::sim::eval::{EVAL_SEED, Pilot, Policy, evaluate, trial};
+use corral_trainer::sim::eval::{EVAL_SEED, evaluate, trial};
+use corral_trainer::sim::rollout::{Pilot, Policy};
 
 fn scenario(n: usize, m: usize, kind: EvaderKind, ratio: f32) -> Scenario {
     let p = ScenarioParams {

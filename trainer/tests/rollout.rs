@@ -7,8 +7,9 @@ use corral_core::{
     Actor, EvaderKind, Game, GreedyPursuit, ObservationLayout, Scenario, ScenarioParams, State,
     StepInfo, Vec2, observe,
 };
-use corral_trainer::sim::eval::{EVAL_SEED, Pilot, Policy, trial, trial_observed};
+use corral_trainer::sim::eval::{EVAL_SEED, trial, trial_observed};
 use corral_trainer::sim::rollout::{Observer, Step, play};
+use corral_trainer::sim::rollout::{Pilot, Policy};
 
 fn trained() -> Vec<u8> {
     let path = concat!(

@@ -7,7 +7,8 @@ use clap::ValueEnum;
 use corral_core::Actor;
 use corral_evolve::run;
 use corral_trainer::export::quantize;
-use corral_trainer::sim::eval::{EvalResult, Policy};
+use corral_trainer::sim::eval::EvalResult;
+use corral_trainer::sim::rollout::Policy;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args)]

@@ -35,7 +35,7 @@
 //!    that heading at full speed.
 
 use crate::baselines::apollonius::apollonius_disk;
-use crate::sim::eval::Pilot;
+use crate::sim::rollout::Pilot;
 use anyhow::{Result, ensure};
 use corral_core::{MAX_EVADERS, MAX_PURSUERS, Obstacle, Scenario, State, Vec2};
 

@@ -8,7 +8,7 @@
 //!   knows the evaders' rule and searches pursuer plans by playing the real
 //!   game forward: an empirical reference (a good team), not a bound.
 
-use crate::sim::eval::Pilot;
+use crate::sim::rollout::Pilot;
 use anyhow::{Context, Result, bail, ensure};
 use corral_core::{
     EvaderKind, EvaderStrategy, Evaders, GreedyEscape, GreedyPursuit, MAX_PURSUERS, Scenario,

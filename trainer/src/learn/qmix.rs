@@ -25,7 +25,7 @@ use crate::learn::replay::{Replay, Transitions, Widths};
 use crate::learn::train::{Meter, Recorder};
 use crate::reward::Reward;
 use crate::sim::batch::{StepBatch, VecEnv};
-use crate::sim::eval::Pilot;
+use crate::sim::rollout::Pilot;
 use anyhow::{Result, bail};
 use corral_core::{Activation, ObservationLayout, Rng, Scenario, State, Vec2};
 use serde::{Deserialize, Serialize};

@@ -17,7 +17,8 @@
 
 use crate::reward::{Reward, RewardInput};
 use crate::scenario_file::{self, NamedScenario};
-use crate::sim::eval::{self, Policy};
+use crate::sim::eval;
+use crate::sim::rollout::Policy;
 use crate::sim::rollout::{self, Observer, Step};
 use anyhow::{Context, Result, anyhow, bail, ensure};
 use corral_core::{Game, Obstacle, Scenario, Vec2};

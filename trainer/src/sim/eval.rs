@@ -3,33 +3,14 @@
 //! 95% confidence intervals.
 
 use crate::pool;
-use crate::sim::rollout::{self, Observer, Step};
+use crate::sim::rollout::{self, Observer, Policy, Step};
 use anyhow::{Context, Result, bail};
-use corral_core::{Actor, Game, MAX_PURSUERS, Scenario, State, Vec2};
+use corral_core::{Actor, Game, MAX_PURSUERS, Scenario, Vec2};
 use serde::{Deserialize, Serialize};
 
 /// Seed of the first evaluation trial of `corral eval`, the evolution loop
 /// and the Python package: apart from training's episode seeds.
 pub const EVAL_SEED: u64 = 1 << 40;
-
-/// A team policy that sees the whole state: scripted baselines, planners
-/// and learners whose policies are not actor files. It is shared by the
-/// evaluation threads, so it keeps no state between calls.
-pub trait Pilot: Sync {
-    /// Writes one command per pursuer into `actions` (one entry each).
-    fn act(&self, scenario: &Scenario, state: &State, actions: &mut [Vec2]) -> Result<()>;
-}
-
-/// Who flies the pursuers.
-#[derive(Clone, Copy)]
-pub enum Policy<'a> {
-    /// Eq. 9.
-    Greedy,
-    /// Exported actors: one shared by the team, or one per pursuer.
-    Actors(&'a [Actor<'a>]),
-    /// Any other team policy.
-    Pilot(&'a dyn Pilot),
-}
 
 /// What an evaluation found.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

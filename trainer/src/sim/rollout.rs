@@ -2,11 +2,29 @@
 //! [`Observer`]: the one game loop behind evaluation, the demo, recordings
 //! and the Python rollouts.
 
-use crate::sim::eval::Policy;
 use anyhow::{Context, Result};
 use corral_core::{
-    Game, GreedyPursuit, MAX_PURSUERS, ObservationLayout, Scenario, State, StepInfo, Vec2,
+    Actor, Game, GreedyPursuit, MAX_PURSUERS, ObservationLayout, Scenario, State, StepInfo, Vec2,
 };
+
+/// A team policy that sees the whole state: scripted baselines, planners
+/// and learners whose policies are not actor files. It is shared by the
+/// evaluation threads, so it keeps no state between calls.
+pub trait Pilot: Sync {
+    /// Writes one command per pursuer into `actions` (one entry each).
+    fn act(&self, scenario: &Scenario, state: &State, actions: &mut [Vec2]) -> Result<()>;
+}
+
+/// Who flies the pursuers.
+#[derive(Clone, Copy)]
+pub enum Policy<'a> {
+    /// Eq. 9.
+    Greedy,
+    /// Exported actors: one shared by the team, or one per pursuer.
+    Actors(&'a [Actor<'a>]),
+    /// Any other team policy.
+    Pilot(&'a dyn Pilot),
+}
 
 /// One step of an episode as an [`Observer`] sees it.
 #[derive(Clone, Copy)]
