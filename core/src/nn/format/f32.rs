@@ -7,7 +7,7 @@
 
 use super::header::{
     ACTOR_FORMAT_VERSION, Activation, ActorError, ActorMeta, CRC, HEADER, LAYER_ENTRY, LayerView,
-    MAX_LAYERS, MAX_WIDTH, WeightType, start_blob, write_layer_entry,
+    WeightType, check_layers, start_blob, write_layer_entry,
 };
 
 /// One layer to write: `weights[i * outputs + o]` connects input `i` to output `o`.
@@ -67,25 +67,13 @@ pub(super) fn encode_f32<'o>(
     layers: &[LayerSpec<'_>],
     out: &'o mut [u8],
 ) -> Result<&'o mut [u8], ActorError> {
-    if !(1..=MAX_LAYERS).contains(&layers.len()) {
-        return Err(ActorError::LayerCount {
-            count: layers.len(),
-        });
-    }
-    for (k, l) in layers.iter().enumerate() {
-        if l.inputs > MAX_WIDTH || l.outputs > MAX_WIDTH {
-            return Err(ActorError::LayerShape {
-                layer: k,
-                reason: "is wider than 1024",
-            });
-        }
-        if l.weights.len() != l.inputs * l.outputs || l.biases.len() != l.outputs {
-            return Err(ActorError::LayerShape {
-                layer: k,
-                reason: "has a weight or bias count that does not match its sizes",
-            });
-        }
-    }
+    check_layers(
+        layers.iter().map(|l| {
+            let fits = l.weights.len() == l.inputs * l.outputs && l.biases.len() == l.outputs;
+            (l.inputs, l.outputs, fits)
+        }),
+        "has a weight or bias count that does not match its sizes",
+    )?;
     let total = encoded_len(layers);
     let out = start_blob(meta, ACTOR_FORMAT_VERSION, layers.len(), total, out)?;
     let mut at = HEADER + LAYER_ENTRY * layers.len();

@@ -434,6 +434,35 @@ pub(super) fn version_weight_type(version: u16) -> Option<WeightType> {
     }
 }
 
+/// Checks a blob's layers, given as (inputs, outputs, whether the parameter
+/// counts match those sizes), before it is written: 1 to [`MAX_LAYERS`] of
+/// them, none wider than [`MAX_WIDTH`]; `counts` names the parameters in the
+/// error.
+pub(super) fn check_layers(
+    shapes: impl ExactSizeIterator<Item = (usize, usize, bool)>,
+    counts: &'static str,
+) -> Result<(), ActorError> {
+    let count = shapes.len();
+    if !(1..=MAX_LAYERS).contains(&count) {
+        return Err(ActorError::LayerCount { count });
+    }
+    for (layer, (inputs, outputs, fits)) in shapes.enumerate() {
+        if inputs > MAX_WIDTH || outputs > MAX_WIDTH {
+            return Err(ActorError::LayerShape {
+                layer,
+                reason: "is wider than 1024",
+            });
+        }
+        if !fits {
+            return Err(ActorError::LayerShape {
+                layer,
+                reason: counts,
+            });
+        }
+    }
+    Ok(())
+}
+
 /// Checks the buffer, zeroes it and writes the header of an actor blob.
 pub(super) fn start_blob<'o>(
     meta: &ActorMeta,

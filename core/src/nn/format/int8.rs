@@ -20,7 +20,8 @@
 
 use super::header::{
     Activation, ActorError, ActorMeta, CRC, HEADER, INT8_ACTOR_FORMAT_VERSION, LAYER_ENTRY,
-    LayerView, MAX_LAYERS, MAX_WIDTH, WeightType, read_f32, start_blob, u32_at, write_layer_entry,
+    LayerView, MAX_WIDTH, WeightType, check_layers, read_f32, start_blob, u32_at,
+    write_layer_entry,
 };
 
 /// How real values map to the int8 values of one tensor:
@@ -244,25 +245,13 @@ pub(super) fn encode_int8<'o>(
     layers: &[Int8LayerSpec<'_>],
     out: &'o mut [u8],
 ) -> Result<&'o mut [u8], ActorError> {
-    if !(1..=MAX_LAYERS).contains(&layers.len()) {
-        return Err(ActorError::LayerCount {
-            count: layers.len(),
-        });
-    }
-    for (k, l) in layers.iter().enumerate() {
-        if l.inputs > MAX_WIDTH || l.outputs > MAX_WIDTH {
-            return Err(ActorError::LayerShape {
-                layer: k,
-                reason: "is wider than 1024",
-            });
-        }
-        if l.weights.len() != l.inputs * l.outputs || l.channels.len() != l.outputs {
-            return Err(ActorError::LayerShape {
-                layer: k,
-                reason: "has a weight or channel count that does not match its sizes",
-            });
-        }
-    }
+    check_layers(
+        layers.iter().map(|l| {
+            let fits = l.weights.len() == l.inputs * l.outputs && l.channels.len() == l.outputs;
+            (l.inputs, l.outputs, fits)
+        }),
+        "has a weight or channel count that does not match its sizes",
+    )?;
     let total = encoded_len_int8(layers);
     let out = start_blob(meta, INT8_ACTOR_FORMAT_VERSION, layers.len(), total, out)?;
     let mut at = HEADER + LAYER_ENTRY * layers.len();
