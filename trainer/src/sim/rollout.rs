@@ -23,9 +23,10 @@ pub struct Step<'a> {
     pub observations: &'a [f32],
 }
 
-/// Watches an episode. Evaluation plays millions of steps, so what an
-/// observer does not ask for is not computed: observations only with
-/// [`Observer::OBSERVATIONS`] (a constant, decided at compile time).
+/// Watches an episode. Evaluation plays millions of steps, so observations
+/// are shown only to an observer that asks for them at compile time
+/// ([`Observer::OBSERVATIONS`]): greedy and pilot rollouts of the others
+/// never make them.
 pub trait Observer {
     /// Whether [`Step::observations`] must be filled whatever the policy.
     const OBSERVATIONS: bool = false;
