@@ -6,7 +6,7 @@ use crate::run_dir::{Provenance, write_atomic};
 use anyhow::{Context, Result};
 use corral_trainer::export::{parse_team, team_bytes};
 use corral_trainer::learn::qmix::{QmixConfig, train_qmix};
-use corral_trainer::learn::train::{Checkpoint, Progress, Recorder, TrainConfig, train};
+use corral_trainer::learn::train::{Checkpoint, Progress, TrainConfig, TrainingLog, train};
 use corral_trainer::record::{About, Recording};
 use corral_trainer::reward::Reward;
 use corral_trainer::reward::expert::ExpertReward;
@@ -56,7 +56,7 @@ struct Records {
     bar: ProgressBar,
 }
 
-impl Recorder for Records {
+impl TrainingLog for Records {
     fn episode(&mut self, env_steps: u64, e: &Episode) -> Result<()> {
         let line = serde_json::to_string(&EpisodeRecord::of(env_steps, e))?;
         writeln!(self.episodes, "{line}")?;

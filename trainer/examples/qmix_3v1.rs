@@ -7,7 +7,7 @@
 
 use anyhow::{Context, Result};
 use corral_trainer::learn::qmix::{QmixConfig, train_qmix};
-use corral_trainer::learn::train::{Progress, Recorder};
+use corral_trainer::learn::train::{Progress, TrainingLog};
 use corral_trainer::reward::Reward;
 use corral_trainer::reward::expert::ExpertReward;
 use corral_trainer::reward::program::{CheckedProgram, Limits};
@@ -26,7 +26,7 @@ struct Print {
     pursuer_steps: usize,
 }
 
-impl Recorder for Print {
+impl TrainingLog for Print {
     fn episode(&mut self, _: u64, e: &Episode) -> Result<()> {
         self.sums.resize(e.components.len(), 0.0);
         for (s, c) in self.sums.iter_mut().zip(&e.components) {

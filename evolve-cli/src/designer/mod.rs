@@ -3,11 +3,12 @@
 //! best program so far, it writes a reward program with its reasoning as
 //! comments. Three backends share one interface: an OpenAI-compatible LLM
 //! (`llm`), a knowledge-grounded evolutionary designer that needs no network
-//! (`offline`), and the exact replies of a recorded run (`replay`).
+//! (`offline`), and the exact replies of a recorded run (`recorded`, chosen
+//! with `--designer replay`).
 
 pub mod llm;
 pub mod offline;
-pub mod replay;
+pub mod recorded;
 
 use crate::llm::Ledger;
 use crate::prompts::Rendered;

@@ -675,7 +675,7 @@ fn trajectories(h: &mut Page, dir: &Path, run: &Run) -> Result<()> {
         h.push_str("<p class=\"note\">No trained candidate.</p>\n");
     }
     for (what, label) in shown {
-        let path = dir.join(label).join("episodes.mcap");
+        let path = EvolveDir::new(dir).candidate_at(label).episodes();
         if !path.exists() {
             let _ = writeln!(
                 h,

@@ -22,7 +22,7 @@
 use crate::learn::maddpg::Losses;
 use crate::learn::nn::{Adam, Mlp, Tape};
 use crate::learn::replay::{Replay, Transitions, Widths};
-use crate::learn::train::{Meter, Recorder};
+use crate::learn::train::{Meter, TrainingLog};
 use crate::reward::Reward;
 use crate::sim::batch::{StepBatch, VecEnv};
 use crate::sim::rollout::Pilot;
@@ -601,14 +601,14 @@ impl Pilot for QmixPolicy {
 }
 
 /// Trains a QMIX team on `scenario` with `reward` (team reward: the mean of
-/// the pursuers' rewards). The recorder gets every finished episode and a
+/// the pursuers' rewards). The log gets every finished episode and a
 /// progress report every 50,000 transitions and at the end, with the TD loss
 /// as `losses.critic` (`losses.actor` stays 0) and epsilon as `noise`.
 pub fn train_qmix(
     scenario: &Scenario,
     reward: &mut dyn Reward,
     cfg: &QmixConfig,
-    recorder: &mut dyn Recorder,
+    log: &mut dyn TrainingLog,
 ) -> Result<QmixPolicy> {
     cfg.validate()?;
     let n = scenario.pursuers();
@@ -666,7 +666,7 @@ pub fn train_qmix(
                 step.terminal[k],
             );
         }
-        meter.stepped(cfg.envs, &step.finished, recorder)?;
+        meter.stepped(cfg.envs, &step.finished, log)?;
         if buffer.len() >= cfg.warmup.max(cfg.batch) {
             meter.update(cfg.envs, cfg.update_every, || {
                 buffer.sample(cfg.batch, &mut rng, &mut batch);
@@ -676,7 +676,7 @@ pub fn train_qmix(
                 }
             });
         }
-        meter.report(cfg.env_steps, epsilon, env.reward_seconds, recorder)?;
+        meter.report(cfg.env_steps, epsilon, env.reward_seconds, log)?;
     }
     Ok(QmixPolicy {
         agent: learner.online.agent,

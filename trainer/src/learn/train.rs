@@ -175,7 +175,7 @@ pub struct Checkpoint {
 }
 
 /// Receives what training produces.
-pub trait Recorder {
+pub trait TrainingLog {
     /// A finished training episode.
     fn episode(&mut self, env_steps: u64, episode: &Episode) -> Result<()>;
     /// A periodic progress report.
@@ -251,7 +251,7 @@ fn gaussian(rng: &mut Rng) -> f32 {
 }
 
 /// The bookkeeping every training loop shares: transitions counted,
-/// finished episodes passed to the recorder, update rounds run on schedule
+/// finished episodes passed to the log, update rounds run on schedule
 /// and timed, and a progress report every 50k transitions and at the end.
 pub(crate) struct Meter {
     steps: u64,
@@ -296,13 +296,13 @@ impl Meter {
         &mut self,
         envs: usize,
         finished: &[Episode],
-        recorder: &mut dyn Recorder,
+        log: &mut dyn TrainingLog,
     ) -> Result<()> {
         self.steps += envs as u64;
         for ep in finished {
             self.episodes += 1;
             self.successes += usize::from(ep.success);
-            recorder.episode(self.steps, ep)?;
+            log.episode(self.steps, ep)?;
         }
         Ok(())
     }
@@ -330,7 +330,7 @@ impl Meter {
         end: u64,
         noise: f32,
         reward_seconds: f64,
-        recorder: &mut dyn Recorder,
+        log: &mut dyn TrainingLog,
     ) -> Result<()> {
         if self.steps < self.next && self.steps < end {
             return Ok(());
@@ -338,7 +338,7 @@ impl Meter {
         self.next += self.every;
         let secs = self.start.elapsed().as_secs_f64();
         let c = self.rounds.max(1) as f32;
-        recorder.progress(&Progress {
+        log.progress(&Progress {
             env_steps: self.steps,
             updates: self.updates,
             losses: Losses {
@@ -365,7 +365,7 @@ pub fn train(
     scenario: &Scenario,
     reward: &mut dyn Reward,
     cfg: &TrainConfig,
-    recorder: &mut dyn Recorder,
+    log: &mut dyn TrainingLog,
 ) -> Result<Maddpg> {
     cfg.validate()?;
     let n = scenario.pursuers();
@@ -416,7 +416,7 @@ pub fn train(
                 batch.terminal[k],
             );
         }
-        meter.stepped(cfg.envs, &batch.finished, recorder)?;
+        meter.stepped(cfg.envs, &batch.finished, log)?;
         if cfg.maddpg.scale_rewards {
             scale.push(&batch.rewards, &batch.done, n, cfg.maddpg.gamma);
         }
@@ -426,7 +426,7 @@ pub fn train(
                 learner.update(&replay, s, &mut rng)
             });
         }
-        meter.report(cfg.env_steps, noise, env.reward_seconds, recorder)?;
+        meter.report(cfg.env_steps, noise, env.reward_seconds, log)?;
         let end = meter.steps() >= cfg.env_steps;
         if cfg.checkpoint_every > 0 && (meter.steps() >= next_checkpoint || end) {
             next_checkpoint += cfg.checkpoint_every;
@@ -436,7 +436,7 @@ pub fn train(
             if better {
                 best = Some((learner.actors_now(), steps_all));
             }
-            recorder.checkpoint(&Checkpoint {
+            log.checkpoint(&Checkpoint {
                 env_steps: meter.steps(),
                 success_rate,
                 steps_all,

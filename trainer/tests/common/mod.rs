@@ -1,6 +1,6 @@
 //! Pieces shared by the trainer's test files.
 
-use corral_trainer::learn::train::{Checkpoint, Progress, Recorder, TrainConfig};
+use corral_trainer::learn::train::{Checkpoint, Progress, TrainConfig, TrainingLog};
 use corral_trainer::sim::batch::Episode;
 
 /// Keeps everything training reports.
@@ -14,7 +14,7 @@ pub struct Collect {
     pub checkpoints: Vec<Checkpoint>,
 }
 
-impl Recorder for Collect {
+impl TrainingLog for Collect {
     fn episode(&mut self, _: u64, e: &Episode) -> anyhow::Result<()> {
         self.episodes.push(e.clone());
         Ok(())

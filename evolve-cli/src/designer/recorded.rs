@@ -1,45 +1,41 @@
-//! The replay designer: answers every request with the reply a recorded run
-//! got for the same generation, candidate and attempt, so a run can be
-//! re-trained or re-analysed without calling a model.
+//! The recorded designer (`--designer replay`): answers every request with
+//! the reply a recorded run got for the same generation, candidate and
+//! attempt, so a run can be re-trained or re-analysed without calling a model.
 
 use super::{Designer, Reply, Request};
+use crate::run_dir::evolve::EvolveDir;
 use anyhow::{Context, Result, bail};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Replies from a recorded run directory.
-pub struct Replay {
-    dir: PathBuf,
+pub struct Recorded {
+    run: EvolveDir,
 }
 
-/// Where a run keeps the reply to (generation, candidate, attempt).
-pub fn reply_path(run: &Path, iteration: usize, candidate: usize, attempt: usize) -> PathBuf {
-    run.join(format!(
-        "iter-{iteration:02}/cand-{candidate}/reply-{attempt}.json"
-    ))
-}
-
-impl Replay {
+impl Recorded {
     /// Replays the run in `dir`.
     pub fn open(dir: &Path) -> Result<Self> {
-        if !dir.join("manifest.json").is_file() {
+        let run = EvolveDir::new(dir);
+        if !run.manifest().is_file() {
             bail!(
                 "{} is not a corral evolve run (no manifest.json)",
                 dir.display()
             );
         }
-        Ok(Self {
-            dir: dir.to_path_buf(),
-        })
+        Ok(Self { run })
     }
 }
 
-impl Designer for Replay {
+impl Designer for Recorded {
     fn name(&self) -> String {
-        format!("replay of {}", self.dir.display())
+        format!("replay of {}", self.run.path().display())
     }
 
     fn design(&mut self, req: &Request<'_>) -> Result<Reply> {
-        let path = reply_path(&self.dir, req.iteration, req.candidate, req.attempt);
+        let path = self
+            .run
+            .candidate(req.iteration, req.candidate)
+            .reply(req.attempt);
         let text = std::fs::read_to_string(&path).with_context(|| {
             format!(
                 "the recorded run has no reply for generation {}, candidate {}, attempt {} ({})",
