@@ -12,25 +12,14 @@ use corral_trainer::learn::train::TrainConfig;
 use corral_trainer::sim::eval::EvalResult;
 use serde::{Deserialize, Serialize};
 use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-/// The paths of one evolution run.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct EvolveDir(PathBuf);
+directory!(
+    /// The paths of one evolution run.
+    EvolveDir
+);
 
 impl EvolveDir {
-    /// The evolution run in `dir`.
-    #[must_use]
-    pub fn new(dir: impl Into<PathBuf>) -> Self {
-        Self(dir.into())
-    }
-
-    /// The directory itself.
-    #[must_use]
-    pub fn path(&self) -> &Path {
-        &self.0
-    }
-
     /// `manifest.json`: an [`EvolveManifest`].
     #[must_use]
     pub fn manifest(&self) -> PathBuf {
@@ -70,7 +59,7 @@ impl EvolveDir {
     /// The candidate with `label` (`iter-01/cand-2`), as results name it.
     #[must_use]
     pub fn candidate_at(&self, label: &str) -> CandidateDir {
-        CandidateDir(self.0.join(label))
+        CandidateDir::new(self.0.join(label))
     }
 
     /// `iter-{it:02}/summary.json`: generation `it`'s [`Generation`].
@@ -128,17 +117,12 @@ pub fn candidate_label(it: usize, c: usize) -> String {
     format!("iter-{it:02}/cand-{c}")
 }
 
-/// The paths of one candidate.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct CandidateDir(PathBuf);
+directory!(
+    /// The paths of one candidate.
+    CandidateDir
+);
 
 impl CandidateDir {
-    /// The directory itself.
-    #[must_use]
-    pub fn path(&self) -> &Path {
-        &self.0
-    }
-
     /// `prompt-{attempt}.json`: what the designer was sent.
     #[must_use]
     pub fn prompt(&self, attempt: usize) -> PathBuf {

@@ -8,6 +8,30 @@
 //! are written atomically (a temporary file, then a rename), so a killed
 //! process leaves either the old file or the new one.
 
+/// A directory of a run, by type: `new` wraps a path, `path` gives it back,
+/// and the type's own methods name the files in it.
+macro_rules! directory {
+    ($(#[$doc:meta])* $name:ident) => {
+        $(#[$doc])*
+        #[derive(Clone, Debug, PartialEq, Eq)]
+        pub struct $name(std::path::PathBuf);
+
+        impl $name {
+            /// The directory at `dir`.
+            #[must_use]
+            pub fn new(dir: impl Into<std::path::PathBuf>) -> Self {
+                Self(dir.into())
+            }
+
+            /// The directory itself.
+            #[must_use]
+            pub fn path(&self) -> &std::path::Path {
+                &self.0
+            }
+        }
+    };
+}
+
 pub mod evolve;
 pub mod train;
 

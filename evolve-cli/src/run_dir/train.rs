@@ -9,25 +9,14 @@ use corral_trainer::learn::qmix::QmixConfig;
 use corral_trainer::learn::train::TrainConfig;
 use corral_trainer::sim::batch::Episode;
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-/// The paths of one training run.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct TrainDir(PathBuf);
+directory!(
+    /// The paths of one training run.
+    TrainDir
+);
 
 impl TrainDir {
-    /// The training run in `dir`.
-    #[must_use]
-    pub fn new(dir: impl Into<PathBuf>) -> Self {
-        Self(dir.into())
-    }
-
-    /// The directory itself.
-    #[must_use]
-    pub fn path(&self) -> &Path {
-        &self.0
-    }
-
     /// `manifest.json`: a [`TrainManifest`].
     #[must_use]
     pub fn manifest(&self) -> PathBuf {

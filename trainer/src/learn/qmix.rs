@@ -613,12 +613,7 @@ pub fn train_qmix(
     cfg.validate()?;
     let n = scenario.pursuers();
     let mut rng = Rng::new(cfg.seed);
-    let mut env = VecEnv::new(
-        scenario.clone(),
-        cfg.envs,
-        cfg.seed.wrapping_mul(1_000_003),
-        reward.components().len(),
-    )?;
+    let mut env = VecEnv::for_training(scenario, cfg.envs, cfg.seed, reward)?;
     let d = env.obs_dim();
     let mut learner = Learner::new(cfg, n, d, &mut rng);
     let mut buffer = Replay::<u8>::with_widths(

@@ -370,12 +370,7 @@ pub fn train(
     cfg.validate()?;
     let n = scenario.pursuers();
     let mut rng = Rng::new(cfg.seed);
-    let mut env = VecEnv::new(
-        scenario.clone(),
-        cfg.envs,
-        cfg.seed.wrapping_mul(1_000_003),
-        reward.components().len(),
-    )?;
+    let mut env = VecEnv::for_training(scenario, cfg.envs, cfg.seed, reward)?;
     let d = env.obs_dim();
     let mut learner = Maddpg::new(cfg.maddpg.clone(), n, d, &mut rng);
     let mut replay = Replay::new(cfg.maddpg.replay, n, d);

@@ -92,6 +92,23 @@ pub struct StepBatch {
 }
 
 impl VecEnv {
+    /// The games a learner trains on: `envs` of them, their episode seeds
+    /// derived from the run's `seed` (apart from the learner's own stream),
+    /// with room for `reward`'s components.
+    pub fn for_training(
+        scenario: &Scenario,
+        envs: usize,
+        seed: u64,
+        reward: &dyn Reward,
+    ) -> anyhow::Result<Self> {
+        Self::new(
+            scenario.clone(),
+            envs,
+            seed.wrapping_mul(1_000_003),
+            reward.components().len(),
+        )
+    }
+
     /// `envs` games of `scenario`, reset with seeds `seed, seed + 1, ...`.
     pub fn new(
         scenario: Scenario,
