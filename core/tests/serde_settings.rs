@@ -98,31 +98,45 @@ fn settings_round_trip() {
 
 #[test]
 fn scenario_params_read_with_every_field_and_no_other() {
+    // Values of no preset, so that every field is read, not defaulted.
     let text = r#"
-pursuers = 3
-evaders = 1
-evader = "greedy"
-arena_width = 2.0
-arena_height = 2.0
-pursuer_speed = 0.5
-evader_speed = 0.35
-dt = 0.1
-capture_radius = 0.1
-step_limit = 50
-min_separation = 0.2
-min_start_distance = 0.2
-agent_radius = 0.025
-placement = { ring = { evader_half_width = 0.3, pursuer_band = 0.2 } }
+pursuers = 4
+evaders = 2
+evader = "nonlinear"
+arena_width = 3.0
+arena_height = 2.5
+pursuer_speed = 0.6
+evader_speed = 0.4
+dt = 0.05
+capture_radius = 0.12
+step_limit = 60
+min_separation = 0.25
+min_start_distance = 0.3
+agent_radius = 0.02
+placement = { ring = { evader_half_width = 0.4, pursuer_band = 0.15 } }
 "#;
-    let mut want = ScenarioParams::new(3, 1, EvaderKind::Greedy);
-    want.min_separation = 0.2;
-    want.placement = Placement::Ring {
-        evader_half_width: 0.3,
-        pursuer_band: 0.2,
+    let want = ScenarioParams {
+        pursuers: 4,
+        evaders: 2,
+        evader: EvaderKind::Nonlinear,
+        arena_width: 3.0,
+        arena_height: 2.5,
+        pursuer_speed: 0.6,
+        evader_speed: 0.4,
+        dt: 0.05,
+        capture_radius: 0.12,
+        step_limit: 60,
+        min_separation: 0.25,
+        min_start_distance: 0.3,
+        agent_radius: 0.02,
+        placement: Placement::Ring {
+            evader_half_width: 0.4,
+            pursuer_band: 0.15,
+        },
     };
     assert_eq!(toml::from_str::<ScenarioParams>(text).unwrap(), want);
     let unknown = format!("{text}name = \"3v1-greedy\"\n");
     assert!(toml::from_str::<ScenarioParams>(&unknown).is_err());
-    let missing = text.replace("dt = 0.1\n", "");
+    let missing = text.replace("dt = 0.05\n", "");
     assert!(toml::from_str::<ScenarioParams>(&missing).is_err());
 }
