@@ -7,7 +7,7 @@ use crate::arrays::{f32_array, shape_text, to_numpy};
 use crate::errors::ActorFileError;
 use crate::scenario::Scenario;
 use corral_core::{
-    ACTOR_FORMAT_VERSION, Activation, ActorMeta, EvaderKind, LayerSpec, ObservationLayout,
+    ACTOR_FORMAT_VERSION, Activation, ActorMeta, LayerSpec, ObservationLayout,
     ScenarioSummary, encoded_len, write_actor,
 };
 use pyo3::exceptions::{
@@ -64,13 +64,6 @@ fn activation_name(a: Activation) -> &'static str {
         Activation::Identity => "identity",
         Activation::Relu => "relu",
         Activation::Tanh => "tanh",
-    }
-}
-
-fn evader_name(e: EvaderKind) -> &'static str {
-    match e {
-        EvaderKind::Greedy => "greedy",
-        EvaderKind::Nonlinear => "nonlinear",
     }
 }
 
@@ -214,7 +207,7 @@ impl Actor {
         d.set_item("run_id", m.run_id)?;
         let s = PyDict::new(py);
         let sc = &m.scenario;
-        s.set_item("evader", evader_name(sc.evader))?;
+        s.set_item("evader", sc.evader.name())?;
         s.set_item("step_limit", sc.step_limit)?;
         s.set_item("arena_width", sc.arena_width)?;
         s.set_item("arena_height", sc.arena_height)?;
@@ -271,7 +264,7 @@ impl Actor {
             m.layout.pursuers,
             m.layout.evaders,
             m.layout.obstacle_slots,
-            evader_name(m.scenario.evader),
+            m.scenario.evader.name(),
             m.agent.map_or("shared".to_string(), |a| a.to_string()),
             m.run_id
         )

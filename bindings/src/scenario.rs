@@ -35,16 +35,15 @@ impl Scenario {
     #[pyo3(signature = (spec=PathBuf::from("3v1"), evader=None))]
     fn py_new(spec: PathBuf, evader: Option<&str>) -> PyResult<Self> {
         let spec = spec.to_string_lossy().into_owned();
-        if let Some(e) = evader
-            && e != "greedy"
-            && e != "nonlinear"
-        {
-            return Err(ScenarioError::new_err(format!(
-                "evader must be \"greedy\" or \"nonlinear\", got {e:?}"
-            )));
-        }
-        let short = !spec.contains('-') && !spec.ends_with(".toml");
-        let evader = evader.or(short.then_some("greedy"));
+        let evader = evader
+            .map(|e| {
+                EvaderKind::from_name(e).ok_or_else(|| {
+                    ScenarioError::new_err(format!(
+                        "evader must be \"greedy\" or \"nonlinear\", got {e:?}"
+                    ))
+                })
+            })
+            .transpose()?;
         scenario_file::load(&spec, evader)
             .map(|named| Self { named })
             .map_err(|e| load_error(&e))
@@ -92,10 +91,7 @@ impl Scenario {
     /// The evaders' strategy: `"greedy"` or `"nonlinear"`.
     #[getter]
     fn evader(&self) -> &'static str {
-        match self.core().params().evader {
-            EvaderKind::Greedy => "greedy",
-            EvaderKind::Nonlinear => "nonlinear",
-        }
+        self.core().params().evader.name()
     }
 
     /// Arena width (x extent, centred on the origin).

@@ -301,7 +301,7 @@ mod tests {
     use corral_trainer::reward::program::Limits;
 
     fn scenario() -> Scenario {
-        corral_trainer::scenario_file::load("3v1", Some("greedy"))
+        corral_trainer::scenario_file::load("3v1", None)
             .unwrap()
             .scenario
     }

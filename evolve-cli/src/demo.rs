@@ -35,7 +35,7 @@ pub struct Summary {
 }
 
 /// Plays `episodes` episodes with seeds `seed, seed + 1, ...`.
-pub fn summarise(scenario: &Scenario, seed: u64, episodes: usize) -> Result<Summary> {
+pub fn tally(scenario: &Scenario, seed: u64, episodes: usize) -> Result<Summary> {
     // The evaluation refuses zero trials; the demo reports them as none.
     if episodes == 0 {
         return Ok(Summary {

@@ -18,13 +18,13 @@ use crate::executor::{Executor, LocalThreads, TrainJob};
 use crate::llm;
 use crate::prompts::{self, Rendered, Templates};
 use crate::rag;
-use crate::run::{Bars, RewardChoice, TrainOutcome};
 use crate::run_dir::evolve::{
     CandidateDir, CandidateResult, CandidateStatus, DesignerKind, EvolveConfig, EvolveDir,
     EvolveManifest, Generation, Knowledge, KnowledgeRecord, Outcome, Reply, Retrieval,
     RetrievalQuery, Task, candidate_label,
 };
 use crate::run_dir::{Provenance, read_json, write_atomic, write_json};
+use crate::train::{Bars, RewardChoice, TrainOutcome};
 use anyhow::{Context, Result, bail};
 use corral_trainer::reward::program::{
     CheckedProgram, Limits, ProgramState, STATE_API, sample_states,
@@ -444,7 +444,7 @@ fn record_candidate(
         .collect::<Result<_>>()?;
     let actors = corral_trainer::export::parse_team(&blobs)?;
     let reward = RewardChoice::Program("program.rhai".into(), job.program.clone());
-    crate::run::record(
+    crate::train::record(
         named,
         corral_trainer::sim::rollout::Policy::Actors(&actors),
         &reward,
@@ -474,7 +474,7 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
         cfg.clone()
     };
     cfg.validate()?;
-    let named: NamedScenario = scenario_file::load(&cfg.scenario, cfg.evader.as_deref())?;
+    let named: NamedScenario = scenario_file::load(&cfg.scenario, cfg.evader)?;
     let sc = &named.scenario;
     let task = Task::of(&named);
     if !resume {
@@ -562,7 +562,7 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
     } else {
         Bars::In(&group)
     };
-    let overall = crate::run::bar(bars, (cfg.iterations * cfg.candidates) as u64, "evolve");
+    let overall = crate::train::bar(bars, (cfg.iterations * cfg.candidates) as u64, "evolve");
     let executor = LocalThreads {
         workers: cfg.workers,
     };
@@ -758,7 +758,7 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
         best: best.label.clone(),
         best_eval: best.eval.clone(),
         first_eval,
-        greedy: crate::run::evaluate(
+        greedy: crate::train::evaluate(
             &named,
             corral_trainer::sim::rollout::Policy::Greedy,
             cfg.trials,

@@ -1,7 +1,7 @@
 //! Where candidates are trained: one interface, so that the loop does not
 //! care whether jobs run on local worker threads (now) or on a cluster.
 
-use crate::run::{self, Bars, RewardChoice, TrainOutcome};
+use crate::train::{self, Bars, RewardChoice, TrainOutcome};
 use anyhow::Result;
 use corral_trainer::learn::train::TrainConfig;
 use corral_trainer::pool;
@@ -62,7 +62,7 @@ impl Executor for LocalThreads {
                 let job = &jobs[k];
                 let reward =
                     RewardChoice::Program(job.dir.join("reward.rhai"), job.program.clone());
-                run::train_run(scenario, &reward, &job.config, &job.dir, trials, bars)
+                train::maddpg(scenario, &reward, &job.config, &job.dir, trials, bars)
                     .map_err(|e| e.context(format!("training {}", job.label)))
             },
             |k, out| {

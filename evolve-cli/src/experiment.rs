@@ -9,9 +9,12 @@
 
 use crate::evolve;
 use crate::rag::dense;
-use crate::run::{self, Bars, RewardChoice};
 use crate::run_dir::evolve::{DesignerKind, EvolveConfig};
-use crate::run_dir::{commit, write_atomic};
+use crate::run_dir::experiment::{
+    ExperimentConfig, ExperimentDir, ExperimentManifest, Method, TableId, Unit, UnitResult,
+};
+use crate::run_dir::{write_atomic, write_json};
+use crate::train::{self, Bars, RewardChoice};
 use anyhow::{Context, Result, bail};
 use corral_core::{EvaderKind, Scenario};
 use corral_trainer::baselines::reference::{Oracle, Planner};
@@ -24,140 +27,9 @@ use corral_trainer::sim::rollout::Policy;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::ops::ControlFlow;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Mutex;
 use std::time::Instant;
-
-/// Which of the paper's tables.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum TableId {
-    /// Table I: 3v1 and 4v2 in the open arena.
-    Table1,
-    /// Table II: 4v2 among static obstacles.
-    Table2,
-}
-
-impl TableId {
-    /// `table1` or `table2`.
-    #[must_use]
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Table1 => "table1",
-            Self::Table2 => "table2",
-        }
-    }
-
-    /// The table's columns: (scenario preset, evader).
-    #[must_use]
-    pub fn cells(self) -> &'static [(&'static str, &'static str)] {
-        match self {
-            Self::Table1 => &[
-                ("3v1", "nonlinear"),
-                ("3v1", "greedy"),
-                ("4v2", "nonlinear"),
-                ("4v2", "greedy"),
-            ],
-            Self::Table2 => &[("4v2-corridors", "nonlinear"), ("4v2-corridors", "greedy")],
-        }
-    }
-
-    /// The table's rows, in the paper's order, then the reference row.
-    #[must_use]
-    pub fn methods(self) -> &'static [Method] {
-        use Method::*;
-        match self {
-            Self::Table1 => &[
-                Greedy,
-                ApolloniusMaddpg,
-                ApolloniusQmix,
-                Full,
-                RagOnly,
-                EvolutionOnly,
-                Reference,
-            ],
-            Self::Table2 => &[Greedy, Full, RagOnly, EvolutionOnly, AapcApf, Reference],
-        }
-    }
-}
-
-/// A row of the tables.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Method {
-    /// Greedy pursuit (eq. 9).
-    Greedy,
-    /// MADDPG trained with the Apollonius-partition reward.
-    ApolloniusMaddpg,
-    /// QMIX trained with the same reward.
-    ApolloniusQmix,
-    /// Apollonius-circle pursuit with an artificial potential field (scripted).
-    AapcApf,
-    /// The whole method: retrieval, designer, evolution.
-    Full,
-    /// Ablation: retrieval and the designer's first generation, no evolution.
-    RagOnly,
-    /// Ablation: evolution without retrieval.
-    EvolutionOnly,
-    /// What is possible: the oracle bound (nonlinear evaders) or the
-    /// receding-horizon planner (greedy evaders).
-    Reference,
-}
-
-impl Method {
-    /// Every method, in table order.
-    pub const ALL: [Method; 8] = [
-        Self::Greedy,
-        Self::ApolloniusMaddpg,
-        Self::ApolloniusQmix,
-        Self::AapcApf,
-        Self::Full,
-        Self::RagOnly,
-        Self::EvolutionOnly,
-        Self::Reference,
-    ];
-
-    /// The method a [`Method::key`] names.
-    #[must_use]
-    pub fn from_key(key: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|m| m.key() == key)
-    }
-
-    /// The kebab-case name used in files.
-    #[must_use]
-    pub fn key(self) -> &'static str {
-        match self {
-            Self::Greedy => "greedy",
-            Self::ApolloniusMaddpg => "apollonius-maddpg",
-            Self::ApolloniusQmix => "apollonius-qmix",
-            Self::AapcApf => "aapc-apf",
-            Self::Full => "full",
-            Self::RagOnly => "rag-only",
-            Self::EvolutionOnly => "evolution-only",
-            Self::Reference => "reference",
-        }
-    }
-
-    /// The row label; `designer` names who writes the reward programs.
-    #[must_use]
-    pub fn label(self, designer: &str) -> String {
-        match self {
-            Self::Greedy => "Greedy Strategy".into(),
-            Self::ApolloniusMaddpg => "Apollonius Partitions+MADDPG".into(),
-            Self::ApolloniusQmix => "Apollonius Partitions+QMIX".into(),
-            Self::AapcApf => "AAPC+APF".into(),
-            Self::Full => format!("RAG+{designer}+Evolution"),
-            Self::RagOnly => format!("RAG+{designer}"),
-            Self::EvolutionOnly => format!("{designer}+Evolution"),
-            Self::Reference => "Reference (oracle bound / planner)".into(),
-        }
-    }
-
-    /// Whether the result depends on a training seed.
-    #[must_use]
-    pub fn learns(self) -> bool {
-        !matches!(self, Self::Greedy | Self::AapcApf | Self::Reference)
-    }
-}
 
 /// The paper's figure for a row and cell: (success rate, mean steps).
 #[must_use]
@@ -184,109 +56,6 @@ pub fn paper(table: TableId, method: Method, cell: usize) -> Option<(f64, f64)> 
         _ => &[],
     };
     row.get(cell).copied()
-}
-
-/// How an experiment is run; recorded in its manifest and reread on resume.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct ExperimentConfig {
-    /// Which table.
-    pub table: TableId,
-    /// Training seeds of every learning method.
-    pub seeds: usize,
-    /// Evaluation trials per unit (the paper: 1000).
-    pub trials: usize,
-    /// Units run at once.
-    pub workers: usize,
-    /// Training of MADDPG baselines and of every evolved candidate.
-    pub train: TrainConfig,
-    /// Generations of the evolving methods.
-    pub iterations: usize,
-    /// Candidates per generation.
-    pub candidates: usize,
-    /// Who designs the reward programs.
-    pub designer: DesignerKind,
-    /// QMIX's settings.
-    pub qmix: QmixConfig,
-}
-
-impl ExperimentConfig {
-    /// The full experiment: 3 training seeds, 1000 trials, the default
-    /// training budget and evolution of 4 x 4 candidates.
-    #[must_use]
-    pub fn full(table: TableId) -> Self {
-        Self {
-            table,
-            seeds: 3,
-            trials: 1000,
-            workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
-            train: TrainConfig::default(),
-            iterations: 4,
-            candidates: 4,
-            designer: DesignerKind::Offline,
-            qmix: QmixConfig::default(),
-        }
-    }
-
-    /// The whole pipeline in minutes: one seed, 50 trials, tiny budgets.
-    #[must_use]
-    pub fn quick(table: TableId) -> Self {
-        let mut cfg = Self::full(table);
-        cfg.seeds = 1;
-        cfg.trials = 50;
-        cfg.train.env_steps = 2_000;
-        cfg.train.warmup = 500;
-        cfg.train.envs = 8;
-        cfg.train.maddpg.batch = 64;
-        cfg.train.maddpg.replay = 8192;
-        cfg.qmix.env_steps = 2_000;
-        cfg.qmix.warmup = 500;
-        cfg.qmix.envs = 8;
-        cfg.qmix.batch = 64;
-        cfg.qmix.replay = 8192;
-        cfg.qmix.epsilon_steps = 1_000;
-        cfg.iterations = 2;
-        cfg.candidates = 1;
-        cfg
-    }
-
-    fn validate(&self) -> Result<()> {
-        let checks = [
-            (self.seeds >= 1, "seeds", "must be at least 1"),
-            (self.trials >= 1, "trials", "must be at least 1"),
-            (self.workers >= 1, "workers", "must be at least 1"),
-            (
-                self.iterations >= 2,
-                "iterations",
-                "must be at least 2 (evolution needs a second generation)",
-            ),
-            (self.candidates >= 1, "candidates", "must be at least 1"),
-        ];
-        if let Some((_, field, why)) = checks.iter().find(|(ok, _, _)| !ok) {
-            bail!("invalid experiment setting `{field}`: {why}");
-        }
-        self.train.validate()?;
-        self.qmix.validate()
-    }
-}
-
-/// One method in one cell with one seed: the unit of work and of resuming.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct UnitResult {
-    /// Scenario preset.
-    pub scenario: String,
-    /// Evader strategy.
-    pub evader: String,
-    /// The method.
-    pub method: Method,
-    /// Training seed (0 for methods that do not learn).
-    pub seed: u64,
-    /// Evaluation on the shared trial seeds.
-    pub eval: EvalResult,
-    /// Wall-clock seconds the unit took.
-    pub seconds: f64,
-    /// Where its training runs are, if any.
-    pub run_dir: Option<PathBuf>,
 }
 
 /// A row's figures in one cell, over its seeds.
@@ -329,37 +98,39 @@ fn interval(values: &[f64], single: [f64; 2]) -> (f64, [f64; 2]) {
     (mean, [mean - half, mean + half])
 }
 
-/// Summarises one row in one cell (`None` without results), for a cell
-/// whose episodes end after `step_limit` steps.
-#[must_use]
-pub fn summarise(units: &[&UnitResult], step_limit: usize) -> Option<CellSummary> {
-    let first = units.first()?;
-    let rates: Vec<f64> = units.iter().map(|u| u.eval.success_rate).collect();
-    // A seed without a single capture has no mean steps: the steps average
-    // the seeds that captured (NaN when none did).
-    let capturing: Vec<&&UnitResult> = units.iter().filter(|u| u.eval.successes > 0).collect();
-    let steps: Vec<f64> = capturing
-        .iter()
-        .map(|u| u.eval.mean_capture_steps)
-        .collect();
-    let (success_rate, success_ci) = interval(&rates, first.eval.success_ci);
-    let (mean_steps, steps_ci) = match capturing.first() {
-        Some(c) => interval(&steps, c.eval.capture_steps_ci),
-        None => (f64::NAN, [f64::NAN; 2]),
-    };
-    Some(CellSummary {
-        seeds: units.len(),
-        success_rate,
-        success_ci,
-        mean_steps,
-        steps_ci,
-        steps_all: units
+impl CellSummary {
+    /// Summarises one row in one cell (`None` without results), for a cell
+    /// whose episodes end after `step_limit` steps.
+    #[must_use]
+    pub fn of(units: &[&UnitResult], step_limit: usize) -> Option<Self> {
+        let first = units.first()?;
+        let rates: Vec<f64> = units.iter().map(|u| u.eval.success_rate).collect();
+        // A seed without a single capture has no mean steps: the steps average
+        // the seeds that captured (NaN when none did).
+        let capturing: Vec<&&UnitResult> = units.iter().filter(|u| u.eval.successes > 0).collect();
+        let steps: Vec<f64> = capturing
             .iter()
-            .map(|u| u.eval.steps_all(step_limit))
-            .sum::<f64>()
-            / units.len() as f64,
-        gap_closed: None,
-    })
+            .map(|u| u.eval.mean_capture_steps)
+            .collect();
+        let (success_rate, success_ci) = interval(&rates, first.eval.success_ci);
+        let (mean_steps, steps_ci) = match capturing.first() {
+            Some(c) => interval(&steps, c.eval.capture_steps_ci),
+            None => (f64::NAN, [f64::NAN; 2]),
+        };
+        Some(Self {
+            seeds: units.len(),
+            success_rate,
+            success_ci,
+            mean_steps,
+            steps_ci,
+            steps_all: units
+                .iter()
+                .map(|u| u.eval.steps_all(step_limit))
+                .sum::<f64>()
+                / units.len() as f64,
+            gap_closed: None,
+        })
+    }
 }
 
 /// The finished table: every row's summary per cell.
@@ -390,7 +161,7 @@ impl Table {
                             .iter()
                             .filter(|u| u.method == *m && u.scenario == *sc && u.evader == *ev)
                             .collect();
-                        summarise(&mine, *limit)
+                        CellSummary::of(&mine, *limit)
                     })
                     .collect();
                 (*m, per_cell)
@@ -539,31 +310,6 @@ fn designer_name(designer: &DesignerKind) -> &'static str {
     }
 }
 
-fn unit_path(dir: &Path, scenario: &str, evader: &str, method: Method, seed: u64) -> PathBuf {
-    dir.join("units").join(format!(
-        "{scenario}-{evader}__{}__{seed}.json",
-        method.key()
-    ))
-}
-
-/// Deletes a unit's result and its run directory, if there are any.
-fn remove_unit(dir: &Path, scenario: &str, evader: &str, method: Method, seed: u64) -> Result<()> {
-    let unit = unit_path(dir, scenario, evader, method, seed);
-    if unit.exists() {
-        std::fs::remove_file(&unit).with_context(|| format!("removing {}", unit.display()))?;
-    }
-    let runs = run_dir(dir, scenario, evader, method, seed);
-    if runs.exists() {
-        std::fs::remove_dir_all(&runs).with_context(|| format!("removing {}", runs.display()))?;
-    }
-    Ok(())
-}
-
-fn run_dir(dir: &Path, scenario: &str, evader: &str, method: Method, seed: u64) -> PathBuf {
-    dir.join("runs")
-        .join(format!("{scenario}-{evader}__{}__{seed}", method.key()))
-}
-
 /// How [`run`] starts.
 #[derive(Clone, Copy, Debug)]
 pub enum Start<'a> {
@@ -594,123 +340,29 @@ fn retrieval() -> (&'static str, Option<String>) {
 /// Runs (or resumes) the experiment in `dir` and writes `table.md`,
 /// `table.csv` and `table.json` there; `log` hears of each finished unit.
 pub fn run(start: Start<'_>, dir: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<Table> {
-    let manifest_path = dir.join("manifest.json");
-    let resume = matches!(start, Start::Resume { .. });
-    let cfg: ExperimentConfig = match start {
-        Start::Resume { seeds, rerun } => {
-            let text = std::fs::read_to_string(&manifest_path)
-                .with_context(|| format!("{} is not an experiment to resume", dir.display()))?;
-            let mut m: serde_json::Value = serde_json::from_str(&text)
-                .with_context(|| format!("{} is corrupt", manifest_path.display()))?;
-            let mut cfg: ExperimentConfig = serde_json::from_value(m["config"].clone())
-                .with_context(|| format!("the config in {}", manifest_path.display()))?;
-            if let Some(was) = m["retrieval"].as_str() {
-                let (now, why) = retrieval();
-                if was != now {
-                    bail!(
-                        "{} was run with {was} retrieval, but here it would be {now}{}: \
-                         resuming would mix the two in the RAG rows (run scripts/fetch-model, \
-                         or point CORRAL_MODEL_DIR at the model the run used)",
-                        dir.display(),
-                        why.map(|w| format!(" ({w})")).unwrap_or_default()
-                    );
-                }
-            }
-            if let Some(n) = seeds.filter(|&n| n != cfg.seeds) {
-                if n < cfg.seeds {
-                    bail!(
-                        "{} was run with {} training seeds: --seeds can raise that, not lower it",
-                        dir.display(),
-                        cfg.seeds
-                    );
-                }
-                cfg.seeds = n;
-                m["config"] = serde_json::to_value(&cfg)?;
-                // Each extension is recorded beside the original command.
-                let record = serde_json::json!({
-                    "seeds": n,
-                    "command": std::env::args().collect::<Vec<_>>(),
-                    "commit": commit(),
-                });
-                match m["extended"].as_array_mut() {
-                    Some(list) => list.push(record),
-                    None => m["extended"] = serde_json::json!([record]),
-                }
-                write_atomic(&manifest_path, serde_json::to_string_pretty(&m)?.as_bytes())?;
-            }
-            if !rerun.is_empty() {
-                if let Some(m) = rerun.iter().find(|m| !cfg.table.methods().contains(m)) {
-                    bail!("{} has no `{}` row to rerun", cfg.table.name(), m.key());
-                }
-                // Recorded before anything is deleted, so an interrupted
-                // rerun is still on file when it is resumed.
-                let record = serde_json::json!({
-                    "methods": rerun.iter().map(|m| m.key()).collect::<Vec<_>>(),
-                    "command": std::env::args().collect::<Vec<_>>(),
-                    "commit": commit(),
-                });
-                match m["reruns"].as_array_mut() {
-                    Some(list) => list.push(record),
-                    None => m["reruns"] = serde_json::json!([record]),
-                }
-                write_atomic(&manifest_path, serde_json::to_string_pretty(&m)?.as_bytes())?;
-                for (sc, ev) in cfg.table.cells() {
-                    for &method in rerun {
-                        for seed in 0..cfg.seeds as u64 {
-                            remove_unit(dir, sc, ev, method, seed)?;
-                        }
-                    }
-                }
-            }
-            cfg
-        }
+    let dir = ExperimentDir::new(dir);
+    let cfg = match start {
+        Start::Resume { seeds, rerun } => resume(&dir, seeds, rerun)?,
         Start::New(cfg) => {
-            if manifest_path.exists() {
+            if dir.manifest().exists() {
                 bail!(
                     "{} already holds an experiment: resume it with --resume or choose another --out",
-                    dir.display()
+                    dir.path().display()
                 );
             }
+            cfg.validate()?;
+            dir.write_manifest(&ExperimentManifest::new(cfg.clone(), retrieval().0))?;
             cfg.clone()
         }
     };
     cfg.validate()?;
-    std::fs::create_dir_all(dir.join("units"))
-        .with_context(|| format!("creating {}", dir.display()))?;
-    if !resume {
-        let manifest = serde_json::json!({
-            "config": cfg,
-            "command": std::env::args().collect::<Vec<_>>(),
-            "commit": commit(),
-            "retrieval": retrieval().0,
-            "corral_version": env!("CARGO_PKG_VERSION"),
-            "rustc": env!("CORRAL_RUSTC_VERSION"),
-            "eval_seed": EVAL_SEED,
-        });
-        write_atomic(
-            &manifest_path,
-            serde_json::to_string_pretty(&manifest)?.as_bytes(),
-        )?;
-    }
 
     let mut todo = Vec::new();
     let mut done = Vec::new();
-    for (sc, ev) in cfg.table.cells() {
-        for m in cfg.table.methods() {
-            let seeds = if m.learns() { cfg.seeds as u64 } else { 1 };
-            for seed in 0..seeds {
-                let path = unit_path(dir, sc, ev, *m, seed);
-                if path.exists() {
-                    let text = std::fs::read_to_string(&path)
-                        .with_context(|| format!("reading {}", path.display()))?;
-                    done.push(
-                        serde_json::from_str::<UnitResult>(&text)
-                            .with_context(|| format!("{} is corrupt", path.display()))?,
-                    );
-                } else {
-                    todo.push((*sc, *ev, *m, seed));
-                }
-            }
+    for unit in units(&cfg) {
+        match dir.read_unit(&unit)? {
+            Some(result) => done.push(result),
+            None => todo.push(unit),
         }
     }
     let total = todo.len() + done.len();
@@ -719,73 +371,126 @@ pub fn run(start: Start<'_>, dir: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<
     pool::for_each(
         cfg.workers,
         todo.len(),
-        |k| {
-            let (sc, ev, m, seed) = todo[k];
-            run_unit(&cfg, dir, sc, ev, m, seed)
-        },
-        |k, unit| {
-            let (sc, ev, m, seed) = todo[k];
-            match unit {
-                Ok(u) => {
-                    let mut all = results.lock().expect("results lock");
-                    all.push(u.clone());
-                    log(&format!(
-                        "[{}/{total}] {sc}-{ev} {} seed {seed}: {:.1}% success, {:.2} steps ({:.0} s)",
-                        all.len(),
-                        m.key(),
-                        u.eval.success_rate * 100.0,
-                        u.eval.mean_capture_steps,
-                        u.seconds
-                    ));
-                    ControlFlow::Continue(())
-                }
-                Err(e) => {
-                    let e = e.context(format!("{sc}-{ev} {} seed {seed}", m.key()));
-                    *failure.lock().expect("failure lock") = Some(e);
-                    ControlFlow::Break(())
-                }
+        |k| run_unit(&cfg, &dir, &todo[k]),
+        |k, result| match result {
+            Ok(u) => {
+                let mut all = results.lock().expect("results lock");
+                all.push(u.clone());
+                log(&format!(
+                    "[{}/{total}] {}: {:.1}% success, {:.2} steps ({:.0} s)",
+                    all.len(),
+                    todo[k].label(),
+                    u.eval.success_rate * 100.0,
+                    u.eval.mean_capture_steps,
+                    u.seconds
+                ));
+                ControlFlow::Continue(())
+            }
+            Err(e) => {
+                *failure.lock().expect("failure lock") = Some(e.context(todo[k].label()));
+                ControlFlow::Break(())
             }
         },
     );
     if let Some(e) = failure.into_inner().expect("failure lock") {
         return Err(e.context(format!(
             "the experiment stopped; finished units are kept: resume with --resume {}",
-            dir.display()
+            dir.path().display()
         )));
     }
-    let units = results.into_inner().expect("results lock");
+    let results = results.into_inner().expect("results lock");
     let limits = cfg
         .table
         .cells()
         .iter()
-        .map(|(sc, ev)| scenario_file::load(sc, Some(ev)).map(|s| s.scenario.params().step_limit))
+        .map(|&(sc, ev)| scenario_file::load(sc, Some(ev)).map(|s| s.scenario.params().step_limit))
         .collect::<Result<Vec<_>>>()?;
-    let table = Table::build(&cfg, &units, &limits);
-    write_atomic(&dir.join("table.md"), table.markdown().as_bytes())?;
-    write_atomic(&dir.join("table.csv"), table.csv().as_bytes())?;
-    write_atomic(
-        &dir.join("table.json"),
-        serde_json::to_string_pretty(&table)?.as_bytes(),
-    )?;
+    let table = Table::build(&cfg, &results, &limits);
+    write_atomic(&dir.table("md"), table.markdown().as_bytes())?;
+    write_atomic(&dir.table("csv"), table.csv().as_bytes())?;
+    write_json(&dir.table("json"), &table)?;
     Ok(table)
+}
+
+/// The recorded config of the experiment in `dir`, with its seeds raised
+/// to `seeds` and the units of `rerun` deleted, each change recorded in the
+/// manifest before anything is deleted, so an interrupted rerun is still on
+/// file when it is resumed.
+fn resume(dir: &ExperimentDir, seeds: Option<usize>, rerun: &[Method]) -> Result<ExperimentConfig> {
+    let mut m = dir.read_manifest()?;
+    if let Some(was) = &m.retrieval {
+        let (now, why) = retrieval();
+        if was != now {
+            bail!(
+                "{} was run with {was} retrieval, but here it would be {now}{}: \
+                 resuming would mix the two in the RAG rows (run scripts/fetch-model, \
+                 or point CORRAL_MODEL_DIR at the model the run used)",
+                dir.path().display(),
+                why.map(|w| format!(" ({w})")).unwrap_or_default()
+            );
+        }
+    }
+    if let Some(n) = seeds.filter(|&n| n != m.config.seeds) {
+        if n < m.config.seeds {
+            bail!(
+                "{} was run with {} training seeds: --seeds can raise that, not lower it",
+                dir.path().display(),
+                m.config.seeds
+            );
+        }
+        m.extend(n);
+        dir.write_manifest(&m)?;
+    }
+    if !rerun.is_empty() {
+        if let Some(r) = rerun.iter().find(|r| !m.config.table.methods().contains(r)) {
+            bail!(
+                "{} has no `{}` row to rerun",
+                m.config.table.name(),
+                r.key()
+            );
+        }
+        m.rerun(rerun);
+        dir.write_manifest(&m)?;
+        for unit in units(&m.config).filter(|u| rerun.contains(&u.method)) {
+            dir.remove_unit(&unit)?;
+        }
+    }
+    Ok(m.config)
+}
+
+/// Every unit of the experiment, cell by cell in row order; the methods that
+/// do not learn have one seed.
+fn units(cfg: &ExperimentConfig) -> impl Iterator<Item = Unit> + '_ {
+    cfg.table
+        .cells()
+        .iter()
+        .flat_map(move |&(scenario, evader)| {
+            cfg.table.methods().iter().flat_map(move |&method| {
+                let seeds = if method.learns() { cfg.seeds as u64 } else { 1 };
+                (0..seeds).map(move |seed| Unit {
+                    scenario,
+                    evader,
+                    method,
+                    seed,
+                })
+            })
+        })
 }
 
 fn evolve_unit(
     cfg: &ExperimentConfig,
     dir: &Path,
-    scenario: &str,
-    evader: &str,
+    unit: &Unit,
     rag: bool,
     iterations: usize,
-    seed: u64,
 ) -> Result<EvalResult> {
     let ec = EvolveConfig {
-        scenario: scenario.into(),
-        evader: Some(evader.into()),
+        scenario: unit.scenario.into(),
+        evader: Some(unit.evader),
         designer: cfg.designer,
         iterations,
         candidates: cfg.candidates,
-        seed,
+        seed: unit.seed,
         trials: cfg.trials,
         workers: 1,
         rag,
@@ -797,17 +502,18 @@ fn evolve_unit(
     Ok(evolve::evolve(&ec, dir, resume, true)?.best_eval)
 }
 
-fn run_unit(
-    cfg: &ExperimentConfig,
-    root: &Path,
-    scenario: &str,
-    evader: &str,
-    method: Method,
-    seed: u64,
-) -> Result<UnitResult> {
+fn run_unit(cfg: &ExperimentConfig, root: &ExperimentDir, unit: &Unit) -> Result<UnitResult> {
     let start = Instant::now();
-    let named: NamedScenario = scenario_file::load(scenario, Some(evader))?;
-    let run_dir = run_dir(root, scenario, evader, method, seed);
+    let named: NamedScenario = scenario_file::load(unit.scenario, Some(unit.evader))?;
+    let run_dir = root.runs(unit);
+    // A training unit that was stopped starts again from nothing.
+    let clear = || -> Result<()> {
+        if run_dir.exists() {
+            std::fs::remove_dir_all(&run_dir)
+                .with_context(|| format!("clearing the unfinished {}", run_dir.display()))?;
+        }
+        Ok(())
+    };
     let threads = 1;
     let evaluate = |policy: Policy<'_>| {
         eval::evaluate(
@@ -819,71 +525,53 @@ fn run_unit(
             &|_| {},
         )
     };
-    let (eval, used_dir) = match method {
-        Method::Greedy => (evaluate(Policy::Greedy)?, false),
+    let seed = unit.seed;
+    let eval = match unit.method {
+        Method::Greedy => evaluate(Policy::Greedy)?,
         Method::AapcApf => {
             let pilot = corral_trainer::baselines::aapc::Aapc::default();
-            (evaluate(Policy::Pilot(&pilot))?, false)
+            evaluate(Policy::Pilot(&pilot))?
         }
         Method::Reference => {
-            let r = if named.scenario.params().evader == EvaderKind::Nonlinear {
+            if named.scenario.params().evader == EvaderKind::Nonlinear {
                 oracle_eval(&named.scenario, cfg.trials)?
             } else {
                 evaluate(Policy::Pilot(&Planner::default()))?
-            };
-            (r, false)
+            }
         }
         Method::ApolloniusQmix => {
             let reward = RewardChoice::program(APOLLONIUS_PATH.into(), APOLLONIUS, &named)?;
-            let mut q = cfg.qmix.clone();
-            q.seed = seed;
-            if run_dir.exists() {
-                std::fs::remove_dir_all(&run_dir)
-                    .with_context(|| format!("clearing the unfinished {}", run_dir.display()))?;
-            }
-            (
-                run::qmix_run(&named, &reward, &q, &run_dir, cfg.trials)?,
-                true,
-            )
+            let q = QmixConfig {
+                seed,
+                ..cfg.qmix.clone()
+            };
+            clear()?;
+            train::qmix(&named, &reward, &q, &run_dir, cfg.trials)?
         }
         Method::ApolloniusMaddpg => {
             let reward = RewardChoice::program(APOLLONIUS_PATH.into(), APOLLONIUS, &named)?;
-            let mut train = cfg.train.clone();
-            train.seed = seed;
-            if run_dir.exists() {
-                std::fs::remove_dir_all(&run_dir)
-                    .with_context(|| format!("clearing the unfinished {}", run_dir.display()))?;
-            }
-            let o = run::train_run(&named, &reward, &train, &run_dir, cfg.trials, Bars::Hidden)?;
-            (o.eval, true)
+            let t = TrainConfig {
+                seed,
+                ..cfg.train.clone()
+            };
+            clear()?;
+            train::maddpg(&named, &reward, &t, &run_dir, cfg.trials, Bars::Hidden)?.eval
         }
-        Method::Full => (
-            evolve_unit(cfg, &run_dir, scenario, evader, true, cfg.iterations, seed)?,
-            true,
-        ),
-        Method::RagOnly => (
-            evolve_unit(cfg, &run_dir, scenario, evader, true, 1, seed)?,
-            true,
-        ),
-        Method::EvolutionOnly => (
-            evolve_unit(cfg, &run_dir, scenario, evader, false, cfg.iterations, seed)?,
-            true,
-        ),
+        Method::Full => evolve_unit(cfg, &run_dir, unit, true, cfg.iterations)?,
+        Method::RagOnly => evolve_unit(cfg, &run_dir, unit, true, 1)?,
+        Method::EvolutionOnly => evolve_unit(cfg, &run_dir, unit, false, cfg.iterations)?,
     };
-    let unit = UnitResult {
-        scenario: scenario.into(),
-        evader: evader.into(),
-        method,
+    let result = UnitResult {
+        scenario: unit.scenario.into(),
+        evader: unit.evader,
+        method: unit.method,
         seed,
         eval,
         seconds: start.elapsed().as_secs_f64(),
-        run_dir: used_dir.then_some(run_dir),
+        run_dir: unit.method.learns().then_some(run_dir),
     };
-    write_atomic(
-        &unit_path(root, scenario, evader, method, seed),
-        serde_json::to_string_pretty(&unit)?.as_bytes(),
-    )?;
-    Ok(unit)
+    root.write_unit(unit, &result)?;
+    Ok(result)
 }
 
 /// The oracle bound on the evaluation's trial seeds, as an evaluation: a
@@ -910,7 +598,7 @@ mod tests {
     fn unit(seed: u64, capture_steps: &[f64]) -> UnitResult {
         UnitResult {
             scenario: "4v2".into(),
-            evader: "greedy".into(),
+            evader: EvaderKind::Greedy,
             method: Method::ApolloniusQmix,
             seed,
             eval: eval::summarise(10, capture_steps, EVAL_SEED),
@@ -924,11 +612,11 @@ mod tests {
     #[test]
     fn a_seed_without_captures_has_no_mean_steps() {
         let (a, b) = (unit(0, &[20.0, 30.0]), unit(1, &[]));
-        let s = summarise(&[&a, &b], 50).unwrap();
+        let s = CellSummary::of(&[&a, &b], 50).unwrap();
         assert!((s.success_rate - 0.1).abs() < 1e-12);
         assert_eq!(s.mean_steps, 25.0);
         assert!((s.steps_all - (0.2 * 25.0 + 0.8 * 50.0 + 50.0) / 2.0).abs() < 1e-9);
-        let none = summarise(&[&b], 50).unwrap();
+        let none = CellSummary::of(&[&b], 50).unwrap();
         assert!(none.mean_steps.is_nan() && none.steps_all == 50.0);
     }
 }

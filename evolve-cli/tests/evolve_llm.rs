@@ -147,7 +147,7 @@ fn assistant(text: &str) -> Value {
 fn check_error(reply: &str) -> String {
     let code = extract_program(reply).unwrap();
     Program::compile(&code, Limits::default()).expect("the program compiles");
-    let sc = scenario_file::load("3v1", Some("greedy")).unwrap().scenario;
+    let sc = scenario_file::load("3v1", None).unwrap().scenario;
     let states = sample_states(&sc, 1, 0).unwrap();
     match CheckedProgram::check(&code, Limits::default(), &states) {
         Ok(_) => panic!("the program passes its checks"),

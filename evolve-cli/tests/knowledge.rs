@@ -297,7 +297,7 @@ fn the_labelled_queries_are_answered() {
 #[test]
 fn the_documents_reward_examples_pass_their_checks() {
     use corral_trainer::reward::program::{CheckedProgram, Limits, sample_states};
-    let scenario = corral_trainer::scenario_file::load("3v1", Some("greedy")).unwrap();
+    let scenario = corral_trainer::scenario_file::load("3v1", None).unwrap();
     let states = sample_states(&scenario.scenario, 4, 0).unwrap();
     let mut examples = 0;
     for entry in std::fs::read_dir(rag::shipped_docs()).unwrap() {

@@ -73,7 +73,7 @@ fn an_actor_file_flies_whole_games() {
 #[test]
 fn the_demo_summary_is_the_core_played_directly() {
     let sc = Scenario::new(&ScenarioParams::new(4, 2, EvaderKind::Greedy), &[]).unwrap();
-    let summary = demo::summarise(&sc, 100, 100).unwrap();
+    let summary = demo::tally(&sc, 100, 100).unwrap();
     let mut successes = 0;
     let mut steps = 0;
     for seed in 100..200 {

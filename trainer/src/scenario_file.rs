@@ -119,20 +119,20 @@ pub fn parse(text: &str, origin: &str) -> Result<NamedScenario> {
     })
 }
 
-/// A preset by name (`3v1-greedy`), the short form `3v1` with `evader`, or a
-/// path to a TOML file.
-pub fn load(spec: &str, evader: Option<&str>) -> Result<NamedScenario> {
+/// A preset by name (`3v1-greedy`), the short form `3v1` with `evader`
+/// (greedy when none is given), or a path to a TOML file: how the commands'
+/// `--scenario` and `--evader` become a scenario.
+pub fn load(spec: &str, evader: Option<EvaderKind>) -> Result<NamedScenario> {
+    let evader = evader.or_else(|| default_evader(spec));
     let preset_name = match evader {
-        Some(e) if is_short(spec) => format!("{spec}-{e}"),
+        Some(e) if is_short(spec) => format!("{spec}-{}", e.name()),
         _ => spec.to_string(),
     };
     if let Some((_, text)) = PRESETS.iter().find(|(n, _)| *n == preset_name) {
         let named = parse(text, &preset_name)?;
         return match evader {
             // A full preset name with another evader: the same game, that evader.
-            Some(e) if evader_kind(e)? != named.scenario.params().evader => {
-                with_evader(text, &preset_name, e)
-            }
+            Some(e) if e != named.scenario.params().evader => with_evader(text, &preset_name, e),
             _ => Ok(named),
         };
     }
@@ -142,11 +142,12 @@ pub fn load(spec: &str, evader: Option<&str>) -> Result<NamedScenario> {
             .with_context(|| format!("reading scenario file {}", path.display()))?;
         let mut named = parse(&text, &path.display().to_string())?;
         if let Some(e) = evader
-            && named.scenario.params().evader != evader_kind(e)?
+            && named.scenario.params().evader != e
         {
             bail!(
-                "scenario file {} sets another evader than --evader {e}",
-                path.display()
+                "scenario file {} sets another evader than --evader {}",
+                path.display(),
+                e.name()
             );
         }
         named.name = path
@@ -158,15 +159,6 @@ pub fn load(spec: &str, evader: Option<&str>) -> Result<NamedScenario> {
     bail!(
         "unknown scenario `{preset_name}`: use a TOML file or one of {}",
         names.join(", ")
-    )
-}
-
-/// [`load`] with `evader`, or else the spec's [`default_evader`]: how the
-/// commands' `--scenario` and `--evader` become a scenario.
-pub fn load_with_evader(spec: &str, evader: Option<EvaderKind>) -> Result<NamedScenario> {
-    load(
-        spec,
-        evader.or_else(|| default_evader(spec)).map(evader_name),
     )
 }
 
@@ -183,26 +175,16 @@ fn is_short(spec: &str) -> bool {
     !spec.contains('-') && !spec.ends_with(".toml")
 }
 
-/// The strategy's name in preset names, files and configs.
-#[must_use]
-pub fn evader_name(kind: EvaderKind) -> &'static str {
-    match kind {
-        EvaderKind::Greedy => "greedy",
-        EvaderKind::Nonlinear => "nonlinear",
-    }
-}
-
-fn evader_kind(name: &str) -> Result<EvaderKind> {
-    match name {
-        "greedy" => Ok(EvaderKind::Greedy),
-        "nonlinear" => Ok(EvaderKind::Nonlinear),
-        other => bail!("unknown evader strategy `{other}`: use greedy or nonlinear"),
-    }
+/// The strategy a name in a preset, file or config names.
+pub fn parse_evader(name: &str) -> Result<EvaderKind> {
+    EvaderKind::from_name(name)
+        .with_context(|| format!("unknown evader strategy `{name}`: use greedy or nonlinear"))
 }
 
 /// Preset `name` with its evader strategy replaced by `evader`, recorded as
 /// the TOML that was played.
-fn with_evader(text: &str, name: &str, evader: &str) -> Result<NamedScenario> {
+fn with_evader(text: &str, name: &str, evader: EvaderKind) -> Result<NamedScenario> {
+    let evader = evader.name();
     let mut table: toml::Table = toml::from_str(text).with_context(|| format!("preset {name}"))?;
     let renamed = format!("{name}-{evader}");
     table.insert("evader".into(), evader.into());

@@ -1,7 +1,7 @@
 //! Scenario files: presets load, and every bad file names what is wrong.
 
 use corral_core::EvaderKind;
-use corral_trainer::scenario_file::{PRESETS, load, parse};
+use corral_trainer::scenario_file::{PRESETS, load, parse, parse_evader};
 
 #[test]
 fn every_preset_loads() {
@@ -10,10 +10,10 @@ fn every_preset_loads() {
         assert_eq!(s.name, name);
     }
     assert_eq!(
-        load("3v1", Some("nonlinear")).unwrap().name,
+        load("3v1", Some(EvaderKind::Nonlinear)).unwrap().name,
         "3v1-nonlinear"
     );
-    let swapped = load("4v2-obstacles", Some("nonlinear")).unwrap();
+    let swapped = load("4v2-obstacles", Some(EvaderKind::Nonlinear)).unwrap();
     assert_eq!(swapped.name, "4v2-obstacles-nonlinear");
     assert_eq!(swapped.scenario.params().evader, EvaderKind::Nonlinear);
     assert_eq!(swapped.scenario.obstacles().len(), 4);
@@ -21,7 +21,9 @@ fn every_preset_loads() {
         parse(&swapped.source, "again").unwrap().scenario,
         swapped.scenario
     );
-    assert!(format!("{:#}", load("3v1", Some("sneaky")).unwrap_err()).contains("sneaky"));
+    assert!(format!("{:#}", parse_evader("sneaky").unwrap_err()).contains("sneaky"));
+    // A short name alone plays greedy evaders.
+    assert_eq!(load("3v1", None).unwrap().name, "3v1-greedy");
     assert_eq!(
         load("4v2-obstacles", None)
             .unwrap()
@@ -47,5 +49,8 @@ fn bad_files_name_the_field() {
     let bowtie = "[[obstacles]]\npolygon = [[0.0, 0.0], [0.5, 0.5], [0.5, 0.0], [0.0, 0.5]]\n";
     assert!(error(&format!("{base}{bowtie}")).contains("`obstacles[0]`"));
     assert!(error("pursuers = 3\nevaders = [").contains("test.toml"));
-    assert!(format!("{:#}", load("5v5", Some("greedy")).unwrap_err()).contains("unknown scenario"));
+    assert!(
+        format!("{:#}", load("5v5", Some(EvaderKind::Greedy)).unwrap_err())
+            .contains("unknown scenario")
+    );
 }

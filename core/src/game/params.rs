@@ -29,6 +29,32 @@ pub enum EvaderKind {
     Greedy,
 }
 
+impl EvaderKind {
+    /// Both kinds.
+    pub const ALL: [Self; 2] = [Self::Nonlinear, Self::Greedy];
+
+    /// The name in preset names, scenario files and manifests.
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Nonlinear => "nonlinear",
+            Self::Greedy => "greedy",
+        }
+    }
+
+    /// The kind a [`EvaderKind::name`] names.
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+}
+
+impl core::fmt::Display for EvaderKind {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// Where agents start. Every draw is uniform over the arena and kept only
 /// in the agent's region, so both kinds use the same random stream.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -54,7 +54,7 @@ pub fn run(a: &Args) -> Result<()> {
         },
         outcome.steps
     );
-    let sum = demo::summarise(&scenario, seed, a.episodes)?;
+    let sum = demo::tally(&scenario, seed, a.episodes)?;
     println!(
         "{} episodes: success {:.1}%, mean capture steps {:.2}",
         sum.episodes,

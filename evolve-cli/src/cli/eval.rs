@@ -5,7 +5,7 @@ use super::ScenarioArgs;
 use anyhow::{Context, Result};
 use clap::ValueEnum;
 use corral_core::Actor;
-use corral_evolve::run;
+use corral_evolve::train;
 use corral_trainer::export::quantize;
 use corral_trainer::sim::eval::EvalResult;
 use corral_trainer::sim::rollout::Policy;
@@ -47,8 +47,8 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
     let named = a.scenario.load()?;
     let record = |policy: Policy<'_>, who: &str| -> Result<()> {
         if let Some(path) = &a.record {
-            let reward = run::RewardChoice::load(&a.reward, &named)?;
-            run::record(&named, policy, &reward, who, a.record_episodes, path)?;
+            let reward = train::RewardChoice::load(&a.reward, &named)?;
+            train::record(&named, policy, &reward, who, a.record_episodes, path)?;
             if !a.json {
                 println!(
                     "recorded {} episodes in {}",
@@ -61,7 +61,7 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
     };
     let (what, result) = if a.baseline.is_some() {
         record(Policy::Greedy, "greedy pursuit")?;
-        let r = run::evaluate(&named, Policy::Greedy, a.trials, bars(a.json))?;
+        let r = train::evaluate(&named, Policy::Greedy, a.trials, bars(a.json))?;
         ("greedy pursuit", r)
     } else {
         let blobs: Vec<Vec<u8>> = a
@@ -76,7 +76,7 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
             .collect::<Result<_>>()?;
         let who: Vec<String> = a.actor.iter().map(|p| p.display().to_string()).collect();
         record(Policy::Actors(&actors), &who.join(", "))?;
-        let r = run::evaluate(&named, Policy::Actors(&actors), a.trials, bars(a.json))?;
+        let r = train::evaluate(&named, Policy::Actors(&actors), a.trials, bars(a.json))?;
         ("actor", r)
     };
     print_eval(what, &result, a.json)
@@ -138,11 +138,11 @@ fn parse_actor<'a>(blob: &'a [u8], path: &Path) -> Result<Actor<'a>> {
 }
 
 /// Bars on the terminal, unless the output is JSON.
-pub fn bars(json: bool) -> run::Bars<'static> {
+pub fn bars(json: bool) -> train::Bars<'static> {
     if json {
-        run::Bars::Hidden
+        train::Bars::Hidden
     } else {
-        run::Bars::Terminal
+        train::Bars::Terminal
     }
 }
 

@@ -5,7 +5,7 @@ use anyhow::Result;
 use corral_evolve::evolve::{evolve, summary};
 use corral_evolve::naming;
 use corral_evolve::run_dir::evolve::{DesignerKind, EvolveConfig};
-use corral_trainer::scenario_file::{default_evader, evader_name};
+use corral_trainer::scenario_file::default_evader;
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -118,10 +118,10 @@ fn config(a: &Args) -> Result<EvolveConfig> {
         cfg.evader = None;
     }
     if let Some(e) = a.evader {
-        cfg.evader = Some(evader_name(e.into()).into());
+        cfg.evader = Some(e.into());
     }
     if cfg.evader.is_none() {
-        cfg.evader = default_evader(&cfg.scenario).map(|k| evader_name(k).into());
+        cfg.evader = default_evader(&cfg.scenario);
     }
     if let Some(url) = &a.llm_url {
         cfg.llm.base_url.clone_from(url);

@@ -2,9 +2,10 @@
 
 use anyhow::Result;
 use clap::ValueEnum;
-use corral_evolve::experiment::{self, ExperimentConfig, Method, Start, TableId};
+use corral_evolve::experiment::{self, Start};
 use corral_evolve::naming;
 use corral_evolve::run_dir::evolve::DesignerKind;
+use corral_evolve::run_dir::experiment::{ExperimentConfig, Method, TableId};
 use std::path::PathBuf;
 
 #[derive(Clone, Copy, ValueEnum)]

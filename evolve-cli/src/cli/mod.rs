@@ -46,7 +46,7 @@ pub struct ScenarioArgs {
 
 impl ScenarioArgs {
     pub fn load(&self) -> Result<NamedScenario> {
-        scenario_file::load_with_evader(&self.scenario, self.evader.map(Into::into))
+        scenario_file::load(&self.scenario, self.evader.map(Into::into))
     }
 }
 

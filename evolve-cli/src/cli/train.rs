@@ -4,7 +4,7 @@ use super::eval::{bars, print_eval};
 use super::{ScenarioArgs, load_toml};
 use anyhow::Result;
 use corral_evolve::naming;
-use corral_evolve::run::{RewardChoice, train_run};
+use corral_evolve::train::{self, RewardChoice};
 use corral_trainer::learn::train::TrainConfig;
 use std::path::PathBuf;
 
@@ -51,7 +51,7 @@ pub fn run(a: Args) -> Result<()> {
     let dir = a.out.unwrap_or_else(|| {
         naming::timestamped_run(&format!("{}__maddpg__{}", named.name, cfg.seed))
     });
-    let outcome = train_run(&named, &reward, &cfg, &dir, a.trials, bars(a.json))?;
+    let outcome = train::maddpg(&named, &reward, &cfg, &dir, a.trials, bars(a.json))?;
     if a.json {
         let v = serde_json::json!({
             "run": outcome.dir, "actors": outcome.actors,

@@ -768,9 +768,10 @@ mod tests {
 
     #[test]
     fn a_capture_bonus_that_drowns_the_dense_terms_is_shrunk_or_dropped() {
-        let sc = corral_trainer::scenario_file::load("4v2", Some("nonlinear"))
-            .unwrap()
-            .scenario;
+        let sc =
+            corral_trainer::scenario_file::load("4v2", Some(corral_core::EvaderKind::Nonlinear))
+                .unwrap()
+                .scenario;
         let d = Offline::new(&sc).unwrap();
         let chunk = |id: &str, heading: &str, code: &str| Knowledge {
             id: id.into(),

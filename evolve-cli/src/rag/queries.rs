@@ -54,7 +54,7 @@ pub struct Scores {
 
 /// Where one query's answers ranked.
 #[derive(Clone, Debug)]
-pub struct Outcome<'q> {
+pub struct Ranking<'q> {
     /// The query.
     pub query: &'q LabelledQuery,
     /// For each of its labels, the 0-based rank of the first chunk it
@@ -65,11 +65,11 @@ pub struct Outcome<'q> {
 /// The rank of every label of every query under `mode`. A label that names
 /// no chunk of the base is an error, so a renamed heading cannot go
 /// unnoticed.
-pub fn outcomes<'q>(
+pub fn rankings<'q>(
     base: &KnowledgeBase,
     queries: &'q [LabelledQuery],
     mode: Mode,
-) -> Result<Vec<Outcome<'q>>> {
+) -> Result<Vec<Ranking<'q>>> {
     for q in queries {
         for label in &q.relevant {
             if !base.chunks().iter().any(|c| matches(label, &c.id)) {
@@ -89,7 +89,7 @@ pub fn outcomes<'q>(
                 .iter()
                 .map(|l| ranked.iter().position(|h| matches(l, &h.chunk.id)))
                 .collect();
-            Ok(Outcome { query: q, ranks })
+            Ok(Ranking { query: q, ranks })
         })
         .collect()
 }
@@ -101,13 +101,13 @@ pub fn evaluate(
     mode: Mode,
     k: usize,
 ) -> Result<Scores> {
-    Ok(scores(&outcomes(base, queries, mode)?, k))
+    Ok(scores(&rankings(base, queries, mode)?, k))
 }
 
-/// Recall@`k`, MRR and hit@`k` of a set of outcomes.
-pub fn scores(outcomes: &[Outcome<'_>], k: usize) -> Scores {
+/// Recall@`k`, MRR and hit@`k` of a set of rankings.
+pub fn scores(rankings: &[Ranking<'_>], k: usize) -> Scores {
     let (mut recall, mut mrr, mut hit) = (0.0, 0.0, 0.0);
-    for o in outcomes {
+    for o in rankings {
         let found = o.ranks.iter().filter(|r| r.is_some_and(|r| r < k)).count();
         recall += found as f64 / o.ranks.len() as f64;
         if let Some(r) = o.ranks.iter().flatten().min() {
@@ -115,7 +115,7 @@ pub fn scores(outcomes: &[Outcome<'_>], k: usize) -> Scores {
             hit += f64::from(u8::from(*r < k));
         }
     }
-    let n = outcomes.len().max(1) as f64;
+    let n = rankings.len().max(1) as f64;
     Scores {
         recall: recall / n,
         mrr: mrr / n,
@@ -133,12 +133,12 @@ pub fn evaluate_rankings(
     k: usize,
 ) -> Result<Vec<(String, Scores)>> {
     let follow_links = base.follow_links;
-    let rows = rankings(base, queries, k);
+    let rows = every_mode(base, queries, k);
     base.follow_links = follow_links;
     rows
 }
 
-fn rankings(
+fn every_mode(
     base: &mut KnowledgeBase,
     queries: &[LabelledQuery],
     k: usize,
@@ -174,13 +174,13 @@ pub fn misses<'q>(
     base: &KnowledgeBase,
     queries: &'q [LabelledQuery],
     k: usize,
-) -> Result<Vec<Outcome<'q>>> {
+) -> Result<Vec<Ranking<'q>>> {
     let mode = if base.has_dense() {
         Mode::Fused
     } else {
         Mode::Lexical
     };
-    let mut all = outcomes(base, queries, mode)?;
+    let mut all = rankings(base, queries, mode)?;
     all.retain(|o| !o.ranks.iter().all(|r| r.is_some_and(|r| r < k)));
     Ok(all)
 }

@@ -8,6 +8,7 @@ use super::Provenance;
 use super::train::TrainDir;
 use crate::llm;
 use anyhow::{Result, bail};
+use corral_core::EvaderKind;
 use corral_trainer::learn::train::TrainConfig;
 use corral_trainer::sim::eval::EvalResult;
 use serde::{Deserialize, Serialize};
@@ -314,7 +315,7 @@ pub struct EvolveConfig {
     /// Scenario preset or TOML file.
     pub scenario: String,
     /// Evader strategy for short preset names.
-    pub evader: Option<String>,
+    pub evader: Option<EvaderKind>,
     /// Who writes the programs.
     pub designer: DesignerKind,
     /// The endpoint, for `llm`.
@@ -351,7 +352,7 @@ impl Default for EvolveConfig {
     fn default() -> Self {
         Self {
             scenario: "3v1".into(),
-            evader: Some("greedy".into()),
+            evader: Some(EvaderKind::Greedy),
             designer: DesignerKind::Offline,
             llm: LlmSettings::default(),
             replay: None,
@@ -471,8 +472,8 @@ pub struct Task {
     pub pursuers: usize,
     /// Evaders.
     pub evaders: usize,
-    /// Evader strategy (`greedy` or `nonlinear`).
-    pub evader: String,
+    /// Evader strategy.
+    pub evader: EvaderKind,
     /// Obstacles in the arena.
     pub obstacles: usize,
     /// Capture radius.
@@ -491,7 +492,7 @@ impl Task {
             scenario: named.name.clone(),
             pursuers: sc.pursuers(),
             evaders: sc.evaders(),
-            evader: format!("{:?}", p.evader).to_lowercase(),
+            evader: p.evader,
             obstacles: sc.obstacles().len(),
             capture_radius: p.capture_radius,
             step_limit: p.step_limit,
@@ -504,7 +505,7 @@ impl Task {
             "{} pursuers against {} {} evader{} ({} obstacles); capture within {} in {} steps",
             self.pursuers,
             self.evaders,
-            self.evader,
+            self.evader.name(),
             if self.evaders == 1 { "" } else { "s" },
             self.obstacles,
             self.capture_radius,

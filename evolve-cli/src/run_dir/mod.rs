@@ -4,9 +4,10 @@
 //! experiments) reads it back through the same type.
 //!
 //! `train` is a training run (`corral train`, an evolution candidate, an
-//! experiment unit); `evolve` is an evolution run and its candidates. Files
-//! are written atomically (a temporary file, then a rename), so a killed
-//! process leaves either the old file or the new one.
+//! experiment unit); `evolve` is an evolution run and its candidates;
+//! `experiment` is a table's units. Files are written atomically (a
+//! temporary file, then a rename), so a killed process leaves either the old
+//! file or the new one.
 
 /// A directory of a run, by type: `new` wraps a path, `path` gives it back,
 /// and the type's own methods name the files in it.
@@ -33,6 +34,7 @@ macro_rules! directory {
 }
 
 pub mod evolve;
+pub mod experiment;
 pub mod train;
 
 use anyhow::{Context, Result};

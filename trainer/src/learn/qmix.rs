@@ -22,10 +22,10 @@
 use crate::learn::maddpg::Losses;
 use crate::learn::nn::{Adam, Mlp, Tape};
 use crate::learn::replay::{Replay, Transitions, Widths};
-use crate::learn::train::{Meter, TrainingLog};
+use crate::learn::train::{Learner, Schedule, TrainingLog, checkpoint_trials, run};
 use crate::reward::Reward;
-use crate::sim::batch::{StepBatch, VecEnv};
-use crate::sim::rollout::Pilot;
+use crate::sim::batch::StepBatch;
+use crate::sim::rollout::{Pilot, Policy};
 use anyhow::{Result, bail};
 use corral_core::{Activation, ObservationLayout, Rng, Scenario, State, Vec2};
 use serde::{Deserialize, Serialize};
@@ -78,6 +78,11 @@ pub struct QmixConfig {
     pub grad_clip: f32,
     /// Choose the next action with the online network, value it with the target.
     pub double_q: bool,
+    /// Transitions between checkpoint trials; 0 (the default) keeps the
+    /// last policy.
+    pub checkpoint_every: u64,
+    /// Trials per checkpoint, on the checkpoint seeds.
+    pub checkpoint_trials: usize,
 }
 
 impl Default for QmixConfig {
@@ -102,6 +107,8 @@ impl Default for QmixConfig {
             epsilon_steps: 50_000,
             grad_clip: 10.0,
             double_q: true,
+            checkpoint_every: 0,
+            checkpoint_trials: 200,
         }
     }
 }
@@ -111,7 +118,7 @@ impl QmixConfig {
     pub fn validate(&self) -> Result<()> {
         let unit = |x: f32| (0.0..=1.0).contains(&x);
         let width = |w: usize| (1..=1024).contains(&w);
-        let checks: [(bool, &str, &str); 17] = [
+        let checks: [(bool, &str, &str); 18] = [
             (self.envs >= 1, "envs", "must be at least 1"),
             (self.env_steps >= 1, "env_steps", "must be at least 1"),
             (self.update_every >= 1, "update_every", "must be at least 1"),
@@ -160,6 +167,11 @@ impl QmixConfig {
                 self.warmup <= self.replay,
                 "warmup",
                 "must be at most replay",
+            ),
+            (
+                self.checkpoint_every == 0 || self.checkpoint_trials >= 1,
+                "checkpoint_trials",
+                "must be at least 1 while checkpoint_every is set",
             ),
         ];
         match checks.iter().find(|(ok, _, _)| !ok) {
@@ -368,7 +380,7 @@ fn mix_backward(
 type Batch = Transitions<u8>;
 
 /// Online and target networks with their optimisers and scratch space.
-struct Learner {
+struct Qmix {
     cfg: QmixConfig,
     n: usize,
     d: usize,
@@ -389,7 +401,7 @@ struct Learner {
     dout: Vec<f32>,
 }
 
-impl Learner {
+impl Qmix {
     fn new(cfg: &QmixConfig, n: usize, d: usize, rng: &mut Rng) -> Self {
         let online = Nets::new(cfg, n, d, rng);
         let sizes = online.all().map(|net| net.params.len());
@@ -600,10 +612,101 @@ impl Pilot for QmixPolicy {
     }
 }
 
+/// QMIX in the shared loop: epsilon-greedy over the agent network's Q
+/// values on a linear schedule, the team reward stored per transition.
+struct QmixLearner<'a> {
+    cfg: &'a QmixConfig,
+    qmix: Qmix,
+    replay: Replay<u8>,
+    batch: Batch,
+    chosen: Vec<u8>,
+    x: Vec<f32>,
+    tape: Tape,
+    layout: ObservationLayout,
+}
+
+impl QmixLearner<'_> {
+    fn policy(&self) -> QmixPolicy {
+        QmixPolicy {
+            agent: self.qmix.online.agent.clone(),
+            layout: self.layout,
+            headings: self.cfg.headings,
+        }
+    }
+}
+
+impl Learner for QmixLearner<'_> {
+    type Snapshot = Mlp;
+
+    fn explore(&mut self, obs: &[f32], steps: u64, rng: &mut Rng, commands: &mut [Vec2]) -> f32 {
+        let cfg = self.cfg;
+        let frac = (steps as f32 / cfg.epsilon_steps as f32).min(1.0);
+        let epsilon = cfg.epsilon_start + (cfg.epsilon_end - cfg.epsilon_start) * frac;
+        let (n, d, a) = (self.qmix.n, self.qmix.d, self.qmix.actions());
+        agent_inputs(obs, n, d, &mut self.x);
+        let q = self
+            .qmix
+            .online
+            .agent
+            .forward(&self.x, commands.len(), &mut self.tape);
+        self.chosen.resize(commands.len(), 0);
+        for (k, row) in q.chunks_exact(a).enumerate() {
+            let pick = if rng.unit_f32() < epsilon {
+                (rng.next_u64() % a as u64) as usize
+            } else {
+                argmax(row)
+            };
+            // At most 65 actions (validated), so the index fits a byte.
+            self.chosen[k] = pick as u8;
+            commands[k] = command(pick, cfg.headings);
+        }
+        epsilon
+    }
+
+    fn remember(&mut self, obs: &[f32], step: &StepBatch) {
+        let (n, row) = (self.qmix.n, self.qmix.n * self.qmix.d);
+        for k in 0..self.cfg.envs {
+            let team = step.rewards[k * n..(k + 1) * n].iter().sum::<f32>() / n as f32;
+            self.replay.push(
+                &obs[k * row..(k + 1) * row],
+                &self.chosen[k * n..(k + 1) * n],
+                &[team],
+                &step.next_obs[k * row..(k + 1) * row],
+                step.terminal[k],
+            );
+        }
+    }
+
+    fn ready(&self) -> bool {
+        self.replay.len() >= self.cfg.warmup.max(self.cfg.batch)
+    }
+
+    fn update(&mut self, rng: &mut Rng) -> Losses {
+        self.replay.sample(self.cfg.batch, rng, &mut self.batch);
+        Losses {
+            critic: self.qmix.update(&self.batch),
+            actor: 0.0,
+        }
+    }
+
+    fn trials(&self, scenario: &Scenario, trials: usize) -> Result<(f64, f64)> {
+        checkpoint_trials(scenario, Policy::Pilot(&self.policy()), trials)
+    }
+
+    fn snapshot(&self) -> Mlp {
+        self.qmix.online.agent.clone()
+    }
+
+    fn restore(&mut self, agent: Mlp) {
+        self.qmix.online.agent = agent;
+    }
+}
+
 /// Trains a QMIX team on `scenario` with `reward` (team reward: the mean of
 /// the pursuers' rewards). The log gets every finished episode and a
 /// progress report every 50,000 transitions and at the end, with the TD loss
-/// as `losses.critic` (`losses.actor` stays 0) and epsilon as `noise`.
+/// as `losses.critic` (`losses.actor` stays 0) and epsilon as `noise`; with
+/// checkpoints on, the policy is the best checkpoint's.
 pub fn train_qmix(
     scenario: &Scenario,
     reward: &mut dyn Reward,
@@ -612,72 +715,32 @@ pub fn train_qmix(
 ) -> Result<QmixPolicy> {
     cfg.validate()?;
     let n = scenario.pursuers();
-    let mut rng = Rng::new(cfg.seed);
-    let mut env = VecEnv::for_training(scenario, cfg.envs, cfg.seed, reward)?;
-    let d = env.obs_dim();
-    let mut learner = Learner::new(cfg, n, d, &mut rng);
-    let mut buffer = Replay::<u8>::with_widths(
-        cfg.replay,
-        Widths {
-            obs: n * d,
-            actions: n,
-            rewards: 1,
-        },
-    );
-    let mut batch = Batch::default();
-    let mut step = StepBatch::default();
-    let a = learner.actions();
-    let mut chosen = vec![0u8; cfg.envs * n];
-    let mut commands = vec![Vec2::ZERO; cfg.envs * n];
-    let mut x = Vec::new();
-    let mut tape = Tape::default();
-    let mut obs_before = Vec::new();
-    let mut meter = Meter::new(cfg.envs);
-    while meter.steps() < cfg.env_steps {
-        let frac = (meter.steps() as f32 / cfg.epsilon_steps as f32).min(1.0);
-        let epsilon = cfg.epsilon_start + (cfg.epsilon_end - cfg.epsilon_start) * frac;
-        agent_inputs(&env.obs, n, d, &mut x);
-        let q = learner.online.agent.forward(&x, cfg.envs * n, &mut tape);
-        for (k, row) in q.chunks_exact(a).enumerate() {
-            let pick = if rng.unit_f32() < epsilon {
-                (rng.next_u64() % a as u64) as usize
-            } else {
-                argmax(row)
-            };
-            // At most 65 actions (validated), so the index fits a byte.
-            chosen[k] = pick as u8;
-            commands[k] = command(pick, cfg.headings);
-        }
-        obs_before.clone_from(&env.obs);
-        env.step(&commands, reward, &mut step)?;
-        let row = n * d;
-        for k in 0..cfg.envs {
-            let team = step.rewards[k * n..(k + 1) * n].iter().sum::<f32>() / n as f32;
-            buffer.push(
-                &obs_before[k * row..(k + 1) * row],
-                &chosen[k * n..(k + 1) * n],
-                &[team],
-                &step.next_obs[k * row..(k + 1) * row],
-                step.terminal[k],
-            );
-        }
-        meter.stepped(cfg.envs, &step.finished, log)?;
-        if buffer.len() >= cfg.warmup.max(cfg.batch) {
-            meter.update(cfg.envs, cfg.update_every, || {
-                buffer.sample(cfg.batch, &mut rng, &mut batch);
-                Losses {
-                    critic: learner.update(&batch),
-                    actor: 0.0,
-                }
-            });
-        }
-        meter.report(cfg.env_steps, epsilon, env.reward_seconds, log)?;
-    }
-    Ok(QmixPolicy {
-        agent: learner.online.agent,
+    let schedule = Schedule {
+        seed: cfg.seed,
+        envs: cfg.envs,
+        env_steps: cfg.env_steps,
+        update_every: cfg.update_every,
+        checkpoint_every: cfg.checkpoint_every,
+        checkpoint_trials: cfg.checkpoint_trials,
+    };
+    let learner = run(scenario, reward, &schedule, log, |d, rng| QmixLearner {
+        cfg,
+        qmix: Qmix::new(cfg, n, d, rng),
+        replay: Replay::with_widths(
+            cfg.replay,
+            Widths {
+                obs: n * d,
+                actions: n,
+                rewards: 1,
+            },
+        ),
+        batch: Batch::default(),
+        chosen: Vec::new(),
+        x: Vec::new(),
+        tape: Tape::default(),
         layout: ObservationLayout::for_scenario(scenario),
-        headings: cfg.headings,
-    })
+    })?;
+    Ok(learner.policy())
 }
 
 #[cfg(test)]
@@ -756,7 +819,7 @@ mod tests {
             lr: 1e-2,
             ..QmixConfig::default()
         };
-        let mut learner = Learner::new(&cfg, n, d, &mut rng);
+        let mut learner = Qmix::new(&cfg, n, d, &mut rng);
         assert_monotonic(&learner.online, n, d, &mut rng);
         // Training moves the hypernetworks anywhere; abs keeps the sign.
         for _ in 0..50 {
@@ -779,7 +842,7 @@ mod tests {
             ..QmixConfig::default()
         };
         let mut rng = Rng::new(5);
-        let mut learner = Learner::new(&cfg, n, d, &mut rng);
+        let mut learner = Qmix::new(&cfg, n, d, &mut rng);
         // Targets from other weights than the online ones, as after training.
         for net in learner.target.all_mut() {
             net.params.iter_mut().for_each(|p| *p *= 0.5);
@@ -820,7 +883,7 @@ mod tests {
             ..QmixConfig::default()
         };
         let mut rng = Rng::new(8);
-        let mut learner = Learner::new(&cfg, n, d, &mut rng);
+        let mut learner = Qmix::new(&cfg, n, d, &mut rng);
         let batch = random_batch(16, n, d, cfg.headings + 1, &mut rng);
         assert!(batch.terminal.contains(&1.0) && batch.terminal.contains(&0.0));
         // With the target equal to the online network, double Q picks the same actions.

@@ -1,5 +1,7 @@
-//! The training loop: batched games, exploration noise on a schedule, the
-//! replay buffer, MADDPG updates, and per-episode records.
+//! The training loop every learner shares ([`Learner`], [`run`]): batched
+//! games, exploration, the replay buffer, update rounds on schedule,
+//! progress and per-episode records, best-checkpoint keeping; and MADDPG's
+//! settings and place in it ([`train`]). QMIX's is in [`crate::learn::qmix`].
 
 use crate::export::{parse_team, team_bytes};
 use crate::learn::maddpg::{Losses, Maddpg, MaddpgConfig};
@@ -186,18 +188,14 @@ pub trait TrainingLog {
     }
 }
 
-/// Plays the checkpoint trials with the learner's current actors.
-fn checkpoint_trials(scenario: &Scenario, learner: &Maddpg, trials: usize) -> Result<(f64, f64)> {
-    let blobs = team_bytes(learner, scenario, 0)?;
-    let actors = parse_team(&blobs)?;
-    let r = eval::evaluate(
-        scenario,
-        Policy::Actors(&actors),
-        trials,
-        CHECKPOINT_SEED,
-        1,
-        &|_| {},
-    )?;
+/// Plays the checkpoint trials with `policy`: its success rate and mean
+/// steps over all trials.
+pub(crate) fn checkpoint_trials(
+    scenario: &Scenario,
+    policy: Policy<'_>,
+    trials: usize,
+) -> Result<(f64, f64)> {
+    let r = eval::evaluate(scenario, policy, trials, CHECKPOINT_SEED, 1, &|_| {})?;
     Ok((r.success_rate, r.steps_all(scenario.params().step_limit)))
 }
 
@@ -250,10 +248,10 @@ fn gaussian(rng: &mut Rng) -> f32 {
     (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
 }
 
-/// The bookkeeping every training loop shares: transitions counted,
-/// finished episodes passed to the log, update rounds run on schedule
-/// and timed, and a progress report every 50k transitions and at the end.
-pub(crate) struct Meter {
+/// The loop's bookkeeping: transitions counted, finished episodes passed to
+/// the log, update rounds run on schedule and timed, and a progress report
+/// every 50k transitions and at the end.
+struct Meter {
     steps: u64,
     updates: u64,
     due: usize,
@@ -269,7 +267,7 @@ pub(crate) struct Meter {
 
 impl Meter {
     /// A meter for `envs` games stepped together.
-    pub(crate) fn new(envs: usize) -> Self {
+    fn new(envs: usize) -> Self {
         let every = 50_000u64.max(envs as u64);
         Self {
             steps: 0,
@@ -287,12 +285,12 @@ impl Meter {
     }
 
     /// Transitions so far.
-    pub(crate) fn steps(&self) -> u64 {
+    fn steps(&self) -> u64 {
         self.steps
     }
 
     /// Counts one step of `envs` games and records the episodes it ended.
-    pub(crate) fn stepped(
+    fn stepped(
         &mut self,
         envs: usize,
         finished: &[Episode],
@@ -309,7 +307,7 @@ impl Meter {
 
     /// Runs the update rounds now due, one per `every` transitions since
     /// warm-up ended (call once per step after warm-up).
-    pub(crate) fn update(&mut self, envs: usize, every: usize, mut round: impl FnMut() -> Losses) {
+    fn update(&mut self, envs: usize, every: usize, mut round: impl FnMut() -> Losses) {
         self.due += envs;
         let t = Instant::now();
         while self.due >= every {
@@ -325,7 +323,7 @@ impl Meter {
 
     /// Reports progress when a report is due or training (`end`
     /// transitions) is over; the averages restart after each report.
-    pub(crate) fn report(
+    fn report(
         &mut self,
         end: u64,
         noise: f32,
@@ -356,6 +354,179 @@ impl Meter {
     }
 }
 
+/// The settings of [`run`], taken from a learner's own config.
+pub(crate) struct Schedule {
+    /// Seed of everything random.
+    pub seed: u64,
+    /// Games stepped together.
+    pub envs: usize,
+    /// Transitions to train for.
+    pub env_steps: u64,
+    /// Transitions collected per update round.
+    pub update_every: usize,
+    /// Transitions between checkpoint trials; 0 keeps the last policy.
+    pub checkpoint_every: u64,
+    /// Trials per checkpoint.
+    pub checkpoint_trials: usize,
+}
+
+/// What the shared loop needs of a learning algorithm. The loop owns the
+/// games, the random stream, the update schedule, the log and the
+/// checkpoints; the learner owns its networks and its replay buffer.
+pub(crate) trait Learner {
+    /// What a checkpoint keeps of the policy.
+    type Snapshot;
+    /// Chooses every pursuer's command in every game from `obs` (env-major,
+    /// pursuer-minor rows), exploring as it should `steps` transitions into
+    /// the run; returns the level of exploration (noise, epsilon).
+    fn explore(&mut self, obs: &[f32], steps: u64, rng: &mut Rng, commands: &mut [Vec2]) -> f32;
+    /// Stores the step's transitions; `obs` is what the commands were chosen on.
+    fn remember(&mut self, obs: &[f32], step: &StepBatch);
+    /// Whether enough is stored for updates to begin.
+    fn ready(&self) -> bool;
+    /// One update round.
+    fn update(&mut self, rng: &mut Rng) -> Losses;
+    /// The deterministic policy's success rate and mean steps over all
+    /// trials (a failure counting as the step limit) on the checkpoint seeds.
+    fn trials(&self, scenario: &Scenario, trials: usize) -> Result<(f64, f64)>;
+    /// The policy now.
+    fn snapshot(&self) -> Self::Snapshot;
+    /// Puts back a policy from [`Learner::snapshot`].
+    fn restore(&mut self, snapshot: Self::Snapshot);
+}
+
+/// The one training loop of every learner: batched games stepped with the
+/// learner's exploring commands, its replay fed, update rounds on schedule,
+/// episodes and progress logged, and, with checkpoints on, the policy of the
+/// best checkpoint (fewest mean steps over all trials) kept at the end.
+/// `make` builds the learner from the observation width and the random
+/// stream, after the games are made.
+pub(crate) fn run<L: Learner>(
+    scenario: &Scenario,
+    reward: &mut dyn Reward,
+    schedule: &Schedule,
+    log: &mut dyn TrainingLog,
+    make: impl FnOnce(usize, &mut Rng) -> L,
+) -> Result<L> {
+    let mut rng = Rng::new(schedule.seed);
+    let mut env = VecEnv::for_training(scenario, schedule.envs, schedule.seed, reward)?;
+    let mut learner = make(env.obs_dim(), &mut rng);
+    let mut step = StepBatch::default();
+    let mut commands = vec![Vec2::ZERO; schedule.envs * scenario.pursuers()];
+    let mut obs_before = Vec::new();
+    let mut meter = Meter::new(schedule.envs);
+    // The best checkpoint's policy and its mean steps over all trials.
+    let mut best: Option<(L::Snapshot, f64)> = None;
+    let mut next_checkpoint = schedule.checkpoint_every;
+    while meter.steps() < schedule.env_steps {
+        let exploration = learner.explore(&env.obs, meter.steps(), &mut rng, &mut commands);
+        obs_before.clone_from(&env.obs);
+        env.step(&commands, reward, &mut step)?;
+        learner.remember(&obs_before, &step);
+        meter.stepped(schedule.envs, &step.finished, log)?;
+        if learner.ready() {
+            meter.update(schedule.envs, schedule.update_every, || {
+                learner.update(&mut rng)
+            });
+        }
+        meter.report(schedule.env_steps, exploration, env.reward_seconds, log)?;
+        let end = meter.steps() >= schedule.env_steps;
+        if schedule.checkpoint_every > 0 && (meter.steps() >= next_checkpoint || end) {
+            next_checkpoint += schedule.checkpoint_every;
+            let (success_rate, steps_all) = learner.trials(scenario, schedule.checkpoint_trials)?;
+            let better = best.as_ref().is_none_or(|(_, b)| steps_all < *b);
+            if better {
+                best = Some((learner.snapshot(), steps_all));
+            }
+            log.checkpoint(&Checkpoint {
+                env_steps: meter.steps(),
+                success_rate,
+                steps_all,
+                best: better,
+            })?;
+        }
+    }
+    if let Some((snapshot, _)) = best {
+        learner.restore(snapshot);
+    }
+    Ok(learner)
+}
+
+/// MADDPG in the shared loop: Gaussian noise on the actors' outputs on a
+/// linear schedule, per-pursuer rewards scaled by the running return scale.
+struct MaddpgLearner<'a> {
+    cfg: &'a TrainConfig,
+    net: Maddpg,
+    replay: Replay,
+    scale: ReturnScale,
+    n: usize,
+    d: usize,
+    raw: Vec<f32>,
+    flat: Vec<f32>,
+}
+
+impl Learner for MaddpgLearner<'_> {
+    type Snapshot = Vec<crate::learn::nn::Mlp>;
+
+    fn explore(&mut self, obs: &[f32], steps: u64, rng: &mut Rng, commands: &mut [Vec2]) -> f32 {
+        let cfg = self.cfg;
+        let frac = (steps as f32 / (cfg.noise_decay * cfg.env_steps as f32).max(1.0)).min(1.0);
+        let noise = cfg.noise_start + (cfg.noise_end - cfg.noise_start) * frac;
+        self.net.act(obs, &mut self.raw);
+        // Noise is clamped to the actor's output box [-1, 1]^2 and stored as
+        // such; the game then limits the command to the unit disk. Storing
+        // the disk projection instead was measured worse (greedy evader:
+        // +12-15% capture steps against greedy pursuit, not +5-7%).
+        self.flat.resize(self.raw.len(), 0.0);
+        for (f, a) in self.flat.iter_mut().zip(&self.raw) {
+            *f = (a + noise * gaussian(rng)).clamp(-1.0, 1.0);
+        }
+        for (c, f) in commands.iter_mut().zip(self.flat.chunks_exact(2)) {
+            *c = Vec2::new(f[0], f[1]);
+        }
+        noise
+    }
+
+    fn remember(&mut self, obs: &[f32], step: &StepBatch) {
+        let (n, row) = (self.n, self.n * self.d);
+        for k in 0..self.cfg.envs {
+            self.replay.push(
+                &obs[k * row..(k + 1) * row],
+                &self.flat[k * n * 2..(k + 1) * n * 2],
+                &step.rewards[k * n..(k + 1) * n],
+                &step.next_obs[k * row..(k + 1) * row],
+                step.terminal[k],
+            );
+        }
+        if self.cfg.maddpg.scale_rewards {
+            self.scale
+                .push(&step.rewards, &step.done, n, self.cfg.maddpg.gamma);
+        }
+    }
+
+    fn ready(&self) -> bool {
+        self.replay.len() >= self.cfg.warmup.max(self.cfg.maddpg.batch)
+    }
+
+    fn update(&mut self, rng: &mut Rng) -> Losses {
+        self.net.update(&self.replay, self.scale.scale(), rng)
+    }
+
+    fn trials(&self, scenario: &Scenario, trials: usize) -> Result<(f64, f64)> {
+        let blobs = team_bytes(&self.net, scenario, 0)?;
+        let actors = parse_team(&blobs)?;
+        checkpoint_trials(scenario, Policy::Actors(&actors), trials)
+    }
+
+    fn snapshot(&self) -> Self::Snapshot {
+        self.net.actors_now()
+    }
+
+    fn restore(&mut self, snapshot: Self::Snapshot) {
+        self.net.restore_actors(snapshot);
+    }
+}
+
 /// Trains pursuers on `scenario` with `reward`; returns the learner, its
 /// actors those of the best checkpoint when checkpoints are on. MADDPG's
 /// policy can fall apart late in a run (3v1 with the paper's final reward:
@@ -369,80 +540,25 @@ pub fn train(
 ) -> Result<Maddpg> {
     cfg.validate()?;
     let n = scenario.pursuers();
-    let mut rng = Rng::new(cfg.seed);
-    let mut env = VecEnv::for_training(scenario, cfg.envs, cfg.seed, reward)?;
-    let d = env.obs_dim();
-    let mut learner = Maddpg::new(cfg.maddpg.clone(), n, d, &mut rng);
-    let mut replay = Replay::new(cfg.maddpg.replay, n, d);
-    let mut batch = StepBatch::default();
-    let mut raw = Vec::new();
-    let mut actions = vec![Vec2::ZERO; cfg.envs * n];
-    let mut flat = vec![0.0f32; cfg.envs * n * 2];
-    let mut obs_before = Vec::new();
-    let mut meter = Meter::new(cfg.envs);
-    let mut scale = ReturnScale::new(cfg.envs * n);
-    // The best checkpoint's actors and its mean steps over all trials.
-    let mut best: Option<(Vec<crate::learn::nn::Mlp>, f64)> = None;
-    let mut next_checkpoint = cfg.checkpoint_every;
-    while meter.steps() < cfg.env_steps {
-        let frac =
-            (meter.steps() as f32 / (cfg.noise_decay * cfg.env_steps as f32).max(1.0)).min(1.0);
-        let noise = cfg.noise_start + (cfg.noise_end - cfg.noise_start) * frac;
-        learner.act(&env.obs, &mut raw);
-        // Noise is clamped to the actor's output box [-1, 1]^2 and stored as
-        // such; the game then limits the command to the unit disk. Storing
-        // the disk projection instead was measured worse (greedy evader:
-        // +12-15% capture steps against greedy pursuit, not +5-7%).
-        for (k, a) in raw.iter().enumerate() {
-            flat[k] = (a + noise * gaussian(&mut rng)).clamp(-1.0, 1.0);
-        }
-        for (a, f) in actions.iter_mut().zip(flat.chunks_exact(2)) {
-            *a = Vec2::new(f[0], f[1]);
-        }
-        obs_before.clone_from(&env.obs);
-        env.step(&actions, reward, &mut batch)?;
-        let row = n * d;
-        for k in 0..cfg.envs {
-            replay.push(
-                &obs_before[k * row..(k + 1) * row],
-                &flat[k * n * 2..(k + 1) * n * 2],
-                &batch.rewards[k * n..(k + 1) * n],
-                &batch.next_obs[k * row..(k + 1) * row],
-                batch.terminal[k],
-            );
-        }
-        meter.stepped(cfg.envs, &batch.finished, log)?;
-        if cfg.maddpg.scale_rewards {
-            scale.push(&batch.rewards, &batch.done, n, cfg.maddpg.gamma);
-        }
-        if replay.len() >= cfg.warmup.max(cfg.maddpg.batch) {
-            let s = scale.scale();
-            meter.update(cfg.envs, cfg.update_every, || {
-                learner.update(&replay, s, &mut rng)
-            });
-        }
-        meter.report(cfg.env_steps, noise, env.reward_seconds, log)?;
-        let end = meter.steps() >= cfg.env_steps;
-        if cfg.checkpoint_every > 0 && (meter.steps() >= next_checkpoint || end) {
-            next_checkpoint += cfg.checkpoint_every;
-            let (success_rate, steps_all) =
-                checkpoint_trials(scenario, &learner, cfg.checkpoint_trials)?;
-            let better = best.as_ref().is_none_or(|(_, b)| steps_all < *b);
-            if better {
-                best = Some((learner.actors_now(), steps_all));
-            }
-            log.checkpoint(&Checkpoint {
-                env_steps: meter.steps(),
-                success_rate,
-                steps_all,
-                best: better,
-            })?;
-        }
-    }
-    if let Some((actors, _)) = best {
-        learner.restore_actors(actors);
-    }
-    Ok(learner)
+    let schedule = Schedule {
+        seed: cfg.seed,
+        envs: cfg.envs,
+        env_steps: cfg.env_steps,
+        update_every: cfg.update_every,
+        checkpoint_every: cfg.checkpoint_every,
+        checkpoint_trials: cfg.checkpoint_trials,
+    };
+    let learner = run(scenario, reward, &schedule, log, |d, rng| MaddpgLearner {
+        cfg,
+        net: Maddpg::new(cfg.maddpg.clone(), n, d, rng),
+        replay: Replay::new(cfg.maddpg.replay, n, d),
+        scale: ReturnScale::new(cfg.envs * n),
+        n,
+        d,
+        raw: Vec::new(),
+        flat: Vec::new(),
+    })?;
+    Ok(learner.net)
 }
 
 #[cfg(test)]

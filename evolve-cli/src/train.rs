@@ -193,7 +193,7 @@ fn open_run(
 }
 
 /// Trains with `reward`, exports, evaluates; everything in `dir`.
-pub fn train_run(
+pub fn maddpg(
     scenario: &NamedScenario,
     reward: &RewardChoice,
     cfg: &TrainConfig,
@@ -247,7 +247,7 @@ pub fn train_run(
 /// Trains QMIX with `reward` and evaluates its greedy policy; the manifest,
 /// episode and progress records and `eval.json` go to `dir` as for MADDPG
 /// (QMIX's Q network is not an actor file: it runs on the host only).
-pub fn qmix_run(
+pub fn qmix(
     scenario: &NamedScenario,
     reward: &RewardChoice,
     cfg: &QmixConfig,
