@@ -15,6 +15,8 @@
 //! about twelvefold (measured: 330 kB to 28 kB for two greedy-pursuit
 //! episodes), worth its C library; lz4 is left out.
 
+pub mod foxglove;
+
 use crate::reward::{Reward, RewardInput};
 use crate::scenario_file::{self, NamedScenario};
 use crate::sim::eval;
@@ -22,6 +24,11 @@ use crate::sim::rollout::Policy;
 use crate::sim::rollout::{self, Observer, Step};
 use anyhow::{Context, Result, anyhow, bail, ensure};
 use corral_core::{Game, Obstacle, Scenario, Vec2};
+use foxglove::{
+    Color, CylinderPrimitive, LinePrimitive, Pose, Quaternion, SceneEntity, SceneEntityDeletion,
+    SceneUpdate, SpherePrimitive, TextPrimitive, Time, TrianglePrimitive, Vector3,
+};
+use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value, json};
 use std::collections::BTreeMap;
 use std::io::{Cursor, Seek, Write};
@@ -249,7 +256,7 @@ impl Recording {
         for (k, ep) in self.episodes.iter().enumerate() {
             for (t, f) in ep.frames.iter().enumerate() {
                 let time = (k as u64 * stride + t as u64) * dt_ns;
-                let mut put = |channel_id: u16, v: Value| -> Result<()> {
+                let mut put = |channel_id: u16, data: Vec<u8>| -> Result<()> {
                     sequence += 1;
                     let header = mcap::records::MessageHeader {
                         channel_id,
@@ -257,14 +264,15 @@ impl Recording {
                         log_time: time,
                         publish_time: time,
                     };
-                    Ok(m.write_to_known_channel(&header, v.to_string().as_bytes())?)
+                    Ok(m.write_to_known_channel(&header, &data)?)
                 };
-                put(scene, scene_update(sc, ep, t, time))?;
-                put(state, state_message(k, ep, t))?;
+                put(scene, serde_json::to_vec(&scene_update(sc, ep, t, time))?)?;
+                put(state, serde_json::to_vec(&state_message(k, ep, t))?)?;
                 if t > 0 {
-                    put(actions, actions_message(k, t, f))?;
+                    put(actions, serde_json::to_vec(&actions_message(k, t, f))?)?;
                     if let Some(id) = reward {
-                        put(id, reward_message(k, t, f, &self.about.components)?)?;
+                        let message = reward_message(k, t, f, &self.about.components)?;
+                        put(id, serde_json::to_vec(&message)?)?;
                     }
                 }
             }
@@ -364,35 +372,28 @@ fn read(bytes: &[u8]) -> Result<Recording> {
         if ![STATE_TOPIC, ACTIONS_TOPIC, REWARD_TOPIC].contains(&topic) {
             continue;
         }
-        let v: Value = serde_json::from_slice(&message.data)
-            .with_context(|| format!("message {k} on {topic} is not JSON"))?;
         (|| -> Result<()> {
-            let episode = index(&v, "episode")?;
-            let step = index(&v, "step")?;
-            let ep = episodes
-                .get_mut(episode)
-                .with_context(|| format!("episode {episode} is not among the seeds"))?;
+            let data = &message.data;
             if topic == STATE_TOPIC {
-                ensure!(step == ep.frames.len(), "step {step} is out of order");
+                let m: StateMessage = parse(data)?;
                 let frame = Frame {
-                    pursuers: points(&v, "pursuers", n)?,
-                    evaders: points(&v, "evaders", e)?,
-                    captured: flags(&v, "captured", e)?,
+                    pursuers: points(&m.pursuers, "pursuers", n)?,
+                    evaders: points(&m.evaders, "evaders", e)?,
+                    captured: sized(m.captured, "captured", e)?,
                     actions: Vec::new(),
                     rewards: Vec::new(),
                 };
+                let ep = episode_of(&mut episodes, m.episode)?;
+                ensure!(m.step == ep.frames.len(), "step {} is out of order", m.step);
                 ep.frames.push(frame);
-                return Ok(());
-            }
-            let frame = ep
-                .frames
-                .get_mut(step)
-                .filter(|_| step > 0)
-                .with_context(|| format!("step {step} has no state before it"))?;
-            if topic == ACTIONS_TOPIC {
-                frame.actions = points(&v, "pursuers", n)?;
+            } else if topic == ACTIONS_TOPIC {
+                let m: ActionsMessage = parse(data)?;
+                let actions = points(&m.pursuers, "pursuers", n)?;
+                frame_of(&mut episodes, m.episode, m.step)?.actions = actions;
             } else {
-                frame.rewards = rewards(&v, &about.components, n)?;
+                let m: RewardMessage = parse(data)?;
+                let rewards = rewards(&m.pursuers, &about.components, n)?;
+                frame_of(&mut episodes, m.episode, m.step)?.rewards = rewards;
             }
             Ok(())
         })()
@@ -414,18 +415,76 @@ fn read(bytes: &[u8]) -> Result<Recording> {
     })
 }
 
-fn index(v: &Value, key: &str) -> Result<usize> {
-    v.get(key)
-        .and_then(Value::as_u64)
-        .map(|x| x as usize)
-        .with_context(|| format!("`{key}` is missing or not a whole number"))
+/// A pursuer's or evader's position, or a command.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+struct Xy {
+    x: f64,
+    y: f64,
 }
 
-fn list<'a>(v: &'a Value, key: &str, len: usize) -> Result<&'a [Value]> {
-    let items = v
-        .get(key)
-        .and_then(Value::as_array)
-        .with_context(|| format!("`{key}` is missing or not a list"))?;
+impl Xy {
+    /// A coordinate as written: four decimals are far below what a picture
+    /// shows and keep the JSON short.
+    fn of(p: Vec2) -> Self {
+        Self {
+            x: q(p.x),
+            y: q(p.y),
+        }
+    }
+}
+
+/// `/state`: positions and capture flags after a step.
+#[derive(Serialize, Deserialize)]
+struct StateMessage {
+    episode: usize,
+    seed: u64,
+    step: usize,
+    pursuers: Vec<Xy>,
+    evaders: Vec<Xy>,
+    captured: Vec<bool>,
+    done: bool,
+}
+
+/// `/actions`: the commands that led to a step.
+#[derive(Serialize, Deserialize)]
+struct ActionsMessage {
+    episode: usize,
+    step: usize,
+    pursuers: Vec<Xy>,
+}
+
+/// `/reward`: every component per pursuer (with each pursuer's total),
+/// summed over the team, and the team's total.
+#[derive(Serialize, Deserialize)]
+struct RewardMessage {
+    episode: usize,
+    step: usize,
+    total: f64,
+    components: BTreeMap<String, f64>,
+    pursuers: Vec<BTreeMap<String, f64>>,
+}
+
+/// A message of a topic, naming the first field that does not fit.
+fn parse<'a, T: Deserialize<'a>>(data: &'a [u8]) -> Result<T> {
+    serde_json::from_slice(data).context("not a message of its topic")
+}
+
+fn episode_of(episodes: &mut [EpisodeLog], episode: usize) -> Result<&mut EpisodeLog> {
+    episodes
+        .get_mut(episode)
+        .with_context(|| format!("episode {episode} is not among the seeds"))
+}
+
+fn frame_of(episodes: &mut [EpisodeLog], episode: usize, step: usize) -> Result<&mut Frame> {
+    episode_of(episodes, episode)?
+        .frames
+        .get_mut(step)
+        .filter(|_| step > 0)
+        .with_context(|| format!("step {step} has no state before it"))
+}
+
+/// `items`, when the scenario has `len` of them.
+fn sized<T>(items: Vec<T>, key: &str, len: usize) -> Result<Vec<T>> {
     ensure!(
         items.len() == len,
         "`{key}` has {} entries, the scenario {len}",
@@ -434,37 +493,18 @@ fn list<'a>(v: &'a Value, key: &str, len: usize) -> Result<&'a [Value]> {
     Ok(items)
 }
 
-fn points(v: &Value, key: &str, len: usize) -> Result<Vec<Vec2>> {
-    list(v, key, len)?
-        .iter()
-        .map(|p| {
-            let c = |a: &str| p.get(a).and_then(Value::as_f64).map(|x| x as f32);
-            match (c("x"), c("y")) {
-                (Some(x), Some(y)) => Ok(Vec2::new(x, y)),
-                _ => bail!("`{key}` holds a point without numbers x and y"),
-            }
-        })
-        .collect()
+fn points(items: &[Xy], key: &str, len: usize) -> Result<Vec<Vec2>> {
+    let all = items.iter().map(|p| Vec2::new(p.x as f32, p.y as f32));
+    sized(all.collect(), key, len)
 }
 
-fn flags(v: &Value, key: &str, len: usize) -> Result<Vec<bool>> {
-    list(v, key, len)?
-        .iter()
-        .map(|b| {
-            b.as_bool()
-                .with_context(|| format!("`{key}` holds a non-boolean"))
-        })
-        .collect()
-}
-
-fn rewards(v: &Value, names: &[String], n: usize) -> Result<Vec<f32>> {
-    let per = list(v, "pursuers", n)?;
+fn rewards(per: &[BTreeMap<String, f64>], names: &[String], n: usize) -> Result<Vec<f32>> {
+    sized(per.to_vec(), "pursuers", n)?;
     let mut out = vec![0.0; names.len() * n];
     for (i, p) in per.iter().enumerate() {
         for (c, name) in names.iter().enumerate() {
-            out[c * n + i] = p
+            out[c * n + i] = *p
                 .get(name)
-                .and_then(Value::as_f64)
                 .with_context(|| format!("pursuer {i} lacks component `{name}`"))?
                 as f32;
         }
@@ -472,47 +512,38 @@ fn rewards(v: &Value, names: &[String], n: usize) -> Result<Vec<f32>> {
     Ok(out)
 }
 
-/// A coordinate as written: four decimals are far below what a picture
-/// shows and keep the JSON short.
 fn q(x: f32) -> f64 {
     (f64::from(x) * 1e4).round() / 1e4
 }
 
-/// A reward value as its shortest f32 spelling, not f64's long expansion.
-fn short(x: f32) -> Value {
-    x.to_string()
-        .parse::<f64>()
-        .ok()
-        .and_then(serde_json::Number::from_f64)
-        .map_or(Value::Null, Value::Number)
+/// A reward value as its shortest f32 spelling, not f64's long expansion
+/// (serde_json writes a value that is not finite as null).
+fn short(x: f32) -> f64 {
+    x.to_string().parse::<f64>().unwrap_or(f64::NAN)
 }
 
-fn xy(p: Vec2) -> Value {
-    json!({"x": q(p.x), "y": q(p.y)})
-}
-
-fn state_message(k: usize, ep: &EpisodeLog, t: usize) -> Value {
+fn state_message(k: usize, ep: &EpisodeLog, t: usize) -> StateMessage {
     let f = &ep.frames[t];
-    json!({
-        "episode": k,
-        "seed": ep.seed,
-        "step": t,
-        "pursuers": f.pursuers.iter().map(|p| xy(*p)).collect::<Vec<_>>(),
-        "evaders": f.evaders.iter().map(|p| xy(*p)).collect::<Vec<_>>(),
-        "captured": f.captured,
-        "done": t + 1 == ep.frames.len(),
-    })
+    StateMessage {
+        episode: k,
+        seed: ep.seed,
+        step: t,
+        pursuers: f.pursuers.iter().map(|p| Xy::of(*p)).collect(),
+        evaders: f.evaders.iter().map(|p| Xy::of(*p)).collect(),
+        captured: f.captured.clone(),
+        done: t + 1 == ep.frames.len(),
+    }
 }
 
-fn actions_message(k: usize, t: usize, f: &Frame) -> Value {
-    json!({
-        "episode": k,
-        "step": t,
-        "pursuers": f.actions.iter().map(|p| xy(*p)).collect::<Vec<_>>(),
-    })
+fn actions_message(k: usize, t: usize, f: &Frame) -> ActionsMessage {
+    ActionsMessage {
+        episode: k,
+        step: t,
+        pursuers: f.actions.iter().map(|p| Xy::of(*p)).collect(),
+    }
 }
 
-fn reward_message(k: usize, t: usize, f: &Frame, names: &[String]) -> Result<Value> {
+fn reward_message(k: usize, t: usize, f: &Frame, names: &[String]) -> Result<RewardMessage> {
     let n = f.actions.len();
     ensure!(
         f.rewards.len() == names.len() * n,
@@ -520,11 +551,10 @@ fn reward_message(k: usize, t: usize, f: &Frame, names: &[String]) -> Result<Val
         f.rewards.len(),
         names.len()
     );
-    let mut team = Map::new();
     let mut pursuers = Vec::with_capacity(n);
     let mut total = 0.0f32;
     for i in 0..n {
-        let mut p = Map::new();
+        let mut p = BTreeMap::new();
         let mut sum = 0.0f32;
         for (c, name) in names.iter().enumerate() {
             let v = f.rewards[c * n + i];
@@ -533,184 +563,192 @@ fn reward_message(k: usize, t: usize, f: &Frame, names: &[String]) -> Result<Val
         }
         p.insert("total".into(), short(sum));
         total += sum;
-        pursuers.push(Value::Object(p));
+        pursuers.push(p);
     }
-    for (c, name) in names.iter().enumerate() {
-        let s: f32 = f.rewards[c * n..(c + 1) * n].iter().sum();
-        team.insert(name.clone(), short(s));
-    }
-    Ok(
-        json!({"episode": k, "step": t, "total": short(total), "components": team, "pursuers": pursuers}),
-    )
-}
-
-// The scene, in Foxglove's JSON form (every SceneEntity field present).
-
-type Rgba = [f64; 4];
-const WALL: Rgba = [0.85, 0.85, 0.85, 1.0];
-const OBSTACLE: Rgba = [0.45, 0.45, 0.5, 0.9];
-const PURSUER: Rgba = [0.12, 0.47, 0.71, 1.0];
-const CAPTURE: Rgba = [0.12, 0.47, 0.71, 0.2];
-const EVADER: Rgba = [0.84, 0.15, 0.16, 1.0];
-const CAUGHT: Rgba = [0.6, 0.6, 0.6, 1.0];
-
-fn color(c: Rgba) -> Value {
-    json!({"r": c[0], "g": c[1], "b": c[2], "a": c[3]})
-}
-
-fn pose(p: Vec2) -> Value {
-    json!({
-        "position": {"x": q(p.x), "y": q(p.y), "z": 0.0},
-        "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+    let components = names
+        .iter()
+        .enumerate()
+        .map(|(c, name)| {
+            (
+                name.clone(),
+                short(f.rewards[c * n..(c + 1) * n].iter().sum()),
+            )
+        })
+        .collect();
+    Ok(RewardMessage {
+        episode: k,
+        step: t,
+        total: short(total),
+        components,
+        pursuers,
     })
 }
 
-fn point(p: Vec2) -> Value {
-    json!({"x": q(p.x), "y": q(p.y), "z": 0.0})
+// The scene: the arena, then each agent with its trail and label.
+
+const WALL: Color = rgba(0.85, 0.85, 0.85, 1.0);
+const OBSTACLE: Color = rgba(0.45, 0.45, 0.5, 0.9);
+const PURSUER: Color = rgba(0.12, 0.47, 0.71, 1.0);
+const CAPTURE: Color = rgba(0.12, 0.47, 0.71, 0.2);
+const EVADER: Color = rgba(0.84, 0.15, 0.16, 1.0);
+const CAUGHT: Color = rgba(0.6, 0.6, 0.6, 1.0);
+
+const fn rgba(r: f64, g: f64, b: f64, a: f64) -> Color {
+    Color { r, g, b, a }
 }
 
-/// `type`: 0 line strip, 2 line loop (Foxglove's LinePrimitive types).
-fn line(kind: u8, points: &[Vec2], thickness: f32, c: Rgba) -> Value {
-    json!({
-        "type": kind,
-        "pose": pose(Vec2::ZERO),
-        "thickness": thickness,
-        "scale_invariant": false,
-        "points": points.iter().map(|p| point(*p)).collect::<Vec<_>>(),
-        "color": color(c),
-        "colors": [],
-        "indices": [],
-    })
-}
-
-fn text(p: Vec2, s: &str) -> Value {
-    json!({
-        "pose": pose(p + Vec2::new(0.0, 0.06)),
-        "billboard": true,
-        "font_size": 14.0,
-        "scale_invariant": true,
-        "color": color(WALL),
-        "text": s,
-    })
-}
-
-fn time(ns: u64) -> Value {
-    json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
-}
-
-fn entity(ns: u64, id: &str, parts: &[(&str, Vec<Value>)]) -> Value {
-    let mut e = json!({
-        "timestamp": time(ns),
-        "frame_id": "arena",
-        "id": id,
-        "lifetime": {"sec": 0, "nsec": 0},
-        "frame_locked": false,
-        "metadata": [],
-        "arrows": [], "cubes": [], "spheres": [], "cylinders": [],
-        "lines": [], "triangles": [], "texts": [], "models": [],
-    });
-    for (k, v) in parts {
-        e[*k] = Value::Array(v.clone());
+fn point(p: Vec2) -> Vector3 {
+    Vector3 {
+        x: q(p.x),
+        y: q(p.y),
+        z: 0.0,
     }
-    e
 }
 
-fn scene_update(sc: &Scenario, ep: &EpisodeLog, t: usize, ns: u64) -> Value {
+fn pose(p: Vec2) -> Pose {
+    Pose {
+        position: point(p),
+        orientation: Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        },
+    }
+}
+
+/// `kind`: 0 line strip, 2 line loop.
+fn line(kind: u8, points: &[Vec2], thickness: f64, color: Color) -> LinePrimitive {
+    LinePrimitive {
+        kind,
+        pose: pose(Vec2::ZERO),
+        thickness,
+        scale_invariant: false,
+        points: points.iter().map(|p| point(*p)).collect(),
+        color,
+        colors: Vec::new(),
+        indices: Vec::new(),
+    }
+}
+
+fn text(p: Vec2, text: String) -> TextPrimitive {
+    TextPrimitive {
+        pose: pose(p + Vec2::new(0.0, 0.06)),
+        billboard: true,
+        font_size: 14.0,
+        scale_invariant: true,
+        color: WALL,
+        text,
+    }
+}
+
+/// A flat cylinder of diameter `d` and height `h` at `at`.
+fn disc(at: Vec2, d: f64, h: f64, color: Color) -> CylinderPrimitive {
+    CylinderPrimitive {
+        pose: pose(at),
+        size: Vector3 { x: d, y: d, z: h },
+        bottom_scale: 1.0,
+        top_scale: 1.0,
+        color,
+    }
+}
+
+fn scene_update(sc: &Scenario, ep: &EpisodeLog, t: usize, ns: u64) -> SceneUpdate {
     let p = sc.params();
     let f = &ep.frames[t];
     let h = sc.half_extent();
-    let size = (2.0 * p.agent_radius).max(0.04);
-    let ball = |at: Vec2, c: Rgba| json!({"pose": pose(at), "size": {"x": size, "y": size, "z": size}, "color": color(c)});
+    let time = Time::from_nanos(ns);
+    let size = f64::from((2.0 * p.agent_radius).max(0.04));
+    let ball = |at: Vec2, color: Color| SpherePrimitive {
+        pose: pose(at),
+        size: Vector3 {
+            x: size,
+            y: size,
+            z: size,
+        },
+        color,
+    };
     // The capture circle as a flat translucent disc: a few numbers, where
     // a line loop would take dozens of points in every message.
-    let reach = 2.0 * p.capture_radius;
-    let disc = |at: Vec2| {
-        json!({
-            "pose": pose(at), "size": {"x": reach, "y": reach, "z": 0.002},
-            "bottom_scale": 1.0, "top_scale": 1.0, "color": color(CAPTURE),
-        })
-    };
+    let reach = f64::from(2.0 * p.capture_radius);
     let corners = [
         Vec2::new(-h.x, -h.y),
         Vec2::new(h.x, -h.y),
         Vec2::new(h.x, h.y),
         Vec2::new(-h.x, h.y),
     ];
-    let (mut cylinders, mut triangles, mut outlines) = (Vec::new(), Vec::new(), Vec::new());
+    let mut arena = SceneEntity::new(time, "arena".into());
     for o in sc.obstacles() {
         match o {
-            Obstacle::Circle(c) => cylinders.push(json!({
-                "pose": pose(c.center),
-                "size": {"x": 2.0 * c.radius, "y": 2.0 * c.radius, "z": 0.01},
-                "bottom_scale": 1.0, "top_scale": 1.0, "color": color(OBSTACLE),
-            })),
+            Obstacle::Circle(c) => {
+                arena
+                    .cylinders
+                    .push(disc(c.center, f64::from(2.0 * c.radius), 0.01, OBSTACLE))
+            }
             Obstacle::Polygon(poly) => {
                 let v = poly.vertices();
                 // A fan from the first vertex fills a convex polygon.
-                let fan: Vec<Value> = (1..v.len() - 1)
+                let fan = (1..v.len() - 1)
                     .flat_map(|k| [v[0], v[k], v[k + 1]])
                     .map(point)
                     .collect();
-                triangles.push(json!({
-                    "pose": pose(Vec2::ZERO), "points": fan,
-                    "color": color(OBSTACLE), "colors": [], "indices": [],
-                }));
-                outlines.push(line(2, v, 0.01, OBSTACLE));
+                arena.triangles.push(TrianglePrimitive {
+                    pose: pose(Vec2::ZERO),
+                    points: fan,
+                    color: OBSTACLE,
+                    colors: Vec::new(),
+                    indices: Vec::new(),
+                });
+                arena.lines.push(line(2, v, 0.01, OBSTACLE));
             }
         }
     }
-    outlines.push(line(2, &corners, 0.015, WALL));
-    let mut entities = vec![entity(
-        ns,
-        "arena",
-        &[
-            ("lines", outlines),
-            ("cylinders", cylinders),
-            ("triangles", triangles),
-        ],
-    )];
+    arena.lines.push(line(2, &corners, 0.015, WALL));
+    let mut entities = vec![arena];
     let first = t.saturating_sub(TRAIL - 1);
     let trail = |pick: &dyn Fn(&Frame) -> Vec2| -> Vec<Vec2> {
         ep.frames[first..=t].iter().map(pick).collect()
     };
     for (i, at) in f.pursuers.iter().enumerate() {
-        let path = trail(&|fr: &Frame| fr.pursuers[i]);
-        entities.push(entity(
-            ns,
-            &format!("pursuer/{i}"),
-            &[
-                ("spheres", vec![ball(*at, PURSUER)]),
-                ("cylinders", vec![disc(*at)]),
-                ("lines", vec![line(0, &path, 0.008, PURSUER)]),
-                ("texts", vec![text(*at, &format!("P{i}"))]),
-            ],
+        let mut e = SceneEntity::new(time, format!("pursuer/{i}"));
+        e.spheres.push(ball(*at, PURSUER));
+        e.cylinders.push(disc(*at, reach, 0.002, CAPTURE));
+        e.lines.push(line(
+            0,
+            &trail(&|fr: &Frame| fr.pursuers[i]),
+            0.008,
+            PURSUER,
         ));
+        e.texts.push(text(*at, format!("P{i}")));
+        entities.push(e);
     }
     for (j, at) in f.evaders.iter().enumerate() {
-        let c = if f.captured[j] { CAUGHT } else { EVADER };
-        let path = trail(&|fr: &Frame| fr.evaders[j]);
-        let label = if f.captured[j] {
-            format!("E{j} captured")
+        let (color, label) = if f.captured[j] {
+            (CAUGHT, format!("E{j} captured"))
         } else {
-            format!("E{j}")
+            (EVADER, format!("E{j}"))
         };
-        entities.push(entity(
-            ns,
-            &format!("evader/{j}"),
-            &[
-                ("spheres", vec![ball(*at, c)]),
-                ("lines", vec![line(0, &path, 0.008, c)]),
-                ("texts", vec![text(*at, &label)]),
-            ],
-        ));
+        let mut e = SceneEntity::new(time, format!("evader/{j}"));
+        e.spheres.push(ball(*at, color));
+        e.lines
+            .push(line(0, &trail(&|fr: &Frame| fr.evaders[j]), 0.008, color));
+        e.texts.push(text(*at, label));
+        entities.push(e);
     }
     // A new episode clears the last one's entities.
     let deletions = if t == 0 {
-        vec![json!({"timestamp": time(ns), "type": 1, "id": ""})]
+        vec![SceneEntityDeletion {
+            timestamp: time,
+            kind: 1,
+            id: String::new(),
+        }]
     } else {
         Vec::new()
     };
-    json!({"deletions": deletions, "entities": entities})
+    SceneUpdate {
+        deletions,
+        entities,
+    }
 }
 
 // JSON schemas of the messages, written here to match what is sent; the
