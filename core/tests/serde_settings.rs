@@ -98,23 +98,25 @@ fn settings_round_trip() {
 
 #[test]
 fn scenario_params_read_with_every_field_and_no_other() {
-    // Values of no preset, so that every field is read, not defaulted.
-    let text = r#"
-pursuers = 4
-evaders = 2
-evader = "nonlinear"
-arena_width = 3.0
-arena_height = 2.5
-pursuer_speed = 0.6
-evader_speed = 0.4
-dt = 0.05
-capture_radius = 0.12
-step_limit = 60
-min_separation = 0.25
-min_start_distance = 0.3
-agent_radius = 0.02
-placement = { ring = { evader_half_width = 0.4, pursuer_band = 0.15 } }
-"#;
+    // Values of no preset, so that every field is read, not defaulted; as
+    // an inline table, the form of a scenario nested in a host's file.
+    let fields = [
+        "pursuers = 4",
+        "evaders = 2",
+        "evader = \"nonlinear\"",
+        "arena_width = 3.0",
+        "arena_height = 2.5",
+        "pursuer_speed = 0.6",
+        "evader_speed = 0.4",
+        "dt = 0.05",
+        "capture_radius = 0.12",
+        "step_limit = 60",
+        "min_separation = 0.25",
+        "min_start_distance = 0.3",
+        "agent_radius = 0.02",
+        "placement = { ring = { evader_half_width = 0.4, pursuer_band = 0.15 } }",
+    ];
+    let table = |fields: &[&str]| format!("{{ {} }}", fields.join(", "));
     let want = ScenarioParams {
         pursuers: 4,
         evaders: 2,
@@ -134,9 +136,9 @@ placement = { ring = { evader_half_width = 0.4, pursuer_band = 0.15 } }
             pursuer_band: 0.15,
         },
     };
-    assert_eq!(toml::from_str::<ScenarioParams>(text).unwrap(), want);
-    let unknown = format!("{text}name = \"3v1-greedy\"\n");
-    assert!(toml::from_str::<ScenarioParams>(&unknown).is_err());
-    let missing = text.replace("dt = 0.05\n", "");
-    assert!(toml::from_str::<ScenarioParams>(&missing).is_err());
+    assert_eq!(read::<ScenarioParams>(&table(&fields)).unwrap(), want);
+    let unknown = [&fields[..], &["name = \"3v1-greedy\""]].concat();
+    assert!(read::<ScenarioParams>(&table(&unknown)).is_err());
+    let missing: Vec<&str> = fields.into_iter().filter(|f| *f != "dt = 0.05").collect();
+    assert!(read::<ScenarioParams>(&table(&missing)).is_err());
 }

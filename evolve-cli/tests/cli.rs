@@ -1,22 +1,12 @@
 //! The `corral` binary, run as a user runs it.
 
-use std::process::Command;
+mod common;
 
-fn corral(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_corral"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+use common::bin::{corral, corral_ok, temp_dir};
 
 #[test]
 fn demo_traces_an_episode_and_summarises() {
-    let out = corral(&["demo", "--episodes", "200", "--seed", "4"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = corral_ok(&["demo", "--episodes", "200", "--seed", "4"]);
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(text.contains("step  1"), "{text}");
     let summary = text.lines().last().unwrap();
@@ -28,19 +18,12 @@ fn demo_traces_an_episode_and_summarises() {
 
 #[test]
 fn an_unplayable_scenario_names_its_field() {
-    let out = corral(&["demo", "--pursuers", "0"]);
+    let out = corral_ok(&["demo", "--pursuers", "0"]);
     assert!(!out.status.success());
     let err = String::from_utf8(out.stderr).unwrap();
     assert!(err.contains("`pursuers`"), "{err}");
-    let out = corral(&["demo", "--evaders", "9"]);
+    let out = corral_ok(&["demo", "--evaders", "9"]);
     assert!(String::from_utf8(out.stderr).unwrap().contains("`evaders`"));
-}
-
-fn temp_dir(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("corral-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 #[test]
@@ -69,11 +52,6 @@ fn train_then_eval_the_exported_actor() {
         run.to_str().unwrap(),
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["eval"]["trials"], 40);
     for file in [
@@ -119,7 +97,7 @@ fn train_then_eval_the_exported_actor() {
 
     // The same actor evaluated on its own gives the same figures.
     let actor = run.join("actor.crla");
-    let eval = corral(&[
+    let eval = corral_ok(&[
         "eval",
         "--actor",
         actor.to_str().unwrap(),
@@ -131,11 +109,6 @@ fn train_then_eval_the_exported_actor() {
         "40",
         "--json",
     ]);
-    assert!(
-        eval.status.success(),
-        "{}",
-        String::from_utf8_lossy(&eval.stderr)
-    );
     let e: serde_json::Value = serde_json::from_slice(&eval.stdout).unwrap();
     assert_eq!(e, v["eval"]);
 
@@ -184,11 +157,6 @@ fn eval_the_greedy_baseline_as_json() {
         "100",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["trials"], 100);
     assert!(v["success_rate"].as_f64().unwrap() > 0.9);
@@ -228,7 +196,7 @@ fn a_bad_scenario_file_names_its_field() {
 #[test]
 fn reward_check_prints_ranges_or_the_error() {
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../knowledge/rewards/");
-    let ok = corral(&[
+    let ok = corral_ok(&[
         "reward",
         "check",
         &format!("{root}final_3v1.rhai"),
@@ -237,11 +205,6 @@ fn reward_check_prints_ranges_or_the_error() {
         "--episodes",
         "4",
     ]);
-    assert!(
-        ok.status.success(),
-        "{}",
-        String::from_utf8_lossy(&ok.stderr)
-    );
     let text = String::from_utf8(ok.stdout).unwrap();
     for component in ["distance", "surround", "capture", "time"] {
         assert!(

@@ -2,16 +2,13 @@
 //! whole loop on a small budget, and a run killed mid-generation that
 //! resumes to the same result.
 
+mod common;
+
+use common::bin::{json, temp_dir};
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("corral-evolve-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 /// A small budget: short trainings, few trials.
 fn config(dir: &Path, env_steps: u64) -> PathBuf {
@@ -31,10 +28,6 @@ fn corral(args: &[&str]) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_corral"));
     c.args(args);
     c
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 #[test]

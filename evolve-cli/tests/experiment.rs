@@ -2,25 +2,12 @@
 //! tiny budgets. The figures mean nothing at this size; what is checked is
 //! that every cell of every row was really computed, and resumes.
 
+mod common;
+
+use common::bin::{corral, corral_ok, json, temp_dir};
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("corral-exp-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
-
-fn corral(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_corral"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
 
 /// `table.csv` as rows of (scenario-evader, method) -> fields.
 fn csv(dir: &Path) -> Vec<Vec<String>> {
@@ -60,7 +47,7 @@ fn check_table(dir: &Path, cells: &[(&str, &str)], methods: &[&str], learning: &
             }
         }
         // The greedy row is the same evaluation `corral eval` makes.
-        let out = corral(&[
+        let out = corral_ok(&[
             "eval",
             "--baseline",
             "greedy",
@@ -72,11 +59,6 @@ fn check_table(dir: &Path, cells: &[(&str, &str)], methods: &[&str], learning: &
             "50",
             "--json",
         ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
         let direct: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         let unit = json(&dir.join(format!("units/{sc}-{ev}__greedy__0.json")));
         assert_eq!(
@@ -126,18 +108,13 @@ fn check_table(dir: &Path, cells: &[(&str, &str)], methods: &[&str], learning: &
 #[test]
 fn quick_table1_computes_every_cell() {
     let dir = temp_dir("t1");
-    let out = corral(&[
+    corral_ok(&[
         "experiment",
         "table1",
         "--quick",
         "--out",
         dir.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let cells = [
         ("3v1", "nonlinear"),
         ("3v1", "greedy"),
@@ -186,18 +163,13 @@ fn quick_table1_computes_every_cell() {
 #[test]
 fn quick_table2_computes_every_cell_and_resumes() {
     let dir = temp_dir("t2");
-    let out = corral(&[
+    corral_ok(&[
         "experiment",
         "table2",
         "--quick",
         "--out",
         dir.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let cells = [("4v2-corridors", "nonlinear"), ("4v2-corridors", "greedy")];
     let methods = [
         "greedy",
@@ -221,12 +193,7 @@ fn quick_table2_computes_every_cell_and_resumes() {
     let kept_time = std::fs::metadata(&kept).unwrap().modified().unwrap();
     std::fs::remove_file(&lost).unwrap();
     std::fs::remove_file(dir.join("table.md")).unwrap();
-    let out = corral(&["experiment", "--resume", dir.to_str().unwrap()]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = corral_ok(&["experiment", "--resume", dir.to_str().unwrap()]);
     let log = String::from_utf8_lossy(&out.stderr);
     assert_eq!(log.matches("] 4v2-corridors").count(), 1, "{log}");
     let again: serde_json::Value =
@@ -244,18 +211,13 @@ fn quick_table2_computes_every_cell_and_resumes() {
 
     // More training seeds: only the new seeds' learning units run, and the
     // manifest records the change; fewer seeds are refused.
-    let out = corral(&[
+    let out = corral_ok(&[
         "experiment",
         "--resume",
         dir.to_str().unwrap(),
         "--seeds",
         "2",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let log = String::from_utf8_lossy(&out.stderr);
     assert_eq!(log.matches(" seed 1: ").count(), 6, "{log}");
     assert_eq!(log.matches("] 4v2-corridors").count(), 6, "{log}");

@@ -2,16 +2,13 @@
 //! the cache, bad documents, the lexical fallback and retrieval quality on
 //! the labelled query set. The model is fetched by `scripts/setup`.
 
+mod common;
+
+use common::bin::temp_dir;
+
 use corral_evolve::rag::{self, Dense, KnowledgeBase, Mode, Options, dense::Embedder};
 use std::path::{Path, PathBuf};
 use std::process::Command;
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("corral-kb-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 fn model() -> PathBuf {
     let dir = rag::dense::default_model_dir();

@@ -2,27 +2,16 @@
 //! file that the mcap crate reads message by message, replay summarises it,
 //! and damaged input is refused with the file and the fault named.
 
+mod common;
+
+use common::bin::{corral, corral_ok, temp_dir};
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("corral-record-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn corral(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_corral"))
-        .args(args)
-        .output()
-        .unwrap()
-}
 
 fn record(dir: &Path, scenario: &str) -> PathBuf {
     let path = dir.join(format!("{scenario}.mcap"));
-    let out = corral(&[
+    corral_ok(&[
         "eval",
         "--scenario",
         scenario,
@@ -35,11 +24,6 @@ fn record(dir: &Path, scenario: &str) -> PathBuf {
         "--record-episodes",
         "3",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     path
 }
 

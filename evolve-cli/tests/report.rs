@@ -3,23 +3,13 @@
 //! by Debian's headless Chromium into a page whose figures and tables are
 //! there and drawn.
 
+mod common;
+
+use common::bin::{corral_ok, temp_dir};
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("corral-report-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn corral(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_corral"))
-        .args(args)
-        .output()
-        .unwrap()
-}
 
 /// One short run shared by the tests: two generations of two candidates.
 fn run() -> &'static Path {
@@ -34,7 +24,7 @@ fn run() -> &'static Path {
         )
         .unwrap();
         let run = dir.join("run");
-        let out = corral(&[
+        corral_ok(&[
             "evolve",
             "--seed",
             "5",
@@ -43,11 +33,6 @@ fn run() -> &'static Path {
             "--out",
             run.to_str().unwrap(),
         ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
         run
     })
 }
@@ -127,17 +112,12 @@ fn the_report_is_self_contained_complete_and_reproducible() {
 
     // `corral report` rewrites the page the run wrote, byte for byte.
     let again = run.parent().unwrap().join("again.html");
-    let out = corral(&[
+    corral_ok(&[
         "report",
         run.to_str().unwrap(),
         "--out",
         again.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     assert_eq!(std::fs::read_to_string(&again).unwrap(), html);
 }
 
@@ -162,12 +142,7 @@ fn untrusted_program_text_is_escaped() {
     let hostile = "// </pre><script>alert(1)</script><img src=x onerror=\"alert(2)\"> & 'q'\n";
     let text = std::fs::read_to_string(&program).unwrap();
     std::fs::write(&program, format!("{hostile}{text}")).unwrap();
-    let out = corral(&["report", copy.to_str().unwrap()]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    corral_ok(&["report", copy.to_str().unwrap()]);
     let html = std::fs::read_to_string(copy.join("report.html")).unwrap();
     assert!(!html.contains("<script") && !html.contains("<img"));
     assert!(html.contains(
@@ -183,7 +158,7 @@ fn untrusted_program_text_is_escaped() {
 fn every_figure_on_the_page_is_exported() {
     let run = run();
     let out = temp_dir("figures");
-    let done = corral(&[
+    corral_ok(&[
         "report",
         run.to_str().unwrap(),
         "--out",
@@ -191,11 +166,6 @@ fn every_figure_on_the_page_is_exported() {
         "--figures",
         out.join("figures").to_str().unwrap(),
     ]);
-    assert!(
-        done.status.success(),
-        "{}",
-        String::from_utf8_lossy(&done.stderr)
-    );
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     let kinds: Vec<&str> = html
         .split("data-kind=\"")

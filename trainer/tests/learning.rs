@@ -333,33 +333,19 @@ fn evaluation_does_not_depend_on_threads_and_checks_actors() {
 #[test]
 fn unusable_settings_are_refused_by_name() {
     let sc = Scenario::new(&ScenarioParams::new(3, 1, EvaderKind::Greedy), &[]).unwrap();
-    let mut cfg = small_config(0);
-    cfg.update_every = 0;
-    let err = train(
-        &sc,
-        &mut ExpertReward::default(),
-        &cfg,
-        &mut Collect::default(),
-    )
-    .err()
-    .unwrap();
-    assert!(err.to_string().contains("`update_every`"), "{err}");
-    let mut cfg = small_config(0);
-    cfg.maddpg.gamma = 1.5;
-    assert!(
-        cfg.validate()
-            .unwrap_err()
-            .to_string()
-            .contains("`maddpg.gamma`")
-    );
-    let mut cfg = small_config(0);
-    cfg.maddpg.replay = 10;
-    assert!(
-        cfg.validate()
-            .unwrap_err()
-            .to_string()
-            .contains("`maddpg.batch`")
-    );
+    type Change = fn(&mut TrainConfig);
+    let bad: [(Change, &str); 3] = [
+        (|c| c.update_every = 0, "`update_every`"),
+        (|c| c.maddpg.gamma = 1.5, "`maddpg.gamma`"),
+        (|c| c.maddpg.replay = 10, "`maddpg.batch`"),
+    ];
+    for (change, field) in bad {
+        let mut cfg = small_config(0);
+        change(&mut cfg);
+        let mut log = Collect::default();
+        let err = train(&sc, &mut ExpertReward::default(), &cfg, &mut log).err();
+        assert!(err.unwrap().to_string().contains(field), "{field}");
+    }
     assert!(small_config(0).validate().is_ok());
     assert!(evaluate(&sc, Policy::Greedy, 0, 0, 1, &|_| {}).is_err());
 }

@@ -104,79 +104,26 @@ fn training_is_deterministic_and_records_everything() {
 #[test]
 fn unusable_settings_are_refused_by_name() {
     let sc = scenario(2);
-    let bad = [
+    type Change = fn(&mut QmixConfig);
+    let bad: [(Change, &str); 11] = [
+        (|c| c.envs = 0, "`envs`"),
+        (|c| c.headings = 0, "`headings`"),
+        (|c| c.headings = 65, "`headings`"),
+        (|c| c.gamma = 1.5, "`gamma`"),
+        (|c| c.lr = f32::NAN, "`lr`"),
+        (|c| c.replay = 10, "`batch`"),
+        (|c| c.epsilon_end = -0.1, "`epsilon_end`"),
+        (|c| c.target_update_every = 0, "`target_update_every`"),
+        (|c| c.grad_clip = 0.0, "`grad_clip`"),
+        (|c| c.embed = 0, "`embed`"),
         (
-            QmixConfig {
-                envs: 0,
-                ..small(0, 100)
-            },
-            "`envs`",
-        ),
-        (
-            QmixConfig {
-                headings: 0,
-                ..small(0, 100)
-            },
-            "`headings`",
-        ),
-        (
-            QmixConfig {
-                headings: 65,
-                ..small(0, 100)
-            },
-            "`headings`",
-        ),
-        (
-            QmixConfig {
-                gamma: 1.5,
-                ..small(0, 100)
-            },
-            "`gamma`",
-        ),
-        (
-            QmixConfig {
-                lr: f32::NAN,
-                ..small(0, 100)
-            },
-            "`lr`",
-        ),
-        (
-            QmixConfig {
-                replay: 10,
-                ..small(0, 100)
-            },
-            "`batch`",
-        ),
-        (
-            QmixConfig {
-                epsilon_end: -0.1,
-                ..small(0, 100)
-            },
-            "`epsilon_end`",
-        ),
-        (
-            QmixConfig {
-                target_update_every: 0,
-                ..small(0, 100)
-            },
-            "`target_update_every`",
-        ),
-        (
-            QmixConfig {
-                grad_clip: 0.0,
-                ..small(0, 100)
-            },
-            "`grad_clip`",
-        ),
-        (
-            QmixConfig {
-                embed: 0,
-                ..small(0, 100)
-            },
-            "`embed`",
+            |c| (c.checkpoint_every, c.checkpoint_trials) = (50, 0),
+            "`checkpoint_trials`",
         ),
     ];
-    for (cfg, field) in bad {
+    for (change, field) in bad {
+        let mut cfg = small(0, 100);
+        change(&mut cfg);
         let err = train_qmix(
             &sc,
             &mut ExpertReward::default(),

@@ -271,25 +271,20 @@ pub struct Unit {
 impl Unit {
     /// `3v1-greedy__full__0`: the name of its record and run directory.
     fn stem(&self) -> String {
-        format!(
-            "{}-{}__{}__{}",
-            self.scenario,
-            self.evader.name(),
-            self.method.key(),
-            self.seed
-        )
+        let (cell, method, seed) = self.parts();
+        format!("{cell}__{method}__{seed}")
     }
 
     /// `3v1-greedy full seed 0`, for logs and errors.
     #[must_use]
     pub fn label(&self) -> String {
-        format!(
-            "{}-{} {} seed {}",
-            self.scenario,
-            self.evader.name(),
-            self.method.key(),
-            self.seed
-        )
+        let (cell, method, seed) = self.parts();
+        format!("{cell} {method} seed {seed}")
+    }
+
+    fn parts(&self) -> (String, &'static str, u64) {
+        let cell = format!("{}-{}", self.scenario, self.evader);
+        (cell, self.method.key(), self.seed)
     }
 }
 

@@ -1,9 +1,11 @@
-//! A real HTTP/1.1 server on loopback for the LLM tests, scripted reply by
-//! reply, which records every request it receives. Shared by the test
-//! binaries through `mod common;`.
+//! What the test binaries share through `mod common;`: a real HTTP/1.1
+//! server on loopback for the LLM tests, scripted reply by reply, which
+//! records every request it receives; and (`bin`) the `corral` binary.
 
 // Every test binary compiles its own copy and may use only part of it.
 #![allow(dead_code)]
+
+pub mod bin;
 
 use std::collections::{HashMap, VecDeque};
 use std::io::{BufRead, BufReader, Read, Write};

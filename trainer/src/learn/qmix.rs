@@ -22,7 +22,7 @@
 use crate::learn::maddpg::Losses;
 use crate::learn::nn::{Adam, Mlp, Tape};
 use crate::learn::replay::{Replay, Transitions, Widths};
-use crate::learn::train::{Learner, Schedule, TrainingLog, checkpoint_trials, run};
+use crate::learn::train::{Learner, TrainingLog, checkpoint_trials, run, schedule_of};
 use crate::reward::Reward;
 use crate::sim::batch::StepBatch;
 use crate::sim::rollout::{Pilot, Policy};
@@ -715,14 +715,7 @@ pub fn train_qmix(
 ) -> Result<QmixPolicy> {
     cfg.validate()?;
     let n = scenario.pursuers();
-    let schedule = Schedule {
-        seed: cfg.seed,
-        envs: cfg.envs,
-        env_steps: cfg.env_steps,
-        update_every: cfg.update_every,
-        checkpoint_every: cfg.checkpoint_every,
-        checkpoint_trials: cfg.checkpoint_trials,
-    };
+    let schedule = schedule_of!(cfg);
     let learner = run(scenario, reward, &schedule, log, |d, rng| QmixLearner {
         cfg,
         qmix: Qmix::new(cfg, n, d, rng),

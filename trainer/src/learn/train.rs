@@ -370,6 +370,22 @@ pub(crate) struct Schedule {
     pub checkpoint_trials: usize,
 }
 
+/// The [`Schedule`] of a learner's config: both configs name these
+/// settings alike.
+macro_rules! schedule_of {
+    ($cfg:expr) => {
+        $crate::learn::train::Schedule {
+            seed: $cfg.seed,
+            envs: $cfg.envs,
+            env_steps: $cfg.env_steps,
+            update_every: $cfg.update_every,
+            checkpoint_every: $cfg.checkpoint_every,
+            checkpoint_trials: $cfg.checkpoint_trials,
+        }
+    };
+}
+pub(crate) use schedule_of;
+
 /// What the shared loop needs of a learning algorithm. The loop owns the
 /// games, the random stream, the update schedule, the log and the
 /// checkpoints; the learner owns its networks and its replay buffer.
@@ -540,14 +556,7 @@ pub fn train(
 ) -> Result<Maddpg> {
     cfg.validate()?;
     let n = scenario.pursuers();
-    let schedule = Schedule {
-        seed: cfg.seed,
-        envs: cfg.envs,
-        env_steps: cfg.env_steps,
-        update_every: cfg.update_every,
-        checkpoint_every: cfg.checkpoint_every,
-        checkpoint_trials: cfg.checkpoint_trials,
-    };
+    let schedule = schedule_of!(cfg);
     let learner = run(scenario, reward, &schedule, log, |d, rng| MaddpgLearner {
         cfg,
         net: Maddpg::new(cfg.maddpg.clone(), n, d, rng),
