@@ -18,11 +18,11 @@ fn demo_traces_an_episode_and_summarises() {
 
 #[test]
 fn an_unplayable_scenario_names_its_field() {
-    let out = corral_ok(&["demo", "--pursuers", "0"]);
+    let out = corral(&["demo", "--pursuers", "0"]);
     assert!(!out.status.success());
     let err = String::from_utf8(out.stderr).unwrap();
     assert!(err.contains("`pursuers`"), "{err}");
-    let out = corral_ok(&["demo", "--evaders", "9"]);
+    let out = corral(&["demo", "--evaders", "9"]);
     assert!(String::from_utf8(out.stderr).unwrap().contains("`evaders`"));
 }
 
@@ -36,7 +36,7 @@ fn train_then_eval_the_exported_actor() {
     )
     .unwrap();
     let run = dir.join("run");
-    let out = corral(&[
+    let out = corral_ok(&[
         "train",
         "--scenario",
         "3v1",
@@ -147,7 +147,7 @@ fn train_then_eval_the_exported_actor() {
 
 #[test]
 fn eval_the_greedy_baseline_as_json() {
-    let out = corral(&[
+    let out = corral_ok(&[
         "eval",
         "--baseline",
         "greedy",
