@@ -7,8 +7,8 @@ use crate::arrays::{f32_array, shape_text, to_numpy};
 use crate::errors::ActorFileError;
 use crate::scenario::Scenario;
 use corral_core::{
-    ACTOR_FORMAT_VERSION, Activation, ActorMeta, LayerSpec, ObservationLayout,
-    ScenarioSummary, encoded_len, write_actor,
+    ACTOR_FORMAT_VERSION, Activation, ActorMeta, LayerSpec, ObservationLayout, ScenarioSummary,
+    encoded_len, write_actor,
 };
 use pyo3::exceptions::{
     PyFileNotFoundError, PyOSError, PyPermissionError, PyTypeError, PyValueError,

@@ -533,9 +533,9 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
     let mut designer: Box<dyn Designer> = match cfg.designer {
         DesignerKind::Offline => Box::new(designer::offline::Offline::new(sc)?),
         DesignerKind::Llm => Box::new(designer::llm::LlmDesigner::new(llm_cfg)?),
-        DesignerKind::Replay => Box::new(designer::recorded::Recorded::open(
-            cfg.replay.as_deref().ok_or_else(|| {
-                anyhow::anyhow!("the replay designer needs the recorded run (--replay DIR)")
+        DesignerKind::Recorded => Box::new(designer::recorded::Recorded::open(
+            cfg.recorded.as_deref().ok_or_else(|| {
+                anyhow::anyhow!("the recorded designer needs the recorded run (--recorded DIR)")
             })?,
         )?),
     };

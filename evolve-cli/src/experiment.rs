@@ -306,7 +306,7 @@ fn designer_name(designer: &DesignerKind) -> &'static str {
     match designer {
         DesignerKind::Offline => "Offline designer",
         DesignerKind::Llm => "LLM",
-        DesignerKind::Replay => "replay",
+        DesignerKind::Recorded => "recorded",
     }
 }
 

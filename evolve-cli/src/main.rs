@@ -35,7 +35,8 @@ enum Command {
     /// Evaluate exported actors or the greedy baseline over many seeded trials.
     Eval(cli::eval::EvalArgs),
     /// Summarise an MCAP recording: scenario, agents, steps and captures per episode.
-    Replay(cli::replay::Args),
+    #[command(alias = "replay")]
+    Inspect(cli::inspect::Args),
     /// Write the HTML report of an evolution run (RUN_DIR/report.html).
     Report(cli::report::Args),
     /// Re-export an actor file, quantised to int8 (format version 2) with
@@ -52,7 +53,7 @@ fn run() -> Result<()> {
         Command::Experiment(a) => cli::experiment::run(&a),
         Command::Knowledge(a) => cli::knowledge::run(a),
         Command::Eval(a) => cli::eval::eval(&a),
-        Command::Replay(a) => cli::replay::run(&a),
+        Command::Inspect(a) => cli::inspect::run(&a),
         Command::Report(a) => cli::report::run(&a),
         Command::Export(a) => cli::eval::export(&a),
     }

@@ -115,7 +115,7 @@ fn an_offline_run_designs_trains_evaluates_and_evolves() {
             .unwrap()
             .contains("| iter-00/cand-0 |")
     );
-    // The replay designer gives back the recorded replies exactly.
+    // The recorded designer gives back the recorded replies exactly.
     let replayed = dir.join("replayed");
     let out = corral(&[
         "evolve",
@@ -124,11 +124,11 @@ fn an_offline_run_designs_trains_evaluates_and_evolves() {
         "--iterations",
         "1",
         "--designer",
-        "replay",
+        "recorded",
         "--config",
     ])
     .arg(&cfg)
-    .arg("--replay")
+    .arg("--recorded")
     .arg(&run)
     .arg("--out")
     .arg(&replayed)

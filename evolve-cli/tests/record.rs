@@ -1,5 +1,5 @@
-//! `corral eval --record` and `corral replay`: a recording is a valid MCAP
-//! file that the mcap crate reads message by message, replay summarises it,
+//! `corral eval --record` and `corral inspect`: a recording is a valid MCAP
+//! file that the mcap crate reads message by message, inspect summarises it,
 //! and damaged input is refused with the file and the fault named.
 
 mod common;
@@ -93,7 +93,7 @@ fn a_recording_is_mcap_with_json_messages_on_every_topic() {
     assert_eq!(last_state["episode"], 2);
     assert_eq!(last_state["done"], true);
 
-    let out = corral(&["replay", path.to_str().unwrap()]);
+    let out = corral(&["inspect", path.to_str().unwrap()]);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success(),
@@ -107,7 +107,7 @@ fn a_recording_is_mcap_with_json_messages_on_every_topic() {
             && stdout.contains("episode 2: seed 1099511627778"),
         "{stdout}"
     );
-    // The steps replay counts are the ones recorded.
+    // The steps inspect counts are the ones recorded.
     let steps: usize = stdout
         .lines()
         .filter_map(|l| {
@@ -119,10 +119,13 @@ fn a_recording_is_mcap_with_json_messages_on_every_topic() {
         })
         .sum();
     assert_eq!(steps, scenes - 3, "{stdout}");
+    // The command's name before `inspect` still works.
+    let old = corral(&["replay", path.to_str().unwrap()]);
+    assert_eq!(old.stdout, out.stdout);
 }
 
-fn replay_error(path: &Path) -> String {
-    let out = corral(&["replay", path.to_str().unwrap()]);
+fn inspect_error(path: &Path) -> String {
+    let out = corral(&["inspect", path.to_str().unwrap()]);
     assert!(!out.status.success());
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
@@ -158,7 +161,7 @@ fn damaged_recordings_are_refused_naming_the_file_and_the_fault() {
     for (name, bytes, fault) in cases {
         let path = dir.join(format!("{name}.mcap"));
         std::fs::write(&path, bytes).unwrap();
-        let err = replay_error(&path);
+        let err = inspect_error(&path);
         assert!(
             err.contains(&path.display().to_string()) && err.contains(fault),
             "{name}: {err}"
@@ -172,7 +175,7 @@ fn damaged_recordings_are_refused_naming_the_file_and_the_fault() {
     .unwrap();
     w.finish().unwrap();
     drop(w);
-    let err = replay_error(&foreign);
+    let err = inspect_error(&foreign);
     assert!(
         err.contains("foreign.mcap") && err.contains("no `corral.recording` metadata record"),
         "{err}"

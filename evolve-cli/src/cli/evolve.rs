@@ -29,9 +29,9 @@ pub struct Args {
     /// Environment variable holding the API key (default DEEPSEEK_API_KEY).
     #[arg(long)]
     llm_key_env: Option<String>,
-    /// The recorded run whose replies `--designer replay` reuses.
-    #[arg(long)]
-    replay: Option<PathBuf>,
+    /// The recorded run whose replies `--designer recorded` reuses.
+    #[arg(long, alias = "replay")]
+    recorded: Option<PathBuf>,
     /// Generations at most.
     #[arg(long)]
     iterations: Option<usize>,
@@ -136,7 +136,7 @@ fn config(a: &Args) -> Result<EvolveConfig> {
     if let Some(k) = &a.llm_key_env {
         cfg.llm.api_key_env.clone_from(k);
     }
-    cfg.replay = a.replay.clone().or(cfg.replay);
+    cfg.recorded = a.recorded.clone().or(cfg.recorded);
     let set = |slot: &mut usize, v: Option<usize>| {
         if let Some(v) = v {
             *slot = v;

@@ -4,7 +4,7 @@
 //! comments. Three backends share one interface: an OpenAI-compatible LLM
 //! (`llm`), a knowledge-grounded evolutionary designer that needs no network
 //! (`offline`), and the exact replies of a recorded run (`recorded`, chosen
-//! with `--designer replay`).
+//! with `--designer recorded`).
 
 pub mod llm;
 pub mod offline;

@@ -1,4 +1,4 @@
-//! The recorded designer (`--designer replay`): answers every request with
+//! The recorded designer (`--designer recorded`): answers every request with
 //! the reply a recorded run got for the same generation, candidate and
 //! attempt, so a run can be re-trained or re-analysed without calling a model.
 
@@ -28,7 +28,7 @@ impl Recorded {
 
 impl Designer for Recorded {
     fn name(&self) -> String {
-        format!("replay of {}", self.run.path().display())
+        format!("recorded replies of {}", self.run.path().display())
     }
 
     fn design(&mut self, req: &Request<'_>) -> Result<Reply> {

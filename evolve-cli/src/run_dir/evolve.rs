@@ -182,8 +182,11 @@ pub enum DesignerKind {
     Offline,
     /// An OpenAI-compatible chat model.
     Llm,
-    /// The replies of a recorded run.
-    Replay,
+    /// The replies of a recorded run (`replay` in runs made before the
+    /// name changed).
+    #[serde(alias = "replay")]
+    #[value(alias = "replay")]
+    Recorded,
 }
 
 impl fmt::Display for DesignerKind {
@@ -191,7 +194,7 @@ impl fmt::Display for DesignerKind {
         f.write_str(match self {
             Self::Offline => "offline",
             Self::Llm => "llm",
-            Self::Replay => "replay",
+            Self::Recorded => "recorded",
         })
     }
 }
@@ -320,8 +323,9 @@ pub struct EvolveConfig {
     pub designer: DesignerKind,
     /// The endpoint, for `llm`.
     pub llm: LlmSettings,
-    /// The recorded run, for `replay`.
-    pub replay: Option<PathBuf>,
+    /// The recorded run, for the `recorded` designer.
+    #[serde(alias = "replay")]
+    pub recorded: Option<PathBuf>,
     /// Generations at most.
     pub iterations: usize,
     /// Candidates per generation.
@@ -355,7 +359,7 @@ impl Default for EvolveConfig {
             evader: Some(EvaderKind::Greedy),
             designer: DesignerKind::Offline,
             llm: LlmSettings::default(),
-            replay: None,
+            recorded: None,
             iterations: 4,
             candidates: 4,
             max_repairs: 3,
@@ -590,4 +594,20 @@ pub struct Analysis {
     pub flags: Vec<String>,
     /// Eq. 7 against the previous generation's best, once known.
     pub mse_vs_previous: Option<f64>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Runs made while the recorded designer was called `replay` still read.
+    #[test]
+    fn the_recorded_designer_reads_under_its_old_name() {
+        let old: EvolveConfig =
+            toml::from_str("designer = \"replay\"\nreplay = \"runs/old\"\n").unwrap();
+        assert_eq!(old.designer, DesignerKind::Recorded);
+        assert_eq!(old.recorded, Some(PathBuf::from("runs/old")));
+        let json = serde_json::to_string(&old).unwrap();
+        assert!(json.contains("\"designer\":\"recorded\"") && json.contains("\"recorded\":"));
+    }
 }

@@ -1,4 +1,4 @@
-//! `corral replay`: what an MCAP recording holds, episode by episode.
+//! `corral inspect`: what an MCAP recording holds, episode by episode.
 
 use anyhow::Result;
 use corral_trainer::record::Recording;
