@@ -50,7 +50,8 @@ pub fn bar(bars: Bars<'_>, len: u64, what: &str) -> ProgressBar {
 struct Records {
     episodes: BufWriter<File>,
     progress: BufWriter<File>,
-    /// `checkpoints.jsonl`, made at the first checkpoint (QMIX has none).
+    /// `checkpoints.jsonl`, made at the first checkpoint (none when
+    /// checkpoints are off).
     checkpoints: Option<BufWriter<File>>,
     dir: TrainDir,
     bar: ProgressBar,

@@ -311,7 +311,8 @@ pub struct Rerun {
 }
 
 /// How an experiment was made, and each later extension and rerun. Fields
-/// in alphabetical order, as the manifests have always been written.
+/// in alphabetical order, as the top level of the manifests has always been
+/// written.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct ExperimentManifest {
     /// The command line that started it.
@@ -339,6 +340,9 @@ pub struct ExperimentManifest {
     pub retrieval: Option<String>,
     /// The compiler that built the binary.
     pub rustc: String,
+    /// Keys added by hand that Corral does not know, kept through resumes.
+    #[serde(flatten)]
+    pub other: serde_json::Map<String, serde_json::Value>,
 }
 
 impl ExperimentManifest {
@@ -356,6 +360,7 @@ impl ExperimentManifest {
             reruns: Vec::new(),
             retrieval: Some(retrieval.into()),
             rustc: env!("CORRAL_RUSTC_VERSION").into(),
+            other: serde_json::Map::new(),
         }
     }
 
@@ -451,5 +456,42 @@ impl ExperimentDir {
                 .with_context(|| format!("removing {}", runs.display()))?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::Value;
+
+    /// Whether every key of `old` is in `new` with the same value: settings
+    /// added since (defaulted) may be new.
+    fn covers(new: &Value, old: &Value) -> bool {
+        match (new, old) {
+            (Value::Object(n), Value::Object(o)) => o
+                .iter()
+                .all(|(k, v)| n.get(k).is_some_and(|x| covers(x, v))),
+            _ => new == old,
+        }
+    }
+
+    /// The committed tables stay resumable, and rewriting their manifests
+    /// (on `--seeds` or `--rerun`) keeps every key, hand-added ones too.
+    #[test]
+    fn the_committed_manifests_read_and_write_back_whole() {
+        let results = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../results");
+        for table in [TableId::Table1, TableId::Table2] {
+            let dir = ExperimentDir::new(results.join(table.name()));
+            let m = dir.read_manifest().unwrap();
+            assert_eq!(m.config.table, table);
+            let old: Value = read_json(&dir.manifest()).unwrap();
+            let new = serde_json::to_value(&m).unwrap();
+            assert!(covers(&new, &old), "{}", table.name());
+            let mut extra = m.clone();
+            extra.other.insert("by_hand".into(), Value::from(1));
+            let text = serde_json::to_string(&extra).unwrap();
+            let again: ExperimentManifest = serde_json::from_str(&text).unwrap();
+            assert_eq!(again.other["by_hand"], 1);
+        }
     }
 }

@@ -41,7 +41,7 @@ impl TrainDir {
         self.0.join("progress.jsonl")
     }
 
-    /// `checkpoints.jsonl`: each checkpoint's trials (MADDPG only).
+    /// `checkpoints.jsonl`: each checkpoint's trials, when checkpoints are on.
     #[must_use]
     pub fn checkpoints(&self) -> PathBuf {
         self.0.join("checkpoints.jsonl")

@@ -1,6 +1,7 @@
 //! Learning: small MLPs with an explicit backward pass (`nn`), the replay
-//! ring (`replay`), MADDPG (`maddpg`) and its training loop (`train`), and
-//! the QMIX baseline's learner and loop (`qmix`).
+//! ring (`replay`), the one training loop behind the `Learner` trait with
+//! MADDPG's settings (`train`), MADDPG (`maddpg`) and the QMIX baseline
+//! (`qmix`).
 
 pub mod maddpg;
 pub mod nn;

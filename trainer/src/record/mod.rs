@@ -1,6 +1,6 @@
 //! Recording: episodes played by a policy, with every step's positions,
 //! actions and reward components, written as MCAP files that Foxglove opens
-//! as they are, and read back (`corral replay`, the run report, Python).
+//! as they are, and read back (`corral inspect`, the run report, Python).
 //!
 //! Topics, all JSON with a JSON schema:
 //! - `/scene`: `foxglove.SceneUpdate`, the arena drawn top-down (z = 0):
@@ -454,17 +454,19 @@ struct ActionsMessage {
 }
 
 /// `/reward`: every component per pursuer (with each pursuer's total),
-/// summed over the team, and the team's total.
+/// summed over the team, and the team's total. A value that is not finite
+/// is written as null; reading needs only each pursuer's components, so a
+/// total that overflowed does not make a recording unreadable.
 #[derive(Serialize, Deserialize)]
 struct RewardMessage {
     episode: usize,
     step: usize,
-    total: f64,
-    components: BTreeMap<String, f64>,
-    pursuers: Vec<BTreeMap<String, f64>>,
+    total: Option<f64>,
+    components: BTreeMap<String, Option<f64>>,
+    pursuers: Vec<BTreeMap<String, Option<f64>>>,
 }
 
-/// A message of a topic, naming the first field that does not fit.
+/// A message of a topic; serde's error says what does not fit and where.
 fn parse<'a, T: Deserialize<'a>>(data: &'a [u8]) -> Result<T> {
     serde_json::from_slice(data).context("not a message of its topic")
 }
@@ -498,14 +500,16 @@ fn points(items: &[Xy], key: &str, len: usize) -> Result<Vec<Vec2>> {
     sized(all.collect(), key, len)
 }
 
-fn rewards(per: &[BTreeMap<String, f64>], names: &[String], n: usize) -> Result<Vec<f32>> {
+fn rewards(per: &[BTreeMap<String, Option<f64>>], names: &[String], n: usize) -> Result<Vec<f32>> {
     sized(per.to_vec(), "pursuers", n)?;
     let mut out = vec![0.0; names.len() * n];
     for (i, p) in per.iter().enumerate() {
         for (c, name) in names.iter().enumerate() {
-            out[c * n + i] = *p
+            out[c * n + i] = p
                 .get(name)
-                .with_context(|| format!("pursuer {i} lacks component `{name}`"))?
+                .copied()
+                .flatten()
+                .with_context(|| format!("pursuer {i} lacks a number for component `{name}`"))?
                 as f32;
         }
     }
@@ -559,9 +563,9 @@ fn reward_message(k: usize, t: usize, f: &Frame, names: &[String]) -> Result<Rew
         for (c, name) in names.iter().enumerate() {
             let v = f.rewards[c * n + i];
             sum += v;
-            p.insert(name.clone(), short(v));
+            p.insert(name.clone(), Some(short(v)));
         }
-        p.insert("total".into(), short(sum));
+        p.insert("total".into(), Some(short(sum)));
         total += sum;
         pursuers.push(p);
     }
@@ -571,14 +575,14 @@ fn reward_message(k: usize, t: usize, f: &Frame, names: &[String]) -> Result<Rew
         .map(|(c, name)| {
             (
                 name.clone(),
-                short(f.rewards[c * n..(c + 1) * n].iter().sum()),
+                Some(short(f.rewards[c * n..(c + 1) * n].iter().sum())),
             )
         })
         .collect();
     Ok(RewardMessage {
         episode: k,
         step: t,
-        total: short(total),
+        total: Some(short(total)),
         components,
         pursuers,
     })
@@ -977,6 +981,24 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Components near f32's limit sum to infinity, written as null: the
+    /// recording still reads, with every component as recorded.
+    #[test]
+    fn an_overflowing_total_does_not_spoil_a_recording() {
+        let mut rec = recording();
+        for f in &mut rec.episodes[0].frames[1..] {
+            f.rewards.fill(f32::MAX);
+        }
+        let bytes = rec.to_mcap().unwrap();
+        let back = Recording::read(&bytes, "test").unwrap();
+        assert!(
+            back.episodes[0].frames[1]
+                .rewards
+                .iter()
+                .all(|r| *r == f32::MAX)
+        );
     }
 
     #[test]
