@@ -57,6 +57,17 @@ struct Records {
     bar: ProgressBar,
 }
 
+impl Records {
+    /// Writes out every record still buffered: each file is flushed even
+    /// when another fails, and the first error is returned.
+    fn flush(&mut self) -> std::io::Result<()> {
+        let episodes = self.episodes.flush();
+        let progress = self.progress.flush();
+        let checkpoints = self.checkpoints.as_mut().map_or(Ok(()), Write::flush);
+        episodes.and(progress).and(checkpoints)
+    }
+}
+
 impl TrainingLog for Records {
     fn episode(&mut self, env_steps: u64, e: &Episode) -> Result<()> {
         let line = serde_json::to_string(&EpisodeRecord::of(env_steps, e))?;
@@ -216,11 +227,7 @@ pub fn maddpg(
     let trained = train(&scenario.scenario, reward_fn.as_mut(), cfg, &mut records);
     // Whatever happened, keep every record written so far; a training error
     // is reported before a flush error.
-    let flushed = records
-        .episodes
-        .flush()
-        .and(records.progress.flush())
-        .and(records.checkpoints.as_mut().map_or(Ok(()), |c| c.flush()));
+    let flushed = records.flush();
     let learner = trained?;
     flushed?;
     let train_seconds = start.elapsed().as_secs_f64();
@@ -265,11 +272,7 @@ pub fn qmix(
         ProgressBar::hidden(),
     )?;
     let trained = train_qmix(&scenario.scenario, reward_fn.as_mut(), cfg, &mut records);
-    let flushed = records
-        .episodes
-        .flush()
-        .and(records.progress.flush())
-        .and(records.checkpoints.as_mut().map_or(Ok(()), |c| c.flush()));
+    let flushed = records.flush();
     let policy = trained?;
     flushed?;
     let eval = eval::evaluate(
