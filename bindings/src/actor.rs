@@ -7,8 +7,8 @@ use crate::arrays::{f32_array, shape_text, to_numpy};
 use crate::errors::ActorFileError;
 use crate::scenario::Scenario;
 use corral_core::{
-    ACTOR_FORMAT_VERSION, Activation, ActorMeta, LayerSpec, ObservationLayout, ScenarioSummary,
-    encoded_len, write_actor,
+    Activation, ActorMeta, BasePolicy, LayerSpec, ObservationLayout, ScenarioSummary, encoded_len,
+    write_actor,
 };
 use pyo3::exceptions::{
     PyFileNotFoundError, PyOSError, PyPermissionError, PyTypeError, PyValueError,
@@ -189,13 +189,14 @@ impl Actor {
     /// What the file records: `format_version`, `observation_layout`
     /// (`version`, `pursuers`, `evaders`, `obstacle_slots`, `length`),
     /// `agent` (the pursuer it was trained for, `None` when shared by the
-    /// team), `run_id` (the training run) and `scenario` (evader strategy,
+    /// team), `run_id` (the training run), `base` (what the network's output
+    /// corrects: `"none"` or `"greedy"`) and `scenario` (evader strategy,
     /// step limit, arena, speeds, dt, capture radius).
     #[getter]
     fn metadata<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let m = self.core().meta();
         let d = PyDict::new(py);
-        d.set_item("format_version", ACTOR_FORMAT_VERSION)?;
+        d.set_item("format_version", self.core().format_version())?;
         let layout = PyDict::new(py);
         layout.set_item("version", ObservationLayout::VERSION)?;
         layout.set_item("pursuers", m.layout.pursuers)?;
@@ -205,6 +206,7 @@ impl Actor {
         d.set_item("observation_layout", layout)?;
         d.set_item("agent", m.agent)?;
         d.set_item("run_id", m.run_id)?;
+        d.set_item("base", m.base.name())?;
         let s = PyDict::new(py);
         let sc = &m.scenario;
         s.set_item("evader", sc.evader.name())?;
@@ -365,16 +367,26 @@ fn parse_layer(item: &Bound<'_, PyAny>, k: usize) -> PyResult<LayerIn> {
 /// and `activation`, or of `(weights, biases, activation)` tuples: the shape
 /// of `Actor.layers`. The first layer reads the scenario's observation, the
 /// last gives 2 outputs. `agent` is the pursuer the actor is for (`None`:
-/// shared by the team); `run_id` is recorded as the training run.
+/// shared by the team); `run_id` is recorded as the training run; `base`
+/// is what the outputs correct (`"greedy"`: a residual policy, whose command
+/// is greedy pursuit's plus the outputs, limited to the unit disk).
 #[pyfunction]
-#[pyo3(signature = (layers, scenario, *, agent=None, run_id=0))]
+#[pyo3(signature = (layers, scenario, *, agent=None, run_id=0, base="none"))]
 pub fn export_actor<'py>(
     py: Python<'py>,
     layers: &Bound<'py, PyAny>,
     scenario: &Scenario,
     agent: Option<i64>,
     run_id: u64,
+    base: &str,
 ) -> PyResult<Bound<'py, PyBytes>> {
+    let base = BasePolicy::from_name(base).ok_or_else(|| {
+        let names: Vec<&str> = BasePolicy::ALL.iter().map(|b| b.name()).collect();
+        PyValueError::new_err(format!(
+            "base must be one of {}, got {base:?}",
+            names.join(", ")
+        ))
+    })?;
     let seq = layers.cast::<PySequence>().map_err(|_| {
         PyTypeError::new_err(
             "layers must be a list of dicts or (weights, biases, activation) tuples",
@@ -409,6 +421,7 @@ pub fn export_actor<'py>(
         agent,
         scenario: ScenarioSummary::of(s),
         run_id,
+        base,
     };
     let mut blob = vec![0u8; encoded_len(&specs)];
     let n = write_actor(&meta, &specs, &mut blob)

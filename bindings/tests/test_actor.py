@@ -49,7 +49,7 @@ def test_trained_actor_metadata_and_layers(trained_actor: corral.Actor, trained_
         "version": corral.OBSERVATION_LAYOUT_VERSION, "pursuers": 3, "evaders": 1,
         "obstacle_slots": 0, "length": 11,
     }
-    assert m["agent"] is None
+    assert m["agent"] is None and m["base"] == "none"
     s = m["scenario"]
     assert s["evader"] == "greedy" and s["step_limit"] == 50
     assert s["capture_radius"] == pytest.approx(0.1) and s["dt"] == pytest.approx(0.1)
@@ -103,6 +103,40 @@ def test_independent_numpy_inference_is_bit_identical_without_tanh(scenario) -> 
     ref = numpy_reference(actor.layers, obs)
     assert (np.hypot(ref[:, 0], ref[:, 1]) > 1).any()  # the disk limit is exercised
     assert np.array_equal(bits(got), bits(ref))
+
+
+def test_a_residual_actor_corrects_greedy_pursuit_from_its_observation(scenario) -> None:
+    """A residual actor's command is greedy pursuit's, computed from the
+    observation alone (so the firmware can), plus the network's outputs,
+    limited to the unit disk."""
+    zero = [{"weights": np.zeros((11, 2), np.float32), "biases": np.zeros(2, np.float32),
+             "activation": "identity"}]
+    actor = corral.Actor.from_bytes(corral.export_actor(zero, scenario, base="greedy"))
+    assert actor.metadata["base"] == "greedy" and actor.metadata["format_version"] == 3
+    # With nothing to add it plays greedy pursuit's games (which act on the state).
+    for seed in range(5):
+        greedy, residual = corral.rollout(None, scenario, seed), corral.rollout(actor, scenario, seed)
+        assert residual["actions"].shape == greedy["actions"].shape
+        np.testing.assert_allclose(residual["actions"], greedy["actions"], atol=1e-5)
+    # With weights: greedy pursuit from the observation in numpy, plus the
+    # outputs, bit for bit.
+    layers = random_layers([11, 16, 2], ["relu", "identity"], seed=9, scale=2.0)
+    actor = corral.Actor.from_bytes(corral.export_actor(layers, scenario, base="greedy"))
+    obs = observations(scenario, range(5))
+    s = actor.metadata["scenario"]
+    half = np.array([s["arena_width"], s["arena_height"]], np.float32) / np.float32(2)
+    rel = obs[:, 2:4] * half
+    len_sq = rel[:, 0] * rel[:, 0] + rel[:, 1] * rel[:, 1]
+    base = rel / np.sqrt(len_sq)[:, None]
+    base[obs[:, 6] >= 0.5] = 0  # the evader is captured: nothing to chase
+    x = base + actor.forward(obs)
+    len_sq = x[:, 0] * x[:, 0] + x[:, 1] * x[:, 1]
+    over = len_sq > 1
+    x[over] = x[over] / np.sqrt(len_sq[over])[:, None]
+    assert over.any() and (~over).any()
+    assert np.array_equal(bits(actor.act(obs)), bits(x))
+    with pytest.raises(ValueError, match="base must be one of none, greedy"):
+        corral.export_actor(zero, scenario, base="residual")
 
 
 def test_tanh_actor_agrees_with_numpy_closely(trained_actor, scenario) -> None:

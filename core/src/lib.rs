@@ -39,15 +39,15 @@ pub use game::params::{
     ScenarioParams,
 };
 pub use game::placement::PlacementError;
-pub use game::pursuit::{Assignment, GreedyPursuit, PursuitError};
+pub use game::pursuit::{Assignment, GreedyPursuit, PursuitError, greedy_command};
 pub use game::scenario::{Scenario, ScenarioError};
 pub use game::state::State;
 pub use nn::actor::{Actor, InferenceError};
 pub use nn::format::f32::{LayerSpec, encoded_len};
 pub use nn::format::file::{write_actor, write_int8_actor};
 pub use nn::format::header::{
-    ACTOR_FORMAT_VERSION, Activation, ActorError, ActorMeta, INT8_ACTOR_FORMAT_VERSION, LayerView,
-    ScenarioSummary, WeightType,
+    ACTOR_FORMAT_VERSION, Activation, ActorError, ActorMeta, BASE_POLICY_FORMAT_VERSION,
+    BasePolicy, INT8_ACTOR_FORMAT_VERSION, LayerView, ScenarioSummary, WeightType,
 };
 pub use nn::format::int8::{Channel, Int8LayerSpec, TensorQuant, encoded_len_int8};
 pub use nn::quant::{

@@ -2,9 +2,9 @@
 //! reference MLP, and a typed error for every malformed blob.
 
 use corral_core::{
-    Activation, Actor, ActorError, ActorMeta, EvaderKind, INT8_ACTOR_FORMAT_VERSION,
-    InferenceError, LayerSpec, ObservationLayout, Rng, Scenario, ScenarioParams, ScenarioSummary,
-    encoded_len, write_actor,
+    ACTOR_FORMAT_VERSION, Activation, Actor, ActorError, ActorMeta, BASE_POLICY_FORMAT_VERSION,
+    BasePolicy, EvaderKind, InferenceError, LayerSpec, ObservationLayout, Rng, Scenario,
+    ScenarioParams, ScenarioSummary, Vec2, encoded_len, greedy_command, write_actor,
 };
 
 /// Weights and biases of one layer, input-major.
@@ -45,6 +45,7 @@ fn meta(sc: &Scenario) -> ActorMeta {
         agent: Some(1),
         scenario: ScenarioSummary::of(sc),
         run_id: 0x0123_4567_89AB_CDEF,
+        base: BasePolicy::None,
     }
 }
 
@@ -251,10 +252,15 @@ fn resealed_but_inconsistent_blobs_get_the_right_error() {
     magic[0] = b'X';
     assert_eq!(Actor::parse(&magic).unwrap_err(), ActorError::BadMagic);
     assert_eq!(
-        edit(4, &(INT8_ACTOR_FORMAT_VERSION + 1).to_le_bytes()).unwrap_err(),
+        edit(4, &(BASE_POLICY_FORMAT_VERSION + 1).to_le_bytes()).unwrap_err(),
         ActorError::UnsupportedVersion {
-            found: INT8_ACTOR_FORMAT_VERSION + 1
+            found: BASE_POLICY_FORMAT_VERSION + 1
         }
+    );
+    // Before version 3 the base-policy byte is reserved.
+    assert_eq!(
+        edit(52, &[1]).unwrap_err(),
+        ActorError::ReservedNotZero { offset: 52 }
     );
     assert_eq!(
         edit(table + 4, &[9]).unwrap_err(),
@@ -307,6 +313,75 @@ fn resealed_but_inconsistent_blobs_get_the_right_error() {
     ] {
         assert!(!e.to_string().is_empty());
     }
+}
+
+#[test]
+fn residual_actors_are_version_3_and_add_greedy_pursuit() {
+    let sc = scenario_3v1();
+    let layers = random_mlp(&[11, 16, 2], 4);
+    let specs = specs(&layers);
+    let residual = ActorMeta {
+        base: BasePolicy::Greedy,
+        ..meta(&sc)
+    };
+    let mut blob = vec![0u8; encoded_len(&specs)];
+    write_actor(&residual, &specs, &mut blob).unwrap();
+    assert_eq!(&blob[4..6], &BASE_POLICY_FORMAT_VERSION.to_le_bytes());
+    assert_eq!(blob[52], 1);
+    let actor = Actor::parse(&blob).unwrap();
+    assert_eq!(actor.meta(), &residual);
+    assert_eq!(actor.format_version(), BASE_POLICY_FORMAT_VERSION);
+    // The same layers without a base policy stay version 1, readable by
+    // cores that predate version 3.
+    let plain_blob = encode(&layers, &sc);
+    let plain = Actor::parse(&plain_blob).unwrap();
+    assert_eq!(plain.format_version(), ACTOR_FORMAT_VERSION);
+    assert_eq!(
+        &blob[56..blob.len() - 4],
+        &plain_blob[56..plain_blob.len() - 4]
+    );
+    let layout = ObservationLayout::for_scenario(&sc);
+    let half = Vec2::new(sc.params().arena_width, sc.params().arena_height) / 2.0;
+    let g = corral_core::Game::new(&sc, 3).unwrap();
+    let mut obs = vec![0.0; layout.len()];
+    let mut scratch = vec![0.0; actor.scratch_len()];
+    g.observe(0, &mut obs).unwrap();
+    let out = plain.act(&obs, &mut scratch).unwrap();
+    let [x, y] = plain.forward(&obs, &mut scratch).unwrap();
+    let sum = greedy_command(&obs, &layout, half) + Vec2::new(x, y);
+    let want = if sum.length_squared() > 1.0 {
+        sum / sum.length_squared().sqrt()
+    } else {
+        sum
+    };
+    assert_eq!(actor.act(&obs, &mut scratch).unwrap(), want);
+    assert_ne!(want, out);
+
+    let edit = |at: usize, bytes: &[u8]| {
+        let mut b = blob.clone();
+        b[at..at + bytes.len()].copy_from_slice(bytes);
+        Actor::parse(&reseal(b)).map(|_| ())
+    };
+    for code in [0, 2, 255] {
+        assert_eq!(
+            edit(52, &[code]).unwrap_err(),
+            ActorError::BadBasePolicy { code }
+        );
+    }
+    assert_eq!(
+        edit(53, &[1]).unwrap_err(),
+        ActorError::ReservedNotZero { offset: 53 }
+    );
+    // Version 3 takes its weight type from the layer table.
+    assert_eq!(
+        edit(56 + 5, &[7]).unwrap_err(),
+        ActorError::UnsupportedWeightType { layer: 0, code: 7 }
+    );
+    assert!(
+        ActorError::BadBasePolicy { code: 2 }
+            .to_string()
+            .contains("base policy code 2")
+    );
 }
 
 #[test]

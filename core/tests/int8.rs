@@ -3,9 +3,10 @@
 //! malformed int8 blob.
 
 use corral_core::{
-    Activation, Actor, ActorError, ActorMeta, Channel, EvaderKind, INT8_ACTOR_FORMAT_VERSION,
-    Int8LayerSpec, ObservationLayout, Rng, Scenario, ScenarioParams, ScenarioSummary, TensorQuant,
-    WeightType, encoded_len_int8, quantize, quantize_multiplier, write_int8_actor,
+    Activation, Actor, ActorError, ActorMeta, BasePolicy, Channel, EvaderKind,
+    INT8_ACTOR_FORMAT_VERSION, Int8LayerSpec, ObservationLayout, Rng, Scenario, ScenarioParams,
+    ScenarioSummary, TensorQuant, WeightType, encoded_len_int8, quantize, quantize_multiplier,
+    write_int8_actor,
 };
 
 /// A random quantised MLP: weights, channels and tensors of each layer.
@@ -91,6 +92,7 @@ fn encode(m: &Model, last: Activation) -> Vec<u8> {
         agent: None,
         scenario: ScenarioSummary::of(&sc),
         run_id: 5,
+        base: BasePolicy::None,
     };
     let specs = specs(m, last);
     let mut blob = vec![0; encoded_len_int8(&specs)];

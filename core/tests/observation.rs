@@ -1,9 +1,10 @@
 //! The observation layout: exact values for a hand-made state, obstacle slot
-//! order, fixed length, and errors for bad calls.
+//! order, fixed length, and errors for bad calls; and greedy pursuit computed
+//! from an observation alone, as residual actors do.
 
 use corral_core::{
-    EvaderKind, Evaders, Game, ObservationError, ObservationLayout, Obstacle, Scenario,
-    ScenarioParams, State, Vec2, observe, step,
+    EvaderKind, Evaders, Game, GreedyPursuit, ObservationError, ObservationLayout, Obstacle,
+    Scenario, ScenarioParams, State, Vec2, greedy_command, observe, step,
 };
 
 #[test]
@@ -128,5 +129,83 @@ fn observations_stay_bounded_over_whole_games() {
                 k += 1;
             }
         }
+    }
+}
+
+fn half_extent(sc: &Scenario) -> Vec2 {
+    Vec2::new(sc.params().arena_width, sc.params().arena_height) / 2.0
+}
+
+#[test]
+fn greedy_pursuit_from_the_observation_ranks_evaders_in_arena_units() {
+    // Half extent 2 on x, 1 on y: evader 0 is nearer in observation units
+    // (0.75 against 0.9), evader 1 in the arena (0.9 against 1.5).
+    let mut p = ScenarioParams::new(1, 2, EvaderKind::Greedy);
+    p.arena_width = 4.0;
+    let sc = Scenario::new(&p, &[]).unwrap();
+    let state = State::from_positions(
+        &sc,
+        &[Vec2::new(0.0, 0.0)],
+        &[Vec2::new(1.5, 0.0), Vec2::new(0.0, 0.9)],
+    )
+    .unwrap();
+    let layout = ObservationLayout::for_scenario(&sc);
+    let mut obs = vec![0.0; layout.len()];
+    observe(&sc, &state, 0, &mut obs).unwrap();
+    assert_eq!(greedy_command(&obs, &layout, half_extent(&sc)), Vec2::Y);
+    // A captured evader is not chased; with none free the command is zero.
+    obs[11] = 1.0;
+    assert_eq!(greedy_command(&obs, &layout, half_extent(&sc)), Vec2::X);
+    obs[6] = 1.0;
+    assert_eq!(greedy_command(&obs, &layout, half_extent(&sc)), Vec2::ZERO);
+    // A short observation reads as fewer evaders, never out of bounds.
+    assert_eq!(
+        greedy_command(&obs[..7], &layout, half_extent(&sc)),
+        Vec2::ZERO
+    );
+    assert_eq!(greedy_command(&[], &layout, half_extent(&sc)), Vec2::ZERO);
+}
+
+#[test]
+fn greedy_pursuit_from_the_observation_matches_it_on_the_state() {
+    let obstacles = [Obstacle::circle(Vec2::new(0.2, -0.3), 0.25).unwrap()];
+    let mut wide = ScenarioParams::new(5, 3, EvaderKind::Nonlinear);
+    wide.arena_width = 3.0;
+    wide.arena_height = 1.5;
+    let cases = [
+        (ScenarioParams::new(3, 1, EvaderKind::Greedy), &[][..]),
+        (
+            ScenarioParams::new(4, 2, EvaderKind::Nonlinear),
+            &obstacles[..],
+        ),
+        (wide, &[][..]),
+        (ScenarioParams::new(8, 8, EvaderKind::Greedy), &[][..]),
+    ];
+    for (params, obstacles) in cases {
+        let sc = Scenario::new(&params, obstacles).unwrap();
+        let (n, layout) = (sc.pursuers(), ObservationLayout::for_scenario(&sc));
+        let mut obs = vec![0.0; layout.len()];
+        let mut actions = vec![Vec2::ZERO; n];
+        let mut compared = 0;
+        for seed in 0..20 {
+            let mut g = Game::new(&sc, seed).unwrap();
+            while !g.state().done() {
+                GreedyPursuit::default()
+                    .act(&sc, g.state(), &mut actions)
+                    .unwrap();
+                for (i, a) in actions.iter().enumerate() {
+                    g.observe(i, &mut obs).unwrap();
+                    let from_obs = greedy_command(&obs, &layout, half_extent(&sc));
+                    assert!(
+                        (from_obs - *a).abs().max_element() <= 1e-5,
+                        "{n} pursuers, seed {seed}, pursuer {i}: {from_obs} from the \
+                         observation, {a} from the state"
+                    );
+                    compared += 1;
+                }
+                g.step(&actions).unwrap();
+            }
+        }
+        assert!(compared > 100 * n, "{compared}");
     }
 }

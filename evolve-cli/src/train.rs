@@ -234,7 +234,7 @@ pub fn maddpg(
     records.bar.finish_and_clear();
 
     let run_id = cfg.seed;
-    let blobs = team_bytes(&learner, &scenario.scenario, run_id)?;
+    let blobs = team_bytes(&learner, &scenario.scenario, cfg.base, run_id)?;
     let mut actors = Vec::new();
     for (i, blob) in blobs.iter().enumerate() {
         let path = run.actor(i, blobs.len());

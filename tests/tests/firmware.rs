@@ -6,6 +6,9 @@
 //! been bit-identical too: IEEE-754 single operations in a fixed order and
 //! the pure-Rust `libm` give the same bits on both).
 //!
+//! A residual int8 actor (on greedy pursuit, format version 3) must match
+//! the host bit for bit too.
+//!
 //! The fixed-point game (the firmware's `fixed` feature) with the int8 actor
 //! must match the host's fixed-point game bit for bit too, built for the
 //! Cortex-M4F and for the Cortex-M0 (thumbv6m, no FPU, no DSP instructions;
@@ -177,6 +180,11 @@ fn firmware_episodes_match_the_host() {
         for (fw, host) in both("actors/3v1-greedy-int8.crla", build) {
             assert_eq!(fw, host, "int8 actor, {build:?}, seed {}", fw.seed);
         }
+    }
+    // A residual actor adds greedy pursuit, computed onboard from the
+    // observation, to its outputs: the same bits as the host.
+    for (fw, host) in both("actors/3v1-greedy-residual-int8.crla", Build::M4) {
+        assert_eq!(fw, host, "residual int8 actor, seed {}", fw.seed);
     }
     let (mut commands, mut identical) = (0, 0);
     for (fw, host) in both("actors/3v1-greedy.crla", Build::M4) {

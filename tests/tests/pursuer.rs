@@ -4,8 +4,8 @@
 //! baseline against the core played directly.
 
 use corral_core::{
-    Activation, Actor, EvaderKind, Game, MAX_PURSUERS, ObservationLayout, Rng, Scenario,
-    ScenarioParams, Vec2,
+    Activation, Actor, BasePolicy, EvaderKind, Game, MAX_PURSUERS, ObservationLayout, Rng,
+    Scenario, ScenarioParams, Vec2,
 };
 use corral_evolve::demo;
 use corral_trainer::export::actor_bytes;
@@ -23,7 +23,11 @@ fn random_actor_file(sc: &Scenario, dir: &std::path::Path) -> std::path::PathBuf
         *p *= 20.0; // far from the near-zero init, so the pursuers really move
     }
     let path = dir.join("actor.bin");
-    std::fs::write(&path, actor_bytes(&net, sc, None, 42).unwrap()).unwrap();
+    std::fs::write(
+        &path,
+        actor_bytes(&net, sc, None, BasePolicy::None, 42).unwrap(),
+    )
+    .unwrap();
     path
 }
 

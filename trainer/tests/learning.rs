@@ -3,7 +3,7 @@
 //! inference, determinism, and a short training run.
 
 use corral_core::{
-    Activation, Actor, EvaderKind, Rng, Scenario, ScenarioParams, State, StepInfo, Vec2,
+    Activation, Actor, BasePolicy, EvaderKind, Rng, Scenario, ScenarioParams, State, StepInfo, Vec2,
 };
 use corral_trainer::export::actor_bytes;
 use corral_trainer::learn::nn::{Adam, Mlp, Tape, clip_grad_norm, soft_update};
@@ -11,7 +11,7 @@ use corral_trainer::learn::replay::{Replay, Transitions};
 use corral_trainer::learn::train::{CHECKPOINT_SEED, TrainConfig, train};
 use corral_trainer::reward::expert::ExpertReward;
 use corral_trainer::reward::{Reward, RewardInput};
-use corral_trainer::sim::eval::evaluate;
+use corral_trainer::sim::eval::{EVAL_SEED, evaluate};
 use corral_trainer::sim::rollout::Policy;
 
 mod common;
@@ -164,7 +164,7 @@ fn trainer_and_core_agree_on_exported_actors() {
     for p in &mut net.params {
         *p *= 3.0; // away from the near-zero init, so tanh is not linear
     }
-    let blob = actor_bytes(&net, &sc, None, 5).unwrap();
+    let blob = actor_bytes(&net, &sc, None, BasePolicy::None, 5).unwrap();
     let actor = Actor::parse(&blob).unwrap();
     let mut scratch = vec![0.0; actor.scratch_len()];
     let batch = 1000;
@@ -255,7 +255,10 @@ fn training_is_deterministic_and_records_everything() {
             &mut rec,
         )
         .unwrap();
-        (actor_bytes(learner.actor(0), &sc, None, seed).unwrap(), rec)
+        (
+            actor_bytes(learner.actor(0), &sc, None, BasePolicy::None, seed).unwrap(),
+            rec,
+        )
     };
     let (a, rec) = run(4);
     let (b, _) = run(4);
@@ -296,7 +299,7 @@ fn training_returns_the_best_checkpoint() {
         lowest = lowest.min(c.steps_all);
     }
     // The returned actor plays the checkpoint trials as the best one did.
-    let blob = actor_bytes(learner.actor(0), &sc, None, 0).unwrap();
+    let blob = actor_bytes(learner.actor(0), &sc, None, BasePolicy::None, 0).unwrap();
     let actor = Actor::parse(&blob).unwrap();
     let r = evaluate(
         &sc,
@@ -321,7 +324,7 @@ fn evaluation_does_not_depend_on_threads_and_checks_actors() {
     let sc3 = Scenario::new(&ScenarioParams::new(3, 1, EvaderKind::Greedy), &[]).unwrap();
     let mut rng = Rng::new(1);
     let net = Mlp::new(&[11, 8, 2], &[Activation::Relu, Activation::Tanh], &mut rng);
-    let blob = actor_bytes(&net, &sc3, None, 0).unwrap();
+    let blob = actor_bytes(&net, &sc3, None, BasePolicy::None, 0).unwrap();
     let actor = Actor::parse(&blob).unwrap();
     let err = evaluate(&sc, Policy::Actors(&[actor]), 10, 0, 1, &|_| {}).unwrap_err();
     assert!(
@@ -348,4 +351,42 @@ fn unusable_settings_are_refused_by_name() {
     }
     assert!(small_config(0).validate().is_ok());
     assert!(evaluate(&sc, Policy::Greedy, 0, 0, 1, &|_| {}).is_err());
+}
+
+#[test]
+fn residual_training_corrects_greedy_pursuit_from_the_start() {
+    let sc = Scenario::new(&ScenarioParams::new(3, 1, EvaderKind::Greedy), &[]).unwrap();
+    let mut cfg = small_config(3);
+    cfg.base = BasePolicy::Greedy;
+    cfg.checkpoint_every = 10_000;
+    cfg.checkpoint_trials = 100;
+    let mut rec = Collect::default();
+    let learner = train(&sc, &mut ExpertReward::default(), &cfg, &mut rec).unwrap();
+    let blob = actor_bytes(learner.actor(0), &sc, None, BasePolicy::Greedy, 0).unwrap();
+    let actor = Actor::parse(&blob).unwrap();
+    assert_eq!(actor.meta().base, BasePolicy::Greedy);
+    // After 20,000 transitions the residual policy still captures nearly
+    // always, as greedy pursuit does (100%).
+    let r = evaluate(&sc, Policy::Actors(&[actor]), 200, EVAL_SEED, 1, &|_| {}).unwrap();
+    assert!(r.success_rate >= 0.95, "{r:?}");
+    // Checkpoints played the residual policy: the returned actor, with its
+    // base, plays the checkpoint trials as the best checkpoint did.
+    let best = rec
+        .checkpoints
+        .iter()
+        .map(|c| c.steps_all)
+        .fold(f64::INFINITY, f64::min);
+    let again = evaluate(
+        &sc,
+        Policy::Actors(&[actor]),
+        100,
+        CHECKPOINT_SEED,
+        1,
+        &|_| {},
+    )
+    .unwrap();
+    assert!(
+        (again.steps_all(50) - best).abs() < 1e-9,
+        "{again:?} {best}"
+    );
 }

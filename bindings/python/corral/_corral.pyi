@@ -55,11 +55,13 @@ class ActorMetadata(TypedDict):
     agent: int | None
     """The pursuer the actor was trained for; ``None`` when shared by the team."""
     run_id: int
+    base: Literal["none", "greedy"]
+    """What the network's outputs correct: ``"greedy"`` for a residual policy."""
     scenario: ScenarioSummaryInfo
 
 @final
 class Actor:
-    """A trained actor: a small MLP read from an actor file (format version 1).
+    """A trained actor: a small MLP read from an actor file (format versions 1 to 3).
 
     Inference is the core's own, so actions are bit-identical to the trainer's,
     ``corral eval``'s and the firmware's. Actors are immutable, hashable,
@@ -73,7 +75,9 @@ class Actor:
         """Parses an actor from the bytes of an actor file (raises ActorFileError)."""
     def act(self, obs: F32) -> F32:
         """Velocity commands for one observation ``(obs_dim,) -> (2,)`` or a batch
-        ``(N, obs_dim) -> (N, 2)``: the outputs limited to the unit disk.
+        ``(N, obs_dim) -> (N, 2)``: the outputs (added to greedy pursuit's
+        command for a residual actor, ``metadata["base"] == "greedy"``) limited
+        to the unit disk.
 
         Raises TypeError unless ``obs`` is a float32 numpy array, ValueError on
         another shape or a NaN or infinite value. Batches of 64 or more run
@@ -111,6 +115,7 @@ def export_actor(
     *,
     agent: int | None = None,
     run_id: int = 0,
+    base: Literal["none", "greedy"] = "none",
 ) -> bytes:
     """Encodes numpy layers as an actor file for ``scenario`` and returns its bytes.
 

@@ -2,10 +2,11 @@
 //! its assigned evader. The paper's first baseline, and a policy a pursuer can
 //! fly onboard without a network.
 
+use super::observation::ObservationLayout;
 use super::params::MAX_PURSUERS;
 use super::scenario::Scenario;
 use super::state::State;
-use crate::num::real::{Real, Vector, unit};
+use crate::num::real::{Real, Vec2, Vector, unit};
 use core::fmt;
 
 /// Which evader each pursuer chases.
@@ -137,4 +138,28 @@ impl GreedyPursuit {
         }
         Ok(())
     }
+}
+
+/// Eq. 9 from one pursuer's observation alone (see
+/// [`crate::observe`]), so it runs wherever an actor does: the unit command
+/// toward the nearest evader the observation marks free (ties: lowest
+/// index), zero when every one is captured. Relative positions are scaled
+/// back by the arena's `half_extent`, so "nearest" and the direction are the
+/// arena's, as for [`GreedyPursuit`] with the nearest assignment. Evaders
+/// past the end of a short `obs` count as absent.
+#[must_use]
+pub fn greedy_command(obs: &[f32], layout: &ObservationLayout, half_extent: Vec2) -> Vec2 {
+    let evaders = obs.get(2..).unwrap_or_default().chunks_exact(5);
+    let mut best = None;
+    let mut best_d = f32::INFINITY;
+    // Per evader: relative position, last displacement, captured flag.
+    for e in evaders.take(usize::from(layout.evaders)) {
+        let rel = Vec2::new(e[0] * half_extent.x, e[1] * half_extent.y);
+        let d = rel.length_squared();
+        if e[4] < 0.5 && d < best_d {
+            best_d = d;
+            best = Some(rel);
+        }
+    }
+    best.and_then(unit).unwrap_or(Vec2::ZERO)
 }

@@ -16,10 +16,11 @@
 //! stored by bit pattern, so callers size one buffer for either kind.
 
 use super::format::file::{self, Parsed};
-use super::format::header::{Activation, ActorError, ActorMeta, LayerView, WeightType};
+use super::format::header::{Activation, ActorError, ActorMeta, BasePolicy, LayerView, WeightType};
 use super::format::int8::padded;
 use super::quant::{dot4, pack4, quantize, requantize};
 use crate::game::observation::ObservationLayout;
+use crate::game::pursuit::greedy_command;
 use crate::game::scenario::Scenario;
 use crate::num::real::{Vec2, clamp_to_unit_disk};
 use core::fmt;
@@ -87,6 +88,12 @@ impl<'a> Actor<'a> {
     #[must_use]
     pub fn meta(&self) -> &ActorMeta {
         &self.parsed.meta
+    }
+
+    /// The file's format version (see [`crate::ACTOR_FORMAT_VERSION`]).
+    #[must_use]
+    pub fn format_version(&self) -> u16 {
+        u16::from_le_bytes([self.blob[4], self.blob[5]])
     }
 
     /// Number of layers.
@@ -211,10 +218,18 @@ impl<'a> Actor<'a> {
         [real(last[0]), real(last[1])]
     }
 
-    /// The velocity command for `obs`: the outputs limited to the unit disk.
+    /// The velocity command for `obs`: the outputs, added to the base
+    /// policy's command if the actor has one, limited to the unit disk.
     pub fn act(&self, obs: &[f32], scratch: &mut [f32]) -> Result<Vec2, InferenceError> {
         let [x, y] = self.forward(obs, scratch)?;
-        Ok(clamp_to_unit_disk(Vec2::new(x, y)))
+        let meta = &self.parsed.meta;
+        let command = match meta.base {
+            BasePolicy::None => Vec2::new(x, y),
+            BasePolicy::Greedy => {
+                greedy_command(obs, &meta.layout, meta.scenario.half_extent()) + Vec2::new(x, y)
+            }
+        };
+        Ok(clamp_to_unit_disk(command))
     }
 }
 

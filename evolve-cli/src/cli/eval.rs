@@ -4,7 +4,7 @@
 use super::ScenarioArgs;
 use anyhow::{Context, Result};
 use clap::ValueEnum;
-use corral_core::Actor;
+use corral_core::{Actor, BasePolicy};
 use corral_evolve::train;
 use corral_trainer::export::quantize;
 use corral_trainer::sim::eval::EvalResult;
@@ -77,7 +77,13 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
         let who: Vec<String> = a.actor.iter().map(|p| p.display().to_string()).collect();
         record(Policy::Actors(&actors), &who.join(", "))?;
         let r = train::evaluate(&named, Policy::Actors(&actors), a.trials, bars(a.json))?;
-        ("actor", r)
+        let residual = actors.iter().any(|a| a.meta().base == BasePolicy::Greedy);
+        let what = if residual {
+            "actor (residual on greedy pursuit)"
+        } else {
+            "actor"
+        };
+        (what, r)
     };
     print_eval(what, &result, a.json)
 }

@@ -1,6 +1,6 @@
 //! `corral evolve`: the flags merged over the config file, then the loop.
 
-use super::{Evader, load_toml};
+use super::{Base, Evader, load_toml};
 use anyhow::Result;
 use corral_evolve::evolve::{evolve, summary};
 use corral_evolve::naming;
@@ -44,6 +44,10 @@ pub struct Args {
     /// Evaluation trials per candidate.
     #[arg(long)]
     trials: Option<usize>,
+    /// What the actors' outputs correct: `greedy` for residual policies on
+    /// greedy pursuit.
+    #[arg(long, value_enum)]
+    base: Option<Base>,
     /// Convergence threshold on the benchmark MSE (eq. 7).
     #[arg(long)]
     epsilon: Option<f64>,
@@ -148,6 +152,9 @@ fn config(a: &Args) -> Result<EvolveConfig> {
     set(&mut cfg.workers, a.workers);
     if let Some(s) = a.env_steps {
         cfg.train.env_steps = s;
+    }
+    if let Some(b) = a.base {
+        cfg.train.base = b.into();
     }
     if let Some(e) = a.epsilon {
         cfg.epsilon = e;

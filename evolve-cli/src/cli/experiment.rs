@@ -1,5 +1,6 @@
 //! `corral experiment`: the paper's tables, new or resumed.
 
+use super::Base;
 use anyhow::Result;
 use clap::ValueEnum;
 use corral_evolve::experiment::{self, Start};
@@ -34,6 +35,10 @@ pub struct Args {
     /// Transitions to train each MADDPG or QMIX policy for.
     #[arg(long, conflicts_with = "resume")]
     env_steps: Option<u64>,
+    /// What the MADDPG actors' outputs correct: `greedy` for residual
+    /// policies on greedy pursuit.
+    #[arg(long, value_enum, conflicts_with = "resume")]
+    base: Option<Base>,
     /// Generations of the evolving rows.
     #[arg(long, conflicts_with = "resume")]
     iterations: Option<usize>,
@@ -113,6 +118,9 @@ fn config(a: &Args) -> ExperimentConfig {
     if let Some(v) = a.env_steps {
         cfg.train.env_steps = v;
         cfg.qmix.env_steps = v;
+    }
+    if let Some(v) = a.base {
+        cfg.train.base = v.into();
     }
     if let Some(v) = a.iterations {
         cfg.iterations = v;

@@ -1,5 +1,5 @@
 //! The commands' arguments, one module per family, and the glue they share:
-//! the evader flag, the scenario flags and TOML settings files.
+//! the evader and base-policy flags, the scenario flags and TOML settings files.
 
 pub mod demo;
 pub mod eval;
@@ -13,7 +13,7 @@ pub mod train;
 
 use anyhow::{Context, Result};
 use clap::ValueEnum;
-use corral_core::EvaderKind;
+use corral_core::{BasePolicy, EvaderKind};
 use corral_trainer::scenario_file::{self, NamedScenario};
 use serde::de::DeserializeOwned;
 use std::path::Path;
@@ -30,6 +30,23 @@ impl From<Evader> for EvaderKind {
         match e {
             Evader::Greedy => EvaderKind::Greedy,
             Evader::Nonlinear => EvaderKind::Nonlinear,
+        }
+    }
+}
+
+/// What trained actors' outputs correct (`--base`): `greedy` trains a
+/// residual policy on greedy pursuit.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum Base {
+    None,
+    Greedy,
+}
+
+impl From<Base> for BasePolicy {
+    fn from(b: Base) -> Self {
+        match b {
+            Base::None => BasePolicy::None,
+            Base::Greedy => BasePolicy::Greedy,
         }
     }
 }

@@ -1,7 +1,7 @@
 //! `corral train`: MADDPG on a reward, then the exported team evaluated.
 
 use super::eval::{bars, print_eval};
-use super::{ScenarioArgs, load_toml};
+use super::{Base, ScenarioArgs, load_toml};
 use anyhow::Result;
 use corral_evolve::naming;
 use corral_evolve::train::{self, RewardChoice};
@@ -21,6 +21,10 @@ pub struct Args {
     /// Transitions to train for (default: the config's).
     #[arg(long)]
     env_steps: Option<u64>,
+    /// What the actors' outputs correct: `greedy` for a residual policy on
+    /// greedy pursuit (default: the config's, else none).
+    #[arg(long, value_enum)]
+    base: Option<Base>,
     /// TOML file overriding training settings (fields of TrainConfig).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -47,6 +51,9 @@ pub fn run(a: Args) -> Result<()> {
     }
     if let Some(s) = a.env_steps {
         cfg.env_steps = s;
+    }
+    if let Some(b) = a.base {
+        cfg.base = b.into();
     }
     let dir = a.out.unwrap_or_else(|| {
         naming::timestamped_run(&format!("{}__maddpg__{}", named.name, cfg.seed))

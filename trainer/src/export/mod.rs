@@ -5,18 +5,19 @@ use crate::learn::maddpg::Maddpg;
 use crate::learn::nn::Mlp;
 use anyhow::Result;
 use corral_core::{
-    Actor, ActorMeta, LayerSpec, ObservationLayout, Scenario, ScenarioSummary, encoded_len,
-    write_actor,
+    Actor, ActorMeta, BasePolicy, LayerSpec, ObservationLayout, Scenario, ScenarioSummary,
+    encoded_len, write_actor,
 };
 
 pub mod quantize;
 
 /// Encodes `mlp` as an actor file for `scenario`; `agent` is `None` for an
-/// actor shared by the team.
+/// actor shared by the team, `base` what its output corrects.
 pub fn actor_bytes(
     mlp: &Mlp,
     scenario: &Scenario,
     agent: Option<u8>,
+    base: BasePolicy,
     run_id: u64,
 ) -> Result<Vec<u8>> {
     let specs: Vec<LayerSpec<'_>> = (0..mlp.activations().len())
@@ -37,6 +38,7 @@ pub fn actor_bytes(
         agent,
         scenario: ScenarioSummary::of(scenario),
         run_id,
+        base,
     };
     let mut blob = vec![0u8; encoded_len(&specs)];
     write_actor(&meta, &specs, &mut blob)
@@ -46,7 +48,12 @@ pub fn actor_bytes(
 
 /// The actor files of a trained team: one shared by every pursuer, or one
 /// per pursuer in pursuer order.
-pub fn team_bytes(learner: &Maddpg, scenario: &Scenario, run_id: u64) -> Result<Vec<Vec<u8>>> {
+pub fn team_bytes(
+    learner: &Maddpg,
+    scenario: &Scenario,
+    base: BasePolicy,
+    run_id: u64,
+) -> Result<Vec<Vec<u8>>> {
     let shared = learner.actor_count() == 1;
     (0..learner.actor_count())
         .map(|i| {
@@ -54,6 +61,7 @@ pub fn team_bytes(learner: &Maddpg, scenario: &Scenario, run_id: u64) -> Result<
                 learner.actor(i),
                 scenario,
                 (!shared).then_some(i as u8),
+                base,
                 run_id,
             )
         })

@@ -11,7 +11,9 @@ use crate::sim::batch::{Episode, StepBatch, VecEnv};
 use crate::sim::eval;
 use crate::sim::rollout::Policy;
 use anyhow::Result;
-use corral_core::{Rng, Scenario, Vec2};
+use corral_core::{
+    BasePolicy, ObservationLayout, Rng, Scenario, ScenarioSummary, Vec2, greedy_command,
+};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
@@ -39,6 +41,10 @@ pub struct TrainConfig {
     pub checkpoint_every: u64,
     /// Trials per checkpoint, on seeds of their own (`CHECKPOINT_SEED`).
     pub checkpoint_trials: usize,
+    /// What the actors' outputs correct: `none` (they are the command) or
+    /// `greedy` (a residual policy on greedy pursuit, recorded in the actor
+    /// files so every runner adds it back).
+    pub base: BasePolicy,
     /// MADDPG's settings.
     pub maddpg: MaddpgConfig,
 }
@@ -56,6 +62,7 @@ impl Default for TrainConfig {
             noise_decay: 0.6,
             checkpoint_every: 25_000,
             checkpoint_trials: 200,
+            base: BasePolicy::None,
             maddpg: MaddpgConfig::default(),
         }
     }
@@ -472,6 +479,7 @@ pub(crate) fn run<L: Learner>(
 /// linear schedule, per-pursuer rewards scaled by the running return scale.
 struct MaddpgLearner<'a> {
     cfg: &'a TrainConfig,
+    base: Base,
     net: Maddpg,
     replay: Replay,
     scale: ReturnScale,
@@ -497,8 +505,12 @@ impl Learner for MaddpgLearner<'_> {
         for (f, a) in self.flat.iter_mut().zip(&self.raw) {
             *f = (a + noise * gaussian(rng)).clamp(-1.0, 1.0);
         }
-        for (c, f) in commands.iter_mut().zip(self.flat.chunks_exact(2)) {
-            *c = Vec2::new(f[0], f[1]);
+        for ((c, f), o) in commands
+            .iter_mut()
+            .zip(self.flat.chunks_exact(2))
+            .zip(obs.chunks_exact(self.d))
+        {
+            *c = self.base.command(o, Vec2::new(f[0], f[1]));
         }
         noise
     }
@@ -529,7 +541,7 @@ impl Learner for MaddpgLearner<'_> {
     }
 
     fn trials(&self, scenario: &Scenario, trials: usize) -> Result<(f64, f64)> {
-        let blobs = team_bytes(&self.net, scenario, 0)?;
+        let blobs = team_bytes(&self.net, scenario, self.cfg.base, 0)?;
         let actors = parse_team(&blobs)?;
         checkpoint_trials(scenario, Policy::Actors(&actors), trials)
     }
@@ -540,6 +552,33 @@ impl Learner for MaddpgLearner<'_> {
 
     fn restore(&mut self, snapshot: Self::Snapshot) {
         self.net.restore_actors(snapshot);
+    }
+}
+
+/// A base policy as training applies it: the core's own function on the
+/// same observation, so the command matches what [`corral_core::Actor::act`]
+/// will compute from the exported file (the game limits it to the unit disk).
+pub(crate) struct Base {
+    policy: BasePolicy,
+    layout: ObservationLayout,
+    half_extent: Vec2,
+}
+
+impl Base {
+    pub(crate) fn new(policy: BasePolicy, scenario: &Scenario) -> Self {
+        Self {
+            policy,
+            layout: ObservationLayout::for_scenario(scenario),
+            half_extent: ScenarioSummary::of(scenario).half_extent(),
+        }
+    }
+
+    /// The command for one pursuer's observation and its actor's output.
+    pub(crate) fn command(&self, obs: &[f32], output: Vec2) -> Vec2 {
+        match self.policy {
+            BasePolicy::None => output,
+            BasePolicy::Greedy => greedy_command(obs, &self.layout, self.half_extent) + output,
+        }
     }
 }
 
@@ -559,6 +598,7 @@ pub fn train(
     let schedule = schedule_of!(cfg);
     let learner = run(scenario, reward, &schedule, log, |d, rng| MaddpgLearner {
         cfg,
+        base: Base::new(cfg.base, scenario),
         net: Maddpg::new(cfg.maddpg.clone(), n, d, rng),
         replay: Replay::new(cfg.maddpg.replay, n, d),
         scale: ReturnScale::new(cfg.envs * n),

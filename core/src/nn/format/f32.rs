@@ -1,13 +1,13 @@
-//! Version 1 layers: f32 parameters, read in place by inference and
+//! f32 layers (versions 1 and 3): f32 parameters, read in place by inference and
 //! written by [`crate::write_actor`].
 //!
-//! Weight type 0 (f32, version 1): `inputs x outputs` weights stored
+//! Weight type 0 (f32): `inputs x outputs` weights stored
 //! input-major (the weight from input `i` to output `o` at `i * outputs + o`),
 //! then `outputs` biases.
 
 use super::header::{
-    ACTOR_FORMAT_VERSION, Activation, ActorError, ActorMeta, CRC, HEADER, LAYER_ENTRY, LayerView,
-    WeightType, check_layers, start_blob, write_layer_entry,
+    Activation, ActorError, ActorMeta, CRC, HEADER, LAYER_ENTRY, LayerView, WeightType,
+    check_layers, start_blob, write_layer_entry,
 };
 
 /// One layer to write: `weights[i * outputs + o]` connects input `i` to output `o`.
@@ -47,12 +47,12 @@ pub fn encoded_len(layers: &[LayerSpec<'_>]) -> usize {
     (HEADER + LAYER_ENTRY * layers.len() + CRC).saturating_add(params)
 }
 
-/// Parameter bytes of a version 1 layer: weights, then biases.
+/// Parameter bytes of an f32 layer: weights, then biases.
 pub(super) fn f32_param_bytes(inputs: usize, outputs: usize) -> usize {
     4 * (inputs * outputs + outputs)
 }
 
-/// Whether every weight and bias of a version 1 layer is finite.
+/// Whether every weight and bias of an f32 layer is finite.
 pub(super) fn f32_params_finite(view: &LayerView<'_>) -> bool {
     !view
         .params
@@ -60,7 +60,7 @@ pub(super) fn f32_params_finite(view: &LayerView<'_>) -> bool {
         .any(|c| !f32::from_le_bytes([c[0], c[1], c[2], c[3]]).is_finite())
 }
 
-/// Checks `layers` and writes a version 1 actor into the start of `out`,
+/// Checks `layers` and writes an f32 actor into the start of `out`,
 /// all but its checksum (see [`crate::write_actor`]); returns the blob.
 pub(super) fn encode_f32<'o>(
     meta: &ActorMeta,
@@ -75,7 +75,7 @@ pub(super) fn encode_f32<'o>(
         "has a weight or bias count that does not match its sizes",
     )?;
     let total = encoded_len(layers);
-    let out = start_blob(meta, ACTOR_FORMAT_VERSION, layers.len(), total, out)?;
+    let out = start_blob(meta, WeightType::F32, layers.len(), total, out)?;
     let mut at = HEADER + LAYER_ENTRY * layers.len();
     for (k, l) in layers.iter().enumerate() {
         write_layer_entry(out, k, l.inputs, l.outputs, l.activation, WeightType::F32);

@@ -5,9 +5,9 @@
 
 use super::f32::{LayerSpec, encode_f32, f32_param_bytes, f32_params_finite};
 use super::header::{
-    ANY_AGENT, Activation, ActorError, ActorMeta, CRC, HEADER, LAYER_ENTRY, LayerView, MAGIC,
-    MAX_LAYERS, MAX_WIDTH, ScenarioSummary, WeightType, read_f32, u16_at, u32_at,
-    version_weight_type,
+    ACTOR_FORMAT_VERSION, ANY_AGENT, Activation, ActorError, ActorMeta, BASE_POLICY_FORMAT_VERSION,
+    BasePolicy, CRC, HEADER, LAYER_ENTRY, LayerView, MAGIC, MAX_LAYERS, MAX_WIDTH, ScenarioSummary,
+    WeightType, read_f32, u16_at, u32_at, weight_type_of,
 };
 use super::int8::{Int8LayerSpec, check_int8, encode_int8, int8_param_bytes, padded};
 use crate::game::observation::ObservationLayout;
@@ -57,7 +57,7 @@ pub(crate) struct Parsed {
 
 /// Layer `k` of a blob that [`parse`] accepted.
 pub(crate) fn layer(blob: &[u8], layers: usize, k: usize) -> LayerView<'_> {
-    let weight_type = version_weight_type(u16_at(blob, 4)).unwrap_or(WeightType::F32);
+    let weight_type = weight_type_of(blob, u16_at(blob, 4)).unwrap_or(WeightType::F32);
     let mut offset = HEADER + LAYER_ENTRY * layers;
     for j in 0..k {
         let e = HEADER + LAYER_ENTRY * j;
@@ -93,9 +93,9 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
         return Err(ActorError::BadMagic);
     }
     let version = u16_at(blob, 4);
-    let Some(weight_type) = version_weight_type(version) else {
+    if !(ACTOR_FORMAT_VERSION..=BASE_POLICY_FORMAT_VERSION).contains(&version) {
         return Err(ActorError::UnsupportedVersion { found: version });
-    };
+    }
     let layers = usize::from(u16_at(blob, 6));
     if !(1..=MAX_LAYERS).contains(&layers) {
         return Err(ActorError::LayerCount { count: layers });
@@ -121,8 +121,24 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
         return Err(ActorError::ChecksumMismatch { stored, computed });
     }
     // From here the content is what its writer wrote: check that it makes sense.
-    if let Some(k) = blob[52..56].iter().position(|b| *b != 0) {
-        return Err(ActorError::ReservedNotZero { offset: 52 + k });
+    let Some(weight_type) = weight_type_of(blob, version) else {
+        return Err(ActorError::UnsupportedWeightType {
+            layer: 0,
+            code: blob[HEADER + 5],
+        });
+    };
+    let (base, reserved) = if version == BASE_POLICY_FORMAT_VERSION {
+        match BasePolicy::from_code(blob[52]) {
+            Some(base) if base != BasePolicy::None => (base, 53),
+            _ => return Err(ActorError::BadBasePolicy { code: blob[52] }),
+        }
+    } else {
+        (BasePolicy::None, 52)
+    };
+    if let Some(k) = blob[reserved..56].iter().position(|b| *b != 0) {
+        return Err(ActorError::ReservedNotZero {
+            offset: reserved + k,
+        });
     }
     let layout = ObservationLayout {
         pursuers: blob[9],
@@ -260,6 +276,7 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
             agent,
             scenario,
             run_id,
+            base,
         },
         layers,
         max_width,
@@ -277,7 +294,7 @@ pub fn write_actor(
     seal(encode_f32(meta, layers, out)?)
 }
 
-/// Encodes an int8 actor (format version 2) into the start of `out` and
+/// Encodes an int8 actor into the start of `out` and
 /// returns its length; parsed back before returning, like [`write_actor`].
 pub fn write_int8_actor(
     meta: &ActorMeta,

@@ -1,13 +1,17 @@
 //! The actor file format: a little-endian blob that firmware can
 //! `include_bytes!` and run in place. Version 1 holds f32 layers, version 2
-//! int8 layers (a quantised actor); the header and layer table are the same.
-//! Parsing never copies and never reads out of bounds; every malformed blob is
-//! an [`ActorError`].
+//! int8 layers (a quantised actor), version 3 layers of either type whose
+//! output corrects a base policy (byte 52; the layer table's weight type
+//! says which). The header and layer table are otherwise the same. Writers
+//! use the oldest version that holds the actor, so a core that predates
+//! version 3 still runs every actor without a base policy. Parsing never
+//! copies and never reads out of bounds; every malformed blob is an
+//! [`ActorError`].
 //!
 //! | offset | bytes | field |
 //! |---|---|---|
 //! | 0 | 4 | magic `CRLA` |
-//! | 4 | 2 | format version (1: f32, 2: int8) |
+//! | 4 | 2 | format version (1: f32, 2: int8, 3: on a base policy) |
 //! | 6 | 2 | layer count `L` (1 to 16) |
 //! | 8 | 1 | observation layout version |
 //! | 9 | 3 | layout: pursuers, evaders, obstacle slots |
@@ -17,7 +21,8 @@
 //! | 16 | 24 | f32: arena width, arena height, pursuer speed, evader speed, dt, capture radius |
 //! | 40 | 8 | training run id |
 //! | 48 | 4 | parameter bytes `P` |
-//! | 52 | 4 | reserved, zero |
+//! | 52 | 1 | base policy (version 3: 1 greedy pursuit; before: reserved, zero) |
+//! | 53 | 3 | reserved, zero |
 //! | 56 | 8 L | per layer: u16 inputs, u16 outputs, u8 activation, u8 weight type, u16 reserved (zero) |
 //! | 56 + 8 L | P | per layer: its parameters |
 //! | 60 + 8 L + P - 4 | 4 | CRC-32 of every byte before it |
@@ -36,6 +41,8 @@ use core::fmt;
 pub const ACTOR_FORMAT_VERSION: u16 = 1;
 /// The format version of int8 (quantised) actors.
 pub const INT8_ACTOR_FORMAT_VERSION: u16 = 2;
+/// The format version of actors that correct a base policy, either weight type.
+pub const BASE_POLICY_FORMAT_VERSION: u16 = 3;
 pub(super) const MAGIC: [u8; 4] = *b"CRLA";
 pub(super) const HEADER: usize = 56;
 pub(super) const LAYER_ENTRY: usize = 8;
@@ -72,6 +79,55 @@ impl Activation {
     }
 }
 
+/// What an actor's output is added to before the sum is limited to the unit
+/// disk: nothing (the output is the whole command) or a policy computed from
+/// the same observation, so the network only learns a correction to it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "lowercase")
+)]
+#[repr(u8)]
+pub enum BasePolicy {
+    /// The output is the command.
+    #[default]
+    None = 0,
+    /// Greedy pursuit of the nearest free evader (eq. 9), from the
+    /// observation ([`crate::greedy_command`]).
+    Greedy = 1,
+}
+
+impl BasePolicy {
+    /// Every base policy, in code order.
+    pub const ALL: [Self; 2] = [Self::None, Self::Greedy];
+
+    pub(super) fn from_code(code: u8) -> Option<Self> {
+        Self::ALL.into_iter().find(|b| *b as u8 == code)
+    }
+
+    /// The name used in configs and on the command line.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::Greedy => "greedy",
+        }
+    }
+
+    /// The base policy called `name`, if there is one.
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|b| b.name() == name)
+    }
+}
+
+impl fmt::Display for BasePolicy {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// How a layer's parameters are stored.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(
@@ -85,6 +141,14 @@ pub enum WeightType {
     F32 = 0,
     /// int8 weights with int32 biases and requantisation parameters.
     Int8 = 1,
+}
+
+impl WeightType {
+    pub(super) fn from_code(code: u8) -> Option<Self> {
+        [Self::F32, Self::Int8]
+            .into_iter()
+            .find(|w| *w as u8 == code)
+    }
 }
 
 /// The scenario an actor was trained in, as recorded in its file.
@@ -125,6 +189,13 @@ impl ScenarioSummary {
         }
     }
 
+    /// Half the arena's width and height: what the observation divides
+    /// lengths by.
+    #[must_use]
+    pub fn half_extent(&self) -> crate::num::real::Vec2 {
+        crate::num::real::Vec2::new(self.arena_width, self.arena_height) / 2.0
+    }
+
     pub(super) fn floats(&self) -> [f32; 6] {
         [
             self.arena_width,
@@ -149,6 +220,8 @@ pub struct ActorMeta {
     pub scenario: ScenarioSummary,
     /// Identifier of the training run that made it.
     pub run_id: u64,
+    /// What the network's output corrects.
+    pub base: BasePolicy,
 }
 
 impl ActorMeta {
@@ -252,6 +325,11 @@ pub enum ActorError {
     },
     /// The recorded observation layout is outside the core's limits.
     BadLayout,
+    /// A version 3 file names a base policy this core does not know.
+    BadBasePolicy {
+        /// The code in the file.
+        code: u8,
+    },
     /// The recorded scenario holds an unknown strategy, a step limit outside
     /// 1 to 512 or a non-finite value.
     BadScenario,
@@ -307,7 +385,7 @@ impl fmt::Display for ActorError {
             Self::BadMagic => f.write_str("not a Corral actor file (bad magic)"),
             Self::UnsupportedVersion { found } => write!(
                 f,
-                "actor format version {found} is not supported (this core reads {ACTOR_FORMAT_VERSION} and {INT8_ACTOR_FORMAT_VERSION})"
+                "actor format version {found} is not supported (this core reads {ACTOR_FORMAT_VERSION} to {BASE_POLICY_FORMAT_VERSION})"
             ),
             Self::TrailingBytes { expected, got } => {
                 write!(
@@ -353,6 +431,9 @@ impl fmt::Display for ActorError {
             }
             Self::BadLayout => {
                 f.write_str("actor file: observation layout outside the core's limits")
+            }
+            Self::BadBasePolicy { code } => {
+                write!(f, "actor file: unknown base policy code {code}")
             }
             Self::BadAgent { agent } => {
                 write!(
@@ -425,12 +506,25 @@ pub(super) fn u32_at(b: &[u8], at: usize) -> u32 {
     u32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
 }
 
-/// The weight type every layer of a file of this version has.
-pub(super) fn version_weight_type(version: u16) -> Option<WeightType> {
+/// The weight type every layer of a file of this version has: fixed by
+/// versions 1 and 2, the first layer's entry in version 3 (whose table must
+/// hold at least one entry). `None` for an unknown version or type.
+pub(super) fn weight_type_of(blob: &[u8], version: u16) -> Option<WeightType> {
     match version {
         ACTOR_FORMAT_VERSION => Some(WeightType::F32),
         INT8_ACTOR_FORMAT_VERSION => Some(WeightType::Int8),
+        BASE_POLICY_FORMAT_VERSION => WeightType::from_code(*blob.get(HEADER + 5)?),
         _ => None,
+    }
+}
+
+/// The version a writer gives a file of this weight type and base policy:
+/// the oldest that holds it.
+pub(super) fn version_for(weight_type: WeightType, base: BasePolicy) -> u16 {
+    match (base, weight_type) {
+        (BasePolicy::None, WeightType::F32) => ACTOR_FORMAT_VERSION,
+        (BasePolicy::None, WeightType::Int8) => INT8_ACTOR_FORMAT_VERSION,
+        (BasePolicy::Greedy, _) => BASE_POLICY_FORMAT_VERSION,
     }
 }
 
@@ -466,7 +560,7 @@ pub(super) fn check_layers(
 /// Checks the buffer, zeroes it and writes the header of an actor blob.
 pub(super) fn start_blob<'o>(
     meta: &ActorMeta,
-    version: u16,
+    weight_type: WeightType,
     layers: usize,
     total: usize,
     out: &'o mut [u8],
@@ -480,7 +574,7 @@ pub(super) fn start_blob<'o>(
     let out = &mut out[..total];
     out.fill(0);
     out[..4].copy_from_slice(&MAGIC);
-    out[4..6].copy_from_slice(&version.to_le_bytes());
+    out[4..6].copy_from_slice(&version_for(weight_type, meta.base).to_le_bytes());
     out[6..8].copy_from_slice(&(layers as u16).to_le_bytes());
     out[8] = ObservationLayout::VERSION;
     out[9] = meta.layout.pursuers;
@@ -498,6 +592,7 @@ pub(super) fn start_blob<'o>(
     out[40..48].copy_from_slice(&meta.run_id.to_le_bytes());
     let params = total - HEADER - LAYER_ENTRY * layers - CRC;
     out[48..52].copy_from_slice(&(params as u32).to_le_bytes());
+    out[52] = meta.base as u8;
     Ok(out)
 }
 

@@ -1,7 +1,7 @@
-//! Version 2 layers: int8 parameters and their quantisation, read in place
+//! int8 layers (versions 2 and 3): int8 parameters and their quantisation, read in place
 //! by integer-only inference and written by [`crate::write_int8_actor`].
 //!
-//! Weight type 1 (int8, version 2), the TFLite Micro scheme (see
+//! Weight type 1 (int8), the TFLite Micro scheme (see
 //! [`crate::multiply_by_quantized_multiplier`]). With `I` and `O` the inputs and outputs rounded up to
 //! multiples of 4 (padding is zero):
 //!
@@ -19,9 +19,8 @@
 //! applied to its dequantised output).
 
 use super::header::{
-    Activation, ActorError, ActorMeta, CRC, HEADER, INT8_ACTOR_FORMAT_VERSION, LAYER_ENTRY,
-    LayerView, MAX_WIDTH, WeightType, check_layers, read_f32, start_blob, u32_at,
-    write_layer_entry,
+    Activation, ActorError, ActorMeta, CRC, HEADER, LAYER_ENTRY, LayerView, MAX_WIDTH, WeightType,
+    check_layers, read_f32, start_blob, u32_at, write_layer_entry,
 };
 
 /// How real values map to the int8 values of one tensor:
@@ -161,7 +160,7 @@ fn blocked_index(inputs_padded: usize, i: usize, o: usize) -> usize {
     ((block * (inputs_padded / 4) + group) * 4 + j) * 4 + t
 }
 
-/// Parameter bytes of a version 2 layer: tensors, channels and blocked
+/// Parameter bytes of an int8 layer: tensors, channels and blocked
 /// weights, outputs and inputs padded to whole blocks.
 pub(super) fn int8_param_bytes(inputs: usize, outputs: usize) -> usize {
     let (i, o) = (padded(inputs), padded(outputs));
@@ -238,7 +237,7 @@ pub fn encoded_len_int8(layers: &[Int8LayerSpec<'_>]) -> usize {
     (HEADER + LAYER_ENTRY * layers.len() + CRC).saturating_add(params)
 }
 
-/// Checks `layers` and writes a version 2 actor into the start of `out`,
+/// Checks `layers` and writes an int8 actor into the start of `out`,
 /// all but its checksum (see [`crate::write_int8_actor`]); returns the blob.
 pub(super) fn encode_int8<'o>(
     meta: &ActorMeta,
@@ -253,7 +252,7 @@ pub(super) fn encode_int8<'o>(
         "has a weight or channel count that does not match its sizes",
     )?;
     let total = encoded_len_int8(layers);
-    let out = start_blob(meta, INT8_ACTOR_FORMAT_VERSION, layers.len(), total, out)?;
+    let out = start_blob(meta, WeightType::Int8, layers.len(), total, out)?;
     let mut at = HEADER + LAYER_ENTRY * layers.len();
     for (k, l) in layers.iter().enumerate() {
         write_layer_entry(out, k, l.inputs, l.outputs, l.activation, WeightType::Int8);
