@@ -1,0 +1,66 @@
+#!/usr/bin/env bash
+# The learner matrix (results/learners/): in each Table I cell, the expert
+# reward and the full method's committed final reward
+# (results/table1/figures/CELL/final-reward.rhai), each trained by every
+# method (learner and base policy) on three seeds at one budget, and
+# evaluated over the 1000 trials. Two units at a time, one per core; each
+# unit's figures go to results/learners/units/, so rerunning the script
+# goes on where it stopped (delete a unit's file to run it again).
+#
+#   METHODS="maddpg:none maddpg:greedy"  only these methods
+#   ENV_STEPS=300000 SEEDS="0 1 2"        the budget and seeds
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+cd "$root"
+cargo build --release --locked --quiet -p corral-evolve
+corral=$root/target/release/corral
+out=results/learners
+runs=target/bench/learners
+methods=${METHODS:-maddpg:none maddpg:greedy mappo:none mappo:greedy}
+steps=${ENV_STEPS:-300000}
+seeds=${SEEDS:-0 1 2}
+mkdir -p "$out/units" "$runs"
+cells="3v1:nonlinear 3v1:greedy 4v2:nonlinear 4v2:greedy"
+
+for cell in $cells; do
+  s=${cell%%:*} e=${cell##*:}
+  f="$out/units/$s-$e__greedy-pursuit.json"
+  [ -f "$f" ] || { $corral eval --baseline greedy --scenario "$s" --evader "$e" --json > "$f.tmp" && mv "$f.tmp" "$f"; }
+done
+
+# One line per unit still to run: cell, reward, algo, base, seed.
+todo=()
+for cell in $cells; do
+  for reward in expert final; do
+    for m in $methods; do
+      for seed in $seeds; do
+        name="${cell/:/-}__${reward}__${m/:/-}__$seed"
+        [ -f "$out/units/$name.json" ] || todo+=("$cell $reward $m $seed $name")
+      done
+    done
+  done
+done
+echo "learners: ${#todo[@]} units to run at $steps env steps"
+
+unit() {
+  read -r cell reward m seed name <<< "$1"
+  local s=${cell%%:*} e=${cell##*:} algo=${m%%:*} base=${m##*:}
+  local r=expert
+  [ "$reward" = final ] && r="results/table1/figures/$s-$e/final-reward.rhai"
+  local cmd=(corral train --scenario "$s" --evader "$e" --reward "$r" --base "$base"
+    --seed "$seed" --env-steps "$steps")
+  [ "$algo" = maddpg ] || cmd+=(--algo "$algo")
+  local result
+  result=$("$corral" "${cmd[@]:1}" --out "$runs/$name" --json)
+  printf '{"commit": "%s", "command": "%s", "result": %s}\n' \
+    "$commit" "${cmd[*]}" "$result" > "$out/units/$name.json.tmp"
+  mv "$out/units/$name.json.tmp" "$out/units/$name.json"
+  echo "done $name"
+}
+export -f unit
+commit=$(git rev-parse --short HEAD)$(git diff --quiet HEAD || echo -dirty)
+export corral out runs steps commit
+printf '%s\n' "${todo[@]}" | xargs -r -P 2 -I{} bash -c 'unit "$@"' _ {}
+
+machine="$(lscpu | sed -n 's/^Model name: *//p') ($(nproc) cores)"
+python3 bench/learners_table.py "$out" "$machine" | tee "$out/table.md"
