@@ -24,7 +24,7 @@ cells="3v1:nonlinear 3v1:greedy 4v2:nonlinear 4v2:greedy"
 
 for cell in $cells; do
   s=${cell%%:*} e=${cell##*:}
-  f="$out/units/$s-$e__greedy-pursuit.json"
+  f="$out/units/$s-${e}__greedy-pursuit.json"
   [ -f "$f" ] || { $corral eval --baseline greedy --scenario "$s" --evader "$e" --json > "$f.tmp" && mv "$f.tmp" "$f"; }
 done
 
@@ -47,9 +47,8 @@ unit() {
   local s=${cell%%:*} e=${cell##*:} algo=${m%%:*} base=${m##*:}
   local r=expert
   [ "$reward" = final ] && r="results/table1/figures/$s-$e/final-reward.rhai"
-  local cmd=(corral train --scenario "$s" --evader "$e" --reward "$r" --base "$base"
-    --seed "$seed" --env-steps "$steps")
-  [ "$algo" = maddpg ] || cmd+=(--algo "$algo")
+  local cmd=(corral train --scenario "$s" --evader "$e" --reward "$r" --algo "$algo"
+    --base "$base" --seed "$seed" --env-steps "$steps")
   local result
   result=$("$corral" "${cmd[@]:1}" --out "$runs/$name" --json)
   printf '{"commit": "%s", "command": "%s", "result": %s}\n' \

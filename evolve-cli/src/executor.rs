@@ -62,7 +62,7 @@ impl Executor for LocalThreads {
                 let job = &jobs[k];
                 let reward =
                     RewardChoice::Program(job.dir.join("reward.rhai"), job.program.clone());
-                train::maddpg(scenario, &reward, &job.config, &job.dir, trials, bars)
+                train::team(scenario, &reward, &job.config, &job.dir, trials, bars)
                     .map_err(|e| e.context(format!("training {}", job.label)))
             },
             |k, out| {

@@ -16,10 +16,10 @@ use crate::run_dir::experiment::{
 use crate::run_dir::{write_atomic, write_json};
 use crate::train::{self, Bars, RewardChoice};
 use anyhow::{Context, Result, bail};
-use corral_core::{EvaderKind, Scenario};
+use corral_core::{BasePolicy, EvaderKind, Scenario};
 use corral_trainer::baselines::reference::{Oracle, Planner};
 use corral_trainer::learn::qmix::QmixConfig;
-use corral_trainer::learn::train::TrainConfig;
+use corral_trainer::learn::train::{Algo, TrainConfig};
 use corral_trainer::pool;
 use corral_trainer::scenario_file::{self, NamedScenario};
 use corral_trainer::sim::eval::{self, EVAL_SEED, EvalResult};
@@ -140,6 +140,10 @@ pub struct Table {
     pub table: TableId,
     /// Who designed the rows' programs.
     pub designer: DesignerKind,
+    /// The learner of every learned row but QMIX's, and its base policy
+    /// (tables made before the choice was recorded: MADDPG, none).
+    #[serde(default)]
+    pub learner: LearnerChoice,
     /// `(method, one summary per cell)`, in row order.
     pub rows: Vec<(Method, Vec<Option<CellSummary>>)>,
 }
@@ -187,6 +191,10 @@ impl Table {
         Self {
             table: cfg.table,
             designer: cfg.designer,
+            learner: LearnerChoice {
+                algo: cfg.train.algo,
+                base: cfg.train.base,
+            },
             rows,
         }
     }
@@ -196,7 +204,10 @@ impl Table {
     #[must_use]
     pub fn markdown(&self) -> String {
         let cells = self.table.cells();
-        let mut s = String::from("| Method |");
+        let learner = self.learner.label();
+        let mut s = format!(
+            "Learned rows but QMIX's trained by {learner}; in brackets, the paper's figures.\n\n| Method |"
+        );
         for (sc, ev) in cells {
             let _ = write!(s, " {sc} {ev}: success | steps |");
         }
@@ -204,7 +215,11 @@ impl Table {
         s.push_str(&"---|---|".repeat(cells.len()));
         s.push('\n');
         for (m, per_cell) in &self.rows {
-            let _ = write!(s, "| {} |", m.label(designer_name(&self.designer)));
+            let _ = write!(
+                s,
+                "| {} |",
+                m.label(designer_name(&self.designer), &learner)
+            );
             for (c, cell) in per_cell.iter().enumerate() {
                 let p = paper(self.table, *m, c);
                 let (ps, pt) = p.map_or((String::new(), String::new()), |(r, t)| {
@@ -238,7 +253,11 @@ impl Table {
         s.push_str(&"---|".repeat(cells.len()));
         s.push('\n');
         for (m, per_cell) in &self.rows {
-            let _ = write!(s, "| {} |", m.label(designer_name(&self.designer)));
+            let _ = write!(
+                s,
+                "| {} |",
+                m.label(designer_name(&self.designer), &learner)
+            );
             for cell in per_cell {
                 match cell {
                     Some(c) => {
@@ -299,6 +318,27 @@ impl Table {
             }
         }
         s
+    }
+}
+
+/// The learner of a table's learned rows.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LearnerChoice {
+    /// The algorithm.
+    pub algo: Algo,
+    /// What its actors' outputs correct.
+    pub base: BasePolicy,
+}
+
+impl LearnerChoice {
+    /// `MADDPG`, or `MAPPO (residual on greedy pursuit)`.
+    #[must_use]
+    pub fn label(&self) -> String {
+        let algo = self.algo.name().to_uppercase();
+        match self.base {
+            BasePolicy::None => algo,
+            BasePolicy::Greedy => format!("{algo} (residual on greedy pursuit)"),
+        }
     }
 }
 
@@ -555,7 +595,7 @@ fn run_unit(cfg: &ExperimentConfig, root: &ExperimentDir, unit: &Unit) -> Result
                 ..cfg.train.clone()
             };
             clear()?;
-            train::maddpg(&named, &reward, &t, &run_dir, cfg.trials, Bars::Hidden)?.eval
+            train::team(&named, &reward, &t, &run_dir, cfg.trials, Bars::Hidden)?.eval
         }
         Method::Full => evolve_unit(cfg, &run_dir, unit, true, cfg.iterations)?,
         Method::RagOnly => evolve_unit(cfg, &run_dir, unit, true, 1)?,

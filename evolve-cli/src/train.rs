@@ -4,9 +4,10 @@
 use crate::run_dir::train::{EpisodeRecord, LearnerSettings, TrainDir, TrainManifest};
 use crate::run_dir::{Provenance, write_atomic};
 use anyhow::{Context, Result};
-use corral_trainer::export::{parse_team, team_bytes};
+use corral_trainer::export::parse_team;
 use corral_trainer::learn::qmix::{QmixConfig, train_qmix};
-use corral_trainer::learn::train::{Checkpoint, Progress, TrainConfig, TrainingLog, train};
+use corral_trainer::learn::run::{Checkpoint, Progress, TrainingLog};
+use corral_trainer::learn::train::{TrainConfig, train};
 use corral_trainer::record::{About, Recording};
 use corral_trainer::reward::Reward;
 use corral_trainer::reward::expert::ExpertReward;
@@ -204,8 +205,9 @@ fn open_run(
     })
 }
 
-/// Trains with `reward`, exports, evaluates; everything in `dir`.
-pub fn maddpg(
+/// Trains a team with `reward` by `cfg.algo`, exports, evaluates;
+/// everything in `dir`.
+pub fn team(
     scenario: &NamedScenario,
     reward: &RewardChoice,
     cfg: &TrainConfig,
@@ -234,7 +236,7 @@ pub fn maddpg(
     records.bar.finish_and_clear();
 
     let run_id = cfg.seed;
-    let blobs = team_bytes(&learner, &scenario.scenario, cfg.base, run_id)?;
+    let blobs = learner.bytes(&scenario.scenario, cfg.base, run_id)?;
     let mut actors = Vec::new();
     for (i, blob) in blobs.iter().enumerate() {
         let path = run.actor(i, blobs.len());

@@ -7,7 +7,7 @@
 
 use anyhow::{Context, Result};
 use corral_trainer::learn::qmix::{QmixConfig, train_qmix};
-use corral_trainer::learn::train::{Progress, TrainingLog};
+use corral_trainer::learn::run::{Progress, TrainingLog};
 use corral_trainer::reward::Reward;
 use corral_trainer::reward::expert::ExpertReward;
 use corral_trainer::reward::program::{CheckedProgram, Limits};

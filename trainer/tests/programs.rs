@@ -206,9 +206,8 @@ fn training_survives_a_program_that_fails_midway() {
         .unwrap()
         .reward();
     let mut rec = Collect::default();
-    let err = train(&sc, &mut reward, &small_config(1, 8_000), &mut rec)
-        .err()
-        .expect("the program fails");
+    let err =
+        train(&sc, &mut reward, &small_config(1, 8_000), &mut rec).expect_err("the program fails");
     assert!(
         format!("{err:#}").contains("too many operations"),
         "{err:#}"

@@ -1,6 +1,6 @@
 //! `corral evolve`: the flags merged over the config file, then the loop.
 
-use super::{Base, Evader, load_toml};
+use super::{AlgoArg, Base, Evader, load_toml};
 use anyhow::Result;
 use corral_evolve::evolve::{evolve, summary};
 use corral_evolve::naming;
@@ -44,6 +44,9 @@ pub struct Args {
     /// Evaluation trials per candidate.
     #[arg(long)]
     trials: Option<usize>,
+    /// The learner that trains every candidate.
+    #[arg(long, value_enum)]
+    algo: Option<AlgoArg>,
     /// What the actors' outputs correct: `greedy` for residual policies on
     /// greedy pursuit.
     #[arg(long, value_enum)]
@@ -155,6 +158,9 @@ fn config(a: &Args) -> Result<EvolveConfig> {
     }
     if let Some(b) = a.base {
         cfg.train.base = b.into();
+    }
+    if let Some(algo) = a.algo {
+        cfg.train.algo = algo.into();
     }
     if let Some(e) = a.epsilon {
         cfg.epsilon = e;

@@ -1,6 +1,6 @@
 //! `corral experiment`: the paper's tables, new or resumed.
 
-use super::Base;
+use super::{AlgoArg, Base};
 use anyhow::Result;
 use clap::ValueEnum;
 use corral_evolve::experiment::{self, Start};
@@ -35,7 +35,10 @@ pub struct Args {
     /// Transitions to train each MADDPG or QMIX policy for.
     #[arg(long, conflicts_with = "resume")]
     env_steps: Option<u64>,
-    /// What the MADDPG actors' outputs correct: `greedy` for residual
+    /// The learner of every learned row but the Apollonius baselines'.
+    #[arg(long, value_enum, conflicts_with = "resume")]
+    algo: Option<AlgoArg>,
+    /// What those rows' actors' outputs correct: `greedy` for residual
     /// policies on greedy pursuit.
     #[arg(long, value_enum, conflicts_with = "resume")]
     base: Option<Base>,
@@ -121,6 +124,9 @@ fn config(a: &Args) -> ExperimentConfig {
     }
     if let Some(v) = a.base {
         cfg.train.base = v.into();
+    }
+    if let Some(v) = a.algo {
+        cfg.train.algo = v.into();
     }
     if let Some(v) = a.iterations {
         cfg.iterations = v;

@@ -1,5 +1,6 @@
 //! The commands' arguments, one module per family, and the glue they share:
-//! the evader and base-policy flags, the scenario flags and TOML settings files.
+//! the evader, learner and base-policy flags, the scenario flags and TOML
+//! settings files.
 
 pub mod demo;
 pub mod eval;
@@ -14,6 +15,7 @@ pub mod train;
 use anyhow::{Context, Result};
 use clap::ValueEnum;
 use corral_core::{BasePolicy, EvaderKind};
+use corral_trainer::learn::train::Algo;
 use corral_trainer::scenario_file::{self, NamedScenario};
 use serde::de::DeserializeOwned;
 use std::path::Path;
@@ -30,6 +32,22 @@ impl From<Evader> for EvaderKind {
         match e {
             Evader::Greedy => EvaderKind::Greedy,
             Evader::Nonlinear => EvaderKind::Nonlinear,
+        }
+    }
+}
+
+/// The learner (`--algo`).
+#[derive(Clone, Copy, ValueEnum)]
+pub enum AlgoArg {
+    Maddpg,
+    Mappo,
+}
+
+impl From<AlgoArg> for Algo {
+    fn from(a: AlgoArg) -> Self {
+        match a {
+            AlgoArg::Maddpg => Algo::Maddpg,
+            AlgoArg::Mappo => Algo::Mappo,
         }
     }
 }

@@ -1,7 +1,8 @@
-//! `corral train`: MADDPG on a reward, then the exported team evaluated.
+//! `corral train`: a learner (MADDPG or MAPPO) on a reward, then the
+//! exported team evaluated.
 
 use super::eval::{bars, print_eval};
-use super::{Base, ScenarioArgs, load_toml};
+use super::{AlgoArg, Base, ScenarioArgs, load_toml};
 use anyhow::Result;
 use corral_evolve::naming;
 use corral_evolve::train::{self, RewardChoice};
@@ -21,6 +22,9 @@ pub struct Args {
     /// Transitions to train for (default: the config's).
     #[arg(long)]
     env_steps: Option<u64>,
+    /// The learner (default: the config's, else maddpg).
+    #[arg(long, value_enum)]
+    algo: Option<AlgoArg>,
     /// What the actors' outputs correct: `greedy` for a residual policy on
     /// greedy pursuit (default: the config's, else none).
     #[arg(long, value_enum)]
@@ -28,7 +32,7 @@ pub struct Args {
     /// TOML file overriding training settings (fields of TrainConfig).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Run directory (default runs/{scenario}__maddpg__{seed}__{time}).
+    /// Run directory (default runs/{scenario}__{algo}__{seed}__{time}).
     #[arg(long)]
     out: Option<PathBuf>,
     /// Evaluation trials after training.
@@ -55,10 +59,18 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(b) = a.base {
         cfg.base = b.into();
     }
+    if let Some(algo) = a.algo {
+        cfg.algo = algo.into();
+    }
     let dir = a.out.unwrap_or_else(|| {
-        naming::timestamped_run(&format!("{}__maddpg__{}", named.name, cfg.seed))
+        naming::timestamped_run(&format!(
+            "{}__{}__{}",
+            named.name,
+            cfg.algo.name(),
+            cfg.seed
+        ))
     });
-    let outcome = train::maddpg(&named, &reward, &cfg, &dir, a.trials, bars(a.json))?;
+    let outcome = train::team(&named, &reward, &cfg, &dir, a.trials, bars(a.json))?;
     if a.json {
         let v = serde_json::json!({
             "run": outcome.dir, "actors": outcome.actors,

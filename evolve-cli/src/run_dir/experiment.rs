@@ -129,12 +129,13 @@ impl Method {
         }
     }
 
-    /// The row label; `designer` names who writes the reward programs.
+    /// The row label; `designer` names who writes the reward programs,
+    /// `learner` what trains the Apollonius reward's actors.
     #[must_use]
-    pub fn label(self, designer: &str) -> String {
+    pub fn label(self, designer: &str, learner: &str) -> String {
         match self {
             Self::Greedy => "Greedy Strategy".into(),
-            Self::ApolloniusMaddpg => "Apollonius Partitions+MADDPG".into(),
+            Self::ApolloniusMaddpg => format!("Apollonius Partitions+{learner}"),
             Self::ApolloniusQmix => "Apollonius Partitions+QMIX".into(),
             Self::AapcApf => "AAPC+APF".into(),
             Self::Full => format!("RAG+{designer}+Evolution"),

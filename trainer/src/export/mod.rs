@@ -1,7 +1,6 @@
 //! Trained actors written in the core's actor format, as f32 files here and
 //! as int8 files calibrated on played episodes (`quantize`).
 
-use crate::learn::maddpg::Maddpg;
 use crate::learn::nn::Mlp;
 use anyhow::Result;
 use corral_core::{
@@ -46,29 +45,54 @@ pub fn actor_bytes(
     Ok(blob)
 }
 
-/// The actor files of a trained team: one shared by every pursuer, or one
-/// per pursuer in pursuer order.
-pub fn team_bytes(
-    learner: &Maddpg,
-    scenario: &Scenario,
-    base: BasePolicy,
-    run_id: u64,
-) -> Result<Vec<Vec<u8>>> {
-    let shared = learner.actor_count() == 1;
-    (0..learner.actor_count())
-        .map(|i| {
-            actor_bytes(
-                learner.actor(i),
-                scenario,
-                (!shared).then_some(i as u8),
-                base,
-                run_id,
-            )
-        })
-        .collect()
+/// The actors of a trained team: one shared by every pursuer, or one per
+/// pursuer in pursuer order; whichever learner trained them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Team {
+    actors: Vec<Mlp>,
 }
 
-/// Reads back what [`team_bytes`] wrote, so the team is played as the
+impl Team {
+    /// A team of these actors (at least one).
+    pub fn new(actors: Vec<Mlp>) -> Result<Self> {
+        anyhow::ensure!(!actors.is_empty(), "a team needs at least one actor");
+        Ok(Self { actors })
+    }
+
+    /// A team whose pursuers share `actor`.
+    pub fn shared(actor: Mlp) -> Self {
+        Self {
+            actors: vec![actor],
+        }
+    }
+
+    /// Actor `i` (the shared one is actor 0).
+    pub fn actor(&self, i: usize) -> &Mlp {
+        &self.actors[i.min(self.actors.len() - 1)]
+    }
+
+    /// Actors in the team: 1 when shared.
+    pub fn actor_count(&self) -> usize {
+        self.actors.len()
+    }
+
+    /// The team's actor files; `base` is what their outputs correct.
+    pub fn bytes(
+        &self,
+        scenario: &Scenario,
+        base: BasePolicy,
+        run_id: u64,
+    ) -> Result<Vec<Vec<u8>>> {
+        let shared = self.actors.len() == 1;
+        self.actors
+            .iter()
+            .enumerate()
+            .map(|(i, a)| actor_bytes(a, scenario, (!shared).then_some(i as u8), base, run_id))
+            .collect()
+    }
+}
+
+/// Reads back what [`Team::bytes`] wrote, so the team is played as the
 /// core will play it.
 pub fn parse_team(blobs: &[Vec<u8>]) -> Result<Vec<Actor<'_>>> {
     blobs

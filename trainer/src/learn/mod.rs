@@ -1,10 +1,12 @@
 //! Learning: small MLPs with an explicit backward pass (`nn`), the replay
-//! ring (`replay`), the one training loop behind the `Learner` trait with
-//! MADDPG's settings (`train`), MADDPG (`maddpg`) and the QMIX baseline
-//! (`qmix`).
+//! ring (`replay`), the one training loop behind the `Learner` trait
+//! (`run`), a run's settings and its entry point (`train`), the learners
+//! MADDPG (`maddpg`) and MAPPO (`mappo`), and the QMIX baseline (`qmix`).
 
 pub mod maddpg;
+pub mod mappo;
 pub mod nn;
 pub mod qmix;
 pub mod replay;
+pub mod run;
 pub mod train;

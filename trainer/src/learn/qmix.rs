@@ -22,7 +22,7 @@
 use crate::learn::maddpg::Losses;
 use crate::learn::nn::{Adam, Mlp, Tape};
 use crate::learn::replay::{Replay, Transitions, Widths};
-use crate::learn::train::{Learner, TrainingLog, checkpoint_trials, run, schedule_of};
+use crate::learn::run::{Learner, TrainingLog, checkpoint_trials, run, schedule_of};
 use crate::reward::Reward;
 use crate::sim::batch::StepBatch;
 use crate::sim::rollout::{Pilot, Policy};

@@ -1,6 +1,7 @@
 //! Pieces shared by the trainer's test files.
 
-use corral_trainer::learn::train::{Checkpoint, Progress, TrainConfig, TrainingLog};
+use corral_trainer::learn::run::{Checkpoint, Progress, TrainingLog};
+use corral_trainer::learn::train::TrainConfig;
 use corral_trainer::sim::batch::Episode;
 
 /// Keeps everything training reports.
