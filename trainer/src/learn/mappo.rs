@@ -21,8 +21,13 @@ use serde::{Deserialize, Serialize};
 /// environments (its appendix): 128 games of 25-step rollouts, 10 epochs
 /// of one minibatch, learning rate 7e-4, clip 0.2, gamma 0.99, GAE lambda
 /// 0.95, entropy 0.01, Huber value loss (delta 10), gradient norm 10,
-/// 64-wide ReLU layers. Not taken over: its value clipping, orthogonal
-/// initialisation and Adam epsilon of 1e-5 (the trainer's Adam uses 1e-8).
+/// 64-wide ReLU layers; but the actions' standard deviation starts at
+/// e^-1 = 0.37, not 1: a residual policy on greedy pursuit learned better
+/// with less noise on its unit-length base command (4v2 against greedy
+/// evaders, 300k transitions, seed 0: 30.84 mean steps over all trials
+/// against 32.61, greedy pursuit 31.29). Not taken over: its value
+/// clipping, orthogonal initialisation and Adam epsilon of 1e-5 (the
+/// trainer's Adam uses 1e-8).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MappoConfig {
@@ -69,7 +74,7 @@ impl Default for MappoConfig {
             entropy: 0.01,
             huber_delta: 10.0,
             grad_clip: 10.0,
-            log_std_init: 0.0,
+            log_std_init: -1.0,
         }
     }
 }
