@@ -29,7 +29,9 @@ echo "beyond: ${#todo[@]} runs to do"
 unit() {
   read -r f name seed <<< "$1"
   local result
-  result=$("$corral" train --scenario "$f" --seed "$seed" --out "$runs/${name}__$seed" --json)
+  rm -rf "${runs:?}/${name}__$seed"
+  result=$("$corral" train --scenario "$f" --seed "$seed" --out "$runs/${name}__$seed" --json) ||
+    { echo "failed $name $seed" >&2; return 1; }
   printf '{"commit": "%s", "command": "corral train --scenario %s --seed %s", "result": %s}\n' \
     "$commit" "$f" "$seed" "$result" > "$out/units/${name}__default__$seed.json.tmp"
   mv "$out/units/${name}__default__$seed.json.tmp" "$out/units/${name}__default__$seed.json"

@@ -50,7 +50,9 @@ unit() {
   local cmd=(corral train --scenario "$s" --evader "$e" --reward "$r" --algo "$algo"
     --base "$base" --seed "$seed" --env-steps "$steps")
   local result
-  result=$("$corral" "${cmd[@]:1}" --out "$runs/$name" --json)
+  # A unit without its figures file never finished: start its run afresh.
+  rm -rf "${runs:?}/$name"
+  result=$("$corral" "${cmd[@]:1}" --out "$runs/$name" --json) || { echo "failed $name" >&2; return 1; }
   printf '{"commit": "%s", "command": "%s", "result": %s}\n' \
     "$commit" "${cmd[*]}" "$result" > "$out/units/$name.json.tmp"
   mv "$out/units/$name.json.tmp" "$out/units/$name.json"
