@@ -9,7 +9,7 @@ use corral_trainer::export::actor_bytes;
 use corral_trainer::learn::nn::{Adam, Mlp, Tape, clip_grad_norm, soft_update};
 use corral_trainer::learn::replay::{Replay, Transitions};
 use corral_trainer::learn::run::CHECKPOINT_SEED;
-use corral_trainer::learn::train::{TrainConfig, train};
+use corral_trainer::learn::train::{Algo, TrainConfig, train};
 use corral_trainer::reward::expert::ExpertReward;
 use corral_trainer::reward::{Reward, RewardInput};
 use corral_trainer::sim::eval::{EVAL_SEED, evaluate};
@@ -338,10 +338,20 @@ fn evaluation_does_not_depend_on_threads_and_checks_actors() {
 fn unusable_settings_are_refused_by_name() {
     let sc = Scenario::new(&ScenarioParams::new(3, 1, EvaderKind::Greedy), &[]).unwrap();
     type Change = fn(&mut TrainConfig);
-    let bad: [(Change, &str); 3] = [
+    let bad: [(Change, &str); 6] = [
         (|c| c.update_every = 0, "`update_every`"),
         (|c| c.maddpg.gamma = 1.5, "`maddpg.gamma`"),
         (|c| c.maddpg.replay = 10, "`maddpg.batch`"),
+        (|c| c.mappo.clip = 0.0, "`mappo.clip`"),
+        (|c| c.mappo.minibatches = 0, "`mappo.minibatches`"),
+        // A MAPPO run shorter than one rollout would never update.
+        (
+            |c| {
+                c.algo = Algo::Mappo;
+                c.env_steps = 3_000;
+            },
+            "`env_steps`: must hold at least one MAPPO rollout",
+        ),
     ];
     for (change, field) in bad {
         let mut cfg = small_config(0);

@@ -35,7 +35,7 @@ pub struct Args {
     /// Transitions to train each MADDPG or QMIX policy for.
     #[arg(long, conflicts_with = "resume")]
     env_steps: Option<u64>,
-    /// The learner of every learned row but the Apollonius baselines'.
+    /// The learner of every learned row but QMIX's.
     #[arg(long, value_enum, conflicts_with = "resume")]
     algo: Option<AlgoArg>,
     /// What those rows' actors' outputs correct: `greedy` for residual

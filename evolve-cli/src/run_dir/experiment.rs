@@ -205,6 +205,7 @@ impl ExperimentConfig {
         cfg.train.envs = 8;
         cfg.train.maddpg.batch = 64;
         cfg.train.maddpg.replay = 8192;
+        cfg.train.mappo.envs = 8;
         cfg.qmix.env_steps = 2_000;
         cfg.qmix.warmup = 500;
         cfg.qmix.envs = 8;

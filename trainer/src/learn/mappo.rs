@@ -14,7 +14,7 @@ use crate::reward::Reward;
 use crate::sim::batch::StepBatch;
 use crate::sim::rollout::Policy;
 use anyhow::Result;
-use corral_core::{Activation, BasePolicy, Rng, Scenario, Vec2};
+use corral_core::{Activation, BasePolicy, Rng, Scenario, Vec2, clamp_to_unit_disk};
 use serde::{Deserialize, Serialize};
 
 /// MAPPO's settings. Defaults are the MAPPO paper's for the particle
@@ -153,8 +153,9 @@ pub struct Steps<'a> {
 }
 
 /// Generalised advantage estimation over `steps`; the value targets are the
-/// advantages plus the values.
-pub fn gae(steps: &Steps<'_>, gamma: f32, lambda: f32) -> Vec<f32> {
+/// advantages plus the values. Every slice must hold the same whole number
+/// of steps.
+pub fn gae(steps: &Steps<'_>, gamma: f32, lambda: f32) -> Result<Vec<f32>> {
     let Steps {
         rewards,
         values,
@@ -163,8 +164,36 @@ pub fn gae(steps: &Steps<'_>, gamma: f32, lambda: f32) -> Vec<f32> {
         done,
         slots,
     } = *steps;
-    let mut adv = vec![0.0; rewards.len()];
-    let len = rewards.len() / slots.max(1);
+    let n = rewards.len();
+    anyhow::ensure!(
+        slots >= 1
+            && n % slots == 0
+            && [values.len(), next_values.len(), terminal.len(), done.len()]
+                .iter()
+                .all(|l| *l == n),
+        "GAE needs rewards, values, next values, terminal and done flags of one length, \
+         a multiple of {slots} sequences; got {n}, {}, {}, {} and {}",
+        values.len(),
+        next_values.len(),
+        terminal.len(),
+        done.len()
+    );
+    Ok(advantages(steps, gamma, lambda))
+}
+
+/// [`gae`] on steps whose lengths agree (the learner's own rollout).
+fn advantages(steps: &Steps<'_>, gamma: f32, lambda: f32) -> Vec<f32> {
+    let Steps {
+        rewards,
+        values,
+        next_values,
+        terminal,
+        done,
+        slots,
+    } = *steps;
+    let n = rewards.len();
+    let mut adv = vec![0.0; n];
+    let len = n / slots;
     for s in 0..slots {
         let mut next = 0.0;
         for t in (0..len).rev() {
@@ -248,7 +277,8 @@ impl ValueNorm {
 /// respect to the new log-probability: `-min(r A, clip(r) A)` with
 /// `r = exp(logp_new - logp_old)`.
 pub fn surrogate(logp_new: f32, logp_old: f32, advantage: f32, clip: f32) -> (f32, f32) {
-    let r = (logp_new - logp_old).exp();
+    // Bounded so a far-off sample cannot make the ratio (and a gradient) infinite.
+    let r = (logp_new - logp_old).clamp(-20.0, 20.0).exp();
     let clipped = r.clamp(1.0 - clip, 1.0 + clip);
     let (plain, cut) = (r * advantage, clipped * advantage);
     if plain <= cut || clipped == r {
@@ -358,7 +388,9 @@ impl Learner for MappoLearner<'_> {
             let a = [m[0] + std[0] * gaussian(rng), m[1] + std[1] * gaussian(rng)];
             actions.extend_from_slice(&a);
             logp.push(log_prob(a, [m[0], m[1]], self.log_std));
-            *c = self.base.command(o, Vec2::from(a));
+            // Limited as the game will limit it, so reward programs see the
+            // command flown; the log-density stays that of the raw sample.
+            *c = clamp_to_unit_disk(self.base.command(o, Vec2::from(a)));
         }
         0.5 * (std[0] + std[1])
     }
@@ -395,7 +427,7 @@ impl Learner for MappoLearner<'_> {
             done: &b.done,
             slots: cfg.envs * self.n,
         };
-        let mut adv = gae(&steps, cfg.gamma, cfg.gae_lambda);
+        let mut adv = advantages(&steps, cfg.gamma, cfg.gae_lambda);
         let targets: Vec<f32> = adv.iter().zip(&values).map(|(a, v)| a + v).collect();
         self.norm.update(&targets);
         let targets: Vec<f32> = targets.iter().map(|t| self.norm.normalize(*t)).collect();
@@ -412,7 +444,7 @@ impl Learner for MappoLearner<'_> {
         let size = rows.div_ceil(cfg.minibatches);
         let (mut mb_obs, mut mb_vx) = (Vec::new(), Vec::new());
         let mut grad_mu = Vec::new();
-        let mut grads = vec![0.0; self.actor.params.len()];
+        let mut grads = vec![0.0; self.actor.params.len() + 2];
         let mut vgrads = vec![0.0; self.value.params.len()];
         let (mut actor_loss, mut value_loss, mut batches) = (0.0, 0.0, 0.0);
         for _ in 0..cfg.epochs {
@@ -449,11 +481,15 @@ impl Learner for MappoLearner<'_> {
                     *g -= cfg.entropy;
                 }
                 actor_loss += f64::from(loss / m as f32 - cfg.entropy * entropy);
+                // One gradient-norm clip over the actor's weights and its log std.
+                let (weights, std_grads) = grads.split_at_mut(self.actor.params.len());
                 self.actor
-                    .backward(&mb_obs, m, &mut self.tape, &grad_mu, Some(&mut grads), None);
+                    .backward(&mb_obs, m, &mut self.tape, &grad_mu, Some(weights), None);
+                std_grads.copy_from_slice(&grad_std);
                 clip_grad_norm(&mut grads, cfg.grad_clip);
-                self.actor_opt.step(&mut self.actor.params, &grads);
-                self.std_opt.step(&mut self.log_std, &grad_std);
+                let (weights, std_grads) = grads.split_at(self.actor.params.len());
+                self.actor_opt.step(&mut self.actor.params, weights);
+                self.std_opt.step(&mut self.log_std, std_grads);
 
                 // The value network: Huber loss on the normalised targets.
                 let v = self.value.forward(&mb_vx, m, &mut self.tape);

@@ -12,7 +12,8 @@ use crate::sim::eval;
 use crate::sim::rollout::Policy;
 use anyhow::Result;
 use corral_core::{
-    BasePolicy, ObservationLayout, Rng, Scenario, ScenarioSummary, Vec2, greedy_command,
+    BasePolicy, ObservationLayout, Rng, Scenario, ScenarioSummary, Vec2, clamp_to_unit_disk,
+    greedy_command,
 };
 use serde::Serialize;
 use std::time::Instant;
@@ -329,11 +330,15 @@ impl Base {
         self.policy
     }
 
-    /// The command for one pursuer's observation and its actor's output.
+    /// The command for one pursuer's observation and its actor's output;
+    /// with a base policy, limited to the unit disk as `Actor::act` does, so
+    /// reward programs see the command the pursuer flies.
     pub(crate) fn command(&self, obs: &[f32], output: Vec2) -> Vec2 {
         match self.policy {
             BasePolicy::None => output,
-            BasePolicy::Greedy => greedy_command(obs, &self.layout, self.half_extent) + output,
+            BasePolicy::Greedy => {
+                clamp_to_unit_disk(greedy_command(obs, &self.layout, self.half_extent) + output)
+            }
         }
     }
 }

@@ -167,11 +167,19 @@ impl TrainConfig {
                 "must be zero or positive",
             ),
         ];
+        let mappo = &self.mappo;
+        let one_rollout = (mappo.envs * mappo.rollout) as u64;
         let bad = checks
             .iter()
             .find(|(ok, _, _)| !ok)
             .map(|(_, field, why)| (*field, *why))
-            .or_else(|| self.mappo.invalid());
+            .or_else(|| mappo.invalid())
+            .or_else(|| {
+                (self.algo == Algo::Mappo && self.env_steps < one_rollout).then_some((
+                    "env_steps",
+                    "must hold at least one MAPPO rollout (mappo.envs x mappo.rollout)",
+                ))
+            });
         match bad {
             Some((field, why)) => anyhow::bail!("invalid training setting `{field}`: {why}"),
             None => Ok(()),
