@@ -156,27 +156,21 @@ pub struct Steps<'a> {
 /// advantages plus the values. Every slice must hold the same whole number
 /// of steps.
 pub fn gae(steps: &Steps<'_>, gamma: f32, lambda: f32) -> Result<Vec<f32>> {
-    let Steps {
-        rewards,
-        values,
-        next_values,
-        terminal,
-        done,
-        slots,
-    } = *steps;
-    let n = rewards.len();
+    let (n, slots) = (steps.rewards.len(), steps.slots);
+    let others = [
+        steps.values.len(),
+        steps.next_values.len(),
+        steps.terminal.len(),
+        steps.done.len(),
+    ];
     anyhow::ensure!(
-        slots >= 1
-            && n % slots == 0
-            && [values.len(), next_values.len(), terminal.len(), done.len()]
-                .iter()
-                .all(|l| *l == n),
+        slots >= 1 && n % slots == 0 && others.iter().all(|l| *l == n),
         "GAE needs rewards, values, next values, terminal and done flags of one length, \
          a multiple of {slots} sequences; got {n}, {}, {}, {} and {}",
-        values.len(),
-        next_values.len(),
-        terminal.len(),
-        done.len()
+        others[0],
+        others[1],
+        others[2],
+        others[3]
     );
     Ok(advantages(steps, gamma, lambda))
 }
