@@ -222,7 +222,7 @@ pub fn team(
         scenario,
         reward,
         &run,
-        LearnerSettings::Maddpg(cfg.clone()),
+        LearnerSettings::Team(cfg.clone()),
         bar(bars, cfg.env_steps, "train"),
     )?;
     let start = std::time::Instant::now();

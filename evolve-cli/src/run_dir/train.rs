@@ -96,9 +96,9 @@ pub struct TrainManifest {
 /// A learner's settings, under the learner's key.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub enum LearnerSettings {
-    /// MADDPG (`train`).
+    /// MADDPG or MAPPO, as `algo` says (`train`).
     #[serde(rename = "train")]
-    Maddpg(TrainConfig),
+    Team(TrainConfig),
     /// QMIX (`qmix`).
     #[serde(rename = "qmix")]
     Qmix(QmixConfig),
