@@ -268,3 +268,35 @@ fn a_bad_training_config_names_its_field() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn an_unknown_learner_or_base_policy_is_refused_by_name() {
+    let dir = temp_dir("bad-learner");
+    for (text, names) in [
+        ("algo = \"ppo\"\n", "mappo"),
+        ("base = \"nearest\"\n", "greedy"),
+        (
+            "algo = \"mappo\"\nenv_steps = 100\n",
+            "at least one MAPPO rollout",
+        ),
+    ] {
+        let config = dir.join("bad.toml");
+        std::fs::write(&config, text).unwrap();
+        let run = dir.join("run");
+        let out = corral(&[
+            "train",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            run.to_str().unwrap(),
+        ]);
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(names), "{text}: {err}");
+        // Nothing was trained or written.
+        assert!(!run.join("actor.crla").exists(), "{text}");
+    }
+    let out = corral(&["train", "--algo", "ppo"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("maddpg, mappo"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

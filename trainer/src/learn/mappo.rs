@@ -355,11 +355,10 @@ impl MappoLearner<'_> {
         x
     }
 
-    /// Denormalised values of every row of `obs`.
-    fn values(&mut self, obs: &[f32]) -> Vec<f32> {
-        let x = self.value_inputs(obs);
-        let rows = obs.len() / self.d;
-        let v = self.value.forward(&x, rows, &mut self.tape);
+    /// Denormalised values of every row of `x` (rows of [`Self::value_inputs`]).
+    fn values(&mut self, x: &[f32]) -> Vec<f32> {
+        let rows = x.len() / (self.d * (self.n + 1));
+        let v = self.value.forward(x, rows, &mut self.tape);
         v.iter().map(|v| self.norm.denormalize(*v)).collect()
     }
 }
@@ -410,8 +409,9 @@ impl Learner for MappoLearner<'_> {
         let cfg = self.cfg;
         let obs = std::mem::take(&mut self.buf.obs);
         let next_obs = std::mem::take(&mut self.buf.next_obs);
-        let values = self.values(&obs);
-        let next_values = self.values(&next_obs);
+        let value_x = self.value_inputs(&obs);
+        let values = self.values(&value_x);
+        let next_values = self.values(&self.value_inputs(&next_obs));
         let b = &self.buf;
         let steps = Steps {
             rewards: &b.rewards,
@@ -431,7 +431,6 @@ impl Learner for MappoLearner<'_> {
         let var = adv.iter().map(|a| (a - mean).powi(2)).sum::<f32>() / rows as f32;
         let inv = 1.0 / (var.sqrt() + 1e-5);
         adv.iter_mut().for_each(|a| *a = (*a - mean) * inv);
-        let value_x = self.value_inputs(&obs);
         let (d, vd) = (self.d, self.d * (self.n + 1));
 
         let mut order: Vec<usize> = (0..rows).collect();

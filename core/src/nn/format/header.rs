@@ -122,12 +122,6 @@ impl BasePolicy {
     }
 }
 
-impl fmt::Display for BasePolicy {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
 /// How a layer's parameters are stored.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(
