@@ -75,7 +75,9 @@ fn knowledge_queries(task: &Task) -> Vec<String> {
         "collision penalty between pursuers reward component".into(),
     ];
     if task.evaders > 1 {
-        q.push("assigning pursuers to several evaders reward component".into());
+        q.push(
+            "reward component assigning pursuers to evaders, balanced pair assignment code".into(),
+        );
     }
     if task.obstacles > 0 {
         q.push("obstacle clearance reward component".into());

@@ -112,6 +112,7 @@ const BONUS_SHARE: f64 = 0.5;
 /// The offline designer.
 pub struct Offline {
     probe: Vec<ProgramState>,
+    evaders: usize,
 }
 
 impl Offline {
@@ -119,6 +120,7 @@ impl Offline {
     pub fn new(scenario: &Scenario) -> Result<Self> {
         Ok(Self {
             probe: sample_states(scenario, 2, 0)?,
+            evaders: scenario.evaders(),
         })
     }
 
@@ -265,17 +267,22 @@ impl Offline {
                     "weight adjustment: capture bonus x{f:.4} to a tenth of the magnitude, {why}"
                 ),
             ));
-            if genes.len() > 1 {
-                out.push((
-                    Some(
-                        genes
-                            .iter()
-                            .filter(|g| kind(g) != Kind::Capture)
-                            .cloned()
-                            .collect(),
-                    ),
-                    format!("component removed: the capture bonus, {why}"),
-                ));
+            // A formation term pays while the evader is free, so once no
+            // bonus outweighs it, it pays hovering: it goes with the bonus
+            // (3v1 greedy, seed 0: the closing term alone closed 44% of the
+            // gap, results/README.md).
+            let without: Vec<Gene> = genes
+                .iter()
+                .filter(|g| !matches!(kind(g), Kind::Capture | Kind::Formation))
+                .cloned()
+                .collect();
+            if !without.is_empty() {
+                let what = if has(Kind::Formation) {
+                    "the capture bonus and the formation terms"
+                } else {
+                    "the capture bonus"
+                };
+                out.push((Some(without), format!("component removed: {what}, {why}")));
             }
             let dense: Vec<Gene> = genes
                 .iter()
@@ -294,6 +301,31 @@ impl Offline {
             out.push((
                 scale(Kind::Time, 0.5),
                 "weight adjustment: time penalties x0.5, they outweigh the closing term".into(),
+            ));
+        }
+        // With several evaders, closing on the nearest one is greedy
+        // pursuit's own assignment, which sends every pursuer after the same
+        // evader; an assignment term splits the team instead.
+        if self.evaders > 1
+            && !has(Kind::Assignment)
+            && let Some(c) = lib.iter().find(|c| c.kind == Kind::Assignment)
+        {
+            let mut v: Vec<Gene> = genes
+                .iter()
+                .filter(|g| kind(g) != Kind::Closing)
+                .cloned()
+                .collect();
+            v.push(Gene {
+                id: c.id.clone(),
+                weight: 1.0,
+                tweak: None,
+            });
+            out.push((
+                Some(v),
+                format!(
+                    "new component: `{}` in place of the closing term, {} evaders and closing on the nearest sends every pursuer after the same one",
+                    c.title, self.evaders
+                ),
             ));
         }
         if e.success_rate < 0.95 {
@@ -345,7 +377,8 @@ impl Offline {
                 ));
             }
         }
-        if e.bunched_share > 0.25 {
+        // No formation term without a bonus (see above).
+        if e.bunched_share > 0.25 && has(Kind::Capture) {
             let why = format!(
                 "pursuers bunched at {:.0}% of steps",
                 100.0 * e.bunched_share
@@ -380,7 +413,7 @@ impl Offline {
             "mean capture steps {:.2}: capture sooner",
             e.mean_capture_steps
         );
-        if !has(Kind::Formation) {
+        if has(Kind::Capture) && !has(Kind::Formation) {
             out.push((
                 add(Kind::Formation),
                 format!("new component: a formation term, {slow}"),
@@ -854,6 +887,92 @@ mod tests {
         let p = parent(&genes, &lib, 0.6, &[("capture", 0.45), ("distance", 0.55)]);
         let props = d.proposals(&lib, &genes, &p, &tried);
         assert_eq!(capture(&props[0].0), Some(2.0));
+    }
+
+    #[test]
+    fn formation_goes_with_the_bonus_and_several_evaders_get_an_assignment_term() {
+        let chunk = |id: &str, heading: &str, code: &str| Knowledge {
+            id: id.into(),
+            heading: heading.into(),
+            text: format!("Why.\n```rhai\n{code}\n```\n"),
+        };
+        let knowledge = [
+            chunk(
+                "t/closing",
+                "Distance closing",
+                "fn reward(s) { let out = []; for i in 0..s.n_pursuers { out.push(5.0 * s.closing(i, 0)); } #{ distance: out } }",
+            ),
+            chunk(
+                "t/capture",
+                "Capture bonus",
+                "fn reward(s) { #{ capture: 250.0 * s.captures_now } }",
+            ),
+            chunk(
+                "t/surround",
+                "Surround term",
+                "fn reward(s) { #{ surround: 0.1 * s.closing(0, 0) } }",
+            ),
+            chunk(
+                "t/assign",
+                "Balanced pair assignment",
+                "fn reward(s) { let out = []; for i in 0..s.n_pursuers { out.push(2.0 * s.closing(i, 0)); } #{ assigned: out } }",
+            ),
+        ];
+        let gene = |id: &str| Gene {
+            id: id.into(),
+            weight: 1.0,
+            tweak: None,
+        };
+        let ids = |g: &[Gene]| g.iter().map(|x| x.id.clone()).collect::<Vec<_>>();
+        let load = |name: &str| {
+            corral_trainer::scenario_file::load(name, Some(corral_core::EvaderKind::Greedy))
+                .unwrap()
+                .scenario
+        };
+        for (name, evaders) in [("3v1", 1), ("4v2", 2)] {
+            let d = Offline::new(&load(name)).unwrap();
+            let lib = d.library(&knowledge);
+            assert_eq!(lib.len(), 4, "{name}");
+            let genes = vec![gene("t/closing"), gene("t/capture"), gene("t/surround")];
+            let tried = vec![genes.clone()];
+            let p = parent(
+                &genes,
+                &lib,
+                0.99,
+                &[("capture", 0.9), ("distance", 0.05), ("surround", 0.05)],
+            );
+            let props = d.proposals(&lib, &genes, &p, &tried);
+            // The drowning bonus is dropped together with the formation term.
+            let dropped = props
+                .iter()
+                .find(|(_, why)| why.starts_with("component removed"))
+                .unwrap();
+            assert_eq!(ids(&dropped.0), ["t/closing"], "{name}");
+            assert!(dropped.1.contains("formation"), "{}", dropped.1);
+            // Without a bonus no formation term is proposed, even when slow
+            // or bunched.
+            let closing = vec![gene("t/closing")];
+            let mut p = parent(&closing, &lib, 0.99, &[("distance", 1.0)]);
+            p.eval.bunched_share = 0.5;
+            let props = d.proposals(&lib, &closing, &p, &tried);
+            assert!(
+                props
+                    .iter()
+                    .all(|(g, _)| !ids(g).contains(&"t/surround".to_string())),
+                "{name}: {props:?}"
+            );
+            // With two evaders the assignment term replaces the closing one.
+            let assigned: Vec<_> = props
+                .iter()
+                .filter(|(g, _)| ids(g).contains(&"t/assign".to_string()))
+                .collect();
+            if evaders == 1 {
+                assert!(assigned.is_empty(), "{assigned:?}");
+            } else {
+                assert_eq!(ids(&assigned[0].0), ["t/assign"]);
+                assert!(assigned[0].1.contains("2 evaders"), "{}", assigned[0].1);
+            }
+        }
     }
 
     #[test]
