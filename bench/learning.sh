@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The trainer's learning figure: MADDPG with the expert reward on 3v1 against
+# The trainer's learning figure: the default learner with the expert reward on 3v1 against
 # greedy and nonlinear evaders, three training seeds each at the default
 # budget, every actor evaluated over 1000 trials next to greedy pursuit on the
 # same trial seeds. Two runs at a time (one per core). About 4 minutes.

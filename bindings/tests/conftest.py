@@ -64,11 +64,12 @@ def corral_bin() -> Path:
 
 @pytest.fixture(scope="session")
 def trained_run(corral_bin: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A short MADDPG run of the real trainer (about 10 s in a debug build):
-    enough to capture most of the time, not always."""
+    """A short MADDPG run of the real trainer (about 10 s in a debug build),
+    a plain actor: enough to capture most of the time, not always."""
     out = tmp_path_factory.mktemp("run") / "run"
     subprocess.run(
         [str(corral_bin), "train", "--scenario", "3v1", "--evader", "greedy",
+         "--algo", "maddpg", "--base", "none",
          "--env-steps", "10000", "--trials", "50", "--out", str(out)],
         check=True, capture_output=True, cwd=REPO,
     )

@@ -322,12 +322,22 @@ impl Table {
 }
 
 /// The learner of a table's learned rows.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct LearnerChoice {
     /// The algorithm.
     pub algo: Algo,
     /// What its actors' outputs correct.
     pub base: BasePolicy,
+}
+
+/// Tables made before the learner was recorded: MADDPG, no base.
+impl Default for LearnerChoice {
+    fn default() -> Self {
+        Self {
+            algo: Algo::recorded_before_choice(),
+            base: BasePolicy::None,
+        }
+    }
 }
 
 impl LearnerChoice {

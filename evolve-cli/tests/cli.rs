@@ -32,7 +32,7 @@ fn train_then_eval_the_exported_actor() {
     let config = dir.join("small.toml");
     std::fs::write(
         &config,
-        "env_steps = 6000\nwarmup = 1000\nenvs = 8\n[maddpg]\nbatch = 32\nhidden = 16\n",
+        "env_steps = 6000\n[mappo]\nenvs = 8\nhidden = 16\n",
     )
     .unwrap();
     let run = dir.join("run");
@@ -74,6 +74,9 @@ fn train_then_eval_the_exported_actor() {
         "{commit}"
     );
     assert_eq!(manifest["train"]["env_steps"], 6000);
+    // The default learner, recorded: MAPPO, residual on greedy pursuit.
+    assert_eq!(manifest["train"]["algo"], "mappo");
+    assert_eq!(manifest["train"]["base"], "greedy");
     assert!(
         manifest["scenario_toml"]
             .as_str()

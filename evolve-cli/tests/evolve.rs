@@ -17,7 +17,7 @@ fn config(dir: &Path, env_steps: u64) -> PathBuf {
         &path,
         format!(
             "iterations = 2\ncandidates = 2\ntrials = 50\nworkers = 2\n\
-             [train]\nenv_steps = {env_steps}\nwarmup = 512\n[train.maddpg]\nbatch = 64\nreplay = 8192\n"
+             [train]\nenv_steps = {env_steps}\n[train.mappo]\nenvs = 8\n"
         ),
     )
     .unwrap();
@@ -54,6 +54,9 @@ fn an_offline_run_designs_trains_evaluates_and_evolves() {
     let manifest = json(&run.join("manifest.json"));
     assert_eq!(manifest["config"]["seed"], 5);
     assert_eq!(manifest["config"]["train"]["env_steps"], 3000);
+    // The default learner: MAPPO, residual on greedy pursuit.
+    assert_eq!(manifest["config"]["train"]["algo"], "mappo");
+    assert_eq!(manifest["config"]["train"]["base"], "greedy");
     let knowledge = json(&run.join("knowledge.json"));
     let chunks = knowledge["chunks"].as_array().unwrap();
     assert!(chunks.len() >= 5, "{knowledge}");

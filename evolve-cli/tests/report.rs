@@ -20,7 +20,7 @@ fn run() -> &'static Path {
         std::fs::write(
             &cfg,
             "iterations = 2\ncandidates = 2\ntrials = 50\nworkers = 2\n\
-             [train]\nenv_steps = 3000\nwarmup = 512\n[train.maddpg]\nbatch = 64\nreplay = 8192\n",
+             [train]\nenv_steps = 3000\n[train.mappo]\nenvs = 8\n",
         )
         .unwrap();
         let run = dir.join("run");

@@ -44,11 +44,13 @@ pub struct Args {
     /// Evaluation trials per candidate.
     #[arg(long)]
     trials: Option<usize>,
-    /// The learner that trains every candidate.
+    /// The learner that trains every candidate (default: the config's, else
+    /// mappo).
     #[arg(long, value_enum)]
     algo: Option<AlgoArg>,
     /// What the actors' outputs correct: `greedy` for residual policies on
-    /// greedy pursuit.
+    /// greedy pursuit, `none` for the whole command (default: the config's,
+    /// else greedy).
     #[arg(long, value_enum)]
     base: Option<Base>,
     /// Convergence threshold on the benchmark MSE (eq. 7).

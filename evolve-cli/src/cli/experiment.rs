@@ -35,11 +35,12 @@ pub struct Args {
     /// Transitions to train each MADDPG or QMIX policy for.
     #[arg(long, conflicts_with = "resume")]
     env_steps: Option<u64>,
-    /// The learner of every learned row but QMIX's.
+    /// The learner of every learned row but QMIX's (default: mappo).
     #[arg(long, value_enum, conflicts_with = "resume")]
     algo: Option<AlgoArg>,
     /// What those rows' actors' outputs correct: `greedy` for residual
-    /// policies on greedy pursuit.
+    /// policies on greedy pursuit, `none` for the whole command (default:
+    /// greedy).
     #[arg(long, value_enum, conflicts_with = "resume")]
     base: Option<Base>,
     /// Generations of the evolving rows.

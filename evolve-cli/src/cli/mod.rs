@@ -17,6 +17,7 @@ use clap::ValueEnum;
 use corral_core::{BasePolicy, EvaderKind};
 use corral_trainer::learn::train::Algo;
 use corral_trainer::scenario_file::{self, NamedScenario};
+use serde::Serialize;
 use serde::de::DeserializeOwned;
 use std::path::Path;
 
@@ -85,9 +86,77 @@ impl ScenarioArgs {
     }
 }
 
-/// A settings file; `what` names it in parse errors (`training config`).
-pub fn load_toml<T: DeserializeOwned>(path: &Path, what: &str) -> Result<T> {
+/// A settings file, read over today's defaults: a field it leaves out has
+/// `T::default()`'s value, even where a record (manifest) without that field
+/// means what an older version did (a learner left out of a manifest is
+/// MADDPG, of a settings file MAPPO). `what` names it in parse errors
+/// (`training config`).
+pub fn load_toml<T: DeserializeOwned + Serialize + Default>(path: &Path, what: &str) -> Result<T> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    toml::from_str(&text).with_context(|| format!("reading {what} {}", path.display()))
+    let context = || format!("reading {what} {}", path.display());
+    // Parsed as it stands first, for errors that point into the file.
+    toml::from_str::<T>(&text).with_context(context)?;
+    let over: toml::Table = toml::from_str(&text).with_context(context)?;
+    let mut merged = toml::Table::try_from(T::default()).context("serializing the defaults")?;
+    merge(&mut merged, over);
+    T::deserialize(merged).with_context(context)
+}
+
+/// Lays `over` onto `base`, table by table.
+fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (key, value) in over {
+        match (base.get_mut(&key), value) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (_, value) => {
+                base.insert(key, value);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use corral_evolve::run_dir::evolve::EvolveConfig;
+    use corral_trainer::learn::train::TrainConfig;
+
+    fn file(text: &str) -> tempfile::NamedTempFile {
+        let f = tempfile::NamedTempFile::new().unwrap();
+        std::fs::write(f.path(), text).unwrap();
+        f
+    }
+
+    #[test]
+    fn a_settings_file_fills_in_todays_learner_and_a_record_the_old_one() {
+        let f = file("env_steps = 5000\n[maddpg]\nbatch = 32\n");
+        let cfg: TrainConfig = load_toml(f.path(), "training config").unwrap();
+        assert_eq!((cfg.algo, cfg.base), (Algo::Mappo, BasePolicy::Greedy));
+        assert_eq!((cfg.env_steps, cfg.maddpg.batch), (5000, 32));
+        assert_eq!(cfg.maddpg.hidden, TrainConfig::default().maddpg.hidden);
+
+        let f = file("iterations = 2\n[train]\nseed = 7\n[train.mappo]\nenvs = 8\n");
+        let cfg: EvolveConfig = load_toml(f.path(), "evolve config").unwrap();
+        assert_eq!((cfg.iterations, cfg.train.seed), (2, 7));
+        assert_eq!((cfg.train.algo, cfg.train.mappo.envs), (Algo::Mappo, 8));
+
+        // A manifest written before the learner was recorded.
+        let mut old = serde_json::to_value(TrainConfig::default()).unwrap();
+        let fields = old.as_object_mut().unwrap();
+        fields.remove("algo");
+        fields.remove("base");
+        let cfg: TrainConfig = serde_json::from_value(old).unwrap();
+        assert_eq!((cfg.algo, cfg.base), (Algo::Maddpg, BasePolicy::None));
+
+        let f = file("env_steps = 5000\nlearner = \"ppo\"\n");
+        let err = format!(
+            "{:#}",
+            load_toml::<TrainConfig>(f.path(), "training config").unwrap_err()
+        );
+        assert!(
+            err.contains("training config") && err.contains("learner"),
+            "{err}"
+        );
+        assert!(err.contains("line 2"), "{err}");
+    }
 }

@@ -22,11 +22,12 @@ pub struct Args {
     /// Transitions to train for (default: the config's).
     #[arg(long)]
     env_steps: Option<u64>,
-    /// The learner (default: the config's, else maddpg).
+    /// The learner (default: the config's, else mappo).
     #[arg(long, value_enum)]
     algo: Option<AlgoArg>,
     /// What the actors' outputs correct: `greedy` for a residual policy on
-    /// greedy pursuit (default: the config's, else none).
+    /// greedy pursuit, `none` for the whole command (default: the config's,
+    /// else greedy).
     #[arg(long, value_enum)]
     base: Option<Base>,
     /// TOML file overriding training settings (fields of TrainConfig).

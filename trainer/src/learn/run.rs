@@ -55,6 +55,9 @@ pub struct Checkpoint {
     pub steps_all: f64,
     /// Whether this actor is the best so far (the one training returns).
     pub best: bool,
+    /// Wall seconds since training started, these trials included (the
+    /// time to a quality, `bench/time_to_quality.sh`).
+    pub seconds: f64,
 }
 
 /// Receives what training produces.
@@ -128,6 +131,11 @@ impl Meter {
         self.steps
     }
 
+    /// Wall seconds since the meter started.
+    fn seconds(&self) -> f64 {
+        self.start.elapsed().as_secs_f64()
+    }
+
     /// Counts one step of `envs` games and records the episodes it ended.
     fn stepped(
         &mut self,
@@ -173,7 +181,7 @@ impl Meter {
             return Ok(());
         }
         self.next += self.every;
-        let secs = self.start.elapsed().as_secs_f64();
+        let secs = self.seconds();
         let c = self.rounds.max(1) as f32;
         log.progress(&Progress {
             env_steps: self.steps,
@@ -298,6 +306,7 @@ pub(crate) fn run<L: Learner>(
                 success_rate,
                 steps_all,
                 best: better,
+                seconds: meter.seconds(),
             })?;
         }
     }

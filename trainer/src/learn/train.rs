@@ -19,11 +19,10 @@ use corral_core::{BasePolicy, Rng, Scenario, Vec2};
 use serde::{Deserialize, Serialize};
 
 /// The learning algorithm of a run.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Algo {
     /// MADDPG (off-policy, deterministic actors, centralised critics).
-    #[default]
     Maddpg,
     /// MAPPO (on-policy, one shared Gaussian actor, centralised value).
     Mappo,
@@ -37,6 +36,12 @@ impl Algo {
             Self::Mappo => "mappo",
         }
     }
+
+    /// The learner of records written before the learner was recorded.
+    #[must_use]
+    pub fn recorded_before_choice() -> Self {
+        Self::Maddpg
+    }
 }
 
 /// Settings of a training run: the learner, what its actors' outputs
@@ -47,7 +52,10 @@ impl Algo {
 pub struct TrainConfig {
     /// Seed of everything random: networks, noise, sampling, episodes.
     pub seed: u64,
-    /// The learner.
+    /// The learner. A record without it was written before MAPPO existed,
+    /// so it means MADDPG; settings files are read over
+    /// [`TrainConfig::default`] instead, which is MAPPO.
+    #[serde(default = "Algo::recorded_before_choice")]
     pub algo: Algo,
     /// Games stepped together (MADDPG; MAPPO's are `mappo.envs`).
     pub envs: usize,
@@ -69,7 +77,9 @@ pub struct TrainConfig {
     pub checkpoint_trials: usize,
     /// What the actors' outputs correct: `none` (they are the command) or
     /// `greedy` (a residual policy on greedy pursuit, recorded in the actor
-    /// files so every runner adds it back).
+    /// files so every runner adds it back). A record without it predates
+    /// residual policies: `none`.
+    #[serde(default)]
     pub base: BasePolicy,
     /// MADDPG's settings.
     pub maddpg: MaddpgConfig,
@@ -81,7 +91,7 @@ impl Default for TrainConfig {
     fn default() -> Self {
         Self {
             seed: 0,
-            algo: Algo::Maddpg,
+            algo: Algo::Mappo,
             envs: 32,
             env_steps: 300_000,
             warmup: 5_000,
@@ -91,7 +101,7 @@ impl Default for TrainConfig {
             noise_decay: 0.6,
             checkpoint_every: 25_000,
             checkpoint_trials: 200,
-            base: BasePolicy::None,
+            base: BasePolicy::Greedy,
             maddpg: MaddpgConfig::default(),
             mappo: MappoConfig::default(),
         }

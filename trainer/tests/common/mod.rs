@@ -1,7 +1,8 @@
 //! Pieces shared by the trainer's test files.
 
+use corral_core::BasePolicy;
 use corral_trainer::learn::run::{Checkpoint, Progress, TrainingLog};
-use corral_trainer::learn::train::TrainConfig;
+use corral_trainer::learn::train::{Algo, TrainConfig};
 use corral_trainer::sim::batch::Episode;
 
 /// Keeps everything training reports.
@@ -34,6 +35,8 @@ impl TrainingLog for Collect {
 pub fn small_config(seed: u64, env_steps: u64) -> TrainConfig {
     let mut cfg = TrainConfig {
         seed,
+        algo: Algo::Maddpg,
+        base: BasePolicy::None,
         env_steps,
         warmup: 1_000,
         envs: 8,
