@@ -6,7 +6,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --locked -p corral-evolve
-budget=(--seeds "${SEEDS:-2}" --env-steps "${ENV_STEPS:-200000}" --iterations "${ITERATIONS:-3}" --candidates "${CANDIDATES:-3}")
+budget=(--seeds "${SEEDS:-3}" --env-steps "${ENV_STEPS:-200000}" --iterations "${ITERATIONS:-3}" --candidates "${CANDIDATES:-3}")
 for table in table1 table2; do
   if [ -f "results/$table/manifest.json" ]; then
     target/release/corral experiment --resume "results/$table" ${SEEDS:+--seeds "$SEEDS"}

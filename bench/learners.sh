@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The learner matrix (results/learners/): in each Table I cell, the expert
 # reward and the full method's committed final reward
-# (results/table1/figures/CELL/final-reward.rhai), each trained by every
+# of the MADDPG tables (kept in results/learners/rewards/CELL-final.rhai, as
+# committed in results/table1/figures/ at commit 648e854), each trained by every
 # method (learner and base policy) on three seeds at one budget, and
 # evaluated over the 1000 trials. Two units at a time, one per core; each
 # unit's figures go to results/learners/units/, so rerunning the script
@@ -46,7 +47,7 @@ unit() {
   read -r cell reward m seed name <<< "$1"
   local s=${cell%%:*} e=${cell##*:} algo=${m%%:*} base=${m##*:}
   local r=expert
-  [ "$reward" = final ] && r="results/table1/figures/$s-$e/final-reward.rhai"
+  [ "$reward" = final ] && r="results/learners/rewards/$s-$e-final.rhai"
   local cmd=(corral train --scenario "$s" --evader "$e" --reward "$r" --algo "$algo"
     --base "$base" --seed "$seed" --env-steps "$steps")
   local result
