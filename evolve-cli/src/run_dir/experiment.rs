@@ -473,6 +473,11 @@ mod tests {
             (Value::Object(n), Value::Object(o)) => o
                 .iter()
                 .all(|(k, v)| n.get(k).is_some_and(|x| covers(x, v))),
+            // An f32 setting reads back widened (0.05000000074505806) or in
+            // its shortest form (0.05), depending on who wrote the file.
+            (Value::Number(n), Value::Number(o)) if n.is_f64() || o.is_f64() => {
+                n.as_f64().map(|x| x as f32) == o.as_f64().map(|x| x as f32)
+            }
             _ => new == old,
         }
     }
