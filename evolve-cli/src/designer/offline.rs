@@ -763,6 +763,24 @@ mod tests {
         assert!(renamed.contains("c1_near(s) * 2.0") && renamed.contains("s.near(1)"));
     }
 
+    /// A retrieved chunk holding `code`.
+    fn chunk(id: &str, heading: &str, code: &str) -> Knowledge {
+        Knowledge {
+            id: id.into(),
+            heading: heading.into(),
+            text: format!("Why.\n```rhai\n{code}\n```\n"),
+        }
+    }
+
+    /// Component `id` at weight 1.
+    fn gene(id: &str) -> Gene {
+        Gene {
+            id: id.into(),
+            weight: 1.0,
+            tweak: None,
+        }
+    }
+
     fn parent(genes: &[Gene], lib: &[Component], success: f64, shares: &[(&str, f64)]) -> Parent {
         let components = shares
             .iter()
@@ -806,11 +824,6 @@ mod tests {
                 .unwrap()
                 .scenario;
         let d = Offline::new(&sc).unwrap();
-        let chunk = |id: &str, heading: &str, code: &str| Knowledge {
-            id: id.into(),
-            heading: heading.into(),
-            text: format!("Why.\n```rhai\n{code}\n```\n"),
-        };
         let closing = chunk(
             "t/closing",
             "Distance closing",
@@ -862,11 +875,6 @@ mod tests {
             bonus,
             chunk("t/time", "Time penalty", "fn reward(s) { #{ time: -0.1 } }"),
         ]);
-        let gene = |id: &str| Gene {
-            id: id.into(),
-            weight: 1.0,
-            tweak: None,
-        };
         let three = vec![gene("t/closing"), gene("t/capture"), gene("t/time")];
         let p = parent(
             &three,
@@ -891,11 +899,6 @@ mod tests {
 
     #[test]
     fn formation_goes_with_the_bonus_and_several_evaders_get_an_assignment_term() {
-        let chunk = |id: &str, heading: &str, code: &str| Knowledge {
-            id: id.into(),
-            heading: heading.into(),
-            text: format!("Why.\n```rhai\n{code}\n```\n"),
-        };
         let knowledge = [
             chunk(
                 "t/closing",
@@ -918,11 +921,6 @@ mod tests {
                 "fn reward(s) { let out = []; for i in 0..s.n_pursuers { out.push(2.0 * s.closing(i, 0)); } #{ assigned: out } }",
             ),
         ];
-        let gene = |id: &str| Gene {
-            id: id.into(),
-            weight: 1.0,
-            tweak: None,
-        };
         let ids = |g: &[Gene]| g.iter().map(|x| x.id.clone()).collect::<Vec<_>>();
         let load = |name: &str| {
             corral_trainer::scenario_file::load(name, Some(corral_core::EvaderKind::Greedy))
