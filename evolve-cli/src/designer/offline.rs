@@ -268,9 +268,11 @@ impl Offline {
                 ),
             ));
             // A formation term pays while the evader is free, so once no
-            // bonus outweighs it, it pays hovering: it goes with the bonus
-            // (3v1 greedy, seed 0: the closing term alone closed 44% of the
-            // gap, results/README.md).
+            // bonus outweighs it, it pays hovering: it goes with the bonus.
+            // Measured with plain MADDPG (3v1 greedy, seed 0: the closing
+            // term alone closed 44% of the gap); under the residual learner
+            // it made all four candidates worse (results/README.md, "The
+            // designer's edits, measured").
             let without: Vec<Gene> = genes
                 .iter()
                 .filter(|g| !matches!(kind(g), Kind::Capture | Kind::Formation))
