@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # The learner matrix (results/learners/): in each Table I cell, the expert
-# reward and the full method's committed final reward
+# reward, the full method's committed final reward
 # of the MADDPG tables (kept in results/learners/rewards/CELL-final.rhai, as
-# committed in results/table1/figures/ at commit 648e854), each trained by every
+# committed in results/table1/figures/ at commit 648e854) and, in the 3v1
+# cells, the paper's final 3v1 reward (knowledge/rewards/final_3v1.rhai,
+# `paper`), each trained by every
 # method (learner and base policy) on three seeds at one budget, and
 # evaluated over the 1000 trials. Two units at a time, one per core; each
 # unit's figures go to results/learners/units/, so rerunning the script
@@ -10,6 +12,7 @@
 #
 #   METHODS="maddpg:none maddpg:greedy"  only these methods
 #   ENV_STEPS=300000 SEEDS="0 1 2"        the budget and seeds
+#   REWARDS="expert final paper"          only these rewards
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -20,6 +23,7 @@ runs=target/bench/learners
 methods=${METHODS:-maddpg:none maddpg:greedy mappo:none mappo:greedy}
 steps=${ENV_STEPS:-300000}
 seeds=${SEEDS:-0 1 2}
+rewards=${REWARDS:-expert final paper}
 mkdir -p "$out/units" "$runs"
 cells="3v1:nonlinear 3v1:greedy 4v2:nonlinear 4v2:greedy"
 
@@ -32,7 +36,8 @@ done
 # One line per unit still to run: cell, reward, algo, base, seed.
 todo=()
 for cell in $cells; do
-  for reward in expert final; do
+  for reward in $rewards; do
+    [ "$reward" = paper ] && [ "${cell%%:*}" != 3v1 ] && continue
     for m in $methods; do
       for seed in $seeds; do
         name="${cell/:/-}__${reward}__${m/:/-}__$seed"
@@ -48,6 +53,7 @@ unit() {
   local s=${cell%%:*} e=${cell##*:} algo=${m%%:*} base=${m##*:}
   local r=expert
   [ "$reward" = final ] && r="results/learners/rewards/$s-$e-final.rhai"
+  [ "$reward" = paper ] && r=knowledge/rewards/final_3v1.rhai
   local cmd=(corral train --scenario "$s" --evader "$e" --reward "$r" --algo "$algo"
     --base "$base" --seed "$seed" --env-steps "$steps")
   local result
