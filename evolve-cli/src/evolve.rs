@@ -1,7 +1,8 @@
 //! `corral evolve`: the paper's loop. Retrieve knowledge for the task; each
 //! generation, the designer writes K candidate programs (sent back for
-//! repair when a reply has no usable program or fails its checks); the
-//! valid ones are trained and evaluated through the executor; the analyzer
+//! repair when a reply has no usable program or fails its checks, and for
+//! revision when the review stops it); the reviewed ones are trained and
+//! evaluated through the executor; the analyzer
 //! reports on each; the best so far (by success rate, then mean capture
 //! steps) is fed back to the designer. The loop stops when the best
 //! program's rewards on the benchmark set change by less than epsilon (eq. 7)
@@ -18,10 +19,11 @@ use crate::executor::{Executor, LocalThreads, TrainJob};
 use crate::llm;
 use crate::prompts::{self, Rendered, Templates};
 use crate::rag;
+use crate::review::{self, ReviewRequest, Reviewer};
 use crate::run_dir::evolve::{
     CandidateDir, CandidateResult, CandidateStatus, DesignerKind, EvolveConfig, EvolveDir,
     EvolveManifest, Generation, Knowledge, KnowledgeRecord, Outcome, Reply, Retrieval,
-    RetrievalQuery, Task, candidate_label,
+    RetrievalQuery, Review, ReviewerKind, Task, candidate_label,
 };
 use crate::run_dir::{Provenance, read_json, write_atomic, write_json};
 use crate::train::{Bars, RewardChoice, TrainOutcome};
@@ -207,6 +209,7 @@ fn render(
     task: &Task,
     knowledge: &[Knowledge],
     parent: Option<&Parent>,
+    stopped: &[String],
     trials: usize,
     failure: Option<(&str, &str)>,
 ) -> Result<Rendered> {
@@ -224,6 +227,11 @@ fn render(
         Some(p) => {
             let extra = feedback_values(p);
             let trials = trials.to_string();
+            let reviews = if stopped.is_empty() {
+                "None so far.".to_string()
+            } else {
+                stopped.join("\n")
+            };
             let mut values: Vec<(&str, &str)> = vec![
                 ("task", &task_line),
                 ("parent", &p.label),
@@ -231,6 +239,7 @@ fn render(
                 ("trials", &trials),
                 ("knowledge", &ktext),
                 ("state_api", STATE_API),
+                ("reviews", &reviews),
             ];
             values.extend(extra.iter().map(|(k, v)| (*k, v.as_str())));
             prompts::fill(&t.feedback, &values)?
@@ -271,6 +280,8 @@ struct Asked<'a> {
     candidate: usize,
     parent: Option<&'a Parent>,
     tried: &'a [Tried],
+    /// The run's programs the review stopped so far, one line each.
+    stopped: &'a [String],
 }
 
 /// A candidate's program: as the designer is told about it, and checked.
@@ -282,28 +293,44 @@ struct Candidate {
 
 /// How asking for a candidate ended.
 enum Designed {
-    /// A program that passes its checks, after this many replies.
-    Program { program: Candidate, attempts: usize },
-    /// No usable program: out of repairs, or the designer could not answer.
+    /// A program that passes its checks and its review, after this many
+    /// replies, of which this many were stopped by the review.
+    Program {
+        program: Candidate,
+        attempts: usize,
+        review_failures: usize,
+    },
+    /// No program to train: out of repairs or review rounds, or the
+    /// designer (or the reviewer) could not answer.
     Failed {
+        status: CandidateStatus,
         error: String,
         attempts: usize,
-        unanswered: bool,
+        review_failures: usize,
     },
 }
 
 impl Session<'_> {
-    /// Asks for one candidate, sending failed replies back for repair up to
-    /// the limit. Recorded replies are reused (resume), new ones recorded.
-    fn design(&self, designer: &mut dyn Designer, a: &Asked<'_>) -> Result<Designed> {
+    /// Asks for one candidate, sending failed replies back for repair and
+    /// programs the review stops back for revision, each up to its limit.
+    /// Recorded replies and reviews are reused (resume), new ones recorded.
+    fn design(
+        &self,
+        designer: &mut dyn Designer,
+        mut reviewer: Option<&mut (dyn Reviewer + '_)>,
+        a: &Asked<'_>,
+    ) -> Result<Designed> {
         let (it, c) = (a.iteration, a.candidate);
         let cand = self.run.candidate(it, c);
         let mut failure: Option<(String, String)> = None;
-        let mut attempts = 0;
-        for attempt in 0..=self.cfg.max_repairs {
-            let stage = match (attempt, a.parent) {
-                (0, None) => Stage::Initial,
-                (0, Some(_)) => Stage::Feedback,
+        // The last review that stopped a program, with that program's genome.
+        let mut last_review: Option<(Review, Option<serde_json::Value>)> = None;
+        let (mut repairs, mut review_failures) = (0, 0);
+        for attempt in 0.. {
+            let stage = match (attempt, a.parent, &last_review) {
+                (0, None, _) => Stage::Initial,
+                (0, Some(_), _) => Stage::Feedback,
+                (_, _, Some(_)) => Stage::Revise,
                 _ => Stage::Repair,
             };
             let f = failure.as_ref().map(|(r, e)| (r.as_str(), e.as_str()));
@@ -312,9 +339,16 @@ impl Session<'_> {
                 self.task,
                 self.knowledge,
                 a.parent,
+                a.stopped,
                 self.cfg.trials,
                 f,
             )?;
+            let failed = |status, error: String| Designed::Failed {
+                status,
+                error,
+                attempts: attempt,
+                review_failures,
+            };
             let reply_file = cand.reply(attempt);
             let reply: Reply = if reply_file.exists() {
                 read_json(&reply_file)?
@@ -330,6 +364,7 @@ impl Session<'_> {
                     parent: a.parent,
                     tried: a.tried,
                     failure: f,
+                    review: last_review.as_ref().map(|(r, g)| (r, g.as_ref())),
                     prompt: &prompt,
                     seed: derive_seed(self.cfg.seed, &[it as u64, c as u64, attempt as u64]),
                 };
@@ -337,59 +372,162 @@ impl Session<'_> {
                     Ok(r) => r,
                     // A designer that cannot answer (the endpoint is down
                     // after its retries) loses this candidate, not the run.
-                    Err(e) => {
-                        return Ok(Designed::Failed {
-                            error: format!("{e:#}"),
+                    Err(e) => return Ok(failed(CandidateStatus::Unanswered, format!("{e:#}"))),
+                }
+            };
+            let attempts = attempt + 1;
+            write_json(&reply_file, &reply)?;
+            self.record_spending(designer, reviewer.as_deref())?;
+            let error = match validate(&reply.text, self.check_states) {
+                Ok(checked) => {
+                    let Some(r) = reviewer.as_deref_mut() else {
+                        return Ok(Designed::Program {
+                            program: candidate(checked, reply.genome),
                             attempts,
-                            unanswered: true,
+                            review_failures,
                         });
+                    };
+                    let review_file = cand.review(attempt);
+                    let review: Review = if review_file.exists() {
+                        read_json(&review_file)?
+                    } else {
+                        let req = ReviewRequest {
+                            task: self.task,
+                            source: checked.source(),
+                            seed: derive_seed(
+                                self.cfg.seed,
+                                &[it as u64, c as u64, attempt as u64, 0x7e],
+                            ),
+                        };
+                        match r.review(&req) {
+                            Ok(v) => v,
+                            Err(e) => {
+                                return Ok(Designed::Failed {
+                                    status: CandidateStatus::Unanswered,
+                                    error: format!("the reviewer could not answer: {e:#}"),
+                                    attempts,
+                                    review_failures,
+                                });
+                            }
+                        }
+                    };
+                    write_json(&review_file, &review)?;
+                    self.record_spending(designer, Some(&*r))?;
+                    if review.passed {
+                        return Ok(Designed::Program {
+                            program: candidate(checked, reply.genome),
+                            attempts,
+                            review_failures,
+                        });
+                    }
+                    review_failures += 1;
+                    let reasons = review.reasons();
+                    if review_failures > self.cfg.max_reviews {
+                        return Ok(Designed::Failed {
+                            status: CandidateStatus::Rejected,
+                            error: format!("the review stopped it: {reasons}"),
+                            attempts,
+                            review_failures,
+                        });
+                    }
+                    last_review = Some((review, reply.genome.clone()));
+                    format!(
+                        "the review stopped this program before training. Its reasons:\n{reasons}"
+                    )
+                }
+                Err(e) => {
+                    last_review = None;
+                    repairs += 1;
+                    if repairs > self.cfg.max_repairs {
+                        return Ok(Designed::Failed {
+                            status: CandidateStatus::Invalid,
+                            error: e,
+                            attempts,
+                            review_failures,
+                        });
+                    }
+                    if reply.truncated {
+                        format!(
+                            "the reply was cut off at the token limit ({e}): write a shorter program and fewer comments"
+                        )
+                    } else {
+                        e
                     }
                 }
             };
-            attempts = attempt + 1;
-            write_json(&reply_file, &reply)?;
-            if designer.ledger().is_some() {
-                write_json(&self.run.ledger(), &ledger_total(self.spent, designer))?;
-            }
-            match validate(&reply.text, self.check_states) {
-                Ok(checked) => {
-                    let program = Candidate {
-                        tried: Tried {
-                            source: checked.source().to_string(),
-                            genome: reply.genome,
-                        },
-                        checked,
-                    };
-                    return Ok(Designed::Program { program, attempts });
-                }
-                Err(e) if reply.truncated => {
-                    let e = format!(
-                        "the reply was cut off at the token limit ({e}): write a shorter program and fewer comments"
-                    );
-                    failure = Some((reply.text.clone(), e));
-                }
-                Err(e) => failure = Some((reply.text.clone(), e)),
-            }
+            failure = Some((reply.text.clone(), error));
         }
-        Ok(Designed::Failed {
-            error: failure.map(|f| f.1).unwrap_or_default(),
-            attempts,
-            unanswered: false,
-        })
+        unreachable!("the loop returns once repairs or reviews run out")
+    }
+
+    /// Keeps `ledger.json` up to date when a model is called.
+    fn record_spending(
+        &self,
+        designer: &dyn Designer,
+        reviewer: Option<&dyn Reviewer>,
+    ) -> Result<()> {
+        if designer.ledger().is_some() || reviewer.is_some_and(|r| r.ledger().is_some()) {
+            write_json(
+                &self.run.ledger(),
+                &ledger_total(self.spent, designer, reviewer),
+            )?;
+        }
+        Ok(())
     }
 }
 
-/// The designer's spending over every process of the run.
-fn ledger_total(spent: &llm::Ledger, designer: &dyn Designer) -> llm::Ledger {
-    let now = designer.ledger().unwrap_or_default();
-    llm::Ledger {
-        requests: spent.requests + now.requests,
-        cache_hits: spent.cache_hits + now.cache_hits,
-        retries: spent.retries + now.retries,
-        prompt_tokens: spent.prompt_tokens + now.prompt_tokens,
-        completion_tokens: spent.completion_tokens + now.completion_tokens,
-        cost_usd: spent.cost_usd + now.cost_usd,
+/// The candidate's programs the review stopped, one line each for the
+/// feedback (read back from its records, so a resumed run asks the same).
+fn stopped_by_review(cand: &CandidateDir, label: &str) -> Result<Vec<String>> {
+    let mut out = Vec::new();
+    let mut attempt = 0;
+    while cand.reply(attempt).exists() {
+        let path = cand.review(attempt);
+        if path.exists() {
+            let r: Review = read_json(&path)?;
+            if !r.passed {
+                out.push(format!(
+                    "- {label}, reply {attempt} (not trained): {}",
+                    r.reasons().replace('\n', " ")
+                ));
+            }
+        }
+        attempt += 1;
     }
+    Ok(out)
+}
+
+/// A checked program as the designer is told about it.
+fn candidate(checked: CheckedProgram, genome: Option<serde_json::Value>) -> Candidate {
+    Candidate {
+        tried: Tried {
+            source: checked.source().to_string(),
+            genome,
+        },
+        checked,
+    }
+}
+
+/// The model's spending over every process of the run: the designer's and
+/// the reviewer's.
+fn ledger_total(
+    spent: &llm::Ledger,
+    designer: &dyn Designer,
+    reviewer: Option<&dyn Reviewer>,
+) -> llm::Ledger {
+    let mut total = spent.clone();
+    for now in [designer.ledger(), reviewer.and_then(Reviewer::ledger)]
+        .into_iter()
+        .flatten()
+    {
+        total.requests += now.requests;
+        total.cache_hits += now.cache_hits;
+        total.retries += now.retries;
+        total.prompt_tokens += now.prompt_tokens;
+        total.completion_tokens += now.completion_tokens;
+        total.cost_usd += now.cost_usd;
+    }
+    total
 }
 
 /// A finished training as a candidate result: analysed, or failed with
@@ -398,7 +536,7 @@ fn finish(
     named: &NamedScenario,
     cand: &CandidateDir,
     job: &TrainJob,
-    attempts: usize,
+    (attempts, review_failures): (usize, usize),
     out: Result<TrainOutcome>,
 ) -> Result<CandidateResult> {
     let sc = &named.scenario;
@@ -407,6 +545,7 @@ fn finish(
         status: CandidateStatus::Failed,
         error: None,
         attempts,
+        review_failures,
         eval: None,
         analysis: None,
         train_seconds: 0.0,
@@ -532,6 +671,18 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
         c.cache_dir = Some(run.llm_cache());
         c
     };
+    let mut reviewer: Option<Box<dyn Reviewer>> = match cfg.review {
+        ReviewerKind::Offline => Some(Box::new(review::offline::OfflineReviewer::new(
+            sc,
+            f64::from(cfg.train.gamma()),
+            derive_seed(cfg.seed, &[0x7e]),
+        )?)),
+        ReviewerKind::Llm => Some(Box::new(review::llm::LlmReviewer::new(
+            llm_cfg.clone(),
+            templates.clone(),
+        )?)),
+        ReviewerKind::Off => None,
+    };
     let mut designer: Box<dyn Designer> = match cfg.designer {
         DesignerKind::Offline => Box::new(designer::offline::Offline::new(sc)?),
         DesignerKind::Llm => Box::new(designer::llm::LlmDesigner::new(llm_cfg)?),
@@ -573,6 +724,7 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
     let mut first_eval = None;
     let mut previous_best: Option<CheckedProgram> = None;
     let mut tried: Vec<Tried> = Vec::new();
+    let mut stopped: Vec<String> = Vec::new();
     for it in 0..cfg.iterations {
         let mut results: Vec<Option<CandidateResult>> = vec![None; cfg.candidates];
         let mut jobs = Vec::new();
@@ -583,6 +735,7 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
             let rpath = cand.result();
             if rpath.exists() {
                 let r: CandidateResult = read_json(&rpath)?;
+                stopped.extend(stopped_by_review(&cand, &label)?);
                 if let Ok(source) = std::fs::read_to_string(cand.program()) {
                     let gpath = cand.genome();
                     let genome = gpath.exists().then(|| read_json(&gpath)).transpose()?;
@@ -606,9 +759,16 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
                 candidate: c,
                 parent: best.as_ref(),
                 tried: &tried,
+                stopped: &stopped,
             };
-            match ctx.design(designer.as_mut(), &asked)? {
-                Designed::Program { program, attempts } => {
+            let designed = ctx.design(designer.as_mut(), reviewer.as_deref_mut(), &asked)?;
+            stopped.extend(stopped_by_review(&cand, &label)?);
+            match designed {
+                Designed::Program {
+                    program,
+                    attempts,
+                    review_failures,
+                } => {
                     write_atomic(&cand.program(), program.tried.source.as_bytes())?;
                     if let Some(genome) = &program.tried.genome {
                         write_json(&cand.genome(), genome)?;
@@ -622,7 +782,7 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
                     tc.seed = derive_seed(cfg.seed, &[it as u64, c as u64, 0x7a]);
                     jobs.push((
                         c,
-                        attempts,
+                        (attempts, review_failures),
                         TrainJob {
                             label,
                             dir: tdir,
@@ -634,26 +794,25 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
                     programs[c] = Some(program);
                 }
                 Designed::Failed {
+                    status,
                     error,
                     attempts,
-                    unanswered,
+                    review_failures,
                 } => {
                     let r = CandidateResult {
                         label,
-                        status: if unanswered {
-                            CandidateStatus::Unanswered
-                        } else {
-                            CandidateStatus::Invalid
-                        },
+                        status,
                         error: Some(error),
                         attempts,
+                        review_failures,
                         eval: None,
                         analysis: None,
                         train_seconds: 0.0,
                     };
-                    // A designer that could not answer is asked again on
-                    // resume; a candidate out of repairs is final.
-                    if unanswered {
+                    // A designer or reviewer that could not answer is asked
+                    // again on resume; a candidate out of repairs or review
+                    // rounds is final.
+                    if status == CandidateStatus::Unanswered {
                         write_json(&cand.designer_error(), &r)?;
                     } else {
                         write_json(&rpath, &r)?;
@@ -666,8 +825,8 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
         let list: Vec<TrainJob> = jobs.iter().map(|(_, _, j)| j.clone()).collect();
         let shared = Mutex::new((results, None::<anyhow::Error>));
         let done = |k: usize, out: Result<TrainOutcome>| {
-            let (c, attempts, job) = &jobs[k];
-            let r = finish(&named, &run.candidate_at(&job.label), job, *attempts, out);
+            let (c, counts, job) = &jobs[k];
+            let r = finish(&named, &run.candidate_at(&job.label), job, *counts, out);
             let mut guard = shared.lock().unwrap_or_else(|e| e.into_inner());
             match r.and_then(|r| {
                 write_json(&run.candidate_at(&job.label).result(), &r)?;
@@ -766,9 +925,9 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
             cfg.trials,
             Bars::Hidden,
         )?,
-        ledger: designer
-            .ledger()
-            .map(|_| ledger_total(&spent, designer.as_ref())),
+        ledger: (designer.ledger().is_some()
+            || reviewer.as_ref().is_some_and(|r| r.ledger().is_some()))
+        .then(|| ledger_total(&spent, designer.as_ref(), reviewer.as_deref())),
     };
     write_json(&run.outcome(), &outcome)?;
     write_atomic(&run.summary(), summary(&outcome).as_bytes())?;
@@ -784,7 +943,7 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
 /// The table printed at the end and kept as `summary.md`.
 pub fn summary(o: &Outcome) -> String {
     let mut s = String::from(
-        "| candidate | status | success | mean capture steps | attempts | train s |\n|---|---|---|---|---|---|\n",
+        "| candidate | status | success | mean capture steps | attempts | reviews failed | train s |\n|---|---|---|---|---|---|---|\n",
     );
     for g in &o.generations {
         for c in &g.candidates {
@@ -800,13 +959,13 @@ pub fn summary(o: &Outcome) -> String {
                 c.status.to_string()
             };
             s.push_str(&format!(
-                "| {} | {status} | {succ} | {steps} | {} | {:.0} |\n",
-                c.label, c.attempts, c.train_seconds
+                "| {} | {status} | {succ} | {steps} | {} | {} | {:.0} |\n",
+                c.label, c.attempts, c.review_failures, c.train_seconds
             ));
         }
         if let Some(m) = g.mse {
             s.push_str(&format!(
-                "| iter-{:02} | MSE vs previous best {m:.5}{} | | | | |\n",
+                "| iter-{:02} | MSE vs previous best {m:.5}{} | | | | | |\n",
                 g.iteration,
                 if g.converged { ", converged" } else { "" }
             ));

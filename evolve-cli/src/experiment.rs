@@ -538,6 +538,7 @@ fn evolve_unit(
         scenario: unit.scenario.into(),
         evader: Some(unit.evader),
         designer: cfg.designer,
+        review: cfg.review,
         iterations,
         candidates: cfg.candidates,
         seed: unit.seed,

@@ -1,7 +1,8 @@
 //! Corral's host side: the `corral` command's stages, one module each, in
 //! the order of the paper's loop: `rag` (retrieve knowledge), `designer` and
 //! `prompts` (write reward programs, `llm` being the model's HTTP client),
-//! `analyzer` (check them), `train` and `executor` (train and evaluate
+//! `review` (stop programs that would teach the wrong thing before they
+//! train), `analyzer` (report on their training), `train` and `executor` (train and evaluate
 //! candidates), `evolve` (the loop), `experiment` (the paper's tables) and
 //! `report` (the run as a page). `run_dir` names every file a run leaves and
 //! its type: stages hand each other data through it. `naming` names new run
@@ -18,5 +19,6 @@ pub mod naming;
 pub mod prompts;
 pub mod rag;
 pub mod report;
+pub mod review;
 pub mod run_dir;
 pub mod train;

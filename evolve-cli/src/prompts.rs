@@ -1,14 +1,15 @@
 //! The designer's prompts: editable Markdown templates with `{{name}}`
 //! placeholders. The defaults ship inside the binary (`evolve-cli/prompts/`);
-//! `--prompts DIR` replaces any of `system.md`, `initial.md`, `feedback.md`
-//! and `repair.md` with the user's own.
+//! `--prompts DIR` replaces any of `system.md`, `initial.md`, `feedback.md`,
+//! `repair.md` (the designer's), `review.md` and `review-repair.md` (the
+//! LLM reviewer's) with the user's own.
 
 use crate::llm::ChatMessage;
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// The four templates.
+/// The templates.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Templates {
     /// The system message of every request.
@@ -19,6 +20,10 @@ pub struct Templates {
     pub feedback: String,
     /// A reply that could not be used.
     pub repair: String,
+    /// The LLM reviewer's request.
+    pub review: String,
+    /// A review that could not be read.
+    pub review_repair: String,
 }
 
 impl Default for Templates {
@@ -28,6 +33,8 @@ impl Default for Templates {
             initial: include_str!("../prompts/initial.md").into(),
             feedback: include_str!("../prompts/feedback.md").into(),
             repair: include_str!("../prompts/repair.md").into(),
+            review: include_str!("../prompts/review.md").into(),
+            review_repair: include_str!("../prompts/review-repair.md").into(),
         }
     }
 }
@@ -45,6 +52,8 @@ impl Templates {
             ("initial.md", &mut t.initial),
             ("feedback.md", &mut t.feedback),
             ("repair.md", &mut t.repair),
+            ("review.md", &mut t.review),
+            ("review-repair.md", &mut t.review_repair),
         ] {
             let path = dir.join(name);
             if path.exists() {
@@ -135,9 +144,17 @@ mod tests {
             "analysis",
             "error",
             "reply",
+            "reviews",
         ];
         let values: Vec<(&str, &str)> = names.iter().map(|n| (*n, "v")).collect();
-        for text in [&t.system, &t.initial, &t.feedback, &t.repair] {
+        for text in [
+            &t.system,
+            &t.initial,
+            &t.feedback,
+            &t.repair,
+            &t.review,
+            &t.review_repair,
+        ] {
             fill(text, &values).unwrap();
         }
     }

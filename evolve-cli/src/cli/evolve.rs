@@ -4,7 +4,7 @@ use super::{AlgoArg, Base, Evader, load_toml};
 use anyhow::Result;
 use corral_evolve::evolve::{evolve, summary};
 use corral_evolve::naming;
-use corral_evolve::run_dir::evolve::{DesignerKind, EvolveConfig};
+use corral_evolve::run_dir::evolve::{DesignerKind, EvolveConfig, ReviewerKind};
 use corral_trainer::scenario_file::default_evader;
 use std::path::PathBuf;
 
@@ -29,6 +29,14 @@ pub struct Args {
     /// Environment variable holding the API key (default DEEPSEEK_API_KEY).
     #[arg(long)]
     llm_key_env: Option<String>,
+    /// Who reviews each program before it trains (default: the config's,
+    /// else offline; llm asks the designer's endpoint).
+    #[arg(long, value_enum)]
+    review: Option<ReviewerKind>,
+    /// Times a program the review stops is sent back to the designer
+    /// before the candidate is rejected (default 2).
+    #[arg(long)]
+    max_reviews: Option<usize>,
     /// The recorded run whose replies `--designer recorded` reuses.
     #[arg(long, alias = "replay")]
     recorded: Option<PathBuf>,
@@ -146,6 +154,9 @@ fn config(a: &Args) -> Result<EvolveConfig> {
         cfg.llm.api_key_env.clone_from(k);
     }
     cfg.recorded = a.recorded.clone().or(cfg.recorded);
+    if let Some(r) = a.review {
+        cfg.review = r;
+    }
     let set = |slot: &mut usize, v: Option<usize>| {
         if let Some(v) = v {
             *slot = v;
@@ -155,6 +166,7 @@ fn config(a: &Args) -> Result<EvolveConfig> {
     set(&mut cfg.candidates, a.candidates);
     set(&mut cfg.trials, a.trials);
     set(&mut cfg.workers, a.workers);
+    set(&mut cfg.max_reviews, a.max_reviews);
     if let Some(s) = a.env_steps {
         cfg.train.env_steps = s;
     }
@@ -178,12 +190,12 @@ fn config(a: &Args) -> Result<EvolveConfig> {
     }
     cfg.prompts = a.prompts.clone().or(cfg.prompts);
     cfg.docs.extend(a.docs.iter().cloned());
-    if cfg.designer == DesignerKind::Llm
+    if (cfg.designer == DesignerKind::Llm || cfg.review == ReviewerKind::Llm)
         && cfg.llm.base_url.starts_with("https://")
         && std::env::var_os(&cfg.llm.api_key_env).is_none()
     {
         anyhow::bail!(
-            "the llm designer at {} needs an API key in ${} (or run offline: --designer offline)",
+            "the llm designer or reviewer at {} needs an API key in ${} (or run offline: --designer offline --review offline)",
             cfg.llm.base_url,
             cfg.llm.api_key_env
         );

@@ -5,7 +5,7 @@ use anyhow::Result;
 use clap::ValueEnum;
 use corral_evolve::experiment::{self, Start};
 use corral_evolve::naming;
-use corral_evolve::run_dir::evolve::DesignerKind;
+use corral_evolve::run_dir::evolve::{DesignerKind, ReviewerKind};
 use corral_evolve::run_dir::experiment::{ExperimentConfig, Method, TableId};
 use std::path::PathBuf;
 
@@ -55,6 +55,10 @@ pub struct Args {
     /// Reward designer of the evolving rows.
     #[arg(long, value_enum, conflicts_with = "resume")]
     designer: Option<DesignerKind>,
+    /// Who reviews the evolving rows' programs before they train (default
+    /// offline).
+    #[arg(long, value_enum, conflicts_with = "resume")]
+    review: Option<ReviewerKind>,
     /// Results folder (default results/{table}, or runs/{table}-quick__{time}).
     #[arg(long, conflicts_with = "resume")]
     out: Option<PathBuf>,
@@ -140,6 +144,9 @@ fn config(a: &Args) -> ExperimentConfig {
     }
     if let Some(v) = a.designer {
         cfg.designer = v;
+    }
+    if let Some(v) = a.review {
+        cfg.review = v;
     }
     cfg
 }

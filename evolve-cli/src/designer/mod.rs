@@ -12,7 +12,7 @@ pub mod recorded;
 
 use crate::llm::Ledger;
 use crate::prompts::Rendered;
-use crate::run_dir::evolve::{Analysis, Knowledge, Reply, Task};
+use crate::run_dir::evolve::{Analysis, Knowledge, Reply, Review, Task};
 use anyhow::Result;
 use corral_trainer::sim::eval::EvalResult;
 use serde::{Deserialize, Serialize};
@@ -27,6 +27,8 @@ pub enum Stage {
     Feedback,
     /// The last reply had no usable program or failed its checks.
     Repair,
+    /// The last program failed its review.
+    Revise,
 }
 
 /// The best program so far and what became of it.
@@ -74,8 +76,12 @@ pub struct Request<'a> {
     /// Every program tried so far in the run, in order (so a designer can
     /// avoid repeating one).
     pub tried: &'a [Tried],
-    /// For repairs: the failed reply and its error, verbatim.
+    /// For repairs and revisions: the failed reply and its error (or the
+    /// review's reasons), verbatim.
     pub failure: Option<(&'a str, &'a str)>,
+    /// For revisions: the review that stopped the last program, and that
+    /// program's genome (from designers that keep one).
+    pub review: Option<(&'a Review, Option<&'a serde_json::Value>)>,
     /// The rendered chat messages (what an LLM is sent).
     pub prompt: &'a Rendered,
     /// Seed for this request.

@@ -14,6 +14,7 @@
 //! generation differ.
 
 use super::{Designer, Knowledge, Parent, Reply, Request, Stage};
+use crate::run_dir::evolve::Review;
 use anyhow::{Result, bail};
 use corral_core::{Rng, Scenario};
 use corral_trainer::reward::program::{CheckedProgram, Limits, ProgramState, sample_states};
@@ -436,6 +437,50 @@ impl Offline {
             .collect()
     }
 
+    /// The edit after a failed review: without the genes whose components
+    /// it blames (a capture bonus stays), or a random edit when that leaves
+    /// nothing or changes nothing.
+    fn revise(
+        &self,
+        lib: &[Component],
+        genes: &[Gene],
+        review: &Review,
+        rng: &mut Rng,
+    ) -> (Vec<Gene>, String) {
+        let blamed = review.blamed();
+        let hit = |g: &Gene| {
+            lib.iter().find(|c| c.id == g.id).is_some_and(|c| {
+                c.kind != Kind::Capture
+                    && c.names.iter().any(|n| {
+                        blamed.iter().any(|b| {
+                            b == n
+                                || b.strip_prefix(n.as_str())
+                                    .is_some_and(|r| r.starts_with('_'))
+                        })
+                    })
+            })
+        };
+        let kept: Vec<Gene> = genes.iter().filter(|g| !hit(g)).cloned().collect();
+        if kept.is_empty() || kept.len() == genes.len() {
+            let (g, n) = self.random_edit(lib, genes, rng);
+            return (
+                g,
+                format!("{n} (revision after the review: {})", review.reasons()),
+            );
+        }
+        let dropped: Vec<String> = genes
+            .iter()
+            .filter(|g| hit(g))
+            .map(|g| format!("`{}`", g.id))
+            .collect();
+        let note = format!(
+            "component removed after the review: {} ({})",
+            dropped.join(", "),
+            review.reasons().replace('\n', " ")
+        );
+        (kept, note)
+    }
+
     /// A random edit: the four operations with equal odds.
     fn random_edit(&self, lib: &[Component], genes: &[Gene], rng: &mut Rng) -> (Vec<Gene>, String) {
         for _ in 0..32 {
@@ -705,6 +750,15 @@ impl Designer for Offline {
                         }
                         edit
                     }
+                }
+            }
+            // The review stopped the last program: drop the components it
+            // blames, else edit that program at random.
+            (Stage::Revise, _) => {
+                let failed = req.review.and_then(|(r, g)| genes_of(g).map(|g| (r, g)));
+                match failed {
+                    Some((review, genes)) => self.revise(&lib, &genes, review, &mut rng),
+                    None => self.first_generation(&lib, req.candidate),
                 }
             }
             // A repair: the last program failed its checks; edit its

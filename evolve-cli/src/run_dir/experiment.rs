@@ -9,7 +9,7 @@
 //! table.md  table.csv  table.json
 //! ```
 
-use super::evolve::DesignerKind;
+use super::evolve::{DesignerKind, ReviewerKind};
 use super::{commit, read_json, write_json};
 use anyhow::{Context, Result, bail};
 use corral_core::EvaderKind;
@@ -172,6 +172,10 @@ pub struct ExperimentConfig {
     pub candidates: usize,
     /// Who designs the reward programs.
     pub designer: DesignerKind,
+    /// Who reviews them before they train. Experiments recorded before the
+    /// review read as `off`.
+    #[serde(default = "ReviewerKind::recorded_before_review")]
+    pub review: ReviewerKind,
     /// QMIX's settings.
     pub qmix: QmixConfig,
 }
@@ -190,6 +194,7 @@ impl ExperimentConfig {
             iterations: 4,
             candidates: 4,
             designer: DesignerKind::Offline,
+            review: ReviewerKind::Offline,
             qmix: QmixConfig::default(),
         }
     }

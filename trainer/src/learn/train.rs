@@ -109,6 +109,15 @@ impl Default for TrainConfig {
 }
 
 impl TrainConfig {
+    /// The chosen learner's discount.
+    #[must_use]
+    pub fn gamma(&self) -> f32 {
+        match self.algo {
+            Algo::Maddpg => self.maddpg.gamma,
+            Algo::Mappo => self.mappo.gamma,
+        }
+    }
+
     /// Checks every setting, naming the first one that cannot work.
     pub fn validate(&self) -> Result<()> {
         let m = &self.maddpg;

@@ -1,0 +1,57 @@
+"""Which programs of finished evolution runs the offline review would have
+stopped, and how those trained: each candidate's program (program.rhai) is
+reviewed with `corral reward check --review` in its run's game, with its
+run's learner's discount, and set beside its recorded success.
+
+usage: review_programs.py CORRAL RUN_DIR... > table.md
+"""
+
+import json
+import pathlib
+import subprocess
+import sys
+
+LOW = 0.9
+
+
+def review(corral: str, program: pathlib.Path, scenario: str, evader: str | None, algo: str) -> dict:
+    cmd = [corral, "reward", "check", str(program), "--scenario", scenario, "--review", "--json",
+           "--algo", algo]
+    if evader:
+        cmd += ["--evader", evader]
+    out = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if not out.stdout.strip():
+        raise SystemExit(f"{program}: {out.stderr.strip()}")
+    return json.loads(out.stdout)
+
+
+def main() -> None:
+    corral, runs = sys.argv[1], [pathlib.Path(p) for p in sys.argv[2:]]
+    rows = []
+    for run in runs:
+        config = json.loads((run / "manifest.json").read_text())["config"]
+        algo = config["train"].get("algo", "maddpg")
+        for result in sorted(run.glob("iter-*/cand-*/result.json")):
+            r = json.loads(result.read_text())
+            program = result.parent / "program.rhai"
+            if not r.get("eval") or not program.exists():
+                continue
+            v = review(corral, program, config["scenario"], config.get("evader"), algo)
+            failed = [s["step"] for s in v["steps"] if not s["passed"]]
+            rows.append((run.name, r["label"], r["eval"]["success_rate"], v["passed"], failed))
+    stopped = [r for r in rows if not r[3]]
+    low = [r for r in rows if r[2] < LOW]
+    print(f"{len(rows)} trained programs from {len(runs)} runs; the offline review stops {len(stopped)}, "
+          f"of which {sum(r[2] < LOW for r in stopped)} trained to under {LOW:.0%} success; "
+          f"{len(low)} programs trained to under {LOW:.0%}, of which the review stops {sum(not r[3] for r in low)}.")
+    print()
+    print("| run | candidate | success | review | failed steps |")
+    print("|---|---|---|---|---|")
+    for run, label, success, passed, failed in rows:
+        if not passed or success < LOW:
+            print(f"| {run} | {label} | {100 * success:.1f}% | {'pass' if passed else 'FAIL'} | "
+                  f"{', '.join(failed) or '-'} |")
+
+
+if __name__ == "__main__":
+    main()

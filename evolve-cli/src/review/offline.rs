@@ -1,0 +1,353 @@
+//! The offline reviewer: the three steps checked by running the program.
+//! 1. Format: the contract checks, on states of the real game.
+//! 2. The game: every component reads something that varies here. None is
+//!    the same non-negative value at every state, none that speaks at most
+//!    steps ignores what the pursuers do (event terms, such as a penalty at
+//!    the step limit, answer to the whole episode instead), none pays a
+//!    pursuer only for its teammates' moves, and none that reads an evader
+//!    ignores another one of the game's.
+//! 3. The task: the incentive test ([`super::incentive`]).
+
+use super::{ReviewRequest, Reviewer, incentive};
+use crate::run_dir::evolve::{Review, ReviewStep, StepVerdict};
+use anyhow::Result;
+use corral_core::{Evaders, GreedyPursuit, Rng, Scenario, State, Vec2};
+use corral_trainer::reward::RewardInput;
+use corral_trainer::reward::program::{CheckedProgram, Components, Limits, ProgramState};
+
+/// Episodes the states come from: greedy and random pursuers in turn.
+const EPISODES: usize = 16;
+/// States whose commands and evaders are perturbed in step 2, besides every
+/// state a capture was made from.
+const PROBES: usize = 48;
+/// A component reads an evader when moving that evader changes it at this
+/// share of the probes at least; it ignores one it never responds to.
+const READS: f64 = 0.25;
+
+/// A state before a step, with the commands played from it.
+#[derive(Clone)]
+struct Before {
+    state: State,
+    evaders: Evaders,
+    actions: Vec<Vec2>,
+    /// The step from it made a capture.
+    capture: bool,
+}
+
+/// The offline reviewer for one game and one learner's discount.
+pub struct OfflineReviewer {
+    scenario: Scenario,
+    gamma: f64,
+    seed: u64,
+    before: Vec<Before>,
+    states: Vec<ProgramState>,
+}
+
+impl OfflineReviewer {
+    /// A reviewer for `scenario` whose learner discounts by `gamma`; its
+    /// states and games derive from `seed`.
+    pub fn new(scenario: &Scenario, gamma: f64, seed: u64) -> Result<Self> {
+        let n = scenario.pursuers();
+        let mut rng = Rng::new(seed);
+        let (mut before, mut states) = (Vec::new(), Vec::new());
+        for k in 0..EPISODES as u64 {
+            let mut ev = Evaders::for_scenario(scenario);
+            let mut state = State::reset(scenario, &mut ev, seed.wrapping_add(k))?;
+            let mut actions = vec![Vec2::ZERO; n];
+            while !state.done() {
+                if k % 2 == 0 {
+                    GreedyPursuit::default().act(scenario, &state, &mut actions)?;
+                } else {
+                    actions.iter_mut().for_each(|a| *a = rng.unit_vector());
+                }
+                let (snapshot, evaders) = (state.clone(), ev.clone());
+                let info = corral_core::step(scenario, &mut state, &mut ev, &actions)?;
+                before.push(Before {
+                    state: snapshot,
+                    evaders,
+                    actions: actions.clone(),
+                    capture: info.captured_now != 0,
+                });
+                states.push(ProgramState::of(&RewardInput {
+                    scenario,
+                    state: &state,
+                    info: &info,
+                    actions: &actions,
+                }));
+            }
+        }
+        Ok(Self {
+            scenario: scenario.clone(),
+            gamma,
+            seed,
+            before,
+            states,
+        })
+    }
+
+    /// The three steps on `source`; a step after a failed one is not run.
+    #[must_use]
+    pub fn check(&self, source: &str) -> Review {
+        let mut steps = Vec::new();
+        let mut incentive = None;
+        let checked =
+            match CheckedProgram::check(source, Limits::default(), &self.states) {
+                Ok(c) => {
+                    steps.push(verdict(ReviewStep::Format, vec![format!(
+                    "compiles and returns the same finite components at {} states of the game.",
+                    self.states.len()
+                )], Vec::new(), true));
+                    Some(c)
+                }
+                Err(e) => {
+                    steps.push(verdict(
+                        ReviewStep::Format,
+                        vec![e.to_string()],
+                        Vec::new(),
+                        false,
+                    ));
+                    None
+                }
+            };
+        if let Some(c) = &checked {
+            let game = self.game(c);
+            let passed = game.passed;
+            steps.push(game);
+            if passed {
+                match incentive::measure(c, &self.scenario, self.gamma, self.seed) {
+                    Ok(i) => {
+                        steps.push(incentive::verdict(&i, &self.scenario));
+                        incentive = Some(i);
+                    }
+                    Err(e) => steps[0] = verdict(ReviewStep::Format, vec![e], Vec::new(), false),
+                }
+            }
+        }
+        Review {
+            reviewer: "offline".into(),
+            passed: steps.len() == 3 && steps.iter().all(|s| s.passed),
+            steps,
+            incentive,
+            reply: None,
+            unreadable: None,
+        }
+    }
+
+    /// The program's components after playing `actions` from `b` (or from
+    /// `b` with its evaders placed at `evaders`, all free).
+    fn call(
+        &self,
+        c: &CheckedProgram,
+        b: &Before,
+        actions: &[Vec2],
+        evaders: Option<&[Vec2]>,
+    ) -> Option<Components> {
+        let sc = &self.scenario;
+        let (mut state, mut ev) = match evaders {
+            Some(e) => (
+                State::from_positions(sc, b.state.pursuers(), e).ok()?,
+                Evaders::for_scenario(sc),
+            ),
+            None => (b.state.clone(), b.evaders.clone()),
+        };
+        let info = corral_core::step(sc, &mut state, &mut ev, actions).ok()?;
+        c.program()
+            .call(&ProgramState::of(&RewardInput {
+                scenario: sc,
+                state: &state,
+                info: &info,
+                actions,
+            }))
+            .ok()
+    }
+
+    /// Step 2.
+    fn game(&self, c: &CheckedProgram) -> StepVerdict {
+        let names = c.names();
+        let (n, m) = (self.scenario.pursuers(), self.scenario.evaders());
+        let mut notes = Vec::new();
+        let mut blamed = Vec::new();
+        let mut fail = |name: &str, why: String| {
+            notes.push(format!("`{name}` {why}."));
+            blamed.push(name.to_string());
+        };
+        // Sparse terms speak at captures: those states are always probed.
+        let every = (self.before.len() / PROBES).max(1);
+        let probes: Vec<&Before> = self
+            .before
+            .iter()
+            .enumerate()
+            .filter(|(k, b)| k % every == 0 || b.capture)
+            .map(|(_, b)| b)
+            .collect();
+        // What changes when one pursuer's command changes.
+        let k = names.len();
+        let (mut moves, mut own, mut others) = (vec![false; k], vec![false; k], vec![false; k]);
+        let mut per_pursuer = vec![false; k];
+        let mut nonzero = vec![0usize; k];
+        let mut based = 0usize;
+        let turns = [Vec2::X, Vec2::Y, -Vec2::X, -Vec2::Y, Vec2::ZERO];
+        for b in &probes {
+            let Some(base) = self.call(c, b, &b.actions, None) else {
+                continue;
+            };
+            based += 1;
+            for (ci, flag) in per_pursuer.iter_mut().enumerate() {
+                let v = &base.values[ci * n..(ci + 1) * n];
+                *flag |= v.iter().any(|x| *x != v[0]);
+                nonzero[ci] += usize::from(v.iter().any(|x| *x != 0.0));
+            }
+            for i in 0..n {
+                for t in turns {
+                    let mut actions = b.actions.clone();
+                    actions[i] = t;
+                    let Some(other) = self.call(c, b, &actions, None) else {
+                        continue;
+                    };
+                    for ci in 0..k {
+                        for q in 0..n {
+                            if other.values[ci * n + q] != base.values[ci * n + q] {
+                                moves[ci] = true;
+                                if q == i {
+                                    own[ci] = true;
+                                } else {
+                                    others[ci] = true;
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        // Which evaders each component reads, with every evader free.
+        let mut reads = vec![vec![0usize; m]; k];
+        let mut tried = vec![0usize; m];
+        if m > 1 {
+            for b in probes
+                .iter()
+                .filter(|b| !b.state.captured().contains(&true))
+            {
+                let Some(base) = self.call(c, b, &b.actions, Some(b.state.evaders())) else {
+                    continue;
+                };
+                for j in 0..m {
+                    for t in [Vec2::X, Vec2::Y, -Vec2::X, -Vec2::Y] {
+                        let mut e = b.state.evaders().to_vec();
+                        e[j] += t * 0.1;
+                        let Some(other) = self.call(c, b, &b.actions, Some(&e)) else {
+                            continue;
+                        };
+                        tried[j] += 1;
+                        for (ci, r) in reads.iter_mut().enumerate() {
+                            let range = ci * n..(ci + 1) * n;
+                            if other.values[range.clone()] != base.values[range] {
+                                r[j] += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let mut ok_notes = Vec::new();
+        for (ci, range) in c.components().iter().enumerate() {
+            let name = &range.name;
+            let constant = range.min == range.max;
+            if constant && range.min >= 0.0 {
+                let what = if range.min == 0.0 {
+                    "is 0 at every state of this game: it reads nothing that happens here".into()
+                } else {
+                    format!(
+                        "pays {} at every step whatever the pursuers do: a constant reward pays for lasting, not for catching",
+                        range.min
+                    )
+                };
+                fail(name, what);
+                continue;
+            }
+            if constant {
+                ok_notes.push(format!(
+                    "`{name}` is a constant {} per step: a time cost, which a capture ends.",
+                    range.min
+                ));
+                continue;
+            }
+            if !moves[ci] && 2 * nonzero[ci] > based {
+                fail(
+                    name,
+                    format!(
+                        "never changes with the pursuers' commands (tried at {} states): it pays for what the evaders or the clock do, which pursuers cannot learn from",
+                        probes.len()
+                    ),
+                );
+                continue;
+            }
+            if per_pursuer[ci] && others[ci] && !own[ci] {
+                fail(name, "pays each pursuer for its teammates' moves but never for its own: check the pursuer index it reads".into());
+                continue;
+            }
+            let read: Vec<usize> = (0..m)
+                .filter(|j| tried[*j] > 0 && reads[ci][*j] as f64 >= READS * tried[*j] as f64)
+                .collect();
+            let ignored: Vec<usize> = (0..m)
+                .filter(|j| tried[*j] > 0 && reads[ci][*j] == 0)
+                .collect();
+            if !read.is_empty() && !ignored.is_empty() {
+                fail(
+                    name,
+                    format!(
+                        "reads evader {} but never evader {} of this game's {m}: it pays nothing for chasing {}",
+                        list(&read),
+                        list(&ignored),
+                        if ignored.len() == 1 {
+                            "that one"
+                        } else {
+                            "those"
+                        }
+                    ),
+                );
+            }
+        }
+        let passed = blamed.is_empty();
+        if passed {
+            ok_notes.insert(
+                0,
+                format!(
+                    "every component varies in this game and responds to the pursuers' commands{}.",
+                    if m > 1 {
+                        ", and none that reads an evader ignores another"
+                    } else {
+                        ""
+                    }
+                ),
+            );
+            notes = ok_notes;
+        }
+        verdict(ReviewStep::Game, notes, blamed, passed)
+    }
+}
+
+fn list(v: &[usize]) -> String {
+    v.iter()
+        .map(ToString::to_string)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn verdict(step: ReviewStep, notes: Vec<String>, blamed: Vec<String>, passed: bool) -> StepVerdict {
+    StepVerdict {
+        step,
+        passed,
+        notes,
+        blamed,
+    }
+}
+
+impl Reviewer for OfflineReviewer {
+    fn name(&self) -> String {
+        "offline".into()
+    }
+
+    fn review(&mut self, request: &ReviewRequest<'_>) -> Result<Review> {
+        Ok(self.check(request.source))
+    }
+}
