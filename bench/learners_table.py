@@ -17,7 +17,9 @@ LIMIT = 50
 
 
 def steps_all(e: dict) -> float:
-    return e["success_rate"] * e["mean_capture_steps"] + (1 - e["success_rate"]) * LIMIT
+    # No capture at all leaves no mean capture steps: every trial ran out.
+    caught = e["mean_capture_steps"] or LIMIT
+    return e["success_rate"] * caught + (1 - e["success_rate"]) * LIMIT
 
 
 def main() -> None:

@@ -31,6 +31,7 @@ def main() -> None:
     for run in runs:
         config = json.loads((run / "manifest.json").read_text())["config"]
         algo = config["train"].get("algo", "maddpg")
+        first = len(rows)
         for result in sorted(run.glob("iter-*/cand-*/result.json")):
             r = json.loads(result.read_text())
             program = result.parent / "program.rhai"
@@ -38,19 +39,23 @@ def main() -> None:
                 continue
             v = review(corral, program, config["scenario"], config.get("evader"), algo)
             failed = [s["step"] for s in v["steps"] if not s["passed"]]
-            rows.append((run.name, r["label"], r["eval"]["success_rate"], v["passed"], failed))
+            rows.append([run.name, r["label"], r["eval"]["success_rate"], v["passed"], failed, 0.0])
+        best = max((row[2] for row in rows[first:]), default=0.0)
+        for row in rows[first:]:
+            row[5] = best
     stopped = [r for r in rows if not r[3]]
     low = [r for r in rows if r[2] < LOW]
     print(f"{len(rows)} trained programs from {len(runs)} runs; the offline review stops {len(stopped)}, "
           f"of which {sum(r[2] < LOW for r in stopped)} trained to under {LOW:.0%} success; "
           f"{len(low)} programs trained to under {LOW:.0%}, of which the review stops {sum(not r[3] for r in low)}.")
     print()
-    print("| run | candidate | success | review | failed steps |")
+    print("The programs the review stops:")
+    print()
+    print("| run | candidate | success | the run's best | failed steps |")
     print("|---|---|---|---|---|")
-    for run, label, success, passed, failed in rows:
-        if not passed or success < LOW:
-            print(f"| {run} | {label} | {100 * success:.1f}% | {'pass' if passed else 'FAIL'} | "
-                  f"{', '.join(failed) or '-'} |")
+    for run, label, success, passed, failed, best in rows:
+        if not passed:
+            print(f"| {run} | {label} | {100 * success:.1f}% | {100 * best:.1f}% | {', '.join(failed)} |")
 
 
 if __name__ == "__main__":

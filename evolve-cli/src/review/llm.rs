@@ -58,7 +58,13 @@ pub fn parse(reply: &str, source: &str) -> Result<(Vec<StepVerdict>, bool), Stri
             "fail" => false,
             _ => continue,
         };
-        let reason = rest[word.len().min(rest.len())..]
+        // The reason as written, backticks kept, emphasis dropped.
+        let written = line.split_once(':').map_or("", |(_, r)| r);
+        let plain = written.replace('*', "");
+        let plain = plain.trim_start();
+        let reason = plain
+            .get(word.len()..)
+            .unwrap_or("")
             .trim_start_matches(|c: char| !c.is_alphanumeric() && c != '`')
             .trim()
             .to_string();
@@ -71,8 +77,6 @@ pub fn parse(reply: &str, source: &str) -> Result<(Vec<StepVerdict>, bool), Stri
             .filter(|k| (1..=3).contains(k))
         {
             let k = k as usize - 1;
-            // The reason as written, with its backticks, names the blamed.
-            let written = line.split_once(':').map_or("", |(_, r)| r);
             let blamed = if passed {
                 Vec::new()
             } else {

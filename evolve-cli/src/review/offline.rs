@@ -351,3 +351,131 @@ impl Reviewer for OfflineReviewer {
         Ok(self.check(request.source))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::run_dir::evolve::ReviewStep;
+    use corral_core::EvaderKind;
+
+    fn reviewer(scenario: &str, evader: EvaderKind, gamma: f64) -> OfflineReviewer {
+        let sc = corral_trainer::scenario_file::load(scenario, Some(evader))
+            .unwrap()
+            .scenario;
+        OfflineReviewer::new(&sc, gamma, 0).unwrap()
+    }
+
+    fn step(r: &Review, s: ReviewStep) -> &StepVerdict {
+        r.steps.iter().find(|v| v.step == s).unwrap()
+    }
+
+    /// Programs that trained well pass: the paper's final 3v1 reward (every
+    /// residual learner caught in 99.5% of trials or more with it,
+    /// results/learners) and the full method's committed final rewards of
+    /// Table I (97.7-100% success), at MAPPO's discount and MADDPG's.
+    #[test]
+    fn programs_that_trained_well_pass() {
+        let programs = [
+            (
+                "3v1",
+                EvaderKind::Greedy,
+                include_str!("../../../knowledge/rewards/final_3v1.rhai"),
+            ),
+            (
+                "3v1",
+                EvaderKind::Nonlinear,
+                include_str!("../../../knowledge/rewards/final_3v1.rhai"),
+            ),
+            (
+                "3v1",
+                EvaderKind::Greedy,
+                include_str!("../../../results/table1/figures/3v1-greedy/final-reward.rhai"),
+            ),
+            (
+                "3v1",
+                EvaderKind::Nonlinear,
+                include_str!("../../../results/table1/figures/3v1-nonlinear/final-reward.rhai"),
+            ),
+            (
+                "4v2",
+                EvaderKind::Greedy,
+                include_str!("../../../results/table1/figures/4v2-greedy/final-reward.rhai"),
+            ),
+            (
+                "4v2",
+                EvaderKind::Nonlinear,
+                include_str!("../../../results/table1/figures/4v2-nonlinear/final-reward.rhai"),
+            ),
+        ];
+        for gamma in [0.99, 0.9] {
+            for (scenario, evader, source) in programs {
+                let r = reviewer(scenario, evader, gamma).check(source);
+                assert!(
+                    r.passed,
+                    "{scenario} {evader:?} at {gamma}: {}",
+                    r.reasons()
+                );
+                let i = r.incentive.as_ref().unwrap();
+                assert!(
+                    i.scripts
+                        .iter()
+                        .all(|s| s.branches > 0 && s.capture > s.hold),
+                    "{i:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn paying_for_distance_fails_the_task() {
+        let wrong = "fn reward(s) { let out = []; for i in 0..s.n_pursuers { out.push(s.distance(i, 0)); } #{ distance: out, capture: 10.0 * s.captures_now } }";
+        let r = reviewer("3v1", EvaderKind::Greedy, 0.99).check(wrong);
+        assert!(!r.passed);
+        assert!(step(&r, ReviewStep::Game).passed, "{}", r.reasons());
+        let task = step(&r, ReviewStep::Task);
+        assert!(!task.passed);
+        assert_eq!(task.blamed, ["distance"]);
+        assert!(
+            task.notes[0].contains("hovering pays more than catching"),
+            "{:?}",
+            task.notes
+        );
+    }
+
+    #[test]
+    fn the_game_step_names_what_a_component_ignores() {
+        let r = reviewer("3v1", EvaderKind::Greedy, 0.99);
+        // A constant paid every step.
+        let v = r.check("fn reward(s) { #{ distance: s.closings(0), alive: 0.5 } }");
+        let game = step(&v, ReviewStep::Game);
+        assert!(!game.passed && game.blamed == ["alive"], "{game:?}");
+        assert!(
+            game.notes[0].contains("pays 0.5 at every step"),
+            "{:?}",
+            game.notes
+        );
+        assert_eq!(
+            v.steps.len(),
+            2,
+            "the task is not tested after a failed step"
+        );
+        // A constant cost is a time penalty and passes; so does a term
+        // speaking only at the step limit.
+        let v = r.check("fn reward(s) { #{ distance: s.closings(0), capture: 10.0 * s.captures_now, time: -0.1, late: if s.done && s.captures_now == 0 { -2.0 } else { 0.0 } } }");
+        assert!(step(&v, ReviewStep::Game).passed, "{}", v.reasons());
+        // A term the pursuers cannot move, and one paying pursuer i for
+        // the next one's move.
+        let v = r.check("fn reward(s) { let out = []; for i in 0..s.n_pursuers { out.push(s.closing((i + 1) % s.n_pursuers, 0)); } #{ evader: s.evader(0).x, echo: out, capture: 10.0 * s.captures_now } }");
+        let game = step(&v, ReviewStep::Game);
+        assert_eq!(game.blamed, ["echo", "evader"], "{game:?}");
+        // The paper's 3v1 reward in 4v2 reads evader 0 only.
+        let v = reviewer("4v2", EvaderKind::Greedy, 0.99)
+            .check(include_str!("../../../knowledge/rewards/final_3v1.rhai"));
+        let game = step(&v, ReviewStep::Game);
+        assert_eq!(game.blamed, ["distance", "surround"], "{game:?}");
+        assert!(game.notes[0].contains("never evader 1"), "{:?}", game.notes);
+        // A compile error fails step 1 and stops there.
+        let v = r.check("fn reward(s) { #{ a: s.closings(0) +, } }");
+        assert!(!v.passed && v.steps.len() == 1 && !v.steps[0].passed);
+    }
+}
