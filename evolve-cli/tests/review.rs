@@ -133,6 +133,8 @@ fn the_llm_review_is_read_repaired_and_sends_a_stopped_program_back() {
     let ledger = json(&run.join("ledger.json"));
     assert_eq!(ledger["requests"], 6, "{ledger}");
     assert_eq!(ledger["prompt_tokens"], 900 + 700 + 760 + 1000 + 800);
+    let report = std::fs::read_to_string(run.join("report.html")).unwrap();
+    assert!(report.contains("The review stopped 1 program(s) before this one"));
     let summary = std::fs::read_to_string(run.join("summary.md")).unwrap();
     assert!(summary.contains("| reviews failed |"), "{summary}");
 }

@@ -16,8 +16,8 @@ mod markup;
 mod svg;
 
 use crate::run_dir::evolve::{
-    Analysis, CandidateResult, DesignerKind, EvolveConfig, EvolveDir, EvolveManifest, Generation,
-    KnowledgeRecord, Outcome, Reply, Retrieval, SPARSE, Task,
+    Analysis, CandidateResult, CandidateStatus, DesignerKind, EvolveConfig, EvolveDir,
+    EvolveManifest, Generation, KnowledgeRecord, Outcome, Reply, Retrieval, SPARSE, Task,
 };
 use crate::run_dir::train::TrainDir;
 use crate::run_dir::{read_json, write_atomic};
@@ -411,6 +411,13 @@ fn iterations(h: &mut Page, run: &Run) {
             );
             if let Some(e) = &r.error {
                 let _ = writeln!(h, "<p class=\"note\">{}</p>", esc(e));
+            }
+            if r.review_failures > 0 && r.status != CandidateStatus::Rejected {
+                let _ = writeln!(
+                    h,
+                    "<p class=\"note\">The review stopped {} program(s) before this one (review-N.json).</p>",
+                    r.review_failures
+                );
             }
             let Some(src) = &c.program else {
                 h.push_str("</div>\n");
