@@ -1,8 +1,8 @@
 //! The incentive test, step 3 of the offline review: does catching pay
 //! more than hovering? The real game is played by scripts whose pursuers
 //! never capture (holding an even ring just outside the capture radius,
-//! circling evenly further out, shadowing the evader just outside capture,
-//! standing still). Once a script hovers (its pursuers stand where it
+//! circling evenly further out, spreading evenly where they stand without
+//! closing in, shadowing the evader just outside capture, standing still). Once a script hovers (its pursuers stand where it
 //! puts them), and twice more later, what the program pays for going on
 //! with the script to the step limit is compared with what it pays for
 //! switching to greedy pursuit there, to capture, at the learner's
@@ -34,7 +34,7 @@ const RING: f32 = 1.5;
 /// The circle's radius, in capture radii.
 const CIRCLE: f32 = 4.0;
 /// The scripts that never capture.
-const HOLDS: [&str; 4] = ["ring", "circle", "shadow", "still"];
+const HOLDS: [&str; 5] = ["ring", "circle", "wide", "shadow", "still"];
 
 /// The team's reward per step of one stretch of a game, per component.
 type Stretch = Vec<Vec<f64>>;
@@ -110,6 +110,8 @@ struct Formation {
     evader: Vec<usize>,
     rank: Vec<usize>,
     size: Vec<usize>,
+    /// Each pursuer's distance from its evader at the start (`wide`).
+    start: Vec<f32>,
 }
 
 impl Formation {
@@ -140,16 +142,26 @@ impl Formation {
                 rank[i] = r;
             }
         }
-        Self { evader, rank, size }
+        let start = (0..n)
+            .map(|i| pursuers[i].distance(evaders[evader[i]]))
+            .collect();
+        Self {
+            evader,
+            rank,
+            size,
+            start,
+        }
     }
 }
 
 /// The non-capturing scripts' commands: each pursuer heads for a point
 /// around its evader, never further than it can go in one step: `ring`,
 /// its slot of an even formation just outside capture, turned to where the
-/// group already stands; `circle`, the same further out (a formation term
-/// that ignores distance pays for it early); `shadow`, the nearest point
-/// just outside capture. Or it stands `still`.
+/// group already stands; `circle`, the same further out; `wide`, the same
+/// at the distance it started from (a formation term that ignores distance
+/// pays for it from the first steps: plain MAPPO learnt exactly this with
+/// the paper's final 3v1 reward, holding about 1 m off); `shadow`, the
+/// nearest point just outside capture. Or it stands `still`.
 fn hold(scenario: &Scenario, state: &State, script: &str, f: &Formation, actions: &mut [Vec2]) {
     let p = scenario.params();
     let radius = RING * p.capture_radius;
@@ -164,12 +176,12 @@ fn hold(scenario: &Scenario, state: &State, script: &str, f: &Formation, actions
         let e = evaders[j];
         let angle = |v: Vec2| (v - e).to_angle();
         let mut target = angle(q);
-        let distance = if script == "circle" {
-            CIRCLE * p.capture_radius
-        } else {
-            radius
+        let distance = match script {
+            "circle" => CIRCLE * p.capture_radius,
+            "wide" => f.start[i].max(radius),
+            _ => radius,
         };
-        if script == "ring" || script == "circle" {
+        if matches!(script, "ring" | "circle" | "wide") {
             // The formation's turn: the circular mean of where each member
             // stands less its slot's offset.
             let k = f.size[j] as f32;
@@ -251,7 +263,13 @@ pub fn measure(
             let state = State::reset(scenario, &mut evaders, seed.wrapping_add(g))
                 .map_err(|e| e.to_string())?;
             let mut at = Vec::new();
-            let mut hover = (script == "still").then_some(limit / 5);
+            // `wide` hovers from the start; `still`, which never moves,
+            // branches from a fifth of the game on.
+            let mut hover = match script {
+                "wide" => Some(0),
+                "still" => Some(limit / 5),
+                _ => None,
+            };
             let mut keep = |s: &State, e: &Evaders| {
                 if hover.is_none() && hovers(scenario, s, script) {
                     hover = Some(s.step());
@@ -330,6 +348,10 @@ fn describe(script: &str, scenario: &Scenario) -> String {
     match script {
         "ring" => format!("holding an even ring {:.2} from the evaders", RING * r),
         "circle" => format!("circling the evaders evenly at {:.2}", CIRCLE * r),
+        "wide" => {
+            "spreading evenly around the evaders where the pursuers start, without closing in"
+                .into()
+        }
         "shadow" => format!("shadowing the evaders at {:.2}", RING * r),
         _ => "standing still".into(),
     }
