@@ -7,6 +7,7 @@ usage: review_programs.py CORRAL RUN_DIR... > table.md
 """
 
 import json
+import statistics
 import pathlib
 import subprocess
 import sys
@@ -48,6 +49,10 @@ def main() -> None:
     print(f"{len(rows)} trained programs from {len(runs)} runs; the offline review stops {len(stopped)}, "
           f"of which {sum(r[2] < LOW for r in stopped)} trained to under {LOW:.0%} success; "
           f"{len(low)} programs trained to under {LOW:.0%}, of which the review stops {sum(not r[3] for r in low)}.")
+    short = lambda rs: statistics.mean(100 * (r[5] - r[2]) for r in rs) if rs else float("nan")
+    passed = [r for r in rows if r[3]]
+    print(f"Success below the best of the program's own run, mean: {short(stopped):.1f} points for the "
+          f"stopped programs, {short(passed):.1f} for the others.")
     print()
     print("The programs the review stops:")
     print()

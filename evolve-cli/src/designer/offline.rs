@@ -439,12 +439,15 @@ impl Offline {
 
     /// The edit after a failed review: without the genes whose components
     /// it blames (a capture bonus stays), or a random edit when that leaves
-    /// nothing or changes nothing.
+    /// nothing or changes nothing. A result the run has tried already (the
+    /// other candidates of a generation are often stopped for the same
+    /// term) gets a random edit on top, so that it does not train twice.
     fn revise(
         &self,
         lib: &[Component],
         genes: &[Gene],
         review: &Review,
+        tried: &[Vec<Gene>],
         rng: &mut Rng,
     ) -> (Vec<Gene>, String) {
         let blamed = review.blamed();
@@ -460,25 +463,45 @@ impl Offline {
                     })
             })
         };
-        let kept: Vec<Gene> = genes.iter().filter(|g| !hit(g)).cloned().collect();
-        if kept.is_empty() || kept.len() == genes.len() {
-            let (g, n) = self.random_edit(lib, genes, rng);
-            return (
-                g,
-                format!("{n} (revision after the review: {})", review.reasons()),
-            );
-        }
-        let dropped: Vec<String> = genes
+        // The review's first reason says why, for the program's comments.
+        let why = review
+            .steps
             .iter()
-            .filter(|g| hit(g))
-            .map(|g| format!("`{}`", g.id))
-            .collect();
-        let note = format!(
-            "component removed after the review: {} ({})",
-            dropped.join(", "),
-            review.reasons().replace('\n', " ")
-        );
-        (kept, note)
+            .find(|s| !s.passed)
+            .map_or(String::new(), |s| {
+                format!(
+                    "{}: {}",
+                    s.step.title(),
+                    s.notes.first().map_or("", String::as_str)
+                )
+            });
+        let kept: Vec<Gene> = genes.iter().filter(|g| !hit(g)).cloned().collect();
+        let (mut out, mut note) = if kept.is_empty() || kept.len() == genes.len() {
+            let (g, n) = self.random_edit(lib, genes, rng);
+            (g, format!("{n} (revision after the review, {why})"))
+        } else {
+            let dropped: Vec<String> = genes
+                .iter()
+                .filter(|g| hit(g))
+                .map(|g| format!("`{}`", g.id))
+                .collect();
+            (
+                kept,
+                format!(
+                    "component removed after the review: {} ({why})",
+                    dropped.join(", ")
+                ),
+            )
+        };
+        for _ in 0..32 {
+            if !tried.contains(&out) {
+                break;
+            }
+            let (g, n) = self.random_edit(lib, &out, rng);
+            note = format!("{note}, then {n}, as that was tried already");
+            out = g;
+        }
+        (out, note)
     }
 
     /// A random edit: the four operations with equal odds.
@@ -756,8 +779,13 @@ impl Designer for Offline {
             // blames, else edit that program at random.
             (Stage::Revise, _) => {
                 let failed = req.review.and_then(|(r, g)| genes_of(g).map(|g| (r, g)));
+                let tried: Vec<Vec<Gene>> = req
+                    .tried
+                    .iter()
+                    .filter_map(|t| genes_of(t.genome.as_ref()))
+                    .collect();
                 match failed {
-                    Some((review, genes)) => self.revise(&lib, &genes, review, &mut rng),
+                    Some((review, genes)) => self.revise(&lib, &genes, review, &tried, &mut rng),
                     None => self.first_generation(&lib, req.candidate),
                 }
             }
@@ -951,6 +979,59 @@ mod tests {
         let p = parent(&genes, &lib, 0.6, &[("capture", 0.45), ("distance", 0.55)]);
         let props = d.proposals(&lib, &genes, &p, &tried);
         assert_eq!(capture(&props[0].0), Some(2.0));
+    }
+
+    #[test]
+    fn a_revision_drops_what_the_review_blames_and_does_not_repeat_itself() {
+        use crate::run_dir::evolve::{Review, ReviewStep, StepVerdict};
+        let knowledge = [
+            chunk(
+                "t/closing",
+                "Distance closing",
+                "fn reward(s) { let out = []; for i in 0..s.n_pursuers { out.push(5.0 * s.closing(i, 0)); } #{ distance: out } }",
+            ),
+            chunk(
+                "t/capture",
+                "Capture bonus",
+                "fn reward(s) { #{ capture: 250.0 * s.captures_now } }",
+            ),
+            chunk(
+                "t/spacing",
+                "Even spacing",
+                "fn reward(s) { #{ spacing: 0.1 * s.closing(0, 0) } }",
+            ),
+        ];
+        let sc = corral_trainer::scenario_file::load("3v1", None)
+            .unwrap()
+            .scenario;
+        let d = Offline::new(&sc).unwrap();
+        let lib = d.library(&knowledge);
+        let review = Review {
+            reviewer: "offline".into(),
+            passed: false,
+            steps: vec![StepVerdict {
+                step: ReviewStep::Task,
+                passed: false,
+                notes: vec!["hovering pays more than catching.".into()],
+                blamed: vec!["spacing".into(), "capture".into()],
+            }],
+            incentive: None,
+            reply: None,
+            unreadable: None,
+        };
+        let genes = vec![gene("t/closing"), gene("t/capture"), gene("t/spacing")];
+        let mut rng = Rng::new(1);
+        // The blamed formation term goes; the capture bonus stays.
+        let (out, note) = d.revise(&lib, &genes, &review, &[], &mut rng);
+        assert_eq!(out, vec![gene("t/closing"), gene("t/capture")]);
+        assert!(
+            note.contains("`t/spacing`") && note.contains("step 3 (the task)"),
+            "{note}"
+        );
+        // Once that revision has been tried, the next one differs.
+        let (again, note) = d.revise(&lib, &genes, &review, std::slice::from_ref(&out), &mut rng);
+        assert_ne!(again, out, "{note}");
+        assert!(note.contains("tried already"), "{note}");
     }
 
     #[test]

@@ -371,8 +371,11 @@ mod tests {
 
     /// Programs that trained well pass: the paper's final 3v1 reward (every
     /// residual learner caught in 99.5% of trials or more with it,
-    /// results/learners) and the full method's committed final rewards of
-    /// Table I (97.7-100% success), at MAPPO's discount and MADDPG's.
+    /// results/learners; plain MAPPO failed on it, but not by hovering: its
+    /// pursuers stayed 1-2 m away, earning 25 from the formation term where
+    /// the `wide` script earns 190) and the full method's committed final
+    /// rewards of Table I (97.7-100% success), at MAPPO's discount and
+    /// MADDPG's.
     #[test]
     fn programs_that_trained_well_pass() {
         let programs = [
