@@ -4,9 +4,10 @@
 #   bench/experiments.sh (results/table*/runs/, or the run folders given),
 #   which programs the review would have stopped and how they trained;
 # - evolve.md: the main job's evolution (scripts/run's settings) with the
-#   review and without it, side by side: trainings, rejections, the winner.
+#   review and without it, side by side, per seed: trainings, rejections,
+#   the winner. Finished evolutions are kept and reused (target/bench/review).
 #
-#   SEED=0 bench/review.sh [RUN_DIR...]
+#   SEEDS="0 1 2" bench/review.sh [RUN_DIR...]
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -30,36 +31,40 @@ fi
 mv "$out/programs.md.tmp" "$out/programs.md"
 cat "$out/programs.md" | head -3
 
-seed=${SEED:-0}
+seeds=${SEEDS:-0 1 2}
 work=target/bench/review
-for review in offline off; do
-  dir=$work/evolve-$review-$seed
-  if [ ! -f "$dir/outcome.json" ]; then
-    rm -rf "$dir"
-    start=$(date +%s)
-    "$corral" evolve --scenario 3v1 --evader greedy --seed "$seed" --review "$review" --out "$dir" --json > /dev/null
-    echo $(( $(date +%s) - start )) > "$dir/wall-seconds"
-  fi
+for seed in $seeds; do
+  for review in offline off; do
+    dir=$work/evolve-$review-$seed
+    if [ ! -f "$dir/outcome.json" ]; then
+      rm -rf "$dir"
+      start=$(date +%s)
+      "$corral" evolve --scenario 3v1 --evader greedy --seed "$seed" --review "$review" --out "$dir" --json > /dev/null
+      echo $(( $(date +%s) - start )) > "$dir/wall-seconds"
+    fi
+  done
 done
-python3 - "$work" "$seed" "$commit" "$machine" > "$out/evolve.md.tmp" <<'PY'
+python3 - "$work" "$machine" $seeds > "$out/evolve.md.tmp" <<'PY'
 import json, pathlib, sys
-work, seed, commit, machine = pathlib.Path(sys.argv[1]), sys.argv[2], sys.argv[3], sys.argv[4]
-print(f"Made by `bench/review.sh` at commit {commit} on {machine}: `corral evolve --scenario 3v1 "
-      f"--evader greedy --seed {seed} --review REVIEW` (scripts/run's settings).")
+work, machine, seeds = pathlib.Path(sys.argv[1]), sys.argv[2], sys.argv[3:]
+print(f"Made by `bench/review.sh` on {machine}: `corral evolve --scenario 3v1 --evader greedy "
+      f"--seed SEED --review REVIEW` (scripts/run's settings), one run after the other.")
 print()
-print("| review | candidates trained | rejected | programs stopped | best | success | mean capture steps | wall s |")
-print("|---|---|---|---|---|---|---|---|")
-for review in ["offline", "off"]:
-    d = work / f"evolve-{review}-{seed}"
-    o = json.loads((d / "outcome.json").read_text())
-    cands = [c for g in o["generations"] for c in g["candidates"]]
-    trained = sum(c["status"] == "trained" for c in cands)
-    rejected = sum(c["status"] == "rejected" for c in cands)
-    stopped = sum(c.get("review_failures", 0) for c in cands)
-    e = o["best_eval"]
-    wall = (d / "wall-seconds").read_text().strip()
-    print(f"| {review} | {trained} | {rejected} | {stopped} | {o['best']} | {100 * e['success_rate']:.1f}% | "
-          f"{e['mean_capture_steps']:.2f} | {wall} |")
+print("| seed | review | commit | candidates trained | programs stopped | rejected | generations | best | success | mean capture steps | wall s |")
+print("|---|---|---|---|---|---|---|---|---|---|---|")
+for seed in seeds:
+    for review in ["offline", "off"]:
+        d = work / f"evolve-{review}-{seed}"
+        o = json.loads((d / "outcome.json").read_text())
+        commit = json.loads((d / "manifest.json").read_text())["commit"][:7]
+        cands = [c for g in o["generations"] for c in g["candidates"]]
+        trained = sum(c["status"] == "trained" for c in cands)
+        rejected = sum(c["status"] == "rejected" for c in cands)
+        stopped = sum(c.get("review_failures", 0) for c in cands)
+        e = o["best_eval"]
+        wall = (d / "wall-seconds").read_text().strip()
+        print(f"| {seed} | {review} | {commit} | {trained} | {stopped} | {rejected} | {len(o['generations'])} | "
+              f"{o['best']} | {100 * e['success_rate']:.1f}% | {e['mean_capture_steps']:.2f} | {wall} |")
 PY
 mv "$out/evolve.md.tmp" "$out/evolve.md"
 cat "$out/evolve.md"
