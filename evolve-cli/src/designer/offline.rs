@@ -856,6 +856,22 @@ mod tests {
         }
     }
 
+    /// A closing term and a capture bonus, as retrieved.
+    fn closing_and_capture() -> [Knowledge; 2] {
+        [
+            chunk(
+                "t/closing",
+                "Distance closing",
+                "fn reward(s) { let out = []; for i in 0..s.n_pursuers { out.push(5.0 * s.closing(i, 0)); } #{ distance: out } }",
+            ),
+            chunk(
+                "t/capture",
+                "Capture bonus",
+                "fn reward(s) { #{ capture: 250.0 * s.captures_now } }",
+            ),
+        ]
+    }
+
     /// Component `id` at weight 1.
     fn gene(id: &str) -> Gene {
         Gene {
@@ -984,17 +1000,10 @@ mod tests {
     #[test]
     fn a_revision_drops_what_the_review_blames_and_does_not_repeat_itself() {
         use crate::run_dir::evolve::{Review, ReviewStep, StepVerdict};
+        let [closing, capture] = closing_and_capture();
         let knowledge = [
-            chunk(
-                "t/closing",
-                "Distance closing",
-                "fn reward(s) { let out = []; for i in 0..s.n_pursuers { out.push(5.0 * s.closing(i, 0)); } #{ distance: out } }",
-            ),
-            chunk(
-                "t/capture",
-                "Capture bonus",
-                "fn reward(s) { #{ capture: 250.0 * s.captures_now } }",
-            ),
+            closing,
+            capture,
             chunk(
                 "t/spacing",
                 "Even spacing",
@@ -1036,17 +1045,10 @@ mod tests {
 
     #[test]
     fn formation_goes_with_the_bonus_and_several_evaders_get_an_assignment_term() {
+        let [closing, capture] = closing_and_capture();
         let knowledge = [
-            chunk(
-                "t/closing",
-                "Distance closing",
-                "fn reward(s) { let out = []; for i in 0..s.n_pursuers { out.push(5.0 * s.closing(i, 0)); } #{ distance: out } }",
-            ),
-            chunk(
-                "t/capture",
-                "Capture bonus",
-                "fn reward(s) { #{ capture: 250.0 * s.captures_now } }",
-            ),
+            closing,
+            capture,
             chunk(
                 "t/surround",
                 "Surround term",

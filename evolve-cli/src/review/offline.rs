@@ -11,9 +11,11 @@
 use super::{ReviewRequest, Reviewer, incentive};
 use crate::run_dir::evolve::{Review, ReviewStep, StepVerdict};
 use anyhow::Result;
-use corral_core::{Evaders, GreedyPursuit, Rng, Scenario, State, Vec2};
+use corral_core::{Evaders, Scenario, State, Vec2};
 use corral_trainer::reward::RewardInput;
-use corral_trainer::reward::program::{CheckedProgram, Components, Limits, ProgramState};
+use corral_trainer::reward::program::{
+    CheckedProgram, Components, Limits, ProgramState, SampledStep, sample_steps,
+};
 
 /// Episodes the states come from: greedy and random pursuers in turn.
 const EPISODES: usize = 16;
@@ -24,22 +26,12 @@ const PROBES: usize = 48;
 /// share of the probes at least; it ignores one it never responds to.
 const READS: f64 = 0.25;
 
-/// A state before a step, with the commands played from it.
-#[derive(Clone)]
-struct Before {
-    state: State,
-    evaders: Evaders,
-    actions: Vec<Vec2>,
-    /// The step from it made a capture.
-    capture: bool,
-}
-
 /// The offline reviewer for one game and one learner's discount.
 pub struct OfflineReviewer {
     scenario: Scenario,
     gamma: f64,
     seed: u64,
-    before: Vec<Before>,
+    before: Vec<SampledStep>,
     states: Vec<ProgramState>,
 }
 
@@ -47,35 +39,18 @@ impl OfflineReviewer {
     /// A reviewer for `scenario` whose learner discounts by `gamma`; its
     /// states and games derive from `seed`.
     pub fn new(scenario: &Scenario, gamma: f64, seed: u64) -> Result<Self> {
-        let n = scenario.pursuers();
-        let mut rng = Rng::new(seed);
-        let (mut before, mut states) = (Vec::new(), Vec::new());
-        for k in 0..EPISODES as u64 {
-            let mut ev = Evaders::for_scenario(scenario);
-            let mut state = State::reset(scenario, &mut ev, seed.wrapping_add(k))?;
-            let mut actions = vec![Vec2::ZERO; n];
-            while !state.done() {
-                if k % 2 == 0 {
-                    GreedyPursuit::default().act(scenario, &state, &mut actions)?;
-                } else {
-                    actions.iter_mut().for_each(|a| *a = rng.unit_vector());
-                }
-                let (snapshot, evaders) = (state.clone(), ev.clone());
-                let info = corral_core::step(scenario, &mut state, &mut ev, &actions)?;
-                before.push(Before {
-                    state: snapshot,
-                    evaders,
-                    actions: actions.clone(),
-                    capture: info.captured_now != 0,
-                });
-                states.push(ProgramState::of(&RewardInput {
+        let before = sample_steps(scenario, EPISODES, seed)?;
+        let states = before
+            .iter()
+            .map(|s| {
+                ProgramState::of(&RewardInput {
                     scenario,
-                    state: &state,
-                    info: &info,
-                    actions: &actions,
-                }));
-            }
-        }
+                    state: &s.after,
+                    info: &s.info,
+                    actions: &s.actions,
+                })
+            })
+            .collect();
         Ok(Self {
             scenario: scenario.clone(),
             gamma,
@@ -138,17 +113,17 @@ impl OfflineReviewer {
     fn call(
         &self,
         c: &CheckedProgram,
-        b: &Before,
+        b: &SampledStep,
         actions: &[Vec2],
         evaders: Option<&[Vec2]>,
     ) -> Option<Components> {
         let sc = &self.scenario;
         let (mut state, mut ev) = match evaders {
             Some(e) => (
-                State::from_positions(sc, b.state.pursuers(), e).ok()?,
+                State::from_positions(sc, b.before.pursuers(), e).ok()?,
                 Evaders::for_scenario(sc),
             ),
-            None => (b.state.clone(), b.evaders.clone()),
+            None => (b.before.clone(), b.evaders.clone()),
         };
         let info = corral_core::step(sc, &mut state, &mut ev, actions).ok()?;
         c.program()
@@ -173,11 +148,11 @@ impl OfflineReviewer {
         };
         // Sparse terms speak at captures: those states are always probed.
         let every = (self.before.len() / PROBES).max(1);
-        let probes: Vec<&Before> = self
+        let probes: Vec<&SampledStep> = self
             .before
             .iter()
             .enumerate()
-            .filter(|(k, b)| k % every == 0 || b.capture)
+            .filter(|(k, b)| k % every == 0 || b.info.captured_now != 0)
             .map(|(_, b)| b)
             .collect();
         // What changes when one pursuer's command changes.
@@ -225,14 +200,14 @@ impl OfflineReviewer {
         if m > 1 {
             for b in probes
                 .iter()
-                .filter(|b| !b.state.captured().contains(&true))
+                .filter(|b| !b.before.captured().contains(&true))
             {
-                let Some(base) = self.call(c, b, &b.actions, Some(b.state.evaders())) else {
+                let Some(base) = self.call(c, b, &b.actions, Some(b.before.evaders())) else {
                     continue;
                 };
                 for j in 0..m {
                     for t in [Vec2::X, Vec2::Y, -Vec2::X, -Vec2::Y] {
-                        let mut e = b.state.evaders().to_vec();
+                        let mut e = b.before.evaders().to_vec();
                         e[j] += t * 0.1;
                         let Some(other) = self.call(c, b, &b.actions, Some(&e)) else {
                             continue;

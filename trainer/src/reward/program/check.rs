@@ -6,16 +6,32 @@ use super::reward::ProgramReward;
 use super::sandbox::{Limits, Program, ProgramError};
 use super::state::ProgramState;
 use crate::reward::RewardInput;
-use corral_core::{Evaders, GreedyPursuit, Rng, Scenario, State, Vec2};
+use corral_core::{Evaders, GreedyPursuit, Rng, Scenario, State, StepInfo, Vec2};
 use std::sync::Arc;
 
-/// States to check a program on: whole episodes of `scenario` flown by
-/// greedy pursuit and by random commands, from fixed seeds.
-pub fn sample_states(
+/// One step of a sampled episode: the game before it (state and evader
+/// strategy), the commands played, and what the step did.
+#[derive(Clone, Debug)]
+pub struct SampledStep {
+    /// The state before the step.
+    pub before: State,
+    /// The evaders' strategy before the step.
+    pub evaders: Evaders,
+    /// The pursuers' commands.
+    pub actions: Vec<Vec2>,
+    /// What the step did.
+    pub info: StepInfo,
+    /// The state after it.
+    pub after: State,
+}
+
+/// Whole episodes of `scenario` flown by greedy pursuit and by random
+/// commands in turn, from fixed seeds, step by step.
+pub fn sample_steps(
     scenario: &Scenario,
     episodes: usize,
     seed: u64,
-) -> anyhow::Result<Vec<ProgramState>> {
+) -> anyhow::Result<Vec<SampledStep>> {
     let n = scenario.pursuers();
     let mut rng = Rng::new(seed);
     let mut out = Vec::new();
@@ -29,17 +45,38 @@ pub fn sample_states(
             } else {
                 actions.iter_mut().for_each(|a| *a = rng.unit_vector());
             }
+            let (before, evaders) = (state.clone(), ev.clone());
             let info = corral_core::step(scenario, &mut state, &mut ev, &actions)?;
-            let input = RewardInput {
-                scenario,
-                state: &state,
-                info: &info,
-                actions: &actions,
-            };
-            out.push(ProgramState::of(&input));
+            out.push(SampledStep {
+                before,
+                evaders,
+                actions: actions.clone(),
+                info,
+                after: state.clone(),
+            });
         }
     }
     Ok(out)
+}
+
+/// States to check a program on: the states after each step of
+/// [`sample_steps`].
+pub fn sample_states(
+    scenario: &Scenario,
+    episodes: usize,
+    seed: u64,
+) -> anyhow::Result<Vec<ProgramState>> {
+    Ok(sample_steps(scenario, episodes, seed)?
+        .iter()
+        .map(|s| {
+            ProgramState::of(&RewardInput {
+                scenario,
+                state: &s.after,
+                info: &s.info,
+                actions: &s.actions,
+            })
+        })
+        .collect())
 }
 
 /// A reward program that passed the contract checks: it compiles, defines

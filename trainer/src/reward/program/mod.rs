@@ -24,7 +24,7 @@ mod sandbox;
 mod state;
 
 pub use api::STATE_API;
-pub use check::{CheckedProgram, ComponentRange, sample_states};
+pub use check::{CheckedProgram, ComponentRange, SampledStep, sample_states, sample_steps};
 pub use reward::ProgramReward;
 pub use sandbox::{Components, Limits, MAX_MAGNITUDE, Program, ProgramError};
 pub use state::{ProgramState, V2};
