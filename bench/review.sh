@@ -50,8 +50,8 @@ work, machine, seeds = pathlib.Path(sys.argv[1]), sys.argv[2], sys.argv[3:]
 print(f"Made by `bench/review.sh` on {machine}: `corral evolve --scenario 3v1 --evader greedy "
       f"--seed SEED --review REVIEW` (scripts/run's settings), one run after the other.")
 print()
-print("| seed | review | commit | candidates trained | programs stopped | rejected | generations | best | success | mean capture steps | wall s |")
-print("|---|---|---|---|---|---|---|---|---|---|---|")
+print("| seed | review | commit | candidates trained | programs stopped | rejected | generations | worst trained (success, steps) | best | success | mean capture steps | wall s |")
+print("|---|---|---|---|---|---|---|---|---|---|---|---|")
 for seed in seeds:
     for review in ["offline", "off"]:
         d = work / f"evolve-{review}-{seed}"
@@ -62,8 +62,11 @@ for seed in seeds:
         rejected = sum(c["status"] == "rejected" for c in cands)
         stopped = sum(c.get("review_failures", 0) for c in cands)
         e = o["best_eval"]
+        worst = min((c["eval"] for c in cands if c.get("eval")),
+                    key=lambda x: (x["success_rate"], -x["mean_capture_steps"]))
         wall = (d / "wall-seconds").read_text().strip()
         print(f"| {seed} | {review} | {commit} | {trained} | {stopped} | {rejected} | {len(o['generations'])} | "
+              f"{100 * worst['success_rate']:.1f}%, {worst['mean_capture_steps']:.2f} | "
               f"{o['best']} | {100 * e['success_rate']:.1f}% | {e['mean_capture_steps']:.2f} | {wall} |")
 PY
 mv "$out/evolve.md.tmp" "$out/evolve.md"
