@@ -325,8 +325,8 @@ impl Session<'_> {
         let mut failure: Option<(String, String)> = None;
         // The last review that stopped a program, with that program's genome.
         let mut last_review: Option<(Review, Option<serde_json::Value>)> = None;
-        let (mut repairs, mut review_failures) = (0, 0);
-        for attempt in 0.. {
+        let (mut repairs, mut review_failures, mut attempt) = (0, 0, 0);
+        loop {
             let stage = match (attempt, a.parent, &last_review) {
                 (0, None, _) => Stage::Initial,
                 (0, Some(_), _) => Stage::Feedback,
@@ -456,8 +456,8 @@ impl Session<'_> {
                 }
             };
             failure = Some((reply.text.clone(), error));
+            attempt += 1;
         }
-        unreachable!("the loop returns once repairs or reviews run out")
     }
 
     /// Keeps `ledger.json` up to date when a model is called.
