@@ -182,3 +182,38 @@ fn the_offline_review_rejects_a_candidate_that_keeps_paying_for_lasting() {
     let report = std::fs::read_to_string(run.join("report.html")).unwrap();
     assert!(report.contains("rejected") && report.contains("pays 0.5 at every step"));
 }
+
+#[test]
+fn a_review_that_stays_unreadable_lets_the_program_train_and_says_so() {
+    let server = Server::start(vec![
+        Reply::ok(GOOD, 900, 60),
+        Reply::ok(UNREADABLE, 700, 10),
+        Reply::ok("VERDICT: PASS", 720, 5),
+        Reply::ok(
+            "STEP 1: PASS - ok\nSTEP 2: FAIL - `time` is odd\nSTEP 3: PASS - ok\nVERDICT: PASS",
+            740,
+            20,
+        ),
+    ]);
+    let tmp = tempfile::tempdir().unwrap();
+    evolve(
+        &server,
+        tmp.path(),
+        &["--candidates", "1", "--review", "llm"],
+    );
+    let cand = tmp.path().join("run/iter-00/cand-0");
+    assert_eq!(server.seen().len(), 4);
+    // The last repair quotes the inconsistency it was sent back for.
+    let asked = server.seen()[3].body["messages"][4]["content"].clone();
+    assert!(asked.as_str().unwrap().contains("STEP 1"), "{asked}");
+    let review = json(&cand.join("review-0.json"));
+    assert_eq!(review["passed"], true);
+    let why = review["unreadable"].as_str().unwrap();
+    assert!(
+        why.contains("after 2 repairs") && why.contains("says PASS but step 2"),
+        "{why}"
+    );
+    let result = json(&cand.join("result.json"));
+    assert_eq!(result["status"], "trained");
+    assert_eq!(result["review_failures"], 0);
+}
