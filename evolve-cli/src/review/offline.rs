@@ -40,17 +40,7 @@ impl OfflineReviewer {
     /// states and games derive from `seed`.
     pub fn new(scenario: &Scenario, gamma: f64, seed: u64) -> Result<Self> {
         let before = sample_steps(scenario, EPISODES, seed)?;
-        let states = before
-            .iter()
-            .map(|s| {
-                ProgramState::of(&RewardInput {
-                    scenario,
-                    state: &s.after,
-                    info: &s.info,
-                    actions: &s.actions,
-                })
-            })
-            .collect();
+        let states = before.iter().map(|s| s.program_state(scenario)).collect();
         Ok(Self {
             scenario: scenario.clone(),
             gamma,

@@ -68,15 +68,21 @@ pub fn sample_states(
 ) -> anyhow::Result<Vec<ProgramState>> {
     Ok(sample_steps(scenario, episodes, seed)?
         .iter()
-        .map(|s| {
-            ProgramState::of(&RewardInput {
-                scenario,
-                state: &s.after,
-                info: &s.info,
-                actions: &s.actions,
-            })
-        })
+        .map(|s| s.program_state(scenario))
         .collect())
+}
+
+impl SampledStep {
+    /// The state after the step as a program sees it.
+    #[must_use]
+    pub fn program_state(&self, scenario: &Scenario) -> ProgramState {
+        ProgramState::of(&RewardInput {
+            scenario,
+            state: &self.after,
+            info: &self.info,
+            actions: &self.actions,
+        })
+    }
 }
 
 /// A reward program that passed the contract checks: it compiles, defines
