@@ -281,7 +281,9 @@ pub fn measure(
             let Some(held) = play(checked, scenario, script, (state, evaders), &mut keep)? else {
                 continue;
             };
-            first_hover.extend(at.first().map(|a| a.0.step()));
+            if !matches!(script, "wide" | "still") {
+                first_hover.extend(at.first().map(|a| a.0.step()));
+            }
             for start in at {
                 let from = start.0.step();
                 let Some(caught) = play(checked, scenario, "capture", start, &mut |_, _| {})?

@@ -442,6 +442,15 @@ mod tests {
         let game = step(&v, ReviewStep::Game);
         assert_eq!(game.blamed, ["distance", "surround"], "{game:?}");
         assert!(game.notes[0].contains("never evader 1"), "{:?}", game.notes);
+        // A program that breaks only where no contract check looks (standing
+        // still: the sampled pursuers always move) fails step 1 there.
+        let v = r.check("fn reward(s) { let x = s.closing(0, 0); if s.step > 5 && s.action(0).x == 0.0 && s.action(0).y == 0.0 { x = 0.0 / 0.0; } #{ distance: s.closings(0), capture: 10.0 * s.captures_now, odd: x } }");
+        assert!(!v.passed && !v.steps[0].passed, "{}", v.reasons());
+        assert!(
+            v.steps[0].notes[0].contains("`still` script"),
+            "{:?}",
+            v.steps[0].notes
+        );
         // A compile error fails step 1 and stops there.
         let v = r.check("fn reward(s) { #{ a: s.closings(0) +, } }");
         assert!(!v.passed && v.steps.len() == 1 && !v.steps[0].passed);

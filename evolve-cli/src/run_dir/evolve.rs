@@ -300,7 +300,8 @@ pub struct ScriptReturn {
 pub struct Incentive {
     /// The learner's discount.
     pub gamma: f64,
-    /// The median step at which the scripts' pursuers started hovering.
+    /// The median step at which the scripts that close in (`ring`,
+    /// `circle`, `shadow`) started hovering.
     pub hover_step: Option<usize>,
     /// Each non-capturing script.
     pub scripts: Vec<ScriptReturn>,
