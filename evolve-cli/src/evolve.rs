@@ -15,7 +15,7 @@
 
 use crate::analyzer::{self, Benchmark};
 use crate::designer::{self, Designer, Parent, Request, Stage, Tried};
-use crate::executor::{Executor, LocalThreads, TrainJob};
+use crate::executor::{Executor, Job, interrupt};
 use crate::llm;
 use crate::prompts::{self, Rendered, Templates};
 use crate::rag;
@@ -25,7 +25,8 @@ use crate::run_dir::evolve::{
     EvolveManifest, Generation, Knowledge, KnowledgeRecord, Outcome, Reply, Retrieval,
     RetrievalQuery, Review, ReviewerKind, Task, candidate_label,
 };
-use crate::run_dir::{Provenance, read_json, write_atomic, write_json};
+use crate::run_dir::job::{JOB_FORMAT, JobSpec, Learner};
+use crate::run_dir::{Provenance, commit, read_json, write_atomic, write_json};
 use crate::train::{Bars, RewardChoice, TrainOutcome};
 use anyhow::{Context, Result, bail};
 use corral_trainer::reward::program::{
@@ -535,13 +536,14 @@ fn ledger_total(
 fn finish(
     named: &NamedScenario,
     cand: &CandidateDir,
-    job: &TrainJob,
+    label: &str,
+    program: &CheckedProgram,
     (attempts, review_failures): (usize, usize),
     out: Result<TrainOutcome>,
 ) -> Result<CandidateResult> {
     let sc = &named.scenario;
     let mut r = CandidateResult {
-        label: job.label.clone(),
+        label: label.to_string(),
         status: CandidateStatus::Failed,
         error: None,
         attempts,
@@ -554,10 +556,10 @@ fn finish(
         Ok(o) => {
             r.analysis = Some(analyzer::analyse(
                 &cand.train(),
-                &job.program.names(),
+                &program.names(),
                 sc.pursuers(),
             )?);
-            record_candidate(named, cand, job, &o)?;
+            record_candidate(named, cand, label, program, &o)?;
             r.status = CandidateStatus::Trained;
             r.eval = Some(o.eval);
             r.train_seconds = o.train_seconds;
@@ -575,7 +577,8 @@ pub const RECORDED_EPISODES: usize = 2;
 fn record_candidate(
     named: &NamedScenario,
     cand: &CandidateDir,
-    job: &TrainJob,
+    label: &str,
+    program: &CheckedProgram,
     o: &TrainOutcome,
 ) -> Result<()> {
     let blobs: Vec<Vec<u8>> = o
@@ -584,21 +587,27 @@ fn record_candidate(
         .map(|p| std::fs::read(p).with_context(|| format!("reading {}", p.display())))
         .collect::<Result<_>>()?;
     let actors = corral_trainer::export::parse_team(&blobs)?;
-    let reward = RewardChoice::Program("program.rhai".into(), job.program.clone());
+    let reward = RewardChoice::Program("program.rhai".into(), program.clone());
     crate::train::record(
         named,
         corral_trainer::sim::rollout::Policy::Actors(&actors),
         &reward,
-        &format!("{} (train/actor.crla)", job.label),
+        &format!("{label} (train/actor.crla)"),
         RECORDED_EPISODES,
         &cand.episodes(),
     )
-    .with_context(|| format!("recording {}", job.label))?;
+    .with_context(|| format!("recording {label}"))?;
     Ok(())
 }
 
 /// The run: fresh in `dir`, or continued when `resume` is set.
-pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Result<Outcome> {
+pub fn evolve(
+    cfg: &EvolveConfig,
+    dir: &Path,
+    resume: bool,
+    quiet: bool,
+    executor: &dyn Executor,
+) -> Result<Outcome> {
     let run = EvolveDir::new(dir);
     let manifest_path = run.manifest();
     let cfg: EvolveConfig = if resume {
@@ -612,7 +621,10 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
                 dir.display()
             );
         }
-        cfg.clone()
+        EvolveConfig {
+            executor: executor.settings(),
+            ..cfg.clone()
+        }
     };
     cfg.validate()?;
     let named: NamedScenario = scenario_file::load(&cfg.scenario, cfg.evader)?;
@@ -716,9 +728,6 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
         Bars::In(&group)
     };
     let overall = crate::train::bar(bars, (cfg.iterations * cfg.candidates) as u64, "evolve");
-    let executor = LocalThreads {
-        workers: cfg.workers,
-    };
     let mut generations: Vec<Generation> = Vec::new();
     let mut best: Option<Parent> = None;
     let mut first_eval = None;
@@ -780,15 +789,22 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
                     }
                     let mut tc = cfg.train.clone();
                     tc.seed = derive_seed(cfg.seed, &[it as u64, c as u64, 0x7a]);
+                    let spec = JobSpec {
+                        format: JOB_FORMAT,
+                        label,
+                        scenario_name: named.name.clone(),
+                        scenario_toml: named.source.clone(),
+                        reward_name: "reward.rhai".into(),
+                        reward_source: program.tried.source.clone(),
+                        learner: Learner::Team(tc),
+                        trials: cfg.trials,
+                        threads: executor.threads_per_job(),
+                        commit: commit(),
+                    };
                     jobs.push((
                         c,
-                        (attempts, review_failures),
-                        TrainJob {
-                            label,
-                            dir: tdir,
-                            program: program.checked.clone(),
-                            config: tc,
-                        },
+                        (attempts, review_failures, program.checked.clone()),
+                        Job { spec, dir: tdir },
                     ));
                     tried.push(program.tried.clone());
                     programs[c] = Some(program);
@@ -822,14 +838,34 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
                 }
             }
         }
-        let list: Vec<TrainJob> = jobs.iter().map(|(_, _, j)| j.clone()).collect();
+        let list: Vec<Job> = jobs.iter().map(|(_, _, j)| j.clone()).collect();
         let shared = Mutex::new((results, None::<anyhow::Error>));
         let done = |k: usize, out: Result<TrainOutcome>| {
-            let (c, counts, job) = &jobs[k];
-            let r = finish(&named, &run.candidate_at(&job.label), job, *counts, out);
+            let (c, (attempts, reviews, program), job) = &jobs[k];
+            let cand = run.candidate_at(&job.spec.label);
+            // A job cut short by Ctrl-C is not a failed candidate: the run
+            // stops and `--resume` trains it again.
+            if let Err(e) = &out
+                && interrupt::is_interrupted(e)
+            {
+                let mut guard = shared.lock().unwrap_or_else(|e| e.into_inner());
+                guard.1 = Some(anyhow::anyhow!(
+                    "{e:#}; resume with --resume {}",
+                    run.path().display()
+                ));
+                return;
+            }
+            let r = finish(
+                &named,
+                &cand,
+                &job.spec.label,
+                program,
+                (*attempts, *reviews),
+                out,
+            );
             let mut guard = shared.lock().unwrap_or_else(|e| e.into_inner());
             match r.and_then(|r| {
-                write_json(&run.candidate_at(&job.label).result(), &r)?;
+                write_json(&cand.result(), &r)?;
                 Ok(r)
             }) {
                 Ok(r) => guard.0[*c] = Some(r),
@@ -837,7 +873,7 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
             }
             overall.inc(1);
         };
-        executor.run(&named, cfg.trials, &list, bars, &done);
+        executor.run(&list, bars, &done);
         let (results, error) = shared.into_inner().unwrap_or_else(|e| e.into_inner());
         if let Some(e) = error {
             return Err(e);
@@ -923,6 +959,7 @@ pub fn evolve(cfg: &EvolveConfig, dir: &Path, resume: bool, quiet: bool) -> Resu
             &named,
             corral_trainer::sim::rollout::Policy::Greedy,
             cfg.trials,
+            crate::train::cores(),
             Bars::Hidden,
         )?,
         ledger: (designer.ledger().is_some()

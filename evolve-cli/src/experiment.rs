@@ -8,14 +8,15 @@
 //! depends on nothing but its own settings.
 
 use crate::evolve;
+use crate::executor::{self, Executor, Job};
 use crate::rag::dense;
 use crate::run_dir::evolve::{DesignerKind, EvolveConfig};
 use crate::run_dir::experiment::{
     ExperimentConfig, ExperimentDir, ExperimentManifest, Method, TableId, Unit, UnitResult,
 };
-use crate::run_dir::{write_atomic, write_json};
-use crate::train::{self, Bars, RewardChoice};
-use anyhow::{Context, Result, bail};
+use crate::run_dir::job::{JOB_FORMAT, JobSpec, Learner};
+use crate::run_dir::{commit, write_atomic, write_json};
+use anyhow::{Result, bail};
 use corral_core::{BasePolicy, EvaderKind, Scenario};
 use corral_trainer::baselines::reference::{Oracle, Planner};
 use corral_trainer::learn::qmix::QmixConfig;
@@ -389,7 +390,12 @@ fn retrieval() -> (&'static str, Option<String>) {
 
 /// Runs (or resumes) the experiment in `dir` and writes `table.md`,
 /// `table.csv` and `table.json` there; `log` hears of each finished unit.
-pub fn run(start: Start<'_>, dir: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<Table> {
+pub fn run(
+    start: Start<'_>,
+    dir: &Path,
+    log: &(dyn Fn(&str) + Sync),
+    executor: &dyn Executor,
+) -> Result<Table> {
     let dir = ExperimentDir::new(dir);
     let cfg = match start {
         Start::Resume { seeds, rerun } => resume(&dir, seeds, rerun)?,
@@ -401,8 +407,12 @@ pub fn run(start: Start<'_>, dir: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<
                 );
             }
             cfg.validate()?;
+            let cfg = ExperimentConfig {
+                executor: executor.settings(),
+                ..cfg.clone()
+            };
             dir.write_manifest(&ExperimentManifest::new(cfg.clone(), retrieval().0))?;
-            cfg.clone()
+            cfg
         }
     };
     cfg.validate()?;
@@ -421,7 +431,7 @@ pub fn run(start: Start<'_>, dir: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<
     pool::for_each(
         cfg.workers,
         todo.len(),
-        |k| run_unit(&cfg, &dir, &todo[k]),
+        |k| run_unit(&cfg, &dir, &todo[k], executor),
         |k, result| match result {
             Ok(u) => {
                 let mut all = results.lock().expect("results lock");
@@ -533,6 +543,7 @@ fn evolve_unit(
     unit: &Unit,
     rag: bool,
     iterations: usize,
+    executor: &dyn Executor,
 ) -> Result<EvalResult> {
     let ec = EvolveConfig {
         scenario: unit.scenario.into(),
@@ -550,20 +561,38 @@ fn evolve_unit(
     };
     // An interrupted evolution resumes inside its own run directory.
     let resume = dir.join("manifest.json").exists();
-    Ok(evolve::evolve(&ec, dir, resume, true)?.best_eval)
+    Ok(evolve::evolve(&ec, dir, resume, true, executor)?.best_eval)
 }
 
-fn run_unit(cfg: &ExperimentConfig, root: &ExperimentDir, unit: &Unit) -> Result<UnitResult> {
+fn run_unit(
+    cfg: &ExperimentConfig,
+    root: &ExperimentDir,
+    unit: &Unit,
+    executor: &dyn Executor,
+) -> Result<UnitResult> {
     let start = Instant::now();
     let named: NamedScenario = scenario_file::load(unit.scenario, Some(unit.evader))?;
     let run_dir = root.runs(unit);
     // A training unit that was stopped starts again from nothing.
-    let clear = || -> Result<()> {
-        if run_dir.exists() {
-            std::fs::remove_dir_all(&run_dir)
-                .with_context(|| format!("clearing the unfinished {}", run_dir.display()))?;
-        }
-        Ok(())
+    let train = |learner: Learner| -> Result<EvalResult> {
+        executor::bundle::clear(&run_dir)?;
+        let spec = JobSpec {
+            format: JOB_FORMAT,
+            label: unit.label(),
+            scenario_name: named.name.clone(),
+            scenario_toml: named.source.clone(),
+            reward_name: APOLLONIUS_PATH.into(),
+            reward_source: APOLLONIUS.into(),
+            learner,
+            trials: cfg.trials,
+            threads: executor.threads_per_job(),
+            commit: commit(),
+        };
+        let job = Job {
+            spec,
+            dir: run_dir.clone(),
+        };
+        Ok(executor::run_one(executor, job)?.eval)
     };
     let threads = 1;
     let evaluate = |policy: Policy<'_>| {
@@ -590,27 +619,17 @@ fn run_unit(cfg: &ExperimentConfig, root: &ExperimentDir, unit: &Unit) -> Result
                 evaluate(Policy::Pilot(&Planner::default()))?
             }
         }
-        Method::ApolloniusQmix => {
-            let reward = RewardChoice::program(APOLLONIUS_PATH.into(), APOLLONIUS, &named)?;
-            let q = QmixConfig {
-                seed,
-                ..cfg.qmix.clone()
-            };
-            clear()?;
-            train::qmix(&named, &reward, &q, &run_dir, cfg.trials)?
-        }
-        Method::ApolloniusMaddpg => {
-            let reward = RewardChoice::program(APOLLONIUS_PATH.into(), APOLLONIUS, &named)?;
-            let t = TrainConfig {
-                seed,
-                ..cfg.train.clone()
-            };
-            clear()?;
-            train::team(&named, &reward, &t, &run_dir, cfg.trials, Bars::Hidden)?.eval
-        }
-        Method::Full => evolve_unit(cfg, &run_dir, unit, true, cfg.iterations)?,
-        Method::RagOnly => evolve_unit(cfg, &run_dir, unit, true, 1)?,
-        Method::EvolutionOnly => evolve_unit(cfg, &run_dir, unit, false, cfg.iterations)?,
+        Method::ApolloniusQmix => train(Learner::Qmix(QmixConfig {
+            seed,
+            ..cfg.qmix.clone()
+        }))?,
+        Method::ApolloniusMaddpg => train(Learner::Team(TrainConfig {
+            seed,
+            ..cfg.train.clone()
+        }))?,
+        Method::Full => evolve_unit(cfg, &run_dir, unit, true, cfg.iterations, executor)?,
+        Method::RagOnly => evolve_unit(cfg, &run_dir, unit, true, 1, executor)?,
+        Method::EvolutionOnly => evolve_unit(cfg, &run_dir, unit, false, cfg.iterations, executor)?,
     };
     let result = UnitResult {
         scenario: unit.scenario.into(),

@@ -42,6 +42,9 @@ enum Command {
     /// Re-export an actor file, quantised to int8 (format version 2) with
     /// activation ranges calibrated on episodes the float actor plays.
     Export(cli::eval::ExportArgs),
+    /// Train and evaluate one job spec (what `--executor ray|slurm` runs on
+    /// a cluster node) and hand back the training directory.
+    Worker(cli::executor::WorkerArgs),
 }
 
 fn run() -> Result<()> {
@@ -56,6 +59,7 @@ fn run() -> Result<()> {
         Command::Inspect(a) => cli::inspect::run(&a),
         Command::Report(a) => cli::report::run(&a),
         Command::Export(a) => cli::eval::export(&a),
+        Command::Worker(a) => cli::executor::worker(&a),
     }
 }
 

@@ -205,14 +205,15 @@ fn open_run(
     })
 }
 
-/// Trains a team with `reward` by `cfg.algo`, exports, evaluates;
-/// everything in `dir`.
+/// Trains a team with `reward` by `cfg.algo`, exports, evaluates on
+/// `threads` threads; everything in `dir`.
 pub fn team(
     scenario: &NamedScenario,
     reward: &RewardChoice,
     cfg: &TrainConfig,
     dir: &Path,
     trials: usize,
+    threads: usize,
     bars: Bars<'_>,
 ) -> Result<TrainOutcome> {
     let mut reward_fn = reward.build();
@@ -244,7 +245,7 @@ pub fn team(
         actors.push(path);
     }
     let parsed = parse_team(&blobs)?;
-    let eval = evaluate(scenario, Policy::Actors(&parsed), trials, bars)?;
+    let eval = evaluate(scenario, Policy::Actors(&parsed), trials, threads, bars)?;
     write_atomic(&run.eval(), serde_json::to_string_pretty(&eval)?.as_bytes())?;
     Ok(TrainOutcome {
         dir: dir.to_path_buf(),
@@ -263,6 +264,7 @@ pub fn qmix(
     cfg: &QmixConfig,
     dir: &Path,
     trials: usize,
+    threads: usize,
 ) -> Result<EvalResult> {
     let mut reward_fn = reward.build();
     let run = TrainDir::new(dir);
@@ -282,7 +284,7 @@ pub fn qmix(
         Policy::Pilot(&policy),
         trials,
         EVAL_SEED,
-        1,
+        threads,
         &|_| {},
     )?;
     write_atomic(&run.eval(), serde_json::to_string_pretty(&eval)?.as_bytes())?;
@@ -322,15 +324,22 @@ pub fn record(
     Ok(rec)
 }
 
-/// Evaluates with a progress bar on all cores.
+/// This machine's cores.
+#[must_use]
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// Evaluates on `threads` threads with a progress bar; the result does not
+/// depend on the number of threads.
 pub fn evaluate(
     scenario: &NamedScenario,
     policy: Policy<'_>,
     trials: usize,
+    threads: usize,
     bars: Bars<'_>,
 ) -> Result<EvalResult> {
     let pb = bar(bars, trials as u64, "eval ");
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let r = eval::evaluate(
         &scenario.scenario,
         policy,

@@ -61,7 +61,13 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
     };
     let (what, result) = if a.baseline.is_some() {
         record(Policy::Greedy, "greedy pursuit")?;
-        let r = train::evaluate(&named, Policy::Greedy, a.trials, bars(a.json))?;
+        let r = train::evaluate(
+            &named,
+            Policy::Greedy,
+            a.trials,
+            train::cores(),
+            bars(a.json),
+        )?;
         ("greedy pursuit", r)
     } else {
         let blobs: Vec<Vec<u8>> = a
@@ -76,7 +82,13 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
             .collect::<Result<_>>()?;
         let who: Vec<String> = a.actor.iter().map(|p| p.display().to_string()).collect();
         record(Policy::Actors(&actors), &who.join(", "))?;
-        let r = train::evaluate(&named, Policy::Actors(&actors), a.trials, bars(a.json))?;
+        let r = train::evaluate(
+            &named,
+            Policy::Actors(&actors),
+            a.trials,
+            train::cores(),
+            bars(a.json),
+        )?;
         let residual = actors.iter().any(|a| a.meta().base == BasePolicy::Greedy);
         let what = if residual {
             "actor (residual on greedy pursuit)"

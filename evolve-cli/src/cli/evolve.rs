@@ -1,10 +1,14 @@
 //! `corral evolve`: the flags merged over the config file, then the loop.
 
+use super::executor::ExecutorArgs;
 use super::{AlgoArg, Base, Evader, load_toml};
-use anyhow::Result;
+use anyhow::{Context, Result};
 use corral_evolve::evolve::{evolve, summary};
-use corral_evolve::naming;
-use corral_evolve::run_dir::evolve::{DesignerKind, EvolveConfig, ReviewerKind};
+use corral_evolve::run_dir::evolve::{
+    DesignerKind, EvolveConfig, EvolveDir, EvolveManifest, ReviewerKind,
+};
+use corral_evolve::run_dir::read_json;
+use corral_evolve::{executor, naming};
 use corral_trainer::scenario_file::default_evader;
 use std::path::PathBuf;
 
@@ -94,18 +98,32 @@ pub struct Args {
     /// Print the outcome as JSON.
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    executor: ExecutorArgs,
 }
 
 pub fn run(a: &Args) -> Result<()> {
     let outcome = if let Some(dir) = &a.resume {
-        evolve(&EvolveConfig::default(), dir, true, a.json)?
+        let recorded = read_json::<EvolveManifest>(&EvolveDir::new(dir).manifest())
+            .with_context(|| format!("{} is not a run to resume", dir.display()))?
+            .config;
+        let settings = a.executor.settings(Some(recorded.executor.clone()))?;
+        let executor = executor::connect(&settings, recorded.workers)?;
+        evolve(
+            &EvolveConfig::default(),
+            dir,
+            true,
+            a.json,
+            executor.as_ref(),
+        )?
     } else {
         let cfg = config(a)?;
         let dir = a.out.clone().unwrap_or_else(|| {
             let name = cfg.scenario.replace(['/', '.'], "_");
             naming::timestamped_run(&format!("evolve__{name}__{}", cfg.seed))
         });
-        evolve(&cfg, &dir, false, a.json)?
+        let executor = executor::connect(&a.executor.settings(None)?, cfg.workers)?;
+        evolve(&cfg, &dir, false, a.json, executor.as_ref())?
     };
     if a.json {
         println!("{}", serde_json::to_string(&outcome)?);

@@ -1,12 +1,14 @@
 //! `corral experiment`: the paper's tables, new or resumed.
 
+use super::executor::ExecutorArgs;
 use super::{AlgoArg, Base};
 use anyhow::Result;
 use clap::ValueEnum;
 use corral_evolve::experiment::{self, Start};
-use corral_evolve::naming;
 use corral_evolve::run_dir::evolve::{DesignerKind, ReviewerKind};
-use corral_evolve::run_dir::experiment::{ExperimentConfig, Method, TableId};
+use corral_evolve::run_dir::experiment::{ExperimentConfig, ExperimentDir, Method, TableId};
+use corral_evolve::run_dir::job::ExecutorSettings;
+use corral_evolve::{executor, naming};
 use std::path::PathBuf;
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -70,6 +72,8 @@ pub struct Args {
     /// `--rerun full,rag-only` after a change to the designer.
     #[arg(long, value_delimiter = ',', requires = "resume")]
     rerun: Vec<String>,
+    #[command(flatten)]
+    executor: ExecutorArgs,
 }
 
 pub fn run(a: &Args) -> Result<()> {
@@ -89,7 +93,12 @@ pub fn run(a: &Args) -> Result<()> {
             seeds: a.seeds,
             rerun: &rerun,
         };
-        (experiment::run(start, dir, &log)?, dir.clone())
+        let recorded = ExperimentDir::new(dir).read_manifest()?.config.executor;
+        let executor = connect(&a.executor.settings(Some(recorded))?)?;
+        (
+            experiment::run(start, dir, &log, executor.as_ref())?,
+            dir.clone(),
+        )
     } else {
         let cfg = config(a);
         let dir = a.out.clone().unwrap_or_else(|| {
@@ -99,11 +108,21 @@ pub fn run(a: &Args) -> Result<()> {
                 PathBuf::from("results").join(cfg.table.name())
             }
         });
-        (experiment::run(Start::New(&cfg), &dir, &log)?, dir)
+        let executor = connect(&a.executor.settings(None)?)?;
+        (
+            experiment::run(Start::New(&cfg), &dir, &log, executor.as_ref())?,
+            dir,
+        )
     };
     print!("{}", table.markdown());
     println!("\nresults in {}", dir.display());
     Ok(())
+}
+
+/// The executor for the units' trainings: the units run `--workers` at a
+/// time, so on this machine each trains its jobs one at a time.
+fn connect(settings: &ExecutorSettings) -> Result<Box<dyn executor::Executor>> {
+    executor::connect(settings, 1)
 }
 
 /// The table's full or quick settings with the flags' overrides.

@@ -5,6 +5,7 @@
 pub mod demo;
 pub mod eval;
 pub mod evolve;
+pub mod executor;
 pub mod experiment;
 pub mod inspect;
 pub mod knowledge;

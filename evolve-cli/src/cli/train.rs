@@ -71,7 +71,15 @@ pub fn run(a: Args) -> Result<()> {
             cfg.seed
         ))
     });
-    let outcome = train::team(&named, &reward, &cfg, &dir, a.trials, bars(a.json))?;
+    let outcome = train::team(
+        &named,
+        &reward,
+        &cfg,
+        &dir,
+        a.trials,
+        train::cores(),
+        bars(a.json),
+    )?;
     if a.json {
         let v = serde_json::json!({
             "run": outcome.dir, "actors": outcome.actors,

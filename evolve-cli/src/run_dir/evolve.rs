@@ -5,6 +5,7 @@
 //! the end the winner (`final/`), the outcome, `summary.md` and the report.
 
 use super::Provenance;
+use super::job::ExecutorSettings;
 use super::train::TrainDir;
 use crate::llm;
 use anyhow::{Result, bail};
@@ -519,6 +520,9 @@ pub struct EvolveConfig {
     pub prompts: Option<PathBuf>,
     /// Training settings of every candidate (its seed is derived per candidate).
     pub train: TrainConfig,
+    /// Where the candidates trained (`--executor`); a resumed run may
+    /// continue on another.
+    pub executor: ExecutorSettings,
 }
 
 impl Default for EvolveConfig {
@@ -543,6 +547,7 @@ impl Default for EvolveConfig {
             docs: Vec::new(),
             prompts: None,
             train: TrainConfig::default(),
+            executor: ExecutorSettings::Local,
         }
     }
 }

@@ -10,6 +10,7 @@
 //! ```
 
 use super::evolve::{DesignerKind, ReviewerKind};
+use super::job::ExecutorSettings;
 use super::{commit, read_json, write_json};
 use anyhow::{Context, Result, bail};
 use corral_core::EvaderKind;
@@ -178,6 +179,10 @@ pub struct ExperimentConfig {
     pub review: ReviewerKind,
     /// QMIX's settings.
     pub qmix: QmixConfig,
+    /// Where the trainings ran (`--executor`); a resumed experiment may
+    /// continue on another.
+    #[serde(default)]
+    pub executor: ExecutorSettings,
 }
 
 impl ExperimentConfig {
@@ -196,6 +201,7 @@ impl ExperimentConfig {
             designer: DesignerKind::Offline,
             review: ReviewerKind::Offline,
             qmix: QmixConfig::default(),
+            executor: ExecutorSettings::Local,
         }
     }
 

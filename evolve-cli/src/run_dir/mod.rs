@@ -35,6 +35,7 @@ macro_rules! directory {
 
 pub mod evolve;
 pub mod experiment;
+pub mod job;
 pub mod train;
 
 use anyhow::{Context, Result};

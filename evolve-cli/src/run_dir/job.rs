@@ -1,0 +1,172 @@
+//! A training job as it travels to a worker and back: the job spec (what to
+//! train), the worker's record of how it ran (`worker.json` in the training
+//! directory), and the executor settings a run records in its manifest.
+
+use anyhow::{Context, Result, bail};
+use corral_trainer::learn::qmix::QmixConfig;
+use corral_trainer::learn::train::TrainConfig;
+use corral_trainer::scenario_file::{self, NamedScenario};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use std::path::PathBuf;
+
+/// The job spec's format; a worker refuses any other.
+pub const JOB_FORMAT: u32 = 1;
+
+/// Which learner a job trains, with its settings (seed included).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Learner {
+    /// MADDPG, MAPPO or IPPO: exported actors.
+    Team(TrainConfig),
+    /// QMIX: evaluated on the host, no actor files.
+    Qmix(QmixConfig),
+}
+
+/// One training and its evaluation, complete: a worker needs nothing else
+/// (no files of the coordinator, no network), so the same spec trains the
+/// same bits on any machine of the same platform.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JobSpec {
+    /// [`JOB_FORMAT`].
+    pub format: u32,
+    /// The coordinator's name for the job (`iter-01/cand-2`, an experiment
+    /// unit's label).
+    pub label: String,
+    /// The scenario's name.
+    pub scenario_name: String,
+    /// The scenario file as played.
+    pub scenario_toml: String,
+    /// The reward program's name, as the training manifest records it.
+    pub reward_name: String,
+    /// The reward program's source.
+    pub reward_source: String,
+    /// The learner and its settings.
+    pub learner: Learner,
+    /// Evaluation trials.
+    pub trials: usize,
+    /// Threads the worker may use (evaluation); it uses no more than its
+    /// machine has.
+    pub threads: usize,
+    /// The coordinator's commit ([`super::commit`]).
+    pub commit: String,
+}
+
+impl JobSpec {
+    /// The spec as the worker reads it.
+    pub fn to_json(&self) -> Result<String> {
+        Ok(serde_json::to_string(self)?)
+    }
+
+    /// The spec in `text`; `origin` names it in errors.
+    pub fn parse(text: &str, origin: &str) -> Result<Self> {
+        let spec: Self = serde_json::from_str(text)
+            .with_context(|| format!("{origin} is not a Corral job spec"))?;
+        if spec.format != JOB_FORMAT {
+            bail!(
+                "{origin} is a job spec of format {}, this worker reads format {JOB_FORMAT}",
+                spec.format
+            );
+        }
+        Ok(spec)
+    }
+
+    /// The job's content address: 16 hex digits of the spec's SHA-256. Two
+    /// equal specs train the same bits, so a cluster job found under this
+    /// id (left by an earlier process) is adopted, never submitted again.
+    pub fn id(&self) -> Result<String> {
+        let digest = Sha256::digest(self.to_json()?.as_bytes());
+        Ok(digest[..8].iter().map(|b| format!("{b:02x}")).collect())
+    }
+
+    /// The scenario, parsed and validated.
+    pub fn scenario(&self) -> Result<NamedScenario> {
+        let mut named = scenario_file::parse(&self.scenario_toml, &self.scenario_name)?;
+        named.name.clone_from(&self.scenario_name);
+        Ok(named)
+    }
+}
+
+/// `worker.json`: how a job ran.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WorkerRecord {
+    /// [`JobSpec::id`].
+    pub job: String,
+    /// [`JobSpec::label`].
+    pub label: String,
+    /// The worker's host name.
+    pub host: String,
+    /// The worker's commit, which may differ in `-dirty` only.
+    pub commit: String,
+    /// Threads it used.
+    pub threads: usize,
+    /// Seconds spent training (evaluation not counted).
+    pub train_seconds: f64,
+}
+
+/// Where a run's trainings go (`--executor`), as its manifest records it.
+/// Tokens are never recorded, only where they were read from.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum ExecutorSettings {
+    /// Threads of this machine.
+    #[default]
+    Local,
+    /// Jobs on a Ray cluster through its Job Submission REST API.
+    Ray(RaySettings),
+    /// Tasks of job arrays on a Slurm cluster.
+    Slurm(SlurmSettings),
+}
+
+impl ExecutorSettings {
+    /// `local`, `ray` or `slurm`.
+    #[must_use]
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Local => "local",
+            Self::Ray(_) => "ray",
+            Self::Slurm(_) => "slurm",
+        }
+    }
+}
+
+/// A Ray cluster's address and how Corral uses it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RaySettings {
+    /// The dashboard's URL (`http://127.0.0.1:8265`).
+    pub address: String,
+    /// A file holding the token; `RAY_AUTH_TOKEN` wins when set.
+    pub token_file: Option<PathBuf>,
+    /// CPUs Ray reserves for each job, and the threads its worker uses.
+    pub cpus_per_job: usize,
+    /// Jobs submitted and not yet finished, at most.
+    pub max_in_flight: usize,
+    /// Times a job that vanished or left no result is submitted again.
+    pub retries: usize,
+    /// A directory the coordinator and every Ray node see at the same path:
+    /// results come back through it instead of the job's log.
+    pub shared_dir: Option<PathBuf>,
+    /// The `corral` binary the workers run (default: this one).
+    pub worker_binary: Option<PathBuf>,
+}
+
+/// A Slurm cluster's spool directory and the tasks' resources.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlurmSettings {
+    /// A directory the coordinator and every node see at the same path:
+    /// the binary, the job specs and the results.
+    pub dir: PathBuf,
+    /// The partition (default: the cluster's).
+    pub partition: Option<String>,
+    /// CPUs per task, and the threads its worker uses.
+    pub cpus_per_task: usize,
+    /// Time limit per task, in minutes.
+    pub time_minutes: u32,
+    /// Times a task that vanished or left no result is submitted again.
+    pub retries: usize,
+    /// The `corral` binary the workers run (default: this one).
+    pub worker_binary: Option<PathBuf>,
+}
