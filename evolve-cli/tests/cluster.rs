@@ -195,7 +195,7 @@ fn small(k: u64) -> Budget {
 
 /// Runs long enough to catch a job while it runs.
 fn long(k: u64) -> Budget {
-    (24_000, seed(k))
+    (12_000, seed(k))
 }
 
 /// The same run on this machine's threads, beside `run`.

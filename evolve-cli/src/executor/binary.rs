@@ -94,3 +94,50 @@ fn stripped(path: &Path) -> Option<Vec<u8>> {
     let _ = std::fs::remove_file(&out);
     bytes
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn elf(machine: u16) -> Vec<u8> {
+        let mut h = vec![0u8; 64];
+        h[..6].copy_from_slice(&[0x7f, b'E', b'L', b'F', 2, 1]);
+        h[18..20].copy_from_slice(&machine.to_le_bytes());
+        h
+    }
+
+    #[test]
+    fn executables_are_told_apart_by_their_headers() {
+        assert_eq!(architecture(&elf(0x3e)).unwrap(), "x86_64");
+        assert_eq!(architecture(&elf(0xb7)).unwrap(), "aarch64");
+        let this = std::fs::read(std::env::current_exe().unwrap()).unwrap();
+        assert_eq!(architecture(&this).unwrap(), std::env::consts::ARCH);
+        let err = |b: &[u8]| architecture(b).unwrap_err().to_string();
+        assert!(err(&elf(0x1234)).contains("0x1234"));
+        assert!(err(&[0xcf, 0xfa, 0xed, 0xfe, 7, 0, 0, 1]).contains("macOS"));
+        assert!(err(b"MZ\x90\x00").contains("Windows"));
+        assert!(err(b"#!/bin/sh\n").contains("no ELF header"));
+        assert!(err(&elf(0x3e)[..12]).contains("no ELF header"));
+    }
+
+    #[test]
+    fn a_binary_for_another_machine_is_refused_by_name() {
+        let b = WorkerBinary {
+            path: "/opt/corral-arm".into(),
+            bytes: elf(0xb7),
+            hash: "0".repeat(16),
+        };
+        assert!(b.check_runs_on("aarch64", "the cluster").is_ok());
+        assert!(b.check_runs_on("arm64", "the cluster").is_ok());
+        let e = b
+            .check_runs_on("x86_64", "the cluster")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("/opt/corral-arm")
+                && e.contains("aarch64")
+                && e.contains("the cluster runs x86_64"),
+            "{e}"
+        );
+    }
+}

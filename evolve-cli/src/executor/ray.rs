@@ -15,7 +15,8 @@ use super::binary::WorkerBinary;
 use super::interrupt::{self, Interrupted};
 use super::job::{self, Executor, Job, OnDone};
 use super::{bundle, worker};
-use crate::run_dir::job::{ExecutorSettings, RaySettings};
+use crate::run_dir::job::{ClusterRecord, ExecutorSettings, RaySettings};
+use crate::run_dir::write_json;
 use crate::train::{Bars, TrainOutcome};
 use anyhow::{Context, Result, bail};
 use serde_json::{Value, json};
@@ -298,7 +299,21 @@ impl Ray {
                 .lock()
                 .unwrap_or_else(|e| e.into_inner())
                 .insert(sid.clone());
-            let result = self.attempt(job, &sid, found);
+            let since = Instant::now();
+            let adopted = found.is_some();
+            let result = self.attempt(job, &sid, found).and_then(|r| {
+                if r.is_ok() {
+                    let record = ClusterRecord {
+                        executor: "ray".into(),
+                        job: sid.clone(),
+                        attempt,
+                        adopted,
+                        seconds: since.elapsed().as_secs_f64(),
+                    };
+                    write_json(&ClusterRecord::path(&job.dir), &record)?;
+                }
+                Ok(r)
+            });
             self.active
                 .lock()
                 .unwrap_or_else(|e| e.into_inner())

@@ -17,8 +17,8 @@ use super::binary::WorkerBinary;
 use super::interrupt::{self, Interrupted};
 use super::job::{self, Executor, Job, OnDone};
 use super::{bundle, worker};
-use crate::run_dir::job::{ExecutorSettings, SlurmSettings};
-use crate::run_dir::write_atomic;
+use crate::run_dir::job::{ClusterRecord, ExecutorSettings, SlurmSettings};
+use crate::run_dir::{write_atomic, write_json};
 use crate::train::{Bars, TrainOutcome};
 use anyhow::{Context, Result, bail};
 use sha2::{Digest, Sha256};
@@ -26,7 +26,7 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Mutex;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// How often the queue is asked.
 const POLL: Duration = Duration::from_millis(500);
@@ -43,6 +43,12 @@ pub struct Slurm {
     /// Held while a batch looks at its jobs and submits the idle ones, so
     /// two batches sharing a job (equal specs) submit it once.
     round: Mutex<()>,
+}
+
+/// When a job was first looked at, and whether it was already there.
+struct Seen {
+    since: Instant,
+    adopted: bool,
 }
 
 /// Where one job stands.
@@ -194,9 +200,17 @@ impl Slurm {
             .collect())
     }
 
-    fn collect(job: &Job, jdir: &Path) -> Result<TrainOutcome> {
+    fn collect(job: &Job, jdir: &Path, seen: &Seen) -> Result<TrainOutcome> {
         bundle::clear(&job.dir)?;
         bundle::copy_dir(&jdir.join("train"), &job.dir)?;
+        let record = ClusterRecord {
+            executor: "slurm".into(),
+            job: jdir.display().to_string(),
+            attempt: read_task(jdir)?.map_or(0, |(_, a)| a),
+            adopted: seen.adopted,
+            seconds: seen.since.elapsed().as_secs_f64(),
+        };
+        write_json(&ClusterRecord::path(&job.dir), &record)?;
         job::outcome(job)
     }
 
@@ -221,7 +235,7 @@ impl Slurm {
     }
 
     fn run_all(&self, jobs: &[Job], done: &OnDone<'_>) -> Result<()> {
-        let mut pending: Vec<(usize, PathBuf)> = Vec::new();
+        let mut pending: Vec<(usize, PathBuf, Seen)> = Vec::new();
         for (k, job) in jobs.iter().enumerate() {
             let jdir = self.job_dir(job)?;
             std::fs::create_dir_all(&jdir)
@@ -230,7 +244,12 @@ impl Slurm {
             if !spec.exists() {
                 write_atomic(&spec, job.spec.to_json()?.as_bytes())?;
             }
-            pending.push((k, jdir));
+            let adopted = jdir.join("task").exists() || jdir.join("train").exists();
+            let seen = Seen {
+                since: Instant::now(),
+                adopted,
+            };
+            pending.push((k, jdir, seen));
         }
         while !pending.is_empty() {
             if interrupt::requested() {
@@ -243,10 +262,10 @@ impl Slurm {
             let mut still = Vec::new();
             // Reported once the round is over, not while holding it.
             let mut finished = Vec::new();
-            for (k, jdir) in pending {
+            for (k, jdir, seen) in pending {
                 let job = &jobs[k];
                 match Self::state(&jdir, &alive)? {
-                    State::Done => finished.push((k, Self::collect(job, &jdir))),
+                    State::Done => finished.push((k, Self::collect(job, &jdir, &seen))),
                     State::Exited(0) => finished.push((
                         k,
                         Err(anyhow::anyhow!(
@@ -256,7 +275,7 @@ impl Slurm {
                         )),
                     )),
                     State::Exited(code) => finished.push((k, Err(Self::failure(job, &jdir, code)))),
-                    State::Queued => still.push((k, jdir)),
+                    State::Queued => still.push((k, jdir, seen)),
                     State::Idle => {
                         let attempts = read_task(&jdir)?.map_or(0, |(_, a)| a);
                         if attempts > self.settings.retries {
@@ -269,13 +288,13 @@ impl Slurm {
                                 )),
                             ));
                         } else {
-                            idle.push((k, jdir));
+                            idle.push((k, jdir, seen));
                         }
                     }
                 }
             }
             if !idle.is_empty() {
-                let dirs: Vec<PathBuf> = idle.iter().map(|(_, d)| d.clone()).collect();
+                let dirs: Vec<PathBuf> = idle.iter().map(|(_, d, _)| d.clone()).collect();
                 self.submit(&dirs)?;
                 still.extend(idle);
             }

@@ -53,6 +53,7 @@ pub fn train(spec: &JobSpec, dir: &Path, bars: Bars<'_>) -> Result<TrainOutcome>
         commit: mine,
         threads,
         train_seconds: outcome.train_seconds,
+        seconds: start.elapsed().as_secs_f64(),
     };
     write_json(&dir.join(RECORD), &record)?;
     Ok(outcome)

@@ -103,6 +103,33 @@ pub struct WorkerRecord {
     pub threads: usize,
     /// Seconds spent training (evaluation not counted).
     pub train_seconds: f64,
+    /// Seconds the whole job took on the worker (training and evaluation).
+    pub seconds: f64,
+}
+
+/// `cluster.json`, beside `worker.json` in a training that ran on a
+/// cluster: which job it was, and its time from submission to result.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ClusterRecord {
+    /// `ray` or `slurm`.
+    pub executor: String,
+    /// Ray's submission id, or the Slurm spool's job folder.
+    pub job: String,
+    /// Which attempt came back (1 unless jobs were cut short).
+    pub attempt: usize,
+    /// Found queued, running or done (left by an earlier process) rather
+    /// than submitted by this one.
+    pub adopted: bool,
+    /// Seconds from submission (or adoption) to the directory back here.
+    pub seconds: f64,
+}
+
+impl ClusterRecord {
+    /// The record's file in the training directory `dir`.
+    #[must_use]
+    pub fn path(dir: &std::path::Path) -> PathBuf {
+        dir.join("cluster.json")
+    }
 }
 
 /// Where a run's trainings go (`--executor`), as its manifest records it.
@@ -169,4 +196,54 @@ pub struct SlurmSettings {
     pub retries: usize,
     /// The `corral` binary the workers run (default: this one).
     pub worker_binary: Option<PathBuf>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec() -> JobSpec {
+        let named = scenario_file::load("3v1", None).unwrap();
+        JobSpec {
+            format: JOB_FORMAT,
+            label: "iter-00/cand-0".into(),
+            scenario_name: named.name.clone(),
+            scenario_toml: named.source.clone(),
+            reward_name: "reward.rhai".into(),
+            reward_source: "fn reward(s) { #{ d: s.closings(0) } }".into(),
+            learner: Learner::Team(TrainConfig::default()),
+            trials: 10,
+            threads: 1,
+            commit: "abc".into(),
+        }
+    }
+
+    #[test]
+    fn a_spec_survives_the_trip_and_its_id_follows_its_content() {
+        let s = spec();
+        let back = JobSpec::parse(&s.to_json().unwrap(), "job.json").unwrap();
+        assert_eq!(back, s);
+        assert_eq!(back.id().unwrap(), s.id().unwrap());
+        assert_eq!(s.id().unwrap().len(), 16);
+        let mut other = s.clone();
+        other.trials = 11;
+        assert_ne!(other.id().unwrap(), s.id().unwrap());
+        assert_eq!(
+            s.scenario().unwrap().scenario,
+            scenario_file::load("3v1", None).unwrap().scenario
+        );
+    }
+
+    #[test]
+    fn a_spec_that_cannot_be_read_is_named() {
+        let err = |text: &str| format!("{:#}", JobSpec::parse(text, "$CORRAL_JOB").unwrap_err());
+        assert!(err("{").contains("$CORRAL_JOB is not a Corral job spec"));
+        let mut v = serde_json::to_value(spec()).unwrap();
+        v["format"] = 9.into();
+        let e = err(&v.to_string());
+        assert!(e.contains("format 9") && e.contains("format 1"), "{e}");
+        v["format"] = 1.into();
+        v["surprise"] = true.into();
+        assert!(err(&v.to_string()).contains("surprise"));
+    }
 }
