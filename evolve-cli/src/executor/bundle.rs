@@ -59,6 +59,19 @@ pub fn unpack(bytes: &[u8], dir: &Path) -> Result<()> {
         zip::ZipArchive::new(Cursor::new(bytes)).context("the bundle is not a zip")?;
     let partial = dir.with_extension("partial");
     clear(&partial)?;
+    let written = extract(&mut archive, &partial);
+    if written.is_err() {
+        // Nothing half-written stays behind.
+        let _ = clear(&partial);
+    }
+    written?;
+    clear(dir)?;
+    std::fs::rename(&partial, dir)
+        .with_context(|| format!("renaming {} to {}", partial.display(), dir.display()))
+}
+
+fn extract(archive: &mut zip::ZipArchive<Cursor<&[u8]>>, into: &Path) -> Result<()> {
+    std::fs::create_dir_all(into).with_context(|| format!("creating {}", into.display()))?;
     for i in 0..archive.len() {
         let mut file = archive.by_index(i)?;
         let Some(rel) = file.enclosed_name() else {
@@ -67,7 +80,7 @@ pub fn unpack(bytes: &[u8], dir: &Path) -> Result<()> {
                 file.name()
             );
         };
-        let path = partial.join(rel);
+        let path = into.join(rel);
         if let Some(parent) = path.parent() {
             std::fs::create_dir_all(parent)
                 .with_context(|| format!("creating {}", parent.display()))?;
@@ -77,10 +90,7 @@ pub fn unpack(bytes: &[u8], dir: &Path) -> Result<()> {
             .with_context(|| format!("reading {} from the bundle", file.name()))?;
         std::fs::write(&path, content).with_context(|| format!("writing {}", path.display()))?;
     }
-    std::fs::create_dir_all(&partial)?;
-    clear(dir)?;
-    std::fs::rename(&partial, dir)
-        .with_context(|| format!("renaming {} to {}", partial.display(), dir.display()))
+    Ok(())
 }
 
 /// Removes what an unfinished earlier attempt left in `dir`.
@@ -183,5 +193,24 @@ mod tests {
                 .to_string()
                 .contains("damaged")
         );
+    }
+
+    #[test]
+    fn a_bundle_that_would_write_outside_its_directory_is_refused() {
+        let mut zip = zip::ZipWriter::new(Cursor::new(Vec::new()));
+        zip.start_file("../escaped", SimpleFileOptions::default())
+            .unwrap();
+        zip.write_all(b"x").unwrap();
+        let bytes = zip.finish().unwrap().into_inner();
+        let tmp = tempfile::tempdir().unwrap();
+        let err = unpack(&bytes, &tmp.path().join("in"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("../escaped"), "{err}");
+        assert!(!tmp.path().join("escaped").exists());
+        assert!(!tmp.path().join("in").exists());
+        assert!(!tmp.path().join("in.partial").exists());
+        let err = unpack(b"not a zip", &tmp.path().join("in")).unwrap_err();
+        assert!(err.to_string().contains("not a zip"));
     }
 }

@@ -30,8 +30,9 @@ pub fn requested() -> bool {
     FLAG.get().is_some_and(|f| f.load(Ordering::Relaxed))
 }
 
-/// The error of work stopped by Ctrl-C: the run stops without recording the
-/// jobs it cut short as failed, so `--resume` runs them again.
+/// The error of work stopped by Ctrl-C, or by a cluster that stopped
+/// answering: the run stops without recording the jobs it cut short as
+/// failed, so `--resume` runs them again.
 #[derive(Debug)]
 pub struct Interrupted(pub String);
 

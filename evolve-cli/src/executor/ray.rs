@@ -20,7 +20,6 @@ use crate::run_dir::write_json;
 use crate::train::{Bars, TrainOutcome};
 use anyhow::{Context, Result, bail};
 use serde_json::{Value, json};
-use std::collections::BTreeSet;
 use std::hash::{BuildHasher, RandomState};
 use std::io::Write;
 use std::path::PathBuf;
@@ -44,8 +43,6 @@ pub struct Ray {
     binary: WorkerBinary,
     /// Jobs in flight, and the condition to wait for a free slot.
     slots: (Mutex<usize>, Condvar),
-    /// Submission ids in flight, stopped on Ctrl-C.
-    active: Mutex<BTreeSet<String>>,
 }
 
 /// A job's state as Ray reports it.
@@ -112,7 +109,6 @@ impl Ray {
             package: String::new(),
             binary,
             slots: (Mutex::new(0), Condvar::new()),
-            active: Mutex::new(BTreeSet::new()),
             settings,
         };
         let machine = ray.probe_machine()?;
@@ -218,17 +214,20 @@ impl Ray {
         }))
     }
 
-    /// Polls until `id` finishes; on Ctrl-C stops it and fails.
+    /// Polls until `id` finishes; on Ctrl-C stops it and fails. The
+    /// dashboard may drop a request now and then: only 20 failures in a row
+    /// (10 s) end the wait, as an interruption of the run.
     fn wait(&self, id: &str) -> Result<Status> {
+        let mut failures = 0;
         loop {
             if interrupt::requested() {
                 self.stop(id);
                 return Err(Interrupted(format!("Ray job {id} was stopped")).into());
             }
-            match self.status(id)? {
-                Some(s) if s.finished() => return Ok(s),
-                Some(_) => {}
-                None => {
+            match self.status(id) {
+                Ok(Some(s)) if s.finished() => return Ok(s),
+                Ok(Some(_)) => failures = 0,
+                Ok(None) => {
                     return Ok(Status {
                         state: "VANISHED".into(),
                         exit_code: None,
@@ -236,6 +235,16 @@ impl Ray {
                         nonce: None,
                         shared: None,
                     });
+                }
+                Err(e) => {
+                    failures += 1;
+                    if failures >= 20 {
+                        // The cluster, not the job: stop the run, record no
+                        // failure, resume later.
+                        let why =
+                            format!("the Ray dashboard stopped answering about job {id}: {e:#}");
+                        return Err(Interrupted(why).into());
+                    }
                 }
             }
             std::thread::sleep(POLL);
@@ -295,10 +304,6 @@ impl Ray {
                 self.release();
                 return Err(Interrupted(format!("{} was not submitted", job.spec.label)).into());
             }
-            self.active
-                .lock()
-                .unwrap_or_else(|e| e.into_inner())
-                .insert(sid.clone());
             let since = Instant::now();
             let adopted = found.is_some();
             let result = self.attempt(job, &sid, found).and_then(|r| {
@@ -314,10 +319,6 @@ impl Ray {
                 }
                 Ok(r)
             });
-            self.active
-                .lock()
-                .unwrap_or_else(|e| e.into_inner())
-                .remove(&sid);
             self.release();
             match result? {
                 Ok(outcome) => return Ok(outcome),
@@ -417,12 +418,10 @@ impl Ray {
             return Ok(None);
         }
         let log = self.logs(sid).unwrap_or_default();
-        let tail: Vec<&str> = log.lines().rev().take(12).collect();
-        let tail: Vec<&str> = tail.into_iter().rev().collect();
         Ok(Some(anyhow::anyhow!(
             "the worker of Ray job {sid} exited with code {}:\n{}",
             s.exit_code.unwrap_or_default(),
-            tail.join("\n")
+            worker::tail(&log)
         )))
     }
 }

@@ -216,13 +216,11 @@ impl Slurm {
 
     fn failure(job: &Job, jdir: &Path, code: i32) -> anyhow::Error {
         let log = std::fs::read_to_string(jdir.join("worker.log")).unwrap_or_default();
-        let tail: Vec<&str> = log.lines().rev().take(12).collect();
-        let tail: Vec<&str> = tail.into_iter().rev().collect();
         anyhow::anyhow!(
             "the worker of {} ({}) exited with code {code}:\n{}",
             job.spec.label,
             jdir.display(),
-            tail.join("\n")
+            worker::tail(&log)
         )
     }
 
@@ -251,13 +249,31 @@ impl Slurm {
             };
             pending.push((k, jdir, seen));
         }
+        let mut failures = 0;
         while !pending.is_empty() {
             if interrupt::requested() {
                 self.cancel();
                 return Err(Interrupted("the Slurm tasks in flight were cancelled".into()).into());
             }
             let round = self.round.lock().unwrap_or_else(|e| e.into_inner());
-            let alive = Self::queue()?;
+            let alive = match Self::queue() {
+                Ok(alive) => {
+                    failures = 0;
+                    alive
+                }
+                // The controller may miss a beat; 20 in a row (10 s) stop
+                // the run as an interruption, recording no failure.
+                Err(e) => {
+                    failures += 1;
+                    if failures >= 20 {
+                        let why = format!("the Slurm controller stopped answering: {e:#}");
+                        return Err(Interrupted(why).into());
+                    }
+                    drop(round);
+                    std::thread::sleep(POLL);
+                    continue;
+                }
+            };
             let mut idle = Vec::new();
             let mut still = Vec::new();
             // Reported once the round is over, not while holding it.
@@ -282,7 +298,7 @@ impl Slurm {
                             finished.push((
                                 k,
                                 Err(anyhow::anyhow!(
-                                    "{} vanished from the Slurm queue without an exit code {attempts} times ({})",
+                                    "{} left the Slurm queue without an exit code {attempts} times (cancelled, over --slurm-time, or its node lost; {})",
                                     job.spec.label,
                                     jdir.display()
                                 )),

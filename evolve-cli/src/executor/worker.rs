@@ -113,6 +113,14 @@ pub fn shell_quote(s: &str) -> String {
     format!("'{}'", s.replace('\'', r"'\''"))
 }
 
+/// The last lines of a worker's log, where its error is, for a failure's
+/// message.
+#[must_use]
+pub fn tail(log: &str) -> String {
+    let lines: Vec<&str> = log.lines().collect();
+    lines[lines.len().saturating_sub(12)..].join("\n")
+}
+
 /// This machine's host name, for the worker's record.
 fn host() -> String {
     std::fs::read_to_string("/proc/sys/kernel/hostname")
