@@ -17,7 +17,7 @@ use crate::analyzer::{self, Benchmark};
 use crate::designer::{self, Designer, Parent, Request, Stage, Tried};
 use crate::executor::{Executor, Job, interrupt};
 use crate::llm;
-use crate::prompts::{self, Rendered, Templates};
+use crate::prompts::{self, Budget, Rendered, Templates};
 use crate::rag;
 use crate::review::{self, ReviewRequest, Reviewer};
 use crate::run_dir::evolve::{
@@ -35,7 +35,7 @@ use corral_trainer::reward::program::{
 use corral_trainer::scenario_file::{self, NamedScenario};
 use corral_trainer::sim::eval::EvalResult;
 use indicatif::MultiProgress;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Duration;
 
@@ -125,14 +125,23 @@ fn retrieve(cfg: &EvolveConfig, task: &Task) -> Result<(Vec<Knowledge>, Retrieva
     ))
 }
 
-fn knowledge_text(k: &[Knowledge]) -> String {
-    if k.is_empty() {
+/// The chunks as the prompt shows them; `of` is how many were retrieved.
+fn knowledge_text(k: &[Knowledge], of: usize) -> String {
+    if of == 0 {
         return "(no knowledge retrieved)".into();
     }
-    k.iter()
+    let mut text = k
+        .iter()
         .map(|c| format!("## {} [{}]\n\n{}", c.heading, c.id, c.text))
         .collect::<Vec<_>>()
-        .join("\n\n")
+        .join("\n\n");
+    if k.len() < of {
+        text.push_str(&format!(
+            "\n\n({} more retrieved chunks left out to fit the model's context)",
+            of - k.len()
+        ));
+    }
+    text
 }
 
 fn feedback_values(parent: &Parent) -> Vec<(&'static str, String)> {
@@ -204,7 +213,14 @@ fn feedback_values(parent: &Parent) -> Vec<(&'static str, String)> {
     ]
 }
 
-/// The chat messages for one request.
+/// The chat messages for one request, fitted to `budget` when there is one
+/// (an LLM's context). What goes first, least needed first: retrieved
+/// chunks from the lowest ranked, the feedback's evaluation, training
+/// figures and the review's list, then the failed reply of a repair and the
+/// parent program, each halved down to 200 characters, then the parent. The task, the state API and the error
+/// being repaired are never cut; a prompt that cannot fit without them is an
+/// error saying what to change.
+#[allow(clippy::too_many_arguments)]
 fn render(
     t: &Templates,
     task: &Task,
@@ -213,48 +229,168 @@ fn render(
     stopped: &[String],
     trials: usize,
     failure: Option<(&str, &str)>,
+    budget: Option<Budget>,
+) -> Result<Rendered> {
+    let mut fit = Fit {
+        chunks: knowledge.len(),
+        details: true,
+        reply: failure.map(|(r, _)| r.chars().count()),
+        parent: parent.map(|p| p.source.chars().count()),
+    };
+    let mut trimmed = Vec::new();
+    loop {
+        let mut r = compose(t, task, knowledge, parent, stopped, trials, failure, &fit)?;
+        let Some(b) = budget else { return Ok(r) };
+        let need = prompts::estimate_tokens(&r.messages);
+        if need <= b.prompt() {
+            r.trimmed = trimmed;
+            r.max_tokens = b.reply;
+            return Ok(r);
+        }
+        let halve = |n: &mut Option<usize>| match n {
+            Some(k) if *k > MIN_KEPT => {
+                *k = (*k / 2).max(MIN_KEPT);
+                true
+            }
+            _ => false,
+        };
+        if fit.chunks > 0 {
+            fit.chunks -= 1;
+            trimmed.push(format!("knowledge chunk {}", knowledge[fit.chunks].id));
+        } else if parent.is_some() && fit.details {
+            fit.details = false;
+            trimmed.push("the evaluation, the training figures and the review's list".into());
+        } else if halve(&mut fit.reply) {
+            trimmed.push(format!(
+                "the failed reply, to {} characters",
+                fit.reply.unwrap_or(0)
+            ));
+        } else if halve(&mut fit.parent) {
+            trimmed.push(format!(
+                "the parent program, to {} characters",
+                fit.parent.unwrap_or(0)
+            ));
+        } else if fit.parent.is_some_and(|k| k > 0) {
+            fit.parent = Some(0);
+            trimmed.push("the parent program".into());
+        } else {
+            bail!(
+                "the prompt needs about {need} tokens, more than the {} a context of {} \
+                 leaves it after {} for the reply: raise --llm-context (if the model has more) \
+                 or lower --llm-max-tokens",
+                b.prompt(),
+                b.context,
+                b.reply
+            );
+        }
+    }
+}
+
+/// Characters a halved text keeps at least.
+const MIN_KEPT: usize = 200;
+
+/// How much of each part a prompt keeps.
+struct Fit {
+    /// Retrieved chunks kept, best ranked first.
+    chunks: usize,
+    /// The feedback's evaluation, training figures and the review's list.
+    details: bool,
+    /// Characters kept of the failed reply.
+    reply: Option<usize>,
+    /// Characters kept of the parent program.
+    parent: Option<usize>,
+}
+
+/// `text` cut to its first and last `keep / 2` characters, saying how much
+/// is left out between them.
+fn shorten(text: &str, keep: usize) -> String {
+    let n = text.chars().count();
+    if n <= keep {
+        return text.to_string();
+    }
+    let head: String = text.chars().take(keep / 2).collect();
+    let tail: String = text.chars().skip(n - keep / 2).collect();
+    format!(
+        "{head}\n[... {} characters left out to fit the model's context ...]\n{tail}",
+        n - keep
+    )
+}
+
+/// The messages with the parts `fit` keeps: the system text and the shared
+/// context (the same bytes for every request of a run that fits whole),
+/// then the request's own turns.
+#[allow(clippy::too_many_arguments)]
+fn compose(
+    t: &Templates,
+    task: &Task,
+    knowledge: &[Knowledge],
+    parent: Option<&Parent>,
+    stopped: &[String],
+    trials: usize,
+    failure: Option<(&str, &str)>,
+    fit: &Fit,
 ) -> Result<Rendered> {
     let task_line = task.describe();
-    let ktext = knowledge_text(knowledge);
+    let ktext = knowledge_text(&knowledge[..fit.chunks], knowledge.len());
+    let shared = [
+        ("task", task_line.as_str()),
+        ("state_api", STATE_API),
+        ("knowledge", ktext.as_str()),
+    ];
+    let system = format!(
+        "{}\n\n{}",
+        t.system.trim(),
+        prompts::fill(&t.context, &shared)?.trim()
+    );
     let first = match parent {
-        None => prompts::fill(
-            &t.initial,
-            &[
-                ("task", &task_line),
-                ("state_api", STATE_API),
-                ("knowledge", &ktext),
-            ],
-        )?,
+        None => prompts::fill(&t.initial, &shared)?,
         Some(p) => {
-            let extra = feedback_values(p);
+            let left_out = "(left out to fit the model's context)".to_string();
+            let extra: Vec<(&str, String)> = if fit.details {
+                feedback_values(p)
+            } else {
+                feedback_values(p)
+                    .into_iter()
+                    .map(|(k, _)| (k, left_out.clone()))
+                    .collect()
+            };
             let trials = trials.to_string();
-            let reviews = if stopped.is_empty() {
+            let reviews = if !fit.details {
+                left_out.clone()
+            } else if stopped.is_empty() {
                 "None so far.".to_string()
             } else {
                 stopped.join("\n")
             };
-            let mut values: Vec<(&str, &str)> = vec![
-                ("task", &task_line),
-                ("parent", &p.label),
-                ("program", &p.source),
-                ("trials", &trials),
-                ("knowledge", &ktext),
-                ("state_api", STATE_API),
-                ("reviews", &reviews),
-            ];
+            let program = shorten(&p.source, fit.parent.unwrap_or(usize::MAX));
+            let mut values: Vec<(&str, &str)> = shared.to_vec();
+            values.extend([
+                ("parent", p.label.as_str()),
+                ("program", program.as_str()),
+                ("trials", trials.as_str()),
+                ("reviews", reviews.as_str()),
+            ]);
             values.extend(extra.iter().map(|(k, v)| (*k, v.as_str())));
             prompts::fill(&t.feedback, &values)?
         }
     };
     let mut turns = vec![("user", first)];
     if let Some((reply, error)) = failure {
-        turns.push(("assistant", reply.to_string()));
+        let reply = shorten(reply, fit.reply.unwrap_or(usize::MAX));
+        turns.push(("assistant", reply.clone()));
         turns.push((
             "user",
-            prompts::fill(&t.repair, &[("error", error), ("reply", reply)])?,
+            prompts::fill(&t.repair, &[("error", error), ("reply", &reply)])?,
         ));
     }
-    Ok(prompts::messages(&t.system, &turns))
+    Ok(prompts::messages(&system, &turns))
+}
+
+/// Whether `e` is a server refusing a prompt as longer than its context.
+fn context_exceeded(e: &anyhow::Error) -> bool {
+    e.chain()
+        .filter_map(|c| c.downcast_ref::<llm::LlmError>())
+        .any(llm::LlmError::is_context_exceeded)
 }
 
 /// Checks a reply: a program that compiles and passes the contract on
@@ -273,6 +409,8 @@ struct Session<'a> {
     knowledge: &'a [Knowledge],
     check_states: &'a [ProgramState],
     spent: &'a llm::Ledger,
+    /// The LLM designer's context, which its prompts are fitted to.
+    budget: Option<Budget>,
 }
 
 /// Which candidate is asked for, and from what.
@@ -327,6 +465,9 @@ impl Session<'_> {
         // The last review that stopped a program, with that program's genome.
         let mut last_review: Option<(Review, Option<serde_json::Value>)> = None;
         let (mut repairs, mut review_failures, mut attempt) = (0, 0, 0);
+        // Cut once when the server says a prompt overran its context.
+        let mut budget = self.budget;
+        let mut tightened = false;
         loop {
             let stage = match (attempt, a.parent, &last_review) {
                 (0, None, _) => Stage::Initial,
@@ -335,7 +476,13 @@ impl Session<'_> {
                 _ => Stage::Repair,
             };
             let f = failure.as_ref().map(|(r, e)| (r.as_str(), e.as_str()));
-            let prompt = render(
+            let failed = |status, error: String| Designed::Failed {
+                status,
+                error,
+                attempts: attempt,
+                review_failures,
+            };
+            let prompt = match render(
                 self.templates,
                 self.task,
                 self.knowledge,
@@ -343,12 +490,14 @@ impl Session<'_> {
                 a.stopped,
                 self.cfg.trials,
                 f,
-            )?;
-            let failed = |status, error: String| Designed::Failed {
-                status,
-                error,
-                attempts: attempt,
-                review_failures,
+                budget,
+            ) {
+                Ok(p) => p,
+                // Too small a context is this candidate's end, with the reason.
+                Err(e) if budget.is_some() => {
+                    return Ok(failed(CandidateStatus::Invalid, format!("{e:#}")));
+                }
+                Err(e) => return Err(e),
             };
             let reply_file = cand.reply(attempt);
             let reply: Reply = if reply_file.exists() {
@@ -371,6 +520,19 @@ impl Session<'_> {
                 };
                 match designer.design(&req) {
                     Ok(r) => r,
+                    Err(e) if context_exceeded(&e) => {
+                        if tightened {
+                            let why = format!(
+                                "the server refused the prompt as longer than its context, \
+                                 also cut to about {} tokens: {e:#}",
+                                budget.map_or(0, |b| b.prompt())
+                            );
+                            return Ok(failed(CandidateStatus::Invalid, why));
+                        }
+                        tightened = true;
+                        budget = budget.map(|b| b.tighter());
+                        continue;
+                    }
                     // A designer that cannot answer (the endpoint is down
                     // after its retries) loses this candidate, not the run.
                     Err(e) => return Ok(failed(CandidateStatus::Unanswered, format!("{e:#}"))),
@@ -525,6 +687,7 @@ fn ledger_total(
         total.cache_hits += now.cache_hits;
         total.retries += now.retries;
         total.prompt_tokens += now.prompt_tokens;
+        total.cached_prompt_tokens += now.cached_prompt_tokens;
         total.completion_tokens += now.completion_tokens;
         total.cost_usd += now.cost_usd;
     }
@@ -600,6 +763,26 @@ fn record_candidate(
     Ok(())
 }
 
+/// The LLM client's settings for the run, caching replies in `cache`.
+fn llm_config(cfg: &EvolveConfig, cache: Option<PathBuf>) -> llm::LlmConfig {
+    let l = &cfg.llm;
+    llm::LlmConfig {
+        base_url: l.base_url.clone(),
+        model: l.model.clone(),
+        api_key_env: l.api_key_env.clone(),
+        temperature: l.temperature,
+        max_tokens: l.max_tokens,
+        timeout: Duration::from_secs_f64(l.timeout_s),
+        max_retries: l.max_retries,
+        backoff: Duration::from_secs_f64(l.backoff_s),
+        cache_dir: cache,
+        usd_per_million_input: l.usd_per_million_input,
+        usd_per_million_output: l.usd_per_million_output,
+        usd_per_million_cached_input: l.usd_per_million_cached_input,
+        context_tokens: l.context_tokens,
+    }
+}
+
 /// The run: fresh in `dir`, or continued when `resume` is set.
 pub fn evolve(
     cfg: &EvolveConfig,
@@ -621,10 +804,19 @@ pub fn evolve(
                 dir.display()
             );
         }
-        EvolveConfig {
+        let mut cfg = EvolveConfig {
             executor: executor.settings(),
             ..cfg.clone()
+        };
+        // The context the prompts are fitted to is recorded, so a resumed
+        // run renders the same prompts (and finds its cached replies).
+        let asks_llm = cfg.designer == DesignerKind::Llm || cfg.review == ReviewerKind::Llm;
+        if asks_llm && cfg.llm.context_tokens.is_none() {
+            let reported = llm::LlmClient::new(llm_config(&cfg, None))?.server_context();
+            cfg.llm.context_tokens =
+                Some(reported.unwrap_or_else(|| llm::fallback_context(&cfg.llm.base_url)));
         }
+        cfg
     };
     cfg.validate()?;
     let named: NamedScenario = scenario_file::load(&cfg.scenario, cfg.evader)?;
@@ -667,22 +859,8 @@ pub fn evolve(
     let bench_states = bench.program_states(sc)?;
     let check_states = sample_states(sc, 8, derive_seed(cfg.seed, &[0xc4]))?;
 
-    let llm_cfg = {
-        let mut c = llm::LlmConfig::deepseek();
-        c.base_url.clone_from(&cfg.llm.base_url);
-        c.model.clone_from(&cfg.llm.model);
-        c.api_key_env.clone_from(&cfg.llm.api_key_env);
-        c.temperature = cfg.llm.temperature;
-        c.max_tokens = cfg.llm.max_tokens;
-        c.timeout = Duration::from_secs_f64(cfg.llm.timeout_s);
-        c.max_retries = cfg.llm.max_retries;
-        c.backoff = Duration::from_secs_f64(cfg.llm.backoff_s);
-        c.usd_per_million_input = cfg.llm.usd_per_million_input;
-        c.usd_per_million_output = cfg.llm.usd_per_million_output;
-        // A rerun or resume asks nothing twice.
-        c.cache_dir = Some(run.llm_cache());
-        c
-    };
+    // A rerun or resume asks nothing twice.
+    let llm_cfg = llm_config(&cfg, Some(run.llm_cache()));
     let mut reviewer: Option<Box<dyn Reviewer>> = match cfg.review {
         ReviewerKind::Offline => Some(Box::new(review::offline::OfflineReviewer::new(
             sc,
@@ -720,6 +898,13 @@ pub fn evolve(
         knowledge: &knowledge,
         check_states: &check_states,
         spent: &spent,
+        budget: (cfg.designer == DesignerKind::Llm).then(|| {
+            let context = cfg
+                .llm
+                .context_tokens
+                .unwrap_or_else(|| llm::fallback_context(&cfg.llm.base_url));
+            Budget::new(context, cfg.llm.max_tokens)
+        }),
     };
     let group = MultiProgress::new();
     let bars = if quiet {
@@ -1041,8 +1226,165 @@ pub fn summary(o: &Outcome) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::derive_seed;
+    use super::*;
+    use crate::run_dir::evolve::{Analysis, ComponentStats};
+    use corral_trainer::sim::eval::EVAL_SEED;
     use std::collections::HashSet;
+
+    /// The pieces of every kind of prompt, at the sizes a run has: 16
+    /// retrieved chunks of about 800 characters, a parent of 1,500, six
+    /// components, a failed reply of 3,000.
+    fn pieces() -> (Task, Vec<Knowledge>, Parent, String) {
+        let named = scenario_file::load("4v2", None).unwrap();
+        let knowledge = (0..16)
+            .map(|k| Knowledge {
+                id: format!("doc-{k}#part"),
+                heading: format!("Shaping idea {k}"),
+                text: "Pay each pursuer for closing on its assigned evader. ".repeat(15),
+            })
+            .collect();
+        let eval = corral_trainer::sim::eval::evaluate(
+            &named.scenario,
+            corral_trainer::sim::rollout::Policy::Greedy,
+            4,
+            EVAL_SEED,
+            1,
+            &|_| {},
+        )
+        .unwrap();
+        let stats = |name: &str| ComponentStats {
+            name: name.into(),
+            samples: vec![1.25; 10],
+            max: 2.0,
+            mean: 1.0,
+            min: 0.0,
+            sparsity: 0.5,
+            share: 0.2,
+            relative_std: 0.3,
+        };
+        let analysis = Analysis {
+            components: ["closing", "capture", "time", "spread", "walls", "contacts"]
+                .map(stats)
+                .to_vec(),
+            returns: vec![3.5; 10],
+            flags: vec!["capture dominates".into()],
+            ..Analysis::default()
+        };
+        let parent = Parent {
+            label: "iter-00/cand-1".into(),
+            source: format!(
+                "// Why.\n{}fn reward(s) {{ #{{ c: s.closings(0) }} }}",
+                "// A reason.\n".repeat(110)
+            ),
+            genome: None,
+            eval,
+            analysis,
+        };
+        let reply = format!("Here it is.\n```rhai\n{}\n```", "let x = 1;\n".repeat(270));
+        (Task::of(&named), knowledge, parent, reply)
+    }
+
+    #[test]
+    fn every_kind_of_prompt_fits_its_context_and_keeps_what_it_needs() {
+        let (task, knowledge, parent, reply) = pieces();
+        let t = Templates::default();
+        let error = "line 3, column 9: Syntax error: unexpected `+`";
+        let stopped = vec!["iter-00/cand-0: hovering pays".to_string()];
+        for context in [2048, 4096, 8192, 32768] {
+            let budget = Budget::new(context, 4096);
+            for (kind, parent, failure) in [
+                ("initial", None, None),
+                ("feedback", Some(&parent), None),
+                ("repair", None, Some((reply.as_str(), error))),
+                (
+                    "feedback repair",
+                    Some(&parent),
+                    Some((reply.as_str(), error)),
+                ),
+            ] {
+                let r = render(
+                    &t,
+                    &task,
+                    &knowledge,
+                    parent,
+                    &stopped,
+                    1000,
+                    failure,
+                    Some(budget),
+                )
+                .unwrap_or_else(|e| panic!("{kind} at {context}: {e:#}"));
+                let need = prompts::estimate_tokens(&r.messages);
+                assert!(
+                    need <= budget.prompt(),
+                    "{kind} at {context}: {need} > {}",
+                    budget.prompt()
+                );
+                assert!(need + r.max_tokens <= context, "{kind} at {context}");
+                let all: String = r.messages.iter().map(|m| m.content.as_str()).collect();
+                assert!(
+                    all.contains(&task.describe()),
+                    "{kind} at {context}: no task"
+                );
+                assert!(
+                    all.contains(STATE_API.trim()),
+                    "{kind} at {context}: no state API"
+                );
+                if failure.is_some() {
+                    assert!(all.contains(error), "{kind} at {context}: no error");
+                    // The failed reply travels once, as the assistant's turn.
+                    assert_eq!(all.matches("Here it is.").count(), 1, "{kind} at {context}");
+                }
+                if context == 32768 {
+                    assert!(r.trimmed.is_empty(), "{kind}: {:?}", r.trimmed);
+                }
+                if context == 2048 {
+                    assert!(r.trimmed.iter().any(|t| t.starts_with("knowledge chunk")));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn every_request_of_a_run_opens_with_the_same_bytes() {
+        let (task, knowledge, parent, reply) = pieces();
+        let t = Templates::default();
+        let budget = Some(Budget::new(32768, 4096));
+        let first = |p: Option<&Parent>, f: Option<(&str, &str)>| {
+            render(&t, &task, &knowledge, p, &[], 1000, f, budget)
+                .unwrap()
+                .messages[0]
+                .clone()
+        };
+        let system = first(None, None);
+        assert_eq!(first(Some(&parent), None), system);
+        assert_eq!(first(Some(&parent), Some((&reply, "bad"))), system);
+        assert!(system.content.contains(&knowledge[15].text));
+    }
+
+    #[test]
+    fn a_context_too_small_for_the_task_is_an_error_that_says_what_to_change() {
+        let (task, knowledge, _, _) = pieces();
+        let err = render(
+            &Templates::default(),
+            &task,
+            &knowledge,
+            None,
+            &[],
+            1000,
+            None,
+            Some(Budget::new(1024, 4096)),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("--llm-context") && err.contains("1024"),
+            "{err}"
+        );
+        // A server that refuses a prompt: the budget is cut to 3/4 once.
+        let b = Budget::new(4096, 4096);
+        assert_eq!(b.reply, 1024);
+        assert_eq!(b.tighter().prompt(), 3072 * 3 / 4);
+    }
 
     /// Every (run seed, generation, candidate, attempt) gets its own seed.
     #[test]

@@ -66,6 +66,62 @@ pub struct LlmConfig {
     pub usd_per_million_input: f64,
     /// Price of a million completion tokens, in US dollars.
     pub usd_per_million_output: f64,
+    /// Price of a million prompt tokens the server served from its prefix
+    /// cache (DeepSeek bills them at about a quarter).
+    pub usd_per_million_cached_input: f64,
+    /// The model's context window in tokens; `None` asks the server
+    /// ([`LlmClient::server_context`]), else [`DEFAULT_CONTEXT`].
+    pub context_tokens: Option<u32>,
+}
+
+/// The context assumed when neither the settings nor the server say.
+pub const DEFAULT_CONTEXT: u32 = 8192;
+
+/// The endpoints Corral knows by name (`--llm-preset`): URL, model, key
+/// variable and context. Local servers need no key.
+pub const PRESETS: [(&str, &str, &str, &str, u32); 4] = [
+    (
+        "deepseek",
+        "https://api.deepseek.com",
+        "deepseek-chat",
+        "DEEPSEEK_API_KEY",
+        65_536,
+    ),
+    // llama.cpp's `llama-server` (and llama-cpp-python's server) on its default port.
+    (
+        "llama-cpp",
+        "http://127.0.0.1:8080/v1",
+        "local",
+        "LLAMA_API_KEY",
+        4096,
+    ),
+    // Ollama's OpenAI endpoint; its default context is small and it cuts
+    // longer prompts silently, so the context is set to match OLLAMA_CONTEXT_LENGTH.
+    (
+        "ollama",
+        "http://127.0.0.1:11434/v1",
+        "llama3.2",
+        "OLLAMA_API_KEY",
+        4096,
+    ),
+    (
+        "vllm",
+        "http://127.0.0.1:8000/v1",
+        "local",
+        "VLLM_API_KEY",
+        8192,
+    ),
+];
+
+/// The context to assume for `base_url` when neither the settings nor the
+/// server say: a preset's, else [`DEFAULT_CONTEXT`].
+#[must_use]
+pub fn fallback_context(base_url: &str) -> u32 {
+    let url = base_url.trim_end_matches('/');
+    PRESETS
+        .iter()
+        .find(|p| p.1 == url)
+        .map_or(DEFAULT_CONTEXT, |p| p.4)
 }
 
 impl LlmConfig {
@@ -88,6 +144,8 @@ impl LlmConfig {
             // they change, so they are configuration rather than constants.
             usd_per_million_input: 0.27,
             usd_per_million_output: 1.10,
+            usd_per_million_cached_input: 0.07,
+            context_tokens: None,
         }
     }
 }
@@ -138,6 +196,12 @@ pub struct Completion {
     /// `max_tokens`.
     #[serde(default)]
     pub finish_reason: Option<String>,
+    /// Prompt tokens the server served from its prefix cache
+    /// (`usage.prompt_cache_hit_tokens` from DeepSeek,
+    /// `usage.prompt_tokens_details.cached_tokens` from OpenAI), 0 when it
+    /// did not say.
+    #[serde(default)]
+    pub cached_prompt_tokens: u64,
 }
 
 /// What a client has spent so far.
@@ -151,6 +215,9 @@ pub struct Ledger {
     pub retries: u64,
     /// Prompt tokens billed.
     pub prompt_tokens: u64,
+    /// Of those, the tokens served from the server's prefix cache.
+    #[serde(default)]
+    pub cached_prompt_tokens: u64,
     /// Completion tokens billed.
     pub completion_tokens: u64,
     /// The billed tokens at the configured prices, in US dollars.
@@ -252,6 +319,27 @@ impl LlmError {
         }
     }
 
+    /// Whether the server refused the prompt as longer than its context:
+    /// llama.cpp's `exceed_context_size_error`, OpenAI's
+    /// `context_length_exceeded`, vLLM's "maximum context length".
+    #[must_use]
+    pub fn is_context_exceeded(&self) -> bool {
+        let Self::Status { status, body, .. } = self else {
+            return false;
+        };
+        let body = body.to_lowercase();
+        matches!(status, 400 | 413)
+            && [
+                "exceed_context_size",
+                "context_length_exceeded",
+                "maximum context length",
+                "context window",
+                "exceeds the context",
+            ]
+            .iter()
+            .any(|m| body.contains(m))
+    }
+
     fn attempts_mut(&mut self) -> &mut u32 {
         match self {
             Self::Timeout { attempts, .. }
@@ -340,6 +428,8 @@ struct CacheEntry {
     completion_tokens: u64,
     #[serde(default)]
     finish_reason: Option<String>,
+    #[serde(default)]
+    cached_prompt_tokens: u64,
 }
 
 /// What one attempt came to, before the retry decision.
@@ -408,11 +498,22 @@ impl LlmClient {
         messages: &[ChatMessage],
         seed: u64,
     ) -> Result<Completion, LlmError> {
+        self.complete_within(messages, seed, self.config.max_tokens)
+    }
+
+    /// [`Self::complete`] with a reply of at most `max_tokens` (at most the
+    /// configured limit), for a prompt fitted to a small context.
+    pub fn complete_within(
+        &mut self,
+        messages: &[ChatMessage],
+        seed: u64,
+        max_tokens: u32,
+    ) -> Result<Completion, LlmError> {
         let request = Request {
             model: &self.config.model,
             messages,
             temperature: self.config.temperature,
-            max_tokens: self.config.max_tokens,
+            max_tokens: max_tokens.min(self.config.max_tokens),
             seed,
             stream: false,
         };
@@ -459,6 +560,36 @@ impl LlmClient {
                 }
             }
         }
+    }
+
+    /// The context window the server reports, if it does: llama.cpp's
+    /// `GET /props` (`default_generation_settings.n_ctx`), vLLM's
+    /// `GET /v1/models` (`max_model_len`), llama.cpp's `meta.n_ctx_train`.
+    #[must_use]
+    pub fn server_context(&self) -> Option<u32> {
+        let base = self.config.base_url.trim_end_matches('/');
+        let root = base.strip_suffix("/v1").unwrap_or(base);
+        let get = |url: String| -> Option<Value> {
+            let mut request = self.agent.get(&url);
+            if let Some(key) = &self.api_key {
+                request = request.header("Authorization", format!("Bearer {key}"));
+            }
+            let mut r = request.call().ok()?;
+            (r.status().as_u16() == 200).then_some(())?;
+            serde_json::from_slice(&r.body_mut().read_to_vec().ok()?).ok()
+        };
+        let as_ctx = |v: Option<&Value>| {
+            v.and_then(Value::as_u64)
+                .and_then(|n| u32::try_from(n).ok())
+        };
+        if let Some(props) = get(format!("{root}/props"))
+            && let Some(n) = as_ctx(props.pointer("/default_generation_settings/n_ctx"))
+        {
+            return Some(n);
+        }
+        let models = get(format!("{base}/models"))?;
+        as_ctx(models.pointer("/data/0/max_model_len"))
+            .or_else(|| as_ctx(models.pointer("/data/0/meta/n_ctx_train")))
     }
 
     /// What this client has spent so far.
@@ -527,15 +658,23 @@ impl LlmClient {
                 .pointer("/choices/0/finish_reason")
                 .and_then(Value::as_str)
                 .map(str::to_owned),
+            cached_prompt_tokens: count("/usage/prompt_cache_hit_tokens")
+                .max(count("/usage/prompt_tokens_details/cached_tokens")),
         })
     }
 
     fn bill(&mut self, completion: &Completion) {
         let ledger = &mut self.ledger;
+        let cached = completion
+            .cached_prompt_tokens
+            .min(completion.prompt_tokens);
         ledger.prompt_tokens += completion.prompt_tokens;
+        ledger.cached_prompt_tokens += cached;
         ledger.completion_tokens += completion.completion_tokens;
-        ledger.cost_usd += (completion.prompt_tokens as f64 * self.config.usd_per_million_input
-            + completion.completion_tokens as f64 * self.config.usd_per_million_output)
+        let c = &self.config;
+        ledger.cost_usd += ((completion.prompt_tokens - cached) as f64 * c.usd_per_million_input
+            + cached as f64 * c.usd_per_million_cached_input
+            + completion.completion_tokens as f64 * c.usd_per_million_output)
             / 1e6;
     }
 
@@ -631,6 +770,7 @@ fn read_cache(path: &Path, request: &[u8]) -> Option<Completion> {
         cached: true,
         attempts: 0,
         finish_reason: entry.finish_reason,
+        cached_prompt_tokens: entry.cached_prompt_tokens,
     })
 }
 
@@ -644,6 +784,7 @@ fn write_cache(path: &Path, request: &[u8], completion: &Completion) -> io::Resu
         prompt_tokens: completion.prompt_tokens,
         completion_tokens: completion.completion_tokens,
         finish_reason: completion.finish_reason.clone(),
+        cached_prompt_tokens: completion.cached_prompt_tokens,
     };
     let tmp = path.with_extension(format!(
         "tmp-{}-{}",
@@ -693,6 +834,33 @@ mod tests {
         );
         assert_eq!(parse_retry_after("soon", now), None);
         assert_eq!(parse_retry_after("-1", now), None);
+    }
+
+    #[test]
+    fn context_errors_are_told_from_other_refusals() {
+        let status = |status, body: &str| LlmError::Status {
+            status,
+            url: "http://127.0.0.1:8080/v1/chat/completions".into(),
+            body: body.into(),
+            attempts: 1,
+        };
+        // llama.cpp, OpenAI, vLLM.
+        for body in [
+            r#"{"error":{"code":400,"message":"the request exceeds the available context size, try increasing it","type":"exceed_context_size_error"}}"#,
+            r#"{"error":{"message":"This model's maximum context length is 8192 tokens.","type":"invalid_request_error","code":"context_length_exceeded"}}"#,
+            r#"{"object":"error","message":"This model's maximum context length is 4096 tokens. However, you requested 5290 tokens.","code":400}"#,
+        ] {
+            assert!(status(400, body).is_context_exceeded(), "{body}");
+        }
+        assert!(!status(400, r#"{"error":"unknown model"}"#).is_context_exceeded());
+        assert!(!status(500, "maximum context length").is_context_exceeded());
+    }
+
+    #[test]
+    fn a_preset_gives_its_context_when_the_server_does_not() {
+        assert_eq!(fallback_context("http://127.0.0.1:8080/v1/"), 4096);
+        assert_eq!(fallback_context("https://api.deepseek.com"), 65_536);
+        assert_eq!(fallback_context("http://gpu-box:9000/v1"), DEFAULT_CONTEXT);
     }
 
     #[test]

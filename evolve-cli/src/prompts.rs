@@ -1,8 +1,13 @@
 //! The designer's prompts: editable Markdown templates with `{{name}}`
 //! placeholders. The defaults ship inside the binary (`evolve-cli/prompts/`);
-//! `--prompts DIR` replaces any of `system.md`, `initial.md`, `feedback.md`,
-//! `repair.md` (the designer's), `review.md` and `review-repair.md` (the
-//! LLM reviewer's) with the user's own.
+//! `--prompts DIR` replaces any of `system.md`, `context.md`, `initial.md`,
+//! `feedback.md`, `repair.md` (the designer's), `review.md` and
+//! `review-repair.md` (the LLM reviewer's) with the user's own.
+//!
+//! The designer's requests open with the same bytes: the system message is
+//! `system.md` then `context.md` (task, state API, retrieved knowledge), so
+//! a server's prefix cache serves that part of every request of a run after
+//! the first; what differs (the feedback, a repair) comes after it.
 
 use crate::llm::ChatMessage;
 use anyhow::{Context, Result, bail};
@@ -14,6 +19,9 @@ use std::path::Path;
 pub struct Templates {
     /// The system message of every request.
     pub system: String,
+    /// The designer's shared context, after the system text: task, state
+    /// API, knowledge.
+    pub context: String,
     /// Generation 0.
     pub initial: String,
     /// Later generations.
@@ -30,6 +38,7 @@ impl Default for Templates {
     fn default() -> Self {
         Self {
             system: include_str!("../prompts/system.md").into(),
+            context: include_str!("../prompts/context.md").into(),
             initial: include_str!("../prompts/initial.md").into(),
             feedback: include_str!("../prompts/feedback.md").into(),
             repair: include_str!("../prompts/repair.md").into(),
@@ -49,6 +58,7 @@ impl Templates {
         }
         for (name, slot) in [
             ("system.md", &mut t.system),
+            ("context.md", &mut t.context),
             ("initial.md", &mut t.initial),
             ("feedback.md", &mut t.feedback),
             ("repair.md", &mut t.repair),
@@ -70,6 +80,79 @@ impl Templates {
 pub struct Rendered {
     /// Chat messages, system first.
     pub messages: Vec<ChatMessage>,
+    /// What was left out to fit the model's context, in the order it went.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub trimmed: Vec<String>,
+    /// The longest reply asked for (0: the endpoint's configured limit).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub max_tokens: u32,
+}
+
+fn is_zero(n: &u32) -> bool {
+    *n == 0
+}
+
+/// Characters per token assumed by [`estimate_tokens`]. SmolLM2's tokenizer
+/// (a GPT-2 style BPE, as most chat models use) counted 5,200 tokens in an
+/// initial prompt of 18,800 characters (English, Rhai, Markdown): 3.6; 3.3
+/// leaves 9% for tokenizers that split code finer, and a server that still
+/// refuses a prompt gets one cut to three quarters of the budget.
+pub const CHARS_PER_TOKEN: f64 = 3.3;
+
+/// Tokens a chat template adds per message (role markers, separators).
+const TOKENS_PER_MESSAGE: u32 = 8;
+
+/// A conservative estimate of the tokens `messages` take in a model's context.
+#[must_use]
+pub fn estimate_tokens(messages: &[ChatMessage]) -> u32 {
+    messages
+        .iter()
+        .map(|m| {
+            let chars = m.content.chars().count() as f64;
+            (chars / CHARS_PER_TOKEN).ceil() as u32 + TOKENS_PER_MESSAGE
+        })
+        .sum()
+}
+
+/// How a prompt must fit a model's context: the reply's share is set aside
+/// first, the prompt gets the rest.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Budget {
+    /// The context window, in tokens.
+    pub context: u32,
+    /// Tokens set aside for the reply (sent as `max_tokens`).
+    pub reply: u32,
+}
+
+impl Budget {
+    /// A context of `context` tokens with replies of at most `max_tokens`:
+    /// the reply gets `max_tokens` but no more than a quarter of the
+    /// context (at least 256 tokens; a reward program with its comments
+    /// takes 300-900).
+    #[must_use]
+    pub fn new(context: u32, max_tokens: u32) -> Self {
+        Self {
+            context,
+            reply: max_tokens.min((context / 4).max(256)),
+        }
+    }
+
+    /// Tokens the prompt may take.
+    #[must_use]
+    pub fn prompt(&self) -> u32 {
+        self.context.saturating_sub(self.reply)
+    }
+
+    /// The same context with the prompt's share cut to three quarters,
+    /// after a server refused a prompt as too long (its tokenizer counts
+    /// more than the estimate).
+    #[must_use]
+    pub fn tighter(&self) -> Self {
+        Self {
+            context: self.reply + self.prompt() * 3 / 4,
+            reply: self.reply,
+        }
+    }
 }
 
 /// Fills `{{name}}` placeholders from `values`; a placeholder without a
@@ -108,7 +191,10 @@ pub fn messages(system: &str, turns: &[(&str, String)]) -> Rendered {
             content: content.trim().into(),
         });
     }
-    Rendered { messages }
+    Rendered {
+        messages,
+        ..Rendered::default()
+    }
 }
 
 #[cfg(test)]
@@ -149,6 +235,7 @@ mod tests {
         let values: Vec<(&str, &str)> = names.iter().map(|n| (*n, "v")).collect();
         for text in [
             &t.system,
+            &t.context,
             &t.initial,
             &t.feedback,
             &t.repair,

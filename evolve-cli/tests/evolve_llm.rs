@@ -245,13 +245,15 @@ fn repairs_quote_each_error_and_faults_are_retried_until_a_program_comes() {
     assert!(read_json(&cand1.join("reply-0.json"))["text"] == GOOD_TOO);
     assert!(!cand1.join("prompt-1.json").exists());
 
-    // The first request has the task and the retrieved knowledge.
+    // The first request has the task and the retrieved knowledge, in the
+    // system message that opens every request of the run.
     let knowledge = read_json(&run.join("knowledge.json"));
     let chunks = knowledge["chunks"].as_array().unwrap();
     assert!(!chunks.is_empty(), "{knowledge}");
     let first = prompt(&cand0, 0);
     assert_eq!(first.as_array().unwrap().len(), 2);
-    let task = first[1]["content"].as_str().unwrap();
+    assert_eq!(first[0], prompt(&cand1, 0)[0]);
+    let task = first[0]["content"].as_str().unwrap();
     assert!(
         task.contains("3 pursuers against 1 greedy evader"),
         "{task}"
@@ -386,7 +388,7 @@ fn an_endpoint_that_keeps_failing_loses_its_candidate_not_the_run() {
     assert_eq!(knowledge["chunks"], json!([]));
     let first = prompt(&cand0, 0);
     assert!(
-        first[1]["content"]
+        first[0]["content"]
             .as_str()
             .unwrap()
             .contains("(no knowledge retrieved)")
@@ -503,4 +505,107 @@ fn resuming_asks_nothing_twice() {
                 .join("program.rhai")
         )
     );
+}
+
+/// llama.cpp's answer to a prompt longer than its context.
+fn context_exceeded() -> Reply {
+    Reply::status(
+        400,
+        r#"{"error":{"code":400,"message":"the request exceeds the available context size, try increasing it","type":"exceed_context_size_error","n_prompt_tokens":5290,"n_ctx":4096}}"#,
+    )
+}
+
+fn chars(messages: &Value) -> usize {
+    messages
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["content"].as_str().unwrap().len())
+        .sum()
+}
+
+#[test]
+fn a_prompt_the_server_finds_too_long_is_cut_once_then_the_candidate_is_invalid() {
+    let server = Server::start(vec![
+        context_exceeded(),
+        Reply::ok(GOOD, GOOD_USAGE.0, GOOD_USAGE.1),
+        context_exceeded(),
+        context_exceeded(),
+    ]);
+    let tmp = tempfile::tempdir().unwrap();
+    let out = evolve(
+        &server,
+        tmp.path(),
+        &config_toml(5.0, 3),
+        &["--llm-context", "8192", "--json"],
+    );
+    let run = tmp.path().join("run");
+    let seen = server.seen();
+    // Refused requests are not retried by the client: one more each, cut.
+    assert_eq!(seen.len(), 4, "{:#?}", digest(&seen));
+    let (full, cut) = (&seen[0].body["messages"], &seen[1].body["messages"]);
+    assert!(
+        chars(cut) < chars(full),
+        "{} >= {}",
+        chars(cut),
+        chars(full)
+    );
+    assert_eq!(seen[1].body["max_tokens"], 2048);
+    let cand0 = run.join("iter-00/cand-0");
+    let recorded = read_json(&cand0.join("prompt-0.json"));
+    assert_eq!(&recorded["messages"], cut);
+    assert!(
+        recorded["trimmed"][0]
+            .as_str()
+            .unwrap()
+            .starts_with("knowledge chunk"),
+        "{recorded}"
+    );
+    assert_eq!(read_json(&cand0.join("result.json"))["status"], "trained");
+    let failed = read_json(&run.join("iter-00/cand-1/result.json"));
+    assert_eq!(failed["status"], "invalid", "{failed}");
+    let why = failed["error"].as_str().unwrap();
+    assert!(
+        why.contains("longer than its context") && why.contains("exceed_context_size_error"),
+        "{why}"
+    );
+    // The context used is recorded, so a resume renders the same prompts.
+    let m = read_json(&run.join("manifest.json"));
+    assert_eq!(m["config"]["llm"]["context_tokens"], 8192);
+    let outcome: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(outcome["best"], "iter-00/cand-0");
+}
+
+#[test]
+fn prompt_tokens_from_the_servers_cache_are_counted_and_billed_at_the_cached_rate() {
+    // DeepSeek reports cache hits in `usage.prompt_cache_hit_tokens`, OpenAI
+    // in `usage.prompt_tokens_details.cached_tokens`.
+    let with_usage = |text: &str, usage: Value| {
+        let body = json!({
+            "choices": [{"index": 0, "message": {"role": "assistant", "content": text}, "finish_reason": "stop"}],
+            "usage": usage,
+        });
+        Reply::status(200, body.to_string())
+    };
+    let server = Server::start(vec![
+        with_usage(
+            GOOD,
+            json!({"prompt_tokens": 1200, "completion_tokens": 120, "prompt_cache_hit_tokens": 0}),
+        ),
+        with_usage(
+            GOOD_TOO,
+            json!({"prompt_tokens": 1300, "completion_tokens": 80, "prompt_tokens_details": {"cached_tokens": 1024}}),
+        ),
+    ]);
+    let tmp = tempfile::tempdir().unwrap();
+    let out = evolve(&server, tmp.path(), &config_toml(5.0, 0), &["--json"]);
+    let outcome: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let l = &outcome["ledger"];
+    assert_eq!(l["prompt_tokens"], 2500, "{l}");
+    assert_eq!(l["cached_prompt_tokens"], 1024, "{l}");
+    let cost = ((2500.0 - 1024.0) * 0.27 + 1024.0 * 0.07 + 200.0 * 1.10) / 1e6;
+    let billed = l["cost_usd"].as_f64().unwrap();
+    assert!((billed - cost).abs() < 1e-12, "{billed} against {cost}");
+    let reply = read_json(&tmp.path().join("run/iter-00/cand-1/reply-0.json"));
+    assert_eq!(reply["cached_prompt_tokens"], 1024, "{reply}");
 }

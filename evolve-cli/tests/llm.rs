@@ -24,6 +24,8 @@ fn config_for(base_url: &str) -> LlmConfig {
         cache_dir: None,
         usd_per_million_input: 0.27,
         usd_per_million_output: 1.10,
+        usd_per_million_cached_input: 0.07,
+        context_tokens: None,
     }
 }
 

@@ -8,9 +8,18 @@ use corral_evolve::run_dir::evolve::{
     DesignerKind, EvolveConfig, EvolveDir, EvolveManifest, ReviewerKind,
 };
 use corral_evolve::run_dir::read_json;
-use corral_evolve::{executor, naming};
+use corral_evolve::{executor, llm, naming};
 use corral_trainer::scenario_file::default_evader;
 use std::path::PathBuf;
+
+/// `--llm-preset`, in the order of [`llm::PRESETS`].
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum LlmPreset {
+    Deepseek,
+    LlamaCpp,
+    Ollama,
+    Vllm,
+}
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -33,6 +42,27 @@ pub struct Args {
     /// Environment variable holding the API key (default DEEPSEEK_API_KEY).
     #[arg(long)]
     llm_key_env: Option<String>,
+    /// A known endpoint: its URL, model, key variable and fallback context
+    /// (deepseek: api.deepseek.com, 65536; llama-cpp: 127.0.0.1:8080/v1,
+    /// 4096; ollama: 127.0.0.1:11434/v1, 4096; vllm: 127.0.0.1:8000/v1,
+    /// 8192); implies `--designer llm`. The other --llm flags override it.
+    #[arg(long, value_enum)]
+    llm_preset: Option<LlmPreset>,
+    /// The model's context window in tokens; prompts are fitted to it
+    /// (default: what the server reports, else the preset's, else 8192).
+    #[arg(long)]
+    llm_context: Option<u32>,
+    /// Longest reply in tokens (default 4096, and at most a quarter of the
+    /// context).
+    #[arg(long)]
+    llm_max_tokens: Option<u32>,
+    /// Seconds per attempt, connecting to the last byte (default 120; a
+    /// small CPU-bound model may need far more).
+    #[arg(long)]
+    llm_timeout: Option<f64>,
+    /// Sampling temperature (default 1.0).
+    #[arg(long)]
+    llm_temperature: Option<f64>,
     /// Who reviews each program before it trains (default: the config's,
     /// else offline; llm asks the designer's endpoint).
     #[arg(long, value_enum)]
@@ -158,9 +188,31 @@ fn config(a: &Args) -> Result<EvolveConfig> {
     if cfg.evader.is_none() {
         cfg.evader = default_evader(&cfg.scenario);
     }
+    if let Some(p) = a.llm_preset {
+        let (_, url, model, key, _) = llm::PRESETS[p as usize];
+        cfg.llm.base_url = url.into();
+        cfg.llm.model = model.into();
+        cfg.llm.api_key_env = key.into();
+        cfg.llm.context_tokens = None;
+        cfg.designer = DesignerKind::Llm;
+    }
     if let Some(url) = &a.llm_url {
         cfg.llm.base_url.clone_from(url);
+        // Another server: its context is asked again.
+        cfg.llm.context_tokens = None;
         cfg.designer = DesignerKind::Llm;
+    }
+    if let Some(n) = a.llm_context {
+        cfg.llm.context_tokens = Some(n);
+    }
+    if let Some(n) = a.llm_max_tokens {
+        cfg.llm.max_tokens = n;
+    }
+    if let Some(t) = a.llm_timeout {
+        cfg.llm.timeout_s = t;
+    }
+    if let Some(t) = a.llm_temperature {
+        cfg.llm.temperature = t;
     }
     if let Some(d) = a.designer {
         cfg.designer = d;

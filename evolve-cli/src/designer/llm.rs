@@ -29,14 +29,19 @@ impl Designer for LlmDesigner {
     }
 
     fn design(&mut self, request: &Request<'_>) -> Result<Reply> {
-        let c = self
-            .client
-            .complete(&request.prompt.messages, request.seed)?;
+        let prompt = request.prompt;
+        let c = if prompt.max_tokens > 0 {
+            self.client
+                .complete_within(&prompt.messages, request.seed, prompt.max_tokens)?
+        } else {
+            self.client.complete(&prompt.messages, request.seed)?
+        };
         Ok(Reply {
             text: c.text,
             prompt_tokens: c.prompt_tokens,
             completion_tokens: c.completion_tokens,
             cached: c.cached,
+            cached_prompt_tokens: c.cached_prompt_tokens,
             truncated: c.finish_reason.as_deref() == Some("length"),
             genome: None,
         })

@@ -454,6 +454,11 @@ pub struct LlmSettings {
     pub usd_per_million_input: f64,
     /// Price of a million completion tokens.
     pub usd_per_million_output: f64,
+    /// Price of a million prompt tokens served from the server's cache.
+    pub usd_per_million_cached_input: f64,
+    /// The model's context in tokens (`--llm-context`); a new run without
+    /// one asks the server and records what it used here.
+    pub context_tokens: Option<u32>,
 }
 
 impl Default for LlmSettings {
@@ -470,6 +475,8 @@ impl Default for LlmSettings {
             backoff_s: d.backoff.as_secs_f64(),
             usd_per_million_input: d.usd_per_million_input,
             usd_per_million_output: d.usd_per_million_output,
+            usd_per_million_cached_input: d.usd_per_million_cached_input,
+            context_tokens: d.context_tokens,
         }
     }
 }
@@ -719,6 +726,9 @@ pub struct Reply {
     pub completion_tokens: u64,
     /// Served from a cache, at no cost.
     pub cached: bool,
+    /// Of the tokens sent, those the server served from its prefix cache.
+    #[serde(default)]
+    pub cached_prompt_tokens: u64,
     /// The model stopped at its token limit: the reply is cut off.
     #[serde(default)]
     pub truncated: bool,
