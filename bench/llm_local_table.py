@@ -4,20 +4,21 @@ tabulates every request (kind, prompt tokens as the server counted them,
 seconds, the prefix the server reused) and every candidate's end."""
 
 import json
+import math
 import pathlib
 import re
 import sys
 
 out, commit = pathlib.Path(sys.argv[1]), sys.argv[2]
 run = out / "run"
-outcome = json.loads((out / "outcome.json").read_text())
-resumed = json.loads((out / "resumed.json").read_text())
+ledger = json.loads((out / "ledger-run.json").read_text())
+again = json.loads((out / "ledger-resumed.json").read_text())
 manifest = json.loads((run / "manifest.json").read_text())
 context = manifest["config"]["llm"]["context_tokens"]
 # llama-cpp-python logs the prefix it reuses from the previous request.
 reused = [int(m) for m in re.findall(r"(\d+) prefix-match hit", (out / "server.log").read_text())]
 
-rows, problems, k = [], [], 0
+rows, problems, ratios, k = [], [], [], 0
 for cand in sorted(run.glob("iter-*/cand-*")):
     for reply_file in sorted(cand.glob("reply-*.json")):
         n = int(reply_file.stem.split("-")[1])
@@ -29,10 +30,14 @@ for cand in sorted(run.glob("iter-*/cand-*")):
         limit = context - prompt.get("max_tokens", 0)
         if reply["prompt_tokens"] > limit:
             problems.append(f"{cand.name} request {n}: {reply['prompt_tokens']} tokens > {limit}")
+        # Corral's own estimate (prompts::estimate_tokens), against the server's count.
+        estimate = sum(math.ceil(len(m["content"]) / 3.3) + 8 for m in prompt["messages"])
+        chars = sum(len(m["content"]) for m in prompt["messages"])
+        ratios.append(chars / max(reply["prompt_tokens"], 1))
         hit = reused[k] if k < len(reused) else 0
         k += 1
         rows.append(
-            f"| {cand.parent.name}/{cand.name} | {n} | {kind} | {reply['prompt_tokens']} | {limit} "
+            f"| {cand.parent.name}/{cand.name} | {n} | {kind} | {estimate} | {reply['prompt_tokens']} | {limit} "
             f"| {reply['completion_tokens']} | {seconds:.0f} | {hit} | {len(prompt.get('trimmed', []))} |"
         )
 ends = []
@@ -40,7 +45,6 @@ for r in sorted(run.glob("iter-*/cand-*/result.json")):
     res = json.loads(r.read_text())
     why = (res.get("error") or "").replace("\n", " ")[:160]
     ends.append(f"| {res['label']} | {res['status']} | {res['attempts']} | {why} |")
-ledger, again = outcome["ledger"], resumed["ledger"]
 if again["requests"] != ledger["requests"]:
     problems.append(f"the resume sent {again['requests'] - ledger['requests']} requests")
 if ledger["prompt_tokens"] == 0:
@@ -55,13 +59,16 @@ context of {context} tokens on 2 threads; `corral evolve --llm-preset
 llama-cpp`, one generation of 2 candidates, one repair each, then
 `--resume`. The run took {(out / 'seconds').read_text().strip()} s.
 
-| candidate | request | kind | prompt tokens (server) | prompt limit | reply tokens | seconds | prefix reused | cuts |
-|---|---|---|---|---|---|---|---|---|
+| candidate | request | kind | prompt tokens (Corral's estimate) | prompt tokens (server) | prompt limit | reply tokens | seconds | prefix reused | cuts |
+|---|---|---|---|---|---|---|---|---|---|
 """ + "\n".join(rows) + """
 
 | candidate | status | replies | why |
 |---|---|---|---|
 """ + "\n".join(ends) + f"""
+
+SmolLM2's tokenizer counted {min(ratios):.2f}-{max(ratios):.2f} characters per
+token on these prompts (Corral's estimate assumes 3.3).
 
 Ledger: {ledger['requests']} requests, {ledger['prompt_tokens']} prompt and
 {ledger['completion_tokens']} completion tokens; the resume sent

@@ -189,11 +189,16 @@ fn config(a: &Args) -> Result<EvolveConfig> {
         cfg.evader = default_evader(&cfg.scenario);
     }
     if let Some(p) = a.llm_preset {
-        let (_, url, model, key, _) = llm::PRESETS[p as usize];
-        cfg.llm.base_url = url.into();
-        cfg.llm.model = model.into();
-        cfg.llm.api_key_env = key.into();
+        let p = &llm::PRESETS[p as usize];
+        cfg.llm.base_url = p.base_url.into();
+        cfg.llm.model = p.model.into();
+        cfg.llm.api_key_env = p.api_key_env.into();
         cfg.llm.context_tokens = None;
+        if !p.priced {
+            cfg.llm.usd_per_million_input = 0.0;
+            cfg.llm.usd_per_million_cached_input = 0.0;
+            cfg.llm.usd_per_million_output = 0.0;
+        }
         cfg.designer = DesignerKind::Llm;
     }
     if let Some(url) = &a.llm_url {
