@@ -42,4 +42,5 @@ cp "$out/run/ledger.json" "$out/ledger-run.json"
 cp "$log" "$out/server.log"
 finish "$bin" evolve --resume "$out/run" --json
 cp "$out/run/ledger.json" "$out/ledger-resumed.json"
-python3 bench/llm_local_table.py "$out" "$(git rev-parse --short HEAD)" | tee results/llm-local.md
+python3 bench/llm_local_table.py "$out" "$(git rev-parse --short HEAD)" "${LLM_THREADS:-$(nproc)}" \
+  | tee results/llm-local.md
