@@ -93,10 +93,10 @@ fn is_zero(n: &u32) -> bool {
 }
 
 /// Characters per token assumed by [`estimate_tokens`]. SmolLM2's tokenizer
-/// (a GPT-2 style BPE, as most chat models use) counted 5,200 tokens in an
-/// initial prompt of 18,800 characters (English, Rhai, Markdown): 3.6; 3.3
-/// leaves 9% for tokenizers that split code finer, and a server that still
-/// refuses a prompt gets one cut to three quarters of the budget.
+/// (a GPT-2 style BPE, as most chat models use) read 3.46-3.48 on Corral's
+/// prompts (English, Rhai, Markdown; `results/llm-local.md`); 3.3 leaves 5%
+/// for tokenizers that split code finer, and a server that still refuses a
+/// prompt gets one cut to three quarters of the budget.
 pub const CHARS_PER_TOKEN: f64 = 3.3;
 
 /// Tokens a chat template adds per message (role markers, separators).
