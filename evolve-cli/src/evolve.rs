@@ -213,24 +213,28 @@ fn feedback_values(parent: &Parent) -> Vec<(&'static str, String)> {
     ]
 }
 
+/// What one request is made of, before it is fitted to a context.
+struct Parts<'a> {
+    templates: &'a Templates,
+    task: &'a Task,
+    knowledge: &'a [Knowledge],
+    parent: Option<&'a Parent>,
+    /// The run's programs the review stopped so far, one line each.
+    stopped: &'a [String],
+    trials: usize,
+    /// A repair's failed reply and its error.
+    failure: Option<(&'a str, &'a str)>,
+}
+
 /// The chat messages for one request, fitted to `budget` when there is one
 /// (an LLM's context). What goes first, least needed first: retrieved
-/// chunks from the lowest ranked, the feedback's evaluation, training
-/// figures and the review's list, then the failed reply of a repair and the
-/// parent program, each halved down to 200 characters, then the parent. The task, the state API and the error
-/// being repaired are never cut; a prompt that cannot fit without them is an
-/// error saying what to change.
-#[allow(clippy::too_many_arguments)]
-fn render(
-    t: &Templates,
-    task: &Task,
-    knowledge: &[Knowledge],
-    parent: Option<&Parent>,
-    stopped: &[String],
-    trials: usize,
-    failure: Option<(&str, &str)>,
-    budget: Option<Budget>,
-) -> Result<Rendered> {
+/// chunks from the lowest ranked; the feedback's evaluation, training
+/// figures and the review's list; a repair's failed reply, then the parent
+/// program, each halved down to 200 characters; then the parent. The task,
+/// the state API and the error being repaired are never cut; a prompt that
+/// cannot fit without them is an error saying what to change.
+fn render(p: &Parts<'_>, budget: Option<Budget>) -> Result<Rendered> {
+    let (knowledge, parent, failure) = (p.knowledge, p.parent, p.failure);
     let mut fit = Fit {
         chunks: knowledge.len(),
         details: true,
@@ -239,7 +243,7 @@ fn render(
     };
     let mut trimmed = Vec::new();
     loop {
-        let mut r = compose(t, task, knowledge, parent, stopped, trials, failure, &fit)?;
+        let mut r = compose(p, &fit)?;
         let Some(b) = budget else { return Ok(r) };
         let need = prompts::estimate_tokens(&r.messages);
         if need <= b.prompt() {
@@ -319,17 +323,16 @@ fn shorten(text: &str, keep: usize) -> String {
 /// The messages with the parts `fit` keeps: the system text and the shared
 /// context (the same bytes for every request of a run that fits whole),
 /// then the request's own turns.
-#[allow(clippy::too_many_arguments)]
-fn compose(
-    t: &Templates,
-    task: &Task,
-    knowledge: &[Knowledge],
-    parent: Option<&Parent>,
-    stopped: &[String],
-    trials: usize,
-    failure: Option<(&str, &str)>,
-    fit: &Fit,
-) -> Result<Rendered> {
+fn compose(p: &Parts<'_>, fit: &Fit) -> Result<Rendered> {
+    let Parts {
+        templates: t,
+        task,
+        knowledge,
+        parent,
+        stopped,
+        trials,
+        failure,
+    } = *p;
     let task_line = task.describe();
     let ktext = knowledge_text(&knowledge[..fit.chunks], knowledge.len());
     let shared = [
@@ -482,16 +485,16 @@ impl Session<'_> {
                 attempts: attempt,
                 review_failures,
             };
-            let prompt = match render(
-                self.templates,
-                self.task,
-                self.knowledge,
-                a.parent,
-                a.stopped,
-                self.cfg.trials,
-                f,
-                budget,
-            ) {
+            let parts = Parts {
+                templates: self.templates,
+                task: self.task,
+                knowledge: self.knowledge,
+                parent: a.parent,
+                stopped: a.stopped,
+                trials: self.cfg.trials,
+                failure: f,
+            };
+            let prompt = match render(&parts, budget) {
                 Ok(p) => p,
                 // Too small a context is this candidate's end, with the reason.
                 Err(e) if budget.is_some() => {
@@ -1302,17 +1305,17 @@ mod tests {
                     Some((reply.as_str(), error)),
                 ),
             ] {
-                let r = render(
-                    &t,
-                    &task,
-                    &knowledge,
+                let parts = Parts {
+                    templates: &t,
+                    task: &task,
+                    knowledge: &knowledge,
                     parent,
-                    &stopped,
-                    1000,
+                    stopped: &stopped,
+                    trials: 1000,
                     failure,
-                    Some(budget),
-                )
-                .unwrap_or_else(|e| panic!("{kind} at {context}: {e:#}"));
+                };
+                let r = render(&parts, Some(budget))
+                    .unwrap_or_else(|e| panic!("{kind} at {context}: {e:#}"));
                 let need = prompts::estimate_tokens(&r.messages);
                 assert!(
                     need <= budget.prompt(),
@@ -1349,11 +1352,17 @@ mod tests {
         let (task, knowledge, parent, reply) = pieces();
         let t = Templates::default();
         let budget = Some(Budget::new(32768, 4096));
-        let first = |p: Option<&Parent>, f: Option<(&str, &str)>| {
-            render(&t, &task, &knowledge, p, &[], 1000, f, budget)
-                .unwrap()
-                .messages[0]
-                .clone()
+        let first = |parent: Option<&Parent>, failure: Option<(&str, &str)>| {
+            let parts = Parts {
+                templates: &t,
+                task: &task,
+                knowledge: &knowledge,
+                parent,
+                stopped: &[],
+                trials: 1000,
+                failure,
+            };
+            render(&parts, budget).unwrap().messages[0].clone()
         };
         let system = first(None, None);
         assert_eq!(first(Some(&parent), None), system);
@@ -1364,18 +1373,18 @@ mod tests {
     #[test]
     fn a_context_too_small_for_the_task_is_an_error_that_says_what_to_change() {
         let (task, knowledge, _, _) = pieces();
-        let err = render(
-            &Templates::default(),
-            &task,
-            &knowledge,
-            None,
-            &[],
-            1000,
-            None,
-            Some(Budget::new(1024, 4096)),
-        )
-        .unwrap_err()
-        .to_string();
+        let parts = Parts {
+            templates: &Templates::default(),
+            task: &task,
+            knowledge: &knowledge,
+            parent: None,
+            stopped: &[],
+            trials: 1000,
+            failure: None,
+        };
+        let err = render(&parts, Some(Budget::new(1024, 4096)))
+            .unwrap_err()
+            .to_string();
         assert!(
             err.contains("--llm-context") && err.contains("1024"),
             "{err}"
