@@ -44,12 +44,17 @@ pub use game::scenario::{Scenario, ScenarioError};
 pub use game::state::State;
 pub use nn::actor::{Actor, InferenceError};
 pub use nn::format::f32::{LayerSpec, encoded_len};
-pub use nn::format::file::{write_actor, write_int8_actor};
+pub use nn::format::file::{widen_int8_actor, widened_len, write_actor, write_int8_actor};
 pub use nn::format::header::{
     ACTOR_FORMAT_VERSION, Activation, ActorError, ActorMeta, BASE_POLICY_FORMAT_VERSION,
-    BasePolicy, INT8_ACTOR_FORMAT_VERSION, LayerView, ScenarioSummary, WeightType,
+    BasePolicy, INT8_ACTOR_FORMAT_VERSION, LayerView, ScenarioSummary, WIDE_ACTOR_FORMAT_VERSION,
+    WeightType,
 };
 pub use nn::format::int8::{Channel, Int8LayerSpec, TensorQuant, encoded_len_int8};
+pub use nn::partition::{
+    BOARDS, Board, PARTITION_FORMAT_VERSION, PARTITION_HEADER, PartitionError, Region, board,
+    partition_len, read_partition, write_partition,
+};
 pub use nn::quant::{
     multiply_by_quantized_multiplier, quantize, quantize_multiplier, rounding_divide_by_pot,
     saturating_rounding_doubling_high_mul,

@@ -4,7 +4,8 @@
 use corral_core::{
     ACTOR_FORMAT_VERSION, Activation, Actor, ActorError, ActorMeta, BASE_POLICY_FORMAT_VERSION,
     BasePolicy, EvaderKind, InferenceError, LayerSpec, ObservationLayout, Rng, Scenario,
-    ScenarioParams, ScenarioSummary, Vec2, encoded_len, greedy_command, write_actor,
+    ScenarioParams, ScenarioSummary, Vec2, WIDE_ACTOR_FORMAT_VERSION, encoded_len, greedy_command,
+    write_actor,
 };
 
 /// Weights and biases of one layer, input-major.
@@ -252,9 +253,9 @@ fn resealed_but_inconsistent_blobs_get_the_right_error() {
     magic[0] = b'X';
     assert_eq!(Actor::parse(&magic).unwrap_err(), ActorError::BadMagic);
     assert_eq!(
-        edit(4, &(BASE_POLICY_FORMAT_VERSION + 1).to_le_bytes()).unwrap_err(),
+        edit(4, &(WIDE_ACTOR_FORMAT_VERSION + 1).to_le_bytes()).unwrap_err(),
         ActorError::UnsupportedVersion {
-            found: BASE_POLICY_FORMAT_VERSION + 1
+            found: WIDE_ACTOR_FORMAT_VERSION + 1
         }
     );
     // Before version 3 the base-policy byte is reserved.

@@ -50,6 +50,7 @@ impl StepInfo {
 /// A step that could not be played.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[non_exhaustive]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum StepError {
     /// The episode has already ended; reset first.
     EpisodeOver,
@@ -105,8 +106,8 @@ pub(crate) struct Moved<V> {
 }
 
 /// Moves a point by `motion`, sliding along obstacles and clamping to the arena.
-pub(crate) fn move_agent<S: Real>(
-    scenario: &Scenario<S>,
+pub(crate) fn move_agent<S: Real, const N: usize>(
+    scenario: &Scenario<S, N>,
     from: S::Vec,
     motion: S::Vec,
 ) -> Moved<S::Vec> {
@@ -162,8 +163,8 @@ pub(crate) fn move_agent<S: Real>(
 /// every agent moves, captures are checked at the new positions, and the
 /// episode ends when all evaders are captured or the step limit is reached.
 /// Captured evaders stay where they were caught.
-pub fn step<S: Real, E: EvaderStrategy<S> + ?Sized>(
-    scenario: &Scenario<S>,
+pub fn step<S: Real, E: EvaderStrategy<S, N> + ?Sized, const N: usize>(
+    scenario: &Scenario<S, N>,
     state: &mut State<S>,
     evaders: &mut E,
     actions: &[S::Vec],

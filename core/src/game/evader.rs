@@ -10,20 +10,20 @@
 //!   blocked head-on or in a corner, it leaves along the surface in the
 //!   direction that keeps it farther from the nearest pursuer.
 
-use super::params::{EvaderKind, MAX_EVADERS};
+use super::params::{EvaderKind, MAX_EVADERS, MAX_OBSTACLES};
 use super::scenario::Scenario;
 use super::state::State;
 use crate::num::real::{Real, Vector, rotate, rotate_back, unit};
 use crate::num::rng::Rng;
 
 /// How evaders choose their velocity commands, in the game's number type `S`.
-pub trait EvaderStrategy<S: Real = f32> {
+pub trait EvaderStrategy<S: Real = f32, const N: usize = MAX_OBSTACLES> {
     /// Prepares a new episode; `rng` continues the episode's seeded stream.
-    fn reset(&mut self, scenario: &Scenario<S>, state: &State<S>, rng: &mut Rng);
+    fn reset(&mut self, scenario: &Scenario<S, N>, state: &State<S>, rng: &mut Rng);
 
     /// The velocity command (in the unit disk) of free evader `evader` for
     /// the coming step, seen from the state before anyone moves.
-    fn command(&mut self, scenario: &Scenario<S>, state: &State<S>, evader: usize) -> S::Vec;
+    fn command(&mut self, scenario: &Scenario<S, N>, state: &State<S>, evader: usize) -> S::Vec;
 }
 
 /// Eq. 8: `theta(t) = theta_base + pi/4 * delta(t) + Phi(t)` at full speed,
@@ -52,7 +52,11 @@ impl<S: Real> NonlinearPath<S> {
 }
 
 /// The first obstacle `motion` from `pos` runs into, as its surface normal.
-fn obstacle_normal<S: Real>(scenario: &Scenario<S>, pos: S::Vec, motion: S::Vec) -> Option<S::Vec> {
+fn obstacle_normal<S: Real, const N: usize>(
+    scenario: &Scenario<S, N>,
+    pos: S::Vec,
+    motion: S::Vec,
+) -> Option<S::Vec> {
     scenario
         .obstacles()
         .iter()
@@ -62,7 +66,11 @@ fn obstacle_normal<S: Real>(scenario: &Scenario<S>, pos: S::Vec, motion: S::Vec)
 }
 
 /// Whether moving by `motion` would leave the arena on the x and y axes.
-fn leaves_arena<S: Real>(scenario: &Scenario<S>, pos: S::Vec, motion: S::Vec) -> (bool, bool) {
+fn leaves_arena<S: Real, const N: usize>(
+    scenario: &Scenario<S, N>,
+    pos: S::Vec,
+    motion: S::Vec,
+) -> (bool, bool) {
     let half = scenario.half_extent();
     let next = pos + motion;
     let zero = S::ZERO;
@@ -72,14 +80,14 @@ fn leaves_arena<S: Real>(scenario: &Scenario<S>, pos: S::Vec, motion: S::Vec) ->
     )
 }
 
-impl<S: Real> EvaderStrategy<S> for NonlinearPath<S> {
-    fn reset(&mut self, scenario: &Scenario<S>, _state: &State<S>, rng: &mut Rng) {
+impl<S: Real, const N: usize> EvaderStrategy<S, N> for NonlinearPath<S> {
+    fn reset(&mut self, scenario: &Scenario<S, N>, _state: &State<S>, rng: &mut Rng) {
         for b in &mut self.base[..scenario.evaders()] {
             *b = S::Vec::from_vec2(rng.unit_vector());
         }
     }
 
-    fn command(&mut self, scenario: &Scenario<S>, state: &State<S>, evader: usize) -> S::Vec {
+    fn command(&mut self, scenario: &Scenario<S, N>, state: &State<S>, evader: usize) -> S::Vec {
         let rot = scenario.path_rotation(state.step());
         let pos = state.evaders[evader];
         let reach = scenario.evader_step();
@@ -111,8 +119,8 @@ const HEAD_ON: f32 = 1e-2;
 
 /// `dir` with the components that a wall or obstacle blocks removed, and the
 /// inward normals of the surfaces that blocked it.
-fn slide<S: Real>(
-    scenario: &Scenario<S>,
+fn slide<S: Real, const N: usize>(
+    scenario: &Scenario<S, N>,
     pos: S::Vec,
     dir: S::Vec,
     reach: S,
@@ -151,10 +159,10 @@ fn nearest_pursuer_distance_sq<S: Real>(state: &State<S>, p: S::Vec) -> S {
         .fold(S::INFINITY, S::min)
 }
 
-impl<S: Real> EvaderStrategy<S> for GreedyEscape {
-    fn reset(&mut self, _scenario: &Scenario<S>, _state: &State<S>, _rng: &mut Rng) {}
+impl<S: Real, const N: usize> EvaderStrategy<S, N> for GreedyEscape {
+    fn reset(&mut self, _scenario: &Scenario<S, N>, _state: &State<S>, _rng: &mut Rng) {}
 
-    fn command(&mut self, scenario: &Scenario<S>, state: &State<S>, evader: usize) -> S::Vec {
+    fn command(&mut self, scenario: &Scenario<S, N>, state: &State<S>, evader: usize) -> S::Vec {
         let pos = state.evaders[evader];
         let mut nearest = S::Vec::ZERO;
         let mut best = S::INFINITY;
@@ -209,7 +217,7 @@ pub enum Evaders<S: Real = f32> {
 impl<S: Real> Evaders<S> {
     /// The strategy the scenario asks for.
     #[must_use]
-    pub fn for_scenario(scenario: &Scenario<S>) -> Self {
+    pub fn for_scenario<const N: usize>(scenario: &Scenario<S, N>) -> Self {
         match scenario.params().evader {
             EvaderKind::Nonlinear => Self::Nonlinear(NonlinearPath::default()),
             EvaderKind::Greedy => Self::Greedy(GreedyEscape),
@@ -217,15 +225,15 @@ impl<S: Real> Evaders<S> {
     }
 }
 
-impl<S: Real> EvaderStrategy<S> for Evaders<S> {
-    fn reset(&mut self, scenario: &Scenario<S>, state: &State<S>, rng: &mut Rng) {
+impl<S: Real, const N: usize> EvaderStrategy<S, N> for Evaders<S> {
+    fn reset(&mut self, scenario: &Scenario<S, N>, state: &State<S>, rng: &mut Rng) {
         match self {
             Self::Nonlinear(s) => s.reset(scenario, state, rng),
             Self::Greedy(s) => s.reset(scenario, state, rng),
         }
     }
 
-    fn command(&mut self, scenario: &Scenario<S>, state: &State<S>, evader: usize) -> S::Vec {
+    fn command(&mut self, scenario: &Scenario<S, N>, state: &State<S>, evader: usize) -> S::Vec {
         match self {
             Self::Nonlinear(s) => s.command(scenario, state, evader),
             Self::Greedy(s) => s.command(scenario, state, evader),

@@ -22,6 +22,7 @@ use crate::num::rng::Rng;
 use dynamics::{StepError, StepInfo, step};
 use evader::{EvaderStrategy, Evaders};
 use observation::{ObservationError, observe};
+use params::MAX_OBSTACLES;
 use placement::{PlacementError, place_agents};
 use scenario::Scenario;
 use state::State;
@@ -29,8 +30,8 @@ use state::State;
 impl<S: Real> State<S> {
     /// A fresh episode of `scenario` whose start positions and evader strategy
     /// state are fixed by `seed`.
-    pub fn reset<E: EvaderStrategy<S> + ?Sized>(
-        scenario: &Scenario<S>,
+    pub fn reset<E: EvaderStrategy<S, N> + ?Sized, const N: usize>(
+        scenario: &Scenario<S, N>,
         evaders: &mut E,
         seed: u64,
     ) -> Result<Self, PlacementError> {
@@ -43,25 +44,30 @@ impl<S: Real> State<S> {
 }
 
 /// One game: a scenario, its state and the evaders' strategy, played in
-/// number type `S`.
+/// number type `S` in a scenario with room for `N` obstacles.
 #[derive(Clone, Debug)]
-pub struct Game<'s, E: EvaderStrategy<S> = Evaders, S: Real = f32> {
-    scenario: &'s Scenario<S>,
+pub struct Game<
+    's,
+    E: EvaderStrategy<S, N> = Evaders,
+    S: Real = f32,
+    const N: usize = MAX_OBSTACLES,
+> {
+    scenario: &'s Scenario<S, N>,
     state: State<S>,
     evaders: E,
 }
 
-impl<'s, S: Real> Game<'s, Evaders<S>, S> {
+impl<'s, S: Real, const N: usize> Game<'s, Evaders<S>, S, N> {
     /// A game with the scenario's own evader strategy, reset with `seed`.
-    pub fn new(scenario: &'s Scenario<S>, seed: u64) -> Result<Self, PlacementError> {
+    pub fn new(scenario: &'s Scenario<S, N>, seed: u64) -> Result<Self, PlacementError> {
         Self::with_strategy(scenario, Evaders::for_scenario(scenario), seed)
     }
 }
 
-impl<'s, S: Real, E: EvaderStrategy<S>> Game<'s, E, S> {
+impl<'s, S: Real, E: EvaderStrategy<S, N>, const N: usize> Game<'s, E, S, N> {
     /// A game whose evaders follow `evaders`, reset with `seed`.
     pub fn with_strategy(
-        scenario: &'s Scenario<S>,
+        scenario: &'s Scenario<S, N>,
         mut evaders: E,
         seed: u64,
     ) -> Result<Self, PlacementError> {
@@ -97,7 +103,7 @@ impl<'s, S: Real, E: EvaderStrategy<S>> Game<'s, E, S> {
 
     /// The scenario being played.
     #[must_use]
-    pub fn scenario(&self) -> &'s Scenario<S> {
+    pub fn scenario(&self) -> &'s Scenario<S, N> {
         self.scenario
     }
 }

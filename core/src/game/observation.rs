@@ -25,6 +25,7 @@ use core::fmt;
 /// The shape of an observation: what an actor file records so it is only run
 /// where its inputs mean what they meant in training.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct ObservationLayout {
     /// Pursuers in the team.
     pub pursuers: u8,
@@ -40,7 +41,7 @@ impl ObservationLayout {
 
     /// The layout a scenario's observations have.
     #[must_use]
-    pub fn for_scenario<S: Real>(scenario: &Scenario<S>) -> Self {
+    pub fn for_scenario<S: Real, const N: usize>(scenario: &Scenario<S, N>) -> Self {
         Self {
             pursuers: scenario.pursuers() as u8,
             evaders: scenario.evaders() as u8,
@@ -77,6 +78,7 @@ impl ObservationLayout {
 /// An observation that could not be built.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[non_exhaustive]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum ObservationError {
     /// The pursuer index is out of range.
     NoSuchPursuer {
@@ -120,8 +122,8 @@ impl core::error::Error for ObservationError {}
 
 /// Writes pursuer `i`'s observation into the start of `out` and returns its
 /// length, in the game's number type.
-pub fn observe<S: Real>(
-    scenario: &Scenario<S>,
+pub fn observe<S: Real, const N: usize>(
+    scenario: &Scenario<S, N>,
     state: &State<S>,
     i: usize,
     out: &mut [S],

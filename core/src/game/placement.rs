@@ -12,6 +12,7 @@ use core::fmt;
 
 /// An agent that could not be placed, or was given an invalid position.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct PlacementError {
     /// `"pursuer"` or `"evader"`.
     pub team: &'static str,

@@ -27,6 +27,7 @@ pub enum Assignment {
 /// A pursuit policy call that could not be served.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[non_exhaustive]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum PursuitError {
     /// The action buffer does not hold one entry per pursuer.
     ActionBuffer {
@@ -77,9 +78,9 @@ pub struct GreedyPursuit {
 
 impl GreedyPursuit {
     /// The evader pursuer `i` chases now, if `i` exists and an evader is free.
-    pub fn target<S: Real>(
+    pub fn target<S: Real, const N: usize>(
         &self,
-        scenario: &Scenario<S>,
+        scenario: &Scenario<S, N>,
         state: &State<S>,
         i: usize,
     ) -> Option<usize> {
@@ -106,9 +107,9 @@ impl GreedyPursuit {
     }
 
     /// Writes one command per pursuer into `actions`.
-    pub fn act<S: Real>(
+    pub fn act<S: Real, const N: usize>(
         &self,
-        scenario: &Scenario<S>,
+        scenario: &Scenario<S, N>,
         state: &State<S>,
         actions: &mut [S::Vec],
     ) -> Result<(), PursuitError> {

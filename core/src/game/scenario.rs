@@ -16,6 +16,7 @@ use core::fmt;
 
 /// A scenario value that cannot be played, naming the field.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct ScenarioError {
     /// The offending field, as spelled in [`ScenarioParams`] (or `obstacles`).
     pub field: &'static str,
@@ -46,11 +47,13 @@ impl core::error::Error for ScenarioError {}
 
 /// A validated, playable scenario, with the values the game reads in the
 /// number type `S` it is played in (f32, or fixed point after
-/// [`Scenario::convert`]).
+/// [`Scenario::convert`]), with room for `N` obstacles: the host keeps room
+/// for [`MAX_OBSTACLES`], a firmware for the few its game has (an obstacle
+/// slot is about 140 bytes of a microcontroller's RAM).
 #[derive(Clone, Debug, PartialEq)]
-pub struct Scenario<S: Real = f32> {
+pub struct Scenario<S: Real = f32, const N: usize = MAX_OBSTACLES> {
     params: ScenarioParams,
-    obstacles: [Obstacle<S>; MAX_OBSTACLES],
+    obstacles: [Obstacle<S>; N],
     obstacle_count: usize,
     half_extent: S::Vec,
     pursuer_step: S,
@@ -95,6 +98,17 @@ impl Scenario<f32> {
     /// Checks `params` and `obstacles` and builds the scenario, or names the
     /// first field that makes it unplayable.
     pub fn new(params: &ScenarioParams, obstacles: &[Obstacle]) -> Result<Self, ScenarioError> {
+        Self::with_room(params, obstacles)
+    }
+}
+
+impl<const N: usize> Scenario<f32, N> {
+    /// [`Scenario::new`] with room for `N` obstacles (at most
+    /// [`MAX_OBSTACLES`]).
+    pub fn with_room(
+        params: &ScenarioParams,
+        obstacles: &[Obstacle],
+    ) -> Result<Self, ScenarioError> {
         let p = params;
         let pos = |v: f32| v.is_finite() && v > 0.0;
         check(
@@ -192,8 +206,15 @@ impl Scenario<f32> {
                 reason: "at most 16 obstacles are supported",
             });
         }
+        if obstacles.len() > N {
+            return Err(ScenarioError {
+                field: "obstacles",
+                index: None,
+                reason: "more obstacles than this build has room for",
+            });
+        }
         let half = Vec2::new(p.arena_width, p.arena_height) / 2.0;
-        let mut stored = [NO_OBSTACLE; MAX_OBSTACLES];
+        let mut stored = [NO_OBSTACLE; N];
         for (i, o) in obstacles.iter().enumerate() {
             let (lo, hi) = o.bounds();
             // Circles have public fields, so one may arrive unchecked.
@@ -248,7 +269,7 @@ impl Scenario<f32> {
     /// The same scenario played in another number type `T`, every value the
     /// game reads converted once. Fails, naming `arena_width`, when the arena
     /// is too large for `T` to hold its squared distances.
-    pub fn convert<T: Real>(&self) -> Result<Scenario<T>, ScenarioError> {
+    pub fn convert<T: Real>(&self) -> Result<Scenario<T, N>, ScenarioError> {
         let p = &self.params;
         check(
             p.arena_width * p.arena_width + p.arena_height * p.arena_height < T::RANGE,
@@ -256,7 +277,7 @@ impl Scenario<f32> {
             "the arena is too large for this number type (fixed point holds arenas up to 31 x 31)",
         )?;
         let v = <T::Vec as Vector>::from_vec2;
-        let mut obstacles = [NO_OBSTACLE.convert(); MAX_OBSTACLES];
+        let mut obstacles = [NO_OBSTACLE.convert(); N];
         for (to, from) in obstacles.iter_mut().zip(self.obstacles()) {
             *to = from.convert();
         }
@@ -275,7 +296,7 @@ impl Scenario<f32> {
     }
 }
 
-impl<S: Real> Scenario<S> {
+impl<S: Real, const N: usize> Scenario<S, N> {
     /// The validated values (in f32, as given).
     #[must_use]
     pub fn params(&self) -> &ScenarioParams {

@@ -76,7 +76,7 @@ impl<S: Real> State<S> {
 
     /// Whether the state has the scenario's team sizes.
     #[must_use]
-    pub fn fits(&self, scenario: &Scenario<S>) -> bool {
+    pub fn fits<const N: usize>(&self, scenario: &Scenario<S, N>) -> bool {
         self.pursuers().len() == scenario.pursuers() && self.evaders().len() == scenario.evaders()
     }
 
@@ -87,7 +87,7 @@ impl<S: Real> State<S> {
     }
 }
 
-fn empty_state<S: Real>(scenario: &Scenario<S>) -> State<S> {
+fn empty_state<S: Real, const N: usize>(scenario: &Scenario<S, N>) -> State<S> {
     State {
         pursuers: [S::Vec::ZERO; MAX_PURSUERS],
         evaders: [S::Vec::ZERO; MAX_EVADERS],
@@ -107,8 +107,8 @@ impl<S: Real> State<S> {
     /// and hand-made situations. Positions must lie in the arena and outside
     /// obstacles; evaders already within the capture radius are not captured
     /// until a step is played.
-    pub fn from_positions(
-        scenario: &Scenario<S>,
+    pub fn from_positions<const N: usize>(
+        scenario: &Scenario<S, N>,
         pursuers: &[S::Vec],
         evaders: &[S::Vec],
     ) -> Result<Self, PlacementError> {
@@ -145,7 +145,10 @@ impl<S: Real> State<S> {
     }
 
     /// The state at step 0 with the drawn start positions.
-    pub(crate) fn at_start(scenario: &Scenario<S>, start: &StartPositions<S::Vec>) -> Self {
+    pub(crate) fn at_start<const N: usize>(
+        scenario: &Scenario<S, N>,
+        start: &StartPositions<S::Vec>,
+    ) -> Self {
         let mut state = empty_state(scenario);
         state.pursuers = start.pursuers;
         state.evaders = start.evaders;

@@ -16,13 +16,15 @@
 //! stored by bit pattern, so callers size one buffer for either kind.
 
 use super::format::file::{self, Parsed};
-use super::format::header::{Activation, ActorError, ActorMeta, BasePolicy, LayerView, WeightType};
+use super::format::header::{
+    Activation, ActorError, ActorMeta, BasePolicy, LayerView, ScenarioSummary, WeightType,
+};
 use super::format::int8::padded;
-use super::quant::{dot4, pack4, quantize, requantize};
+use super::quant::{dot4, pack2, pack4, quantize, requantize, wide_layer, wide_layer_plain};
 use crate::game::observation::ObservationLayout;
 use crate::game::pursuit::greedy_command;
 use crate::game::scenario::Scenario;
-use crate::num::real::{Vec2, clamp_to_unit_disk};
+use crate::num::real::{Real, Vec2, clamp_to_unit_disk};
 use core::fmt;
 
 /// A validated actor borrowing its bytes.
@@ -35,6 +37,7 @@ pub struct Actor<'a> {
 /// An inference call that could not be served.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[non_exhaustive]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum InferenceError {
     /// The observation has the wrong length.
     ObservationLength {
@@ -120,7 +123,7 @@ impl<'a> Actor<'a> {
     pub fn scratch_len(&self) -> usize {
         match self.parsed.weight_type {
             WeightType::F32 => 2 * self.parsed.max_width,
-            WeightType::Int8 => self.parsed.max_width,
+            WeightType::Int8 | WeightType::Wide => self.parsed.max_width,
         }
     }
 
@@ -137,7 +140,10 @@ impl<'a> Actor<'a> {
     }
 
     /// Checks that the actor reads this scenario's observations.
-    pub fn check_scenario(&self, scenario: &Scenario) -> Result<(), ActorError> {
+    pub fn check_scenario<S: Real, const N: usize>(
+        &self,
+        scenario: &Scenario<S, N>,
+    ) -> Result<(), ActorError> {
         let expected = ObservationLayout::for_scenario(scenario);
         if expected == self.parsed.meta.layout {
             Ok(())
@@ -146,6 +152,21 @@ impl<'a> Actor<'a> {
                 scenario: expected,
                 actor: self.parsed.meta.layout,
             })
+        }
+    }
+
+    /// Checks that the actor was trained for this game: its observations
+    /// ([`Actor::check_scenario`]) and the values it records (evader
+    /// strategy, step limit, arena, speeds, time step, capture radius).
+    pub fn check_game<S: Real, const N: usize>(
+        &self,
+        scenario: &Scenario<S, N>,
+    ) -> Result<(), ActorError> {
+        self.check_scenario(scenario)?;
+        if ScenarioSummary::of(scenario) == self.parsed.meta.scenario {
+            Ok(())
+        } else {
+            Err(ActorError::OtherGame)
         }
     }
 
@@ -168,8 +189,10 @@ impl<'a> Actor<'a> {
                 got: scratch.len(),
             });
         }
-        if self.parsed.weight_type == WeightType::Int8 {
-            return Ok(self.forward_int8(obs, &mut scratch[..needed]));
+        match self.parsed.weight_type {
+            WeightType::Int8 => return Ok(self.forward_int8(obs, &mut scratch[..needed])),
+            WeightType::Wide => return Ok(self.forward_wide(obs, &mut scratch[..needed])),
+            WeightType::F32 => {}
         }
         let width = self.parsed.max_width;
         let (mut a, mut b) = scratch[..2 * width].split_at_mut(width);
@@ -210,6 +233,44 @@ impl<'a> Actor<'a> {
         let real = |q: i32| {
             let y = out.scale * (q - out.zero_point) as f32;
             match layer.activation {
+                Activation::Tanh => libm::tanhf(y),
+                Activation::Relu => y.max(0.0),
+                Activation::Identity => y,
+            }
+        };
+        [real(last[0]), real(last[1])]
+    }
+
+    /// Wide int8 inference on a checked observation; `scratch` holds
+    /// [`Actor::scratch_len`] cells. The same integer steps as int8
+    /// inference, with inputs packed in natural pairs and the wide layers'
+    /// requantisation (see `format/wide.rs`).
+    fn forward_wide(&self, obs: &[f32], scratch: &mut [f32]) -> [f32; 2] {
+        let (mut a, mut b) = scratch.split_at_mut(scratch.len() / 2);
+        // The kernel reads whole words: a blob the caller did not align
+        // takes the plain path, which gives the same bits.
+        let aligned = self.blob.as_ptr().align_offset(4) == 0;
+        let (mut last, mut scale, mut activation) = ([0i32; 4], 1.0, Activation::Identity);
+        for (k, layer) in file::layers(self.blob, self.parsed.layers).enumerate() {
+            let words = padded(layer.inputs) / 2;
+            if k == 0 {
+                let q = layer.input_tensor();
+                let value = |i: usize| {
+                    obs.get(i).map_or(0, |x| {
+                        i32::from(quantize(*x, q.scale, q.zero_point)) - q.zero_point
+                    })
+                };
+                for (k, cell) in a.iter_mut().take(words).enumerate() {
+                    *cell = f32::from_bits(pack2(value(2 * k), value(2 * k + 1)));
+                }
+            }
+            last = dense_wide(&layer, &a[..words], b, aligned);
+            core::mem::swap(&mut a, &mut b);
+            (scale, activation) = (layer.output_tensor().scale, layer.activation);
+        }
+        let real = |v: i32| {
+            let y = scale * v as f32;
+            match activation {
                 Activation::Tanh => libm::tanhf(y),
                 Activation::Relu => y.max(0.0),
                 Activation::Identity => y,
@@ -286,6 +347,31 @@ fn dense_int8(layer: &LayerView<'_>, input: &[f32], out: &mut [f32]) -> [i32; 4]
         cells[1] = f32::from_bits(xb);
     }
     q
+}
+
+/// One wide layer: `input` holds the packed input pairs minus their zero
+/// point, `out` receives the outputs packed the same way for the next layer.
+/// Returns the last block's outputs minus the zero point (the actor's
+/// outputs when this is the last layer). `aligned`: the parameters sit at
+/// word addresses, so the DSP kernel may read them.
+fn dense_wide(layer: &LayerView<'_>, input: &[f32], out: &mut [f32], aligned: bool) -> [i32; 4] {
+    let zero = layer.output_tensor().zero_point;
+    // ReLU fused into the clamp, in zero-point-free terms.
+    let floor = if layer.activation == Activation::Relu {
+        0
+    } else {
+        i32::from(i16::MIN)
+    };
+    let blocks = layer.params.get(layer.wide_block_start(0)..).unwrap_or(&[]);
+    let (zeros, floors) = (pack2(zero, zero), pack2(floor, floor));
+    let cells = (padded(layer.outputs) / 2).min(out.len());
+    let out = &mut out[..cells];
+    let (lo, hi) = if aligned {
+        wide_layer(blocks, input, out, zeros, floors)
+    } else {
+        wide_layer_plain(blocks, input, out, zeros, floors)
+    };
+    [lo, lo >> 16, hi, hi >> 16].map(|h| i32::from(h as u16 as i16))
 }
 
 /// `out = activation(W^T input + b)` for one f32 layer.

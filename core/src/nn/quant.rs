@@ -94,9 +94,16 @@ pub(crate) fn requantize(x: i32, m: i32, shift: i32) -> i32 {
 /// (TFLite's `Quantize`); NaN gives the zero point.
 #[must_use]
 pub fn quantize(x: f32, scale: f32, zero_point: i32) -> i8 {
-    let q = libm::roundf(x / scale);
-    // `as` saturates (and maps NaN to 0), so huge values cannot wrap round.
-    (q as i32).saturating_add(zero_point).clamp(-128, 127) as i8
+    let t = x / scale;
+    // Round half away from zero from the truncation: `t - trunc(t)` is
+    // exact, so this is `roundf` without its bit manipulation. `as`
+    // saturates (and maps NaN to 0), so huge values cannot wrap round.
+    let whole = t as i32;
+    let fraction = t - whole as f32;
+    let q = whole
+        .saturating_add(i32::from(fraction >= 0.5))
+        .saturating_sub(i32::from(fraction <= -0.5));
+    q.saturating_add(zero_point).clamp(-128, 127) as i8
 }
 
 /// Eight bytes of int8 weights `w` against four pre-expanded inputs packed as
@@ -116,6 +123,200 @@ pub(crate) fn pack4(x: [i16; 4]) -> (u32, u32) {
         half(x[0]) | (half(x[2]) << 16),
         half(x[1]) | (half(x[3]) << 16),
     )
+}
+
+/// Two int16 values (given as i32) packed low half first: one `SMLAD` operand.
+#[must_use]
+#[inline(always)]
+pub(crate) fn pack2(lo: i32, hi: i32) -> u32 {
+    u32::from(lo as u16) | (u32::from(hi as u16) << 16)
+}
+
+/// `clamp((high32((x << l) * m) + c) >> r, -128, 127)`: a wide layer's
+/// requantisation of accumulator `x` (see `format/wide.rs`), which `SMMLA`
+/// and `SSAT` compute in two instructions. `high32` floors, as `SMMLA` does.
+#[must_use]
+#[inline(always)]
+pub fn requantize_wide(x: i32, m: i32, l: u32, c: i32, r: u32) -> i32 {
+    let high = ((i64::from(x.wrapping_shl(l)) * i64::from(m)) >> 32) as i32;
+    high.wrapping_add(c).wrapping_shr(r).clamp(-128, 127)
+}
+
+/// One block of 4 outputs of a wide layer in plain Rust: `block` is the
+/// block's bytes (biases, weights, requantisation), `input` the packed
+/// input pairs; returns the outputs minus the zero point, at least the
+/// floor, packed in two words. `zeros` and `floors` hold the layer's zero
+/// point and floor (0 for ReLU, -32768 otherwise) in both halves. No read can
+/// go out of bounds: a short block reads zeros (the parser has checked the
+/// lengths).
+pub(crate) fn wide_block_plain(block: &[u8], input: &[f32], zeros: u32, floors: u32) -> (u32, u32) {
+    let (zero, floor) = (
+        i32::from(zeros as u16 as i16),
+        i32::from(floors as u16 as i16),
+    );
+    let word = |at: usize| {
+        block
+            .get(at..)
+            .and_then(|w| w.first_chunk::<4>())
+            .map_or(0, |w| u32::from_le_bytes(*w))
+    };
+    let mut acc = [0, 1, 2, 3].map(|j| word(4 * j) as i32);
+    for (k, x) in input.iter().enumerate() {
+        let x = x.to_bits();
+        for (j, a) in acc.iter_mut().enumerate() {
+            *a = smlad(word(16 + 16 * k + 4 * j), x, *a);
+        }
+    }
+    let requant = 16 + 16 * input.len();
+    let v = [0, 1, 2, 3].map(|j| {
+        let at = requant + 16 * j;
+        let q = requantize_wide(
+            acc[j],
+            word(at) as i32,
+            word(at + 4),
+            word(at + 8) as i32,
+            word(at + 12),
+        );
+        (q - zero).max(floor)
+    });
+    (pack2(v[0], v[1]), pack2(v[2], v[3]))
+}
+
+/// A wide layer's blocks, one after another, in plain Rust: `blocks` holds
+/// them back to back (see [`wide_block_plain`]), `out` receives two words
+/// per block. Returns the last block's words.
+pub(crate) fn wide_layer_plain(
+    blocks: &[u8],
+    input: &[f32],
+    out: &mut [f32],
+    zeros: u32,
+    floors: u32,
+) -> (u32, u32) {
+    let mut last = (0, 0);
+    for (block, cells) in blocks
+        .chunks_exact(16 + 16 * input.len() + 64)
+        .zip(out.chunks_exact_mut(2))
+    {
+        last = wide_block_plain(block, input, zeros, floors);
+        cells[0] = f32::from_bits(last.0);
+        cells[1] = f32::from_bits(last.1);
+    }
+    last
+}
+
+/// [`wide_layer_plain`] on a core without the DSP instructions.
+#[cfg(not(corral_arm_dsp))]
+#[inline(always)]
+pub(crate) fn wide_layer(
+    blocks: &[u8],
+    input: &[f32],
+    out: &mut [f32],
+    zeros: u32,
+    floors: u32,
+) -> (u32, u32) {
+    wide_layer_plain(blocks, input, out, zeros, floors)
+}
+
+/// [`wide_layer_plain`] as one DSP kernel: per block, `LDM` loads four
+/// outputs' weight pairs at once and `SMLAD` takes two products per
+/// instruction (28 instructions per 32 MACs); requantisation is `LSL`,
+/// `SMMLA`, `ASR`, `SSAT` per output, then the zero point and ReLU on both
+/// halves of a packed word (`SSUB16`, `SEL`). The layer's constants live in
+/// a stack frame of six words. `blocks` must be word-aligned; a layer
+/// the kernel cannot take goes to the plain path, which gives the same bits.
+#[cfg(corral_arm_dsp)]
+pub(crate) fn wide_layer(
+    blocks: &[u8],
+    input: &[f32],
+    out: &mut [f32],
+    zeros: u32,
+    floors: u32,
+) -> (u32, u32) {
+    let iters = input.len() / 2;
+    let count = out.len() / 2;
+    let fits = blocks.len() >= count * (16 + 16 * input.len() + 64);
+    if iters == 0 || input.len() % 2 != 0 || count == 0 || !fits {
+        return wide_layer_plain(blocks, input, out, zeros, floors);
+    }
+    let (lo, hi): (u32, u32);
+    // SAFETY: `blocks` holds `count` whole blocks (16 bias bytes, 16 bytes
+    // per input word, 64 requantisation bytes) at a word address (the
+    // caller checks the blob's alignment; every field is a whole number of
+    // words from its start); `input` holds `2 * iters` cells read as words;
+    // `out` has room for the `2 * count` words stored; the frame pushed is
+    // popped, leaving the stack and r10, r11 as they were.
+    unsafe {
+        core::arch::asm!(
+            "push {{r0, r1, r2, r3, r10, r11}}",
+            "3:",
+            "ldrd r11, lr, [sp]",
+            "ldm r12!, {{r0, r1, r2, r3}}",
+            "2:",
+            "ldr r10, [r11], #4",
+            "ldm r12!, {{r4, r5, r8, r9}}",
+            "smlad r0, r4, r10, r0",
+            "smlad r1, r5, r10, r1",
+            "smlad r2, r8, r10, r2",
+            "smlad r3, r9, r10, r3",
+            "ldr r10, [r11], #4",
+            "ldm r12!, {{r4, r5, r8, r9}}",
+            "smlad r0, r4, r10, r0",
+            "smlad r1, r5, r10, r1",
+            "smlad r2, r8, r10, r2",
+            "smlad r3, r9, r10, r3",
+            "subs lr, lr, #1",
+            "bne 2b",
+            "ldm r12!, {{r4, r5, r8, r9}}",
+            "lsl r0, r0, r5",
+            "smmla r0, r0, r4, r8",
+            "asr r0, r0, r9",
+            "ssat r0, #8, r0",
+            "ldm r12!, {{r4, r5, r8, r9}}",
+            "lsl r1, r1, r5",
+            "smmla r1, r1, r4, r8",
+            "asr r1, r1, r9",
+            "ssat r1, #8, r1",
+            "ldm r12!, {{r4, r5, r8, r9}}",
+            "lsl r2, r2, r5",
+            "smmla r2, r2, r4, r8",
+            "asr r2, r2, r9",
+            "ssat r2, #8, r2",
+            "ldm r12!, {{r4, r5, r8, r9}}",
+            "lsl r3, r3, r5",
+            "smmla r3, r3, r4, r8",
+            "asr r3, r3, r9",
+            "ssat r3, #8, r3",
+            "ldrd r10, r11, [sp, #16]",
+            "pkhbt r0, r0, r1, lsl #16",
+            "pkhbt r1, r2, r3, lsl #16",
+            "ssub16 r0, r0, r10",
+            "ssub16 r1, r1, r10",
+            "ssub16 r2, r0, r11",
+            "sel r0, r0, r11",
+            "ssub16 r2, r1, r11",
+            "sel r1, r1, r11",
+            "ldrd r2, r3, [sp, #8]",
+            "stm r2!, {{r0, r1}}",
+            "subs r3, r3, #1",
+            "strd r2, r3, [sp, #8]",
+            "bne 3b",
+            "add sp, sp, #16",
+            "pop {{r10, r11}}",
+            inout("r0") input.as_ptr() => lo,
+            inout("r1") iters => hi,
+            inout("r2") out.as_mut_ptr() => _,
+            inout("r3") count => _,
+            inout("r12") blocks.as_ptr() => _,
+            in("r10") zeros,
+            in("r11") floors,
+            out("r4") _,
+            out("r5") _,
+            out("r8") _,
+            out("r9") _,
+            out("lr") _,
+        );
+    }
+    (lo, hi)
 }
 
 #[cfg(corral_arm_dsp)]
@@ -340,6 +541,54 @@ mod tests {
             let x = 1_000_000;
             let y = multiply_by_quantized_multiplier(x, m, shift);
             assert!((f64::from(y) - real * f64::from(x)).abs() <= 0.5 + 1e-6 * real * 1e6);
+        }
+    }
+
+    #[test]
+    fn quantize_rounds_as_roundf_does() {
+        let reference = |x: f32, scale: f32, zero: i32| {
+            (libm::roundf(x / scale) as i32)
+                .saturating_add(zero)
+                .clamp(-128, 127) as i8
+        };
+        let mut rng = crate::num::rng::Rng::new(11);
+        let specials = [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            -2.5,
+            0.499_999_97,
+            -0.499_999_97,
+            1e-40,
+            3e9,
+            -3e9,
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+        ];
+        for x in specials {
+            for (scale, zero) in [(1.0, 0), (0.1, -5), (0.003, 100)] {
+                assert_eq!(
+                    quantize(x, scale, zero),
+                    reference(x, scale, zero),
+                    "{x} / {scale}"
+                );
+            }
+        }
+        for _ in 0..300_000 {
+            let x = f32::from_bits(rng.next_u64() as u32);
+            let x = if x.is_finite() { x % 400.0 } else { x };
+            let scale = 0.001 + (rng.next_u64() % 1000) as f32 * 0.01;
+            let zero = (rng.next_u64() % 256) as i32 - 128;
+            assert_eq!(
+                quantize(x, scale, zero),
+                reference(x, scale, zero),
+                "{x} / {scale}"
+            );
         }
     }
 

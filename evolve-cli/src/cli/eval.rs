@@ -4,7 +4,7 @@
 use super::ScenarioArgs;
 use anyhow::{Context, Result};
 use clap::ValueEnum;
-use corral_core::{Actor, BasePolicy};
+use corral_core::{Actor, BasePolicy, WeightType};
 use corral_evolve::train;
 use corral_trainer::export::quantize;
 use corral_trainer::sim::eval::EvalResult;
@@ -102,7 +102,7 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
 
 #[derive(clap::Args)]
 pub struct ExportArgs {
-    /// The float actor file.
+    /// The actor file: a float actor, or an int8 one for `--quantize int8-wide`.
     actor: PathBuf,
     /// Quantisation; without it the actor is checked and copied as it is.
     #[arg(long, value_enum)]
@@ -117,12 +117,20 @@ pub struct ExportArgs {
     /// Episodes to calibrate on.
     #[arg(long, default_value_t = 200)]
     calibration_episodes: usize,
+    /// Write the board's actor partition image instead of a bare actor file
+    /// (`stm32f405`, `nrf51822`, `mps2-an386`), flashed at the partition's
+    /// address without rebuilding the firmware.
+    #[arg(long, value_name = "BOARD")]
+    partition: Option<String>,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
 enum Quantize {
     /// TFLite Micro's int8 scheme: per-channel weights, per-tensor activations.
     Int8,
+    /// The same int8 values laid out for the Cortex-M4's DSP kernel (weights
+    /// stored as int16: about twice the flash, half the instructions).
+    Int8Wide,
 }
 
 pub fn export(a: &ExportArgs) -> Result<()> {
@@ -143,8 +151,63 @@ pub fn export(a: &ExportArgs) -> Result<()> {
             );
             q.bytes
         }
+        Some(Quantize::Int8Wide) => {
+            let blob = read_actor(&a.actor)?;
+            let int8 = if parse_actor(&blob, &a.actor)?.weight_type() == WeightType::Int8 {
+                blob
+            } else {
+                let episodes = a.calibration_episodes;
+                quantize::quantize_file(&a.actor, a.scenario.as_deref(), episodes)?.bytes
+            };
+            let wide_error = |e| anyhow::anyhow!("widening the int8 actor: {e}");
+            let mut wide = vec![0; corral_core::widened_len(&int8).map_err(wide_error)?];
+            corral_core::widen_int8_actor(&int8, &mut wide).map_err(wide_error)?;
+            println!(
+                "wide int8 actor: {} bytes (int8 {})",
+                wide.len(),
+                int8.len()
+            );
+            wide
+        }
+    };
+    let written = match &a.partition {
+        None => written,
+        Some(name) => partition_image(&written, name, &a.out)?,
     };
     std::fs::write(&a.out, &written).with_context(|| format!("writing {}", a.out.display()))
+}
+
+/// The partition image of `actor` for the board called `name`, with the
+/// line that flashes it.
+fn partition_image(actor: &[u8], name: &str, out: &Path) -> Result<Vec<u8>> {
+    let Some(board) = corral_core::board(name) else {
+        let names: Vec<&str> = corral_core::BOARDS.iter().map(|b| b.name).collect();
+        anyhow::bail!(
+            "--partition {name}: unknown board; boards: {}",
+            names.join(", ")
+        );
+    };
+    let mut image = vec![0; corral_core::partition_len(board)];
+    corral_core::write_partition(actor, board, &mut image)
+        .map_err(|e| anyhow::anyhow!("--partition {name}: {e}"))?;
+    let at = board.partition.origin;
+    println!(
+        "{name} actor partition: {} bytes at {at:#010x} (actor {} bytes)",
+        image.len(),
+        actor.len()
+    );
+    match board.chip {
+        Some(chip) => println!(
+            "flash it: probe-rs download --chip {chip} --binary-format bin --base-address {at:#010x} {}",
+            out.display()
+        ),
+        None => println!(
+            "boot it: qemu-system-arm -machine {} ... -device loader,file={},addr={at:#010x}",
+            board.qemu_machine,
+            out.display()
+        ),
+    }
+    Ok(image)
 }
 
 fn read_actor(path: &Path) -> Result<Vec<u8>> {

@@ -7,9 +7,10 @@ use super::f32::{LayerSpec, encode_f32, f32_param_bytes, f32_params_finite};
 use super::header::{
     ACTOR_FORMAT_VERSION, ANY_AGENT, Activation, ActorError, ActorMeta, BASE_POLICY_FORMAT_VERSION,
     BasePolicy, CRC, HEADER, LAYER_ENTRY, LayerView, MAGIC, MAX_LAYERS, MAX_WIDTH, ScenarioSummary,
-    WeightType, read_f32, u16_at, u32_at, weight_type_of,
+    WIDE_ACTOR_FORMAT_VERSION, WeightType, read_f32, u16_at, u32_at, weight_type_of,
 };
 use super::int8::{Int8LayerSpec, check_int8, encode_int8, int8_param_bytes, padded};
+use super::wide::{check_wide, encode_wide, wide_param_bytes};
 use crate::game::observation::ObservationLayout;
 use crate::game::params::{EvaderKind, MAX_STEPS};
 use crate::num::crc32::crc32;
@@ -20,9 +21,10 @@ impl LayerView<'_> {
     pub fn weight(&self, i: usize, o: usize) -> f32 {
         match self.weight_type {
             WeightType::F32 => read_f32(self.params, i * self.outputs + o),
-            WeightType::Int8 => {
-                f32::from(self.weight_q_at(i, o)) * self.channel_at(o).weight_scale()
-            }
+            WeightType::Int8 | WeightType::Wide => match (self.weight_q(i, o), self.channel(o)) {
+                (Some(w), Some(c)) => f32::from(w) * c.weight_scale(),
+                _ => 0.0,
+            },
         }
     }
 
@@ -31,10 +33,9 @@ impl LayerView<'_> {
     pub fn bias(&self, o: usize) -> f32 {
         match self.weight_type {
             WeightType::F32 => read_f32(self.params, self.inputs * self.outputs + o),
-            WeightType::Int8 => {
-                let c = self.channel_at(o);
+            WeightType::Int8 | WeightType::Wide => self.channel(o).map_or(0.0, |c| {
                 c.bias as f32 * (self.input_tensor().scale * c.weight_scale())
-            }
+            }),
         }
     }
 }
@@ -43,6 +44,7 @@ fn param_bytes(inputs: usize, outputs: usize, weight_type: WeightType) -> usize 
     match weight_type {
         WeightType::F32 => f32_param_bytes(inputs, outputs),
         WeightType::Int8 => int8_param_bytes(inputs, outputs),
+        WeightType::Wide => wide_param_bytes(inputs, outputs),
     }
 }
 
@@ -67,6 +69,23 @@ pub(crate) fn layer(blob: &[u8], layers: usize, k: usize) -> LayerView<'_> {
             weight_type,
         );
     }
+    view_at(blob, k, offset, weight_type)
+}
+
+/// Every layer of a blob that [`parse`] accepted, in order, walking the
+/// layer table once.
+pub(crate) fn layers(blob: &[u8], layers: usize) -> impl Iterator<Item = LayerView<'_>> {
+    let weight_type = weight_type_of(blob, u16_at(blob, 4)).unwrap_or(WeightType::F32);
+    let mut offset = HEADER + LAYER_ENTRY * layers;
+    (0..layers).map(move |k| {
+        let view = view_at(blob, k, offset, weight_type);
+        offset += view.params.len();
+        view
+    })
+}
+
+/// Layer `k`, whose parameters start at byte `offset`.
+fn view_at(blob: &[u8], k: usize, offset: usize, weight_type: WeightType) -> LayerView<'_> {
     let e = HEADER + LAYER_ENTRY * k;
     let (inputs, outputs) = (
         usize::from(u16_at(blob, e)),
@@ -93,7 +112,7 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
         return Err(ActorError::BadMagic);
     }
     let version = u16_at(blob, 4);
-    if !(ACTOR_FORMAT_VERSION..=BASE_POLICY_FORMAT_VERSION).contains(&version) {
+    if !(ACTOR_FORMAT_VERSION..=WIDE_ACTOR_FORMAT_VERSION).contains(&version) {
         return Err(ActorError::UnsupportedVersion { found: version });
     }
     let layers = usize::from(u16_at(blob, 6));
@@ -127,13 +146,13 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
             code: blob[HEADER + 5],
         });
     };
-    let (base, reserved) = if version == BASE_POLICY_FORMAT_VERSION {
-        match BasePolicy::from_code(blob[52]) {
-            Some(base) if base != BasePolicy::None => (base, 53),
-            _ => return Err(ActorError::BadBasePolicy { code: blob[52] }),
+    let (base, reserved) = match (version, BasePolicy::from_code(blob[52])) {
+        (BASE_POLICY_FORMAT_VERSION, Some(base)) if base != BasePolicy::None => (base, 53),
+        (WIDE_ACTOR_FORMAT_VERSION, Some(base)) => (base, 53),
+        (BASE_POLICY_FORMAT_VERSION | WIDE_ACTOR_FORMAT_VERSION, _) => {
+            return Err(ActorError::BadBasePolicy { code: blob[52] });
         }
-    } else {
-        (BasePolicy::None, 52)
+        _ => (BasePolicy::None, 52),
     };
     if let Some(k) = blob[reserved..56].iter().position(|b| *b != 0) {
         return Err(ActorError::ReservedNotZero {
@@ -226,9 +245,7 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
                 reason: "has a different number of inputs than the previous layer's outputs",
             });
         }
-        if weight_type == WeightType::Int8
-            && blob[e + 4] == Activation::Tanh as u8
-            && k + 1 < layers
+        if weight_type != WeightType::F32 && blob[e + 4] == Activation::Tanh as u8 && k + 1 < layers
         {
             return Err(ActorError::BadQuantisation {
                 layer: k,
@@ -239,7 +256,9 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
         max_width = match weight_type {
             WeightType::F32 => max_width.max(outputs),
             // int8 inference packs inputs and outputs in whole blocks.
-            WeightType::Int8 => max_width.max(padded(outputs)).max(padded(inputs)),
+            WeightType::Int8 | WeightType::Wide => {
+                max_width.max(padded(outputs)).max(padded(inputs))
+            }
         };
         implied = implied.saturating_add(param_bytes(inputs, outputs, weight_type));
     }
@@ -262,6 +281,11 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
             WeightType::Int8 => {
                 let previous = (k > 0).then(|| layer(blob, layers, k - 1).output_tensor());
                 check_int8(&view, previous)
+                    .map_err(|reason| ActorError::BadQuantisation { layer: k, reason })?;
+            }
+            WeightType::Wide => {
+                let previous = (k > 0).then(|| layer(blob, layers, k - 1).output_tensor());
+                check_wide(&view, previous)
                     .map_err(|reason| ActorError::BadQuantisation { layer: k, reason })?;
             }
         }
@@ -302,6 +326,35 @@ pub fn write_int8_actor(
     out: &mut [u8],
 ) -> Result<usize, ActorError> {
     seal(encode_int8(meta, layers, out)?)
+}
+
+/// Writes the wide form of the int8 actor file `int8` (the same weights,
+/// channels and tensors, laid out for the DSP kernel: format version 4)
+/// into the start of `out` and returns its length; parsed back before
+/// returning, like [`write_actor`]. [`widened_len`] gives the length.
+pub fn widen_int8_actor(int8: &[u8], out: &mut [u8]) -> Result<usize, ActorError> {
+    let parsed = parse(int8)?;
+    if parsed.weight_type != WeightType::Int8 {
+        return Err(ActorError::UnsupportedWeightType {
+            layer: 0,
+            code: parsed.weight_type as u8,
+        });
+    }
+    let mut views = [layer(int8, parsed.layers, 0); MAX_LAYERS];
+    for (k, view) in views.iter_mut().enumerate().take(parsed.layers) {
+        *view = layer(int8, parsed.layers, k);
+    }
+    seal(encode_wide(&parsed.meta, &views[..parsed.layers], out)?)
+}
+
+/// Bytes [`widen_int8_actor`] writes for the int8 actor file `int8`.
+pub fn widened_len(int8: &[u8]) -> Result<usize, ActorError> {
+    let parsed = parse(int8)?;
+    let params = (0..parsed.layers).fold(0usize, |sum, k| {
+        let l = layer(int8, parsed.layers, k);
+        sum.saturating_add(wide_param_bytes(l.inputs, l.outputs))
+    });
+    Ok((HEADER + LAYER_ENTRY * parsed.layers + CRC).saturating_add(params))
 }
 
 /// Writes the checksum of a filled blob and parses it back.

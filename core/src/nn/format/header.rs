@@ -2,7 +2,8 @@
 //! `include_bytes!` and run in place. Version 1 holds f32 layers, version 2
 //! int8 layers (a quantised actor), version 3 layers of either type whose
 //! output corrects a base policy (byte 52; the layer table's weight type
-//! says which). The header and layer table are otherwise the same. Writers
+//! says which), version 4 wide int8 layers (the int8 values laid out for the
+//! DSP kernel, `wide.rs`), with or without a base policy. The header and layer table are otherwise the same. Writers
 //! use the oldest version that holds the actor, so a core that predates
 //! version 3 still runs every actor without a base policy. Parsing never
 //! copies and never reads out of bounds; every malformed blob is an
@@ -11,7 +12,7 @@
 //! | offset | bytes | field |
 //! |---|---|---|
 //! | 0 | 4 | magic `CRLA` |
-//! | 4 | 2 | format version (1: f32, 2: int8, 3: on a base policy) |
+//! | 4 | 2 | format version (1: f32, 2: int8, 3: on a base policy, 4: wide int8) |
 //! | 6 | 2 | layer count `L` (1 to 16) |
 //! | 8 | 1 | observation layout version |
 //! | 9 | 3 | layout: pursuers, evaders, obstacle slots |
@@ -21,7 +22,7 @@
 //! | 16 | 24 | f32: arena width, arena height, pursuer speed, evader speed, dt, capture radius |
 //! | 40 | 8 | training run id |
 //! | 48 | 4 | parameter bytes `P` |
-//! | 52 | 1 | base policy (version 3: 1 greedy pursuit; before: reserved, zero) |
+//! | 52 | 1 | base policy (version 3: 1 greedy pursuit; version 4: 0 none or 1; before: reserved, zero) |
 //! | 53 | 3 | reserved, zero |
 //! | 56 | 8 L | per layer: u16 inputs, u16 outputs, u8 activation, u8 weight type, u16 reserved (zero) |
 //! | 56 + 8 L | P | per layer: its parameters |
@@ -29,12 +30,13 @@
 //!
 //! This file holds the header, the layer table, what a file says about
 //! itself ([`ActorMeta`]), the errors, and the byte helpers the parser and
-//! the writers share; `f32.rs` and `int8.rs` hold each version's layers and
+//! the writers share; `f32.rs`, `int8.rs` and `wide.rs` hold each version's layers and
 //! `file.rs` checks and writes whole files.
 
 use crate::game::observation::ObservationLayout;
 use crate::game::params::{EvaderKind, ScenarioParams};
 use crate::game::scenario::Scenario;
+use crate::num::real::Real;
 use core::fmt;
 
 /// The format version of float actors.
@@ -43,6 +45,8 @@ pub const ACTOR_FORMAT_VERSION: u16 = 1;
 pub const INT8_ACTOR_FORMAT_VERSION: u16 = 2;
 /// The format version of actors that correct a base policy, either weight type.
 pub const BASE_POLICY_FORMAT_VERSION: u16 = 3;
+/// The format version of wide int8 actors, with or without a base policy.
+pub const WIDE_ACTOR_FORMAT_VERSION: u16 = 4;
 pub(super) const MAGIC: [u8; 4] = *b"CRLA";
 pub(super) const HEADER: usize = 56;
 pub(super) const LAYER_ENTRY: usize = 8;
@@ -135,11 +139,14 @@ pub enum WeightType {
     F32 = 0,
     /// int8 weights with int32 biases and requantisation parameters.
     Int8 = 1,
+    /// The same int8 values laid out for the DSP kernel: weights stored as
+    /// int16, requantisation with one rounding (version 4).
+    Wide = 2,
 }
 
 impl WeightType {
     pub(super) fn from_code(code: u8) -> Option<Self> {
-        [Self::F32, Self::Int8]
+        [Self::F32, Self::Int8, Self::Wide]
             .into_iter()
             .find(|w| *w as u8 == code)
     }
@@ -169,7 +176,7 @@ pub struct ScenarioSummary {
 impl ScenarioSummary {
     /// The summary of `scenario`.
     #[must_use]
-    pub fn of(scenario: &Scenario) -> Self {
+    pub fn of<S: Real, const N: usize>(scenario: &Scenario<S, N>) -> Self {
         let p = scenario.params();
         Self {
             evader: p.evader,
@@ -245,6 +252,7 @@ impl ActorMeta {
 /// A malformed or unusable actor file.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[non_exhaustive]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum ActorError {
     /// The blob is shorter than its header says.
     Truncated {
@@ -351,6 +359,10 @@ pub enum ActorError {
         /// Layout in the actor file.
         actor: ObservationLayout,
     },
+    /// The actor was trained for another game: its evader strategy, step
+    /// limit, arena, speeds, time step or capture radius differ from the
+    /// scenario's ([`crate::Actor::check_game`]).
+    OtherGame,
     /// The output buffer is too small for the encoded actor.
     BufferTooSmall {
         /// Bytes needed.
@@ -379,7 +391,7 @@ impl fmt::Display for ActorError {
             Self::BadMagic => f.write_str("not a Corral actor file (bad magic)"),
             Self::UnsupportedVersion { found } => write!(
                 f,
-                "actor format version {found} is not supported (this core reads {ACTOR_FORMAT_VERSION} to {BASE_POLICY_FORMAT_VERSION})"
+                "actor format version {found} is not supported (this core reads {ACTOR_FORMAT_VERSION} to {WIDE_ACTOR_FORMAT_VERSION})"
             ),
             Self::TrailingBytes { expected, got } => {
                 write!(
@@ -451,6 +463,11 @@ impl fmt::Display for ActorError {
                     "actor file: last layer gives {outputs} outputs, a velocity needs 2"
                 )
             }
+            Self::OtherGame => write!(
+                f,
+                "actor trained for another game: its evader strategy, step limit, arena, speeds, \
+                 time step or capture radius differ from the scenario's"
+            ),
             Self::LayoutMismatch { scenario, actor } => write!(
                 f,
                 "actor trained for {}v{} with {} obstacle slots cannot run in a {}v{} scenario with {}",
@@ -507,7 +524,10 @@ pub(super) fn weight_type_of(blob: &[u8], version: u16) -> Option<WeightType> {
     match version {
         ACTOR_FORMAT_VERSION => Some(WeightType::F32),
         INT8_ACTOR_FORMAT_VERSION => Some(WeightType::Int8),
-        BASE_POLICY_FORMAT_VERSION => WeightType::from_code(*blob.get(HEADER + 5)?),
+        BASE_POLICY_FORMAT_VERSION => {
+            WeightType::from_code(*blob.get(HEADER + 5)?).filter(|w| *w != WeightType::Wide)
+        }
+        WIDE_ACTOR_FORMAT_VERSION => Some(WeightType::Wide),
         _ => None,
     }
 }
@@ -516,6 +536,7 @@ pub(super) fn weight_type_of(blob: &[u8], version: u16) -> Option<WeightType> {
 /// the oldest that holds it.
 pub(super) fn version_for(weight_type: WeightType, base: BasePolicy) -> u16 {
     match (base, weight_type) {
+        (_, WeightType::Wide) => WIDE_ACTOR_FORMAT_VERSION,
         (BasePolicy::None, WeightType::F32) => ACTOR_FORMAT_VERSION,
         (BasePolicy::None, WeightType::Int8) => INT8_ACTOR_FORMAT_VERSION,
         (BasePolicy::Greedy, _) => BASE_POLICY_FORMAT_VERSION,

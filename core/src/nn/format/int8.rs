@@ -93,8 +93,9 @@ impl LayerView<'_> {
         }
     }
 
+    /// Int8 or wide int8: quantised either way.
     fn is_int8(&self) -> bool {
-        self.weight_type == WeightType::Int8
+        matches!(self.weight_type, WeightType::Int8 | WeightType::Wide)
     }
 
     /// Quantisation of an int8 layer's input; `None` for f32 layers.
@@ -112,14 +113,20 @@ impl LayerView<'_> {
     /// Channel `o` of an int8 layer; `None` for f32 layers or a missing output.
     #[must_use]
     pub fn channel(&self, o: usize) -> Option<Channel> {
-        (self.is_int8() && o < self.outputs).then(|| self.channel_at(o))
+        (self.is_int8() && o < self.outputs).then(|| match self.weight_type {
+            WeightType::Wide => self.wide_channel(o),
+            _ => self.channel_at(o),
+        })
     }
 
     /// The int8 weight from input `i` to output `o`; `None` for f32 layers
     /// or a missing input or output.
     #[must_use]
     pub fn weight_q(&self, i: usize, o: usize) -> Option<i8> {
-        (self.is_int8() && i < self.inputs && o < self.outputs).then(|| self.weight_q_at(i, o))
+        (self.is_int8() && i < self.inputs && o < self.outputs).then(|| match self.weight_type {
+            WeightType::Wide => self.wide_weight_q(i, o),
+            _ => self.weight_q_at(i, o),
+        })
     }
 
     /// The input tensor of an int8 layer.
@@ -173,20 +180,7 @@ pub(super) fn check_int8(
     view: &LayerView<'_>,
     previous: Option<TensorQuant>,
 ) -> Result<(), &'static str> {
-    let (input, output) = (view.input_tensor(), view.output_tensor());
-    for t in [input, output] {
-        if !(t.scale.is_finite() && t.scale > 0.0) {
-            return Err("has a tensor scale that is not a positive finite number");
-        }
-        if !(-128..=127).contains(&t.zero_point) {
-            return Err("has a tensor zero point outside -128..=127");
-        }
-    }
-    if previous.is_some_and(|p| {
-        p.scale.to_bits() != input.scale.to_bits() || p.zero_point != input.zero_point
-    }) {
-        return Err("reads its input with other quantisation than the previous layer wrote it");
-    }
+    check_tensors(view, previous)?;
     for o in 0..padded(view.outputs) {
         let c = view.channel_at(o);
         if o >= view.outputs {
@@ -220,6 +214,30 @@ pub(super) fn check_int8(
                 return Err("has a weight of -128 (symmetric weights lie in -127..=127)");
             }
         }
+    }
+    Ok(())
+}
+
+/// What is wrong with a quantised layer's tensors, if anything: each scale
+/// positive and finite, each zero point an int8, and the input quantised as
+/// `previous` (the previous layer's output) was.
+pub(super) fn check_tensors(
+    view: &LayerView<'_>,
+    previous: Option<TensorQuant>,
+) -> Result<(), &'static str> {
+    let (input, output) = (view.input_tensor(), view.output_tensor());
+    for t in [input, output] {
+        if !(t.scale.is_finite() && t.scale > 0.0) {
+            return Err("has a tensor scale that is not a positive finite number");
+        }
+        if !(-128..=127).contains(&t.zero_point) {
+            return Err("has a tensor zero point outside -128..=127");
+        }
+    }
+    if previous.is_some_and(|p| {
+        p.scale.to_bits() != input.scale.to_bits() || p.zero_point != input.zero_point
+    }) {
+        return Err("reads its input with other quantisation than the previous layer wrote it");
     }
     Ok(())
 }

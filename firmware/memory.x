@@ -1,6 +1,0 @@
-/* QEMU's mps2-an386 (Cortex-M4F): code at 0, SRAM at 0x2000_0000. */
-MEMORY
-{
-  FLASH : ORIGIN = 0x00000000, LENGTH = 4M
-  RAM : ORIGIN = 0x20000000, LENGTH = 4M
-}
