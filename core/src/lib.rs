@@ -61,5 +61,6 @@ pub use nn::quant::{
 };
 #[cfg(feature = "fixed")]
 pub use num::fixed::{Fixed, FixedVec2};
+pub use num::crc32::crc32;
 pub use num::real::{Real, Vec2, Vector, clamp_to_unit_disk};
 pub use num::rng::Rng;

@@ -1,59 +1,67 @@
-//! The firmware on QEMU's Cortex-M4F board (mps2-an386) against the host:
-//! builds `firmware/` with each committed actor embedded, boots it, and
-//! replays every episode it reports with the core on the host. The int8
-//! actor must give the same command bits at every step; the f32 actor the
-//! same outcome with every command within `F32_TOLERANCE` (so far it has
-//! been bit-identical too: IEEE-754 single operations in a fixed order and
-//! the pure-Rust `libm` give the same bits on both).
+//! The firmware on its boards' QEMU machines against the host. Each board's
+//! firmware is built once, without an actor; every committed actor is then
+//! written as that board's partition image and loaded at the partition's
+//! address (`-device loader`) into the same firmware image, and every
+//! episode it reports is replayed by the core on the host:
 //!
-//! A residual int8 actor (on greedy pursuit, format version 3) must match
-//! the host bit for bit too.
+//! - STM32F405 (`netduinoplus2`, Cortex-M4F, the f32 game, the DSP kernels);
+//! - nRF51822 (`microbit`, Cortex-M0 in 16 KiB of RAM, the fixed-point game,
+//!   the plain-Rust kernels);
+//! - MPS2 AN386 (Cortex-M4F, the fixed-point game with the DSP kernels).
 //!
-//! The fixed-point game (the firmware's `fixed` feature) with the int8 actor
-//! must match the host's fixed-point game bit for bit too, built for the
-//! Cortex-M4F and for the Cortex-M0 (thumbv6m, no FPU, no DSP instructions;
-//! booted on the M4F board, whose core runs ARMv6-M code).
+//! int8, residual int8 and wide int8 actors must give the same command bits
+//! at every step; the f32 actor the same outcome with every command within
+//! `F32_TOLERANCE` (so far bit-identical too). A corrupt, erased, overlong,
+//! foreign or other-game partition must be reported by name, and the greedy
+//! pursuit flown instead must match the host's bit for bit.
 //!
 //! Needs the thumbv7em-none-eabihf and thumbv6m-none-eabi targets and
 //! qemu-system-arm (`scripts/setup`).
 
-use corral_core::{Actor, Fixed, Game, MAX_PURSUERS, Real, Scenario, Vec2, Vector};
+use corral_core::{
+    Actor, BOARDS, Board, Fixed, Game, GreedyPursuit, MAX_PURSUERS, Real, Scenario, Vec2, Vector,
+    board, crc32, partition_len, write_partition,
+};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// Largest difference allowed in an f32 actor's command component.
 const F32_TOLERANCE: f32 = 1e-5;
 
+const INT8: &str = "3v1-greedy-int8";
+const RESIDUAL: &str = "3v1-greedy-residual-int8";
+const WIDE: &str = "3v1-greedy-wide";
+const F32: &str = "3v1-greedy";
+
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-/// The firmware's build: the Cortex-M4F in f32, or a fixed-point game.
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Build {
-    M4,
-    M4Fixed,
-    M0Fixed,
+fn actor_bytes(name: &str) -> Vec<u8> {
+    std::fs::read(root().join(format!("firmware/actors/{name}.crla"))).unwrap()
 }
 
-/// Builds the firmware with `actor` (relative to `firmware/`) and returns
-/// what it printed on QEMU.
-fn run_firmware(actor: &str, build: Build) -> String {
+/// Whether the test's build for `board` plays the fixed-point game: all but
+/// the STM32F405's (the nRF51822 has no FPU; the MPS2 build tests the DSP
+/// kernels with the fixed game).
+fn fixed(board: &Board) -> bool {
+    board.name != "stm32f405"
+}
+
+/// Builds the firmware for `board` (the qemu log) and returns its ELF.
+fn build(board: &Board) -> PathBuf {
+    let number = if fixed(board) { ",fixed" } else { "" };
     let root = root();
-    let target = root.join("target/firmware");
-    let triple = match build {
-        Build::M4 | Build::M4Fixed => "thumbv7em-none-eabihf",
-        Build::M0Fixed => "thumbv6m-none-eabi",
-    };
-    let features = if build == Build::M4 { "" } else { "fixed" };
+    // A directory per board: the tests build in parallel, and two boards
+    // of one target would overwrite each other's ELF.
+    let target = root.join("target/firmware").join(board.name);
     let status = Command::new(env!("CARGO"))
-        .args(["build", "--release", "--locked", "--target", triple])
-        .args(["--features", features])
-        // Cargo reads firmware/.cargo/config.toml (target, linker script)
-        // from the directory it runs in.
+        .args(["build", "--release", "--locked", "--target", board.target])
+        .args(["--features", &format!("{}{number},qemu", board.name)])
+        // Cargo reads firmware/.cargo/config.toml from the directory it runs in.
         .current_dir(root.join("firmware"))
         .env("CARGO_TARGET_DIR", &target)
-        .env("CORRAL_ACTOR", actor)
+        .env_remove("CORRAL_SCENARIO")
         // Host flags from the outer build must not reach the Cortex-M build.
         .env_remove("RUSTFLAGS")
         .env_remove("CARGO_ENCODED_RUSTFLAGS")
@@ -61,31 +69,42 @@ fn run_firmware(actor: &str, build: Build) -> String {
         .expect("running cargo for the firmware");
     assert!(
         status.success(),
-        "building the firmware failed (scripts/setup adds the target)"
+        "building the {} firmware failed (scripts/setup adds the target)",
+        board.name
     );
-    let elf = target.join(triple).join("release/corral-firmware");
+    target.join(board.target).join("release/corral-firmware")
+}
+
+/// Boots `elf` on `board`'s QEMU machine with `partition` (an image's
+/// bytes) at the partition's address, or with the partition never written;
+/// returns what it printed and whether it exited with success.
+fn boot(board: &Board, elf: &Path, partition: Option<&[u8]>, tag: &str) -> (String, bool) {
+    let mut qemu = Command::new(root().join("firmware/qemu"));
+    qemu.arg(board.name).arg(elf);
+    let dir = root().join("target/firmware/partitions");
+    std::fs::create_dir_all(&dir).unwrap();
+    if let Some(bytes) = partition {
+        let file = dir.join(format!("{}-{tag}.bin", board.name));
+        std::fs::write(&file, bytes).unwrap();
+        qemu.arg(file);
+    }
     let out = Command::new("timeout")
-        .arg("120")
-        .args([
-            "qemu-system-arm",
-            "-cpu",
-            "cortex-m4",
-            "-machine",
-            "mps2-an386",
-            "-nographic",
-        ])
-        .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
-        .arg(&elf)
+        .arg("300")
+        .arg(qemu.get_program())
+        .args(qemu.get_args())
         .output()
-        .expect("running qemu-system-arm (scripts/setup installs it)");
+        .expect("running firmware/qemu (scripts/setup installs qemu-system-arm)");
     let text = String::from_utf8(out.stdout).expect("the firmware prints text");
-    assert!(
+    (
+        text + &String::from_utf8_lossy(&out.stderr),
         out.status.success(),
-        "the firmware failed ({}): {text}{}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    text
+    )
+}
+
+fn image(actor: &[u8], board: &Board) -> Vec<u8> {
+    let mut out = vec![0; partition_len(board)];
+    write_partition(actor, board, &mut out).unwrap();
+    out
 }
 
 /// One reported episode: the commands per step and pursuer, and its end.
@@ -97,8 +116,9 @@ struct Episode {
     success: bool,
 }
 
-fn parse(text: &str) -> Vec<Episode> {
-    let mut episodes = Vec::new();
+/// The episodes and the error lines of a firmware's output.
+fn parse(text: &str) -> (Vec<Episode>, Vec<String>) {
+    let (mut episodes, mut errors) = (Vec::new(), Vec::new());
     let mut current = Episode::default();
     for line in text.lines() {
         let f: Vec<&str> = line.split_whitespace().collect();
@@ -117,18 +137,25 @@ fn parse(text: &str) -> Vec<Episode> {
                 current.success = *success == "1";
                 episodes.push(std::mem::take(&mut current));
             }
-            _ => panic!("unexpected firmware line {line:?}"),
+            ["error:", ..] => errors.push(line.to_string()),
+            _ => panic!("unexpected firmware line {line:?} in {text}"),
         }
     }
-    episodes
+    (episodes, errors)
+}
+
+/// Who flies the host's pursuers.
+enum HostPilot<'a> {
+    Actor(&'a Actor<'a>),
+    Greedy,
 }
 
 /// The same episode played by the core on the host, in number type `S`.
-fn host_episode<S: Real>(actor: &Actor<'_>, scenario: &Scenario<S>, seed: u64) -> Episode {
+fn host_episode<S: Real>(pilot: &HostPilot<'_>, scenario: &Scenario<S>, seed: u64) -> Episode {
     let mut game = Game::new(scenario, seed).unwrap();
     let n = scenario.pursuers();
-    let mut obs = vec![S::ZERO; actor.observation_len()];
-    let mut scratch = vec![0.0; actor.scratch_len()];
+    let mut obs = vec![S::ZERO; 64];
+    let mut scratch = vec![0.0; 128];
     let mut actions = [S::Vec::ZERO; MAX_PURSUERS];
     let mut e = Episode {
         seed,
@@ -136,10 +163,19 @@ fn host_episode<S: Real>(actor: &Actor<'_>, scenario: &Scenario<S>, seed: u64) -
     };
     while !game.state().done() {
         let t = game.state().step();
-        for (i, a) in actions[..n].iter_mut().enumerate() {
-            game.observe(i, &mut obs).unwrap();
-            let input: Vec<f32> = obs.iter().map(|v| v.to_f32()).collect();
-            *a = S::Vec::from_vec2(actor.act(&input, &mut scratch).unwrap());
+        match pilot {
+            HostPilot::Actor(actor) => {
+                for (i, a) in actions[..n].iter_mut().enumerate() {
+                    let len = game.observe(i, &mut obs).unwrap();
+                    let input: Vec<f32> = obs[..len].iter().map(|v| v.to_f32()).collect();
+                    *a = S::Vec::from_vec2(actor.act(&input, &mut scratch).unwrap());
+                }
+            }
+            HostPilot::Greedy => GreedyPursuit::default()
+                .act(scenario, game.state(), &mut actions[..n])
+                .unwrap(),
+        }
+        for (i, a) in actions[..n].iter().enumerate() {
             e.commands.push((t, i, a.to_vec2()));
         }
         game.step(&actions[..n]).unwrap();
@@ -149,63 +185,137 @@ fn host_episode<S: Real>(actor: &Actor<'_>, scenario: &Scenario<S>, seed: u64) -
     e
 }
 
-/// Runs the firmware with `actor` and returns (firmware, host) episodes.
-fn both(actor: &str, build: Build) -> Vec<(Episode, Episode)> {
-    let text = run_firmware(actor, build);
-    let bytes = std::fs::read(root().join("firmware").join(actor)).unwrap();
-    let actor = Actor::parse(&bytes).unwrap();
-    let scenario = Scenario::new(&actor.meta().scenario_params(), &[]).unwrap();
-    let episodes = parse(&text);
-    assert!(
-        !episodes.is_empty(),
-        "the firmware reported no episode: {text}"
-    );
-    episodes
-        .into_iter()
-        .map(|fw| {
-            let host = if build == Build::M4 {
-                host_episode(&actor, &scenario, fw.seed)
+/// The host's episodes for `seeds` in the board's number type.
+fn host(board: &Board, pilot: &HostPilot<'_>, seeds: impl Iterator<Item = u64>) -> Vec<Episode> {
+    let scenario = Scenario::new(
+        &corral_core::ScenarioParams::new(3, 1, corral_core::EvaderKind::Greedy),
+        &[],
+    )
+    .unwrap();
+    seeds
+        .map(|seed| {
+            if fixed(board) {
+                host_episode(pilot, &scenario.convert::<Fixed>().unwrap(), seed)
             } else {
-                host_episode(&actor, &scenario.convert::<Fixed>().unwrap(), fw.seed)
-            };
-            (fw, host)
+                host_episode(pilot, &scenario, seed)
+            }
         })
         .collect()
 }
 
+/// Boots `board`'s firmware with `actor` in its partition and checks every
+/// command against the host; returns the firmware's episodes.
+fn flies_like_the_host(board: &Board, elf: &Path, actor: &str) -> Vec<Episode> {
+    let bytes = actor_bytes(actor);
+    let (text, ok) = boot(board, elf, Some(&image(&bytes, board)), actor);
+    let (episodes, errors) = parse(&text);
+    assert!(ok && errors.is_empty(), "{} with {actor}: {text}", board.name);
+    assert_eq!(episodes.len(), 3, "{text}");
+    let parsed = Actor::parse(&bytes).unwrap();
+    let expected = host(
+        board,
+        &HostPilot::Actor(&parsed),
+        episodes.iter().map(|e| e.seed),
+    );
+    for (fw, host) in episodes.iter().zip(&expected) {
+        if actor == F32 {
+            assert_eq!((fw.steps, fw.success), (host.steps, host.success));
+            assert_eq!(fw.commands.len(), host.commands.len());
+            for ((t, i, a), (_, _, b)) in fw.commands.iter().zip(&host.commands) {
+                let d = (*a - *b).abs().max_element();
+                assert!(d <= F32_TOLERANCE, "f32 step {t} pursuer {i}: {a} vs {b}");
+            }
+        } else {
+            assert_eq!(fw, host, "{} with {actor}, seed {}", board.name, fw.seed);
+        }
+    }
+    episodes
+}
+
+/// Boots `board`'s firmware with a partition it must refuse: the error
+/// line names `reason`, and greedy pursuit flies, bit-identical to the host's.
+fn refuses(board: &Board, elf: &Path, partition: Option<&[u8]>, tag: &str, reason: &str) {
+    let (text, ok) = boot(board, elf, partition, tag);
+    let (episodes, errors) = parse(&text);
+    assert!(ok, "{} with a {tag} partition: {text}", board.name);
+    assert_eq!(errors.len(), 1, "{text}");
+    assert!(errors[0].contains(reason), "{tag}: {}", errors[0]);
+    let expected = host(board, &HostPilot::Greedy, episodes.iter().map(|e| e.seed));
+    assert_eq!(episodes.len(), 3);
+    assert_eq!(episodes, expected, "greedy fallback on {}", board.name);
+}
+
+/// An actor file with one header byte changed and its checksum made valid
+/// again, so only the content check can refuse it.
+fn edited_actor(name: &str, at: usize, value: u8) -> Vec<u8> {
+    let mut bytes = actor_bytes(name);
+    bytes[at] = value;
+    let end = bytes.len() - 4;
+    let crc = crc32(&bytes[..end]);
+    bytes[end..].copy_from_slice(&crc.to_le_bytes());
+    bytes
+}
+
 #[test]
-fn firmware_episodes_match_the_host() {
-    // One test, so the two firmware builds never share the target dir at once.
-    for build in [Build::M4, Build::M4Fixed, Build::M0Fixed] {
-        for (fw, host) in both("actors/3v1-greedy-int8.crla", build) {
-            assert_eq!(fw, host, "int8 actor, {build:?}, seed {}", fw.seed);
-        }
+fn stm32f405_flies_every_actor_and_refuses_bad_partitions() {
+    let b = board("stm32f405").unwrap();
+    let elf = build(b);
+    let int8 = flies_like_the_host(b, &elf, INT8);
+    // The same image with another actor swapped into its partition.
+    let residual = flies_like_the_host(b, &elf, RESIDUAL);
+    assert_ne!(int8, residual, "the partition's actor was not the one flown");
+    flies_like_the_host(b, &elf, WIDE);
+    flies_like_the_host(b, &elf, F32);
+
+    let good = image(&actor_bytes(INT8), b);
+    let mut corrupt = good.clone();
+    corrupt[100] ^= 0x10;
+    refuses(b, &elf, Some(&corrupt), "corrupt", "actor partition is corrupt");
+    refuses(b, &elf, None, "erased", "partition is empty");
+    let mut overlong = good.clone();
+    overlong[8..12].copy_from_slice(&(200_000u32).to_le_bytes());
+    refuses(b, &elf, Some(&overlong), "overlong", "declares a 200000-byte actor");
+    let foreign = image(&actor_bytes(INT8), board("nrf51822").unwrap());
+    refuses(b, &elf, Some(&foreign), "foreign", "written for board id 2");
+    // Trained against the nonlinear evader (byte 13): another game.
+    let other_game = image(&edited_actor(INT8, 13, 0), b);
+    refuses(b, &elf, Some(&other_game), "other-game", "another game");
+}
+
+#[test]
+fn nrf51822_flies_the_int8_actors_in_16_kib() {
+    let b = board("nrf51822").unwrap();
+    assert_eq!(b.ram.length, 16 * 1024);
+    let elf = build(b);
+    for actor in [INT8, RESIDUAL, WIDE] {
+        flies_like_the_host(b, &elf, actor);
     }
-    // A residual actor adds greedy pursuit, computed onboard from the
-    // observation, to its outputs: the same bits as the host.
-    for (fw, host) in both("actors/3v1-greedy-residual-int8.crla", Build::M4) {
-        assert_eq!(fw, host, "residual int8 actor, seed {}", fw.seed);
+    let mut corrupt = image(&actor_bytes(INT8), b);
+    corrupt[2000] ^= 1;
+    refuses(b, &elf, Some(&corrupt), "corrupt", "actor partition is corrupt");
+}
+
+#[test]
+fn mps2_flies_the_fixed_game_with_the_dsp_kernels() {
+    let b = board("mps2-an386").unwrap();
+    let elf = build(b);
+    for actor in [INT8, WIDE] {
+        flies_like_the_host(b, &elf, actor);
     }
-    let (mut commands, mut identical) = (0, 0);
-    for (fw, host) in both("actors/3v1-greedy.crla", Build::M4) {
-        assert_eq!(
-            (fw.steps, fw.success),
-            (host.steps, host.success),
-            "f32 seed {}",
-            fw.seed
+}
+
+#[test]
+fn the_qemu_script_knows_every_board() {
+    let script = std::fs::read_to_string(root().join("firmware/qemu")).unwrap();
+    for b in BOARDS {
+        let line = script
+            .lines()
+            .find(|l| l.trim_start().starts_with(&format!("{})", b.name)))
+            .unwrap_or_else(|| panic!("firmware/qemu has no case for {}", b.name));
+        assert!(line.contains(&format!("machine={}", b.qemu_machine)), "{line}");
+        assert!(
+            line.contains(&format!("partition={:#010x}", b.partition.origin)),
+            "{line}"
         );
-        assert_eq!(fw.commands.len(), host.commands.len());
-        for ((t, i, a), (_, _, b)) in fw.commands.iter().zip(&host.commands) {
-            let d = (*a - *b).abs().max_element();
-            assert!(
-                d <= F32_TOLERANCE,
-                "f32 seed {} step {t} pursuer {i}: {a} vs {b}",
-                fw.seed
-            );
-            commands += 1;
-            identical +=
-                usize::from(a.to_array().map(f32::to_bits) == b.to_array().map(f32::to_bits));
-        }
     }
-    println!("f32 actor: {identical} of {commands} commands bit-identical");
 }
