@@ -60,6 +60,10 @@ fn main() {
     );
     let out = PathBuf::from(std::env::var_os("OUT_DIR").expect("set by cargo"));
     std::fs::write(out.join("memory.x"), memory_x(b)).expect("writing memory.x");
+    // cortex-m-rt's `device` feature: the firmware sizes the interrupt
+    // vectors for its chip (main.rs) and binds no handler of its own.
+    std::fs::write(out.join("device.x"), "/* No device interrupt handlers. */\n")
+        .expect("writing device.x");
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rustc-link-arg-bins=-Tlink.x");
     if feature("rtt") {
@@ -80,8 +84,10 @@ fn main() {
     let build = format!(
         "/// Index of the build's board in `corral_core::BOARDS`.\n\
          pub const BOARD_INDEX: usize = {index};\n\
+         /// Device interrupts of the build's chip.\npub const INTERRUPTS: usize = {};\n\
          /// Pursuers in the build's game.\npub const PURSUERS: usize = {pursuers};\n\
-         /// Evaders in the build's game.\npub const EVADERS: usize = {evaders};\n"
+         /// Evaders in the build's game.\npub const EVADERS: usize = {evaders};\n",
+        b.interrupts
     );
     std::fs::write(out.join("build_config.rs"), build).expect("writing build_config.rs");
     println!("cargo:rustc-cfg=corral_evader=\"{evader}\"");

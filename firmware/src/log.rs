@@ -18,6 +18,7 @@ impl<T: defmt::Format + ?Sized> Loggable for T {}
 #[cfg(feature = "rtt")]
 use defmt_rtt as _;
 
+#[cfg(not(feature = "measure"))]
 /// Pursuer `pursuer`'s command at `step`, as the bits of its two f32s (so the
 /// host can compare exactly).
 pub fn command(step: usize, pursuer: usize, x: f32, y: f32) {
@@ -28,6 +29,7 @@ pub fn command(step: usize, pursuer: usize, x: f32, y: f32) {
     defmt::println!("a {} {} {=u32:08x} {=u32:08x}", step, pursuer, x, y);
 }
 
+#[cfg(not(feature = "measure"))]
 /// The end of episode `seed`.
 pub fn end(seed: u64, steps: usize, success: bool) {
     #[cfg(feature = "qemu")]

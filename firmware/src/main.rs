@@ -30,6 +30,18 @@ use play::Pilot;
 #[cfg(not(feature = "measure"))]
 const SEEDS: core::ops::Range<u64> = 0..3;
 
+unsafe extern "C" {
+    /// cortex-m-rt's handler for exceptions and interrupts nobody binds.
+    fn DefaultHandler();
+}
+
+/// The chip's device interrupt vectors, none of them used: cortex-m-rt
+/// would otherwise reserve room for 240.
+#[unsafe(link_section = ".vector_table.interrupts")]
+#[unsafe(no_mangle)]
+static __INTERRUPTS: [unsafe extern "C" fn(); config::INTERRUPTS] =
+    [DefaultHandler; config::INTERRUPTS];
+
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
     log::error("panic", "the firmware panicked");
@@ -49,12 +61,17 @@ fn main() -> ! {
     };
     let pilot = boot::actor(&recorded).map_or(Pilot::Greedy, Pilot::Actor);
     #[cfg(feature = "measure")]
-    measure::run(&pilot, &scenario);
+    {
+        measure::run(&pilot, &scenario);
+        log::finish(true)
+    }
     #[cfg(not(feature = "measure"))]
-    let ok = SEEDS.fold(true, |ok, seed| {
-        play::episode(&pilot, &scenario, seed) && ok
-    });
-    #[cfg(feature = "measure")]
-    let ok = true;
-    log::finish(ok)
+    {
+        // Every seed is played, even after one fails.
+        let mut ok = true;
+        for seed in SEEDS {
+            ok &= play::episode(&pilot, &scenario, seed);
+        }
+        log::finish(ok)
+    }
 }

@@ -86,6 +86,8 @@ pub fn run(pilot: &Pilot<'_>, scenario: &BuildScenario<Num>) {
         return;
     };
     let mut scratch = [0.0; SCRATCH];
+    // (instructions, MACs) per inference.
+    let mut inference = None;
     if let Pilot::Actor(actor) = pilot {
         let mut observed = [Num::ZERO; MAX_OBSERVATION];
         let len = game.observe(0, &mut observed).unwrap_or(0);
@@ -93,7 +95,7 @@ pub fn run(pilot: &Pilot<'_>, scenario: &BuildScenario<Num>) {
         for (to, from) in obs.iter_mut().zip(&observed[..len]) {
             *to = from.to_f32();
         }
-        let inference = ticks(|| {
+        let busy = ticks(|| {
             for _ in 0..INFERENCES {
                 black_box(actor.forward(black_box(&obs[..len]), &mut scratch).ok());
             }
@@ -103,20 +105,12 @@ pub fn run(pilot: &Pilot<'_>, scenario: &BuildScenario<Num>) {
                 black_box((black_box(&obs[..len]), &mut scratch));
             }
         });
-        let per_inference =
-            f64::from(inference.saturating_sub(empty)) * per_tick / f64::from(INFERENCES);
         let macs: usize = (0..actor.layer_count())
             .filter_map(|k| actor.layer(k))
             .map(|l| l.inputs * l.outputs)
             .sum();
-        hprintln!(
-            "inference {:?} v{} {:.0} instructions, {} MACs, {:.3} instructions per MAC",
-            actor.weight_type(),
-            actor.format_version(),
-            per_inference,
-            macs,
-            per_inference / macs as f64
-        );
+        let per = f64::from(busy.saturating_sub(empty)) * per_tick / f64::from(INFERENCES);
+        inference = Some((per, macs));
     }
     let mut actions: Actions = [Vector::ZERO; MAX_PURSUERS];
     let actions = &mut actions[..scenario.pursuers()];
@@ -126,10 +120,22 @@ pub fn run(pilot: &Pilot<'_>, scenario: &BuildScenario<Num>) {
                 while !game.state().done() && step(&mut game, pilot, actions, &mut scratch) {}
             },
         );
+    // Read before any printing, whose formatting runs deeper than the game.
+    let peak = stack_peak();
     let steps = game.state().step().max(1);
+    if let (Some((per, macs)), Pilot::Actor(actor)) = (inference, pilot) {
+        hprintln!(
+            "inference {:?} v{} {:.0} instructions, {} MACs, {:.3} instructions per MAC",
+            actor.weight_type(),
+            actor.format_version(),
+            per,
+            macs,
+            per / macs as f64
+        );
+    }
     hprintln!(
         "stack peak {} bytes (Scenario {} bytes, Game {} bytes, scratch {} bytes)",
-        stack_peak(),
+        peak,
         size_of::<BuildScenario<Num>>(),
         size_of::<NumGame<'_>>(),
         size_of::<[f32; SCRATCH]>()

@@ -3,9 +3,9 @@
 //! No panic is reachable from here: every failure is an error value, logged,
 //! and ends the episode.
 
-use crate::config::{BuildScenario, MAX_OBSERVATION, Num, NumGame, SCRATCH, Strategy};
+use crate::config::{MAX_OBSERVATION, Num, NumGame, SCRATCH};
 use crate::log;
-use corral_core::{Actor, Game, GreedyPursuit, MAX_PURSUERS, Real, Vector};
+use corral_core::{Actor, GreedyPursuit, MAX_PURSUERS, Real, Vector};
 
 /// Who flies the pursuers.
 pub enum Pilot<'a> {
@@ -64,10 +64,12 @@ fn fail(what: &str, error: &(impl log::Loggable + ?Sized)) -> bool {
     false
 }
 
+#[cfg(not(feature = "measure"))]
 /// One episode from `seed`, logging every command and its end; `false` if
 /// it failed.
-pub fn episode(pilot: &Pilot<'_>, scenario: &BuildScenario<Num>, seed: u64) -> bool {
-    let mut game = match Game::with_strategy(scenario, Strategy::default(), seed) {
+pub fn episode(pilot: &Pilot<'_>, scenario: &crate::config::BuildScenario<Num>, seed: u64) -> bool {
+    let strategy = crate::config::Strategy::default();
+    let mut game = match corral_core::Game::with_strategy(scenario, strategy, seed) {
         Ok(game) => game,
         Err(e) => return fail("placing the agents", &e),
     };

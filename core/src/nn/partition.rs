@@ -52,6 +52,8 @@ pub struct Board {
     pub partition: Region,
     /// RAM (the stack starts at its end).
     pub ram: Region,
+    /// Device interrupts the chip's vector table has room for.
+    pub interrupts: u16,
 }
 
 /// The boards the firmware is built for.
@@ -76,6 +78,7 @@ pub const BOARDS: [Board; 3] = [
             origin: 0x2000_0000,
             length: 128 * 1024,
         },
+        interrupts: 82,
     },
     // The last 32 pages of 1 KiB hold the actor.
     Board {
@@ -96,6 +99,7 @@ pub const BOARDS: [Board; 3] = [
             origin: 0x2000_0000,
             length: 16 * 1024,
         },
+        interrupts: 26,
     },
     // QEMU's Cortex-M4F FPGA image, kept for its instruction counts.
     Board {
@@ -116,6 +120,7 @@ pub const BOARDS: [Board; 3] = [
             origin: 0x2000_0000,
             length: 4 * 1024 * 1024,
         },
+        interrupts: 32,
     },
 ];
 
