@@ -56,7 +56,8 @@ pub use nn::partition::{
     partition_len, read_partition, write_partition,
 };
 pub use nn::quant::{
-    multiply_by_quantized_multiplier, quantize, quantize_multiplier, rounding_divide_by_pot,
+    multiply_by_quantized_multiplier, quantize, quantize_multiplier, requantize_wide,
+    rounding_divide_by_pot,
     saturating_rounding_doubling_high_mul,
 };
 #[cfg(feature = "fixed")]

@@ -1,11 +1,13 @@
 //! int8 actors: round trips of format version 2, integer inference against a
 //! float reference of the same quantised model, and a typed error for every
-//! malformed int8 blob.
+//! malformed int8 blob; the same for their wide form (version 4), and the
+//! wide requantisation against exact rounding.
 
 use corral_core::{
     Activation, Actor, ActorError, ActorMeta, BasePolicy, Channel, EvaderKind,
     INT8_ACTOR_FORMAT_VERSION, Int8LayerSpec, ObservationLayout, Rng, Scenario, ScenarioParams,
-    ScenarioSummary, TensorQuant, WeightType, encoded_len_int8, quantize, quantize_multiplier,
+    ScenarioSummary, TensorQuant, WIDE_ACTOR_FORMAT_VERSION, WeightType, encoded_len_int8,
+    quantize, quantize_multiplier, requantize_wide, widen_int8_actor, widened_len,
     write_int8_actor,
 };
 
@@ -295,4 +297,142 @@ fn malformed_int8_blobs_get_the_right_error() {
         write_int8_actor(&meta, &specs, &mut vec![0; 4096]),
         Err(ActorError::LayerShape { layer: 0, .. })
     ));
+}
+
+fn widen(int8: &[u8]) -> Vec<u8> {
+    let mut wide = vec![0; widened_len(int8).unwrap()];
+    assert_eq!(widen_int8_actor(int8, &mut wide).unwrap(), wide.len());
+    wide
+}
+
+#[test]
+fn wide_inference_is_within_one_step_of_the_float_reference() {
+    for (seed, sizes) in [
+        (1, vec![11, 64, 64, 2]),
+        (2, vec![11, 7, 2]),
+        (3, vec![11, 2]),
+        (5, vec![11, 9, 5, 2]),
+    ] {
+        let m = random_model(&sizes, seed);
+        let int8_blob = encode(&m, Activation::Tanh);
+        let blob = widen(&int8_blob);
+        let (int8, wide) = (
+            Actor::parse(&int8_blob).unwrap(),
+            Actor::parse(&blob).unwrap(),
+        );
+        assert_eq!(wide.weight_type(), WeightType::Wide);
+        assert_eq!(wide.format_version(), WIDE_ACTOR_FORMAT_VERSION);
+        assert_eq!(wide.meta(), int8.meta());
+        assert_eq!(wide.scratch_len(), int8.scratch_len());
+        // The same weights, biases and tensors as the int8 actor.
+        for k in 0..sizes.len() - 1 {
+            let (a, b) = (int8.layer(k).unwrap(), wide.layer(k).unwrap());
+            assert_eq!(a.input_quant(), b.input_quant());
+            assert_eq!(a.output_quant(), b.output_quant());
+            for o in 0..a.outputs {
+                let (ca, cb) = (a.channel(o).unwrap(), b.channel(o).unwrap());
+                assert_eq!((ca.bias, ca.weight_scale_bits), (cb.bias, cb.weight_scale_bits));
+                for i in 0..a.inputs {
+                    assert_eq!(a.weight_q(i, o), b.weight_q(i, o));
+                    assert_eq!(a.weight(i, o), b.weight(i, o));
+                }
+            }
+        }
+        let step = f64::from(m.tensors[sizes.len() - 1].scale);
+        let mut scratch = vec![0.0; wide.scratch_len()];
+        let mut rng = Rng::new(seed);
+        let mut exact = 0;
+        for _ in 0..2000 {
+            let obs: Vec<f32> = (0..sizes[0]).map(|_| rng.range(-2.0, 2.0)).collect();
+            let got = wide.forward(&obs, &mut scratch).unwrap();
+            let want = reference(&m, &obs);
+            for (g, w) in got.iter().zip(&want) {
+                // tanh is 1-Lipschitz, so one step before it is at most one after.
+                let w = w.tanh();
+                assert!(
+                    (f64::from(*g) - w).abs() <= step * 1.0001 + 1e-6,
+                    "{sizes:?}: {g} vs {w}"
+                );
+                exact += usize::from((f64::from(*g) - w).abs() < step * 1e-3);
+            }
+        }
+        assert!(exact > 3800, "{sizes:?}: {exact} of 4000 exact");
+    }
+}
+
+#[test]
+fn wide_requantisation_rounds_once() {
+    let mut rng = Rng::new(12);
+    let (mut exact, mut cases) = (0, 0);
+    for _ in 0..200_000 {
+        let real = f64::from(rng.range(1e-5, 0.9));
+        let (m, shift) = quantize_multiplier(real);
+        let total = shift + 1;
+        let (l, r) = (total.max(0) as u32, (-total).max(0) as u32);
+        let zero = (rng.next_u64() % 256) as i32 - 128;
+        let c = if r > 0 { 1 << (r - 1) } else { 0 } + (zero << r);
+        let x = (rng.next_u64() as i32) >> 10;
+        let got = requantize_wide(x, m, l, c, r);
+        // Exact: x * m * 2^(l - r - 32) rounded half up, plus the zero point.
+        let num = i128::from(x) * i128::from(m) * (1i128 << l);
+        let den = 1i128 << (32 + r);
+        let want = ((2 * num + den).div_euclid(2 * den) as i64 + i64::from(zero)).clamp(-128, 127);
+        assert!((i64::from(got) - want).abs() <= 1, "{x} * {real}: {got} vs {want}");
+        exact += usize::from(i64::from(got) == want);
+        cases += 1;
+    }
+    // Only the floor of the high half can move a value that lies within
+    // 2^-r of a half.
+    assert!(exact * 1000 >= cases * 999, "{exact} of {cases}");
+}
+
+#[test]
+fn malformed_wide_blobs_get_the_right_error() {
+    let m = random_model(&[11, 7, 2], 6);
+    let blob = widen(&encode(&m, Activation::Identity));
+    assert!(Actor::parse(&blob).is_ok());
+    // Layer 0: 11 inputs (12 padded, 6 pairs), 7 outputs (8 padded).
+    let params = 56 + 8 * 2;
+    let scales = params + 16;
+    let block = |b: usize| scales + 4 * 8 + b * (16 + 8 * 12 + 64);
+    let weight = |i: usize, o: usize| block(o / 4) + 16 + 16 * (i / 2) + 4 * (o % 4) + 2 * (i % 2);
+    let requant = |o: usize| block(o / 4) + 16 + 8 * 12 + 16 * (o % 4);
+    let edit = |at: usize, bytes: &[u8]| {
+        let mut b = blob.clone();
+        b[at..at + bytes.len()].copy_from_slice(bytes);
+        Actor::parse(&reseal(b)).map(|_| ())
+    };
+    let reason = |at: usize, bytes: &[u8]| match edit(at, bytes) {
+        Err(ActorError::BadQuantisation { layer: 0, reason }) => reason,
+        other => panic!("byte {at}: {other:?}"),
+    };
+    let c = u32::from_le_bytes(blob[requant(0) + 8..requant(0) + 12].try_into().unwrap());
+    assert!(reason(requant(0) + 8, &(c + 1).to_le_bytes()).contains("rounding"));
+    assert!(reason(requant(0) + 12, &30u32.to_le_bytes()).contains("shifts"));
+    assert!(reason(requant(0) + 4, &1u32.to_le_bytes()).contains("shifts"));
+    assert!(reason(requant(0), &u32::MAX.to_le_bytes()).contains("negative multiplier"));
+    assert!(reason(weight(0, 0), &200i16.to_le_bytes()).contains("outside -127..=127"));
+    assert!(reason(weight(0, 0), &(-128i16).to_le_bytes()).contains("outside -127..=127"));
+    assert!(reason(weight(11, 0), &1i16.to_le_bytes()).contains("padding weight"));
+    assert!(reason(weight(0, 7), &1i16.to_le_bytes()).contains("padding weight"));
+    assert!(reason(block(1) + 12, &1u32.to_le_bytes()).contains("padding channel"));
+    assert!(reason(requant(7), &1u32.to_le_bytes()).contains("padding channel"));
+    assert!(reason(scales + 28, &1.0f32.to_le_bytes()).contains("padding channel"));
+    assert!(reason(scales, &f32::NAN.to_le_bytes()).contains("weight scale"));
+    assert!(reason(params, &0.0f32.to_le_bytes()).contains("tensor scale"));
+    assert_eq!(
+        edit(52, &[7]).unwrap_err(),
+        ActorError::BadBasePolicy { code: 7 }
+    );
+    // Wide layers need version 4: version 3 with the wide weight type is refused.
+    let mut v3 = blob.clone();
+    v3[4..6].copy_from_slice(&3u16.to_le_bytes());
+    v3[52] = 1;
+    assert!(matches!(
+        Actor::parse(&reseal(v3)),
+        Err(ActorError::UnsupportedWeightType { .. })
+    ));
+    // Only int8 actors widen.
+    let wide_again = widen_int8_actor(&blob, &mut vec![0; blob.len() * 2]).unwrap_err();
+    assert!(matches!(wide_again, ActorError::UnsupportedWeightType { .. }));
 }
