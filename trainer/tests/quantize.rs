@@ -1,8 +1,9 @@
 //! int8 quantisation of a really trained actor (the firmware's committed
 //! 2x64 3v1 actor, made by `firmware/make-actors`): integer inference against
-//! the float reference of the quantised model, and the evaluation loss.
+//! the float reference of the quantised model, and the evaluation loss; the
+//! same for its wide form (`corral export --quantize int8-wide`).
 
-use corral_core::{Actor, Game, Scenario, Vec2, WeightType};
+use corral_core::{Actor, Game, Scenario, Vec2, WeightType, widen_int8_actor, widened_len};
 use corral_trainer::export::quantize::{
     calibrate, quantize_actor, quantize_int8, reference_forward,
 };
@@ -17,6 +18,12 @@ fn trained() -> Vec<u8> {
     std::fs::read(path).unwrap()
 }
 
+fn widen(int8: &[u8]) -> Vec<u8> {
+    let mut wide = vec![0; widened_len(int8).unwrap()];
+    widen_int8_actor(int8, &mut wide).unwrap();
+    wide
+}
+
 fn scenario_of(actor: &Actor<'_>) -> Scenario {
     Scenario::new(&actor.meta().scenario_params(), &[]).unwrap()
 }
@@ -27,22 +34,29 @@ fn int8_inference_is_within_one_step_of_the_float_reference_on_played_states() {
     let float = Actor::parse(&blob).unwrap();
     let sc = scenario_of(&float);
     let q = quantize_int8(&float, &sc, 50).unwrap();
-    let int8 = Actor::parse(&q).unwrap();
-    assert_eq!(int8.weight_type(), WeightType::Int8);
-    assert_eq!(int8.meta(), float.meta());
+    let wide = widen(&q);
+    for (blob, kind) in [(&q, WeightType::Int8), (&wide, WeightType::Wide)] {
+        let quantised = Actor::parse(blob).unwrap();
+        assert_eq!(quantised.weight_type(), kind);
+        assert_eq!(quantised.meta(), float.meta());
+        within_one_step_on_played_states(&quantised, &sc);
+    }
+}
+
+fn within_one_step_on_played_states(int8: &Actor<'_>, sc: &Scenario) {
     let last = int8.layer(int8.layer_count() - 1).unwrap();
     let step = f64::from(last.output_quant().unwrap().scale);
-    let mut scratch = vec![0.0; int8.scratch_len().max(float.scratch_len())];
+    let mut scratch = vec![0.0; int8.scratch_len()];
     let mut obs = vec![0.0; int8.observation_len()];
     let (mut states, mut exact) = (0, 0);
     for seed in 0..20 {
-        let mut game = Game::new(&sc, EVAL_SEED + seed).unwrap();
+        let mut game = Game::new(sc, EVAL_SEED + seed).unwrap();
         let mut actions = [Vec2::ZERO; 3];
         while !game.state().done() {
             for (i, a) in actions.iter_mut().enumerate() {
                 game.observe(i, &mut obs).unwrap();
                 let got = int8.forward(&obs, &mut scratch).unwrap();
-                let want = reference_forward(&int8, &obs).unwrap();
+                let want = reference_forward(int8, &obs).unwrap();
                 for (g, w) in got.iter().zip(&want) {
                     // The last layer is tanh, which shrinks differences.
                     let diff = (f64::from(*g) - w.tanh()).abs();
@@ -57,7 +71,8 @@ fn int8_inference_is_within_one_step_of_the_float_reference_on_played_states() {
     }
     assert!(
         exact * 100 >= 2 * states * 99,
-        "{exact} of {} exact",
+        "{:?}: {exact} of {} exact",
+        int8.weight_type(),
         2 * states
     );
 }
@@ -71,21 +86,24 @@ fn int8_evaluation_loses_under_a_point_and_five_percent_of_steps() {
     let int8 = Actor::parse(&q).unwrap();
     // int8 weights: about a third of the float file.
     assert!(q.len() * 2 < blob.len(), "{} vs {}", q.len(), blob.len());
+    let wide = widen(&q);
     let eval = |a: Actor<'_>| evaluate(&sc, Policy::Actors(&[a]), 1000, EVAL_SEED, 2, &|_| {});
-    let (f, i) = (eval(float).unwrap(), eval(int8).unwrap());
+    let f = eval(float).unwrap();
     assert!(f.success_rate > 0.9, "the fixture is trained: {f:?}");
-    assert!(
-        i.success_rate >= f.success_rate - 0.01,
-        "success {} vs {}",
-        i.success_rate,
-        f.success_rate
-    );
-    assert!(
-        i.mean_capture_steps <= f.mean_capture_steps * 1.05,
-        "steps {} vs {}",
-        i.mean_capture_steps,
-        f.mean_capture_steps
-    );
+    for i in [eval(int8).unwrap(), eval(Actor::parse(&wide).unwrap()).unwrap()] {
+        assert!(
+            i.success_rate >= f.success_rate - 0.01,
+            "success {} vs {}",
+            i.success_rate,
+            f.success_rate
+        );
+        assert!(
+            i.mean_capture_steps <= f.mean_capture_steps * 1.05,
+            "steps {} vs {}",
+            i.mean_capture_steps,
+            f.mean_capture_steps
+        );
+    }
 }
 
 #[test]

@@ -222,12 +222,12 @@ const ZERO_CHANNEL: Channel = Channel {
     weight_scale_bits: 0,
 };
 
-/// The float reference of an int8 actor: dequantised weights and biases,
+/// The float reference of an int8 or wide int8 actor: dequantised weights and biases,
 /// products and sums in f64, each layer's output rounded to its int8 grid.
 /// Returns the last layer's dequantised outputs before its activation.
 pub fn reference_forward(actor: &Actor<'_>, obs: &[f32]) -> Result<Vec<f64>> {
-    if actor.weight_type() != WeightType::Int8 {
-        bail!("the float reference is of int8 actors");
+    if actor.weight_type() == WeightType::F32 {
+        bail!("the float reference is of int8 (or wide int8) actors");
     }
     let first = actor.layer(0).context("actor without layers")?;
     let q = first.input_quant().context("not an int8 layer")?;
