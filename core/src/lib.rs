@@ -57,11 +57,10 @@ pub use nn::partition::{
 };
 pub use nn::quant::{
     multiply_by_quantized_multiplier, quantize, quantize_multiplier, requantize_wide,
-    rounding_divide_by_pot,
-    saturating_rounding_doubling_high_mul,
+    rounding_divide_by_pot, saturating_rounding_doubling_high_mul,
 };
+pub use num::crc32::crc32;
 #[cfg(feature = "fixed")]
 pub use num::fixed::{Fixed, FixedVec2};
-pub use num::crc32::crc32;
 pub use num::real::{Real, Vec2, Vector, clamp_to_unit_disk};
 pub use num::rng::Rng;

@@ -331,7 +331,10 @@ fn wide_inference_is_within_one_step_of_the_float_reference() {
             assert_eq!(a.output_quant(), b.output_quant());
             for o in 0..a.outputs {
                 let (ca, cb) = (a.channel(o).unwrap(), b.channel(o).unwrap());
-                assert_eq!((ca.bias, ca.weight_scale_bits), (cb.bias, cb.weight_scale_bits));
+                assert_eq!(
+                    (ca.bias, ca.weight_scale_bits),
+                    (cb.bias, cb.weight_scale_bits)
+                );
                 for i in 0..a.inputs {
                     assert_eq!(a.weight_q(i, o), b.weight_q(i, o));
                     assert_eq!(a.weight(i, o), b.weight(i, o));
@@ -377,7 +380,10 @@ fn wide_requantisation_rounds_once() {
         let num = i128::from(x) * i128::from(m) * (1i128 << l);
         let den = 1i128 << (32 + r);
         let want = ((2 * num + den).div_euclid(2 * den) as i64 + i64::from(zero)).clamp(-128, 127);
-        assert!((i64::from(got) - want).abs() <= 1, "{x} * {real}: {got} vs {want}");
+        assert!(
+            (i64::from(got) - want).abs() <= 1,
+            "{x} * {real}: {got} vs {want}"
+        );
         exact += usize::from(i64::from(got) == want);
         cases += 1;
     }
@@ -434,5 +440,8 @@ fn malformed_wide_blobs_get_the_right_error() {
     ));
     // Only int8 actors widen.
     let wide_again = widen_int8_actor(&blob, &mut vec![0; blob.len() * 2]).unwrap_err();
-    assert!(matches!(wide_again, ActorError::UnsupportedWeightType { .. }));
+    assert!(matches!(
+        wide_again,
+        ActorError::UnsupportedWeightType { .. }
+    ));
 }

@@ -303,3 +303,107 @@ fn an_unknown_learner_or_base_policy_is_refused_by_name() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("maddpg, mappo"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn export_writes_a_wide_actor_and_partition_images() {
+    let dir = temp_dir("partition");
+    let actors = concat!(env!("CARGO_MANIFEST_DIR"), "/../firmware/actors");
+    let int8 = format!("{actors}/3v1-greedy-int8.crla");
+    let wide = dir.join("wide.crla");
+    let out = corral_ok(&[
+        "export",
+        &int8,
+        "--quantize",
+        "int8-wide",
+        "-o",
+        wide.to_str().unwrap(),
+    ]);
+    assert!(
+        String::from_utf8(out.stdout)
+            .unwrap()
+            .contains("wide int8 actor")
+    );
+    let bytes = std::fs::read(&wide).unwrap();
+    let actor = corral_core::Actor::parse(&bytes).unwrap();
+    assert_eq!(actor.weight_type(), corral_core::WeightType::Wide);
+    // The committed wide actor is this export of the committed int8 actor.
+    assert_eq!(
+        bytes,
+        std::fs::read(format!("{actors}/3v1-greedy-wide.crla")).unwrap()
+    );
+
+    let image = dir.join("stm32f405.bin");
+    let out = corral_ok(&[
+        "export",
+        wide.to_str().unwrap(),
+        "--partition",
+        "stm32f405",
+        "-o",
+        image.to_str().unwrap(),
+    ]);
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        text.contains(
+            "probe-rs download --chip STM32F405RGTx --binary-format bin --base-address 0x08020000"
+        ),
+        "{text}"
+    );
+    let board = corral_core::board("stm32f405").unwrap();
+    let image = std::fs::read(&image).unwrap();
+    assert_eq!(image.len(), 128 * 1024);
+    assert_eq!(
+        corral_core::read_partition(&image, board).unwrap(),
+        &bytes[..]
+    );
+
+    let out = corral(&[
+        "export",
+        &int8,
+        "--partition",
+        "esp32",
+        "-o",
+        dir.join("x").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(!out.status.success());
+    assert!(
+        err.contains("--partition esp32: unknown board") && err.contains("nrf51822"),
+        "{err}"
+    );
+    // A float actor does not fit the nRF51822's 32 KiB partition.
+    let big = dir.join("big.crla");
+    write_wide_float_actor(&big);
+    let out = corral(&[
+        "export",
+        big.to_str().unwrap(),
+        "--partition",
+        "nrf51822",
+        "-o",
+        dir.join("y").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(!out.status.success());
+    assert!(
+        err.contains("--partition nrf51822") && err.contains("room for 32752"),
+        "{err}"
+    );
+    assert!(!dir.join("y").exists(), "nothing written on an error");
+}
+
+/// A float 3v1 actor with 2 x 128 hidden units: about 70 KiB.
+fn write_wide_float_actor(path: &std::path::Path) {
+    use corral_core::{Activation, BasePolicy, EvaderKind, Rng, Scenario, ScenarioParams};
+    use corral_trainer::{export::actor_bytes, learn::nn::Mlp};
+    let sc = Scenario::new(&ScenarioParams::new(3, 1, EvaderKind::Greedy), &[]).unwrap();
+    let relu = Activation::Relu;
+    let net = Mlp::new(
+        &[11, 128, 128, 2],
+        &[relu, relu, Activation::Tanh],
+        &mut Rng::new(1),
+    );
+    std::fs::write(
+        path,
+        actor_bytes(&net, &sc, None, BasePolicy::None, 0).unwrap(),
+    )
+    .unwrap();
+}

@@ -209,7 +209,11 @@ fn flies_like_the_host(board: &Board, elf: &Path, actor: &str) -> Vec<Episode> {
     let bytes = actor_bytes(actor);
     let (text, ok) = boot(board, elf, Some(&image(&bytes, board)), actor);
     let (episodes, errors) = parse(&text);
-    assert!(ok && errors.is_empty(), "{} with {actor}: {text}", board.name);
+    assert!(
+        ok && errors.is_empty(),
+        "{} with {actor}: {text}",
+        board.name
+    );
     assert_eq!(episodes.len(), 3, "{text}");
     let parsed = Actor::parse(&bytes).unwrap();
     let expected = host(
@@ -263,18 +267,33 @@ fn stm32f405_flies_every_actor_and_refuses_bad_partitions() {
     let int8 = flies_like_the_host(b, &elf, INT8);
     // The same image with another actor swapped into its partition.
     let residual = flies_like_the_host(b, &elf, RESIDUAL);
-    assert_ne!(int8, residual, "the partition's actor was not the one flown");
+    assert_ne!(
+        int8, residual,
+        "the partition's actor was not the one flown"
+    );
     flies_like_the_host(b, &elf, WIDE);
     flies_like_the_host(b, &elf, F32);
 
     let good = image(&actor_bytes(INT8), b);
     let mut corrupt = good.clone();
     corrupt[100] ^= 0x10;
-    refuses(b, &elf, Some(&corrupt), "corrupt", "actor partition is corrupt");
+    refuses(
+        b,
+        &elf,
+        Some(&corrupt),
+        "corrupt",
+        "actor partition is corrupt",
+    );
     refuses(b, &elf, None, "erased", "partition is empty");
     let mut overlong = good.clone();
     overlong[8..12].copy_from_slice(&(200_000u32).to_le_bytes());
-    refuses(b, &elf, Some(&overlong), "overlong", "declares a 200000-byte actor");
+    refuses(
+        b,
+        &elf,
+        Some(&overlong),
+        "overlong",
+        "declares a 200000-byte actor",
+    );
     let foreign = image(&actor_bytes(INT8), board("nrf51822").unwrap());
     refuses(b, &elf, Some(&foreign), "foreign", "written for board id 2");
     // Trained against the nonlinear evader (byte 13): another game.
@@ -292,7 +311,13 @@ fn nrf51822_flies_the_int8_actors_in_16_kib() {
     }
     let mut corrupt = image(&actor_bytes(INT8), b);
     corrupt[2000] ^= 1;
-    refuses(b, &elf, Some(&corrupt), "corrupt", "actor partition is corrupt");
+    refuses(
+        b,
+        &elf,
+        Some(&corrupt),
+        "corrupt",
+        "actor partition is corrupt",
+    );
 }
 
 #[test]
@@ -312,7 +337,10 @@ fn the_qemu_script_knows_every_board() {
             .lines()
             .find(|l| l.trim_start().starts_with(&format!("{})", b.name)))
             .unwrap_or_else(|| panic!("firmware/qemu has no case for {}", b.name));
-        assert!(line.contains(&format!("machine={}", b.qemu_machine)), "{line}");
+        assert!(
+            line.contains(&format!("machine={}", b.qemu_machine)),
+            "{line}"
+        );
         assert!(
             line.contains(&format!("partition={:#010x}", b.partition.origin)),
             "{line}"

@@ -90,7 +90,10 @@ fn int8_evaluation_loses_under_a_point_and_five_percent_of_steps() {
     let eval = |a: Actor<'_>| evaluate(&sc, Policy::Actors(&[a]), 1000, EVAL_SEED, 2, &|_| {});
     let f = eval(float).unwrap();
     assert!(f.success_rate > 0.9, "the fixture is trained: {f:?}");
-    for i in [eval(int8).unwrap(), eval(Actor::parse(&wide).unwrap()).unwrap()] {
+    for i in [
+        eval(int8).unwrap(),
+        eval(Actor::parse(&wide).unwrap()).unwrap(),
+    ] {
         assert!(
             i.success_rate >= f.success_rate - 0.01,
             "success {} vs {}",
