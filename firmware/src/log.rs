@@ -38,7 +38,9 @@ pub fn end(seed: u64, steps: usize, success: bool) {
     defmt::println!("end {} {} {}", seed, steps, u8::from(success));
 }
 
-/// `error: WHAT: ERROR`.
+/// `error: WHAT: ERROR`. Never inlined: the step path's test for panics
+/// stops at this symbol (formatting an error may have its own checks).
+#[inline(never)]
 pub fn error(what: &str, error: &(impl Loggable + ?Sized)) {
     #[cfg(feature = "qemu")]
     cortex_m_semihosting::hprintln!("error: {}: {}", what, error);

@@ -15,6 +15,9 @@
 //! foreign or other-game partition must be reported by name, and the greedy
 //! pursuit flown instead must match the host's bit for bit.
 //!
+//! And no panic is reachable from the step path of any board's firmware, at
+//! opt-levels "z" and 3, as read from its code.
+//!
 //! Needs the thumbv7em-none-eabihf and thumbv6m-none-eabi targets and
 //! qemu-system-arm (`scripts/setup`).
 
@@ -50,11 +53,18 @@ fn fixed(board: &Board) -> bool {
 
 /// Builds the firmware for `board` (the qemu log) and returns its ELF.
 fn build(board: &Board) -> PathBuf {
+    build_at(board, "z")
+}
+
+/// [`build`] at an opt-level (the profile's is "z").
+fn build_at(board: &Board, opt: &str) -> PathBuf {
     let number = if fixed(board) { ",fixed" } else { "" };
     let root = root();
     // A directory per board: the tests build in parallel, and two boards
     // of one target would overwrite each other's ELF.
-    let target = root.join("target/firmware").join(board.name);
+    let target = root
+        .join("target/firmware")
+        .join(format!("{}-{opt}", board.name));
     let status = Command::new(env!("CARGO"))
         .args(["build", "--release", "--locked", "--target", board.target])
         .args(["--features", &format!("{}{number},qemu", board.name)])
@@ -62,6 +72,7 @@ fn build(board: &Board) -> PathBuf {
         .current_dir(root.join("firmware"))
         .env("CARGO_TARGET_DIR", &target)
         .env_remove("CORRAL_SCENARIO")
+        .env("CARGO_PROFILE_RELEASE_OPT_LEVEL", opt)
         // Host flags from the outer build must not reach the Cortex-M build.
         .env_remove("RUSTFLAGS")
         .env_remove("CARGO_ENCODED_RUSTFLAGS")
@@ -345,5 +356,128 @@ fn the_qemu_script_knows_every_board() {
             line.contains(&format!("partition={:#010x}", b.partition.origin)),
             "{line}"
         );
+    }
+}
+
+/// The functions of `elf` and the symbols each branches to directly
+/// (`bl`, `b`, conditional branches, `cbz`), from llvm-objdump (rustup's
+/// llvm-tools, which scripts/setup adds).
+fn call_graph(elf: &Path) -> std::collections::HashMap<String, Vec<String>> {
+    let sysroot = Command::new("rustc")
+        .args(["--print", "sysroot"])
+        .output()
+        .unwrap();
+    let sysroot = String::from_utf8(sysroot.stdout).unwrap();
+    let version =
+        String::from_utf8(Command::new("rustc").arg("-vV").output().unwrap().stdout).unwrap();
+    let host = version
+        .lines()
+        .find_map(|l| l.strip_prefix("host: "))
+        .unwrap();
+    let objdump = Path::new(sysroot.trim()).join(format!("lib/rustlib/{host}/bin/llvm-objdump"));
+    let out = Command::new(&objdump)
+        .args(["-d", "--no-show-raw-insn", "-C"])
+        .arg(elf)
+        .output()
+        .unwrap_or_else(|e| {
+            panic!(
+                "{}: {e} (rustup component add llvm-tools)",
+                objdump.display()
+            )
+        });
+    let text = String::from_utf8(out.stdout).unwrap();
+    let mut graph = std::collections::HashMap::<String, Vec<String>>::new();
+    let mut current = String::new();
+    for line in text.lines() {
+        if let Some(name) = line
+            .strip_suffix(">:")
+            .and_then(|l| l.split_once(" <"))
+            .map(|(_, n)| n)
+        {
+            current = name.to_string();
+            graph.entry(current.clone()).or_default();
+            continue;
+        }
+        let mut fields = line.split('\t');
+        let (Some(_), Some(op)) = (fields.next(), fields.next()) else {
+            continue;
+        };
+        let branch = op.starts_with('b') && !op.starts_with("bic") && !op.starts_with("bf");
+        if !(branch || op.starts_with("cb")) {
+            continue;
+        }
+        if let Some(target) = line.rsplit_once('<').and_then(|(_, t)| t.split_once('>')) {
+            let target = target.0.split("+0x").next().unwrap();
+            if target != current {
+                graph.get_mut(&current).unwrap().push(target.to_string());
+            }
+        }
+    }
+    graph
+}
+
+/// The panic entries reachable from the function whose name contains
+/// `root`, not looking into functions whose names contain `cut`, each with
+/// the path that reaches it.
+fn reachable_panics(
+    graph: &std::collections::HashMap<String, Vec<String>>,
+    root: &str,
+    cut: Option<&str>,
+) -> Vec<String> {
+    let is_panic = |n: &str| {
+        n.contains("panic")
+            || n.contains("unwind")
+            || n.contains("slice_index_fail")
+            || n.contains("unwrap_failed")
+    };
+    let start = graph
+        .keys()
+        .find(|k| k.contains(root))
+        .unwrap_or_else(|| panic!("no {root}"));
+    let mut parent = std::collections::HashMap::new();
+    let mut todo = vec![start.clone()];
+    parent.insert(start.clone(), String::new());
+    let mut found = Vec::new();
+    while let Some(f) = todo.pop() {
+        if is_panic(&f) {
+            let mut path = vec![f.clone()];
+            while let Some(p) = parent.get(path.last().unwrap()).filter(|p| !p.is_empty()) {
+                path.push(p.clone());
+            }
+            found.push(path.join(" <- "));
+            continue;
+        }
+        for next in graph.get(&f).into_iter().flatten() {
+            if cut.is_some_and(|c| next.contains(c)) || parent.contains_key(next) {
+                continue;
+            }
+            parent.insert(next.clone(), f.clone());
+            todo.push(next.clone());
+        }
+    }
+    found
+}
+
+#[test]
+fn no_panic_is_reachable_from_the_step_path() {
+    for b in BOARDS {
+        for opt in ["z", "3"] {
+            let graph = call_graph(&build_at(&b, opt));
+            // Errors are logged through `log::error`, whose formatting may
+            // check its own bounds; everything else the step calls is here.
+            let found = reachable_panics(&graph, "play::step", Some("log::error"));
+            assert!(
+                found.is_empty(),
+                "{} at opt-level {opt}:\n{}",
+                b.name,
+                found.join("\n")
+            );
+            // The reading sees panics where they are: the boot path parses.
+            assert!(
+                !reachable_panics(&graph, "__cortex_m_rt_main", None).is_empty(),
+                "{} at opt-level {opt}: no panic found anywhere",
+                b.name
+            );
+        }
     }
 }

@@ -186,8 +186,8 @@ pub fn step<S: Real, E: EvaderStrategy<S, N> + ?Sized, const N: usize>(
         return Err(StepError::NonFiniteAction { pursuer });
     }
     let mut commands = [S::Vec::ZERO; MAX_EVADERS];
-    for (j, cmd) in commands.iter_mut().enumerate().take(m) {
-        if !state.captured[j] {
+    for (j, (cmd, captured)) in commands.iter_mut().zip(state.captured).enumerate().take(m) {
+        if !captured {
             let c = evaders.command(scenario, state, j);
             if !c.is_finite() {
                 return Err(StepError::NonFiniteEvaderCommand { evader: j });
@@ -200,42 +200,40 @@ pub fn step<S: Real, E: EvaderStrategy<S, N> + ?Sized, const N: usize>(
     state.prev_pursuers = state.pursuers;
     state.prev_evaders = state.evaders;
     let p_step = scenario.pursuer_step();
-    for (i, a) in actions.iter().enumerate() {
-        let moved = move_agent(scenario, state.pursuers[i], clamp_to_unit_disk(*a) * p_step);
-        state.pursuers[i] = moved.pos;
+    for (i, (a, p)) in actions.iter().zip(state.pursuers.iter_mut()).enumerate() {
+        let moved = move_agent(scenario, *p, clamp_to_unit_disk(*a) * p_step);
+        *p = moved.pos;
         info.pursuer_wall |= u8::from(moved.wall) << i;
         info.pursuer_obstacle |= u8::from(moved.obstacle) << i;
     }
     let e_step = scenario.evader_step();
-    for (j, cmd) in commands.iter().enumerate().take(m) {
-        if state.captured[j] {
+    let evaders = state.evaders.iter_mut().zip(state.captured);
+    for (j, (cmd, (e, captured))) in commands.iter().zip(evaders).enumerate().take(m) {
+        if captured {
             continue;
         }
-        let moved = move_agent(scenario, state.evaders[j], *cmd * e_step);
-        state.evaders[j] = moved.pos;
+        let moved = move_agent(scenario, *e, *cmd * e_step);
+        *e = moved.pos;
         info.evader_wall |= u8::from(moved.wall) << j;
         info.evader_obstacle |= u8::from(moved.obstacle) << j;
     }
 
     state.step += 1;
     let r_sq = scenario.capture_radius() * scenario.capture_radius();
-    for j in 0..m {
-        let e = state.evaders[j];
-        if !state.captured[j]
-            && state
-                .pursuers()
-                .iter()
-                .any(|p| (*p - e).length_squared() <= r_sq)
-        {
-            state.captured[j] = true;
-            state.capture_step[j] = state.step;
+    let pursuers = state.pursuers.get(..n).unwrap_or(&[]);
+    let evaders = state.evaders.iter().zip(&mut state.captured);
+    for (j, ((e, captured), at)) in evaders.zip(&mut state.capture_step).enumerate().take(m) {
+        if !*captured && pursuers.iter().any(|p| (*p - *e).length_squared() <= r_sq) {
+            *captured = true;
+            *at = state.step;
             info.captured_now |= 1 << j;
         }
     }
     let contact = scenario.agent_radius() + scenario.agent_radius();
-    for a in 0..n {
-        for b in a + 1..n {
-            if (state.pursuers[a] - state.pursuers[b]).length_squared() < contact * contact {
+    let team = state.pursuers.iter().take(n).enumerate();
+    for (a, pa) in team.clone() {
+        for (b, pb) in team.clone().skip(a + 1) {
+            if (*pa - *pb).length_squared() < contact * contact {
                 info.teammate_contact |= (1 << a) | (1 << b);
             }
         }

@@ -89,9 +89,13 @@ impl<S: Real, const N: usize> EvaderStrategy<S, N> for NonlinearPath<S> {
 
     fn command(&mut self, scenario: &Scenario<S, N>, state: &State<S>, evader: usize) -> S::Vec {
         let rot = scenario.path_rotation(state.step());
-        let pos = state.evaders[evader];
-        let reach = scenario.evader_step();
-        let mut heading = rotate(self.base[evader], rot);
+        // `get`: no panic on the step path; the game asks only for its evaders.
+        let (Some(pos), Some(base)) = (state.evaders().get(evader), self.base.get_mut(evader))
+        else {
+            return S::Vec::ZERO;
+        };
+        let (pos, reach) = (*pos, scenario.evader_step());
+        let mut heading = rotate(*base, rot);
         if let Some(n) = obstacle_normal(scenario, pos, heading * reach) {
             let d = heading.dot(n);
             heading -= n * (d + d);
@@ -105,7 +109,7 @@ impl<S: Real, const N: usize> EvaderStrategy<S, N> for NonlinearPath<S> {
         }
         // Remember the reflection in the base direction, so the path goes on
         // from the new heading instead of turning back into the surface.
-        self.base[evader] = rotate_back(heading, rot);
+        *base = rotate_back(heading, rot);
         heading
     }
 }
@@ -163,7 +167,9 @@ impl<S: Real, const N: usize> EvaderStrategy<S, N> for GreedyEscape {
     fn reset(&mut self, _scenario: &Scenario<S, N>, _state: &State<S>, _rng: &mut Rng) {}
 
     fn command(&mut self, scenario: &Scenario<S, N>, state: &State<S>, evader: usize) -> S::Vec {
-        let pos = state.evaders[evader];
+        let Some(&pos) = state.evaders().get(evader) else {
+            return S::Vec::ZERO;
+        };
         let mut nearest = S::Vec::ZERO;
         let mut best = S::INFINITY;
         for q in state.pursuers() {
@@ -189,7 +195,7 @@ impl<S: Real, const N: usize> EvaderStrategy<S, N> for GreedyEscape {
         // side that keeps the nearest pursuer farther away.
         let mut choice = S::Vec::ZERO;
         let mut choice_d = -S::INFINITY;
-        for n in &normals[..count] {
+        for n in normals.iter().take(count) {
             for tangent in [n.perp(), -n.perp()] {
                 let (t, _, _) = slide(scenario, pos, tangent, reach);
                 if let Some(t) = unit(t) {

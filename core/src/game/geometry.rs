@@ -105,7 +105,7 @@ impl<S: Real> ConvexPolygon<S> {
     /// The vertices, counter-clockwise.
     #[must_use]
     pub fn vertices(&self) -> &[S::Vec] {
-        &self.vertices[..usize::from(self.len)]
+        self.vertices.get(..usize::from(self.len)).unwrap_or(&[])
     }
 
     fn edges(&self) -> impl Iterator<Item = (S::Vec, S::Vec, S::Vec)> + '_ {

@@ -147,13 +147,15 @@ pub fn observe<S: Real, const N: usize>(
     }
     let inv_half = scenario.inv_half_extent();
     let inv_step = scenario.inv_evader_step();
-    let me = state.pursuers[i];
+    let me = state.pursuers().get(i).copied().unwrap_or(S::Vec::ZERO);
     let mut w = Writer { out, at: 0 };
     w.pair(me * inv_half);
-    for j in 0..scenario.evaders() {
-        w.pair((state.evaders[j] - me) * inv_half);
-        w.pair((state.evaders[j] - state.prev_evaders[j]) * inv_step);
-        w.one(if state.captured[j] { S::ONE } else { S::ZERO });
+    // The state fits the scenario: its slices hold exactly its agents.
+    let evaders = state.evaders().iter().zip(state.prev_evaders());
+    for ((e, prev), captured) in evaders.zip(state.captured()) {
+        w.pair((*e - me) * inv_half);
+        w.pair((*e - *prev) * inv_step);
+        w.one(if *captured { S::ONE } else { S::ZERO });
     }
     for (k, mate) in state.pursuers().iter().enumerate() {
         if k != i {
@@ -187,13 +189,16 @@ struct Writer<'a, S> {
 
 impl<S: Real> Writer<'_, S> {
     fn pair(&mut self, v: S::Vec) {
-        self.out[self.at] = v.x();
-        self.out[self.at + 1] = v.y();
-        self.at += 2;
+        self.one(v.x());
+        self.one(v.y());
     }
 
+    /// Writes by `get_mut`: the length was checked, and the step path must
+    /// not be able to panic.
     fn one(&mut self, v: S) {
-        self.out[self.at] = v;
+        if let Some(o) = self.out.get_mut(self.at) {
+            *o = v;
+        }
         self.at += 1;
     }
 }

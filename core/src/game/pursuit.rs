@@ -89,16 +89,16 @@ impl GreedyPursuit {
         }
         let p = *state.pursuers().get(i)?;
         if let Assignment::Fixed(map) = self.assignment {
-            let j = usize::from(map[i]);
-            if j < scenario.evaders() && !state.captured()[j] {
+            let j = map.get(i).map_or(usize::MAX, |j| usize::from(*j));
+            if j < scenario.evaders() && state.captured().get(j) == Some(&false) {
                 return Some(j);
             }
         }
         let mut best = None;
         let mut best_d = S::INFINITY;
-        for (j, e) in state.evaders().iter().enumerate() {
+        for (j, (e, captured)) in state.evaders().iter().zip(state.captured()).enumerate() {
             let d = (*e - p).length_squared();
-            if !state.captured()[j] && d < best_d {
+            if !captured && d < best_d {
                 best_d = d;
                 best = Some(j);
             }
@@ -131,11 +131,11 @@ impl GreedyPursuit {
                 evader: usize::from(map[i]),
             });
         }
-        for (i, a) in actions.iter_mut().enumerate() {
-            *a = match self.target(scenario, state, i) {
-                Some(j) => unit(state.evaders()[j] - state.pursuers()[i]).unwrap_or(S::Vec::ZERO),
-                None => S::Vec::ZERO,
-            };
+        for ((i, a), p) in actions.iter_mut().enumerate().zip(state.pursuers()) {
+            let target = self
+                .target(scenario, state, i)
+                .and_then(|j| state.evaders().get(j));
+            *a = target.map_or(S::Vec::ZERO, |e| unit(*e - *p).unwrap_or(S::Vec::ZERO));
         }
         Ok(())
     }

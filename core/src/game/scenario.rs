@@ -318,7 +318,7 @@ impl<S: Real, const N: usize> Scenario<S, N> {
     /// The static obstacles.
     #[must_use]
     pub fn obstacles(&self) -> &[Obstacle<S>] {
-        &self.obstacles[..self.obstacle_count]
+        self.obstacles.get(..self.obstacle_count).unwrap_or(&[])
     }
 
     /// Half the arena's width and height: the arena is `[-x, x] x [-y, y]`.

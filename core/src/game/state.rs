@@ -26,31 +26,43 @@ impl<S: Real> State<S> {
     /// Pursuer positions.
     #[must_use]
     pub fn pursuers(&self) -> &[S::Vec] {
-        &self.pursuers[..usize::from(self.n_pursuers)]
+        // `get`: the counts never exceed the arrays (see `fits`), and no
+        // panic may be reachable from the step path.
+        self.pursuers
+            .get(..usize::from(self.n_pursuers))
+            .unwrap_or(&[])
     }
 
     /// Evader positions.
     #[must_use]
     pub fn evaders(&self) -> &[S::Vec] {
-        &self.evaders[..usize::from(self.n_evaders)]
+        self.evaders
+            .get(..usize::from(self.n_evaders))
+            .unwrap_or(&[])
     }
 
     /// Pursuer positions one step before (the start positions at step 0).
     #[must_use]
     pub fn prev_pursuers(&self) -> &[S::Vec] {
-        &self.prev_pursuers[..usize::from(self.n_pursuers)]
+        self.prev_pursuers
+            .get(..usize::from(self.n_pursuers))
+            .unwrap_or(&[])
     }
 
     /// Evader positions one step before (the start positions at step 0).
     #[must_use]
     pub fn prev_evaders(&self) -> &[S::Vec] {
-        &self.prev_evaders[..usize::from(self.n_evaders)]
+        self.prev_evaders
+            .get(..usize::from(self.n_evaders))
+            .unwrap_or(&[])
     }
 
     /// Whether each evader has been captured.
     #[must_use]
     pub fn captured(&self) -> &[bool] {
-        &self.captured[..usize::from(self.n_evaders)]
+        self.captured
+            .get(..usize::from(self.n_evaders))
+            .unwrap_or(&[])
     }
 
     /// Step (1-based) at which evader `j` was captured, if it was.

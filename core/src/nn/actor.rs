@@ -20,7 +20,9 @@ use super::format::header::{
     Activation, ActorError, ActorMeta, BasePolicy, LayerView, ScenarioSummary, WeightType,
 };
 use super::format::int8::padded;
-use super::quant::{dot4, pack2, pack4, quantize, requantize, wide_layer, wide_layer_plain};
+use super::quant::{
+    dot4, le_word, pack2, pack4, quantize, requantize, wide_layer, wide_layer_plain,
+};
 use crate::game::observation::ObservationLayout;
 use crate::game::pursuit::greedy_command;
 use crate::game::scenario::Scenario;
@@ -183,73 +185,41 @@ impl<'a> Actor<'a> {
             return Err(InferenceError::NonFiniteObservation { index });
         }
         let needed = self.scratch_len();
-        if scratch.len() < needed {
-            return Err(InferenceError::ScratchTooSmall {
-                needed,
-                got: scratch.len(),
-            });
-        }
+        let got = scratch.len();
+        let Some(scratch) = scratch.get_mut(..needed) else {
+            return Err(InferenceError::ScratchTooSmall { needed, got });
+        };
         match self.parsed.weight_type {
-            WeightType::Int8 => return Ok(self.forward_int8(obs, &mut scratch[..needed])),
-            WeightType::Wide => return Ok(self.forward_wide(obs, &mut scratch[..needed])),
+            WeightType::Int8 | WeightType::Wide => return Ok(self.forward_quantised(obs, scratch)),
             WeightType::F32 => {}
         }
-        let width = self.parsed.max_width;
-        let (mut a, mut b) = scratch[..2 * width].split_at_mut(width);
-        for k in 0..self.parsed.layers {
-            let layer = file::layer(self.blob, self.parsed.layers, k);
-            let input: &[f32] = if k == 0 { obs } else { &a[..layer.inputs] };
-            dense(&layer, input, &mut b[..layer.outputs]);
+        // Slices by `get`: the parser has checked every width against
+        // `max_width`, and the step path must not be able to panic.
+        let (mut a, mut b) = scratch.split_at_mut(scratch.len() / 2);
+        for (k, layer) in file::layers(self.blob, self.parsed.layers).enumerate() {
+            let input: &[f32] = if k == 0 {
+                obs
+            } else {
+                a.get(..layer.inputs).unwrap_or(&[])
+            };
+            dense(&layer, input, b.get_mut(..layer.outputs).unwrap_or(&mut []));
             core::mem::swap(&mut a, &mut b);
         }
-        Ok([a[0], a[1]])
+        let out = |i: usize| a.get(i).copied().unwrap_or(0.0);
+        Ok([out(0), out(1)])
     }
 
-    /// int8 inference on a checked observation; `scratch` holds
-    /// [`Actor::scratch_len`] cells.
-    fn forward_int8(&self, obs: &[f32], scratch: &mut [f32]) -> [f32; 2] {
-        let (mut a, mut b) = scratch.split_at_mut(scratch.len() / 2);
-        let first = file::layer(self.blob, self.parsed.layers, 0);
-        let q = first.input_tensor();
-        // Quantised observation, minus its zero point, in blocks of 4.
-        for (cells, x) in a.chunks_exact_mut(2).zip(obs.chunks(4)) {
-            let mut v = [0i16; 4];
-            for (v, x) in v.iter_mut().zip(x) {
-                *v = i16::from(quantize(*x, q.scale, q.zero_point)) - q.zero_point as i16;
-            }
-            let (xa, xb) = pack4(v);
-            cells[0] = f32::from_bits(xa);
-            cells[1] = f32::from_bits(xb);
-        }
-        let mut last = [0i32; 4];
-        for k in 0..self.parsed.layers {
-            let layer = file::layer(self.blob, self.parsed.layers, k);
-            let groups = padded(layer.inputs) / 4;
-            last = dense_int8(&layer, &a[..2 * groups], b);
-            core::mem::swap(&mut a, &mut b);
-        }
-        let layer = file::layer(self.blob, self.parsed.layers, self.parsed.layers - 1);
-        let out = layer.output_tensor();
-        let real = |q: i32| {
-            let y = out.scale * (q - out.zero_point) as f32;
-            match layer.activation {
-                Activation::Tanh => libm::tanhf(y),
-                Activation::Relu => y.max(0.0),
-                Activation::Identity => y,
-            }
-        };
-        [real(last[0]), real(last[1])]
-    }
-
-    /// Wide int8 inference on a checked observation; `scratch` holds
-    /// [`Actor::scratch_len`] cells. The same integer steps as int8
-    /// inference, with inputs packed in natural pairs and the wide layers'
-    /// requantisation (see `format/wide.rs`).
-    fn forward_wide(&self, obs: &[f32], scratch: &mut [f32]) -> [f32; 2] {
-        let (mut a, mut b) = scratch.split_at_mut(scratch.len() / 2);
-        // The kernel reads whole words: a blob the caller did not align
+    /// int8 or wide int8 inference on a checked observation; `scratch`
+    /// holds [`Actor::scratch_len`] cells. Both quantise the observation
+    /// once and run integer layers; the wide kind packs its inputs in natural
+    /// pairs and requantises as `format/wide.rs` says. Layers are walked once
+    /// and read by `get`: no panic is reachable on this path.
+    fn forward_quantised(&self, obs: &[f32], scratch: &mut [f32]) -> [f32; 2] {
+        let wide = self.parsed.weight_type == WeightType::Wide;
+        // The DSP kernel reads whole words: a blob the caller did not align
         // takes the plain path, which gives the same bits.
         let aligned = self.blob.as_ptr().align_offset(4) == 0;
+        let (mut a, mut b) = scratch.split_at_mut(scratch.len() / 2);
         let (mut last, mut scale, mut activation) = ([0i32; 4], 1.0, Activation::Identity);
         for (k, layer) in file::layers(self.blob, self.parsed.layers).enumerate() {
             let words = padded(layer.inputs) / 2;
@@ -257,14 +227,28 @@ impl<'a> Actor<'a> {
                 let q = layer.input_tensor();
                 let value = |i: usize| {
                     obs.get(i).map_or(0, |x| {
-                        i32::from(quantize(*x, q.scale, q.zero_point)) - q.zero_point
+                        i16::from(quantize(*x, q.scale, q.zero_point)) - q.zero_point as i16
                     })
                 };
-                for (k, cell) in a.iter_mut().take(words).enumerate() {
-                    *cell = f32::from_bits(pack2(value(2 * k), value(2 * k + 1)));
+                let groups = a.as_chunks_mut::<2>().0.iter_mut().take(words / 2);
+                for (g, cells) in groups.enumerate() {
+                    let v = [0, 1, 2, 3].map(|t| value(4 * g + t));
+                    let (lo, hi) = if wide {
+                        let pair = |x: usize| pack2(i32::from(v[x]), i32::from(v[x + 1]));
+                        (pair(0), pair(2))
+                    } else {
+                        pack4(v)
+                    };
+                    cells[0] = f32::from_bits(lo);
+                    cells[1] = f32::from_bits(hi);
                 }
             }
-            last = dense_wide(&layer, &a[..words], b, aligned);
+            let input = a.get(..words).unwrap_or(&[]);
+            last = if wide {
+                dense_wide(&layer, input, b, aligned)
+            } else {
+                dense_int8(&layer, input, b)
+            };
             core::mem::swap(&mut a, &mut b);
             (scale, activation) = (layer.output_tensor().scale, layer.activation);
         }
@@ -296,8 +280,8 @@ impl<'a> Actor<'a> {
 
 /// One int8 layer: `input` holds the packed inputs minus their zero point
 /// (two cells per block of 4), `out` receives the outputs packed the same way
-/// for the next layer. Returns the int8 outputs of the last block (the
-/// actor's outputs when this is the last layer).
+/// for the next layer. Returns the outputs of the last block minus the zero
+/// point (the actor's outputs when this is the last layer).
 fn dense_int8(layer: &LayerView<'_>, input: &[f32], out: &mut [f32]) -> [i32; 4] {
     let zero = layer.output_tensor().zero_point;
     // ReLU fused into the clamp: real zero is the zero point.
@@ -310,19 +294,17 @@ fn dense_int8(layer: &LayerView<'_>, input: &[f32], out: &mut [f32]) -> [i32; 4]
     let start = layer.int8_weights_start();
     // Whole blocks of 4 outputs: 64 bytes of channels, 16 bytes of weights
     // per group of 4 inputs; fixed-size chunks keep bounds checks out of the loop.
-    let (channels, _) = p[..start][16..].as_chunks::<64>();
+    let (channels, _) = p.get(16..start).unwrap_or(&[]).as_chunks::<64>();
     let (inputs, _) = input.as_chunks::<2>();
     let (cells, _) = out.as_chunks_mut::<2>();
     let mut q = [0i32; 4];
-    for ((ch, w), cells) in channels
-        .iter()
-        .zip(p[start..].chunks_exact(16 * inputs.len()))
-        .zip(cells)
-    {
-        let field = |j: usize, f: usize| {
-            let at = 16 * j + 4 * f;
-            u32::from_le_bytes([ch[at], ch[at + 1], ch[at + 2], ch[at + 3]]) as i32
+    let size = 16 * inputs.len();
+    let weights = p.get(start..).unwrap_or(&[]);
+    for (block, (ch, cells)) in channels.iter().zip(cells).enumerate() {
+        let Some(w) = weights.get(block * size..).and_then(|w| w.get(..size)) else {
+            break;
         };
+        let field = |j: usize, f: usize| le_word(ch, 16 * j + 4 * f) as i32;
         // Four named accumulators stay in registers even at opt-level "s".
         let [mut a0, mut a1, mut a2, mut a3] = [0, 1, 2, 3].map(|j| field(j, 0));
         let (w, _) = w.as_chunks::<16>();
@@ -335,12 +317,11 @@ fn dense_int8(layer: &LayerView<'_>, input: &[f32], out: &mut [f32]) -> [i32; 4]
             a2 = dot4(a2, word(2), xa, xb);
             a3 = dot4(a3, word(3), xa, xb);
         }
-        let acc = [a0, a1, a2, a3];
         let mut v = [0i16; 4];
-        for j in 0..4 {
-            let y = requantize(acc[j], field(j, 1), field(j, 2));
-            q[j] = y.saturating_add(zero).max(low).min(127);
-            v[j] = (q[j] - zero) as i16;
+        for (j, ((q, v), acc)) in q.iter_mut().zip(&mut v).zip([a0, a1, a2, a3]).enumerate() {
+            let y = requantize(acc, field(j, 1), field(j, 2));
+            *q = y.saturating_add(zero).max(low).min(127) - zero;
+            *v = *q as i16;
         }
         let (xa, xb) = pack4(v);
         cells[0] = f32::from_bits(xa);
@@ -376,12 +357,12 @@ fn dense_wide(layer: &LayerView<'_>, input: &[f32], out: &mut [f32], aligned: bo
 
 /// `out = activation(W^T input + b)` for one f32 layer.
 fn dense(layer: &LayerView<'_>, input: &[f32], out: &mut [f32]) {
-    for (o, c) in out.iter_mut().zip(layer.bias_bytes().chunks_exact(4)) {
-        *o = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+    for (o, c) in out.iter_mut().zip(layer.bias_bytes().as_chunks::<4>().0) {
+        *o = f32::from_le_bytes(*c);
     }
     for (i, x) in input.iter().enumerate() {
-        for (o, c) in out.iter_mut().zip(layer.weight_row(i).chunks_exact(4)) {
-            *o += f32::from_le_bytes([c[0], c[1], c[2], c[3]]) * x;
+        for (o, c) in out.iter_mut().zip(layer.weight_row(i).as_chunks::<4>().0) {
+            *o += f32::from_le_bytes(*c) * x;
         }
     }
     match layer.activation {

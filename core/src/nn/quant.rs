@@ -149,17 +149,22 @@ pub fn requantize_wide(x: i32, m: i32, l: u32, c: i32, r: u32) -> i32 {
 /// point and floor (0 for ReLU, -32768 otherwise) in both halves. No read can
 /// go out of bounds: a short block reads zeros (the parser has checked the
 /// lengths).
+/// The little-endian word at byte `at`, or 0 past the end: a read that
+/// cannot panic, for the step path.
+#[inline(always)]
+pub(crate) fn le_word(bytes: &[u8], at: usize) -> u32 {
+    bytes
+        .get(at..)
+        .and_then(|w| w.first_chunk::<4>())
+        .map_or(0, |w| u32::from_le_bytes(*w))
+}
+
 pub(crate) fn wide_block_plain(block: &[u8], input: &[f32], zeros: u32, floors: u32) -> (u32, u32) {
     let (zero, floor) = (
         i32::from(zeros as u16 as i16),
         i32::from(floors as u16 as i16),
     );
-    let word = |at: usize| {
-        block
-            .get(at..)
-            .and_then(|w| w.first_chunk::<4>())
-            .map_or(0, |w| u32::from_le_bytes(*w))
-    };
+    let word = |at: usize| le_word(block, at);
     let mut acc = [0, 1, 2, 3].map(|j| word(4 * j) as i32);
     for (k, x) in input.iter().enumerate() {
         let x = x.to_bits();
@@ -168,17 +173,18 @@ pub(crate) fn wide_block_plain(block: &[u8], input: &[f32], zeros: u32, floors: 
         }
     }
     let requant = 16 + 16 * input.len();
-    let v = [0, 1, 2, 3].map(|j| {
+    let mut v = [0; 4];
+    for (j, (v, acc)) in v.iter_mut().zip(acc).enumerate() {
         let at = requant + 16 * j;
         let q = requantize_wide(
-            acc[j],
+            acc,
             word(at) as i32,
             word(at + 4),
             word(at + 8) as i32,
             word(at + 12),
         );
-        (q - zero).max(floor)
-    });
+        *v = (q - zero).max(floor);
+    }
     (pack2(v[0], v[1]), pack2(v[2], v[3]))
 }
 
@@ -192,11 +198,12 @@ pub(crate) fn wide_layer_plain(
     zeros: u32,
     floors: u32,
 ) -> (u32, u32) {
+    let size = 16 + 16 * input.len() + 64;
     let mut last = (0, 0);
-    for (block, cells) in blocks
-        .chunks_exact(16 + 16 * input.len() + 64)
-        .zip(out.chunks_exact_mut(2))
-    {
+    for (k, cells) in out.as_chunks_mut::<2>().0.iter_mut().enumerate() {
+        let Some(block) = blocks.get(k * size..).and_then(|b| b.get(..size)) else {
+            break;
+        };
         last = wide_block_plain(block, input, zeros, floors);
         cells[0] = f32::from_bits(last.0);
         cells[1] = f32::from_bits(last.1);

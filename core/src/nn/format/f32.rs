@@ -28,12 +28,18 @@ pub struct LayerSpec<'a> {
 impl LayerView<'_> {
     /// The weight bytes of input `i`: `outputs` little-endian f32 values.
     pub(crate) fn weight_row(&self, i: usize) -> &[u8] {
-        &self.params[i * self.outputs * 4..(i + 1) * self.outputs * 4]
+        let row = self.outputs * 4;
+        self.params
+            .get(i * row..)
+            .and_then(|r| r.get(..row))
+            .unwrap_or(&[])
     }
 
     /// The bias bytes.
     pub(crate) fn bias_bytes(&self) -> &[u8] {
-        &self.params[self.inputs * self.outputs * 4..]
+        self.params
+            .get(self.inputs * self.outputs * 4..)
+            .unwrap_or(&[])
     }
 }
 

@@ -73,9 +73,13 @@ pub(crate) fn layer(blob: &[u8], layers: usize, k: usize) -> LayerView<'_> {
 }
 
 /// Every layer of a blob that [`parse`] accepted, in order, walking the
-/// layer table once.
+/// layer table once. Inference calls this on the step path, so it reads
+/// with `get`: no panic is reachable from here.
 pub(crate) fn layers(blob: &[u8], layers: usize) -> impl Iterator<Item = LayerView<'_>> {
-    let weight_type = weight_type_of(blob, u16_at(blob, 4)).unwrap_or(WeightType::F32);
+    let version = blob
+        .get(4..6)
+        .map_or(0, |v| u16::from_le_bytes([v[0], v[1]]));
+    let weight_type = weight_type_of(blob, version).unwrap_or(WeightType::F32);
     let mut offset = HEADER + LAYER_ENTRY * layers;
     (0..layers).map(move |k| {
         let view = view_at(blob, k, offset, weight_type);
@@ -86,17 +90,20 @@ pub(crate) fn layers(blob: &[u8], layers: usize) -> impl Iterator<Item = LayerVi
 
 /// Layer `k`, whose parameters start at byte `offset`.
 fn view_at(blob: &[u8], k: usize, offset: usize, weight_type: WeightType) -> LayerView<'_> {
-    let e = HEADER + LAYER_ENTRY * k;
-    let (inputs, outputs) = (
-        usize::from(u16_at(blob, e)),
-        usize::from(u16_at(blob, e + 2)),
-    );
+    let entry = blob
+        .get(HEADER + LAYER_ENTRY * k..)
+        .and_then(|e| e.first_chunk::<LAYER_ENTRY>())
+        .copied()
+        .unwrap_or([0; LAYER_ENTRY]);
+    let inputs = usize::from(u16::from_le_bytes([entry[0], entry[1]]));
+    let outputs = usize::from(u16::from_le_bytes([entry[2], entry[3]]));
+    let len = param_bytes(inputs, outputs, weight_type);
     LayerView {
         inputs,
         outputs,
-        activation: Activation::from_code(blob[e + 4]).unwrap_or(Activation::Identity),
+        activation: Activation::from_code(entry[4]).unwrap_or(Activation::Identity),
         weight_type,
-        params: &blob[offset..offset + param_bytes(inputs, outputs, weight_type)],
+        params: blob.get(offset..).and_then(|p| p.get(..len)).unwrap_or(&[]),
     }
 }
 

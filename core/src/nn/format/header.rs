@@ -509,12 +509,20 @@ pub(super) fn read_f32(bytes: &[u8], index: usize) -> f32 {
     f32::from_bits(u32_at(bytes, index * 4))
 }
 
+// The byte readers give 0 past the end instead of panicking: the parser
+// checks every length before it reads, and inference (which reads tensors
+// and channels through these) runs on the firmware's step path, where no
+// panic may be reachable.
 pub(super) fn u16_at(b: &[u8], at: usize) -> u16 {
-    u16::from_le_bytes([b[at], b[at + 1]])
+    b.get(at..)
+        .and_then(|v| v.first_chunk::<2>())
+        .map_or(0, |v| u16::from_le_bytes(*v))
 }
 
 pub(super) fn u32_at(b: &[u8], at: usize) -> u32 {
-    u32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
+    b.get(at..)
+        .and_then(|v| v.first_chunk::<4>())
+        .map_or(0, |v| u32::from_le_bytes(*v))
 }
 
 /// The weight type every layer of a file of this version has: fixed by
