@@ -48,7 +48,7 @@ pub(super) fn wide_param_bytes(inputs: usize, outputs: usize) -> usize {
 
 /// An output's requantisation: multiplier, left shift, rounding (with the
 /// zero point), right shift.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub(crate) struct Requant {
     pub(crate) multiplier: i32,
     pub(crate) left: u32,
@@ -115,12 +115,13 @@ impl LayerView<'_> {
         }
     }
 
-    /// The weight from input `i` to output `o` of a wide layer.
+    /// The weight from input `i` to output `o` of a wide layer (checked to
+    /// lie in `-127..=127`).
     pub(super) fn wide_weight_q(&self, i: usize, o: usize) -> i8 {
-        let at = self.wide_block_start(o / 4) + 16 + 16 * (i / 2) + 4 * (o % 4) + 2 * (i % 2);
-        i16::from_le_bytes([self.params[at], self.params[at + 1]]) as i8
+        self.wide_weight16(i, o) as i8
     }
 
+    /// The stored int16 of that weight.
     fn wide_weight16(&self, i: usize, o: usize) -> i16 {
         let at = self.wide_block_start(o / 4) + 16 + 16 * (i / 2) + 4 * (o % 4) + 2 * (i % 2);
         i16::from_le_bytes([self.params[at], self.params[at + 1]])
@@ -143,15 +144,7 @@ pub(super) fn check_wide(
         let c = view.wide_channel(o);
         let r = view.wide_requant(o);
         if pad {
-            if scale.to_bits() != 0
-                || c.bias != 0
-                || r != (Requant {
-                    multiplier: 0,
-                    left: 0,
-                    rounding: 0,
-                    right: 0,
-                })
-            {
+            if scale.to_bits() != 0 || c.bias != 0 || r != Requant::default() {
                 return Err("has a padding channel that is not zero");
             }
         } else {
@@ -226,15 +219,9 @@ pub(super) fn encode_wide<'o>(
                 }
             }
             for o in 4 * b..4 * b + 4 {
-                let r = channel(o).map_or(
-                    Requant {
-                        multiplier: 0,
-                        left: 0,
-                        rounding: 0,
-                        right: 0,
-                    },
-                    |c| Requant::of(c.multiplier, c.shift, zero),
-                );
+                let r = channel(o).map_or(Requant::default(), |c| {
+                    Requant::of(c.multiplier, c.shift, zero)
+                });
                 for v in [r.multiplier as u32, r.left, r.rounding as u32, r.right] {
                     put(out, &mut at, v);
                 }
