@@ -62,8 +62,11 @@ fn main() {
     std::fs::write(out.join("memory.x"), memory_x(b)).expect("writing memory.x");
     // cortex-m-rt's `device` feature: the firmware sizes the interrupt
     // vectors for its chip (main.rs) and binds no handler of its own.
-    std::fs::write(out.join("device.x"), "/* No device interrupt handlers. */\n")
-        .expect("writing device.x");
+    std::fs::write(
+        out.join("device.x"),
+        "/* No device interrupt handlers. */\n",
+    )
+    .expect("writing device.x");
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rustc-link-arg-bins=-Tlink.x");
     if feature("rtt") {
