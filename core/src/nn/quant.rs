@@ -10,6 +10,8 @@
 //! built for a `thumbv7em` core (see build.rs) and the same integer arithmetic in plain
 //! Rust elsewhere; both give the same bits.
 
+use super::format::wide::block_bytes;
+
 /// `(m, shift)` with `real ≈ m * 2^(shift - 31)`, `m` in `[2^30, 2^31)`:
 /// TFLite's `QuantizeMultiplier`. Zero, negative, non-finite and too small
 /// values give `(0, 0)` (the output is then the zero point); values of
@@ -198,7 +200,8 @@ pub(crate) fn wide_layer_plain(
     zeros: u32,
     floors: u32,
 ) -> (u32, u32) {
-    let size = 16 + 16 * input.len() + 64;
+    // Each input word holds a pair of inputs.
+    let size = block_bytes(2 * input.len());
     let mut last = (0, 0);
     for (k, cells) in out.as_chunks_mut::<2>().0.iter_mut().enumerate() {
         let Some(block) = blocks.get(k * size..).and_then(|b| b.get(..size)) else {
@@ -241,7 +244,7 @@ pub(crate) fn wide_layer(
 ) -> (u32, u32) {
     let iters = input.len() / 2;
     let count = out.len() / 2;
-    let fits = blocks.len() >= count * (16 + 16 * input.len() + 64);
+    let fits = blocks.len() >= count * block_bytes(2 * input.len());
     if iters == 0 || input.len() % 2 != 0 || count == 0 || !fits {
         return wide_layer_plain(blocks, input, out, zeros, floors);
     }
