@@ -405,6 +405,7 @@ use dsp::{smlad, sxtb16, sxtb16_ror8};
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::nn::format::wide::{MAX_RIGHT, Requant};
 
     /// gemmlowp's definition, written out step by step as the oracle.
     fn reference_srdhm(a: i32, b: i32) -> i32 {
@@ -624,5 +625,27 @@ mod tests {
             let want = (0..4).fold(acc, |s, k| s + i32::from(w[k]) * i32::from(x[k]));
             assert_eq!(dot4(acc, word, xa, xb), want);
         }
+    }
+
+    #[test]
+    fn large_right_shifts_trade_multiplier_bits_and_keep_the_value() {
+        // shift -31: r would be 30, beyond what `z 2^r` leaves room for.
+        let (m, shift) = (1_518_500_250, -31);
+        for zero in [-128, 0, 127] {
+            let r = Requant::of(m, shift, zero);
+            assert_eq!((r.left, r.right), (0, MAX_RIGHT));
+            assert_eq!(r.multiplier, ((i64::from(m) + 127) >> 7) as i32);
+            let x = 1 << 30;
+            let exact = (f64::from(x) * f64::from(m) * 2f64.powi(shift - 31)).round() as i32;
+            let got = requantize_wide(x, r.multiplier, r.left, r.rounding, r.right);
+            assert!(
+                (got - (exact + zero).clamp(-128, 127)).abs() <= 1,
+                "{zero}: {got}"
+            );
+        }
+        // In range, nothing is dropped.
+        let r = Requant::of(m, -8, 5);
+        assert_eq!((r.multiplier, r.left, r.right), (m, 0, 7));
+        assert_eq!(r.rounding, 64 + (5 << 7));
     }
 }

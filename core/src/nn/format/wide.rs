@@ -57,7 +57,7 @@ pub(crate) struct Requant {
 }
 
 /// Largest right shift: `z 2^r` must fit an i32 for every zero point.
-const MAX_RIGHT: u32 = 23;
+pub(crate) const MAX_RIGHT: u32 = 23;
 
 impl Requant {
     /// The record of an int8 channel `(m, shift)` for an output with zero
@@ -229,32 +229,4 @@ pub(super) fn encode_wide<'o>(
         }
     }
     Ok(out)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::{MAX_RIGHT, Requant};
-    use crate::nn::quant::requantize_wide;
-
-    #[test]
-    fn large_right_shifts_trade_multiplier_bits_and_keep_the_value() {
-        // shift -31: r would be 30, beyond what `z 2^r` leaves room for.
-        let (m, shift) = (1_518_500_250, -31);
-        for zero in [-128, 0, 127] {
-            let r = Requant::of(m, shift, zero);
-            assert_eq!((r.left, r.right), (0, MAX_RIGHT));
-            assert_eq!(r.multiplier, ((i64::from(m) + 127) >> 7) as i32);
-            let x = 1 << 30;
-            let exact = (f64::from(x) * f64::from(m) * 2f64.powi(shift - 31)).round() as i32;
-            let got = requantize_wide(x, r.multiplier, r.left, r.rounding, r.right);
-            assert!(
-                (got - (exact + zero).clamp(-128, 127)).abs() <= 1,
-                "{zero}: {got}"
-            );
-        }
-        // In range, nothing is dropped.
-        let r = Requant::of(m, -8, 5);
-        assert_eq!((r.multiplier, r.left, r.right), (m, 0, 7));
-        assert_eq!(r.rounding, 64 + (5 << 7));
-    }
 }
