@@ -7,7 +7,7 @@ use crate::actor::Actor;
 use crate::arrays::{f32_array, shape_text, to_numpy};
 use crate::errors::{ActorFileError, ScenarioError};
 use crate::scenario::Scenario;
-use corral_core::{Evaders, ObservationLayout, State, StepInfo, Vec2, observe, step};
+use corral_core::{Evaders, ObservationLayout, State, StepInfo, Vec2, observe_team, step};
 use corral_trainer::reward::expert::ExpertReward;
 use corral_trainer::reward::program::{CheckedProgram, Limits};
 use corral_trainer::reward::{Reward, RewardInput};
@@ -285,10 +285,8 @@ impl Game {
         let n = self.scenario.pursuers();
         let len = ObservationLayout::for_scenario(&self.scenario).len();
         let mut out = vec![0.0f32; n * len];
-        for (i, row) in out.chunks_exact_mut(len).enumerate() {
-            observe(&self.scenario, &self.state, i, row)
-                .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-        }
+        observe_team(&self.scenario, &self.state, &mut out)
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
         Ok(to_numpy(py, &[n, len], out).into_any())
     }
 

@@ -10,7 +10,7 @@
 use corral_core::{
     Activation, Actor, ActorMeta, BasePolicy, EvaderKind, Evaders, LayerSpec, ObservationLayout,
     Obstacle, Real, Rng, Scenario, ScenarioParams, ScenarioSummary, State, Vec2, encoded_len,
-    observe, step, write_actor,
+    observe_team, step, write_actor,
 };
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
@@ -34,11 +34,9 @@ impl<S: Real> Env<S> {
         }
     }
 
-    fn step(&mut self, sc: &Scenario<S>, actions: &[S::Vec], obs: &mut [S], stride: usize) {
+    fn step(&mut self, sc: &Scenario<S>, actions: &[S::Vec], obs: &mut [S]) {
         step(sc, &mut self.state, &mut self.evaders, actions).unwrap();
-        for i in 0..sc.pursuers() {
-            observe(sc, &self.state, i, &mut obs[i * stride..]).unwrap();
-        }
+        observe_team(sc, &self.state, obs).unwrap();
         if self.state.done() {
             self.seed += 1;
             self.state = State::reset(sc, &mut self.evaders, self.seed).unwrap();
@@ -84,7 +82,7 @@ fn env_steps(c: &mut Criterion) {
         group.bench_function(format!("single/{name}"), |b| {
             b.iter(|| {
                 let a = &actions[(t % ACTIONS) * n..][..n];
-                env.step(&sc, black_box(a), &mut obs, stride);
+                env.step(&sc, black_box(a), &mut obs);
                 t += 1;
             });
             black_box(&obs);
@@ -99,7 +97,7 @@ fn env_steps(c: &mut Criterion) {
             b.iter(|| {
                 for (k, env) in envs.iter_mut().enumerate() {
                     let a = &actions[((t + k) % ACTIONS) * n..][..n];
-                    env.step(&sc, black_box(a), &mut obs, stride);
+                    env.step(&sc, black_box(a), &mut obs);
                 }
                 t += 1;
             });
@@ -118,7 +116,7 @@ fn env_steps(c: &mut Criterion) {
             group.bench_function(format!("single_q12_20/{name}"), |b| {
                 b.iter(|| {
                     let a = &actions[(t % ACTIONS) * n..][..n];
-                    env.step(&fx, black_box(a), &mut obs, stride);
+                    env.step(&fx, black_box(a), &mut obs);
                     t += 1;
                 });
                 black_box(&obs);

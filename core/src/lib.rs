@@ -33,7 +33,7 @@ pub use game::Game;
 pub use game::dynamics::{StepError, StepInfo, step};
 pub use game::evader::{EvaderStrategy, Evaders, GreedyEscape, NonlinearPath};
 pub use game::geometry::{Circle, ConvexPolygon, GeometryError, MAX_POLYGON_VERTICES, Obstacle};
-pub use game::observation::{ObservationError, ObservationLayout, observe};
+pub use game::observation::{ObservationError, ObservationLayout, observe, observe_team};
 pub use game::params::{
     EvaderKind, MAX_EVADERS, MAX_OBSTACLE_SLOTS, MAX_OBSTACLES, MAX_PURSUERS, MAX_STEPS, Placement,
     ScenarioParams,

@@ -4,7 +4,7 @@
 
 use corral_core::{
     EvaderKind, Evaders, Game, GreedyPursuit, ObservationError, ObservationLayout, Obstacle,
-    Scenario, ScenarioParams, State, Vec2, greedy_command, observe, step,
+    Scenario, ScenarioParams, State, Vec2, greedy_command, observe, observe_team, step,
 };
 
 #[test]
@@ -129,6 +129,46 @@ fn observations_stay_bounded_over_whole_games() {
                 k += 1;
             }
         }
+    }
+}
+
+#[test]
+fn the_team_observation_is_each_pursuers_bit_for_bit() {
+    let obstacles = [
+        Obstacle::circle(Vec2::new(0.2, -0.3), 0.25).unwrap(),
+        Obstacle::circle(Vec2::new(-0.5, 0.4), 0.2).unwrap(),
+    ];
+    for (n, m, obstacles) in [
+        (3, 1, &[][..]),
+        (4, 2, &obstacles[..]),
+        (1, 3, &obstacles[..1]),
+    ] {
+        let sc = Scenario::new(&ScenarioParams::new(n, m, EvaderKind::Greedy), obstacles).unwrap();
+        let len = ObservationLayout::for_scenario(&sc).len();
+        let (mut one, mut team) = (vec![0.0; len], vec![f32::NAN; n * len + 1]);
+        let mut g = Game::new(&sc, 7).unwrap();
+        let mut k = 0u32;
+        while !g.state().done() {
+            assert_eq!(observe_team(&sc, g.state(), &mut team), Ok(len));
+            for (i, row) in team.chunks(len).take(n).enumerate() {
+                observe(&sc, g.state(), i, &mut one).unwrap();
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(row), bits(&one), "pursuer {i} at step {k}");
+            }
+            assert!(team[n * len].is_nan(), "wrote past the team's rows");
+            let a: Vec<Vec2> = (0..n)
+                .map(|i| Vec2::new((k as usize + i) as f32, -1.0).normalize())
+                .collect();
+            g.step(&a).unwrap();
+            k += 1;
+        }
+        assert_eq!(
+            observe_team(&sc, g.state(), &mut team[..n * len - 1]),
+            Err(ObservationError::BufferTooSmall {
+                needed: n * len,
+                got: n * len - 1
+            })
+        );
     }
 }
 

@@ -106,11 +106,39 @@ pub(crate) struct Moved<V> {
 }
 
 /// Moves a point by `motion`, sliding along obstacles and clamping to the arena.
+#[inline]
 pub(crate) fn move_agent<S: Real, const N: usize>(
     scenario: &Scenario<S, N>,
     from: S::Vec,
     motion: S::Vec,
 ) -> Moved<S::Vec> {
+    if !scenario.obstacles().is_empty() {
+        return slide_and_clamp(scenario, from, motion);
+    }
+    // The open arena, the common case: only the clamp, inlined into the step.
+    // `from + 0` is not `from` for -0.0, so a still agent keeps its position
+    // as it is, as in `slide_and_clamp`.
+    let pos = if motion == S::Vec::ZERO {
+        from
+    } else {
+        from + motion
+    };
+    let half = scenario.half_extent();
+    let clamped = pos.clamp(-half, half);
+    Moved {
+        pos: clamped,
+        wall: clamped != pos,
+        obstacle: false,
+    }
+}
+
+/// [`move_agent`] among obstacles.
+fn slide_and_clamp<S: Real, const N: usize>(
+    scenario: &Scenario<S, N>,
+    from: S::Vec,
+    motion: S::Vec,
+) -> Moved<S::Vec> {
+    let half = scenario.half_extent();
     let mut pos = from;
     let mut rest = motion;
     let mut obstacle = false;
@@ -140,7 +168,6 @@ pub(crate) fn move_agent<S: Real, const N: usize>(
             }
         }
     }
-    let half = scenario.half_extent();
     let clamped = pos.clamp(-half, half);
     let wall = clamped != pos;
     if (wall || obstacle) && scenario.obstacles().iter().any(|o| o.contains(clamped)) {
@@ -221,8 +248,9 @@ pub fn step<S: Real, E: EvaderStrategy<S, N> + ?Sized, const N: usize>(
     state.step += 1;
     let r_sq = scenario.capture_radius() * scenario.capture_radius();
     let pursuers = state.pursuers.get(..n).unwrap_or(&[]);
-    let evaders = state.evaders.iter().zip(&mut state.captured);
-    for (j, ((e, captured), at)) in evaders.zip(&mut state.capture_step).enumerate().take(m) {
+    let free = state.evaders.get(..m).unwrap_or(&[]).iter();
+    let evaders = free.zip(&mut state.captured);
+    for (j, ((e, captured), at)) in evaders.zip(&mut state.capture_step).enumerate() {
         if !*captured && pursuers.iter().any(|p| (*p - *e).length_squared() <= r_sq) {
             *captured = true;
             *at = state.step;
@@ -230,9 +258,10 @@ pub fn step<S: Real, E: EvaderStrategy<S, N> + ?Sized, const N: usize>(
         }
     }
     let contact = scenario.agent_radius() + scenario.agent_radius();
-    let team = state.pursuers.iter().take(n).enumerate();
-    for (a, pa) in team.clone() {
-        for (b, pb) in team.clone().skip(a + 1) {
+    for (a, pa) in pursuers.iter().enumerate() {
+        // Each pair once: `b` after `a`.
+        let later = pursuers.get(a + 1..).unwrap_or(&[]);
+        for (b, pb) in (a + 1..).zip(later) {
             if (*pa - *pb).length_squared() < contact * contact {
                 info.teammate_contact |= (1 << a) | (1 << b);
             }

@@ -181,13 +181,11 @@ impl<S: Real, const N: usize> EvaderStrategy<S, N> for GreedyEscape {
         }
         let away = unit(pos - nearest).unwrap_or(S::Vec::X);
         let reach = scenario.evader_step();
-        // Open space, the common case: nothing blocks the escape.
-        if leaves_arena(scenario, pos, away * reach) == (false, false)
-            && obstacle_normal(scenario, pos, away * reach).is_none()
-        {
+        let (d, normals, count) = slide(scenario, pos, away, reach);
+        if count == 0 {
+            // Open space, the common case: nothing blocks the escape.
             return away;
         }
-        let (d, normals, count) = slide(scenario, pos, away, reach);
         if d.length() > S::from_f32(HEAD_ON) {
             return d.normalize();
         }

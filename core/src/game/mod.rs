@@ -21,7 +21,7 @@ use crate::num::real::Real;
 use crate::num::rng::Rng;
 use dynamics::{StepError, StepInfo, step};
 use evader::{EvaderStrategy, Evaders};
-use observation::{ObservationError, observe};
+use observation::{ObservationError, observe, observe_team};
 use params::MAX_OBSTACLES;
 use placement::{PlacementError, place_agents};
 use scenario::Scenario;
@@ -93,6 +93,12 @@ impl<'s, S: Real, E: EvaderStrategy<S, N>, const N: usize> Game<'s, E, S, N> {
     /// Writes pursuer `i`'s observation into `out` (see [`observe`]).
     pub fn observe(&self, i: usize, out: &mut [S]) -> Result<usize, ObservationError> {
         observe(self.scenario, &self.state, i, out)
+    }
+
+    /// Writes every pursuer's observation into `out`, one after another (see
+    /// [`observe_team`]).
+    pub fn observe_team(&self, out: &mut [S]) -> Result<usize, ObservationError> {
+        observe_team(self.scenario, &self.state, out)
     }
 
     /// The current state.

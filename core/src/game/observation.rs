@@ -135,57 +135,127 @@ pub fn observe<S: Real, const N: usize>(
             pursuers: n,
         });
     }
+    let len = checked_len(scenario, state, 1, out.len())?;
+    write_row(scenario, state, &Common::of(scenario, state), i, out);
+    Ok(len)
+}
+
+/// Writes every pursuer's observation, pursuer 0's first, one after another
+/// into the start of `out`, and returns the length of one. The same values as
+/// [`observe`] for each pursuer, with what all of them share computed once.
+pub fn observe_team<S: Real, const N: usize>(
+    scenario: &Scenario<S, N>,
+    state: &State<S>,
+    out: &mut [S],
+) -> Result<usize, ObservationError> {
+    let n = scenario.pursuers();
+    let len = checked_len(scenario, state, n, out.len())?;
+    let common = Common::of(scenario, state);
+    for (i, row) in out.chunks_exact_mut(len).take(n).enumerate() {
+        write_row(scenario, state, &common, i, row);
+    }
+    Ok(len)
+}
+
+/// The length of one observation, once the state is known to fit the
+/// scenario and a buffer of `have` values to hold `rows` of them.
+fn checked_len<S: Real, const N: usize>(
+    scenario: &Scenario<S, N>,
+    state: &State<S>,
+    rows: usize,
+    have: usize,
+) -> Result<usize, ObservationError> {
     if !state.fits(scenario) {
         return Err(ObservationError::StateMismatch);
     }
     let len = ObservationLayout::for_scenario(scenario).len();
-    if out.len() < len {
+    if have < len * rows {
         return Err(ObservationError::BufferTooSmall {
-            needed: len,
-            got: out.len(),
+            needed: len * rows,
+            got: have,
         });
     }
-    let inv_half = scenario.inv_half_extent();
-    let inv_step = scenario.inv_evader_step();
-    let me = state.pursuers().get(i).copied().unwrap_or(S::Vec::ZERO);
-    let mut w = Writer { out, at: 0 };
-    w.pair(me * inv_half);
-    // The state fits the scenario: its slices hold exactly its agents.
-    let evaders = state.evaders().iter().zip(state.prev_evaders());
-    for ((e, prev), captured) in evaders.zip(state.captured()) {
-        w.pair((*e - me) * inv_half);
-        w.pair((*e - *prev) * inv_step);
-        w.one(if *captured { S::ONE } else { S::ZERO });
-    }
-    for (k, mate) in state.pursuers().iter().enumerate() {
-        if k != i {
-            w.pair((*mate - me) * inv_half);
-        }
-    }
-    // The nearest obstacles by distance to their surface (ties: lowest index),
-    // kept sorted in a fixed array: at most 16 candidates for at most 4 slots.
-    let slots = scenario.obstacle_slots();
-    let mut nearest = [(S::INFINITY, S::Vec::ZERO); MAX_OBSTACLE_SLOTS];
-    for o in scenario.obstacles() {
-        let rel = o.closest_surface_point(me) - me;
-        let d = rel.length_squared();
-        if let Some(at) = nearest[..slots].iter().position(|(best, _)| d < *best) {
-            nearest.copy_within(at..slots - 1, at + 1);
-            nearest[at] = (d, rel);
-        }
-    }
-    for (_, rel) in &nearest[..slots] {
-        w.pair(*rel * inv_half);
-    }
-    debug_assert_eq!(w.at, len);
     Ok(len)
 }
 
-/// Appends values to an observation buffer already checked to be long enough.
-struct Writer<'a, S> {
-    out: &'a mut [S],
-    at: usize,
+/// What every pursuer sees alike of each evader: its last displacement over
+/// its max step, and whether it is captured.
+struct Common<S: Real> {
+    moved: [S::Vec; MAX_EVADERS],
+    captured: [S; MAX_EVADERS],
 }
+
+impl<S: Real> Common<S> {
+    fn of<const N: usize>(scenario: &Scenario<S, N>, state: &State<S>) -> Self {
+        let inv_step = scenario.inv_evader_step();
+        let mut shared = Self {
+            moved: [S::Vec::ZERO; MAX_EVADERS],
+            captured: [S::ZERO; MAX_EVADERS],
+        };
+        // The state fits the scenario: its slices hold exactly its agents.
+        let now = state.evaders().iter().zip(state.prev_evaders());
+        let to = shared.moved.iter_mut().zip(&mut shared.captured);
+        for (((e, prev), captured), (moved, seen)) in now.zip(state.captured()).zip(to) {
+            *moved = (*e - *prev) * inv_step;
+            *seen = if *captured { S::ONE } else { S::ZERO };
+        }
+        shared
+    }
+}
+
+/// Writes pursuer `i`'s observation into the start of `out`, which holds at
+/// least one (see [`checked_len`]).
+fn write_row<S: Real, const N: usize>(
+    scenario: &Scenario<S, N>,
+    state: &State<S>,
+    common: &Common<S>,
+    i: usize,
+    out: &mut [S],
+) {
+    let inv_half = scenario.inv_half_extent();
+    let pursuers = state.pursuers();
+    let me = pursuers.get(i).copied().unwrap_or(S::Vec::ZERO);
+    let mut w = Writer(out.iter_mut());
+    w.pair(me * inv_half);
+    let shared = common.moved.iter().zip(&common.captured);
+    for (e, (moved, captured)) in state.evaders().iter().zip(shared) {
+        w.pair((*e - me) * inv_half);
+        w.pair(*moved);
+        w.one(*captured);
+    }
+    // Teammates in index order, self skipped.
+    let (before, after) = pursuers.split_at_checked(i).unwrap_or((pursuers, &[]));
+    for mate in before.iter().chain(after.iter().skip(1)) {
+        w.pair((*mate - me) * inv_half);
+    }
+    let slots = scenario.obstacle_slots();
+    if slots > 0 {
+        // The nearest obstacles by distance to their surface (ties: lowest
+        // index), kept sorted in a fixed array: at most 16 candidates for at
+        // most 4 slots.
+        let mut nearest = [(S::INFINITY, S::Vec::ZERO); MAX_OBSTACLE_SLOTS];
+        let nearest = nearest.get_mut(..slots).unwrap_or(&mut []);
+        for o in scenario.obstacles() {
+            let rel = o.closest_surface_point(me) - me;
+            let d = rel.length_squared();
+            if let Some(at) = nearest.iter().position(|(best, _)| d < *best) {
+                // Shift the farther ones down by hand: `copy_within` calls
+                // `memmove` for these few bytes.
+                let mut moving = (d, rel);
+                for slot in nearest.iter_mut().skip(at) {
+                    moving = core::mem::replace(slot, moving);
+                }
+            }
+        }
+        for (_, rel) in nearest.iter() {
+            w.pair(*rel * inv_half);
+        }
+    }
+}
+
+/// Appends values to an observation's places in the buffer. Writes through the iterator: the step path must not
+/// be able to panic, and a slice iterator needs no index check per value.
+struct Writer<'a, S>(core::slice::IterMut<'a, S>);
 
 impl<S: Real> Writer<'_, S> {
     fn pair(&mut self, v: S::Vec) {
@@ -193,12 +263,9 @@ impl<S: Real> Writer<'_, S> {
         self.one(v.y());
     }
 
-    /// Writes by `get_mut`: the length was checked, and the step path must
-    /// not be able to panic.
     fn one(&mut self, v: S) {
-        if let Some(o) = self.out.get_mut(self.at) {
+        if let Some(o) = self.0.next() {
             *o = v;
         }
-        self.at += 1;
     }
 }

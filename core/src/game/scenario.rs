@@ -63,6 +63,11 @@ pub struct Scenario<S: Real = f32, const N: usize = MAX_OBSTACLES> {
     /// Reciprocals the observation builder multiplies by, computed once.
     inv_half_extent: S::Vec,
     inv_evader_step: S,
+    /// Eq. 8's rotation at each step before the step limit, computed once
+    /// (the step's most expensive part otherwise: eight `libm` calls per
+    /// evader). 4 KiB, so a firmware builds without it.
+    #[cfg(feature = "path-table")]
+    path: [S::Vec; MAX_STEPS],
 }
 
 const NO_OBSTACLE: Obstacle = Obstacle::Circle(Circle {
@@ -237,7 +242,8 @@ impl<const N: usize> Scenario<f32, N> {
             stored[i] = *o;
         }
         let e_step = p.evader_speed * p.dt;
-        let scenario = Self {
+        #[cfg_attr(not(feature = "path-table"), expect(unused_mut))]
+        let mut scenario = Self {
             params: *p,
             obstacles: stored,
             obstacle_count: obstacles.len(),
@@ -248,7 +254,13 @@ impl<const N: usize> Scenario<f32, N> {
             agent_radius: p.agent_radius,
             inv_half_extent: half.recip(),
             inv_evader_step: if e_step > 0.0 { 1.0 / e_step } else { 0.0 },
+            #[cfg(feature = "path-table")]
+            path: [Vec2::ZERO; MAX_STEPS],
         };
+        #[cfg(feature = "path-table")]
+        for (step, r) in scenario.path.iter_mut().enumerate().take(p.step_limit) {
+            *r = path_rotation_at(step, p.dt);
+        }
         for seed in 0..PLACEMENT_PROBES {
             if place_agents(scenario.params(), scenario.obstacles(), &mut Rng::new(seed)).is_err() {
                 return Err(ScenarioError {
@@ -292,6 +304,8 @@ impl<const N: usize> Scenario<f32, N> {
             agent_radius: T::from_f32(self.agent_radius),
             inv_half_extent: v(self.inv_half_extent),
             inv_evader_step: T::from_f32(self.inv_evader_step),
+            #[cfg(feature = "path-table")]
+            path: self.path.map(v),
         })
     }
 }
@@ -369,16 +383,26 @@ impl<S: Real, const N: usize> Scenario<S, N> {
         self.inv_evader_step
     }
 
-    /// cos and sin of eq. 8's offset at `step` (clamped to the table).
+    /// cos and sin of eq. 8's offset at `step`: read from the table with the
+    /// `path-table` feature, else computed; both give the same bits.
     #[must_use]
-    ///
-    /// Computed per call with the pure-Rust `libm` in f32, so every target and
-    /// number type gets the same values; a table of them would cost 4 KiB of
-    /// an MCU's RAM in every scenario.
     pub(crate) fn path_rotation(&self, step: usize) -> S::Vec {
-        let off = path_offset(step.min(MAX_STEPS - 1) as f32 * self.params.dt);
-        S::Vec::from_vec2(Vec2::new(libm::cosf(off), libm::sinf(off)))
+        #[cfg(feature = "path-table")]
+        if step < self.params.step_limit
+            && let Some(r) = self.path.get(step)
+        {
+            return *r;
+        }
+        S::Vec::from_vec2(path_rotation_at(step, self.params.dt))
     }
+}
+
+/// cos and sin of eq. 8's offset at `step` (at most the last step a game can
+/// have), with the pure-Rust `libm` in f32, so every target and number type
+/// gets the same values.
+fn path_rotation_at(step: usize, dt: f32) -> Vec2 {
+    let off = path_offset(step.min(MAX_STEPS - 1) as f32 * dt);
+    Vec2::new(libm::cosf(off), libm::sinf(off))
 }
 
 #[cfg(test)]

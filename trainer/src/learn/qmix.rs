@@ -598,9 +598,7 @@ impl Pilot for QmixPolicy {
             );
         }
         let mut obs = vec![0.0; n * d];
-        for (i, o) in obs.chunks_exact_mut(d).enumerate() {
-            corral_core::observe(scenario, state, i, o)?;
-        }
+        corral_core::observe_team(scenario, state, &mut obs)?;
         let mut x = Vec::new();
         agent_inputs(&obs, n, d, &mut x);
         let mut tape = Tape::default();

@@ -167,11 +167,9 @@ impl VecEnv {
 
     fn write_obs(&mut self, k: usize) {
         let (n, d) = (self.scenario.pursuers(), self.layout.len());
-        for i in 0..n {
-            let out = &mut self.obs[(k * n + i) * d..(k * n + i + 1) * d];
-            // The buffer is sized from the layout, so observing cannot fail.
-            let _ = corral_core::observe(&self.scenario, &self.slots[k].state, i, out);
-        }
+        let out = &mut self.obs[k * n * d..(k + 1) * n * d];
+        // The buffer is sized from the layout, so observing cannot fail.
+        let _ = corral_core::observe_team(&self.scenario, &self.slots[k].state, out);
     }
 
     /// Steps every game with `actions` (env-major, one per pursuer), scores it
@@ -235,10 +233,8 @@ impl VecEnv {
             }
             out.done[k] = info.done;
             out.terminal[k] = info.success;
-            for i in 0..n {
-                let o = &mut out.next_obs[(k * n + i) * d..(k * n + i + 1) * d];
-                let _ = corral_core::observe(&self.scenario, &slot.state, i, o);
-            }
+            let o = &mut out.next_obs[k * n * d..(k + 1) * n * d];
+            let _ = corral_core::observe_team(&self.scenario, &slot.state, o);
             if info.done {
                 let captures = slot.state.captured().iter().filter(|c| **c).count();
                 let st = std::mem::replace(&mut slot.stats, Signal::new(c));

@@ -86,8 +86,8 @@ pub fn play<O: Observer>(
     let mut obs = vec![0.0; if observing { n * len } else { 0 }];
     observer.reset(&game)?;
     while !game.state().done() {
-        for (i, o) in obs.chunks_exact_mut(len).enumerate() {
-            game.observe(i, o)?;
+        if observing {
+            game.observe_team(&mut obs)?;
         }
         match policy {
             Policy::Greedy => {
