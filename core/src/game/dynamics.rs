@@ -147,12 +147,7 @@ fn slide_and_clamp<S: Real, const N: usize>(
         if rest == S::Vec::ZERO {
             break;
         }
-        let first = scenario
-            .obstacles()
-            .iter()
-            .filter_map(|o| o.cast(pos, rest))
-            .reduce(|a, b| if b.fraction < a.fraction { b } else { a });
-        match first {
+        match scenario.first_hit(pos, rest) {
             None => {
                 pos += rest;
                 rest = S::Vec::ZERO;

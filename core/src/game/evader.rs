@@ -57,12 +57,7 @@ fn obstacle_normal<S: Real, const N: usize>(
     pos: S::Vec,
     motion: S::Vec,
 ) -> Option<S::Vec> {
-    scenario
-        .obstacles()
-        .iter()
-        .filter_map(|o| o.cast(pos, motion))
-        .reduce(|a, b| if b.fraction < a.fraction { b } else { a })
-        .map(|h| h.normal)
+    scenario.first_hit(pos, motion).map(|h| h.normal)
 }
 
 /// Whether moving by `motion` would leave the arena on the x and y axes.

@@ -3,7 +3,7 @@
 //! (placement is tried on 8 seeds), so the step path never meets an unplayable
 //! game; a crowded arena may still refuse a rare seed with a `PlacementError`.
 
-use super::geometry::{Circle, Obstacle};
+use super::geometry::{Circle, Hit, Obstacle};
 use super::params::{
     MAX_EVADERS, MAX_OBSTACLE_SLOTS, MAX_OBSTACLES, MAX_PURSUERS, MAX_STEPS, Placement,
     ScenarioParams,
@@ -54,6 +54,9 @@ impl core::error::Error for ScenarioError {}
 pub struct Scenario<S: Real = f32, const N: usize = MAX_OBSTACLES> {
     params: ScenarioParams,
     obstacles: [Obstacle<S>; N],
+    /// Each obstacle's bounding box grown by [`BOX_MARGIN`], for the sweeps'
+    /// broad phase.
+    boxes: [(S::Vec, S::Vec); N],
     obstacle_count: usize,
     half_extent: S::Vec,
     pursuer_step: S,
@@ -74,6 +77,12 @@ const NO_OBSTACLE: Obstacle = Obstacle::Circle(Circle {
     center: Vec2::ZERO,
     radius: 0.0,
 });
+
+/// How far the sweeps' bounding boxes reach past an obstacle, in arena
+/// units: far beyond the rounding of a contact (of order 1e-6 in f32, 1e-5 in
+/// fixed point), so a motion whose box misses an obstacle's box is one the
+/// exact sweep also finds no contact for.
+const BOX_MARGIN: f32 = 0.01;
 
 /// Seeds on which validation checks that every agent can be placed.
 const PLACEMENT_PROBES: u64 = 8;
@@ -220,6 +229,7 @@ impl<const N: usize> Scenario<f32, N> {
         }
         let half = Vec2::new(p.arena_width, p.arena_height) / 2.0;
         let mut stored = [NO_OBSTACLE; N];
+        let mut boxes = [(Vec2::ZERO, Vec2::ZERO); N];
         for (i, o) in obstacles.iter().enumerate() {
             let (lo, hi) = o.bounds();
             // Circles have public fields, so one may arrive unchecked.
@@ -240,12 +250,14 @@ impl<const N: usize> Scenario<f32, N> {
                 });
             }
             stored[i] = *o;
+            boxes[i] = (lo - Vec2::splat(BOX_MARGIN), hi + Vec2::splat(BOX_MARGIN));
         }
         let e_step = p.evader_speed * p.dt;
         #[cfg_attr(not(feature = "path-table"), expect(unused_mut))]
         let mut scenario = Self {
             params: *p,
             obstacles: stored,
+            boxes,
             obstacle_count: obstacles.len(),
             half_extent: half,
             pursuer_step: p.pursuer_speed * p.dt,
@@ -296,6 +308,7 @@ impl<const N: usize> Scenario<f32, N> {
         Ok(Scenario {
             params: self.params,
             obstacles,
+            boxes: self.boxes.map(|(lo, hi)| (v(lo), v(hi))),
             obstacle_count: self.obstacle_count,
             half_extent: v(self.half_extent),
             pursuer_step: T::from_f32(self.pursuer_step),
@@ -333,6 +346,24 @@ impl<S: Real, const N: usize> Scenario<S, N> {
     #[must_use]
     pub fn obstacles(&self) -> &[Obstacle<S>] {
         self.obstacles.get(..self.obstacle_count).unwrap_or(&[])
+    }
+
+    /// The first contact of a point moving from `pos` by `motion` with any
+    /// obstacle (the earliest; ties: the lowest index). Obstacles whose box
+    /// the motion's box misses are skipped without the exact sweep.
+    #[inline]
+    pub(crate) fn first_hit(&self, pos: S::Vec, motion: S::Vec) -> Option<Hit<S>> {
+        let to = pos + motion;
+        let (lo, hi) = (pos.min(to), pos.max(to));
+        let boxes = self.boxes.get(..self.obstacle_count).unwrap_or(&[]);
+        self.obstacles()
+            .iter()
+            .zip(boxes)
+            .filter(|(_, (b_lo, b_hi))| {
+                lo.x() <= b_hi.x() && lo.y() <= b_hi.y() && hi.x() >= b_lo.x() && hi.y() >= b_lo.y()
+            })
+            .filter_map(|(o, _)| o.cast(pos, motion))
+            .reduce(|a, b| if b.fraction < a.fraction { b } else { a })
     }
 
     /// Half the arena's width and height: the arena is `[-x, x] x [-y, y]`.
