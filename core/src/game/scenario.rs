@@ -353,6 +353,15 @@ impl<S: Real, const N: usize> Scenario<S, N> {
     /// the motion's box misses are skipped without the exact sweep.
     #[inline]
     pub(crate) fn first_hit(&self, pos: S::Vec, motion: S::Vec) -> Option<Hit<S>> {
+        if self.obstacle_count == 0 {
+            return None;
+        }
+        self.first_hit_among_obstacles(pos, motion)
+    }
+
+    /// [`Scenario::first_hit`] once there are obstacles; apart, so the open
+    /// arena's test is inlined where the evaders and motion ask.
+    fn first_hit_among_obstacles(&self, pos: S::Vec, motion: S::Vec) -> Option<Hit<S>> {
         let to = pos + motion;
         let (lo, hi) = (pos.min(to), pos.max(to));
         let boxes = self.boxes.get(..self.obstacle_count).unwrap_or(&[]);
