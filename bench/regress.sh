@@ -12,7 +12,7 @@
 #   GAMES="single/4v2_nonlinear ..."   only these benchmarks
 #
 # REV's build is cached in target/regress/REV, so a rerun against the same
-# REV only rebuilds the tree. Takes about ROUNDS x 1.5 minutes.
+# REV only rebuilds the tree. Takes about ROUNDS x 2 minutes.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -62,7 +62,7 @@ for r in $(seq 1 "$rounds"); do
       if [ "$which" = old ]; then bin=$old; else bin=$new; fi
       # A missing benchmark (renamed at REV) writes nothing and is reported as such.
       CRITERION_HOME=$runs/$which/$r taskset -c "$core" "$bin" --bench \
-        --warm-up-time 1 --measurement-time 3 "^env_step/$g\$" >/dev/null 2>&1 || true
+        --warm-up-time 1 --measurement-time 3 --sample-size 30 "^env_step/$g\$" >/dev/null 2>&1 || true
     done
   done
   echo "round $r of $rounds done"
