@@ -204,7 +204,9 @@ impl<S: Real> Common<S> {
 }
 
 /// Writes pursuer `i`'s observation into the start of `out`, which holds at
-/// least one (see [`checked_len`]).
+/// least one (see [`checked_len`]). Each part of the layout is written
+/// through a split-off slice in fixed-size chunks, so nothing can panic and
+/// no value needs its own bounds check.
 fn write_row<S: Real, const N: usize>(
     scenario: &Scenario<S, N>,
     state: &State<S>,
@@ -213,20 +215,29 @@ fn write_row<S: Real, const N: usize>(
     out: &mut [S],
 ) {
     let inv_half = scenario.inv_half_extent();
-    let pursuers = state.pursuers();
+    let (pursuers, evaders) = (state.pursuers(), state.evaders());
     let me = pursuers.get(i).copied().unwrap_or(S::Vec::ZERO);
-    let mut w = Writer(out.iter_mut());
-    w.pair(me * inv_half);
+    let Some((own, rest)) = out.split_at_mut_checked(2) else {
+        return;
+    };
+    put_pair(own, me * inv_half);
+    let Some((seen, rest)) = rest.split_at_mut_checked(5 * evaders.len()) else {
+        return;
+    };
     let shared = common.moved.iter().zip(&common.captured);
-    for (e, (moved, captured)) in state.evaders().iter().zip(shared) {
-        w.pair((*e - me) * inv_half);
-        w.pair(*moved);
-        w.one(*captured);
+    for ((block, e), (moved, captured)) in seen.chunks_exact_mut(5).zip(evaders).zip(shared) {
+        if let [x, y, dx, dy, flag] = block {
+            let rel = (*e - me) * inv_half;
+            (*x, *y, *dx, *dy, *flag) = (rel.x(), rel.y(), moved.x(), moved.y(), *captured);
+        }
     }
     // Teammates in index order, self skipped.
-    let (before, after) = pursuers.split_at_checked(i).unwrap_or((pursuers, &[]));
-    for mate in before.iter().chain(after.iter().skip(1)) {
-        w.pair((*mate - me) * inv_half);
+    let Some((team, rest)) = rest.split_at_mut_checked(2 * pursuers.len().saturating_sub(1)) else {
+        return;
+    };
+    let mates = pursuers.iter().enumerate().filter(|(k, _)| *k != i);
+    for (pair, (_, mate)) in team.chunks_exact_mut(2).zip(mates) {
+        put_pair(pair, (*mate - me) * inv_half);
     }
     let slots = scenario.obstacle_slots();
     if slots > 0 {
@@ -247,25 +258,15 @@ fn write_row<S: Real, const N: usize>(
                 }
             }
         }
-        for (_, rel) in nearest.iter() {
-            w.pair(*rel * inv_half);
+        for (pair, (_, rel)) in rest.chunks_exact_mut(2).zip(nearest.iter()) {
+            put_pair(pair, *rel * inv_half);
         }
     }
 }
 
-/// Appends values to an observation's places in the buffer. Writes through the iterator: the step path must not
-/// be able to panic, and a slice iterator needs no index check per value.
-struct Writer<'a, S>(core::slice::IterMut<'a, S>);
-
-impl<S: Real> Writer<'_, S> {
-    fn pair(&mut self, v: S::Vec) {
-        self.one(v.x());
-        self.one(v.y());
-    }
-
-    fn one(&mut self, v: S) {
-        if let Some(o) = self.0.next() {
-            *o = v;
-        }
+/// Writes `v` into a two-value chunk.
+fn put_pair<S: Real>(pair: &mut [S], v: S::Vec) {
+    if let [x, y] = pair {
+        (*x, *y) = (v.x(), v.y());
     }
 }
