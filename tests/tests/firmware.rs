@@ -406,11 +406,14 @@ fn call_graph(elf: &Path) -> std::collections::HashMap<String, Vec<String>> {
         if !(branch || op.starts_with("cb")) {
             continue;
         }
-        if let Some(target) = line.rsplit_once('<').and_then(|(_, t)| t.split_once('>')) {
-            let target = target.0.split("+0x").next().unwrap();
-            if target != current {
-                graph.get_mut(&current).unwrap().push(target.to_string());
-            }
+        // Calls and tail calls enter a function at its start; a target inside
+        // another function is not code flow but the padding between two
+        // functions decoded as a branch (0xd4d4 reads as `bmi`).
+        if let Some((target, _)) = line.rsplit_once('<').and_then(|(_, t)| t.split_once('>'))
+            && !target.contains("+0x")
+            && target != current
+        {
+            graph.get_mut(&current).unwrap().push(target.to_string());
         }
     }
     graph

@@ -6,7 +6,7 @@
 //! fast agent cannot tunnel through a thin one) and is clamped to the arena.
 
 use super::evader::EvaderStrategy;
-use super::params::{MAX_EVADERS, MAX_PURSUERS};
+use super::params::MAX_EVADERS;
 use super::scenario::Scenario;
 use super::state::State;
 use crate::num::real::{Real, Vector, clamp_to_unit_disk};
@@ -207,13 +207,13 @@ pub fn step<S: Real, E: EvaderStrategy<S, N> + ?Sized, const N: usize>(
     if let Some(pursuer) = actions.iter().position(|a| !a.is_finite()) {
         return Err(StepError::NonFiniteAction { pursuer });
     }
-    // Validated scenarios never exceed the arrays; saying so lets the
-    // compiler drop every index check below, so the step stays free of
-    // panics with plain indexing (the firmware's test checks it).
-    let (n, m) = (n.min(MAX_PURSUERS), m.min(MAX_EVADERS));
+    // Every loop runs over slices of exactly the agents, taken once with
+    // `get` (no panic on the step path, at any opt-level) and zipped, so
+    // the compiler needs no index checks inside them.
     let mut commands = [S::Vec::ZERO; MAX_EVADERS];
-    for (j, cmd) in commands.iter_mut().enumerate().take(m) {
-        if !state.captured[j] {
+    let free = commands.iter_mut().zip(state.captured).take(m);
+    for (j, (cmd, captured)) in free.enumerate() {
+        if !captured {
             let c = evaders.command(scenario, state, j);
             if !c.is_finite() {
                 return Err(StepError::NonFiniteEvaderCommand { evader: j });
@@ -226,41 +226,47 @@ pub fn step<S: Real, E: EvaderStrategy<S, N> + ?Sized, const N: usize>(
     state.prev_pursuers = state.pursuers;
     state.prev_evaders = state.evaders;
     let p_step = scenario.pursuer_step();
-    for (i, a) in actions.iter().enumerate().take(n) {
-        let moved = move_agent(scenario, state.pursuers[i], clamp_to_unit_disk(*a) * p_step);
-        state.pursuers[i] = moved.pos;
+    let pursuers = state.pursuers.get_mut(..n).unwrap_or(&mut []);
+    for (i, (a, p)) in actions.iter().zip(pursuers.iter_mut()).enumerate() {
+        let moved = move_agent(scenario, *p, clamp_to_unit_disk(*a) * p_step);
+        *p = moved.pos;
         info.pursuer_wall |= u8::from(moved.wall) << i;
         info.pursuer_obstacle |= u8::from(moved.obstacle) << i;
     }
     let e_step = scenario.evader_step();
-    for (j, cmd) in commands.iter().enumerate().take(m) {
-        if state.captured[j] {
+    let evaders = state.evaders.get_mut(..m).unwrap_or(&mut []);
+    let captured = state.captured.get_mut(..m).unwrap_or(&mut []);
+    for (j, ((cmd, e), caught)) in commands
+        .iter()
+        .zip(evaders.iter_mut())
+        .zip(&*captured)
+        .enumerate()
+    {
+        if *caught {
             continue;
         }
-        let moved = move_agent(scenario, state.evaders[j], *cmd * e_step);
-        state.evaders[j] = moved.pos;
+        let moved = move_agent(scenario, *e, *cmd * e_step);
+        *e = moved.pos;
         info.evader_wall |= u8::from(moved.wall) << j;
         info.evader_obstacle |= u8::from(moved.obstacle) << j;
     }
 
     state.step += 1;
     let r_sq = scenario.capture_radius() * scenario.capture_radius();
-    for j in 0..m {
-        let e = state.evaders[j];
-        if !state.captured[j]
-            && state.pursuers[..n]
-                .iter()
-                .any(|p| (*p - e).length_squared() <= r_sq)
-        {
-            state.captured[j] = true;
-            state.capture_step[j] = state.step;
+    let pursuers = state.pursuers.get(..n).unwrap_or(&[]);
+    let evaders = state.evaders.get(..m).unwrap_or(&[]);
+    let at = state.capture_step.get_mut(..m).unwrap_or(&mut []);
+    for (j, ((e, caught), at)) in evaders.iter().zip(captured.iter_mut()).zip(at).enumerate() {
+        if !*caught && pursuers.iter().any(|p| (*p - *e).length_squared() <= r_sq) {
+            *caught = true;
+            *at = state.step;
             info.captured_now |= 1 << j;
         }
     }
     let contact = scenario.agent_radius() + scenario.agent_radius();
-    for a in 0..n {
-        for b in a + 1..n {
-            if (state.pursuers[a] - state.pursuers[b]).length_squared() < contact * contact {
+    for (a, pa) in pursuers.iter().enumerate() {
+        for (b, pb) in pursuers.iter().enumerate().skip(a + 1) {
+            if (*pa - *pb).length_squared() < contact * contact {
                 info.teammate_contact |= (1 << a) | (1 << b);
             }
         }
