@@ -365,14 +365,22 @@ impl<S: Real, const N: usize> Scenario<S, N> {
         let to = pos + motion;
         let (lo, hi) = (pos.min(to), pos.max(to));
         let boxes = self.boxes.get(..self.obstacle_count).unwrap_or(&[]);
-        self.obstacles()
-            .iter()
-            .zip(boxes)
-            .filter(|(_, (b_lo, b_hi))| {
-                lo.x() <= b_hi.x() && lo.y() <= b_hi.y() && hi.x() >= b_lo.x() && hi.y() >= b_lo.y()
-            })
-            .filter_map(|(o, _)| o.cast(pos, motion))
-            .reduce(|a, b| if b.fraction < a.fraction { b } else { a })
+        let mut first: Option<Hit<S>> = None;
+        for (o, (b_lo, b_hi)) in self.obstacles().iter().zip(boxes) {
+            let near = lo.x() <= b_hi.x()
+                && lo.y() <= b_hi.y()
+                && hi.x() >= b_lo.x()
+                && hi.y() >= b_lo.y();
+            if !near {
+                continue;
+            }
+            if let Some(hit) = o.cast(pos, motion)
+                && first.is_none_or(|f| hit.fraction < f.fraction)
+            {
+                first = Some(hit);
+            }
+        }
+        first
     }
 
     /// Half the arena's width and height: the arena is `[-x, x] x [-y, y]`.
