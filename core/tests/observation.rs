@@ -86,6 +86,31 @@ fn obstacles_fill_slots_nearest_first() {
 }
 
 #[test]
+fn with_a_slot_for_every_obstacle_ties_keep_index_order() {
+    // Four obstacles at the same distance from the pursuer at the centre (by
+    // symmetry, exactly) and one nearer: the nearer first, then index order.
+    let at = [(0.5, 0.0), (0.0, -0.5), (-0.5, 0.0), (0.0, 0.3)];
+    let obstacles: Vec<Obstacle> = at
+        .iter()
+        .map(|&(x, y)| Obstacle::circle(Vec2::new(x, y), 0.1).unwrap())
+        .collect();
+    let sc = Scenario::new(&ScenarioParams::new(1, 1, EvaderKind::Greedy), &obstacles).unwrap();
+    assert_eq!(sc.obstacle_slots(), 4);
+    let state = State::from_positions(&sc, &[Vec2::ZERO], &[Vec2::new(-0.9, -0.9)]).unwrap();
+    let mut out = vec![0.0; ObservationLayout::for_scenario(&sc).len()];
+    observe(&sc, &state, 0, &mut out).unwrap();
+    let slots: Vec<(f32, f32)> = (0..4).map(|s| (out[7 + 2 * s], out[8 + 2 * s])).collect();
+    // Relative surface points over the half extent (1, 1).
+    let want = [(0.0, 0.2), (0.4, 0.0), (0.0, -0.4), (-0.4, 0.0)];
+    for (got, want) in slots.iter().zip(want) {
+        assert!(
+            (got.0 - want.0).abs() < 1e-6 && (got.1 - want.1).abs() < 1e-6,
+            "{slots:?}"
+        );
+    }
+}
+
+#[test]
 fn bad_calls_are_errors() {
     let sc = Scenario::new(&ScenarioParams::new(3, 1, EvaderKind::Greedy), &[]).unwrap();
     let g = Game::new(&sc, 0).unwrap();

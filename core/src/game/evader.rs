@@ -69,9 +69,13 @@ fn leaves_arena<S: Real, const N: usize>(
     let half = scenario.half_extent();
     let next = pos + motion;
     let zero = S::ZERO;
+    // `&` and `|`, not `&&` and `||`: plain comparisons, combined without
+    // branches that would depend on where each evader happens to be.
     (
-        (next.x() > half.x() && motion.x() > zero) || (next.x() < -half.x() && motion.x() < zero),
-        (next.y() > half.y() && motion.y() > zero) || (next.y() < -half.y() && motion.y() < zero),
+        ((next.x() > half.x()) & (motion.x() > zero))
+            | ((next.x() < -half.x()) & (motion.x() < zero)),
+        ((next.y() > half.y()) & (motion.y() > zero))
+            | ((next.y() < -half.y()) & (motion.y() < zero)),
     )
 }
 
@@ -129,22 +133,26 @@ fn slide<S: Real, const N: usize>(
     let mut normals = [S::Vec::ZERO; 3];
     let mut count = 0;
     let (x, y) = leaves_arena(scenario, pos, d * reach);
-    if x {
-        normals[count] = S::Vec::new(-d.x().signum(), zero);
-        count += 1;
-        d = S::Vec::new(zero, d.y());
+    // Each wall's normal is written to the next free place and kept by
+    // counting it, and the blocked component is zeroed by a select: whether
+    // an evader is at a wall varies from game to game, so branches on it
+    // would often be mispredicted. Places past `count` are never read.
+    normals[0] = S::Vec::new(-d.x().signum(), zero);
+    count += usize::from(x);
+    d = S::Vec::new(if x { zero } else { d.x() }, d.y());
+    if let Some(slot) = normals.get_mut(count) {
+        *slot = S::Vec::new(zero, -d.y().signum());
     }
-    if y {
-        normals[count] = S::Vec::new(zero, -d.y().signum());
-        count += 1;
-        d = S::Vec::new(d.x(), zero);
-    }
+    count += usize::from(y);
+    d = S::Vec::new(d.x(), if y { zero } else { d.y() });
     if let Some(n) = obstacle_normal(scenario, pos, d * reach) {
         let into = d.dot(n);
         if into < zero {
             d -= n * into;
         }
-        normals[count] = n;
+        if let Some(slot) = normals.get_mut(count) {
+            *slot = n;
+        }
         count += 1;
     }
     (d, normals, count)

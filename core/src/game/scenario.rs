@@ -365,16 +365,22 @@ impl<S: Real, const N: usize> Scenario<S, N> {
         let to = pos + motion;
         let (lo, hi) = (pos.min(to), pos.max(to));
         let boxes = self.boxes.get(..self.obstacle_count).unwrap_or(&[]);
+        // Which boxes the motion's box meets, as bits, computed without a
+        // branch per obstacle: far from every obstacle (the common case) the
+        // sweep then costs one predictable branch.
+        let mut near = 0u32;
+        for (k, (b_lo, b_hi)) in boxes.iter().enumerate() {
+            let meets = (lo.x() <= b_hi.x())
+                & (lo.y() <= b_hi.y())
+                & (hi.x() >= b_lo.x())
+                & (hi.y() >= b_lo.y());
+            near |= u32::from(meets) << k;
+        }
         let mut first: Option<Hit<S>> = None;
-        for (o, (b_lo, b_hi)) in self.obstacles().iter().zip(boxes) {
-            let near = lo.x() <= b_hi.x()
-                && lo.y() <= b_hi.y()
-                && hi.x() >= b_lo.x()
-                && hi.y() >= b_lo.y();
-            if !near {
-                continue;
-            }
-            if let Some(hit) = o.cast(pos, motion)
+        while near != 0 {
+            let k = near.trailing_zeros() as usize;
+            near &= near - 1;
+            if let Some(hit) = self.obstacles().get(k).and_then(|o| o.cast(pos, motion))
                 && first.is_none_or(|f| hit.fraction < f.fraction)
             {
                 first = Some(hit);
