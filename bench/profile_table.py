@@ -9,9 +9,9 @@ import sys
 # First match wins; the order puts the specific parts before the step itself.
 PARTS = [
     ("eq. 8 rotation", ("libm::", "path_offset", "path_rotation")),
+    ("observations", ("observation::", "closest_surface_point")),
     ("evader strategy", ("evader::", "EvaderStrategy")),
-    ("motion and obstacle sweeps", ("move_agent", "slide_and_clamp", "geometry::Obstacle", "clamp_to_unit_disk")),
-    ("observations", ("observation::",)),
+    ("motion and obstacle sweeps", ("move_agent", "slide_and_clamp", "first_hit", "geometry::Obstacle", "clamp_to_unit_disk")),
     ("resets", ("placement::", "State<S>>::reset", "state::")),
     ("step (own code)", ("dynamics::step",)),
 ]
