@@ -3,8 +3,8 @@
 # (core/benches/step.rs, single env) with `perf record` on one pinned core and
 # prints, per game, the share of samples in each part of the step (the
 # step's own code, motion and obstacle sweeps, the evader strategy, eq. 8's
-# rotation, observations, resets). Needs `perf` (linux-tools); about a
-# minute per game.
+# rotation, observations, resets). Needs `perf` (linux-tools); about
+# SECONDS_PER_GAME + 2 seconds per game once the benchmark is built.
 #
 #   BENCH_CORE=1   the core to pin to (default 0)
 #   SECONDS_PER_GAME=5

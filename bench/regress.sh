@@ -40,6 +40,8 @@ for line in sys.stdin:
 
 src=$out/$rev-src
 if [ ! -d "$src" ]; then
+  # A worktree removed with `cargo clean` stays registered until pruned.
+  git worktree prune
   git worktree add --detach "$src" "$rev" >/dev/null
 fi
 old=$(build "$src" "$root/$out/$rev")
