@@ -410,3 +410,35 @@ fn writing_checks_its_inputs() {
         Err(ActorError::OutputNotVelocity { outputs: 3 })
     );
 }
+
+/// The inputs in fuzz/regressions/actor_file/ made the parser panic before
+/// their fixes (a wide layer's shifts were subtracted before they were
+/// checked). Each is read as the fuzz target reads it (its first byte picks
+/// the form: odd means the checksum is made right) and must be an error.
+#[test]
+fn inputs_the_fuzzer_crashed_on_are_errors() {
+    let dir = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../fuzz/regressions/actor_file"
+    );
+    let mut seen = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        let bytes = std::fs::read(&path).unwrap();
+        let (mode, mut blob) = (bytes[0], bytes[1..].to_vec());
+        if mode % 2 == 1 {
+            let body = blob.len() - 4;
+            let crc = corral_core::crc32(&blob[..body]);
+            blob[body..].copy_from_slice(&crc.to_le_bytes());
+        }
+        let parsed = Actor::parse(&blob);
+        assert!(
+            parsed.is_err(),
+            "{}: {:?}",
+            path.display(),
+            parsed.map(|_| ())
+        );
+        seen += 1;
+    }
+    assert!(seen > 0);
+}

@@ -83,6 +83,21 @@ fn the_first_steps_stay_within_a_few_units_of_the_last_place() {
     assert!(worst < 2e-5, "largest gap {worst}");
 }
 
+/// fuzz/regressions/fixed_point/dot-overflow: the squared length of
+/// (MIN, MIN) overflowed the i64 sum of the two products.
+#[test]
+fn sums_of_products_saturate_instead_of_overflowing() {
+    let min = Fixed::from_bits(i32::MIN);
+    let v = FixedVec2::new(min, min);
+    assert_eq!(v.length_squared().to_bits(), i32::MAX);
+    assert_eq!(v.dot(-v).to_bits(), i32::MIN);
+    assert_eq!(v.perp_dot(FixedVec2::new(min, -min)).to_bits(), i32::MIN);
+    assert_eq!(
+        v.length().to_bits(),
+        Fixed::from_bits(i32::MAX).sqrt().to_bits()
+    );
+}
+
 #[test]
 fn out_of_range_values_are_errors_not_wraparounds() {
     let big = ScenarioParams {

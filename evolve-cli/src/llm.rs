@@ -244,6 +244,26 @@ pub struct Ledger {
     pub cost_usd: f64,
 }
 
+impl Ledger {
+    /// Adds a completion's tokens and their price under `config`'s rates.
+    /// Saturating: the counts are whatever a server said.
+    pub fn bill(&mut self, completion: &Completion, config: &LlmConfig) {
+        let cached = completion
+            .cached_prompt_tokens
+            .min(completion.prompt_tokens);
+        self.prompt_tokens = self.prompt_tokens.saturating_add(completion.prompt_tokens);
+        self.cached_prompt_tokens = self.cached_prompt_tokens.saturating_add(cached);
+        self.completion_tokens = self
+            .completion_tokens
+            .saturating_add(completion.completion_tokens);
+        self.cost_usd += ((completion.prompt_tokens - cached) as f64
+            * config.usd_per_million_input
+            + cached as f64 * config.usd_per_million_cached_input
+            + completion.completion_tokens as f64 * config.usd_per_million_output)
+            / 1e6;
+    }
+}
+
 /// Why a completion failed. Every variant says how many attempts were made.
 #[derive(Debug)]
 #[non_exhaustive]
@@ -559,7 +579,7 @@ impl LlmClient {
             match self.attempt(&body) {
                 Ok(mut completion) => {
                     completion.attempts = attempts;
-                    self.bill(&completion);
+                    self.ledger.bill(&completion, &self.config);
                     if let Some(path) = &cache_file {
                         // A reply that was paid for is returned even if it
                         // cannot be cached; the next run just asks again.
@@ -655,47 +675,10 @@ impl LlmClient {
                 retry_after,
             });
         }
-        let reply: Value = serde_json::from_slice(&bytes).map_err(|e| LlmError::NotJson {
-            url: self.url.clone(),
-            message: e.to_string(),
-            attempts: 0,
-        })?;
-        let text = reply
-            .pointer("/choices/0/message/content")
-            .and_then(Value::as_str)
-            .ok_or_else(|| LlmError::NoContent {
-                body: excerpt(&bytes),
-                attempts: 0,
-            })?;
-        let count = |pointer| reply.pointer(pointer).and_then(Value::as_u64).unwrap_or(0);
-        Ok(Completion {
-            text: text.to_owned(),
-            prompt_tokens: count("/usage/prompt_tokens"),
-            completion_tokens: count("/usage/completion_tokens"),
-            cached: false,
-            attempts: 0,
-            finish_reason: reply
-                .pointer("/choices/0/finish_reason")
-                .and_then(Value::as_str)
-                .map(str::to_owned),
-            cached_prompt_tokens: count("/usage/prompt_cache_hit_tokens")
-                .max(count("/usage/prompt_tokens_details/cached_tokens")),
+        parse_completion(&bytes, &self.url).map_err(|error| Failure {
+            error,
+            retry_after: None,
         })
-    }
-
-    fn bill(&mut self, completion: &Completion) {
-        let ledger = &mut self.ledger;
-        let cached = completion
-            .cached_prompt_tokens
-            .min(completion.prompt_tokens);
-        ledger.prompt_tokens += completion.prompt_tokens;
-        ledger.cached_prompt_tokens += cached;
-        ledger.completion_tokens += completion.completion_tokens;
-        let c = &self.config;
-        ledger.cost_usd += ((completion.prompt_tokens - cached) as f64 * c.usd_per_million_input
-            + cached as f64 * c.usd_per_million_cached_input
-            + completion.completion_tokens as f64 * c.usd_per_million_output)
-            / 1e6;
     }
 
     /// Classifies a failure to send the request or to receive the headers.
@@ -771,6 +754,37 @@ fn sha256_hex(bytes: &[u8]) -> String {
 }
 
 /// The first [`EXCERPT_CHARS`] characters of a body, for error messages.
+/// The completion in a chat-completions response body from `url`: what the
+/// client keeps of a reply, or why the body is not one.
+pub fn parse_completion(bytes: &[u8], url: &str) -> Result<Completion, LlmError> {
+    let reply: Value = serde_json::from_slice(bytes).map_err(|e| LlmError::NotJson {
+        url: url.to_owned(),
+        message: e.to_string(),
+        attempts: 0,
+    })?;
+    let text = reply
+        .pointer("/choices/0/message/content")
+        .and_then(Value::as_str)
+        .ok_or_else(|| LlmError::NoContent {
+            body: excerpt(bytes),
+            attempts: 0,
+        })?;
+    let count = |pointer| reply.pointer(pointer).and_then(Value::as_u64).unwrap_or(0);
+    Ok(Completion {
+        text: text.to_owned(),
+        prompt_tokens: count("/usage/prompt_tokens"),
+        completion_tokens: count("/usage/completion_tokens"),
+        cached: false,
+        attempts: 0,
+        finish_reason: reply
+            .pointer("/choices/0/finish_reason")
+            .and_then(Value::as_str)
+            .map(str::to_owned),
+        cached_prompt_tokens: count("/usage/prompt_cache_hit_tokens")
+            .max(count("/usage/prompt_tokens_details/cached_tokens")),
+    })
+}
+
 fn excerpt(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes)
         .chars()

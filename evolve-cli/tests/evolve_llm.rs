@@ -39,6 +39,12 @@ const NOT_COMPILING: &str = "```rhai\n// Closing, with a typo.\n\
 const ENDLESS: &str =
     "Here it is.\n```rhai\n// Think it over, forever.\nfn reward(s) { loop {} }\n```";
 
+/// A program within every per-call limit that is still far too slow to
+/// train with: a 9,000-iteration loop at each call.
+const SLOW: &str = "```rhai\n// Average the closing over many made-up samples.\n\
+                    fn reward(s) { let t = 0.0; for k in 0..9000 { t += k; } \
+                    #{ distance: s.closings(0) } }\n```";
+
 /// A program that compiles but returns a number, not a map.
 const NOT_A_MAP: &str = "```rhai\n// One number for everything.\nfn reward(s) { 1.0 }\n```";
 
@@ -57,6 +63,38 @@ const GOOD_TOO: &str = "```rhai\n// Closing alone, weighted up, plus a capture b
 /// Token usage of the scripted good replies (prompt, completion).
 const GOOD_USAGE: (u64, u64) = (1200, 120);
 const GOOD_TOO_USAGE: (u64, u64) = (950, 80);
+
+#[test]
+fn a_program_over_the_cost_budget_is_repaired_with_the_reason() {
+    let (p, c) = GOOD_USAGE;
+    let server = Server::start(vec![
+        Reply::ok(SLOW, 1000, 40),
+        Reply::ok(GOOD, p, c),
+        Reply::ok(GOOD_TOO, GOOD_TOO_USAGE.0, GOOD_TOO_USAGE.1),
+    ]);
+    let tmp = tempfile::tempdir().unwrap();
+    evolve(&server, tmp.path(), &config_toml(5.0, 0), &["--no-rag"]);
+    let cand0 = tmp.path().join("run/iter-00/cand-0");
+    // Within the per-call limits, over the budget: the reason is a count of
+    // operations, the same on any machine, and goes back to the designer.
+    let slow = check_error(SLOW);
+    assert!(slow.contains("too slow"), "{slow}");
+    assert!(
+        slow.contains("over the budget of 3000 (1000 per pursuer)"),
+        "{slow}"
+    );
+    let repair = prompt(&cand0, 1);
+    assert_eq!(repair[2], assistant(SLOW));
+    // The run checks on more states than `check_error`; the cost per call
+    // is the same at every state of this program.
+    let quoted = repair[3]["content"].as_str().unwrap();
+    let cost = slow.split(" on average").next().unwrap();
+    assert!(
+        quoted.contains(cost) && quoted.contains("(1000 per pursuer)"),
+        "{quoted}"
+    );
+    assert_eq!(read_json(&cand0.join("reply-1.json"))["text"], GOOD);
+}
 
 /// Evolve settings with training shrunk so that a candidate trains in about
 /// a second.

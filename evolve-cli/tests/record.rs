@@ -155,7 +155,18 @@ fn damaged_recordings_are_refused_naming_the_file_and_the_fault() {
                 b[at] ^= 0x55;
                 b
             },
-            "message 0 is damaged",
+            "record 1 is damaged",
+        ),
+        (
+            // The recording fuzz target's find: a message inside a chunk
+            // declaring a length no memory holds panicked in mcap's reader.
+            "forged-length",
+            std::fs::read(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../fuzz/regressions/recording/chunk-record-length"
+            ))
+            .unwrap(),
+            "record 17 is damaged: record with opcode 05 length exceeds limit",
         ),
     ];
     for (name, bytes, fault) in cases {

@@ -190,6 +190,45 @@ fn hostile_programs_end_in_bounded_time_with_clear_errors() {
 }
 
 #[test]
+fn a_program_over_the_cost_budget_fails_its_check() {
+    // Within every per-call limit, and 86 s instead of 6 s of training when
+    // it was allowed (issue 23): a 9,000-iteration loop at each call.
+    let slow = "fn reward(s) { let t = 0.0; for k in 0..9000 { t += k; } #{ d: s.closings(0) } }";
+    let states = sample_states(&scenario(3, 1), 2, 0).unwrap();
+    let err = CheckedProgram::check(slow, Limits::default(), &states)
+        .err()
+        .expect("the slow program passes")
+        .to_string();
+    assert!(err.contains("`reward` is too slow"), "{err}");
+    assert!(
+        err.contains("over the budget of 3000 (1000 per pursuer)"),
+        "{err}"
+    );
+    // The budget stops it, not a per-call limit; and it is counted, so the
+    // verdict is the same on every machine and at every load.
+    let unbounded = Limits {
+        operations_per_pursuer: u64::MAX,
+        ..Limits::default()
+    };
+    let cost = CheckedProgram::check(slow, unbounded, &states)
+        .unwrap()
+        .cost();
+    assert!(cost.operations > 10_000.0, "{cost:?}");
+    let again = CheckedProgram::check(slow, unbounded, &states)
+        .unwrap()
+        .cost();
+    assert_eq!(again.operations, cost.operations);
+    // The shipped programs cost a small part of it, in teams up to 4v2.
+    for (name, n, m) in [("iteration0.rhai", 4, 2), ("final_3v1.rhai", 3, 1)] {
+        let states = sample_states(&scenario(n, m), 2, 0).unwrap();
+        let cost = CheckedProgram::check(&example(name), Limits::default(), &states)
+            .unwrap()
+            .cost();
+        assert!(cost.operations < 300.0 * n as f64, "{name}: {cost:?}");
+    }
+}
+
+#[test]
 fn training_survives_a_program_that_fails_midway() {
     // Fast pursuers, a static evader and a wide capture radius: some episodes
     // end in capture before any reaches step 45, where the program breaks.

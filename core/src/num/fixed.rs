@@ -242,14 +242,20 @@ impl Vector for FixedVec2 {
 
     // One rounding instead of two for a sum of products (the game's dot
     // products and cross products are its most frequent operations).
+    // Each product fits an i64 but two of them may not (found by the
+    // fixed_point fuzz target: (MIN, MIN) . (MIN, MIN) is 2^63): the sums
+    // saturate, which only ever happens far beyond what the i32 result
+    // can hold, so the saturated answer is the same.
     fn dot(self, o: Self) -> Fixed {
-        let wide = i64::from(self.x.0) * i64::from(o.x.0) + i64::from(self.y.0) * i64::from(o.y.0);
-        Fixed::saturate((wide + (1 << (FRAC - 1))) >> FRAC)
+        let wide = (i64::from(self.x.0) * i64::from(o.x.0))
+            .saturating_add(i64::from(self.y.0) * i64::from(o.y.0));
+        Fixed::saturate(wide.saturating_add(1 << (FRAC - 1)) >> FRAC)
     }
 
     fn perp_dot(self, o: Self) -> Fixed {
-        let wide = i64::from(self.x.0) * i64::from(o.y.0) - i64::from(self.y.0) * i64::from(o.x.0);
-        Fixed::saturate((wide + (1 << (FRAC - 1))) >> FRAC)
+        let wide = (i64::from(self.x.0) * i64::from(o.y.0))
+            .saturating_sub(i64::from(self.y.0) * i64::from(o.x.0));
+        Fixed::saturate(wide.saturating_add(1 << (FRAC - 1)) >> FRAC)
     }
 }
 

@@ -7,7 +7,9 @@ use clap::Subcommand;
 use corral_evolve::review::offline::OfflineReviewer;
 use corral_evolve::run_dir::evolve::Review;
 use corral_trainer::learn::train::TrainConfig;
-use corral_trainer::reward::program::{CheckedProgram, Limits, sample_states};
+use corral_trainer::reward::program::{
+    CheckedProgram, Limits, OPERATIONS_PER_PURSUER, sample_states,
+};
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -62,11 +64,15 @@ pub fn run(a: &Args) -> Result<()> {
     let checked = CheckedProgram::check(&source, Limits::default(), &states)
         .map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
     if !*review {
+        let cost = checked.cost();
         println!(
-            "{}: ok on {} sampled states of {}",
+            "{}: ok on {} sampled states of {}; {:.0} operations per call (budget {} per pursuer), {:.1} us",
             file.display(),
             states.len(),
-            named.name
+            named.name,
+            cost.operations,
+            OPERATIONS_PER_PURSUER,
+            cost.micros
         );
         println!(
             "{:<24} {:>12} {:>12} {:>12}",

@@ -30,7 +30,7 @@ use foxglove::{
 };
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value, json};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::io::{Cursor, Seek, Write};
 use std::path::Path;
 
@@ -315,6 +315,41 @@ impl Recording {
 /// What every MCAP file starts and ends with.
 const MAGIC: &[u8] = b"\x89MCAP0\r\n";
 
+/// Most bytes one record may hold, in a chunk or not: a hundred times what
+/// a recording of many episodes puts in its largest.
+const MAX_RECORD_BYTES: usize = 64 << 20;
+
+/// Every record of `bytes`, chunks unpacked (their CRCs checked), in order.
+/// mcap's own `MessageStream` sets no limit on the length a record inside a
+/// chunk declares and reserves it before reading, so a forged length
+/// panicked inside it (capacity overflow; found by the `recording` fuzz
+/// target): this drives mcap's sans-io reader with a limit instead.
+fn records(mut bytes: &[u8]) -> Result<Vec<mcap::records::Record<'static>>> {
+    use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_record_length_limit(MAX_RECORD_BYTES)
+            .with_validate_chunk_crcs(true),
+    );
+    let mut out = Vec::new();
+    while let Some(event) = reader.next_event() {
+        match event.with_context(|| format!("record {} is damaged", out.len()))? {
+            LinearReadEvent::ReadRequest(need) => {
+                let len = need.min(bytes.len());
+                reader.insert(len).copy_from_slice(&bytes[..len]);
+                reader.notify_read(len);
+                bytes = &bytes[len..];
+            }
+            LinearReadEvent::Record { data, opcode } => {
+                let record = mcap::parse_record(opcode, data)
+                    .with_context(|| format!("record {} is damaged", out.len()))?;
+                out.push(record.into_owned());
+            }
+        }
+    }
+    Ok(out)
+}
+
 fn read(bytes: &[u8]) -> Result<Recording> {
     // The two faults users meet most, named before the parser's own words.
     ensure!(
@@ -326,12 +361,13 @@ fn read(bytes: &[u8]) -> Result<Recording> {
         "the file is truncated: its {} bytes do not end with MCAP's closing magic bytes",
         bytes.len()
     );
+    let records = records(bytes)?;
     let mut meta = None;
-    for record in mcap::read::LinearReader::new(bytes).context("not an MCAP file")? {
-        if let mcap::records::Record::Metadata(m) = record.context("a damaged record")?
+    for record in &records {
+        if let mcap::records::Record::Metadata(m) = record
             && m.name == METADATA_NAME
         {
-            meta = Some(m.metadata);
+            meta = Some(m.metadata.clone());
         }
     }
     let meta = meta.with_context(|| format!("no `{METADATA_NAME}` metadata record"))?;
@@ -363,17 +399,29 @@ fn read(bytes: &[u8]) -> Result<Recording> {
             frames: Vec::new(),
         })
         .collect();
-    let options = mcap::read::Options::ValidateChunkCrcs.into();
-    let stream =
-        mcap::MessageStream::new_with_options(bytes, options).context("not an MCAP file")?;
-    for (k, message) in stream.enumerate() {
-        let message = message.with_context(|| format!("message {k} is damaged"))?;
-        let topic = message.channel.topic.as_str();
+    let mut topics = HashMap::new();
+    let mut k = 0;
+    for record in &records {
+        let (channel, data) = match record {
+            mcap::records::Record::Channel(c) => {
+                topics.insert(c.id, c.topic.as_str());
+                continue;
+            }
+            mcap::records::Record::Message { header, data } => (header.channel_id, data),
+            _ => continue,
+        };
+        k += 1;
+        let Some(&topic) = topics.get(&channel) else {
+            bail!(
+                "message {} is on channel {channel}, which no record defines",
+                k - 1
+            );
+        };
         if ![STATE_TOPIC, ACTIONS_TOPIC, REWARD_TOPIC].contains(&topic) {
             continue;
         }
+        let k = k - 1;
         (|| -> Result<()> {
-            let data = &message.data;
             if topic == STATE_TOPIC {
                 let m: StateMessage = parse(data)?;
                 let frame = Frame {

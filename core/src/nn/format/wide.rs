@@ -110,7 +110,10 @@ impl LayerView<'_> {
         Channel {
             bias: u32_at(self.params, self.wide_block_start(o / 4) + 4 * (o % 4)) as i32,
             multiplier: r.multiplier,
-            shift: r.left as i32 - r.right as i32 - 1,
+            // Wrapping: the parser reads channels before it has checked
+            // the shifts (found by the actor_file fuzz target); once they
+            // are checked (0..=31 each) this is exact.
+            shift: r.left.wrapping_sub(r.right).wrapping_sub(1) as i32,
             weight_scale_bits: read_f32(self.params, TENSORS / 4 + o).to_bits(),
         }
     }

@@ -3,7 +3,7 @@
 //! state of the game.
 
 use super::reward::ProgramReward;
-use super::sandbox::{Limits, Program, ProgramError};
+use super::sandbox::{Limits, Program, ProgramError, thread_cpu_nanos};
 use super::state::ProgramState;
 use crate::reward::RewardInput;
 use corral_core::{Evaders, GreedyPursuit, Rng, Scenario, State, StepInfo, Vec2};
@@ -95,6 +95,18 @@ pub struct CheckedProgram {
     source: Arc<str>,
     program: Arc<Program>,
     components: Vec<ComponentRange>,
+    cost: Cost,
+}
+
+/// What a call of a program cost over the checked states, on average.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cost {
+    /// Rhai operations per call: what [`Limits::operations_per_pursuer`]
+    /// bounds, times the team's size.
+    pub operations: f64,
+    /// CPU time per call on this machine, in microseconds (for people; it
+    /// varies with the machine and its load, so no verdict rests on it).
+    pub micros: f64,
 }
 
 /// One component's values over the sampled states and pursuers.
@@ -119,11 +131,32 @@ impl CheckedProgram {
         states: &[ProgramState],
     ) -> Result<Self, ProgramError> {
         let program = Program::compile(source, limits)?;
-        let components = ranges(&program, states)?;
+        let start = thread_cpu_nanos();
+        let (components, operations) = ranges(&program, states)?;
+        let calls = states.len().max(1) as f64;
+        let cost = Cost {
+            operations: operations as f64 / calls,
+            micros: thread_cpu_nanos().saturating_sub(start) as f64 / 1e3 / calls,
+        };
+        let pursuers = states.first().map_or(1, |s| s.n);
+        let budget = limits
+            .operations_per_pursuer
+            .saturating_mul(pursuers as u64);
+        if cost.operations > budget as f64 {
+            return Err(ProgramError::plain(format!(
+                "`reward` is too slow: it takes {:.0} operations per call on average over {} \
+                 sampled states, over the budget of {budget} ({} per pursuer), and training \
+                 calls it at every step: compute less per call (fewer or shorter loops)",
+                cost.operations,
+                states.len(),
+                limits.operations_per_pursuer
+            )));
+        }
         Ok(Self {
             source: source.into(),
             program: Arc::new(program),
             components,
+            cost,
         })
     }
 
@@ -158,6 +191,12 @@ impl CheckedProgram {
         &self.components
     }
 
+    /// What a call cost over the checked states.
+    #[must_use]
+    pub fn cost(&self) -> Cost {
+        self.cost
+    }
+
     /// The component names, in order.
     #[must_use]
     pub fn names(&self) -> Vec<String> {
@@ -172,11 +211,14 @@ impl CheckedProgram {
 }
 
 /// Runs `program` on every state, checking that the names stay the same,
-/// and sums each component's range.
-fn ranges(program: &Program, states: &[ProgramState]) -> Result<Vec<ComponentRange>, ProgramError> {
+/// and sums each component's range and the operations the calls took.
+fn ranges(
+    program: &Program,
+    states: &[ProgramState],
+) -> Result<(Vec<ComponentRange>, u64), ProgramError> {
     let mut names: Option<Vec<String>> = None;
     let mut stats: Vec<[f64; 3]> = Vec::new();
-    let mut count = 0usize;
+    let (mut count, mut operations) = (0usize, 0u64);
     for (k, s) in states.iter().enumerate() {
         let c = program.call(s).map_err(|e| ProgramError {
             message: format!("{} (sampled state {k})", e.message),
@@ -205,9 +247,10 @@ fn ranges(program: &Program, states: &[ProgramState]) -> Result<Vec<ComponentRan
             }
         }
         count += n;
+        operations = operations.saturating_add(c.operations);
     }
     let names = names.ok_or_else(|| ProgramError::plain("no states to check the program on"))?;
-    Ok(names
+    let ranges = names
         .into_iter()
         .zip(stats)
         .map(|(name, [min, sum, max])| ComponentRange {
@@ -216,5 +259,6 @@ fn ranges(program: &Program, states: &[ProgramState]) -> Result<Vec<ComponentRan
             mean: sum / count.max(1) as f64,
             max,
         })
-        .collect())
+        .collect();
+    Ok((ranges, operations))
 }

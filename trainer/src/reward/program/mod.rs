@@ -24,7 +24,9 @@ mod sandbox;
 mod state;
 
 pub use api::STATE_API;
-pub use check::{CheckedProgram, ComponentRange, SampledStep, sample_states, sample_steps};
+pub use check::{CheckedProgram, ComponentRange, Cost, SampledStep, sample_states, sample_steps};
 pub use reward::ProgramReward;
-pub use sandbox::{Components, Limits, MAX_MAGNITUDE, Program, ProgramError};
+pub use sandbox::{
+    Components, Limits, MAX_MAGNITUDE, OPERATIONS_PER_PURSUER, Program, ProgramError,
+};
 pub use state::{ProgramState, V2};

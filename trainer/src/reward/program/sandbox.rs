@@ -12,7 +12,7 @@ use std::time::Duration;
 
 /// CPU time the calling thread has used, in nanoseconds.
 #[cfg(unix)]
-fn thread_cpu_nanos() -> u64 {
+pub(super) fn thread_cpu_nanos() -> u64 {
     let mut ts = libc::timespec {
         tv_sec: 0,
         tv_nsec: 0,
@@ -26,13 +26,19 @@ fn thread_cpu_nanos() -> u64 {
 
 /// Elsewhere, time since the first call (wall time).
 #[cfg(not(unix))]
-fn thread_cpu_nanos() -> u64 {
+pub(super) fn thread_cpu_nanos() -> u64 {
     static START: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
     START
         .get_or_init(std::time::Instant::now)
         .elapsed()
         .as_nanos() as u64
 }
+
+/// [`Limits::operations_per_pursuer`] by default: about 70 us per pursuer
+/// on the machine of docs/reward-programs.md, so a 3v1 training of the
+/// default 300k transitions spends at most about a minute in its reward. The
+/// paper's programs and the offline designer's take a fifth of it or less.
+pub const OPERATIONS_PER_PURSUER: u64 = 1_000;
 
 /// Largest magnitude a component may return.
 pub const MAX_MAGNITUDE: f64 = 1e6;
@@ -56,6 +62,11 @@ pub struct Limits {
     /// this is its running time, and a busy machine that preempts the
     /// thread cannot fail a healthy program (wall time did, under load).
     pub cpu_time: Duration,
+    /// Rhai operations a call may take on average over the states a check
+    /// samples, per pursuer (a reward's work grows with the team): the
+    /// program's cost at every step of training. Counted, not timed, so
+    /// every machine gives a program the same verdict.
+    pub operations_per_pursuer: u64,
 }
 
 impl Default for Limits {
@@ -70,6 +81,7 @@ impl Default for Limits {
             // Generous: the operation limit bounds the work; this only
             // catches slow native calls, and must not trip on a busy machine.
             cpu_time: Duration::from_millis(100),
+            operations_per_pursuer: OPERATIONS_PER_PURSUER,
         }
     }
 }
@@ -148,6 +160,8 @@ thread_local! {
     /// until the call first looks. Per thread, so one compiled program can
     /// serve calls on many threads at once.
     static DEADLINE: Cell<u64> = const { Cell::new(0) };
+    /// Operations the running call has taken so far.
+    static OPERATIONS: Cell<u64> = const { Cell::new(0) };
 }
 
 /// A compiled reward program with its sandbox. It is `Sync`: threads share
@@ -164,6 +178,8 @@ pub struct Components {
     pub names: Vec<String>,
     /// `values[c * n + i]`: component `c` for pursuer `i`.
     pub values: Vec<f64>,
+    /// Rhai operations the call took.
+    pub operations: u64,
 }
 
 impl Program {
@@ -200,6 +216,7 @@ impl Program {
         // operations, and start the clock at the first look (0 = not yet),
         // so the many calls shorter than that never read it.
         engine.on_progress(move |ops| {
+            OPERATIONS.set(ops);
             if ops % 256 != 0 {
                 return None;
             }
@@ -231,6 +248,7 @@ impl Program {
     /// Runs `reward(s)` and returns its map, checked to be a non-empty map.
     fn run(&self, state: &ProgramState) -> Result<rhai::Map, ProgramError> {
         DEADLINE.set(0);
+        OPERATIONS.set(0);
         let mut scope = Scope::new();
         // The top level only defines functions: skip evaluating it per call.
         let options = CallFnOptions::new().eval_ast(false).rewind_scope(false);
@@ -268,6 +286,7 @@ impl Program {
         Ok(Components {
             names: map.keys().map(|k| k.to_string()).collect(),
             values,
+            operations: OPERATIONS.get(),
         })
     }
 

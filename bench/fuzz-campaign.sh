@@ -1,0 +1,72 @@
+#!/usr/bin/env bash
+# The fuzzing campaign (issue 23), outside CI: every target for at least
+# GOAL seconds of CPU (default one hour), in slices of SLICE seconds (default
+# 900) taken round-robin, JOBS at a time (default 1). Resumable: the corpora
+# live in target/fuzz-campaign/corpus/<target>/ and every slice appends a
+# line to results/fuzz/campaign.tsv, whose sums say what is left, so
+# running it again carries on. Builds the committed tree (a dirty one is
+# refused) and keeps its binaries by commit; crashes go to
+# target/fuzz-campaign/crashes/ for fuzz/regressions/ and a test.
+# Usage: bench/fuzz-campaign.sh [GOAL] [SLICE] [JOBS]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+goal=${1:-3600} slice=${2:-900} jobs=${3:-1}
+[ -z "$(git status --porcelain -- core trainer evolve-cli fuzz)" ] ||
+  { echo "fuzz-campaign: commit the tree first (the ledger names the commit)"; exit 1; }
+commit=$(git rev-parse --short HEAD)
+camp=target/fuzz-campaign
+bin=$camp/bin-$commit
+if [ ! -d "$bin" ]; then
+  cargo +nightly fuzz build --sanitizer none --release
+  mkdir -p "$bin.tmp"
+  for t in $(cargo +nightly fuzz list); do
+    cp "fuzz/target/x86_64-unknown-linux-gnu/release/$t" "$bin.tmp/"
+  done
+  mv "$bin.tmp" "$bin"
+fi
+rustc=$(rustc +nightly --version | cut -d' ' -f2-3)
+ledger=results/fuzz/campaign.tsv
+[ -f "$ledger" ] || printf 'utc\tcommit\trustc\ttarget\twall_s\tcpu_s\texecutions\tcov\tft\tcorpus\tcrashes\n' > "$ledger"
+mkdir -p "$camp/logs" "$camp/crashes"
+# CPU seconds so far per target, from the ledger.
+done_s() { awk -F'\t' -v t="$1" 'NR > 1 && $4 == t { s += $6 } END { printf "%d", s }' "$ledger"; }
+
+one_slice() {
+  local t=$1 corpus=$camp/corpus/$1 log=$camp/logs/$1-$(date -u +%Y%m%dT%H%M%S).log
+  mkdir -p "$corpus"
+  [ -n "$(ls -A "$corpus")" ] || cp fuzz/seeds/"$t"/* "$corpus/"
+  local extra=() dict=() before after user sys
+  [ -d fuzz/regressions/"$t" ] && extra=(fuzz/regressions/"$t")
+  [ -f fuzz/dict/"$t".dict ] && dict=(-dict=fuzz/dict/"$t".dict)
+  before=$(ls "$camp/crashes" | grep -c "^$t-" || true)
+  # A crash ends the slice early; its input is kept and the next slice goes on.
+  local TIMEFORMAT='%R %U %S'
+  { time "$bin/$t" -max_total_time="$slice" -timeout=10 -rss_limit_mb=4096 -print_final_stats=1 \
+    "${dict[@]}" -artifact_prefix="$camp/crashes/$t-" "$corpus" "${extra[@]}" > "$log" 2>&1 ||
+    true; } 2> "$log.time"
+  local wall cpu
+  read -r wall user sys < "$log.time"
+  cpu=$(awk -v u="$user" -v s="$sys" 'BEGIN { printf "%.0f", u + s }')
+  after=$(ls "$camp/crashes" | grep -c "^$t-" || true)
+  local last execs
+  last=$(grep -E '^#[0-9]+' "$log" | tail -1 || true)
+  execs=$(grep -o 'stat::number_of_executed_units: [0-9]*' "$log" | grep -o '[0-9]*$' || echo 0)
+  printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$(date -u +%FT%TZ)" "$commit" "$rustc" "$t" \
+    "${wall%.*}" "$cpu" "$execs" \
+    "$(grep -o 'cov: [0-9]*' <<<"$last" | grep -o '[0-9]*' || echo 0)" \
+    "$(grep -o 'ft: [0-9]*' <<<"$last" | grep -o '[0-9]*' || echo 0)" \
+    "$(ls "$corpus" | wc -l)" "$(( after - before ))" >> "$ledger"
+}
+
+targets="actor_file recording scenario_toml reward_grammar reward_source llm_reply knowledge job_spec fixed_point"
+while :; do
+  left=()
+  for t in $targets; do [ "$(done_s "$t")" -lt "$goal" ] && left+=("$t"); done
+  [ ${#left[@]} -gt 0 ] || break
+  for t in "${left[@]}"; do
+    while [ "$(jobs -rp | wc -l)" -ge "$jobs" ]; do wait -n || true; done
+    one_slice "$t" &
+  done
+  wait
+done
+echo "fuzz-campaign: every target has $goal s; ledger in $ledger"
