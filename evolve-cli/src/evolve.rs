@@ -730,6 +730,9 @@ fn finish(
             r.eval = Some(o.eval);
             r.train_seconds = o.train_seconds;
         }
+        // A full or read-only disk is no fault of the candidate: stop, and
+        // leave it to train again on resume.
+        Err(e) if crate::run_dir::disk_refused(&e) => return Err(e),
         Err(e) => r.error = Some(format!("{e:#}")),
     }
     Ok(r)
@@ -1165,10 +1168,12 @@ pub fn evolve(
     Ok(outcome)
 }
 
-/// The table printed at the end and kept as `summary.md`.
+/// The table printed at the end and kept as `summary.md`: only what the
+/// seed decides (training times are in each `result.json`), so a resumed
+/// run's summary is the uninterrupted run's, byte for byte.
 pub fn summary(o: &Outcome) -> String {
     let mut s = String::from(
-        "| candidate | status | success | mean capture steps | attempts | reviews failed | train s |\n|---|---|---|---|---|---|---|\n",
+        "| candidate | status | success | mean capture steps | attempts | reviews failed |\n|---|---|---|---|---|---|\n",
     );
     for g in &o.generations {
         for c in &g.candidates {
@@ -1184,13 +1189,13 @@ pub fn summary(o: &Outcome) -> String {
                 c.status.to_string()
             };
             s.push_str(&format!(
-                "| {} | {status} | {succ} | {steps} | {} | {} | {:.0} |\n",
-                c.label, c.attempts, c.review_failures, c.train_seconds
+                "| {} | {status} | {succ} | {steps} | {} | {} |\n",
+                c.label, c.attempts, c.review_failures
             ));
         }
         if let Some(m) = g.mse {
             s.push_str(&format!(
-                "| iter-{:02} | MSE vs previous best {m:.5}{} | | | | | |\n",
+                "| iter-{:02} | MSE vs previous best {m:.5}{} | | | | |\n",
                 g.iteration,
                 if g.converged { ", converged" } else { "" }
             ));

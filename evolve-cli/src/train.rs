@@ -48,6 +48,11 @@ pub fn bar(bars: Bars<'_>, len: u64, what: &str) -> ProgressBar {
     pb
 }
 
+/// What a failed write to a training record says.
+fn writing(path: &Path) -> String {
+    format!("writing the training record {}", path.display())
+}
+
 struct Records {
     episodes: BufWriter<File>,
     progress: BufWriter<File>,
@@ -72,13 +77,13 @@ impl Records {
 impl TrainingLog for Records {
     fn episode(&mut self, env_steps: u64, e: &Episode) -> Result<()> {
         let line = serde_json::to_string(&EpisodeRecord::of(env_steps, e))?;
-        writeln!(self.episodes, "{line}")?;
-        Ok(())
+        writeln!(self.episodes, "{line}").with_context(|| writing(&self.dir.episodes()))
     }
 
     fn progress(&mut self, p: &Progress) -> Result<()> {
-        writeln!(self.progress, "{}", serde_json::to_string(p)?)?;
-        self.progress.flush()?;
+        writeln!(self.progress, "{}", serde_json::to_string(p)?)
+            .and_then(|()| self.progress.flush())
+            .with_context(|| writing(&self.dir.progress()))?;
         self.bar.set_position(p.env_steps);
         self.bar.set_message(format!(
             "success {:.0}% critic {:.3} {:.0} steps/s",
@@ -97,8 +102,9 @@ impl TrainingLog for Records {
             self.checkpoints = Some(BufWriter::new(file));
         }
         if let Some(w) = self.checkpoints.as_mut() {
-            writeln!(w, "{}", serde_json::to_string(c)?)?;
-            w.flush()?;
+            writeln!(w, "{}", serde_json::to_string(c)?)
+                .and_then(|()| w.flush())
+                .with_context(|| writing(&self.dir.checkpoints()))?;
         }
         Ok(())
     }
@@ -232,7 +238,7 @@ pub fn team(
     // is reported before a flush error.
     let flushed = records.flush();
     let learner = trained?;
-    flushed?;
+    flushed.with_context(|| format!("writing the training records in {}", dir.display()))?;
     let train_seconds = start.elapsed().as_secs_f64();
     records.bar.finish_and_clear();
 
@@ -278,7 +284,7 @@ pub fn qmix(
     let trained = train_qmix(&scenario.scenario, reward_fn.as_mut(), cfg, &mut records);
     let flushed = records.flush();
     let policy = trained?;
-    flushed?;
+    flushed.with_context(|| format!("writing the training records in {}", dir.display()))?;
     let eval = eval::evaluate(
         &scenario.scenario,
         Policy::Pilot(&policy),

@@ -132,6 +132,11 @@ pub struct Args {
     executor: ExecutorArgs,
 }
 
+/// A failed run's error, with how to go on if a disk refused a write.
+fn resumable(e: anyhow::Error, dir: &std::path::Path) -> anyhow::Error {
+    corral_evolve::run_dir::disk_fault(e, dir, &format!("corral evolve --resume {}", dir.display()))
+}
+
 pub fn run(a: &Args) -> Result<()> {
     let outcome = if let Some(dir) = &a.resume {
         let recorded = read_json::<EvolveManifest>(&EvolveDir::new(dir).manifest())
@@ -145,7 +150,8 @@ pub fn run(a: &Args) -> Result<()> {
             true,
             a.json,
             executor.as_ref(),
-        )?
+        )
+        .map_err(|e| resumable(e, dir))?
     } else {
         let cfg = config(a)?;
         let dir = a.out.clone().unwrap_or_else(|| {
@@ -153,7 +159,7 @@ pub fn run(a: &Args) -> Result<()> {
             naming::timestamped_run(&format!("evolve__{name}__{}", cfg.seed))
         });
         let executor = executor::connect(&a.executor.settings(None)?, cfg.workers)?;
-        evolve(&cfg, &dir, false, a.json, executor.as_ref())?
+        evolve(&cfg, &dir, false, a.json, executor.as_ref()).map_err(|e| resumable(e, &dir))?
     };
     if a.json {
         println!("{}", serde_json::to_string(&outcome)?);

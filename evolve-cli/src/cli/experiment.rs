@@ -76,6 +76,15 @@ pub struct Args {
     executor: ExecutorArgs,
 }
 
+/// A failed experiment's error, with how to go on if a disk refused a write.
+fn resumable(e: anyhow::Error, dir: &std::path::Path) -> anyhow::Error {
+    corral_evolve::run_dir::disk_fault(
+        e,
+        dir,
+        &format!("corral experiment --resume {}", dir.display()),
+    )
+}
+
 pub fn run(a: &Args) -> Result<()> {
     let log = |line: &str| eprintln!("{line}");
     let (table, dir) = if let Some(dir) = &a.resume {
@@ -96,7 +105,7 @@ pub fn run(a: &Args) -> Result<()> {
         let recorded = ExperimentDir::new(dir).read_manifest()?.config.executor;
         let executor = connect(&a.executor.settings(Some(recorded))?)?;
         (
-            experiment::run(start, dir, &log, executor.as_ref())?,
+            experiment::run(start, dir, &log, executor.as_ref()).map_err(|e| resumable(e, dir))?,
             dir.clone(),
         )
     } else {
@@ -110,7 +119,8 @@ pub fn run(a: &Args) -> Result<()> {
         });
         let executor = connect(&a.executor.settings(None)?)?;
         (
-            experiment::run(Start::New(&cfg), &dir, &log, executor.as_ref())?,
+            experiment::run(Start::New(&cfg), &dir, &log, executor.as_ref())
+                .map_err(|e| resumable(e, &dir))?,
             dir,
         )
     };

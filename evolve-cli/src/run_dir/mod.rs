@@ -42,11 +42,54 @@ use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// Writes `bytes` to `path` atomically (temporary file, then rename).
+/// Writes `bytes` to `path` atomically (temporary file, then rename): a
+/// reader finds the old file or the new one, never part of one. A failed
+/// write (a full or read-only disk) removes its temporary file and names
+/// the file it was for.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
+    std::fs::write(&tmp, bytes)
+        .and_then(|()| std::fs::rename(&tmp, path))
+        .inspect_err(|_| {
+            let _ = std::fs::remove_file(&tmp);
+        })
+        .with_context(|| format!("writing {} ({} bytes)", path.display(), bytes.len()))
+}
+
+/// Whether `error` comes from a disk that refused a write (full, over quota,
+/// read-only, no permission): a fault of the machine, not of the work, so a
+/// run stops on it instead of recording the work as failed.
+pub fn disk_refused(error: &anyhow::Error) -> bool {
+    use std::io::ErrorKind::{PermissionDenied, QuotaExceeded, ReadOnlyFilesystem, StorageFull};
+    error.chain().any(|e| {
+        e.downcast_ref::<std::io::Error>().is_some_and(|e| {
+            matches!(
+                e.kind(),
+                StorageFull | QuotaExceeded | ReadOnlyFilesystem | PermissionDenied
+            )
+        })
+    })
+}
+
+/// `error`, and if a disk refused a write (full, read-only, no permission)
+/// what that left and how to go on: `resume` is the command that carries on
+/// from what `dir` holds.
+pub fn disk_fault(error: anyhow::Error, dir: &Path, resume: &str) -> anyhow::Error {
+    if !disk_refused(&error) {
+        return error;
+    }
+    let next = if dir.join("manifest.json").exists() {
+        format!(
+            "every file written before it is whole and kept; once there is room (or write \
+             access), `{resume}` goes on from there"
+        )
+    } else {
+        "the run had not started; once there is room (or write access), start it again".into()
+    };
+    error.context(format!(
+        "the disk refused a write in {}: {next}",
+        dir.display()
+    ))
 }
 
 /// Writes `v` as pretty JSON to `path`, making its folder first.

@@ -214,10 +214,18 @@ impl Recording {
         Ok(out.into_inner())
     }
 
-    /// Writes the MCAP file to `path`.
+    /// Writes the MCAP file to `path`, atomically (a temporary file, then a
+    /// rename): a full disk or a kill leaves the old file or none, never
+    /// part of one.
     pub fn write_file(&self, path: &Path) -> Result<()> {
         let bytes = self.to_mcap()?;
-        std::fs::write(path, bytes).with_context(|| format!("writing {}", path.display()))
+        let tmp = path.with_extension("mcap.tmp");
+        std::fs::write(&tmp, &bytes)
+            .and_then(|()| std::fs::rename(&tmp, path))
+            .inspect_err(|_| {
+                let _ = std::fs::remove_file(&tmp);
+            })
+            .with_context(|| format!("writing {} ({} bytes)", path.display(), bytes.len()))
     }
 
     /// Writes the recording as MCAP to `w`.
