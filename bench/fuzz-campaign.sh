@@ -51,7 +51,7 @@ one_slice() {
   local last execs
   last=$(grep -E '^#[0-9]+' "$log" | tail -1 || true)
   execs=$(grep -o 'stat::number_of_executed_units: [0-9]*' "$log" | grep -o '[0-9]*$' || echo 0)
-  printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$(date -u +%FT%TZ)" "$commit" "$rustc" "$t" \
+  printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$(date -u +%FT%TZ)" "$commit" "$rustc" "$t" \
     "${wall%.*}" "$cpu" "$execs" \
     "$(grep -o 'cov: [0-9]*' <<<"$last" | grep -o '[0-9]*' || echo 0)" \
     "$(grep -o 'ft: [0-9]*' <<<"$last" | grep -o '[0-9]*' || echo 0)" \
