@@ -60,8 +60,12 @@ one_slice() {
 
 targets="actor_file recording scenario_toml reward_grammar reward_source llm_reply knowledge job_spec fixed_point"
 while :; do
+  # The targets still short of the goal, least fuzzed first, so a restarted
+  # campaign goes on where it is most behind.
   left=()
-  for t in $targets; do [ "$(done_s "$t")" -lt "$goal" ] && left+=("$t"); done
+  for t in $(for t in $targets; do echo "$(done_s "$t") $t"; done | sort -n | cut -d' ' -f2); do
+    [ "$(done_s "$t")" -lt "$goal" ] && left+=("$t")
+  done
   [ ${#left[@]} -gt 0 ] || break
   for t in "${left[@]}"; do
     while [ "$(jobs -rp | wc -l)" -ge "$jobs" ]; do wait -n || true; done

@@ -731,8 +731,13 @@ fn finish(
             r.train_seconds = o.train_seconds;
         }
         // A full or read-only disk is no fault of the candidate: stop, and
-        // leave it to train again on resume.
-        Err(e) if crate::run_dir::disk_refused(&e) => return Err(e),
+        // leave it to train again on resume. Its unfinished training's
+        // records (a line cut short by the full disk among them) are removed:
+        // the resume trains it from the start.
+        Err(e) if crate::run_dir::disk_refused(&e) => {
+            let _ = std::fs::remove_dir_all(cand.train().path());
+            return Err(e);
+        }
         Err(e) => r.error = Some(format!("{e:#}")),
     }
     Ok(r)

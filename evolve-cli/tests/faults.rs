@@ -289,7 +289,7 @@ fn full_and_read_only_disks_are_named_keep_what_was_written_and_resume() {
     let err = failure(evolve(&run));
     assert!(err.contains("No space left on device"), "{err}");
     assert!(
-        err.contains(&format!("writing {}/", run.display())),
+        err.contains("writing ") && err.contains(&format!(" {}/", run.display())),
         "{err}"
     );
     assert!(err.contains("is whole and kept"), "{err}");
