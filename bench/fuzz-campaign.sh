@@ -1,19 +1,22 @@
 #!/usr/bin/env bash
 # The fuzzing campaign (issue 23), outside CI: every target for at least
 # GOAL seconds of CPU (default one hour), in slices of SLICE seconds (default
-# 900) taken round-robin, JOBS at a time (default 1). Resumable: the corpora
-# live in target/fuzz-campaign/corpus/<target>/ and every slice appends a
-# line to results/fuzz/campaign.tsv, whose sums say what is left, so
-# running it again carries on. Builds the committed tree (a dirty one is
-# refused) and keeps its binaries by commit; crashes go to
-# target/fuzz-campaign/crashes/ for fuzz/regressions/ and a test.
+# 900) taken round-robin, JOBS at a time (default 1). Resumable, on this
+# machine or a fresh clone: every slice appends a line to
+# results/fuzz/campaign.tsv, whose sums say what is left, and merges what
+# it found into the minimized corpus in results/fuzz/corpus/<target>/,
+# which is committed and which the next slice starts from. Builds the
+# committed tree (a dirty one is refused) and keeps its binaries by the last
+# commit that changed the fuzzed code, which the ledger names; crashes go
+# to target/fuzz-campaign/crashes/ for fuzz/regressions/ and a test.
 # Usage: bench/fuzz-campaign.sh [GOAL] [SLICE] [JOBS]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 goal=${1:-3600} slice=${2:-900} jobs=${3:-1}
 [ -z "$(git status --porcelain -- core trainer evolve-cli fuzz)" ] ||
   { echo "fuzz-campaign: commit the tree first (the ledger names the commit)"; exit 1; }
-commit=$(git rev-parse --short HEAD)
+# The code fuzzed: the crates, the targets and the lockfiles.
+commit=$(git log -1 --format=%h -- core trainer evolve-cli fuzz Cargo.lock)
 camp=target/fuzz-campaign
 bin=$camp/bin-$commit
 if [ ! -d "$bin" ]; then
@@ -32,9 +35,12 @@ mkdir -p "$camp/logs" "$camp/crashes"
 done_s() { awk -F'\t' -v t="$1" 'NR > 1 && $4 == t { s += $6 } END { printf "%d", s }' "$ledger"; }
 
 one_slice() {
-  local t=$1 corpus=$camp/corpus/$1 log=$camp/logs/$1-$(date -u +%Y%m%dT%H%M%S).log
+  local t=$1 corpus=$camp/corpus/$1 kept=results/fuzz/corpus/$1
+  local log=$camp/logs/$1-$(date -u +%Y%m%dT%H%M%S).log
   mkdir -p "$corpus"
-  [ -n "$(ls -A "$corpus")" ] || cp fuzz/seeds/"$t"/* "$corpus/"
+  if [ -z "$(ls -A "$corpus")" ]; then
+    if [ -d "$kept" ]; then cp "$kept"/* "$corpus/"; else cp fuzz/seeds/"$t"/* "$corpus/"; fi
+  fi
   local extra=() dict=() before after user sys
   [ -d fuzz/regressions/"$t" ] && extra=(fuzz/regressions/"$t")
   [ -f fuzz/dict/"$t".dict ] && dict=(-dict=fuzz/dict/"$t".dict)
@@ -56,6 +62,10 @@ one_slice() {
     "$(grep -o 'cov: [0-9]*' <<<"$last" | grep -o '[0-9]*' || echo 0)" \
     "$(grep -o 'ft: [0-9]*' <<<"$last" | grep -o '[0-9]*' || echo 0)" \
     "$(ls "$corpus" | wc -l)" "$(( after - before ))" >> "$ledger"
+  # Keep the smallest set of inputs with the same coverage, named by hash.
+  rm -rf "$kept.tmp" && mkdir -p "$kept.tmp"
+  "$bin/$t" -merge=1 -timeout=10 -rss_limit_mb=4096 "$kept.tmp" "$corpus" > "$log.merge" 2>&1 &&
+    rm -rf "$kept" && mv "$kept.tmp" "$kept"
 }
 
 targets="actor_file recording scenario_toml reward_grammar reward_source llm_reply knowledge job_spec fixed_point"
