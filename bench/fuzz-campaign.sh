@@ -69,18 +69,32 @@ one_slice() {
 }
 
 targets="actor_file recording scenario_toml reward_grammar reward_source llm_reply knowledge job_spec fixed_point"
+# A running slice's target holds a file with its process id, so neither this
+# campaign nor another one on the tree fuzzes that corpus twice at once.
+running=$camp/running
+mkdir -p "$running"
+busy() { [ -f "$running/$1" ] && kill -0 "$(cat "$running/$1")" 2>/dev/null; }
+# The target most behind of those short of the goal and not running, so a
+# restarted campaign goes on where it is most behind.
+next() {
+  for t in $targets; do echo "$(done_s "$t") $t"; done | sort -n |
+    while read -r s t; do
+      if [ "$s" -lt "$goal" ] && ! busy "$t"; then echo "$t"; break; fi
+    done
+}
 while :; do
-  # The targets still short of the goal, least fuzzed first, so a restarted
-  # campaign goes on where it is most behind.
-  left=()
-  for t in $(for t in $targets; do echo "$(done_s "$t") $t"; done | sort -n | cut -d' ' -f2); do
-    [ "$(done_s "$t")" -lt "$goal" ] && left+=("$t")
-  done
-  [ ${#left[@]} -gt 0 ] || break
-  for t in "${left[@]}"; do
-    while [ "$(jobs -rp | wc -l)" -ge "$jobs" ]; do wait -n || true; done
-    one_slice "$t" &
-  done
-  wait
+  while [ "$(jobs -rp | wc -l)" -ge "$jobs" ]; do wait -n || true; done
+  t=$(next)
+  if [ -z "$t" ]; then
+    # Nothing to start: wait for a running slice, or stop when none is left.
+    [ "$(jobs -rp | wc -l)" -gt 0 ] || break
+    wait -n || true
+    continue
+  fi
+  { one_slice "$t"; rm -f "$running/$t"; } &
+  echo $! > "$running/$t"
+done
+for t in $targets; do
+  [ "$(done_s "$t")" -ge "$goal" ] || { echo "fuzz-campaign: $t is being fuzzed by another campaign"; exit 0; }
 done
 echo "fuzz-campaign: every target has $goal s; ledger in $ledger"
