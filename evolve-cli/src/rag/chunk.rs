@@ -6,8 +6,9 @@
 //! block counts as one paragraph), then at line boundaries. Every line of the
 //! document lands in exactly one chunk. A chunk's id is
 //! `{document}/{slug of its deepest heading}`, with `-2`, `-3` for a repeated
-//! heading and `.2`, `.3` for the further parts of a split section, so ids
-//! only change when the headings or the section sizes do.
+//! heading (or the next free number, should a heading end in one) and `.2`,
+//! `.3` for the further parts of a split section, so ids only change when the
+//! headings or the section sizes do.
 //!
 //! A line `<!-- asks: question? | question? -->` lists questions the
 //! section answers (doc2query): the indexes read them, the designer is shown
@@ -224,6 +225,7 @@ pub fn chunk(document: &str, text: &str) -> Vec<Chunk> {
     let lines: Vec<&str> = text.lines().collect();
     let mut out = Vec::new();
     let mut seen: std::collections::HashMap<String, usize> = Default::default();
+    let mut taken = std::collections::HashSet::new();
     for section in sections(&lines) {
         let base = section
             .path
@@ -231,11 +233,18 @@ pub fn chunk(document: &str, text: &str) -> Vec<Chunk> {
             .map(|h| slug(h))
             .filter(|s| !s.is_empty())
             .unwrap_or_else(|| "text".to_string());
+        // A heading `X 2` slugs to what a second `X` would be numbered, so
+        // the number goes up until the id is free.
         let count = seen.entry(base.clone()).or_insert(0);
-        *count += 1;
-        let id = match *count {
-            1 => format!("{document}/{base}"),
-            k => format!("{document}/{base}-{k}"),
+        let id = loop {
+            *count += 1;
+            let id = match *count {
+                1 => format!("{document}/{base}"),
+                k => format!("{document}/{base}-{k}"),
+            };
+            if taken.insert(id.clone()) {
+                break id;
+            }
         };
         let parts = pack(&lines, paragraphs(&lines, section.start, section.end));
         for (k, (a, b)) in parts.into_iter().enumerate() {
@@ -355,6 +364,37 @@ mod tests {
         let huge = vec![b'a'; MAX_DOCUMENT_BYTES + 1];
         let e = document_text("d", &huge).unwrap_err().to_string();
         assert!(e.contains("over the limit"), "{e}");
+    }
+
+    #[test]
+    fn a_heading_that_ends_in_a_number_keeps_ids_distinct() {
+        let c = chunk("d", "# X\n\na\n\n# X\n\nb\n\n# X 2\n\nc\n");
+        let ids: Vec<&str> = c.iter().map(|c| c.id.as_str()).collect();
+        assert_eq!(ids, ["d/x", "d/x-2", "d/x-2-2"]);
+    }
+
+    /// fuzz/regressions/knowledge/: documents whose chunks shared an id (a
+    /// heading `The paper's design #3` beside a fourth `The paper's design`).
+    #[test]
+    fn inputs_the_fuzzer_found_get_distinct_ids() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../fuzz/regressions/knowledge");
+        let mut replayed = 0;
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            let bytes = std::fs::read(&path).unwrap();
+            let text = document_text("fuzz", &bytes).unwrap();
+            let mut ids = std::collections::HashSet::new();
+            for c in chunk("fuzz", text) {
+                assert!(
+                    ids.insert(c.id.clone()),
+                    "{}: two chunks are {}",
+                    path.display(),
+                    c.id
+                );
+            }
+            replayed += 1;
+        }
+        assert!(replayed > 0, "no inputs in {dir}");
     }
 
     #[test]
