@@ -166,7 +166,18 @@ fn damaged_recordings_are_refused_naming_the_file_and_the_fault() {
                 "/../fuzz/regressions/recording/chunk-record-length"
             ))
             .unwrap(),
-            "record 17 is damaged: record with opcode 05 length exceeds limit",
+            "record 10 is damaged: a chunk's zstd data does not decompress",
+        ),
+        (
+            // The next find: an uncompressed chunk whose record is longer
+            // than the chunk overflowed mcap's sans-io reader.
+            "uncompressed-chunk-length",
+            std::fs::read(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../fuzz/regressions/recording/uncompressed-chunk-length"
+            ))
+            .unwrap(),
+            "record 1 is damaged: a chunk holds 64 bytes, not the 8631 it declares",
         ),
     ];
     for (name, bytes, fault) in cases {

@@ -328,16 +328,18 @@ const MAGIC: &[u8] = b"\x89MCAP0\r\n";
 const MAX_RECORD_BYTES: usize = 64 << 20;
 
 /// Every record of `bytes`, chunks unpacked (their CRCs checked), in order.
-/// mcap's own `MessageStream` sets no limit on the length a record inside a
-/// chunk declares and reserves it before reading, so a forged length
-/// panicked inside it (capacity overflow; found by the `recording` fuzz
-/// target): this drives mcap's sans-io reader with a limit instead.
+/// mcap's own readers trust the lengths inside a chunk: `MessageStream`
+/// reserves whatever a record declares (capacity overflow) and the sans-io
+/// reader subtracts it from what the chunk has left (overflow), both found
+/// by the `recording` fuzz target. So mcap's sans-io reader walks the file
+/// with a record limit and yields chunks whole, and [`chunk_records`]
+/// unpacks them with every length checked.
 fn records(mut bytes: &[u8]) -> Result<Vec<mcap::records::Record<'static>>> {
     use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
     let mut reader = LinearReader::new_with_options(
         LinearReaderOptions::default()
             .with_record_length_limit(MAX_RECORD_BYTES)
-            .with_validate_chunk_crcs(true),
+            .with_emit_chunks(true),
     );
     let mut out = Vec::new();
     while let Some(event) = reader.next_event() {
@@ -349,13 +351,72 @@ fn records(mut bytes: &[u8]) -> Result<Vec<mcap::records::Record<'static>>> {
                 bytes = &bytes[len..];
             }
             LinearReadEvent::Record { data, opcode } => {
-                let record = mcap::parse_record(opcode, data)
-                    .with_context(|| format!("record {} is damaged", out.len()))?;
-                out.push(record.into_owned());
+                match mcap::parse_record(opcode, data)
+                    .with_context(|| format!("record {} is damaged", out.len()))?
+                {
+                    mcap::records::Record::Chunk { header, data } => {
+                        chunk_records(&header, &data, &mut out)
+                            .with_context(|| format!("record {} is damaged", out.len()))?
+                    }
+                    record => out.push(record.into_owned()),
+                }
             }
         }
     }
     Ok(out)
+}
+
+/// Appends the records inside one chunk to `out`.
+fn chunk_records(
+    header: &mcap::records::ChunkHeader,
+    data: &[u8],
+    out: &mut Vec<mcap::records::Record<'static>>,
+) -> Result<()> {
+    let size = usize::try_from(header.uncompressed_size)
+        .ok()
+        .filter(|&n| n <= MAX_RECORD_BYTES)
+        .with_context(|| {
+            format!(
+                "a chunk declares {} bytes, over the limit of {MAX_RECORD_BYTES}",
+                header.uncompressed_size
+            )
+        })?;
+    let plain = match header.compression.as_str() {
+        "" => std::borrow::Cow::Borrowed(data),
+        "zstd" => std::borrow::Cow::Owned(
+            zstd::bulk::decompress(data, size)
+                .context("a chunk's zstd data does not decompress")?,
+        ),
+        other => bail!("a chunk is compressed with `{other}`, which Corral does not read"),
+    };
+    ensure!(
+        plain.len() == size,
+        "a chunk holds {} bytes, not the {size} it declares",
+        plain.len()
+    );
+    // Zero means the writer left the CRC out.
+    let crc = crc32fast::hash(&plain);
+    ensure!(
+        header.uncompressed_crc == 0 || crc == header.uncompressed_crc,
+        "a chunk's CRC is {crc:08x}, not the {:08x} it declares",
+        header.uncompressed_crc
+    );
+    let mut rest = &plain[..];
+    while let Some((&opcode, after)) = rest.split_first() {
+        let Some((len, body)) = after.split_first_chunk::<8>() else {
+            bail!("a record inside a chunk is cut short");
+        };
+        let len = u64::from_le_bytes(*len);
+        let Some((data, next)) = usize::try_from(len)
+            .ok()
+            .and_then(|n| body.split_at_checked(n))
+        else {
+            bail!("a record inside a chunk declares {len} bytes, past the chunk's end");
+        };
+        out.push(mcap::parse_record(opcode, data)?.into_owned());
+        rest = next;
+    }
+    Ok(())
 }
 
 fn read(bytes: &[u8]) -> Result<Recording> {
@@ -1001,6 +1062,27 @@ fn reward_schema(names: &[String]) -> Value {
 mod tests {
     use super::*;
     use crate::reward::expert::ExpertReward;
+
+    #[test]
+    fn a_record_longer_than_its_chunk_is_an_error() {
+        // An uncompressed chunk of 12 bytes whose one record declares 1000.
+        let mut data = vec![mcap::records::op::METADATA];
+        data.extend(1000u64.to_le_bytes());
+        data.extend([0, 0, 0]);
+        let header = mcap::records::ChunkHeader {
+            message_start_time: 0,
+            message_end_time: 0,
+            uncompressed_size: data.len() as u64,
+            uncompressed_crc: 0,
+            compression: String::new(),
+            compressed_size: data.len() as u64,
+        };
+        let err = chunk_records(&header, &data, &mut Vec::new()).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "a record inside a chunk declares 1000 bytes, past the chunk's end"
+        );
+    }
 
     fn recording() -> Recording {
         let named = scenario_file::load("4v2-obstacles", None).unwrap();
