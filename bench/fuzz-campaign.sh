@@ -4,7 +4,7 @@
 # 900) taken round-robin, JOBS at a time (default 1). Resumable, on this
 # machine or a fresh clone: every slice appends a line to
 # results/fuzz/campaign.tsv, whose sums say what is left, and merges what
-# it found into the minimized corpus in results/fuzz/corpus/<target>/,
+# it found into the corpus kept in results/fuzz/corpus/<target>/,
 # which is committed and which the next slice starts from. Builds the
 # committed tree (a dirty one is refused) and keeps its binaries by the last
 # commit that changed the fuzzed code, which the ledger names; crashes go
@@ -62,10 +62,10 @@ one_slice() {
     "$(grep -o 'cov: [0-9]*' <<<"$last" | grep -o '[0-9]*' || echo 0)" \
     "$(grep -o 'ft: [0-9]*' <<<"$last" | grep -o '[0-9]*' || echo 0)" \
     "$(ls "$corpus" | wc -l)" "$(( after - before ))" >> "$ledger"
-  # Keep the smallest set of inputs with the same coverage, named by hash.
-  rm -rf "$kept.tmp" && mkdir -p "$kept.tmp"
-  "$bin/$t" -merge=1 -timeout=10 -rss_limit_mb=4096 "$kept.tmp" "$corpus" > "$log.merge" 2>&1 &&
-    rm -rf "$kept" && mv "$kept.tmp" "$kept"
+  # Add to the kept corpus only the inputs that bring features it lacks
+  # (named by hash), so the committed files change little from slice to slice.
+  mkdir -p "$kept"
+  "$bin/$t" -merge=1 -timeout=10 -rss_limit_mb=4096 "$kept" "$corpus" > "$log.merge" 2>&1 || true
 }
 
 targets="actor_file recording scenario_toml reward_grammar reward_source llm_reply knowledge job_spec fixed_point"
