@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The fuzzing campaign (issue 23), outside CI: every target for at least
 # GOAL seconds of CPU (default one hour), in slices of SLICE seconds (default
-# 900) taken round-robin, JOBS at a time (default 1). Resumable, on this
+# 900, and no longer than what a target still lacks) taken most-behind
+# first, JOBS at a time (default 1). Resumable, on this
 # machine or a fresh clone: every slice appends a line to
 # results/fuzz/campaign.tsv, whose sums say what is left, and merges what
 # it found into the corpus kept in results/fuzz/corpus/<target>/,
@@ -9,10 +10,14 @@
 # committed tree (a dirty one is refused) and keeps its binaries by the last
 # commit that changed the fuzzed code, which the ledger names; crashes go
 # to target/fuzz-campaign/crashes/ for fuzz/regressions/ and a test.
-# Usage: bench/fuzz-campaign.sh [GOAL] [SLICE] [JOBS]
+# UNTIL (anything `date -d` reads, say 14:15) ends the campaign by then:
+# slices are cut short to end by it, and none starts after it.
+# Usage: bench/fuzz-campaign.sh [GOAL] [SLICE] [JOBS] [UNTIL]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 goal=${1:-3600} slice=${2:-900} jobs=${3:-1}
+until_s=$(date -d "${4:-9999-12-31}" +%s) ||
+  { echo "fuzz-campaign: UNTIL '${4:-}' is not a date"; exit 1; }
 [ -z "$(git status --porcelain -- core trainer evolve-cli fuzz)" ] ||
   { echo "fuzz-campaign: commit the tree first (the ledger names the commit)"; exit 1; }
 # The code fuzzed: the crates, the targets and the lockfiles.
@@ -36,6 +41,13 @@ done_s() { awk -F'\t' -v t="$1" 'NR > 1 && $4 == t { s += $6 } END { printf "%d"
 
 one_slice() {
   local t=$1 corpus=$camp/corpus/$1 kept=results/fuzz/corpus/$1
+  # A last slice only as long as the target lacks (plus a little: CPU time
+  # runs a few seconds behind the wall-clock limit), so a campaign ends near
+  # GOAL rather than up to a slice past it.
+  local lacking=$(( goal - $(done_s "$1") + 10 ))
+  local left=$(( until_s - $(date +%s) ))
+  local length=$(( lacking < slice ? lacking : slice ))
+  length=$(( left < length ? left : length ))
   local log=$camp/logs/$1-$(date -u +%Y%m%dT%H%M%S).log
   mkdir -p "$corpus"
   if [ -z "$(ls -A "$corpus")" ]; then
@@ -47,7 +59,7 @@ one_slice() {
   before=$(ls "$camp/crashes" | grep -c "^$t-" || true)
   # A crash ends the slice early; its input is kept and the next slice goes on.
   local TIMEFORMAT='%R %U %S'
-  { time "$bin/$t" -max_total_time="$slice" -timeout=10 -rss_limit_mb=4096 -print_final_stats=1 \
+  { time "$bin/$t" -max_total_time="$length" -timeout=10 -rss_limit_mb=4096 -print_final_stats=1 \
     "${dict[@]}" -artifact_prefix="$camp/crashes/$t-" "$corpus" "${extra[@]}" > "$log" 2>&1 ||
     true; } 2> "$log.time"
   local wall cpu
@@ -85,6 +97,8 @@ next() {
 while :; do
   while [ "$(jobs -rp | wc -l)" -ge "$jobs" ]; do wait -n || true; done
   t=$(next)
+  # Past UNTIL (or too close for a slice worth its start-up): start nothing more.
+  [ $(( until_s - $(date +%s) )) -ge 30 ] || t=
   if [ -z "$t" ]; then
     # Nothing to start: wait for a running slice, or stop when none is left.
     [ "$(jobs -rp | wc -l)" -gt 0 ] || break
@@ -95,6 +109,6 @@ while :; do
   echo $! > "$running/$t"
 done
 for t in $targets; do
-  [ "$(done_s "$t")" -ge "$goal" ] || { echo "fuzz-campaign: $t is being fuzzed by another campaign"; exit 0; }
+  [ "$(done_s "$t")" -ge "$goal" ] || { echo "fuzz-campaign: stopped with $t short of $goal s (UNTIL passed, or another campaign has it)"; exit 0; }
 done
 echo "fuzz-campaign: every target has $goal s; ledger in $ledger"
