@@ -23,6 +23,7 @@ until_s=$(date -d "${4:-9999-12-31}" +%s) ||
 # The code fuzzed: the crates, the targets and the lockfiles.
 commit=$(git log -1 --format=%h -- core trainer evolve-cli fuzz Cargo.lock)
 camp=target/fuzz-campaign
+scripts/fuzz-tools
 bin=$camp/bin-$commit
 if [ ! -d "$bin" ]; then
   cargo +nightly fuzz build --sanitizer none --release
