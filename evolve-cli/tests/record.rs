@@ -166,7 +166,7 @@ fn damaged_recordings_are_refused_naming_the_file_and_the_fault() {
                 "/../fuzz/regressions/recording/chunk-record-length"
             ))
             .unwrap(),
-            "record 10 is damaged: a chunk's zstd data does not decompress",
+            "record 3 is damaged: a chunk's zstd data does not decompress",
         ),
         (
             // The next find: an uncompressed chunk whose record is longer
@@ -178,6 +178,17 @@ fn damaged_recordings_are_refused_naming_the_file_and_the_fault() {
             ))
             .unwrap(),
             "record 1 is damaged: a chunk holds 64 bytes, not the 8631 it declares",
+        ),
+        (
+            // And one more: an attachment too short for its CRC panicked in
+            // mcap's parser of it; Corral reads no attachments.
+            "short-attachment",
+            std::fs::read(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../fuzz/regressions/recording/short-attachment"
+            ))
+            .unwrap(),
+            "record 1 is damaged: MCAP file ended in the middle of a record",
         ),
     ];
     for (name, bytes, fault) in cases {

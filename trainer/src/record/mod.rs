@@ -327,7 +327,8 @@ const MAGIC: &[u8] = b"\x89MCAP0\r\n";
 /// a recording of many episodes puts in its largest.
 const MAX_RECORD_BYTES: usize = 64 << 20;
 
-/// Every record of `bytes`, chunks unpacked (their CRCs checked), in order.
+/// Every record of `bytes` that Corral reads, chunks unpacked (their CRCs
+/// checked), in order.
 /// mcap's own readers trust the lengths inside a chunk: `MessageStream`
 /// reserves whatever a record declares (capacity overflow) and the sans-io
 /// reader subtracts it from what the chunk has left (overflow), both found
@@ -342,8 +343,10 @@ fn records(mut bytes: &[u8]) -> Result<Vec<mcap::records::Record<'static>>> {
             .with_emit_chunks(true),
     );
     let mut out = Vec::new();
+    // Faults name the file's record by its place (from 0, a chunk as one).
+    let mut n = 0;
     while let Some(event) = reader.next_event() {
-        match event.with_context(|| format!("record {} is damaged", out.len()))? {
+        match event.with_context(|| format!("record {n} is damaged"))? {
             LinearReadEvent::ReadRequest(need) => {
                 let len = need.min(bytes.len());
                 reader.insert(len).copy_from_slice(&bytes[..len]);
@@ -351,19 +354,35 @@ fn records(mut bytes: &[u8]) -> Result<Vec<mcap::records::Record<'static>>> {
                 bytes = &bytes[len..];
             }
             LinearReadEvent::Record { data, opcode } => {
-                match mcap::parse_record(opcode, data)
-                    .with_context(|| format!("record {} is damaged", out.len()))?
+                match parse_record(opcode, data)
+                    .with_context(|| format!("record {n} is damaged"))?
                 {
-                    mcap::records::Record::Chunk { header, data } => {
+                    Some(mcap::records::Record::Chunk { header, data }) => {
                         chunk_records(&header, &data, &mut out)
-                            .with_context(|| format!("record {} is damaged", out.len()))?
+                            .with_context(|| format!("record {n} is damaged"))?
                     }
-                    record => out.push(record.into_owned()),
+                    Some(record) => out.push(record.into_owned()),
+                    None => {}
                 }
+                n += 1;
             }
         }
     }
     Ok(out)
+}
+
+/// The record of `opcode`, parsed by mcap, if it is one Corral reads; the
+/// rest are skipped unparsed, so that mcap's parsers of records Corral never
+/// uses cannot fail on a forged one (its attachment parser panicked on one
+/// too short for its CRC, found by the `recording` fuzz target).
+fn parse_record(opcode: u8, data: &[u8]) -> Result<Option<mcap::records::Record<'_>>> {
+    use mcap::records::op;
+    Ok(match opcode {
+        op::CHANNEL | op::MESSAGE | op::CHUNK | op::METADATA => {
+            Some(mcap::parse_record(opcode, data)?)
+        }
+        _ => None,
+    })
 }
 
 /// Appends the records inside one chunk to `out`.
@@ -413,7 +432,9 @@ fn chunk_records(
         else {
             bail!("a record inside a chunk declares {len} bytes, past the chunk's end");
         };
-        out.push(mcap::parse_record(opcode, data)?.into_owned());
+        if let Some(record) = parse_record(opcode, data)? {
+            out.push(record.into_owned());
+        }
         rest = next;
     }
     Ok(())
