@@ -12,7 +12,9 @@
 # to target/fuzz-campaign/crashes/ for fuzz/regressions/ and a test.
 # UNTIL (anything `date -d` reads, say 14:15) ends the campaign by then:
 # slices are cut short to end by it, and none starts after it.
-# Usage: bench/fuzz-campaign.sh [GOAL] [SLICE] [JOBS] [UNTIL]
+# TARGETS (a list, say TARGETS=recording) fuzzes only those: to soak a
+# target again after fixing what it found, give it a higher GOAL.
+# Usage: [TARGETS=...] bench/fuzz-campaign.sh [GOAL] [SLICE] [JOBS] [UNTIL]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 goal=${1:-3600} slice=${2:-900} jobs=${3:-1}
@@ -21,7 +23,8 @@ until_s=$(date -d "${4:-9999-12-31}" +%s) ||
 [ -z "$(git status --porcelain -- core trainer evolve-cli fuzz)" ] ||
   { echo "fuzz-campaign: commit the tree first (the ledger names the commit)"; exit 1; }
 # The code fuzzed: the crates, the targets and the lockfiles.
-commit=$(git log -1 --format=%h -- core trainer evolve-cli fuzz Cargo.lock)
+# Seven hex digits whatever git's own abbreviation, so the ledger's agree.
+commit=$(git log -1 --format=%H -- core trainer evolve-cli fuzz Cargo.lock | cut -c1-7)
 camp=target/fuzz-campaign
 scripts/fuzz-tools
 bin=$camp/bin-$commit
@@ -81,7 +84,11 @@ one_slice() {
   "$bin/$t" -merge=1 -timeout=10 -rss_limit_mb=4096 "$kept" "$corpus" > "$log.merge" 2>&1 || true
 }
 
-targets="actor_file recording scenario_toml reward_grammar reward_source llm_reply knowledge job_spec fixed_point"
+all="actor_file recording scenario_toml reward_grammar reward_source llm_reply knowledge job_spec fixed_point"
+targets=${TARGETS:-$all}
+for t in $targets; do
+  [[ " $all " == *" $t "* ]] || { echo "fuzz-campaign: TARGETS names '$t', not one of: $all"; exit 1; }
+done
 # A running slice's target holds a file with its process id, so neither this
 # campaign nor another one on the tree fuzzes that corpus twice at once.
 running=$camp/running
