@@ -633,9 +633,24 @@ fn sized<T>(items: Vec<T>, key: &str, len: usize) -> Result<Vec<T>> {
     Ok(items)
 }
 
+/// Points as the writer would write them: finite, to four decimals (so a
+/// recording that reads writes out and reads back the same; the recording
+/// fuzz target found one with more digits that did not).
 fn points(items: &[Xy], key: &str, len: usize) -> Result<Vec<Vec2>> {
-    let all = items.iter().map(|p| Vec2::new(p.x as f32, p.y as f32));
-    sized(all.collect(), key, len)
+    let coordinate = |v: f64, i: usize| {
+        let x = q(v as f32);
+        ensure!(
+            x.is_finite(),
+            "`{key}` entry {i} has a coordinate ({v:e}) beyond an f32's range"
+        );
+        Ok(x as f32)
+    };
+    let all = items
+        .iter()
+        .enumerate()
+        .map(|(i, p)| Ok(Vec2::new(coordinate(p.x, i)?, coordinate(p.y, i)?)))
+        .collect::<Result<_>>()?;
+    sized(all, key, len)
 }
 
 fn rewards(per: &[BTreeMap<String, Option<f64>>], names: &[String], n: usize) -> Result<Vec<f32>> {
@@ -1157,6 +1172,41 @@ mod tests {
                 .rewards
                 .iter()
                 .all(|r| *r == f32::MAX)
+        );
+    }
+
+    /// The recording fuzz target's find: a recording whose positions have
+    /// more digits than Corral writes read, but did not read back the same
+    /// once written.
+    #[test]
+    fn a_recording_that_reads_writes_out_and_reads_back_the_same() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../fuzz/regressions/recording/extra-digits"
+        );
+        let rec = Recording::read(&std::fs::read(path).unwrap(), path).unwrap();
+        let back = Recording::read(&rec.to_mcap().unwrap(), "rewritten").unwrap();
+        assert_eq!(format!("{rec:?}"), format!("{back:?}"));
+    }
+
+    #[test]
+    fn points_are_read_as_written_and_must_fit_an_f32() {
+        let read = points(
+            &[Xy {
+                x: 0.079736,
+                y: 3966.0001,
+            }],
+            "pursuers",
+            1,
+        )
+        .unwrap();
+        assert_eq!(read[0].x, 0.0797);
+        let again = points(&[Xy::of(read[0])], "pursuers", 1).unwrap();
+        assert_eq!(again, read);
+        let err = points(&[Xy { x: 0.0, y: 1e300 }], "evaders", 1).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "`evaders` entry 0 has a coordinate (1e300) beyond an f32's range"
         );
     }
 
