@@ -119,4 +119,4 @@ done
 for t in $targets; do
   [ "$(done_s "$t")" -ge "$goal" ] || { echo "fuzz-campaign: stopped with $t short of $goal s (UNTIL passed, or another campaign has it)"; exit 0; }
 done
-echo "fuzz-campaign: every target has $goal s; ledger in $ledger"
+echo "fuzz-campaign: $(echo $targets | wc -w) targets, each with $goal s; ledger in $ledger"
