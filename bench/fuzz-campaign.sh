@@ -84,7 +84,7 @@ one_slice() {
   "$bin/$t" -merge=1 -timeout=10 -rss_limit_mb=4096 "$kept" "$corpus" > "$log.merge" 2>&1 || true
 }
 
-all="actor_file recording scenario_toml reward_grammar reward_source llm_reply knowledge job_spec fixed_point"
+all=$(cargo +nightly fuzz list | tr '\n' ' ')
 targets=${TARGETS:-$all}
 for t in $targets; do
   [[ " $all " == *" $t "* ]] || { echo "fuzz-campaign: TARGETS names '$t', not one of: $all"; exit 1; }
