@@ -58,13 +58,17 @@ fn scratch(name: &str) -> PathBuf {
     common::bin::temp_dir(&format!("cluster-{name}"))
 }
 
-/// Settings of the small runs: 2 generations of 2 candidates.
+/// Settings of the small runs: 2 generations of 2 candidates. The review is
+/// off: these tests are about where candidates train, and the offline review
+/// turns a candidate away for good when it sends its program back a third
+/// time, which the time-based seeds hit by chance (of 189 seeds of this run,
+/// 99 sent a second-generation program back once and 12 twice).
 fn config(dir: &Path, env_steps: u64) -> PathBuf {
     let path = dir.join(format!("evolve-{env_steps}.toml"));
     std::fs::write(
         &path,
         format!(
-            "iterations = 2\ncandidates = 2\ntrials = 50\nworkers = 2\nreview = \"offline\"\n\
+            "iterations = 2\ncandidates = 2\ntrials = 50\nworkers = 2\nreview = \"off\"\n\
              [train]\nenv_steps = {env_steps}\n[train.mappo]\nenvs = 8\n"
         ),
     )
@@ -217,7 +221,17 @@ fn assert_same_as_local(run: &Path, budget: Budget) {
         "{}",
         run.display()
     );
-    assert!(here.len() >= 10, "{here:?}");
+    // Every candidate trained: an actor and its evaluation each, beside the
+    // final actor and the outcome.
+    let statuses: Vec<String> = ["iter-00", "iter-01"]
+        .iter()
+        .flat_map(|g| ["cand-0", "cand-1"].map(|c| run.join(g).join(c)))
+        .map(|c| {
+            let r = read_json(&c.join("result.json"));
+            format!("{}: {} {}", c.display(), r["status"], r["error"])
+        })
+        .collect();
+    assert_eq!(here.len(), 10, "{:?}\n{}", here.keys(), statuses.join("\n"));
     for (path, bytes) in &here {
         assert!(
             *bytes == there[path],
