@@ -223,9 +223,8 @@ fn assert_same_as_local(run: &Path, budget: Budget) {
     );
     // Every candidate trained: an actor and its evaluation each, beside the
     // final actor and the outcome.
-    let statuses: Vec<String> = ["iter-00", "iter-01"]
+    let statuses: Vec<String> = candidates(run)
         .iter()
-        .flat_map(|g| ["cand-0", "cand-1"].map(|c| run.join(g).join(c)))
         .map(|c| {
             let r = read_json(&c.join("result.json"));
             format!("{}: {} {}", c.display(), r["status"], r["error"])
@@ -261,18 +260,22 @@ fn ray_post(path: &str) {
         .unwrap();
 }
 
+/// The folders of a small run's candidates, generation by generation.
+fn candidates(run: &Path) -> Vec<PathBuf> {
+    ["iter-00", "iter-01"]
+        .iter()
+        .flat_map(|g| ["cand-0", "cand-1"].map(|c| run.join(g).join(c)))
+        .collect()
+}
+
 /// The spec ids of a finished run's trained candidates (from `worker.json`).
 fn job_ids(run: &Path) -> Vec<String> {
-    let mut ids = Vec::new();
-    for it in ["iter-00", "iter-01"] {
-        for c in ["cand-0", "cand-1"] {
-            let w = run.join(it).join(c).join("train/worker.json");
-            if w.exists() {
-                ids.push(read_json(&w)["job"].as_str().unwrap().to_string());
-            }
-        }
-    }
-    ids
+    candidates(run)
+        .iter()
+        .map(|c| c.join("train/worker.json"))
+        .filter(|w| w.exists())
+        .map(|w| read_json(&w)["job"].as_str().unwrap().to_string())
+        .collect()
 }
 
 /// The attempt numbers of Ray's jobs for the spec id `id`.
@@ -291,13 +294,20 @@ fn attempts(id: &str) -> Vec<String> {
 }
 
 /// Waits until `find` finds something, failing after `limit`.
-fn wait_for<T>(limit: Duration, what: &str, mut find: impl FnMut() -> Option<T>) -> T {
+fn wait_for<T>(limit: Duration, what: &str, find: impl FnMut() -> Option<T>) -> T {
+    poll(limit, find).unwrap_or_else(|| panic!("no {what} after {limit:?}"))
+}
+
+/// What `find` finds within `limit`, asking every 200 ms.
+fn poll<T>(limit: Duration, mut find: impl FnMut() -> Option<T>) -> Option<T> {
     let start = Instant::now();
     loop {
         if let Some(t) = find() {
-            return t;
+            return Some(t);
         }
-        assert!(start.elapsed() < limit, "no {what} after {limit:?}");
+        if start.elapsed() >= limit {
+            return None;
+        }
         std::thread::sleep(Duration::from_millis(200));
     }
 }
@@ -474,10 +484,22 @@ fn a_job_cut_short_is_submitted_again() {
     let dir = scratch("cut");
     let budget = long(6);
     // Ray: a job stopped while it runs comes back through a second attempt.
+    // A job that ends before the stop reaches it is not cut: try another.
     let run = dir.join("ray");
     let child = spawn(evolve(&dir, "ray", budget, &flags(&ray_flags())));
-    let sid = running_ray_job(&run);
-    ray_post(&format!("/api/jobs/{sid}/stop"));
+    let sid = loop {
+        let sid = running_ray_job(&run);
+        ray_post(&format!("/api/jobs/{sid}/stop"));
+        let end = wait_for(Duration::from_secs(60), "end of the stopped job", || {
+            let s = ray_get(&format!("/api/jobs/{sid}"))["status"].clone();
+            ["SUCCEEDED", "FAILED", "STOPPED"]
+                .contains(&s.as_str().unwrap_or_default())
+                .then_some(s)
+        });
+        if end == "STOPPED" {
+            break sid;
+        }
+    };
     ok(&child.wait_with_output().unwrap());
     assert_same_as_local(&run, budget);
     let key = sid.trim_start_matches("corral-").trim_end_matches("-1");
@@ -488,14 +510,23 @@ fn a_job_cut_short_is_submitted_again() {
     // and is submitted again.
     let spool = dir.join("spool");
     let run = dir.join("slurm");
+    // Again, a task that ends before the cancel reaches it is not cut (nor
+    // submitted again): try another.
     let child = spawn(evolve(&dir, "slurm", budget, &flags(&slurm_flags(&spool))));
-    let (task, jdir) = running_slurm_task(&spool);
-    let cancel = Command::new("scancel")
-        .arg(&task)
-        .env("SLURM_CONF", slurm())
-        .status()
-        .unwrap();
-    assert!(cancel.success());
+    let jdir = loop {
+        let (task, jdir) = running_slurm_task(&spool);
+        let cancel = Command::new("scancel")
+            .arg(&task)
+            .env("SLURM_CONF", slurm())
+            .status()
+            .unwrap();
+        assert!(cancel.success());
+        let key = jdir.display().to_string();
+        let again = || (slurm_submissions(&spool).get(&key) == Some(&2)).then_some(());
+        if poll(Duration::from_secs(30), again).is_some() {
+            break jdir;
+        }
+    };
     ok(&child.wait_with_output().unwrap());
     assert_same_as_local(&run, budget);
     let subs = slurm_submissions(&spool);
