@@ -16,6 +16,7 @@
 use crate::analyzer::{self, Benchmark};
 use crate::designer::{self, Designer, Parent, Request, Stage, Tried};
 use crate::executor::{Executor, Job, interrupt};
+use crate::hold;
 use crate::llm;
 use crate::prompts::{self, Budget, Rendered, Templates};
 use crate::rag;
@@ -521,6 +522,7 @@ impl Session<'_> {
                     prompt: &prompt,
                     seed: derive_seed(self.cfg.seed, &[it as u64, c as u64, attempt as u64]),
                 };
+                hold::at("design", &candidate_label(it, c))?;
                 match designer.design(&req) {
                     Ok(r) => r,
                     Err(e) if context_exceeded(&e) => {
@@ -565,6 +567,7 @@ impl Session<'_> {
                                 &[it as u64, c as u64, attempt as u64, 0x7e],
                             ),
                         };
+                        hold::at("review", &candidate_label(it, c))?;
                         match r.review(&req) {
                             Ok(v) => v,
                             Err(e) => {
@@ -762,6 +765,7 @@ fn record_candidate(
         .collect::<Result<_>>()?;
     let actors = corral_trainer::export::parse_team(&blobs)?;
     let reward = RewardChoice::Program("program.rhai".into(), program.clone());
+    hold::at("record", label)?;
     crate::train::record(
         named,
         corral_trainer::sim::rollout::Policy::Actors(&actors),
@@ -847,6 +851,7 @@ pub fn evolve(
     let knowledge: Vec<Knowledge> = if kpath.exists() {
         read_json::<KnowledgeRecord>(&kpath)?.chunks
     } else {
+        hold::at("retrieve", &task.scenario)?;
         let record = if cfg.rag {
             let (chunks, retrieval) = retrieve(&cfg, &task)?;
             KnowledgeRecord { retrieval, chunks }
@@ -1135,6 +1140,7 @@ pub fn evolve(
             dir.display()
         );
     };
+    hold::at("final", &best.label)?;
     std::fs::create_dir_all(run.final_dir())?;
     write_atomic(&run.final_reward(), best.source.as_bytes())?;
     let winner = run.candidate_at(&best.label);
@@ -1164,6 +1170,7 @@ pub fn evolve(
     };
     write_json(&run.outcome(), &outcome)?;
     write_atomic(&run.summary(), summary(&outcome).as_bytes())?;
+    hold::at("report", &dir.display().to_string())?;
     crate::report::write(dir, &run.report()).with_context(|| {
         format!(
             "the run in {} finished, but its report could not be written (retry with `corral report`)",

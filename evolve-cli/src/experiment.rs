@@ -466,6 +466,7 @@ pub fn run(
         .map(|&(sc, ev)| scenario_file::load(sc, Some(ev)).map(|s| s.scenario.params().step_limit))
         .collect::<Result<Vec<_>>>()?;
     let table = Table::build(&cfg, &results, &limits);
+    crate::hold::at("table", cfg.table.name())?;
     write_atomic(&dir.table("md"), table.markdown().as_bytes())?;
     write_atomic(&dir.table("csv"), table.csv().as_bytes())?;
     write_json(&dir.table("json"), &table)?;
@@ -571,6 +572,7 @@ fn run_unit(
     executor: &dyn Executor,
 ) -> Result<UnitResult> {
     let start = Instant::now();
+    crate::hold::at("unit", &unit.label())?;
     let named: NamedScenario = scenario_file::load(unit.scenario, Some(unit.evader))?;
     let run_dir = root.runs(unit);
     // A training unit that was stopped starts again from nothing.

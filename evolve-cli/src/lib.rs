@@ -6,7 +6,8 @@
 //! candidates), `evolve` (the loop), `experiment` (the paper's tables) and
 //! `report` (the run as a page). `run_dir` names every file a run leaves and
 //! its type: stages hand each other data through it. `naming` names new run
-//! directories; `demo` plays the greedy baseline.
+//! directories; `demo` plays the greedy baseline; `hold` stops a run at a
+//! named point for a fault test.
 
 pub mod analyzer;
 pub mod demo;
@@ -14,6 +15,7 @@ pub mod designer;
 pub mod evolve;
 pub mod executor;
 pub mod experiment;
+pub mod hold;
 pub mod llm;
 pub mod naming;
 pub mod prompts;

@@ -369,13 +369,18 @@ impl Ray {
                 if let Some(d) = &shared {
                     metadata["corral_shared"] = json!(d.display().to_string());
                 }
+                // A fault test's hold reaches the worker as it would locally.
+                let mut env_vars = json!({ SPEC_VAR: job.spec.to_json()? });
+                for (k, v) in crate::hold::forwarded() {
+                    env_vars[k] = json!(v);
+                }
                 let submitted = self.submit(&json!({
                     "entrypoint": format!("chmod +x corral && exec ./corral worker --job-env {SPEC_VAR} {out}"),
                     "submission_id": sid,
                     "entrypoint_num_cpus": self.settings.cpus_per_job,
                     "runtime_env": {
                         "working_dir": self.package,
-                        "env_vars": { SPEC_VAR: job.spec.to_json()? },
+                        "env_vars": env_vars,
                     },
                     "metadata": metadata,
                 }))?;

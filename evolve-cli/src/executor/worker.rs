@@ -27,6 +27,7 @@ pub fn train(spec: &JobSpec, dir: &Path, bars: Bars<'_>) -> Result<TrainOutcome>
             spec.commit
         );
     }
+    crate::hold::at("train", &spec.label)?;
     let named = spec.scenario()?;
     let reward =
         RewardChoice::program(spec.reward_name.clone().into(), &spec.reward_source, &named)?;
