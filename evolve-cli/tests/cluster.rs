@@ -9,6 +9,7 @@
 
 mod common;
 
+use common::watch::Hold;
 use common::{Reply, Server};
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -197,11 +198,6 @@ fn small(k: u64) -> Budget {
     (3000, seed(k))
 }
 
-/// Runs long enough to catch a job while it runs.
-fn long(k: u64) -> Budget {
-    (12_000, seed(k))
-}
-
 /// The same run on this machine's threads, beside `run`.
 fn local(run: &Path, budget: Budget) -> BTreeMap<PathBuf, Vec<u8>> {
     let name = format!("local-{}-{}", budget.0, budget.1);
@@ -215,21 +211,26 @@ fn local(run: &Path, budget: Budget) -> BTreeMap<PathBuf, Vec<u8>> {
 fn assert_same_as_local(run: &Path, budget: Budget) {
     let here = results(run);
     let there = &local(run, budget);
+    // Every candidate's result, to say why one is missing.
+    let statuses: Vec<String> = candidates(run)
+        .iter()
+        .map(|c| match std::fs::read_to_string(c.join("result.json")) {
+            Ok(text) => {
+                let r: Value = serde_json::from_str(&text).unwrap();
+                format!("{}: {} {}", c.display(), r["status"], r["error"])
+            }
+            Err(e) => format!("{}: no result.json ({e})", c.display()),
+        })
+        .collect();
     assert_eq!(
         here.keys().collect::<Vec<_>>(),
         there.keys().collect::<Vec<_>>(),
-        "{}",
-        run.display()
+        "{}\n{}",
+        run.display(),
+        statuses.join("\n")
     );
     // Every candidate trained: an actor and its evaluation each, beside the
     // final actor and the outcome.
-    let statuses: Vec<String> = candidates(run)
-        .iter()
-        .map(|c| {
-            let r = read_json(&c.join("result.json"));
-            format!("{}: {} {}", c.display(), r["status"], r["error"])
-        })
-        .collect();
     assert_eq!(here.len(), 10, "{:?}\n{}", here.keys(), statuses.join("\n"));
     for (path, bytes) in &here {
         assert!(
@@ -293,42 +294,48 @@ fn attempts(id: &str) -> Vec<String> {
     out
 }
 
-/// Waits until `find` finds something, failing after `limit`.
-fn wait_for<T>(limit: Duration, what: &str, find: impl FnMut() -> Option<T>) -> T {
-    poll(limit, find).unwrap_or_else(|| panic!("no {what} after {limit:?}"))
-}
-
-/// What `find` finds within `limit`, asking every 200 ms.
-fn poll<T>(limit: Duration, mut find: impl FnMut() -> Option<T>) -> Option<T> {
+/// Waits until `find` finds something, asking every 200 ms, failing after
+/// `limit`.
+fn wait_for<T>(limit: Duration, what: &str, mut find: impl FnMut() -> Option<T>) -> T {
     let start = Instant::now();
     loop {
         if let Some(t) = find() {
-            return Some(t);
+            return t;
         }
-        if start.elapsed() >= limit {
-            return None;
-        }
+        assert!(start.elapsed() < limit, "no {what} after {limit:?}");
         std::thread::sleep(Duration::from_millis(200));
     }
 }
 
-/// A Ray job of this test's run (its folder in the job's metadata) while
-/// it runs.
-fn running_ray_job(run: &Path) -> String {
+/// A hold at the start of the first training a run's jobs reach, so a
+/// test can cut that job while it surely runs (its files in `dir`).
+fn hold_training(dir: &Path) -> Hold {
+    Hold::new(dir, "train")
+}
+
+/// `run`'s job that is held at `hold`, as its Ray submission id: the job of
+/// the held candidate (`train/LABEL`), running while it is held.
+fn held_ray_job(run: &Path, hold: &Hold) -> String {
+    let label = held_label(hold);
     let run = format!("{}/", run.display());
-    wait_for(Duration::from_secs(120), "running Ray job", || {
+    wait_for(Duration::from_secs(60), "held Ray job", || {
         let jobs = ray_get("/api/jobs/");
         jobs.as_array().unwrap().iter().find_map(|j| {
-            let dir = j["metadata"]["corral_dir"].as_str().unwrap_or_default();
-            (dir.starts_with(&run) && j["status"] == "RUNNING")
+            let m = &j["metadata"];
+            let dir = m["corral_dir"].as_str().unwrap_or_default();
+            (dir.starts_with(&run)
+                && m["corral_label"] == label.as_str()
+                && j["status"] == "RUNNING")
                 .then(|| j["submission_id"].as_str().unwrap().to_string())
         })
     })
 }
 
-/// A task of `spool` that is running.
-fn running_slurm_task(spool: &Path) -> (String, PathBuf) {
-    wait_for(Duration::from_secs(120), "running Slurm task", || {
+/// The Slurm task (and job folder) of `spool` held at `hold`, once the
+/// queue shows it running.
+fn held_slurm_task(spool: &Path, hold: &Hold) -> (String, PathBuf) {
+    let label = held_label(hold);
+    wait_for(Duration::from_secs(60), "held Slurm task", || {
         let q = Command::new("squeue")
             .args(["-h", "-r", "-t", "R", "-o", "%i"])
             .env("SLURM_CONF", slurm())
@@ -338,13 +345,25 @@ fn running_slurm_task(spool: &Path) -> (String, PathBuf) {
             .lines()
             .map(|l| l.trim().to_string())
             .collect();
+        // Folders the coordinator is still filling are looked at again.
         std::fs::read_dir(spool.join("jobs")).ok()?.find_map(|e| {
             let d = e.ok()?.path();
+            let spec: Value =
+                serde_json::from_str(&std::fs::read_to_string(d.join("job.json")).ok()?).ok()?;
             let task = std::fs::read_to_string(d.join("task")).ok()?;
             let task = task.split_whitespace().next()?.to_string();
-            running.contains(&task).then_some((task, d))
+            (spec["label"] == label.as_str() && running.contains(&task)).then_some((task, d))
         })
     })
+}
+
+/// The label of the candidate whose training is held at `hold`.
+fn held_label(hold: &Hold) -> String {
+    let point = hold.reached_by_any(Duration::from_secs(300));
+    point
+        .strip_prefix("train/")
+        .unwrap_or_else(|| panic!("held at {point}"))
+        .to_string()
 }
 
 /// Job folders every submission of `spool` listed, counted per folder.
@@ -482,24 +501,21 @@ fn a_worker_that_fails_costs_its_candidate_not_the_run() {
 #[test]
 fn a_job_cut_short_is_submitted_again() {
     let dir = scratch("cut");
-    let budget = long(6);
-    // Ray: a job stopped while it runs comes back through a second attempt.
-    // A job that ends before the stop reaches it is not cut: try another.
+    let budget = small(6);
+    // Ray: a job stopped while it runs (held at the start of its training)
+    // comes back through a second attempt, which is not held.
     let run = dir.join("ray");
-    let child = spawn(evolve(&dir, "ray", budget, &flags(&ray_flags())));
-    let sid = loop {
-        let sid = running_ray_job(&run);
-        ray_post(&format!("/api/jobs/{sid}/stop"));
-        let end = wait_for(Duration::from_secs(60), "end of the stopped job", || {
-            let s = ray_get(&format!("/api/jobs/{sid}"))["status"].clone();
-            ["SUCCEEDED", "FAILED", "STOPPED"]
-                .contains(&s.as_str().unwrap_or_default())
-                .then_some(s)
-        });
-        if end == "STOPPED" {
-            break sid;
-        }
-    };
+    let hold = hold_training(&dir.join("hold-ray"));
+    let child = spawn(hold.on(evolve(&dir, "ray", budget, &flags(&ray_flags()))));
+    let sid = held_ray_job(&run, &hold);
+    ray_post(&format!("/api/jobs/{sid}/stop"));
+    let end = wait_for(Duration::from_secs(60), "end of the stopped job", || {
+        let s = ray_get(&format!("/api/jobs/{sid}"))["status"].clone();
+        ["SUCCEEDED", "FAILED", "STOPPED"]
+            .contains(&s.as_str().unwrap_or_default())
+            .then_some(s)
+    });
+    assert_eq!(end, "STOPPED");
     ok(&child.wait_with_output().unwrap());
     assert_same_as_local(&run, budget);
     let key = sid.trim_start_matches("corral-").trim_end_matches("-1");
@@ -510,23 +526,15 @@ fn a_job_cut_short_is_submitted_again() {
     // and is submitted again.
     let spool = dir.join("spool");
     let run = dir.join("slurm");
-    // Again, a task that ends before the cancel reaches it is not cut (nor
-    // submitted again): try another.
-    let child = spawn(evolve(&dir, "slurm", budget, &flags(&slurm_flags(&spool))));
-    let jdir = loop {
-        let (task, jdir) = running_slurm_task(&spool);
-        let cancel = Command::new("scancel")
-            .arg(&task)
-            .env("SLURM_CONF", slurm())
-            .status()
-            .unwrap();
-        assert!(cancel.success());
-        let key = jdir.display().to_string();
-        let again = || (slurm_submissions(&spool).get(&key) == Some(&2)).then_some(());
-        if poll(Duration::from_secs(30), again).is_some() {
-            break jdir;
-        }
-    };
+    let hold = hold_training(&dir.join("hold-slurm"));
+    let child = spawn(hold.on(evolve(&dir, "slurm", budget, &flags(&slurm_flags(&spool)))));
+    let (task, jdir) = held_slurm_task(&spool, &hold);
+    let cancel = Command::new("scancel")
+        .arg(&task)
+        .env("SLURM_CONF", slurm())
+        .status()
+        .unwrap();
+    assert!(cancel.success());
     ok(&child.wait_with_output().unwrap());
     assert_same_as_local(&run, budget);
     let subs = slurm_submissions(&spool);
@@ -537,7 +545,7 @@ fn a_job_cut_short_is_submitted_again() {
 #[test]
 fn a_killed_coordinator_resumes_without_submitting_anything_twice() {
     let dir = scratch("killed");
-    let budget = long(7);
+    let budget = small(7);
     let resume = |run: &Path| {
         let mut c = Command::new(env!("CARGO_BIN_EXE_corral"));
         c.args(["evolve", "--resume"])
@@ -547,11 +555,15 @@ fn a_killed_coordinator_resumes_without_submitting_anything_twice() {
         ok(&c.output().unwrap());
     };
 
+    // Killed while a job is held at its training's start, which then goes
+    // on: the resumed coordinator adopts it.
     let run = dir.join("ray");
-    let mut child = spawn(evolve(&dir, "ray", budget, &flags(&ray_flags())));
-    running_ray_job(&run);
+    let hold = hold_training(&dir.join("hold-ray"));
+    let mut child = spawn(hold.on(evolve(&dir, "ray", budget, &flags(&ray_flags()))));
+    held_ray_job(&run, &hold);
     child.kill().unwrap();
     child.wait().unwrap();
+    hold.release();
     // The recorded executor is used again: no flags.
     resume(&run);
     assert_same_as_local(&run, budget);
@@ -563,10 +575,12 @@ fn a_killed_coordinator_resumes_without_submitting_anything_twice() {
 
     let spool = dir.join("spool");
     let run = dir.join("slurm");
-    let mut child = spawn(evolve(&dir, "slurm", budget, &flags(&slurm_flags(&spool))));
-    running_slurm_task(&spool);
+    let hold = hold_training(&dir.join("hold-slurm"));
+    let mut child = spawn(hold.on(evolve(&dir, "slurm", budget, &flags(&slurm_flags(&spool)))));
+    held_slurm_task(&spool, &hold);
     child.kill().unwrap();
     child.wait().unwrap();
+    hold.release();
     resume(&run);
     assert_same_as_local(&run, budget);
     let subs = slurm_submissions(&spool);
@@ -577,7 +591,7 @@ fn a_killed_coordinator_resumes_without_submitting_anything_twice() {
 #[test]
 fn ctrl_c_stops_the_jobs_in_flight_and_records_no_failure() {
     let dir = scratch("ctrl-c");
-    let budget = long(8);
+    let budget = small(8);
     let interrupt = |child: Child| {
         let pid = child.id().to_string();
         assert!(
@@ -606,8 +620,9 @@ fn ctrl_c_stops_the_jobs_in_flight_and_records_no_failure() {
     };
 
     let run = dir.join("ray");
-    let child = spawn(evolve(&dir, "ray", budget, &flags(&ray_flags())));
-    let sid = running_ray_job(&run);
+    let hold = hold_training(&dir.join("hold-ray"));
+    let child = spawn(hold.on(evolve(&dir, "ray", budget, &flags(&ray_flags()))));
+    let sid = held_ray_job(&run, &hold);
     interrupt(child);
     wait_for(Duration::from_secs(30), "stopped job", || {
         (ray_get(&format!("/api/jobs/{sid}"))["status"] == "STOPPED").then_some(())
@@ -616,8 +631,9 @@ fn ctrl_c_stops_the_jobs_in_flight_and_records_no_failure() {
 
     let spool = dir.join("spool");
     let run = dir.join("slurm");
-    let child = spawn(evolve(&dir, "slurm", budget, &flags(&slurm_flags(&spool))));
-    let (task, _) = running_slurm_task(&spool);
+    let hold = hold_training(&dir.join("hold-slurm"));
+    let child = spawn(hold.on(evolve(&dir, "slurm", budget, &flags(&slurm_flags(&spool)))));
+    let (task, _) = held_slurm_task(&spool, &hold);
     interrupt(child);
     let array = task.split('_').next().unwrap().to_string();
     wait_for(Duration::from_secs(30), "cancelled array", || {

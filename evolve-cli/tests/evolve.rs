@@ -5,10 +5,11 @@
 mod common;
 
 use common::bin::{json, temp_dir};
+use common::watch::Hold;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// A small budget: short trainings, few trials.
 fn config(dir: &Path, env_steps: u64) -> PathBuf {
@@ -183,28 +184,17 @@ fn a_killed_run_resumes_to_the_same_result() {
     let whole = dir.join("whole");
     assert!(args(&whole).status().unwrap().success());
     // Killed once the first candidate of generation 1 is recorded, before
-    // the generation ends.
+    // the generation ends: held as the second starts to train.
     let killed = dir.join("killed");
-    let mut child = args(&killed).spawn().unwrap();
-    let first = killed.join("iter-01/cand-0/result.json");
-    let other = killed.join("iter-01/cand-1/result.json");
-    let start = Instant::now();
-    while !first.exists() && !other.exists() {
-        assert!(
-            start.elapsed() < Duration::from_secs(300),
-            "the run never got to generation 1"
-        );
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "the run ended before it was killed"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let hold = Hold::new(&dir.join("hold"), "train/iter-01/cand-1");
+    let mut child = hold.on(args(&killed)).spawn().unwrap();
+    let held = hold.reached(&mut child, Duration::from_secs(300));
+    assert!(held.is_some(), "the run ended before it was killed");
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(!killed.join("outcome.json").exists(), "killed too late");
-    let done = if first.exists() { &first } else { &other };
-    let recorded = std::fs::read_to_string(done).unwrap();
+    let done = killed.join("iter-01/cand-0/result.json");
+    let recorded = std::fs::read_to_string(&done).unwrap();
     let g0 = std::fs::read_to_string(killed.join("iter-00/summary.json")).unwrap();
     let out = corral(&["evolve", "--resume"])
         .arg(&killed)
@@ -216,7 +206,7 @@ fn a_killed_run_resumes_to_the_same_result() {
         String::from_utf8_lossy(&out.stderr)
     );
     // Finished work is kept as it was, not redone.
-    assert_eq!(std::fs::read_to_string(done).unwrap(), recorded);
+    assert_eq!(std::fs::read_to_string(&done).unwrap(), recorded);
     assert_eq!(
         std::fs::read_to_string(killed.join("iter-00/summary.json")).unwrap(),
         g0

@@ -4,6 +4,7 @@
 mod common;
 
 use common::bin::temp_dir;
+use common::watch::{Hold, files, live_files};
 use corral_core::Actor;
 use corral_trainer::record::Recording;
 use std::path::{Path, PathBuf};
@@ -16,30 +17,16 @@ fn corral() -> Command {
     c
 }
 
-/// Every file under `dir`.
-fn files(dir: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                out.push(p);
-            }
-        }
-    }
-    out.sort();
-    out
-}
-
-/// What is wrong with the files a run left in `run`: each must be whole
-/// (JSON that parses, JSON lines that all parse and end, actors and
+/// What is wrong with the files a stopped run left in `run`: each must be
+/// whole (JSON that parses, JSON lines that all parse and end, actors and
 /// recordings that read, text that is UTF-8). A temporary file is allowed
-/// only while the run is unfinished (`finished` false).
+/// only while the run is unfinished (`finished` false). A run killed
+/// before it made its folder left nothing.
 fn partial_files(run: &Path, finished: bool) -> Vec<String> {
     let mut bad = Vec::new();
+    if !finished && !run.exists() {
+        return bad;
+    }
     for path in files(run) {
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         let bytes = std::fs::read(&path).unwrap();
@@ -75,77 +62,134 @@ fn finish(mut command: Command) {
     );
 }
 
-/// Kills `start()`'s process at each of `points` stages spread over the
-/// run, checks what it left, resumes it with `resume(dir)` (killed again
-/// part-way, every other time) and compares the finished run's `keys` files
-/// with `whole`'s. A stage is a share of the files the whole run writes,
-/// plus a few milliseconds, so the kills land in every kind of work whatever
-/// the machine's load: retrieval, design, training, evaluation, recording,
-/// the report.
-fn kill_anywhere(
-    dir: &Path,
-    whole: &Path,
-    points: u32,
-    start: &dyn Fn(&Path) -> Command,
-    resume: &dyn Fn(&Path) -> Command,
-    keys: &[&str],
-) {
-    let total = files(whole).len();
-    let mut killed_in = Vec::new();
-    for k in 0..points {
-        let run = dir.join(format!("killed-{k}"));
-        let at = total * k as usize / points as usize;
-        let mut child = start(&run).spawn().unwrap();
-        while child.try_wait().unwrap().is_none() && (!run.exists() || files(&run).len() < at) {
-            std::thread::sleep(Duration::from_millis(1));
-        }
-        std::thread::sleep(Duration::from_millis(u64::from(k % 4) * 7));
-        child.kill().unwrap();
-        if child.wait().unwrap().success() {
-            // It finished first: no kill point here.
-            continue;
-        }
-        let bad = partial_files(&run, false);
-        assert!(
-            bad.is_empty(),
-            "killed after {at} files: partial files {bad:?}"
-        );
-        killed_in.push(files(&run).len());
+/// How a run is started and resumed, and the files a resumed run must
+/// share with the uninterrupted one.
+struct Sweep<'a> {
+    start: &'a dyn Fn(&Path) -> Command,
+    resume: &'a dyn Fn(&Path) -> Command,
+    keys: &'a [&'a str],
+}
+
+impl Sweep<'_> {
+    /// Checks what the killed run `run` left, finishes it (resuming it when
+    /// it got as far as its manifest, else starting again, as a user
+    /// would) and compares the finished run's keys with `whole`'s.
+    fn finish_after_kill(&self, run: &Path, whole: &Path, what: &str) {
+        let bad = partial_files(run, false);
+        assert!(bad.is_empty(), "{what}: partial files {bad:?}");
         if run.join("manifest.json").exists() {
-            // Resumed, and on odd points killed again half-way through.
-            if k % 2 == 1 {
-                let mut again = resume(&run).spawn().unwrap();
+            finish((self.resume)(run));
+        } else {
+            std::fs::remove_dir_all(run).ok();
+            finish((self.start)(run));
+        }
+        let bad = partial_files(run, true);
+        assert!(bad.is_empty(), "{what}, after resuming: {bad:?}");
+        for key in self.keys {
+            assert!(
+                std::fs::read(whole.join(key)).unwrap() == std::fs::read(run.join(key)).unwrap(),
+                "{what}: {key} differs from the uninterrupted run's"
+            );
+        }
+    }
+
+    /// Kills the run at each of `stages` (held there, `corral_evolve::hold`,
+    /// so the kill lands in that stage however fast the machine is), then at
+    /// `points` shares of the files the whole run writes, plus a few
+    /// milliseconds, so kills also land part-way through writes and in
+    /// every kind of work; every other file point's resume is killed again
+    /// half-way. After each, the run finishes to `whole`'s bytes.
+    fn kill_anywhere(&self, dir: &Path, whole: &Path, stages: &[&str], points: u32) {
+        for stage in stages {
+            let run = dir.join(format!("held-{stage}"));
+            let hold = Hold::new(&dir.join(format!("hold-{stage}")), stage);
+            let mut child = hold.on((self.start)(&run)).spawn().unwrap();
+            let at = hold.reached(&mut child, Duration::from_secs(600));
+            assert!(at.is_some(), "the run ended before it reached {stage}");
+            child.kill().unwrap();
+            child.wait().unwrap();
+            self.finish_after_kill(&run, whole, &format!("killed at {}", at.unwrap()));
+        }
+        let total = files(whole).len();
+        let mut kills = 0;
+        for k in 0..points {
+            let run = dir.join(format!("killed-{k}"));
+            let at = total * k as usize / points as usize;
+            let mut child = (self.start)(&run).spawn().unwrap();
+            while child.try_wait().unwrap().is_none() && live_files(&run).len() < at {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            std::thread::sleep(Duration::from_millis(u64::from(k % 4) * 7));
+            child.kill().unwrap();
+            if child.wait().unwrap().success() {
+                // It finished first: no kill point here.
+                continue;
+            }
+            kills += 1;
+            if k % 2 == 1 && run.join("manifest.json").exists() {
+                let bad = partial_files(&run, false);
+                assert!(
+                    bad.is_empty(),
+                    "killed after {at} files: partial files {bad:?}"
+                );
+                let mut again = (self.resume)(&run).spawn().unwrap();
                 let now = files(&run).len();
-                while again.try_wait().unwrap().is_none() && files(&run).len() < (now + total) / 2 {
+                while again.try_wait().unwrap().is_none()
+                    && live_files(&run).len() < (now + total) / 2
+                {
                     std::thread::sleep(Duration::from_millis(1));
                 }
                 let _ = again.kill();
                 again.wait().unwrap();
-                let bad = partial_files(&run, false);
-                assert!(bad.is_empty(), "killed again: partial files {bad:?}");
             }
-            finish(resume(&run));
-        } else {
-            // Killed before the run wrote its manifest: nothing to resume,
-            // and starting again is what a user does.
-            std::fs::remove_dir_all(&run).ok();
-            finish(start(&run));
+            self.finish_after_kill(&run, whole, &format!("point {k} (after {at} files)"));
         }
-        let bad = partial_files(&run, true);
-        assert!(bad.is_empty(), "point {k} after resuming: {bad:?}");
-        for key in keys {
-            assert!(
-                std::fs::read(whole.join(key)).unwrap() == std::fs::read(run.join(key)).unwrap(),
-                "point {k} (after {at} files): {key} differs from the uninterrupted run's"
-            );
-        }
+        // The file points are a spread, not a schedule: a run may finish
+        // before a late one; most must still be kills.
+        assert!(kills >= points / 2, "{kills} of {points} points were kills");
     }
-    // Most points were kills, at different stages: the runs left different
-    // numbers of files when killed.
-    assert!(killed_in.len() as u32 >= points * 3 / 4, "{killed_in:?}");
-    killed_in.sort_unstable();
-    killed_in.dedup();
-    assert!(killed_in.len() as u32 >= points / 2, "{killed_in:?}");
+}
+
+/// The watchers' walk beside a process that renames and removes folders
+/// as fast as it can: it never fails, and once the tree is still it counts
+/// every file.
+#[test]
+fn a_live_walk_survives_folders_renamed_and_removed_beside_it() {
+    let dir = temp_dir("live-walk");
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let churn = {
+        let (dir, stop) = (dir.clone(), stop.clone());
+        std::thread::spawn(move || {
+            let mut rounds = 0u64;
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                let a = dir.join("a.partial");
+                std::fs::create_dir_all(a.join("deep/deeper")).unwrap();
+                for f in ["x.json", "deep/y.json", "deep/deeper/z.json"] {
+                    std::fs::write(a.join(f), b"{}").unwrap();
+                }
+                let b = dir.join(format!("b-{}", rounds % 3));
+                let _ = std::fs::remove_dir_all(&b);
+                std::fs::rename(&a, &b).unwrap();
+                rounds += 1;
+            }
+            rounds
+        })
+    };
+    let mut walks = 0;
+    let start = std::time::Instant::now();
+    while walks < 2000 || start.elapsed() < Duration::from_secs(1) {
+        assert!(live_files(&dir).len() <= 12);
+        walks += 1;
+    }
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let rounds = churn.join().unwrap();
+    assert!(rounds > 100, "the tree changed only {rounds} times");
+    // Still now: both walks see the same whole tree.
+    let expected = 3 * rounds.min(3) as usize;
+    assert_eq!(files(&dir).len(), expected);
+    assert_eq!(live_files(&dir), files(&dir));
+    // A folder that is not there yet is empty to a watcher.
+    assert!(live_files(&dir.join("not-yet")).is_empty());
 }
 
 #[test]
@@ -174,14 +218,23 @@ fn evolve_killed_anywhere_resumes_to_the_uninterrupted_bytes() {
     let whole = dir.join("whole");
     finish(start(&whole));
     assert!(partial_files(&whole, true).is_empty());
-    kill_anywhere(
-        &dir,
-        &whole,
-        10,
-        &start,
-        &resume,
-        &["final/actor.crla", "final/reward.rhai", "summary.md"],
-    );
+    let sweep = Sweep {
+        start: &start,
+        resume: &resume,
+        keys: &["final/actor.crla", "final/reward.rhai", "summary.md"],
+    };
+    // Every stage of the loop, the second generation's design among them.
+    let stages = [
+        "retrieve",
+        "design",
+        "review",
+        "train",
+        "record",
+        "design/iter-01/cand-1",
+        "final",
+        "report",
+    ];
+    sweep.kill_anywhere(&dir, &whole, &stages, 6);
 }
 
 #[test]
@@ -201,14 +254,12 @@ fn an_experiment_killed_anywhere_resumes_to_the_uninterrupted_bytes() {
     let whole = dir.join("whole");
     finish(start(&whole));
     assert!(partial_files(&whole, true).is_empty());
-    kill_anywhere(
-        &dir,
-        &whole,
-        6,
-        &start,
-        &resume,
-        &["table.md", "table.csv", "table.json"],
-    );
+    let sweep = Sweep {
+        start: &start,
+        resume: &resume,
+        keys: &["table.md", "table.csv", "table.json"],
+    };
+    sweep.kill_anywhere(&dir, &whole, &["unit", "train", "design", "table"], 4);
 }
 
 /// A tmpfs of `size` mounted on `dir` (this machine lets root mount one),

@@ -132,7 +132,10 @@ fn too_many_requests_waits_as_long_as_retry_after_says() {
 
 #[test]
 fn a_slow_server_times_out_each_attempt() {
-    let slow = Reply::ok("too late", 1, 1).delayed(Duration::from_millis(1500));
+    // A minute late: a client that waited for it instead of timing out
+    // would take twice that, far beyond the bound below however loaded the
+    // machine is.
+    let slow = Reply::ok("too late", 1, 1).delayed(Duration::from_secs(60));
     let server = Server::start(vec![slow.clone(), slow]);
     let mut config = config_for(&server.base_url);
     config.timeout = Duration::from_millis(300);
@@ -140,7 +143,7 @@ fn a_slow_server_times_out_each_attempt() {
     let mut client = LlmClient::new(config).unwrap();
     let started = Instant::now();
     let error = client.complete(&messages(), 7).unwrap_err();
-    assert!(started.elapsed() < Duration::from_millis(1400));
+    assert!(started.elapsed() < Duration::from_secs(30));
     assert!(
         matches!(error, LlmError::Timeout { attempts: 2, .. }),
         "{error:?}"

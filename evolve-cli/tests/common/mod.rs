@@ -1,11 +1,13 @@
 //! What the test binaries share through `mod common;`: a real HTTP/1.1
 //! server on loopback for the LLM tests, scripted reply by reply, which
-//! records every request it receives; and (`bin`) the `corral` binary.
+//! records every request it receives; (`bin`) the `corral` binary; and
+//! (`watch`) the files and holds of the processes the tests start.
 
 // Every test binary compiles its own copy and may use only part of it.
 #![allow(dead_code)]
 
 pub mod bin;
+pub mod watch;
 
 use std::collections::{HashMap, VecDeque};
 use std::io::{BufRead, BufReader, Read, Write};
