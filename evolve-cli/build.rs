@@ -1,7 +1,19 @@
-//! Records the compiler's version, so every run's manifest says how the
-//! binary that made it was built.
+//! Records how the binary was built, so every run's manifest says so: the
+//! compiler's version, and the git commit of the source tree it was built
+//! from, with `-dirty` when that source differed from the commit.
+//!
+//! The commit is taken here, at build time, not when a run starts: a
+//! developer who commits or edits while a run goes on must not change what
+//! its later jobs say they were built from (the worker's check compares the
+//! coordinator's commit with its own, and failed candidates when the tree
+//! moved under a running binary).
 
+use std::path::Path;
 use std::process::Command;
+
+/// What builds the binary, relative to this crate: the dirty check looks
+/// only here, since results an experiment writes are tracked files too.
+const SOURCE: [&str; 5] = ["../core", "../trainer", ".", "../knowledge", "../Cargo.lock"];
 
 fn main() {
     let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
@@ -13,4 +25,43 @@ fn main() {
         .map_or_else(|| "unknown".to_string(), |v| v.trim().to_string());
     println!("cargo:rustc-env=CORRAL_RUSTC_VERSION={version}");
     println!("cargo:rerun-if-env-changed=RUSTC");
+    println!("cargo:rustc-env=CORRAL_COMMIT={}", commit());
+}
+
+/// `git` in this crate's folder, its output when it succeeds.
+fn git(args: &[&str]) -> Option<String> {
+    Command::new("git")
+        .arg("-C")
+        .arg(env!("CARGO_MANIFEST_DIR"))
+        .args(args)
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+}
+
+fn commit() -> String {
+    for path in SOURCE {
+        println!("cargo:rerun-if-changed={path}");
+    }
+    let Some(head) = git(&["rev-parse", "HEAD"]) else {
+        return "unknown".into();
+    };
+    // A new commit moves HEAD or the branch it names, in the checkout's own
+    // git folder (a worktree's) or the shared one.
+    for (flag, files) in [
+        ("--absolute-git-dir", &["HEAD"][..]),
+        ("--git-common-dir", &["refs/heads", "packed-refs"][..]),
+    ] {
+        if let Some(dir) = git(&["rev-parse", flag]) {
+            let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join(dir);
+            for f in files {
+                println!("cargo:rerun-if-changed={}", dir.join(f).display());
+            }
+        }
+    }
+    let mut args = vec!["status", "--porcelain", "--untracked-files=no", "--"];
+    args.extend(SOURCE);
+    let dirty = git(&args).is_some_and(|s| !s.is_empty());
+    if dirty { format!("{head}-dirty") } else { head }
 }

@@ -145,36 +145,9 @@ impl Provenance {
     }
 }
 
-/// The git commit of the source tree the binary was built from (not of the
-/// working directory, which may be another checkout), with `-dirty` when its
-/// tracked source differs from it; `unknown` outside a checkout.
+/// The git commit of the source tree the binary was built from, with
+/// `-dirty` when its source differed from it; `unknown` outside a checkout
+/// (taken at build time, `build.rs`).
 pub fn commit() -> String {
-    let git = |args: &[&str]| {
-        std::process::Command::new("git")
-            .arg("-C")
-            .arg(env!("CARGO_MANIFEST_DIR"))
-            .args(args)
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-    };
-    match git(&["rev-parse", "HEAD"]) {
-        Some(head) => {
-            // Only what builds the binary counts: results written by this very
-            // experiment are tracked files too.
-            let source = [
-                "../core",
-                "../trainer",
-                ".",
-                "../knowledge",
-                "../Cargo.lock",
-            ];
-            let mut args = vec!["status", "--porcelain", "--untracked-files=no", "--"];
-            args.extend(source);
-            let dirty = git(&args).is_some_and(|s| !s.is_empty());
-            if dirty { format!("{head}-dirty") } else { head }
-        }
-        None => "unknown".into(),
-    }
+    env!("CORRAL_COMMIT").into()
 }
