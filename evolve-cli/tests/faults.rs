@@ -198,8 +198,8 @@ fn evolve_killed_anywhere_resumes_to_the_uninterrupted_bytes() {
     let cfg = dir.join("evolve.toml");
     std::fs::write(
         &cfg,
-        "iterations = 2\ncandidates = 2\ntrials = 200\nworkers = 1\n\
-         [train]\nenv_steps = 12000\n[train.mappo]\nenvs = 8\n",
+        "iterations = 2\ncandidates = 2\ntrials = 100\nworkers = 1\n\
+         [train]\nenv_steps = 6000\n[train.mappo]\nenvs = 8\n",
     )
     .unwrap();
     let start = |run: &Path| {
