@@ -13,7 +13,13 @@ use std::process::Command;
 
 /// What builds the binary, relative to this crate: the dirty check looks
 /// only here, since results an experiment writes are tracked files too.
-const SOURCE: [&str; 5] = ["../core", "../trainer", ".", "../knowledge", "../Cargo.lock"];
+const SOURCE: [&str; 5] = [
+    "../core",
+    "../trainer",
+    ".",
+    "../knowledge",
+    "../Cargo.lock",
+];
 
 fn main() {
     let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
