@@ -46,24 +46,36 @@ fn git(args: &[&str]) -> Option<String> {
         .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
 }
 
+/// Asks cargo to run this again when `path` changes; only for a path that
+/// exists, since a missing one would rerun it (and rebuild the crate) on
+/// every build.
+fn watch(path: &Path) {
+    if path.exists() {
+        println!("cargo:rerun-if-changed={}", path.display());
+    }
+}
+
 fn commit() -> String {
+    let here = Path::new(env!("CARGO_MANIFEST_DIR"));
     for path in SOURCE {
-        println!("cargo:rerun-if-changed={path}");
+        watch(&here.join(path));
     }
     let Some(head) = git(&["rev-parse", "HEAD"]) else {
         return "unknown".into();
     };
-    // A new commit moves HEAD or the branch it names, in the checkout's own
-    // git folder (a worktree's) or the shared one.
-    for (flag, files) in [
-        ("--absolute-git-dir", &["HEAD"][..]),
-        ("--git-common-dir", &["refs/heads", "packed-refs"][..]),
-    ] {
-        if let Some(dir) = git(&["rev-parse", flag]) {
-            let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join(dir);
-            for f in files {
-                println!("cargo:rerun-if-changed={}", dir.join(f).display());
-            }
+    // A crate vendored inside another project's checkout is not built from
+    // that project's commits.
+    let top = git(&["rev-parse", "--show-toplevel"]).map(std::path::PathBuf::from);
+    if top.and_then(|t| t.canonicalize().ok()) != here.join("..").canonicalize().ok() {
+        return "unknown".into();
+    }
+    // A new commit moves HEAD or the branch it names (a loose ref, or a line
+    // of packed-refs), in the checkout's own git folder or the shared one.
+    let mut refs = vec!["HEAD".to_string(), "packed-refs".to_string()];
+    refs.extend(git(&["symbolic-ref", "-q", "HEAD"]));
+    for r in &refs {
+        if let Some(path) = git(&["rev-parse", "--git-path", r]) {
+            watch(&here.join(path));
         }
     }
     let mut args = vec!["status", "--porcelain", "--untracked-files=no", "--"];
