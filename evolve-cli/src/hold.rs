@@ -6,13 +6,15 @@
 //! `CORRAL_HOLD=POINT` and `CORRAL_HOLD_DIR=DIR`. A point is a stage and
 //! what it works on, `stage/detail` (`train/iter-01/cand-1`); `POINT` names
 //! one, or a whole stage (`train`). The first process or thread to reach a
-//! matching point creates `DIR/{POINT}.held`, writes the detail into it and
-//! waits until `DIR/{POINT}.go` exists; later arrivals pass, so a job
-//! submitted again or a resumed run is not held twice. Cluster executors
+//! matching point creates `DIR/{NAME}.held` (`NAME` is `POINT` with `/` as
+//! `_`), writes the point it reached into it and waits until `DIR/{NAME}.go`
+//! exists, or the `.held` file is gone, or 15 minutes have passed (an
+//! error); later arrivals pass, so a job submitted again or a resumed run is
+//! not held twice. Cluster executors
 //! hand both variables to their jobs. Unset, a hold costs one lookup of the
 //! environment.
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -23,6 +25,8 @@ pub const DIR_VAR: &str = "CORRAL_HOLD_DIR";
 
 /// How often a held process looks for its release.
 const POLL: Duration = Duration::from_millis(10);
+/// How long it waits at most: far beyond any test's own limits.
+const LIMIT: Duration = Duration::from_secs(15 * 60);
 
 /// Holds here if `CORRAL_HOLD` names `stage` or `stage/detail` and no one
 /// has been held there before; returns once released.
@@ -55,8 +59,18 @@ pub fn at(stage: &str, detail: &str) -> Result<()> {
         Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => return Ok(()),
         Err(e) => return Err(e).with_context(|| format!("creating {}", held.display())),
     }
+    // A test that died without releasing (killed, or its folder cleaned
+    // up) must not leave a cluster's job waiting for good.
     let go = dir.join(format!("{name}.go"));
-    while !go.exists() {
+    let since = std::time::Instant::now();
+    while !go.exists() && held.exists() {
+        if since.elapsed() > LIMIT {
+            bail!(
+                "held at {stage}/{detail} for {} minutes without a release ({} never appeared)",
+                LIMIT.as_secs() / 60,
+                go.display()
+            );
+        }
         std::thread::sleep(POLL);
     }
     Ok(())

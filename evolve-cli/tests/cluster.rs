@@ -307,13 +307,8 @@ fn wait_for<T>(limit: Duration, what: &str, mut find: impl FnMut() -> Option<T>)
     }
 }
 
-/// A hold at the start of the first training a run's jobs reach, so a
-/// test can cut that job while it surely runs (its files in `dir`).
-fn hold_training(dir: &Path) -> Hold {
-    Hold::new(dir, "train")
-}
-
-/// `run`'s job that is held at `hold`, as its Ray submission id: the job of
+/// `run`'s job that is held at `hold` (a `train` hold: the start of the
+/// first training a job reaches), as its Ray submission id: the job of
 /// the held candidate (`train/LABEL`), running while it is held.
 fn held_ray_job(run: &Path, hold: &Hold) -> String {
     let label = held_label(hold);
@@ -359,7 +354,7 @@ fn held_slurm_task(spool: &Path, hold: &Hold) -> (String, PathBuf) {
 
 /// The label of the candidate whose training is held at `hold`.
 fn held_label(hold: &Hold) -> String {
-    let point = hold.reached_by_any(Duration::from_secs(300));
+    let point = hold.reached(None, Duration::from_secs(300)).unwrap();
     point
         .strip_prefix("train/")
         .unwrap_or_else(|| panic!("held at {point}"))
@@ -505,7 +500,7 @@ fn a_job_cut_short_is_submitted_again() {
     // Ray: a job stopped while it runs (held at the start of its training)
     // comes back through a second attempt, which is not held.
     let run = dir.join("ray");
-    let hold = hold_training(&dir.join("hold-ray"));
+    let hold = Hold::new(&dir.join("hold-ray"), "train");
     let child = spawn(hold.on(evolve(&dir, "ray", budget, &flags(&ray_flags()))));
     let sid = held_ray_job(&run, &hold);
     ray_post(&format!("/api/jobs/{sid}/stop"));
@@ -526,7 +521,7 @@ fn a_job_cut_short_is_submitted_again() {
     // and is submitted again.
     let spool = dir.join("spool");
     let run = dir.join("slurm");
-    let hold = hold_training(&dir.join("hold-slurm"));
+    let hold = Hold::new(&dir.join("hold-slurm"), "train");
     let child = spawn(hold.on(evolve(&dir, "slurm", budget, &flags(&slurm_flags(&spool)))));
     let (task, jdir) = held_slurm_task(&spool, &hold);
     let cancel = Command::new("scancel")
@@ -558,7 +553,7 @@ fn a_killed_coordinator_resumes_without_submitting_anything_twice() {
     // Killed while a job is held at its training's start, which then goes
     // on: the resumed coordinator adopts it.
     let run = dir.join("ray");
-    let hold = hold_training(&dir.join("hold-ray"));
+    let hold = Hold::new(&dir.join("hold-ray"), "train");
     let mut child = spawn(hold.on(evolve(&dir, "ray", budget, &flags(&ray_flags()))));
     held_ray_job(&run, &hold);
     child.kill().unwrap();
@@ -575,7 +570,7 @@ fn a_killed_coordinator_resumes_without_submitting_anything_twice() {
 
     let spool = dir.join("spool");
     let run = dir.join("slurm");
-    let hold = hold_training(&dir.join("hold-slurm"));
+    let hold = Hold::new(&dir.join("hold-slurm"), "train");
     let mut child = spawn(hold.on(evolve(&dir, "slurm", budget, &flags(&slurm_flags(&spool)))));
     held_slurm_task(&spool, &hold);
     child.kill().unwrap();
@@ -620,7 +615,7 @@ fn ctrl_c_stops_the_jobs_in_flight_and_records_no_failure() {
     };
 
     let run = dir.join("ray");
-    let hold = hold_training(&dir.join("hold-ray"));
+    let hold = Hold::new(&dir.join("hold-ray"), "train");
     let child = spawn(hold.on(evolve(&dir, "ray", budget, &flags(&ray_flags()))));
     let sid = held_ray_job(&run, &hold);
     interrupt(child);
@@ -631,7 +626,7 @@ fn ctrl_c_stops_the_jobs_in_flight_and_records_no_failure() {
 
     let spool = dir.join("spool");
     let run = dir.join("slurm");
-    let hold = hold_training(&dir.join("hold-slurm"));
+    let hold = Hold::new(&dir.join("hold-slurm"), "train");
     let child = spawn(hold.on(evolve(&dir, "slurm", budget, &flags(&slurm_flags(&spool)))));
     let (task, _) = held_slurm_task(&spool, &hold);
     interrupt(child);

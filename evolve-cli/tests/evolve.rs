@@ -188,7 +188,7 @@ fn a_killed_run_resumes_to_the_same_result() {
     let killed = dir.join("killed");
     let hold = Hold::new(&dir.join("hold"), "train/iter-01/cand-1");
     let mut child = hold.on(args(&killed)).spawn().unwrap();
-    let held = hold.reached(&mut child, Duration::from_secs(300));
+    let held = hold.reached(Some(&mut child), Duration::from_secs(300));
     assert!(held.is_some(), "the run ended before it was killed");
     child.kill().unwrap();
     child.wait().unwrap();

@@ -104,7 +104,7 @@ impl Sweep<'_> {
             let run = dir.join(format!("held-{stage}"));
             let hold = Hold::new(&dir.join(format!("hold-{stage}")), stage);
             let mut child = hold.on((self.start)(&run)).spawn().unwrap();
-            let at = hold.reached(&mut child, Duration::from_secs(600));
+            let at = hold.reached(Some(&mut child), Duration::from_secs(600));
             assert!(at.is_some(), "the run ended before it reached {stage}");
             child.kill().unwrap();
             child.wait().unwrap();
@@ -132,8 +132,8 @@ impl Sweep<'_> {
                     bad.is_empty(),
                     "killed after {at} files: partial files {bad:?}"
                 );
-                let mut again = (self.resume)(&run).spawn().unwrap();
                 let now = files(&run).len();
+                let mut again = (self.resume)(&run).spawn().unwrap();
                 while again.try_wait().unwrap().is_none()
                     && live_files(&run).len() < (now + total) / 2
                 {

@@ -48,6 +48,8 @@ fn walk(dir: &Path, live: bool) -> Vec<PathBuf> {
         }
     }
     out.sort();
+    // Some file systems list an entry created during the listing twice.
+    out.dedup();
     out
 }
 
@@ -82,15 +84,17 @@ impl Hold {
     }
 
     /// Waits until a process is held there and returns the point it holds
-    /// at (`stage/detail`); `None` when `child` ends first. Fails after
-    /// `limit`.
-    pub fn reached(&self, child: &mut Child, limit: Duration) -> Option<String> {
+    /// at (`stage/detail`); `None` when `child` (if the holder is a child of
+    /// this process, not a cluster's job) ends first. Fails after `limit`.
+    pub fn reached(&self, mut child: Option<&mut Child>, limit: Duration) -> Option<String> {
         let start = Instant::now();
         loop {
             if let Ok(text) = std::fs::read_to_string(self.file("held")) {
                 return Some(text.trim().to_string());
             }
-            if child.try_wait().unwrap().is_some() {
+            if let Some(child) = child.as_mut()
+                && child.try_wait().unwrap().is_some()
+            {
                 return None;
             }
             assert!(
@@ -98,24 +102,7 @@ impl Hold {
                 "nothing reached the hold at {} within {limit:?}",
                 self.point
             );
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    }
-
-    /// Waits until something is held there, when the holder is not a child
-    /// of this process (a cluster's job); fails after `limit`.
-    pub fn reached_by_any(&self, limit: Duration) -> String {
-        let start = Instant::now();
-        loop {
-            if let Ok(text) = std::fs::read_to_string(self.file("held")) {
-                return text.trim().to_string();
-            }
-            assert!(
-                start.elapsed() < limit,
-                "nothing reached the hold at {} within {limit:?}",
-                self.point
-            );
-            std::thread::sleep(Duration::from_millis(20));
+            std::thread::sleep(Duration::from_millis(10));
         }
     }
 
