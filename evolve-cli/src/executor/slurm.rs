@@ -11,7 +11,7 @@
 //! A job is known by its spec's content address, so a resumed run finds
 //! what an earlier process submitted: a task still queued or running is
 //! waited for, a finished one collected, and only a task that vanished
-//! without an exit code (killed by a signal, or lost) is submitted again.
+//! without an exit code (stopped from outside, or lost) is submitted again.
 
 use super::binary::WorkerBinary;
 use super::interrupt::{self, Interrupted};
@@ -151,18 +151,19 @@ impl Slurm {
         let arrays = self.settings.dir.join("arrays");
         let list_path = arrays.join(format!("{name}.list"));
         write_atomic(&list_path, list.as_bytes())?;
-        // A worker killed by a signal (scancel's SIGTERM, a preemption, the
-        // time limit) leaves no exit code: its task counts as vanished and
-        // is submitted again, as when the wrapper dies first. Recording the
-        // shell's 143 instead failed the candidate whenever the wrapper
-        // outlived its worker.
+        // A worker stopped from outside (SIGHUP, SIGINT, SIGKILL or SIGTERM:
+        // scancel, a preemption, the time limit) leaves no exit code: its
+        // task counts as vanished and is submitted again, as when the
+        // wrapper dies first. Recording the shell's 143 instead failed the
+        // candidate whenever the wrapper outlived its worker. A crash
+        // (SIGSEGV, SIGABRT) stays the worker's failure, with its log.
         let script = arrays.join(format!("{name}.sh"));
         let text = format!(
             "#!/bin/sh\n\
              d=$(sed -n \"$((SLURM_ARRAY_TASK_ID + 1))p\" {list})\n\
              {bin} worker --job \"$d/job.json\" --out \"$d/train\" > \"$d/worker.log\" 2>&1\n\
              code=$?\n\
-             [ $code -gt 128 ] && exit $code\n\
+             case $code in 129|130|137|143) exit $code;; esac\n\
              echo $code > \"$d/exit.tmp\" && mv \"$d/exit.tmp\" \"$d/exit\"\n\
              exit $code\n",
             list = worker::shell_quote(&list_path.to_string_lossy()),
@@ -304,7 +305,7 @@ impl Slurm {
                             finished.push((
                                 k,
                                 Err(anyhow::anyhow!(
-                                    "{} left the Slurm queue without an exit code {attempts} times (cancelled, killed by a signal, over --slurm-time, or its node lost; {})",
+                                    "{} left the Slurm queue without an exit code {attempts} times (cancelled or killed, over --slurm-time, or its node lost; {})",
                                     job.spec.label,
                                     jdir.display()
                                 )),
