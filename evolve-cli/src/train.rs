@@ -5,6 +5,7 @@ use crate::run_dir::train::{EpisodeRecord, LearnerSettings, TrainDir, TrainManif
 use crate::run_dir::{Provenance, write_atomic};
 use anyhow::{Context, Result};
 use corral_trainer::export::parse_team;
+use corral_trainer::learn::distill::DaggerRound;
 use corral_trainer::learn::qmix::{QmixConfig, train_qmix};
 use corral_trainer::learn::run::{Checkpoint, Progress, TrainingLog};
 use corral_trainer::learn::train::{TrainConfig, train};
@@ -59,6 +60,8 @@ struct Records {
     /// `checkpoints.jsonl`, made at the first checkpoint (none when
     /// checkpoints are off).
     checkpoints: Option<BufWriter<File>>,
+    /// `distill.jsonl`, made at the first round of distillation.
+    distill: Option<BufWriter<File>>,
     dir: TrainDir,
     bar: ProgressBar,
 }
@@ -70,8 +73,23 @@ impl Records {
         let episodes = self.episodes.flush();
         let progress = self.progress.flush();
         let checkpoints = self.checkpoints.as_mut().map_or(Ok(()), Write::flush);
-        episodes.and(progress).and(checkpoints)
+        let distill = self.distill.as_mut().map_or(Ok(()), Write::flush);
+        episodes.and(progress).and(checkpoints).and(distill)
     }
+}
+
+/// Appends `line` to the record at `path`, creating it at the first line.
+fn append(file: &mut Option<BufWriter<File>>, path: &Path, line: &str) -> Result<()> {
+    if file.is_none() {
+        let f = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        *file = Some(BufWriter::new(f));
+    }
+    if let Some(w) = file.as_mut() {
+        writeln!(w, "{line}")
+            .and_then(|()| w.flush())
+            .with_context(|| writing(path))?;
+    }
+    Ok(())
 }
 
 impl TrainingLog for Records {
@@ -95,17 +113,17 @@ impl TrainingLog for Records {
     }
 
     fn checkpoint(&mut self, c: &Checkpoint) -> Result<()> {
-        if self.checkpoints.is_none() {
-            let path = self.dir.checkpoints();
-            let file =
-                File::create(&path).with_context(|| format!("creating {}", path.display()))?;
-            self.checkpoints = Some(BufWriter::new(file));
-        }
-        if let Some(w) = self.checkpoints.as_mut() {
-            writeln!(w, "{}", serde_json::to_string(c)?)
-                .and_then(|()| w.flush())
-                .with_context(|| writing(&self.dir.checkpoints()))?;
-        }
+        let line = serde_json::to_string(c)?;
+        append(&mut self.checkpoints, &self.dir.checkpoints(), &line)
+    }
+
+    fn distilled(&mut self, round: &DaggerRound) -> Result<()> {
+        let line = serde_json::to_string(round)?;
+        append(&mut self.distill, &self.dir.distill(), &line)?;
+        self.bar.set_message(format!(
+            "distilling: {} rows, loss {:.4}, {:.0} labels/s",
+            round.samples, round.loss, round.labels_per_s
+        ));
         Ok(())
     }
 }
@@ -206,6 +224,7 @@ fn open_run(
         episodes: open(run.episodes())?,
         progress: open(run.progress())?,
         checkpoints: None,
+        distill: None,
         dir: run.clone(),
         bar,
     })

@@ -26,6 +26,65 @@ fn an_unplayable_scenario_names_its_field() {
     assert!(String::from_utf8(out.stderr).unwrap().contains("`evaders`"));
 }
 
+/// `--init teacher`: the planner distilled first (`distill.jsonl`), the
+/// start and the direct command recorded in the manifest and the actor.
+#[test]
+fn train_from_the_teacher_records_its_rounds_and_its_start() {
+    let dir = temp_dir("train-teacher");
+    let config = dir.join("small.toml");
+    std::fs::write(
+        &config,
+        "env_steps = 400
+[mappo]
+envs = 8
+[dagger]
+rounds = 2
+episodes = 4
+epochs = 2
+",
+    )
+    .unwrap();
+    let run = dir.join("run");
+    corral_ok(&[
+        "train",
+        "--scenario",
+        "4v2",
+        "--evader",
+        "greedy",
+        "--init",
+        "teacher",
+        "--trials",
+        "20",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+        "--json",
+    ]);
+    let rounds = std::fs::read_to_string(run.join("distill.jsonl")).unwrap();
+    assert_eq!(rounds.lines().count(), 2, "{rounds}");
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["train"]["init"], "teacher");
+    assert_eq!(manifest["train"]["base"], "none");
+    assert_eq!(manifest["train"]["dagger"]["rounds"], 2);
+    // Against nonlinear evaders there is no teacher yet: refused by name.
+    let out = corral(&[
+        "train",
+        "--scenario",
+        "4v2",
+        "--evader",
+        "nonlinear",
+        "--init",
+        "teacher",
+        "--out",
+        dir.join("none").to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no teacher for nonlinear evaders"), "{err}");
+}
+
 #[test]
 fn train_then_eval_the_exported_actor() {
     let dir = temp_dir("train");

@@ -1,7 +1,7 @@
 //! `corral evolve`: the flags merged over the config file, then the loop.
 
 use super::executor::ExecutorArgs;
-use super::{AlgoArg, Base, Evader, load_toml};
+use super::{AlgoArg, Base, Evader, InitArg, load_toml, set_learner};
 use anyhow::{Context, Result};
 use corral_evolve::evolve::{evolve, summary};
 use corral_evolve::run_dir::evolve::{
@@ -95,6 +95,12 @@ pub struct Args {
     /// else greedy).
     #[arg(long, value_enum)]
     base: Option<Base>,
+    /// How every candidate's actor starts: `scratch`, or `teacher`
+    /// (distilled from the scenario's teacher, then fine-tuned with the
+    /// candidate's reward; implies `--base none`) (default: the config's,
+    /// else scratch).
+    #[arg(long, value_enum)]
+    init: Option<InitArg>,
     /// Convergence threshold on the benchmark MSE (eq. 7).
     #[arg(long)]
     epsilon: Option<f64>,
@@ -251,12 +257,7 @@ fn config(a: &Args) -> Result<EvolveConfig> {
     if let Some(s) = a.env_steps {
         cfg.train.env_steps = s;
     }
-    if let Some(b) = a.base {
-        cfg.train.base = b.into();
-    }
-    if let Some(algo) = a.algo {
-        cfg.train.algo = algo.into();
-    }
+    set_learner(&mut cfg.train, a.algo, a.base, a.init);
     if let Some(e) = a.epsilon {
         cfg.epsilon = e;
     }

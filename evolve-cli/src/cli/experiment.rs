@@ -1,7 +1,7 @@
 //! `corral experiment`: the paper's tables, new or resumed.
 
 use super::executor::ExecutorArgs;
-use super::{AlgoArg, Base};
+use super::{AlgoArg, Base, InitArg, set_learner};
 use anyhow::Result;
 use clap::ValueEnum;
 use corral_evolve::experiment::{self, Start};
@@ -45,6 +45,11 @@ pub struct Args {
     /// greedy).
     #[arg(long, value_enum, conflicts_with = "resume")]
     base: Option<Base>,
+    /// How those rows' actors start: `scratch`, or `teacher` (distilled
+    /// from the cell's teacher, then fine-tuned; implies `--base none`)
+    /// (default: scratch).
+    #[arg(long, value_enum, conflicts_with = "resume")]
+    init: Option<InitArg>,
     /// Generations of the evolving rows.
     #[arg(long, conflicts_with = "resume")]
     iterations: Option<usize>,
@@ -156,12 +161,7 @@ fn config(a: &Args) -> ExperimentConfig {
         cfg.train.env_steps = v;
         cfg.qmix.env_steps = v;
     }
-    if let Some(v) = a.base {
-        cfg.train.base = v.into();
-    }
-    if let Some(v) = a.algo {
-        cfg.train.algo = v.into();
-    }
+    set_learner(&mut cfg.train, a.algo, a.base, a.init);
     if let Some(v) = a.iterations {
         cfg.iterations = v;
     }

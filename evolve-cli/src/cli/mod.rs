@@ -16,7 +16,8 @@ pub mod train;
 use anyhow::{Context, Result};
 use clap::ValueEnum;
 use corral_core::{BasePolicy, EvaderKind};
-use corral_trainer::learn::train::Algo;
+use corral_trainer::learn::distill::Init;
+use corral_trainer::learn::train::{Algo, TrainConfig};
 use corral_trainer::scenario_file::{self, NamedScenario};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -68,6 +69,40 @@ impl From<Base> for BasePolicy {
             Base::None => BasePolicy::None,
             Base::Greedy => BasePolicy::Greedy,
         }
+    }
+}
+
+/// How trained actors start (`--init`): `teacher` distils the scenario's
+/// teacher into the actor first (DAgger), then fine-tunes it.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum InitArg {
+    Scratch,
+    Teacher,
+}
+
+/// The learner flags over a training config. `--init teacher` implies
+/// `--base none` (the distilled actor commands the pursuer) unless `--base`
+/// says otherwise, which the config's check then refuses by name.
+pub fn set_learner(
+    cfg: &mut TrainConfig,
+    algo: Option<AlgoArg>,
+    base: Option<Base>,
+    init: Option<InitArg>,
+) {
+    if let Some(i) = init {
+        cfg.init = match i {
+            InitArg::Scratch => Init::Scratch,
+            InitArg::Teacher => Init::Teacher,
+        };
+        if cfg.init == Init::Teacher {
+            cfg.base = BasePolicy::None;
+        }
+    }
+    if let Some(b) = base {
+        cfg.base = b.into();
+    }
+    if let Some(a) = algo {
+        cfg.algo = a.into();
     }
 }
 

@@ -2,7 +2,7 @@
 //! exported team evaluated.
 
 use super::eval::{bars, print_eval};
-use super::{AlgoArg, Base, ScenarioArgs, load_toml};
+use super::{AlgoArg, Base, InitArg, ScenarioArgs, load_toml, set_learner};
 use anyhow::Result;
 use corral_evolve::naming;
 use corral_evolve::train::{self, RewardChoice};
@@ -30,6 +30,11 @@ pub struct Args {
     /// else greedy).
     #[arg(long, value_enum)]
     base: Option<Base>,
+    /// How the actor starts: `scratch`, or `teacher` (distilled from the
+    /// scenario's teacher, then fine-tuned by MAPPO; implies `--base none`)
+    /// (default: the config's, else scratch).
+    #[arg(long, value_enum)]
+    init: Option<InitArg>,
     /// TOML file overriding training settings (fields of TrainConfig).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -57,12 +62,7 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(s) = a.env_steps {
         cfg.env_steps = s;
     }
-    if let Some(b) = a.base {
-        cfg.base = b.into();
-    }
-    if let Some(algo) = a.algo {
-        cfg.algo = algo.into();
-    }
+    set_learner(&mut cfg, a.algo, a.base, a.init);
     let dir = a.out.unwrap_or_else(|| {
         naming::timestamped_run(&format!(
             "{}__{}__{}",

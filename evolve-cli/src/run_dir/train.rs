@@ -47,6 +47,13 @@ impl TrainDir {
         self.0.join("checkpoints.jsonl")
     }
 
+    /// `distill.jsonl`: each round of distilling the teacher, with
+    /// `init = "teacher"`.
+    #[must_use]
+    pub fn distill(&self) -> PathBuf {
+        self.0.join("distill.jsonl")
+    }
+
     /// The actor file of pursuer `i` in a team of `team` files: `actor.crla`
     /// for an actor the team shares, `actor-{i}.crla` otherwise.
     #[must_use]

@@ -8,7 +8,7 @@
 
 use crate::export::{Team, parse_team};
 use crate::learn::maddpg::Losses;
-use crate::learn::nn::{Adam, Mlp, Tape, clip_grad_norm};
+use crate::learn::nn::{Adam, Mlp, Tape, clip_grad_norm, shuffle};
 use crate::learn::run::{Base, Learner, Schedule, TrainingLog, checkpoint_trials, gaussian, run};
 use crate::reward::Reward;
 use crate::sim::batch::StepBatch;
@@ -57,6 +57,14 @@ pub struct MappoConfig {
     pub grad_clip: f32,
     /// Initial log standard deviation of the actions (learned, one per axis).
     pub log_std_init: f32,
+    /// With an actor to start from (distilled from a teacher): the weight of
+    /// the squared distance between the actor's mean command and the
+    /// starting actor's on every observation of a rollout, added to the
+    /// policy's loss, so fine-tuning cannot unlearn early what it started
+    /// with. It falls linearly to zero over `anchor_decay` of the run.
+    pub anchor: f32,
+    /// Share of the run over which `anchor` falls to zero.
+    pub anchor_decay: f32,
 }
 
 impl Default for MappoConfig {
@@ -75,6 +83,8 @@ impl Default for MappoConfig {
             huber_delta: 10.0,
             grad_clip: 10.0,
             log_std_init: -1.0,
+            anchor: 1.0,
+            anchor_decay: 0.5,
         }
     }
 }
@@ -82,7 +92,7 @@ impl Default for MappoConfig {
 impl MappoConfig {
     /// The first setting that cannot work, as (field, why).
     pub(crate) fn invalid(&self) -> Option<(&'static str, &'static str)> {
-        let checks: [(bool, &str, &str); 11] = [
+        let checks: [(bool, &str, &str); 13] = [
             (self.envs >= 1, "mappo.envs", "must be at least 1"),
             (self.rollout >= 1, "mappo.rollout", "must be at least 1"),
             (
@@ -125,6 +135,16 @@ impl MappoConfig {
                 self.log_std_init.is_finite(),
                 "mappo.log_std_init",
                 "must be finite",
+            ),
+            (
+                self.anchor.is_finite() && self.anchor >= 0.0,
+                "mappo.anchor",
+                "must be zero or positive",
+            ),
+            (
+                self.anchor_decay > 0.0 && self.anchor_decay <= 1.0,
+                "mappo.anchor_decay",
+                "must be in (0, 1]",
             ),
         ];
         checks
@@ -338,6 +358,12 @@ struct MappoLearner<'a> {
     n: usize,
     d: usize,
     tape: Tape,
+    /// The actor training started from, when it did not start from scratch
+    /// ([`MappoConfig::anchor`]), with a tape of its own.
+    anchor: Option<(Mlp, Tape)>,
+    /// Transitions of the whole run and so far.
+    env_steps: u64,
+    steps: u64,
 }
 
 impl MappoLearner<'_> {
@@ -366,7 +392,8 @@ impl MappoLearner<'_> {
 impl Learner for MappoLearner<'_> {
     type Snapshot = (Mlp, [f32; 2]);
 
-    fn explore(&mut self, obs: &[f32], _steps: u64, rng: &mut Rng, commands: &mut [Vec2]) -> f32 {
+    fn explore(&mut self, obs: &[f32], steps: u64, rng: &mut Rng, commands: &mut [Vec2]) -> f32 {
+        self.steps = steps;
         let rows = commands.len();
         let mu = self.actor.forward(obs, rows, &mut self.tape);
         let (actions, logp) = &mut self.pending;
@@ -440,6 +467,8 @@ impl Learner for MappoLearner<'_> {
         let mut grads = vec![0.0; self.actor.params.len() + 2];
         let mut vgrads = vec![0.0; self.value.params.len()];
         let (mut actor_loss, mut value_loss, mut batches) = (0.0, 0.0, 0.0);
+        let frac = self.steps as f32 / (cfg.anchor_decay * self.env_steps as f32).max(1.0);
+        let anchor_weight = cfg.anchor * (1.0 - frac).max(0.0);
         for _ in 0..cfg.epochs {
             shuffle(&mut order, rng);
             for idx in order.chunks(size) {
@@ -474,6 +503,16 @@ impl Learner for MappoLearner<'_> {
                     *g -= cfg.entropy;
                 }
                 actor_loss += f64::from(loss / m as f32 - cfg.entropy * entropy);
+                // Held near the starting actor: w |mu - mu0|^2 per sample.
+                if let Some((start, tape)) = self.anchor.as_mut().filter(|_| anchor_weight > 0.0) {
+                    let mu0 = start.forward(&mb_obs, m, tape);
+                    let mut held = 0.0;
+                    for (g, (a, b)) in grad_mu.iter_mut().zip(mu.iter().zip(mu0)) {
+                        held += (a - b) * (a - b);
+                        *g += 2.0 * anchor_weight * (a - b) / m as f32;
+                    }
+                    actor_loss += f64::from(anchor_weight * held / m as f32);
+                }
                 // One gradient-norm clip over the actor's weights and its log std.
                 let (weights, std_grads) = grads.split_at_mut(self.actor.params.len());
                 self.actor
@@ -537,33 +576,38 @@ impl Learner for MappoLearner<'_> {
     }
 }
 
-/// Fisher-Yates on the run's random stream.
-fn shuffle(v: &mut [usize], rng: &mut Rng) {
-    for i in (1..v.len()).rev() {
-        let j = (rng.next_u64() % (i as u64 + 1)) as usize;
-        v.swap(i, j);
-    }
-}
-
 /// Trains one actor shared by the pursuers with MAPPO on `schedule` (its
-/// games and update rounds those of `m`); returns it, that of the best
+/// games and update rounds those of `m`), from `start` when given (held near
+/// it early, [`MappoConfig::anchor`]); returns it, that of the best
 /// checkpoint when checkpoints are on, as the team.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn train_mappo(
     scenario: &Scenario,
     reward: &mut dyn Reward,
     schedule: &Schedule,
     m: &MappoConfig,
     base: BasePolicy,
+    start: Option<Mlp>,
     log: &mut dyn TrainingLog,
 ) -> Result<Team> {
     let n = scenario.pursuers();
+    let d = corral_core::ObservationLayout::for_scenario(scenario).len();
+    let h = m.hidden;
+    let sizes = [d, h, h, 2];
+    if let Some(s) = &start {
+        anyhow::ensure!(
+            s.sizes() == sizes,
+            "the starting actor has layers {:?}; MAPPO's actor here needs {sizes:?}",
+            s.sizes()
+        );
+    }
     let learner = run(scenario, reward, schedule, log, |d, rng| {
-        let h = m.hidden;
-        let actor = Mlp::new(
+        let fresh = Mlp::new(
             &[d, h, h, 2],
             &[Activation::Relu, Activation::Relu, Activation::Tanh],
             rng,
         );
+        let actor = start.clone().unwrap_or(fresh);
         let value = Mlp::new(
             &[d * (n + 1), h, h, 1],
             &[Activation::Relu, Activation::Relu, Activation::Identity],
@@ -584,6 +628,9 @@ pub(crate) fn train_mappo(
             n,
             d,
             tape: Tape::default(),
+            anchor: start.map(|s| (s, Tape::default())),
+            env_steps: schedule.env_steps,
+            steps: 0,
         }
     })?;
     Ok(Team::shared(learner.actor))

@@ -1,8 +1,10 @@
 //! Learning: small MLPs with an explicit backward pass (`nn`), the replay
 //! ring (`replay`), the one training loop behind the `Learner` trait
 //! (`run`), a run's settings and its entry point (`train`), the learners
-//! MADDPG (`maddpg`) and MAPPO (`mappo`), and the QMIX baseline (`qmix`).
+//! MADDPG (`maddpg`) and MAPPO (`mappo`), the QMIX baseline (`qmix`), and
+//! distillation of a teacher into an actor (`distill`).
 
+pub mod distill;
 pub mod maddpg;
 pub mod mappo;
 pub mod nn;

@@ -286,6 +286,14 @@ impl Adam {
     }
 }
 
+/// Fisher-Yates on a run's random stream: the order of a pass over rows.
+pub(crate) fn shuffle(v: &mut [usize], rng: &mut Rng) {
+    for i in (1..v.len()).rev() {
+        let j = (rng.next_u64() % (i as u64 + 1)) as usize;
+        v.swap(i, j);
+    }
+}
+
 /// Scales `grads` so their L2 norm is at most `max_norm`; returns the norm before.
 pub fn clip_grad_norm(grads: &mut [f32], max_norm: f32) -> f32 {
     let norm = grads.iter().map(|g| g * g).sum::<f32>().sqrt();

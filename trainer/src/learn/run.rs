@@ -5,6 +5,7 @@
 //! it is in [`crate::learn::train`], MAPPO's in [`crate::learn::mappo`],
 //! QMIX's in [`crate::learn::qmix`].
 
+use crate::learn::distill::DaggerRound;
 use crate::learn::maddpg::Losses;
 use crate::reward::Reward;
 use crate::sim::batch::{Episode, StepBatch, VecEnv};
@@ -68,6 +69,10 @@ pub trait TrainingLog {
     fn progress(&mut self, progress: &Progress) -> Result<()>;
     /// A checkpoint's trials.
     fn checkpoint(&mut self, _checkpoint: &Checkpoint) -> Result<()> {
+        Ok(())
+    }
+    /// A round of distilling the teacher, before training (`init = "teacher"`).
+    fn distilled(&mut self, _round: &DaggerRound) -> Result<()> {
         Ok(())
     }
 }

@@ -5,6 +5,7 @@
 //! [`crate::learn::qmix`].
 
 use crate::export::{Team, parse_team};
+use crate::learn::distill::{DaggerConfig, Init, dagger, teacher_for};
 use crate::learn::maddpg::{Losses, Maddpg, MaddpgConfig};
 use crate::learn::mappo::{MappoConfig, train_mappo};
 use crate::learn::replay::Replay;
@@ -81,6 +82,14 @@ pub struct TrainConfig {
     /// residual policies: `none`.
     #[serde(default)]
     pub base: BasePolicy,
+    /// How the actor starts: `scratch` (random weights) or `teacher`
+    /// (distilled from the scenario's teacher by DAgger, then fine-tuned by
+    /// MAPPO with `base = "none"`). A record without it started from scratch.
+    #[serde(default)]
+    pub init: Init,
+    /// DAgger's settings, with `init = "teacher"`.
+    #[serde(default)]
+    pub dagger: DaggerConfig,
     /// MADDPG's settings.
     pub maddpg: MaddpgConfig,
     /// MAPPO's settings.
@@ -102,6 +111,8 @@ impl Default for TrainConfig {
             checkpoint_every: 25_000,
             checkpoint_trials: 200,
             base: BasePolicy::Greedy,
+            init: Init::Scratch,
+            dagger: DaggerConfig::default(),
             maddpg: MaddpgConfig::default(),
             mappo: MappoConfig::default(),
         }
@@ -193,6 +204,19 @@ impl TrainConfig {
             .find(|(ok, _, _)| !ok)
             .map(|(_, field, why)| (*field, *why))
             .or_else(|| mappo.invalid())
+            .or_else(|| (self.init == Init::Teacher).then(|| self.dagger.invalid()).flatten())
+            .or_else(|| {
+                (self.init == Init::Teacher && self.algo != Algo::Mappo).then_some((
+                    "init",
+                    "\"teacher\" is fine-tuned by MAPPO: set algo = \"mappo\"",
+                ))
+            })
+            .or_else(|| {
+                (self.init == Init::Teacher && self.base != BasePolicy::None).then_some((
+                    "base",
+                    "init = \"teacher\" distils an actor that commands the pursuer: set base = \"none\"",
+                ))
+            })
             .or_else(|| {
                 (self.algo == Algo::Mappo && self.env_steps < one_rollout).then_some((
                     "env_steps",
@@ -344,7 +368,25 @@ pub fn train(
     if cfg.algo == Algo::Mappo {
         (schedule.envs, schedule.update_every) =
             (cfg.mappo.envs, cfg.mappo.envs * cfg.mappo.rollout);
-        return train_mappo(scenario, reward, &schedule, &cfg.mappo, cfg.base, log);
+        let start = match cfg.init {
+            Init::Scratch => None,
+            Init::Teacher => {
+                let teacher = teacher_for(scenario)?;
+                let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+                Some(dagger(
+                    scenario,
+                    teacher.as_ref(),
+                    &cfg.dagger,
+                    cfg.mappo.hidden,
+                    cfg.seed,
+                    threads,
+                    &mut |round| log.distilled(round),
+                )?)
+            }
+        };
+        return train_mappo(
+            scenario, reward, &schedule, &cfg.mappo, cfg.base, start, log,
+        );
     }
     let n = scenario.pursuers();
     let learner = run(scenario, reward, &schedule, log, |d, rng| MaddpgLearner {

@@ -1,0 +1,237 @@
+//! Learning from a teacher: DAgger gathers more with every round and each
+//! fit lowers the student's error; the result does not depend on the
+//! threads; and a student distilled from the planner in 4v2 against greedy
+//! evaders sends pursuers after an evader other than their nearest, which
+//! greedy pursuit never does.
+
+use corral_core::{EvaderKind, Game, Scenario, Vec2};
+use corral_trainer::baselines::reference::Planner;
+use corral_trainer::learn::distill::{DaggerConfig, DaggerRound, dagger, teacher_for};
+use corral_trainer::learn::nn::{Mlp, Tape};
+use corral_trainer::scenario_file::load;
+
+fn four_v_two() -> Scenario {
+    load("4v2", Some(EvaderKind::Greedy)).unwrap().scenario
+}
+
+fn distil(cfg: &DaggerConfig, threads: usize) -> (Mlp, Vec<DaggerRound>) {
+    let mut rounds = Vec::new();
+    let mlp = dagger(
+        &four_v_two(),
+        &Planner::default(),
+        cfg,
+        64,
+        7,
+        threads,
+        &mut |r| {
+            rounds.push(*r);
+            Ok(())
+        },
+    )
+    .unwrap();
+    (mlp, rounds)
+}
+
+#[test]
+fn each_round_gathers_more_and_each_fit_lowers_the_error() {
+    let cfg = DaggerConfig {
+        rounds: 3,
+        episodes: 8,
+        epochs: 5,
+        ..DaggerConfig::default()
+    };
+    let (_, rounds) = distil(&cfg, 2);
+    assert_eq!(rounds.len(), 3);
+    for w in rounds.windows(2) {
+        assert!(w[1].samples > w[0].samples, "{rounds:?}");
+    }
+    for r in &rounds {
+        assert!(r.loss < r.loss_before, "{rounds:?}");
+        assert!(r.labels_per_s > 0.0 && r.seconds > 0.0);
+    }
+    // The planner flies the first round: it catches every pair.
+    assert_eq!(rounds[0].success_rate, 1.0, "{rounds:?}");
+}
+
+#[test]
+fn the_student_does_not_depend_on_the_threads() {
+    let cfg = DaggerConfig {
+        rounds: 2,
+        episodes: 6,
+        epochs: 2,
+        ..DaggerConfig::default()
+    };
+    let (one, _) = distil(&cfg, 1);
+    let (two, _) = distil(&cfg, 2);
+    assert_eq!(one.params, two.params);
+}
+
+#[test]
+fn there_is_no_teacher_for_nonlinear_evaders_yet() {
+    let s = load("4v2", Some(EvaderKind::Nonlinear)).unwrap().scenario;
+    let err = teacher_for(&s).err().unwrap().to_string();
+    assert!(
+        err.contains("nonlinear") && err.contains("scratch"),
+        "{err}"
+    );
+}
+
+/// Share of the pursuer-steps, with both evaders free, in which a pursuer
+/// heads closer to an evader other than its nearest, and the share of the
+/// episodes that end in success.
+fn split_share(scenario: &Scenario, fly: &mut dyn FnMut(&Game<'_>, &mut [Vec2])) -> (f64, f64) {
+    let n = scenario.pursuers();
+    let (mut split, mut all, mut successes) = (0usize, 0usize, 0usize);
+    for seed in 0..40 {
+        let mut game = Game::new(scenario, 1_000 + seed).unwrap();
+        let mut actions = vec![Vec2::ZERO; n];
+        while !game.state().done() {
+            fly(&game, &mut actions);
+            let s = game.state();
+            if s.captured().iter().all(|c| !c) {
+                for (p, a) in s.pursuers().iter().zip(&actions) {
+                    let towards: Vec<f32> = s
+                        .evaders()
+                        .iter()
+                        .map(|e| a.dot((*e - *p).normalize_or_zero()))
+                        .collect();
+                    let nearest = (0..towards.len())
+                        .min_by(|i, j| {
+                            let (di, dj) = (s.evaders()[*i] - *p, s.evaders()[*j] - *p);
+                            di.length().total_cmp(&dj.length())
+                        })
+                        .unwrap();
+                    all += 1;
+                    split += usize::from(towards.iter().any(|t| *t > towards[nearest]));
+                }
+            }
+            game.step(&actions).unwrap();
+        }
+        successes += usize::from(game.state().success());
+    }
+    (split as f64 / all as f64, successes as f64 / 40.0)
+}
+
+#[test]
+fn a_distilled_student_splits_the_team_where_greedy_pursuit_does_not() {
+    let scenario = four_v_two();
+    let cfg = DaggerConfig {
+        rounds: 6,
+        episodes: 60,
+        epochs: 10,
+        ..DaggerConfig::default()
+    };
+    let (student, _) = distil(&cfg, 2);
+    let (greedy, _) = split_share(&scenario, &mut |game, actions| {
+        corral_core::GreedyPursuit::default()
+            .act(&scenario, game.state(), actions)
+            .unwrap();
+    });
+    let d = corral_core::ObservationLayout::for_scenario(&scenario).len();
+    let mut obs = vec![0.0; scenario.pursuers() * d];
+    let mut tape = Tape::default();
+    let (learned, success) = split_share(&scenario, &mut |game, actions| {
+        game.observe_team(&mut obs).unwrap();
+        let mu = student.forward(&obs, actions.len(), &mut tape);
+        for (a, m) in actions.iter_mut().zip(mu.chunks_exact(2)) {
+            *a = corral_core::clamp_to_unit_disk(Vec2::new(m[0], m[1]));
+        }
+    });
+    eprintln!(
+        "heading for another evader: greedy pursuit {greedy:.3}, student {learned:.3} \
+         (success {success:.3})"
+    );
+    assert!(
+        greedy < 0.01,
+        "greedy pursuit heads for another evader in {greedy:.3} of steps"
+    );
+    assert!(
+        learned > 0.05,
+        "the student heads for another evader in only {learned:.3} of steps"
+    );
+    // Not by flying anywhere: it still catches both evaders.
+    assert!(
+        success >= 0.8,
+        "the student succeeds in {success:.3} of 40 episodes"
+    );
+}
+
+#[test]
+fn fine_tuning_starts_from_the_distilled_student_and_the_settings_are_checked() {
+    use corral_core::BasePolicy;
+    use corral_trainer::learn::distill::Init;
+    use corral_trainer::learn::train::{Algo, TrainConfig, train};
+    use corral_trainer::reward::expert::ExpertReward;
+    let scenario = four_v_two();
+    let mut cfg = TrainConfig {
+        seed: 3,
+        init: Init::Teacher,
+        base: BasePolicy::None,
+        env_steps: 400,
+        checkpoint_every: 0,
+        ..TrainConfig::default()
+    };
+    cfg.mappo.envs = 8;
+    cfg.mappo.rollout = 25;
+    cfg.dagger = DaggerConfig {
+        rounds: 2,
+        episodes: 6,
+        epochs: 2,
+        ..DaggerConfig::default()
+    };
+    let mut log = Rounds::default();
+    let team = train(&scenario, &mut ExpertReward::default(), &cfg, &mut log).unwrap();
+    assert_eq!(log.0.len(), 2, "every round is logged before training");
+    // The same run again gives the same actor.
+    let again = train(
+        &scenario,
+        &mut ExpertReward::default(),
+        &cfg,
+        &mut Rounds::default(),
+    );
+    let bytes = |t: &corral_trainer::export::Team| t.bytes(&scenario, BasePolicy::None, 0).unwrap();
+    assert_eq!(bytes(&team), bytes(&again.unwrap()));
+
+    let refused = |cfg: &TrainConfig| {
+        train(
+            &scenario,
+            &mut ExpertReward::default(),
+            cfg,
+            &mut Rounds::default(),
+        )
+        .err()
+        .unwrap()
+        .to_string()
+    };
+    let residual = TrainConfig {
+        base: BasePolicy::Greedy,
+        ..cfg.clone()
+    };
+    assert!(
+        refused(&residual).contains("`base`"),
+        "{}",
+        refused(&residual)
+    );
+    let maddpg = TrainConfig {
+        algo: Algo::Maddpg,
+        ..cfg.clone()
+    };
+    assert!(refused(&maddpg).contains("`init`"), "{}", refused(&maddpg));
+}
+
+/// Keeps the distillation rounds a training run reports.
+#[derive(Default)]
+struct Rounds(Vec<DaggerRound>);
+
+impl corral_trainer::learn::run::TrainingLog for Rounds {
+    fn episode(&mut self, _: u64, _: &corral_trainer::sim::batch::Episode) -> anyhow::Result<()> {
+        Ok(())
+    }
+    fn progress(&mut self, _: &corral_trainer::learn::run::Progress) -> anyhow::Result<()> {
+        Ok(())
+    }
+    fn distilled(&mut self, round: &DaggerRound) -> anyhow::Result<()> {
+        self.0.push(*round);
+        Ok(())
+    }
+}
