@@ -603,7 +603,7 @@ pub(crate) fn train_mappo(
     }
     let learner = run(scenario, reward, schedule, log, |d, rng| {
         let fresh = Mlp::new(
-            &[d, h, h, 2],
+            &sizes,
             &[Activation::Relu, Activation::Relu, Activation::Tanh],
             rng,
         );
