@@ -67,6 +67,47 @@ fn the_student_does_not_depend_on_the_threads() {
 }
 
 #[test]
+fn a_setting_that_cannot_work_is_named() {
+    for (cfg, field) in [
+        (
+            DaggerConfig {
+                rounds: 0,
+                ..DaggerConfig::default()
+            },
+            "`dagger.rounds`",
+        ),
+        (
+            DaggerConfig {
+                batch: 0,
+                ..DaggerConfig::default()
+            },
+            "`dagger.batch`",
+        ),
+        (
+            DaggerConfig {
+                lr: f32::NAN,
+                ..DaggerConfig::default()
+            },
+            "`dagger.lr`",
+        ),
+    ] {
+        let err = dagger(
+            &four_v_two(),
+            &Planner::default(),
+            &cfg,
+            8,
+            0,
+            1,
+            &mut |_| Ok(()),
+        )
+        .err()
+        .unwrap()
+        .to_string();
+        assert!(err.contains(field), "{err}");
+    }
+}
+
+#[test]
 fn there_is_no_teacher_for_nonlinear_evaders_yet() {
     let s = load("4v2", Some(EvaderKind::Nonlinear)).unwrap().scenario;
     let err = teacher_for(&s).err().unwrap().to_string();
