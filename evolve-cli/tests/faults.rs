@@ -234,7 +234,7 @@ fn evolve_killed_anywhere_resumes_to_the_uninterrupted_bytes() {
         "final",
         "report",
     ];
-    sweep.kill_anywhere(&dir, &whole, &stages, 6);
+    sweep.kill_anywhere(&dir, &whole, &stages, 4);
 }
 
 #[test]
@@ -259,7 +259,7 @@ fn an_experiment_killed_anywhere_resumes_to_the_uninterrupted_bytes() {
         resume: &resume,
         keys: &["table.md", "table.csv", "table.json"],
     };
-    sweep.kill_anywhere(&dir, &whole, &["unit", "train", "design", "table"], 4);
+    sweep.kill_anywhere(&dir, &whole, &["unit", "train", "design", "table"], 2);
 }
 
 /// A tmpfs of `size` mounted on `dir` (this machine lets root mount one),

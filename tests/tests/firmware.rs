@@ -56,20 +56,25 @@ fn build(board: &Board) -> PathBuf {
     build_at(board, "z")
 }
 
+/// Every firmware build shares one target directory, so the host's
+/// proc-macro crates and the dependencies two boards have in common are
+/// built once; the builds take turns, and each ELF is copied out under its
+/// board and opt-level before the next build of its target overwrites it.
+static BUILDS: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// [`build`] at an opt-level (the profile's is "z").
 fn build_at(board: &Board, opt: &str) -> PathBuf {
     let number = if fixed(board) { ",fixed" } else { "" };
-    let root = root();
-    // A directory per board: the tests build in parallel, and two boards
-    // of one target would overwrite each other's ELF.
-    let target = root
-        .join("target/firmware")
-        .join(format!("{}-{opt}", board.name));
+    let target = root().join("target/firmware/test");
+    let elf = target.join("elf").join(format!("{}-{opt}", board.name));
+    let _turn = BUILDS
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
     let status = Command::new(env!("CARGO"))
         .args(["build", "--release", "--locked", "--target", board.target])
         .args(["--features", &format!("{}{number},qemu", board.name)])
         // Cargo reads firmware/.cargo/config.toml from the directory it runs in.
-        .current_dir(root.join("firmware"))
+        .current_dir(root().join("firmware"))
         .env("CARGO_TARGET_DIR", &target)
         .env_remove("CORRAL_SCENARIO")
         .env("CARGO_PROFILE_RELEASE_OPT_LEVEL", opt)
@@ -83,7 +88,16 @@ fn build_at(board: &Board, opt: &str) -> PathBuf {
         "building the {} firmware failed (scripts/setup adds the target)",
         board.name
     );
-    target.join(board.target).join("release/corral-firmware")
+    // By rename: another test may be booting the copy it replaces.
+    let part = elf.with_extension("part");
+    std::fs::create_dir_all(elf.parent().unwrap()).unwrap();
+    std::fs::copy(
+        target.join(board.target).join("release/corral-firmware"),
+        &part,
+    )
+    .unwrap();
+    std::fs::rename(&part, &elf).unwrap();
+    elf
 }
 
 /// Boots `elf` on `board`'s QEMU machine with `partition` (an image's

@@ -48,7 +48,7 @@ fn compare(c: &mut Criterion) {
             bench.iter(|| {
                 // SAFETY: the same buffers; gemm takes column then row strides.
                 unsafe {
-                    gemm::gemm(
+                    gemm_f32::gemm::f32::get_gemm_fn()(
                         m,
                         n,
                         k,
@@ -67,7 +67,7 @@ fn compare(c: &mut Criterion) {
                         false,
                         false,
                         false,
-                        gemm::Parallelism::None,
+                        gemm_common::Parallelism::None,
                     );
                 }
                 black_box(&out);

@@ -11,6 +11,8 @@
 //! files, so the same run gives the same bytes.
 
 mod diff;
+// PNG needs resvg: the `png` feature, on by default (the fuzz targets build without it).
+#[cfg(feature = "png")]
 pub mod figures;
 mod markup;
 mod svg;

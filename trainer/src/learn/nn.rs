@@ -46,7 +46,7 @@ fn gemm(
     assert!(c.len() >= m * n);
     // SAFETY: the asserts above keep every index the kernel reads or writes in bounds.
     unsafe {
-        gemm::gemm(
+        gemm_f32::gemm::f32::get_gemm_fn()(
             m,
             n,
             k,
@@ -65,7 +65,7 @@ fn gemm(
             false,
             false,
             false,
-            gemm::Parallelism::None,
+            gemm_common::Parallelism::None,
         );
     }
 }
