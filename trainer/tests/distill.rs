@@ -4,11 +4,13 @@
 //! evaders sends pursuers after an evader other than their nearest, which
 //! greedy pursuit never does.
 
-use corral_core::{EvaderKind, Game, Scenario, Vec2};
+use corral_core::{EvaderKind, Evaders, Game, Scenario, State, Vec2};
+use corral_trainer::baselines::interceptor::Interceptor;
 use corral_trainer::baselines::reference::Planner;
 use corral_trainer::learn::distill::{DaggerConfig, DaggerRound, dagger, teacher_for};
 use corral_trainer::learn::nn::{Mlp, Tape};
 use corral_trainer::scenario_file::load;
+use corral_trainer::sim::rollout::Pilot;
 
 fn four_v_two() -> Scenario {
     load("4v2", Some(EvaderKind::Greedy)).unwrap().scenario
@@ -108,13 +110,19 @@ fn a_setting_that_cannot_work_is_named() {
 }
 
 #[test]
-fn there_is_no_teacher_for_nonlinear_evaders_yet() {
+fn nonlinear_evaders_are_taught_by_the_interceptor() {
     let s = load("4v2", Some(EvaderKind::Nonlinear)).unwrap().scenario;
-    let err = teacher_for(&s).err().unwrap().to_string();
-    assert!(
-        err.contains("nonlinear") && err.contains("scratch"),
-        "{err}"
-    );
+    let teacher = teacher_for(&s).unwrap();
+    let direct = Interceptor::new(&s).unwrap();
+    let mut evaders = Evaders::for_scenario(&s);
+    let mut state = State::reset(&s, &mut evaders, 5).unwrap();
+    let (mut a, mut b) = ([Vec2::ZERO; 4], [Vec2::ZERO; 4]);
+    for _ in 0..3 {
+        teacher.act(&s, &state, &mut a).unwrap();
+        direct.act(&s, &state, &mut b).unwrap();
+        assert_eq!(a, b);
+        corral_core::step(&s, &mut state, &mut evaders, &a).unwrap();
+    }
 }
 
 /// Share of the pursuer-steps, with both evaders free, in which a pursuer

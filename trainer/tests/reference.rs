@@ -1,9 +1,11 @@
 //! Reference rows and the AAPC + APF baseline: the oracle bound is a bound,
-//! the planner beats greedy pursuit against greedy evaders, and AAPC + APF
-//! keeps off obstacles and captures more often than greedy pursuit among them.
+//! the planner beats greedy pursuit against greedy evaders, the interceptor
+//! against nonlinear ones, and AAPC + APF keeps off obstacles and captures
+//! more often than greedy pursuit among them.
 
 use corral_core::{EvaderKind, Evaders, Scenario, ScenarioParams, State, Vec2};
 use corral_trainer::baselines::aapc::Aapc;
+use corral_trainer::baselines::interceptor::Interceptor;
 use corral_trainer::baselines::reference::{
     Oracle, Paths, Planner, lower_bound, oracle_bound, oracle_summary,
 };
@@ -194,4 +196,104 @@ fn aapc_keeps_off_obstacles_and_beats_greedy_among_them() {
         }
     }
     assert_eq!(touches, 0, "AAPC pursuers touched obstacles");
+}
+
+/// The interceptor's hand-built cases. One pursuer behind an evader that
+/// runs straight on (eq. 8 with the base along +x at step 1 of a game
+/// whose path offset is small): it aims ahead of the evader, not at it.
+/// Two pursuers side by side and two evaders, the near one to the left of
+/// both: greedy pursuit sends both left; the interceptor splits them.
+#[test]
+fn the_interceptor_leads_its_evader_and_splits_the_team() {
+    let v = Vec2::new;
+    let s = scenario(2, 2, EvaderKind::Nonlinear, 0.7);
+    // Step 1, reached from the start: the evaders' last move shows their path.
+    let mut evaders = Evaders::for_scenario(&s);
+    let start = State::from_positions(
+        &s,
+        &[v(-0.05, 0.0), v(0.05, 0.0)],
+        &[v(-0.45, 0.6), v(0.6, -0.6)],
+    )
+    .unwrap();
+    let mut state = start.clone();
+    corral_core::step(&s, &mut state, &mut evaders, &[Vec2::ZERO; 2]).unwrap();
+    let interceptor = Interceptor::new(&s).unwrap();
+    let mut a = [Vec2::ZERO; 2];
+    interceptor.act(&s, &state, &mut a).unwrap();
+    let mut g = [Vec2::ZERO; 2];
+    corral_core::GreedyPursuit::default()
+        .act(&s, &state, &mut g)
+        .unwrap();
+    let toward = |i: usize, j: usize| (state.evaders()[j] - state.pursuers()[i]).normalize();
+    // Greedy pursuit sends both to evader 0, the nearer to each.
+    assert!(g[0].dot(toward(0, 0)) > 0.999 && g[1].dot(toward(1, 0)) > 0.999);
+    // The interceptor sends one pursuer to each evader.
+    let goes_for = |i: usize| {
+        if a[i].dot(toward(i, 0)) > a[i].dot(toward(i, 1)) {
+            0
+        } else {
+            1
+        }
+    };
+    assert_ne!(goes_for(0), goes_for(1), "{a:?}");
+    // And leads: its aim is not the evader's position but ahead on its path.
+    for (i, aim) in a.iter().enumerate() {
+        let j = goes_for(i);
+        assert!(
+            aim.dot(toward(i, j)) < 0.9999,
+            "pursuer {i} aims straight at {j}"
+        );
+        assert!((aim.length() - 1.0).abs() < 1e-5);
+    }
+    // Greedy evaders are not its game; a state of another scenario is refused.
+    assert!(Interceptor::new(&scenario(2, 2, EvaderKind::Greedy, 0.7)).is_err());
+    let other = scenario(3, 1, EvaderKind::Nonlinear, 0.7);
+    let mut e3 = Evaders::for_scenario(&other);
+    let s3 = State::reset(&other, &mut e3, 1).unwrap();
+    assert!(interceptor.act(&other, &s3, &mut [Vec2::ZERO; 3]).is_err());
+}
+
+/// Over many trials against nonlinear evaders the interceptor captures
+/// whenever greedy pursuit does, sooner on the whole, and never before the
+/// oracle's bound (it is a real team).
+#[test]
+fn the_interceptor_beats_greedy_pursuit_and_respects_the_bound() {
+    for (s, seeds) in [
+        (scenario(3, 1, EvaderKind::Nonlinear, 0.7), 60),
+        (scenario(4, 2, EvaderKind::Nonlinear, 0.7), 60),
+        (scenario(4, 2, EvaderKind::Nonlinear, 0.95), 60),
+    ] {
+        let interceptor = Interceptor::new(&s).unwrap();
+        let oracle = Oracle::new(&s).unwrap();
+        let (mut greedy_steps, mut its_steps) = (0, 0);
+        for seed in EVAL_SEED..EVAL_SEED + seeds {
+            let g = trial(&s, Policy::Greedy, seed).unwrap();
+            let t = trial(&s, Policy::Pilot(&interceptor), seed).unwrap();
+            if let Some(b) = oracle.bound(&s, seed).unwrap()
+                && t.success
+            {
+                assert!(b <= t.steps, "seed {seed}: {} steps, bound {b}", t.steps);
+            }
+            if g.success {
+                assert!(
+                    t.success,
+                    "seed {seed}: greedy captured, the interceptor did not"
+                );
+            }
+            greedy_steps += if g.success {
+                g.steps
+            } else {
+                s.params().step_limit
+            };
+            its_steps += if t.success {
+                t.steps
+            } else {
+                s.params().step_limit
+            };
+        }
+        assert!(
+            its_steps < greedy_steps,
+            "interceptor {its_steps} vs greedy {greedy_steps} steps"
+        );
+    }
 }

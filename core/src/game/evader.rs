@@ -49,6 +49,31 @@ impl<S: Real> NonlinearPath<S> {
     pub fn base_directions(&self) -> &[S::Vec; MAX_EVADERS] {
         &self.base
     }
+
+    /// The path that explains each evader's last move in `state`, so that
+    /// it plays on as the evaders will: its base direction is the heading
+    /// of that move turned back by eq. 8's offset at the step it was made
+    /// (a reflection is in the heading, as it is in the real path). An
+    /// evader that did not move (at step 0, or captured) keeps +x.
+    #[must_use]
+    pub fn from_last_move<const N: usize>(scenario: &Scenario<S, N>, state: &State<S>) -> Self {
+        let mut path = Self::default();
+        let Some(made_at) = state.step().checked_sub(1) else {
+            return path;
+        };
+        let rot = scenario.path_rotation(made_at);
+        for ((base, now), before) in path
+            .base
+            .iter_mut()
+            .zip(state.evaders())
+            .zip(state.prev_evaders())
+        {
+            if let Some(heading) = unit(*now - *before) {
+                *base = rotate_back(heading, rot);
+            }
+        }
+        path
+    }
 }
 
 /// The first obstacle `motion` from `pos` runs into, as its surface normal.

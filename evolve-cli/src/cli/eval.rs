@@ -6,9 +6,12 @@ use anyhow::{Context, Result};
 use clap::ValueEnum;
 use corral_core::{Actor, BasePolicy, WeightType};
 use corral_evolve::train;
+use corral_trainer::baselines::aapc::Aapc;
+use corral_trainer::baselines::interceptor::Interceptor;
+use corral_trainer::baselines::reference::Planner;
 use corral_trainer::export::quantize;
 use corral_trainer::sim::eval::EvalResult;
-use corral_trainer::sim::rollout::Policy;
+use corral_trainer::sim::rollout::{Pilot, Policy};
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args)]
@@ -38,9 +41,35 @@ pub struct EvalArgs {
     json: bool,
 }
 
+/// Team policies that are not actor files.
 #[derive(Clone, Copy, ValueEnum)]
 enum Baseline {
+    /// Greedy pursuit (eq. 9): every pursuer at its nearest evader.
     Greedy,
+    /// AAPC with artificial potential fields around obstacles.
+    AapcApf,
+    /// The receding-horizon planner (greedy evaders; the teacher there).
+    Planner,
+    /// The interceptor (nonlinear evaders; the teacher there).
+    Interceptor,
+}
+
+impl Baseline {
+    /// Its name in the output, and the pilot that flies it (none: greedy).
+    fn pilot(
+        self,
+        scenario: &corral_core::Scenario,
+    ) -> Result<(&'static str, Option<Box<dyn Pilot>>)> {
+        Ok(match self {
+            Self::Greedy => ("greedy pursuit", None),
+            Self::AapcApf => ("AAPC + APF", Some(Box::new(Aapc::default()))),
+            Self::Planner => ("the planner", Some(Box::new(Planner::default()))),
+            Self::Interceptor => (
+                "the interceptor",
+                Some(Box::new(Interceptor::new(scenario)?)),
+            ),
+        })
+    }
 }
 
 pub fn eval(a: &EvalArgs) -> Result<()> {
@@ -59,16 +88,12 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
         }
         Ok(())
     };
-    let (what, result) = if a.baseline.is_some() {
-        record(Policy::Greedy, "greedy pursuit")?;
-        let r = train::evaluate(
-            &named,
-            Policy::Greedy,
-            a.trials,
-            train::cores(),
-            bars(a.json),
-        )?;
-        ("greedy pursuit", r)
+    let (what, result) = if let Some(baseline) = a.baseline {
+        let (what, pilot) = baseline.pilot(&named.scenario)?;
+        let policy = pilot.as_deref().map_or(Policy::Greedy, Policy::Pilot);
+        record(policy, what)?;
+        let r = train::evaluate(&named, policy, a.trials, train::cores(), bars(a.json))?;
+        (what, r)
     } else {
         let blobs: Vec<Vec<u8>> = a
             .actor

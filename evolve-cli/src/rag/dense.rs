@@ -7,26 +7,11 @@ use std::path::{Path, PathBuf};
 
 #[cfg(feature = "embedding")]
 mod bert;
+mod fnv;
+
 #[cfg(feature = "embedding")]
 pub use bert::Embedder;
-
-/// 64-bit FNV-1a over several byte strings (each length-prefixed, so that
-/// moving a byte from one to the next changes the hash).
-pub fn fnv1a(parts: &[&[u8]]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut eat = |b: u8| {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    };
-    for p in parts {
-        (p.len() as u64)
-            .to_le_bytes()
-            .into_iter()
-            .for_each(&mut eat);
-        p.iter().copied().for_each(&mut eat);
-    }
-    h
-}
+pub use fnv::fnv1a;
 
 /// Where the model is looked for: `$CORRAL_MODEL_DIR`, else the project's
 /// `models/all-MiniLM-L6-v2` (where `scripts/fetch-model` puts it).

@@ -1,7 +1,10 @@
-//! The scripted and reference rows of the paper's tables: Apollonius
-//! dominance regions (`apollonius`), the AAPC + APF pursuit (`aapc`) and
-//! what is possible at all (`reference`: the oracle bound and the planner).
+//! The scripted and reference rows of the paper's tables, and the teachers
+//! learners start from: Apollonius dominance regions (`apollonius`), the
+//! AAPC + APF pursuit (`aapc`), what is possible at all (`reference`: the
+//! oracle bound and the planner) and the interceptor of nonlinear evaders
+//! (`interceptor`).
 
 pub mod aapc;
 pub mod apollonius;
+pub mod interceptor;
 pub mod reference;

@@ -51,14 +51,10 @@ impl Oracle {
             real.evader == EvaderKind::Nonlinear,
             "the oracle bound needs evaders whose path ignores the pursuers (nonlinear)"
         );
-        let ghost_params = ScenarioParams {
-            // Its square is zero in f32: a capture needs an exact meeting.
-            capture_radius: 1e-30,
-            ..real
-        };
-        let ghost = Scenario::new(&ghost_params, scenario.obstacles())
-            .map_err(|e| anyhow::anyhow!("building the evaders-only game: {e}"))?;
-        Ok(Self { real, ghost })
+        Ok(Self {
+            real,
+            ghost: evaders_only(scenario)?,
+        })
     }
 
     /// The free paths from `start` (a step-0 state of the scenario) with
@@ -103,6 +99,18 @@ impl Oracle {
             self.real.step_limit,
         ))
     }
+}
+
+/// `scenario` with a capture radius too small to capture anything (its
+/// square is zero in f32: a capture needs an exact meeting), for playing
+/// the evaders' free paths (which do not read the radius) forward.
+pub(crate) fn evaders_only(scenario: &Scenario) -> Result<Scenario> {
+    let params = ScenarioParams {
+        capture_radius: 1e-30,
+        ..*scenario.params()
+    };
+    Scenario::new(&params, scenario.obstacles())
+        .map_err(|e| anyhow::anyhow!("building the evaders-only game: {e}"))
 }
 
 /// The earliest step at which every evader could be captured, or `None` if

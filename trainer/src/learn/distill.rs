@@ -13,6 +13,7 @@
 //! on greedy pursuit cannot turn a pursuer away from its nearest evader,
 //! which is the decision the teacher is there to teach.
 
+use crate::baselines::interceptor::Interceptor;
 use crate::baselines::reference::Planner;
 use crate::learn::nn::{Adam, Mlp, Tape, shuffle};
 use crate::pool;
@@ -100,14 +101,13 @@ impl DaggerConfig {
 }
 
 /// The teacher of a scenario: the receding-horizon planner against greedy
-/// evaders (obstacles included: it plays the real game forward).
+/// evaders (obstacles included: it plays the real game forward), the
+/// interceptor against nonlinear ones.
 pub fn teacher_for(scenario: &Scenario) -> Result<Box<dyn Pilot>> {
-    match scenario.params().evader {
-        EvaderKind::Greedy => Ok(Box::new(Planner::default())),
-        EvaderKind::Nonlinear => bail!(
-            "no teacher for nonlinear evaders yet: train this scenario with init = \"scratch\""
-        ),
-    }
+    Ok(match scenario.params().evader {
+        EvaderKind::Greedy => Box::new(Planner::default()),
+        EvaderKind::Nonlinear => Box::new(Interceptor::new(scenario)?),
+    })
 }
 
 /// One round of [`dagger`].

@@ -1,6 +1,6 @@
 //! The embedding model itself: all-MiniLM-L6-v2 on candle.
 
-use super::fnv1a;
+use super::fnv::fnv1a;
 use anyhow::{Context, Result, bail};
 use candle_core::{DType, Device, Tensor};
 use candle_nn::VarBuilder;
