@@ -27,7 +27,8 @@ fn an_unplayable_scenario_names_its_field() {
 }
 
 /// `--init teacher`: the planner distilled first (`distill.jsonl`), the
-/// start and the direct command recorded in the manifest and the actor.
+/// start and the direct command recorded in the manifest and the actor;
+/// against nonlinear evaders, the interceptor.
 #[test]
 fn train_from_the_teacher_records_its_rounds_and_its_start() {
     let dir = temp_dir("train-teacher");
@@ -68,8 +69,9 @@ epochs = 2
     assert_eq!(manifest["train"]["init"], "teacher");
     assert_eq!(manifest["train"]["base"], "none");
     assert_eq!(manifest["train"]["dagger"]["rounds"], 2);
-    // Against nonlinear evaders there is no teacher yet: refused by name.
-    let out = corral(&[
+    // Against nonlinear evaders the interceptor teaches.
+    let nonlinear = dir.join("nonlinear");
+    corral_ok(&[
         "train",
         "--scenario",
         "4v2",
@@ -77,12 +79,16 @@ epochs = 2
         "nonlinear",
         "--init",
         "teacher",
+        "--trials",
+        "20",
+        "--config",
+        config.to_str().unwrap(),
         "--out",
-        dir.join("none").to_str().unwrap(),
+        nonlinear.to_str().unwrap(),
+        "--json",
     ]);
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("no teacher for nonlinear evaders"), "{err}");
+    let rounds = std::fs::read_to_string(nonlinear.join("distill.jsonl")).unwrap();
+    assert_eq!(rounds.lines().count(), 2, "{rounds}");
 }
 
 #[test]
