@@ -45,50 +45,35 @@ epochs = 2
 ",
     )
     .unwrap();
-    let run = dir.join("run");
-    corral_ok(&[
-        "train",
-        "--scenario",
-        "4v2",
-        "--evader",
-        "greedy",
-        "--init",
-        "teacher",
-        "--trials",
-        "20",
-        "--config",
-        config.to_str().unwrap(),
-        "--out",
-        run.to_str().unwrap(),
-        "--json",
-    ]);
-    let rounds = std::fs::read_to_string(run.join("distill.jsonl")).unwrap();
-    assert_eq!(rounds.lines().count(), 2, "{rounds}");
-    let manifest: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap()).unwrap();
-    assert_eq!(manifest["train"]["init"], "teacher");
-    assert_eq!(manifest["train"]["base"], "none");
-    assert_eq!(manifest["train"]["dagger"]["rounds"], 2);
-    // Against nonlinear evaders the interceptor teaches.
-    let nonlinear = dir.join("nonlinear");
-    corral_ok(&[
-        "train",
-        "--scenario",
-        "4v2",
-        "--evader",
-        "nonlinear",
-        "--init",
-        "teacher",
-        "--trials",
-        "20",
-        "--config",
-        config.to_str().unwrap(),
-        "--out",
-        nonlinear.to_str().unwrap(),
-        "--json",
-    ]);
-    let rounds = std::fs::read_to_string(nonlinear.join("distill.jsonl")).unwrap();
-    assert_eq!(rounds.lines().count(), 2, "{rounds}");
+    // The planner teaches against greedy evaders, the interceptor against
+    // nonlinear ones.
+    for evader in ["greedy", "nonlinear"] {
+        let run = dir.join(evader);
+        corral_ok(&[
+            "train",
+            "--scenario",
+            "4v2",
+            "--evader",
+            evader,
+            "--init",
+            "teacher",
+            "--trials",
+            "20",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            run.to_str().unwrap(),
+            "--json",
+        ]);
+        let rounds = std::fs::read_to_string(run.join("distill.jsonl")).unwrap();
+        assert_eq!(rounds.lines().count(), 2, "{evader}: {rounds}");
+        let manifest: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap())
+                .unwrap();
+        assert_eq!(manifest["train"]["init"], "teacher");
+        assert_eq!(manifest["train"]["base"], "none");
+        assert_eq!(manifest["train"]["dagger"]["rounds"], 2);
+    }
 }
 
 #[test]
