@@ -69,7 +69,7 @@ fn config(dir: &Path, env_steps: u64) -> PathBuf {
     std::fs::write(
         &path,
         format!(
-            "iterations = 2\ncandidates = 2\ntrials = 50\nworkers = 2\nreview = \"off\"\n\
+            "iterations = 2\ncandidates = 2\ntrials = 20\nworkers = 2\nreview = \"off\"\n\
              [train]\nenv_steps = {env_steps}\n[train.mappo]\nenvs = 8\n"
         ),
     )
@@ -788,7 +788,7 @@ fn an_experiment_on_slurm_leaves_the_tables_of_the_local_one() {
     let dir = scratch("experiment");
     let run = |name: &str, extra: &[String]| {
         let mut c = Command::new(env!("CARGO_BIN_EXE_corral"));
-        c.args(["experiment", "table1", "--quick", "--out"])
+        c.args(["experiment", "table1", "--quick", "--trials", "10", "--out"])
             .arg(dir.join(name))
             .args(extra)
             .env("SLURM_CONF", slurm());

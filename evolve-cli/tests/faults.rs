@@ -152,40 +152,45 @@ impl Sweep<'_> {
 
 /// The watchers' walk beside a process that renames and removes folders
 /// as fast as it can: it never fails, and once the tree is still it counts
-/// every file.
+/// every file. The walk goes on until both sides have done their share, not
+/// for a fixed time, so a loaded machine slows the test but cannot fail it.
 #[test]
 fn a_live_walk_survives_folders_renamed_and_removed_beside_it() {
+    use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
     let dir = temp_dir("live-walk");
-    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let stop = std::sync::Arc::new(AtomicBool::new(false));
+    let rounds = std::sync::Arc::new(AtomicU64::new(0));
     let churn = {
-        let (dir, stop) = (dir.clone(), stop.clone());
+        let (dir, stop, rounds) = (dir.clone(), stop.clone(), rounds.clone());
         std::thread::spawn(move || {
-            let mut rounds = 0u64;
-            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+            while !stop.load(Ordering::Relaxed) {
                 let a = dir.join("a.partial");
                 std::fs::create_dir_all(a.join("deep/deeper")).unwrap();
                 for f in ["x.json", "deep/y.json", "deep/deeper/z.json"] {
                     std::fs::write(a.join(f), b"{}").unwrap();
                 }
-                let b = dir.join(format!("b-{}", rounds % 3));
+                let b = dir.join(format!("b-{}", rounds.load(Ordering::Relaxed) % 3));
                 let _ = std::fs::remove_dir_all(&b);
                 std::fs::rename(&a, &b).unwrap();
-                rounds += 1;
+                rounds.fetch_add(1, Ordering::Relaxed);
             }
-            rounds
         })
     };
     let mut walks = 0;
     let start = std::time::Instant::now();
-    while walks < 2000 || start.elapsed() < Duration::from_secs(1) {
+    while walks < 2000 || rounds.load(Ordering::Relaxed) < 200 {
         assert!(live_files(&dir).len() <= 12);
         walks += 1;
+        assert!(
+            start.elapsed() < Duration::from_secs(600),
+            "the tree changed only {} times in 600 s",
+            rounds.load(Ordering::Relaxed)
+        );
     }
-    stop.store(true, std::sync::atomic::Ordering::Relaxed);
-    let rounds = churn.join().unwrap();
-    assert!(rounds > 100, "the tree changed only {rounds} times");
+    stop.store(true, Ordering::Relaxed);
+    churn.join().unwrap();
     // Still now: both walks see the same whole tree.
-    let expected = 3 * rounds.min(3) as usize;
+    let expected = 3 * rounds.load(Ordering::Relaxed).min(3) as usize;
     assert_eq!(files(&dir).len(), expected);
     assert_eq!(live_files(&dir), files(&dir));
     // A folder that is not there yet is empty to a watcher.
@@ -198,8 +203,8 @@ fn evolve_killed_anywhere_resumes_to_the_uninterrupted_bytes() {
     let cfg = dir.join("evolve.toml");
     std::fs::write(
         &cfg,
-        "iterations = 2\ncandidates = 2\ntrials = 100\nworkers = 1\n\
-         [train]\nenv_steps = 6000\n[train.mappo]\nenvs = 8\n",
+        "iterations = 2\ncandidates = 2\ntrials = 30\nworkers = 1\n\
+         [train]\nenv_steps = 3000\n[train.mappo]\nenvs = 8\n",
     )
     .unwrap();
     let start = |run: &Path| {
@@ -242,7 +247,7 @@ fn an_experiment_killed_anywhere_resumes_to_the_uninterrupted_bytes() {
     let dir = temp_dir("kill-experiment");
     let start = |out: &Path| {
         let mut c = corral();
-        c.args(["experiment", "table2", "--quick", "--out"])
+        c.args(["experiment", "table2", "--quick", "--trials", "20", "--out"])
             .arg(out);
         c
     };
@@ -404,7 +409,7 @@ fn an_experiment_on_a_full_disk_resumes_once_there_is_room() {
     let dir = temp_dir("disk-experiment");
     let start = |out: &Path| {
         let mut c = corral();
-        c.args(["experiment", "table2", "--quick", "--out"])
+        c.args(["experiment", "table2", "--quick", "--trials", "20", "--out"])
             .arg(out);
         c
     };

@@ -25,6 +25,7 @@ fn options(docs: &Path, cache: &Path) -> Options {
         dirs: vec![docs.to_path_buf()],
         model: Some(model()),
         cache_dir: cache.to_path_buf(),
+        embeddings: None,
     }
 }
 
@@ -77,14 +78,15 @@ fn the_cache_is_reused_until_a_document_changes() {
     .unwrap();
     std::fs::write(docs.join("b.txt"), "Capture bonuses end the episode.\n").unwrap();
     let first = KnowledgeBase::build(&options(&docs, &cache)).unwrap();
-    assert!(matches!(first.dense, Dense::Built(_)), "{:?}", first.dense);
+    let Dense::Built {
+        file: first_file,
+        from_table: 0,
+    } = &first.dense
+    else {
+        panic!("{:?}", first.dense)
+    };
     let again = KnowledgeBase::build(&options(&docs, &cache)).unwrap();
-    assert_eq!(again.dense, {
-        let Dense::Built(f) = &first.dense else {
-            unreachable!()
-        };
-        Dense::Cached(f.clone())
-    });
+    assert_eq!(again.dense, Dense::Cached(first_file.clone()));
     let q = |b: &KnowledgeBase| -> Vec<(String, f32)> {
         b.query("evenly spaced ring", 3, Mode::Fused)
             .unwrap()
@@ -97,14 +99,14 @@ fn the_cache_is_reused_until_a_document_changes() {
     // One edited word: a new key, embedded again.
     std::fs::write(docs.join("b.txt"), "Capture bonuses end an episode.\n").unwrap();
     let edited = KnowledgeBase::build(&options(&docs, &cache)).unwrap();
-    let Dense::Built(file) = &edited.dense else {
+    let Dense::Built { file, .. } = &edited.dense else {
         panic!("an edited document must rebuild: {:?}", edited.dense)
     };
-    assert_ne!(Dense::Built(file.clone()), first.dense);
+    assert_ne!(file, first_file);
     // A corrupt cache file is a miss, rebuilt, never an error.
     std::fs::write(file, b"CRLK\x01\x00").unwrap();
     let repaired = KnowledgeBase::build(&options(&docs, &cache)).unwrap();
-    assert!(matches!(repaired.dense, Dense::Built(_)));
+    assert!(matches!(repaired.dense, Dense::Built { .. }));
     assert_eq!(
         KnowledgeBase::build(&options(&docs, &cache)).unwrap().dense,
         Dense::Cached(file.clone())
@@ -145,7 +147,7 @@ fn bad_files_are_named_and_left_out() {
     // The index is the clean one, down to the cache entry it uses.
     let ids = |b: &KnowledgeBase| b.chunks().iter().map(|c| c.id.clone()).collect::<Vec<_>>();
     assert_eq!(ids(&base), ids(&clean));
-    let Dense::Built(f) = &clean.dense else {
+    let Dense::Built { file: f, .. } = &clean.dense else {
         panic!()
     };
     assert_eq!(base.dense, Dense::Cached(f.clone()));
@@ -178,6 +180,7 @@ fn without_the_model_retrieval_is_lexical_and_says_so() {
         dirs: vec![docs.clone()],
         model: Some(docs.join("no-such-model")),
         cache_dir: docs.join("cache"),
+        embeddings: None,
     })
     .unwrap();
     assert!(!base.has_dense());
@@ -195,6 +198,7 @@ fn without_the_model_retrieval_is_lexical_and_says_so() {
         dirs: vec![docs.clone()],
         model: None,
         cache_dir: docs.join("cache"),
+        embeddings: None,
     })
     .unwrap();
     assert!(chosen.warnings().is_empty() && !chosen.has_dense());
@@ -231,6 +235,7 @@ fn related_sections_come_up_with_a_hit() {
         dirs: vec![docs.clone()],
         model: None,
         cache_dir: docs.join("cache"),
+        embeddings: None,
     })
     .unwrap();
     assert_eq!(
@@ -252,6 +257,44 @@ fn related_sections_come_up_with_a_hit() {
     assert!(!base.chunks()[1].text.contains("related"));
     base.follow_links = false;
     assert_eq!(ids(&base, "evenly around"), ["a/ring"]);
+}
+
+/// The shipped documents come embedded: with an empty cache (a fresh
+/// machine) every shipped chunk's vector is found in
+/// knowledge/embeddings.bin, and it is what the model makes of the chunk
+/// now (to rounding: another CPU's kernels may round otherwise).
+#[test]
+fn the_shipped_embeddings_are_current() {
+    let shipped = KnowledgeBase::build(&Options {
+        cache_dir: temp_dir("table-cache"),
+        ..Options::default()
+    })
+    .unwrap();
+    let n = shipped.chunks().len();
+    assert!(
+        matches!(shipped.dense, Dense::Built { from_table, .. } if from_table == n),
+        "{:?} of {n} chunks: knowledge/embeddings.bin is stale (run scripts/embed-knowledge)",
+        shipped.dense
+    );
+    // One document embedded afresh, under its own name so its chunks keep
+    // their ids and texts.
+    let docs = temp_dir("table-docs");
+    let name = "obstacles.md";
+    std::fs::copy(rag::shipped_docs().join(name), docs.join(name)).unwrap();
+    let fresh = KnowledgeBase::build(&options(&docs, &temp_dir("table-fresh"))).unwrap();
+    assert!(fresh.chunks().len() >= 3);
+    for c in fresh.chunks() {
+        let (a, b) = (
+            fresh.embedding(&c.id).unwrap(),
+            shipped.embedding(&c.id).unwrap(),
+        );
+        let diff = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0f32, f32::max);
+        assert!(diff < 1e-5, "{}: the table's vector is {diff} away", c.id);
+    }
 }
 
 /// The shipped base on its labelled query set: a guard against a change

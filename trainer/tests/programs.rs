@@ -115,8 +115,11 @@ fn failure(src: &str, limits: Limits) -> String {
     let start = Instant::now();
     let states = sample_states(&scenario(3, 1), 2, 0).unwrap();
     let result = CheckedProgram::check(src, limits, &states).map(|_| ());
+    // The limits are counted in operations and the thread's CPU time; this
+    // bound only says the program was stopped at all, however loaded the
+    // machine (a program let run would not end).
     assert!(
-        start.elapsed() < Duration::from_secs(2),
+        start.elapsed() < Duration::from_secs(30),
         "took {:?}",
         start.elapsed()
     );

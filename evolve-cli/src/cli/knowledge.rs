@@ -21,6 +21,11 @@ enum KnowledgeCommand {
         /// Print every chunk (id, document, heading path, lines, text) as JSON.
         #[arg(long)]
         json: bool,
+        /// Also write every chunk's embedding, keyed by its text and the
+        /// model, to this file for later builds to reuse (the project ships
+        /// knowledge/embeddings.bin so; scripts/embed-knowledge remakes it).
+        #[arg(long, value_name = "FILE")]
+        embeddings_out: Option<PathBuf>,
     },
     /// Print the best chunks for a query: ids, heading paths, scores, text.
     Query {
@@ -89,6 +94,7 @@ impl BaseArgs {
                 .then(|| self.model.clone().or(defaults.model))
                 .flatten(),
             cache_dir: self.cache_dir.clone().unwrap_or(defaults.cache_dir),
+            embeddings: defaults.embeddings,
         };
         let base = KnowledgeBase::build(&options)?;
         for w in base.warnings() {
@@ -118,7 +124,16 @@ impl From<RankMode> for rag::Mode {
 pub fn run(a: Args) -> Result<()> {
     let mut base = a.base.open()?;
     match a.command {
-        KnowledgeCommand::Build { json } => build(&base, json),
+        KnowledgeCommand::Build {
+            json,
+            embeddings_out,
+        } => {
+            build(&base, json)?;
+            match embeddings_out {
+                Some(file) => base.write_embeddings(&file),
+                None => Ok(()),
+            }
+        }
         KnowledgeCommand::Query {
             text,
             k,
@@ -158,7 +173,10 @@ fn build(base: &KnowledgeBase, json: bool) -> Result<()> {
     let docs: BTreeSet<&str> = base.chunks().iter().map(|c| c.document.as_str()).collect();
     let dense = match &base.dense {
         rag::Dense::Cached(f) => format!("embeddings loaded from {}", f.display()),
-        rag::Dense::Built(f) => format!("embeddings built, cached in {}", f.display()),
+        rag::Dense::Built { file, from_table } => format!(
+            "embeddings built ({from_table} of them from the embeddings table), cached in {}",
+            file.display()
+        ),
         rag::Dense::Unavailable(_) | rag::Dense::Off => "lexical only".to_string(),
     };
     println!(

@@ -3,7 +3,9 @@
 //! available) and densely (all-MiniLM-L6-v2 embeddings), and a query returns
 //! the top chunks by reciprocal-rank fusion of the two rankings. The
 //! embeddings are cached on disk under a key of the documents' content and
-//! the model, so only a changed base is embedded again.
+//! the model, so only a changed base is embedded again; the shipped
+//! documents' chunks come embedded (`knowledge/embeddings.bin`), so a fresh
+//! machine embeds only the documents a user adds.
 
 pub mod chunk;
 pub mod dense;
@@ -28,6 +30,12 @@ const EXTENSIONS: [&str; 3] = ["md", "markdown", "txt"];
 /// The knowledge documents shipped with Corral.
 pub fn shipped_docs() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../knowledge/docs")
+}
+
+/// Each shipped chunk's embedding by the default model, keyed by its text
+/// (`scripts/embed-knowledge` remakes it).
+pub fn shipped_embeddings() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../knowledge/embeddings.bin")
 }
 
 /// Where embeddings are cached: `$CORRAL_CACHE_DIR`, else
@@ -60,6 +68,10 @@ pub struct Options {
     pub model: Option<PathBuf>,
     /// Where embeddings are cached.
     pub cache_dir: PathBuf,
+    /// Chunk embeddings made before (`write_embeddings`), used where a
+    /// chunk's text and the model match; a missing or unreadable table
+    /// only means more to embed.
+    pub embeddings: Option<PathBuf>,
 }
 
 impl Default for Options {
@@ -68,6 +80,7 @@ impl Default for Options {
             dirs: vec![shipped_docs()],
             model: Some(dense::default_model_dir()),
             cache_dir: default_cache_dir(),
+            embeddings: Some(shipped_embeddings()),
         }
     }
 }
@@ -86,8 +99,13 @@ pub struct Rejected {
 pub enum Dense {
     /// Loaded from the cache file.
     Cached(PathBuf),
-    /// Embedded now (and written to the cache file).
-    Built(PathBuf),
+    /// Embedded now, but for the chunks found in the embeddings table.
+    Built {
+        /// The cache file it was written to.
+        file: PathBuf,
+        /// Chunks whose vectors came from the table.
+        from_table: usize,
+    },
     /// Not available: retrieval is lexical, for this reason.
     Unavailable(String),
     /// Not asked for (no model configured): lexical by choice.
@@ -109,6 +127,8 @@ pub struct KnowledgeBase {
     lexical: lexical::Bm25,
     embedder: Option<dense::Embedder>,
     vectors: Vec<Vec<f32>>,
+    /// Each chunk's key in an embeddings table (`chunk_key`).
+    keys: Vec<u64>,
     /// The dense side's state.
     pub dense: Dense,
     /// Files that were not indexed.
@@ -271,6 +291,7 @@ impl KnowledgeBase {
             lexical,
             embedder: None,
             vectors: Vec::new(),
+            keys: Vec::new(),
             dense: Dense::Off,
             rejected,
             links,
@@ -291,6 +312,12 @@ impl KnowledgeBase {
                         parts.extend([c.id.as_bytes(), t.as_bytes()]);
                     }
                     let key = dense::fnv1a(&parts);
+                    let keys: Vec<u64> = base
+                        .chunks
+                        .iter()
+                        .zip(&texts)
+                        .map(|(c, t)| chunk_key(e.fingerprint, &c.id, t))
+                        .collect();
                     let file = options.cache_dir.join(format!("knowledge-{key:016x}.bin"));
                     let ids: Vec<&str> = base.chunks.iter().map(|c| c.id.as_str()).collect();
                     match read_cache(&file, &ids) {
@@ -299,14 +326,34 @@ impl KnowledgeBase {
                             base.dense = Dense::Cached(file);
                         }
                         None => {
-                            let refs: Vec<&str> = texts.iter().map(String::as_str).collect();
-                            base.vectors = e.embed(&refs)?;
+                            let table = options
+                                .embeddings
+                                .as_deref()
+                                .and_then(read_table)
+                                .unwrap_or_default();
+                            let missing: Vec<usize> = (0..keys.len())
+                                .filter(|&i| !table.contains_key(&keys[i]))
+                                .collect();
+                            let refs: Vec<&str> =
+                                missing.iter().map(|&i| texts[i].as_str()).collect();
+                            let mut embedded = e.embed(&refs)?.into_iter();
+                            base.vectors = keys
+                                .iter()
+                                .map(|k| match table.get(k) {
+                                    Some(v) => v.clone(),
+                                    None => embedded.next().unwrap_or_default(),
+                                })
+                                .collect();
                             write_cache(&file, &ids, &base.vectors).with_context(|| {
                                 format!("writing the index cache {}", file.display())
                             })?;
-                            base.dense = Dense::Built(file);
+                            base.dense = Dense::Built {
+                                file,
+                                from_table: keys.len() - missing.len(),
+                            };
                         }
                     }
+                    base.keys = keys;
                     base.embedder = Some(e);
                 }
                 Err(e) => base.dense = Dense::Unavailable(format!("{e:#}")),
@@ -314,6 +361,33 @@ impl KnowledgeBase {
         }
         base.build_time = start.elapsed();
         Ok(base)
+    }
+
+    /// Writes every chunk's embedding, keyed by its text and the model, as
+    /// a table a later build reads (`Options::embeddings`); an error on a
+    /// lexical base.
+    pub fn write_embeddings(&self, file: &Path) -> Result<()> {
+        if self.embedder.is_none() {
+            bail!("no embeddings to write: the base is lexical only");
+        }
+        let dim = self.vectors.first().map_or(0, Vec::len);
+        let mut out = TABLE_MAGIC.to_vec();
+        out.extend((self.keys.len() as u32).to_le_bytes());
+        out.extend((dim as u32).to_le_bytes());
+        for (k, v) in self.keys.iter().zip(&self.vectors) {
+            out.extend(k.to_le_bytes());
+            v.iter().for_each(|x| out.extend(x.to_le_bytes()));
+        }
+        let tmp = file.with_extension(format!("tmp{}", std::process::id()));
+        std::fs::write(&tmp, out)
+            .and_then(|()| std::fs::rename(&tmp, file))
+            .with_context(|| format!("writing {}", file.display()))
+    }
+
+    /// The embedding of the chunk with this id (none on a lexical base).
+    pub fn embedding(&self, id: &str) -> Option<&[f32]> {
+        let i = self.chunks.iter().position(|c| c.id == id)?;
+        self.vectors.get(i).map(Vec::as_slice)
     }
 
     /// Every chunk, in document order.
@@ -470,6 +544,35 @@ impl<'a> Cursor<'a> {
         let b = self.take(4)?;
         Some(u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
     }
+}
+
+/// A chunk's key in an embeddings table: its text, under the model that
+/// embeds it and the chunking that cut it.
+fn chunk_key(fingerprint: u64, id: &str, text: &str) -> u64 {
+    let version = INDEX_VERSION.to_le_bytes();
+    let fp = fingerprint.to_le_bytes();
+    dense::fnv1a(&[&version, &fp, id.as_bytes(), text.as_bytes()])
+}
+
+const TABLE_MAGIC: &[u8; 4] = b"CRLE";
+
+/// An embeddings table: magic, count, dimension, then (key, vector) pairs;
+/// `None` if the file is missing or not whole.
+fn read_table(file: &Path) -> Option<std::collections::HashMap<u64, Vec<f32>>> {
+    let bytes = std::fs::read(file).ok()?;
+    let mut r = Cursor(bytes.strip_prefix(TABLE_MAGIC)?);
+    let (count, dim) = (r.u32()?, r.u32()?);
+    let mut out = std::collections::HashMap::with_capacity(count);
+    for _ in 0..count {
+        let key = u64::from_le_bytes(r.take(8)?.try_into().ok()?);
+        let raw = r.take(dim * 4)?;
+        let v = raw
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect();
+        out.insert(key, v);
+    }
+    r.0.is_empty().then_some(out)
 }
 
 /// Writes the vectors through a temporary file, so a crash never leaves a
