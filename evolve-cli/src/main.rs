@@ -22,7 +22,7 @@ struct Cli {
 enum Command {
     /// Play the greedy pursuit baseline: trace one episode, then summarise many.
     Demo(cli::demo::Args),
-    /// Train pursuers with MADDPG and a reward, export and evaluate them.
+    /// Train pursuers with a learner (MAPPO by default) and a reward, export and evaluate them.
     Train(cli::train::Args),
     /// Reward programs.
     Reward(cli::reward::Args),

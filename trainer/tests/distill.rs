@@ -240,6 +240,18 @@ fn fine_tuning_starts_from_the_distilled_student_and_the_settings_are_checked() 
     );
     let bytes = |t: &corral_trainer::export::Team| t.bytes(&scenario, BasePolicy::None, 0).unwrap();
     assert_eq!(bytes(&team), bytes(&again.unwrap()));
+    // With checkpoints, the distilled student is the first, before any
+    // update: fine-tuning must fly fewer steps to replace it.
+    let checked = TrainConfig {
+        checkpoint_every: 200,
+        checkpoint_trials: 10,
+        ..cfg.clone()
+    };
+    let mut log = Rounds::default();
+    train(&scenario, &mut ExpertReward::default(), &checked, &mut log).unwrap();
+    let at: Vec<u64> = log.1.iter().map(|c| c.env_steps).collect();
+    assert!(at.len() >= 3 && at[0] == 0 && at[1] > 0, "{at:?}");
+    assert!(log.1[0].best);
 
     let refused = |cfg: &TrainConfig| {
         train(
@@ -268,9 +280,12 @@ fn fine_tuning_starts_from_the_distilled_student_and_the_settings_are_checked() 
     assert!(refused(&maddpg).contains("`init`"), "{}", refused(&maddpg));
 }
 
-/// Keeps the distillation rounds a training run reports.
+/// Keeps the distillation rounds and the checkpoints a training run reports.
 #[derive(Default)]
-struct Rounds(Vec<DaggerRound>);
+struct Rounds(
+    Vec<DaggerRound>,
+    Vec<corral_trainer::learn::run::Checkpoint>,
+);
 
 impl corral_trainer::learn::run::TrainingLog for Rounds {
     fn episode(&mut self, _: u64, _: &corral_trainer::sim::batch::Episode) -> anyhow::Result<()> {
@@ -281,6 +296,10 @@ impl corral_trainer::learn::run::TrainingLog for Rounds {
     }
     fn distilled(&mut self, round: &DaggerRound) -> anyhow::Result<()> {
         self.0.push(*round);
+        Ok(())
+    }
+    fn checkpoint(&mut self, c: &corral_trainer::learn::run::Checkpoint) -> anyhow::Result<()> {
+        self.1.push(*c);
         Ok(())
     }
 }

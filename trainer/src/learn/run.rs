@@ -220,6 +220,9 @@ pub(crate) struct Schedule {
     pub checkpoint_every: u64,
     /// Trials per checkpoint.
     pub checkpoint_trials: usize,
+    /// Whether the starting policy is a checkpoint too: a distilled
+    /// student, which fine-tuning must beat to replace.
+    pub checkpoint_start: bool,
 }
 
 /// The [`Schedule`] of a learner's config: both configs name these
@@ -233,6 +236,7 @@ macro_rules! schedule_of {
             update_every: $cfg.update_every,
             checkpoint_every: $cfg.checkpoint_every,
             checkpoint_trials: $cfg.checkpoint_trials,
+            checkpoint_start: false,
         }
     };
 }
@@ -286,6 +290,9 @@ pub(crate) fn run<L: Learner>(
     // The best checkpoint's policy and its mean steps over all trials.
     let mut best: Option<(L::Snapshot, f64)> = None;
     let mut next_checkpoint = schedule.checkpoint_every;
+    if schedule.checkpoint_every > 0 && schedule.checkpoint_start {
+        checkpoint(&learner, scenario, schedule, &meter, &mut best, log)?;
+    }
     while meter.steps() < schedule.env_steps {
         let exploration = learner.explore(&env.obs, meter.steps(), &mut rng, &mut commands);
         obs_before.clone_from(&env.obs);
@@ -301,24 +308,37 @@ pub(crate) fn run<L: Learner>(
         let end = meter.steps() >= schedule.env_steps;
         if schedule.checkpoint_every > 0 && (meter.steps() >= next_checkpoint || end) {
             next_checkpoint += schedule.checkpoint_every;
-            let (success_rate, steps_all) = learner.trials(scenario, schedule.checkpoint_trials)?;
-            let better = best.as_ref().is_none_or(|(_, b)| steps_all < *b);
-            if better {
-                best = Some((learner.snapshot(), steps_all));
-            }
-            log.checkpoint(&Checkpoint {
-                env_steps: meter.steps(),
-                success_rate,
-                steps_all,
-                best: better,
-                seconds: meter.seconds(),
-            })?;
+            checkpoint(&learner, scenario, schedule, &meter, &mut best, log)?;
         }
     }
     if let Some((snapshot, _)) = best {
         learner.restore(snapshot);
     }
     Ok(learner)
+}
+
+/// Plays the checkpoint trials with the learner's policy now and logs them;
+/// the policy becomes `best` if it flies fewer mean steps than the best so far.
+fn checkpoint<L: Learner>(
+    learner: &L,
+    scenario: &Scenario,
+    schedule: &Schedule,
+    meter: &Meter,
+    best: &mut Option<(L::Snapshot, f64)>,
+    log: &mut dyn TrainingLog,
+) -> Result<()> {
+    let (success_rate, steps_all) = learner.trials(scenario, schedule.checkpoint_trials)?;
+    let better = best.as_ref().is_none_or(|(_, b)| steps_all < *b);
+    if better {
+        *best = Some((learner.snapshot(), steps_all));
+    }
+    log.checkpoint(&Checkpoint {
+        env_steps: meter.steps(),
+        success_rate,
+        steps_all,
+        best: better,
+        seconds: meter.seconds(),
+    })
 }
 
 /// A base policy as training applies it: the core's own function on the

@@ -368,6 +368,9 @@ pub fn train(
     if cfg.algo == Algo::Mappo {
         (schedule.envs, schedule.update_every) =
             (cfg.mappo.envs, cfg.mappo.envs * cfg.mappo.rollout);
+        // A distilled start is checkpoint 0: fine-tuning keeps the student
+        // unless it flies better.
+        schedule.checkpoint_start = cfg.init == Init::Teacher;
         let start = match cfg.init {
             Init::Scratch => None,
             Init::Teacher => {
