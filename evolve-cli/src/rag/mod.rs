@@ -378,10 +378,7 @@ impl KnowledgeBase {
             out.extend(k.to_le_bytes());
             v.iter().for_each(|x| out.extend(x.to_le_bytes()));
         }
-        let tmp = file.with_extension(format!("tmp{}", std::process::id()));
-        std::fs::write(&tmp, out)
-            .and_then(|()| std::fs::rename(&tmp, file))
-            .with_context(|| format!("writing {}", file.display()))
+        write_whole(file, &out).with_context(|| format!("writing {}", file.display()))
     }
 
     /// The embedding of the chunk with this id (none on a lexical base).
@@ -520,12 +517,7 @@ fn read_cache(file: &Path, ids: &[&str]) -> Option<Vec<Vec<f32>>> {
         if r.take(len)? != id.as_bytes() {
             return None;
         }
-        let raw = r.take(dim * 4)?;
-        out.push(
-            raw.chunks_exact(4)
-                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                .collect(),
-        );
+        out.push(r.f32s(dim)?);
     }
     r.0.is_empty().then_some(out)
 }
@@ -543,6 +535,19 @@ impl<'a> Cursor<'a> {
     fn u32(&mut self) -> Option<usize> {
         let b = self.take(4)?;
         Some(u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
+    }
+
+    fn u64(&mut self) -> Option<u64> {
+        Some(u64::from_le_bytes(self.take(8)?.try_into().ok()?))
+    }
+
+    fn f32s(&mut self, n: usize) -> Option<Vec<f32>> {
+        let raw = self.take(n.checked_mul(4)?)?;
+        Some(
+            raw.chunks_exact(4)
+                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect(),
+        )
     }
 }
 
@@ -564,19 +569,13 @@ fn read_table(file: &Path) -> Option<std::collections::HashMap<u64, Vec<f32>>> {
     let (count, dim) = (r.u32()?, r.u32()?);
     let mut out = std::collections::HashMap::with_capacity(count);
     for _ in 0..count {
-        let key = u64::from_le_bytes(r.take(8)?.try_into().ok()?);
-        let raw = r.take(dim * 4)?;
-        let v = raw
-            .chunks_exact(4)
-            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-            .collect();
-        out.insert(key, v);
+        let key = r.u64()?;
+        out.insert(key, r.f32s(dim)?);
     }
     r.0.is_empty().then_some(out)
 }
 
-/// Writes the vectors through a temporary file, so a crash never leaves a
-/// half-written cache under the real name.
+/// Writes the cache file of these chunks' vectors.
 fn write_cache(file: &Path, ids: &[&str], vectors: &[Vec<f32>]) -> Result<()> {
     let dim = vectors.first().map_or(0, Vec::len);
     let mut out = CACHE_MAGIC.to_vec();
@@ -587,11 +586,17 @@ fn write_cache(file: &Path, ids: &[&str], vectors: &[Vec<f32>]) -> Result<()> {
         out.extend(id.as_bytes());
         v.iter().for_each(|x| out.extend(x.to_le_bytes()));
     }
+    write_whole(file, &out)
+}
+
+/// Writes `bytes` through a temporary file, so a crash never leaves a
+/// half-written file under the real name.
+fn write_whole(file: &Path, bytes: &[u8]) -> Result<()> {
     if let Some(dir) = file.parent() {
         std::fs::create_dir_all(dir)?;
     }
     let tmp = file.with_extension(format!("tmp{}", std::process::id()));
-    std::fs::write(&tmp, out)?;
+    std::fs::write(&tmp, bytes)?;
     std::fs::rename(&tmp, file)?;
     Ok(())
 }
