@@ -297,6 +297,45 @@ fn the_shipped_embeddings_are_current() {
     }
 }
 
+/// A written table serves a later build; a corrupt one is no table (every
+/// chunk embedded again), never an error.
+#[test]
+fn an_embeddings_table_is_reused_and_a_corrupt_one_only_costs_time() {
+    let docs = temp_dir("table-own-docs");
+    std::fs::write(
+        docs.join("a.md"),
+        "# A\n\n## Ring\n\nSpace the pursuers evenly.\n\n## Walls\n\nKeep off the edge.\n",
+    )
+    .unwrap();
+    let table = docs.join("table.bin");
+    let first = KnowledgeBase::build(&options(&docs, &temp_dir("table-own-1"))).unwrap();
+    first.write_embeddings(&table).unwrap();
+    let with_table = |cache: &str| {
+        KnowledgeBase::build(&Options {
+            embeddings: Some(table.clone()),
+            ..options(&docs, &temp_dir(cache))
+        })
+        .unwrap()
+    };
+    let n = first.chunks().len();
+    let reused = with_table("table-own-2");
+    assert!(
+        matches!(reused.dense, Dense::Built { from_table, .. } if from_table == n),
+        "{:?}",
+        reused.dense
+    );
+    assert_eq!(reused.embedding("a/ring"), first.embedding("a/ring"));
+    let bytes = std::fs::read(&table).unwrap();
+    std::fs::write(&table, &bytes[..bytes.len() - 3]).unwrap();
+    let rebuilt = with_table("table-own-3");
+    assert!(
+        matches!(rebuilt.dense, Dense::Built { from_table: 0, .. }),
+        "{:?}",
+        rebuilt.dense
+    );
+    assert_eq!(rebuilt.embedding("a/ring"), first.embedding("a/ring"));
+}
+
 /// The shipped base on its labelled query set: a guard against a change
 /// that makes retrieval worse (measured: fused recall@5 0.80 with links and
 /// 0.76 without, hit@5 0.975; the floors leave a margin for edits of the
