@@ -618,7 +618,7 @@ fn run_unit(
             if named.scenario.params().evader == EvaderKind::Nonlinear {
                 oracle_eval(&named.scenario, cfg.trials)?
             } else {
-                evaluate(Policy::Pilot(&Planner::default()))?
+                evaluate(Policy::Pilot(&Planner::new(&named.scenario)))?
             }
         }
         Method::ApolloniusQmix => train(Learner::Qmix(QmixConfig {

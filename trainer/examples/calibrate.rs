@@ -364,14 +364,13 @@ fn main() -> Result<()> {
                     }
                     EvaderKind::Greedy if skip_planner => ("planner", Row::default()),
                     EvaderKind::Greedy => {
-                        let planner = Planner {
-                            horizon: arg(&args, "--horizon")
-                                .map_or(Ok(Planner::default().horizon), str::parse)
-                                .context("--horizon")?,
-                            passes: arg(&args, "--passes")
-                                .map_or(Ok(Planner::default().passes), str::parse)
-                                .context("--passes")?,
-                        };
+                        let mut planner = Planner::new(&scenario);
+                        if let Some(h) = arg(&args, "--horizon") {
+                            planner.horizon = h.parse().context("--horizon")?;
+                        }
+                        if let Some(p) = arg(&args, "--passes") {
+                            planner.passes = p.parse().context("--passes")?;
+                        }
                         let m = pilot_method(&scenario, &planner);
                         ("planner", run(&scenario, trials, threads, &m)?)
                     }

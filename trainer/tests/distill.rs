@@ -20,7 +20,7 @@ fn distil(cfg: &DaggerConfig, threads: usize) -> (Mlp, Vec<DaggerRound>) {
     let mut rounds = Vec::new();
     let mlp = dagger(
         &four_v_two(),
-        &Planner::default(),
+        &Planner::new(&four_v_two()),
         cfg,
         64,
         7,
@@ -95,7 +95,7 @@ fn a_setting_that_cannot_work_is_named() {
     ] {
         let err = dagger(
             &four_v_two(),
-            &Planner::default(),
+            &Planner::new(&four_v_two()),
             &cfg,
             8,
             0,

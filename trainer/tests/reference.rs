@@ -3,12 +3,13 @@
 //! against nonlinear ones, and AAPC + APF keeps off obstacles and captures
 //! more often than greedy pursuit among them.
 
-use corral_core::{EvaderKind, Evaders, Scenario, ScenarioParams, State, Vec2};
+use corral_core::{EvaderKind, Evaders, Obstacle, Scenario, ScenarioParams, State, Vec2};
 use corral_trainer::baselines::aapc::Aapc;
 use corral_trainer::baselines::interceptor::Interceptor;
 use corral_trainer::baselines::reference::{
     Oracle, Paths, Planner, lower_bound, oracle_bound, oracle_summary,
 };
+use corral_trainer::baselines::roadmap::Roadmap;
 use corral_trainer::scenario_file::load;
 use corral_trainer::sim::eval::{EVAL_SEED, evaluate, trial};
 use corral_trainer::sim::rollout::{Pilot, Policy};
@@ -128,13 +129,13 @@ fn oracle_bound_is_never_above_greedy_pursuit() {
 
 #[test]
 fn planner_captures_whenever_greedy_does_and_sooner() {
-    let planner = Planner::default();
     for (s, seeds) in [
         (scenario(3, 1, EvaderKind::Greedy, 0.7), 40),
         (scenario(4, 2, EvaderKind::Greedy, 0.7), 8),
         (scenario(3, 1, EvaderKind::Greedy, 0.95), 20),
         (obstacle_scenario(EvaderKind::Greedy), 6),
     ] {
+        let planner = Planner::new(&s);
         let (mut greedy_steps, mut planner_steps) = (0, 0);
         for seed in EVAL_SEED..EVAL_SEED + seeds {
             let g = trial(&s, Policy::Greedy, seed).unwrap();
@@ -163,14 +164,18 @@ fn planner_and_aapc_refuse_bad_calls_and_repeat_themselves() {
     let state = State::reset(&greedy, &mut evaders, 3).unwrap();
     let mut a = [Vec2::ZERO; 3];
     let mut b = [Vec2::ZERO; 3];
-    let pilots: [&dyn Pilot; 2] = [&Planner::default(), &Aapc::default()];
+    let pilots: [&dyn Pilot; 2] = [&Planner::new(&greedy), &Aapc::default()];
     for pilot in pilots {
         pilot.act(&greedy, &state, &mut a).unwrap();
         pilot.act(&greedy, &state, &mut b).unwrap();
         assert_eq!(a, b);
         assert!(pilot.act(&greedy, &state, &mut a[..2]).is_err());
     }
-    assert!(Planner::default().act(&nonlinear, &state, &mut a).is_err());
+    assert!(
+        Planner::new(&nonlinear)
+            .act(&nonlinear, &state, &mut a)
+            .is_err()
+    );
 }
 
 #[test]
@@ -296,4 +301,99 @@ fn the_interceptor_beats_greedy_pursuit_and_respects_the_bound() {
             "interceptor {its_steps} vs greedy {greedy_steps} steps"
         );
     }
+}
+
+/// One horizontal wall across the middle of an open 2 x 2 arena, with the
+/// given evaders.
+fn walled(n: usize, m: usize, kind: EvaderKind) -> Scenario {
+    let wall = Obstacle::polygon(&[
+        Vec2::new(-0.5, -0.02),
+        Vec2::new(0.5, -0.02),
+        Vec2::new(0.5, 0.02),
+        Vec2::new(-0.5, 0.02),
+    ])
+    .unwrap();
+    Scenario::new(&ScenarioParams::new(n, m, kind), &[wall]).unwrap()
+}
+
+/// The roadmap's hand-built cases: a clear line is the route; across the
+/// wall the route goes round one end, as long as the two legs by that
+/// end's corner, and its first leg is clear; the open arena has no corners.
+#[test]
+fn the_roadmap_goes_round_a_wall() {
+    let v = Vec2::new;
+    let s = walled(1, 1, EvaderKind::Greedy);
+    let map = Roadmap::new(&s);
+    assert_eq!(map.corners().len(), 4);
+    let clear = map.route(v(-0.8, -0.3), v(-0.8, 0.3));
+    assert_eq!(clear.toward, v(-0.8, 0.3));
+    assert!((clear.length - 0.6).abs() < 1e-6);
+    let (from, to) = (v(0.3, -0.3), v(0.3, 0.3));
+    let round = map.route(from, to);
+    // The nearer end is at x = 0.5; its corners stand 0.03 off both faces.
+    let (low, high) = (v(0.53, -0.05), v(0.53, 0.05));
+    let by_hand = (low - from).length() + (high - low).length() + (to - high).length();
+    assert!(
+        (round.length - by_hand).abs() < 1e-4,
+        "{round:?}, {by_hand}"
+    );
+    assert!((round.toward - low).length() < 1e-5, "{round:?}");
+    assert!(!s.blocked(from, round.toward - from));
+    let heading = map.heading(from, to);
+    assert!(heading.x > 0.5 && (heading.length() - 1.0).abs() < 1e-5);
+    assert!(map.fits(&s) && !map.fits(&scenario(1, 1, EvaderKind::Greedy, 0.7)));
+    assert!(
+        Roadmap::new(&scenario(1, 1, EvaderKind::Greedy, 0.7))
+            .corners()
+            .is_empty()
+    );
+}
+
+/// Both teachers, facing an evader straight across the wall, head for the
+/// wall's nearer end rather than into it; and the planner, made for the
+/// open arena, refuses the walled one.
+#[test]
+fn the_teachers_go_round_a_wall_they_face() {
+    let v = Vec2::new;
+    let pursuer = [v(0.3, -0.3)];
+    let greedy = walled(1, 1, EvaderKind::Greedy);
+    let state = State::from_positions(&greedy, &pursuer, &[v(0.3, 0.3)]).unwrap();
+    let mut a = [Vec2::ZERO];
+    Planner::new(&greedy).act(&greedy, &state, &mut a).unwrap();
+    assert!(
+        a[0].x > 0.3 && !greedy.blocked(pursuer[0], a[0] * 0.05),
+        "{a:?}"
+    );
+    let open = scenario(1, 1, EvaderKind::Greedy, 0.7);
+    assert!(Planner::new(&open).act(&greedy, &state, &mut a).is_err());
+
+    let nonlinear = walled(1, 1, EvaderKind::Nonlinear);
+    let mut evaders = Evaders::for_scenario(&nonlinear);
+    let mut state = State::from_positions(&nonlinear, &pursuer, &[v(0.3, 0.3)]).unwrap();
+    corral_core::step(&nonlinear, &mut state, &mut evaders, &[Vec2::ZERO]).unwrap();
+    Interceptor::new(&nonlinear)
+        .unwrap()
+        .act(&nonlinear, &state, &mut a)
+        .unwrap();
+    let p = state.pursuers()[0];
+    assert!(!nonlinear.blocked(p, a[0] * 0.05), "{a:?}");
+    assert!(a[0].x.abs() > 0.3, "{a:?}");
+}
+
+/// Among the corridors (`4v2-corridors`), greedy pursuit gets stuck behind
+/// the walls; the planner, routing round them, captures in nearly every
+/// trial and more often.
+#[test]
+fn the_planner_routes_round_the_corridors() {
+    let s = load("4v2-corridors", None).unwrap().scenario;
+    let planner = Planner::new(&s);
+    let (mut greedy, mut planned) = (0, 0);
+    for seed in EVAL_SEED..EVAL_SEED + 12 {
+        greedy += usize::from(trial(&s, Policy::Greedy, seed).unwrap().success);
+        planned += usize::from(trial(&s, Policy::Pilot(&planner), seed).unwrap().success);
+    }
+    assert!(
+        planned >= 11 && planned > greedy,
+        "planner {planned}, greedy {greedy} of 12"
+    );
 }

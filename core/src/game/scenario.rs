@@ -348,6 +348,14 @@ impl<S: Real, const N: usize> Scenario<S, N> {
         self.obstacles.get(..self.obstacle_count).unwrap_or(&[])
     }
 
+    /// Whether a point moving from `pos` by `motion` meets an obstacle on the
+    /// way: the game's own sweep, so a path the host's planners call clear is
+    /// one a pursuer can fly.
+    #[must_use]
+    pub fn blocked(&self, pos: S::Vec, motion: S::Vec) -> bool {
+        self.first_hit(pos, motion).is_some()
+    }
+
     /// The first contact of a point moving from `pos` by `motion` with any
     /// obstacle (the earliest; ties: the lowest index). Obstacles whose box
     /// the motion's box misses are skipped without the exact sweep.

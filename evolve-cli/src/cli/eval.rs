@@ -63,7 +63,7 @@ impl Baseline {
         Ok(match self {
             Self::Greedy => ("greedy pursuit", None),
             Self::AapcApf => ("AAPC + APF", Some(Box::new(Aapc::default()))),
-            Self::Planner => ("the planner", Some(Box::new(Planner::default()))),
+            Self::Planner => ("the planner", Some(Box::new(Planner::new(scenario)))),
             Self::Interceptor => (
                 "the interceptor",
                 Some(Box::new(Interceptor::new(scenario)?)),

@@ -2,8 +2,9 @@
 //! teacher. Eq. 8's path ignores the pursuers, so it can be foreseen: each
 //! evader's base direction is read off its last move
 //! ([`NonlinearPath::from_last_move`]), its path is played forward in an
-//! evaders-only game, and every pursuer flies straight at the point where
-//! it first can meet the evader it is assigned. The assignment is the one
+//! evaders-only game, and every pursuer flies at the point where it first
+//! can meet the evader it is assigned, along the shortest path round the
+//! obstacles ([`Roadmap`]): straight in the open. The assignment is the one
 //! that lets the team capture every free evader soonest: every assignment
 //! for small teams, a greedy auction beyond. Replanned every step, so a
 //! prediction spoilt by a wall the path has not met yet is mended next step.
@@ -11,6 +12,7 @@
 //! At step 0 no evader has moved, so the interceptor plays greedy pursuit.
 
 use super::reference::evaders_only;
+use super::roadmap::Roadmap;
 use crate::sim::rollout::Pilot;
 use anyhow::{Result, ensure};
 use corral_core::{
@@ -32,6 +34,8 @@ pub struct Interceptor {
     /// The scenario with a capture radius too small to capture: the
     /// evaders alone, for playing their paths forward.
     ghost: Scenario,
+    /// Shortest paths round the obstacles.
+    roadmap: Roadmap,
 }
 
 impl Interceptor {
@@ -43,6 +47,7 @@ impl Interceptor {
         );
         Ok(Self {
             ghost: evaders_only(scenario)?,
+            roadmap: Roadmap::new(scenario),
         })
     }
 
@@ -66,12 +71,23 @@ impl Interceptor {
 
 /// When and where pursuer `p` can first meet the evader on `path` (steps
 /// ahead, and the point): the first `k` with the point within `k` pursuer
-/// steps and the capture radius; `None` within the steps left.
-fn meeting(p: Vec2, path: &[Vec2], reach: f32, radius: f32) -> Option<(usize, Vec2)> {
+/// steps and the capture radius along the shortest path round the
+/// obstacles; `None` within the steps left. The straight distance, never
+/// longer, rules out most `k` before a route is asked.
+fn meeting(
+    roadmap: &Roadmap,
+    p: Vec2,
+    path: &[Vec2],
+    reach: f32,
+    radius: f32,
+) -> Option<(usize, Vec2)> {
     path.iter()
         .enumerate()
         .skip(1)
-        .find(|(k, e)| (**e - p).length() <= *k as f32 * reach + radius)
+        .find(|(k, e)| {
+            let within = *k as f32 * reach + radius;
+            (**e - p).length() <= within && roadmap.route(p, **e).length <= within
+        })
         .map(|(k, e)| (k, *e))
 }
 
@@ -174,7 +190,7 @@ impl Pilot for Interceptor {
             .map(|p| {
                 paths
                     .iter()
-                    .map(|path| meeting(*p, path, reach, radius))
+                    .map(|path| meeting(&self.roadmap, *p, path, reach, radius))
                     .collect()
             })
             .collect();
@@ -195,7 +211,7 @@ impl Pilot for Interceptor {
                 || *paths[j].last().unwrap_or(&state.evaders()[j]),
                 |(_, e)| e,
             );
-            *a = (aim - state.pursuers()[i]).normalize_or_zero();
+            *a = self.roadmap.heading(state.pursuers()[i], aim);
         }
         Ok(())
     }

@@ -8,6 +8,7 @@
 //!   knows the evaders' rule and searches pursuer plans by playing the real
 //!   game forward: an empirical reference (a good team), not a bound.
 
+use super::roadmap::Roadmap;
 use crate::sim::rollout::Pilot;
 use anyhow::{Context, Result, bail, ensure};
 use corral_core::{
@@ -305,37 +306,44 @@ const TURNS_DEG: [f32; 7] = [0.0, 30.0, -30.0, 60.0, -60.0, 90.0, -90.0];
 /// A receding-horizon planner for greedy evaders that knows their rule.
 ///
 /// Every step it searches team plans, each pursuer holding one rule (aim at
-/// the nearest or at a given evader; straight at it, at the interception
-/// point of its coming escape, or turned by ±30/60/90 degrees to flank),
+/// the nearest or at a given evader; at it, at the interception point of its
+/// coming escape, or turned by ±30/60/90 degrees to flank; "at" along the
+/// shortest path round the obstacles, [`Roadmap`]),
 /// plays each plan forward in the real game for up to `horizon` steps and
 /// keeps the plan that captures every evader soonest; plans that do not
 /// capture within the horizon are ranked by an estimate of the steps still
 /// needed from the nearest-pursuer distances. The search is coordinate
 /// descent from greedy pursuit: each pursuer in turn takes its best rule
 /// with the others fixed, for `passes` rounds. The first step of the best
-/// plan is flown. Deterministic; stateless between calls.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// plan is flown. Deterministic; stateless between calls; made for one
+/// scenario's obstacles.
+#[derive(Clone, Debug)]
 pub struct Planner {
     /// Steps each plan is played forward.
     pub horizon: usize,
     /// Rounds of coordinate descent over the pursuers.
     pub passes: usize,
+    roadmap: Roadmap,
 }
 
-impl Default for Planner {
-    /// Horizon 20 and 2 passes: on 200 ring-placement trials at ratio 0.7,
-    /// horizons 15 to 25 captured soonest (10 was worse in 3v1; 40 and 50
-    /// about 0.3 steps worse and slower), and more passes changed nothing.
-    fn default() -> Self {
+impl Planner {
+    /// The planner of `scenario`, horizon 20 and 2 passes: on 200
+    /// ring-placement trials at ratio 0.7, horizons 15 to 25 captured
+    /// soonest (10 was worse in 3v1; 40 and 50 about 0.3 steps worse and
+    /// slower), and more passes changed nothing.
+    #[must_use]
+    pub fn new(scenario: &Scenario) -> Self {
         Self {
             horizon: 20,
             passes: 2,
+            roadmap: Roadmap::new(scenario),
         }
     }
 }
 
-/// The direction from `p` that meets a point starting at `e` and moving by
-/// `v` a step, at `speed` a step; straight at `e` when it cannot be met.
+/// The point where a pursuer at `p`, at `speed` a step, meets a point
+/// starting at `e` and moving by `v` a step in the open; `e` itself when it
+/// cannot be met.
 fn intercept(p: Vec2, e: Vec2, v: Vec2, speed: f32) -> Vec2 {
     // |w + v t| = speed t, with w = e - p: a t^2 + 2 b t + c = 0.
     let w = e - p;
@@ -354,12 +362,11 @@ fn intercept(p: Vec2, e: Vec2, v: Vec2, speed: f32) -> Vec2 {
     } else {
         None
     };
-    let aim = t.map_or(e, |t| e + v * t);
-    (aim - p).normalize_or_zero()
+    t.map_or(e, |t| e + v * t)
 }
 
 impl Rule {
-    fn command(&self, scenario: &Scenario, state: &State, i: usize) -> Vec2 {
+    fn command(&self, scenario: &Scenario, roadmap: &Roadmap, state: &State, i: usize) -> Vec2 {
         let p = state.pursuers()[i];
         let target = match self.aim {
             Aim::Evader(j) if !state.captured()[j] => Some(j),
@@ -369,13 +376,13 @@ impl Rule {
             return Vec2::ZERO;
         };
         let e = state.evaders()[j];
-        let dir = if self.lead {
+        let aim = if self.lead {
             let escape = GreedyEscape.command(scenario, state, j) * scenario.evader_step();
             intercept(p, e, escape, scenario.pursuer_step())
         } else {
-            (e - p).normalize_or_zero()
+            e
         };
-        self.turn.rotate(dir)
+        self.turn.rotate(roadmap.heading(p, aim))
     }
 }
 
@@ -418,7 +425,7 @@ impl Planner {
                 return Ok(f32::INFINITY);
             }
             for (i, rule) in plan.iter().enumerate() {
-                actions[i] = rule.command(scenario, &sim, i);
+                actions[i] = rule.command(scenario, &self.roadmap, &sim, i);
             }
             step(scenario, &mut sim, &mut GreedyEscape, &actions[..n])?;
         }
@@ -441,7 +448,7 @@ impl Planner {
             let d = sim
                 .pursuers()
                 .iter()
-                .map(|p| (*p - *e).length())
+                .map(|p| self.roadmap.route(*p, *e).length)
                 .fold(f32::INFINITY, f32::min);
             let togo = (d - r).max(0.0) / closing;
             worst = worst.max(togo);
@@ -462,6 +469,10 @@ impl Pilot for Planner {
         ensure!(
             actions.len() == n && state.fits(scenario),
             "the planner needs a state of this scenario and one action slot per pursuer"
+        );
+        ensure!(
+            self.roadmap.fits(scenario),
+            "the planner was made for another arena or other obstacles"
         );
         ensure!(
             self.horizon > 0,
@@ -494,7 +505,7 @@ impl Pilot for Planner {
             }
         }
         for (i, a) in actions.iter_mut().enumerate() {
-            *a = plan[i].command(scenario, state, i);
+            *a = plan[i].command(scenario, &self.roadmap, state, i);
         }
         Ok(())
     }

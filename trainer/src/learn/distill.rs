@@ -105,7 +105,7 @@ impl DaggerConfig {
 /// interceptor against nonlinear ones.
 pub fn teacher_for(scenario: &Scenario) -> Result<Box<dyn Pilot>> {
     Ok(match scenario.params().evader {
-        EvaderKind::Greedy => Box::new(Planner::default()),
+        EvaderKind::Greedy => Box::new(Planner::new(scenario)),
         EvaderKind::Nonlinear => Box::new(Interceptor::new(scenario)?),
     })
 }
