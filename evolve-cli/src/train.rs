@@ -1,14 +1,17 @@
 //! `corral train` and `corral eval`: a training run in its own directory with
 //! its manifest, records, exported actor and evaluation.
 
+use crate::rag::{default_cache_dir, dense::fnv1a};
 use crate::run_dir::train::{EpisodeRecord, LearnerSettings, TrainDir, TrainManifest};
 use crate::run_dir::{Provenance, write_atomic};
 use anyhow::{Context, Result};
-use corral_trainer::export::parse_team;
-use corral_trainer::learn::distill::DaggerRound;
+use corral_core::{Actor, BasePolicy};
+use corral_trainer::export::{actor_bytes, parse_team};
+use corral_trainer::learn::distill::{DaggerRound, Init};
+use corral_trainer::learn::nn::Mlp;
 use corral_trainer::learn::qmix::{QmixConfig, train_qmix};
 use corral_trainer::learn::run::{Checkpoint, Progress, TrainingLog};
-use corral_trainer::learn::train::{TrainConfig, train};
+use corral_trainer::learn::train::{Algo, TrainConfig, distil, train_from};
 use corral_trainer::record::{About, Recording};
 use corral_trainer::reward::Reward;
 use corral_trainer::reward::expert::ExpertReward;
@@ -252,7 +255,19 @@ pub fn team(
         bar(bars, cfg.env_steps, "train"),
     )?;
     let start = std::time::Instant::now();
-    let trained = train(&scenario.scenario, reward_fn.as_mut(), cfg, &mut records);
+    let trained = (|| {
+        let student = match (cfg.algo, cfg.init) {
+            (Algo::Mappo, Init::Teacher) => Some(student(scenario, cfg, &mut records)?),
+            _ => None,
+        };
+        train_from(
+            &scenario.scenario,
+            reward_fn.as_mut(),
+            cfg,
+            &mut records,
+            student,
+        )
+    })();
     // Whatever happened, keep every record written so far; a training error
     // is reported before a flush error.
     let flushed = records.flush();
@@ -278,6 +293,95 @@ pub fn team(
         eval,
         train_seconds,
     })
+}
+
+/// The student `init = "teacher"` starts from, kept between trainings in
+/// `students/` of the cache folder (`$CORRAL_CACHE_DIR`, else
+/// `~/.cache/corral`): every candidate of an evolution and every learned
+/// row of a table distils the same student, since DAgger reads neither the
+/// reward nor the learner's other settings, so the first distils it and the
+/// rest read it back with its rounds (marked `cached` in `distill.jsonl`).
+/// A student is known by the binary that made it (the commit, or for a
+/// build from a changed tree the executable's size and time), the scenario,
+/// the DAgger settings, the width and the seed; the actor file it is kept
+/// in is checksummed, so a corrupt, partial or foreign file only means
+/// distilling again.
+fn student(scenario: &NamedScenario, cfg: &TrainConfig, log: &mut Records) -> Result<Mlp> {
+    let game = &scenario.scenario;
+    let key = fnv1a(&[
+        build_identity().as_bytes(),
+        format!("{:?}{:?}", game.params(), game.obstacles()).as_bytes(),
+        serde_json::to_string(&cfg.dagger)?.as_bytes(),
+        &cfg.mappo.hidden.to_le_bytes(),
+        &cfg.seed.to_le_bytes(),
+    ]);
+    let file = default_cache_dir()
+        .join("students")
+        .join(format!("student-{key:016x}.json"));
+    if let Some(kept) = std::fs::read(&file)
+        .ok()
+        .and_then(|bytes| serde_json::from_slice::<KeptStudent>(&bytes).ok())
+        .filter(|k| k.key == format!("{key:016x}"))
+        && let Some(mlp) = Actor::parse(&kept.actor)
+            .ok()
+            .and_then(|a| Mlp::from_actor(&a).ok())
+    {
+        for round in &kept.rounds {
+            log.distilled(&DaggerRound {
+                cached: true,
+                ..*round
+            })?;
+        }
+        return Ok(mlp);
+    }
+    let mut rounds = Vec::new();
+    let mlp = distil(game, cfg, &mut |r| {
+        rounds.push(*r);
+        log.distilled(r)
+    })?;
+    let kept = KeptStudent {
+        key: format!("{key:016x}"),
+        rounds,
+        actor: actor_bytes(&mlp, game, None, BasePolicy::None, 0)?,
+    };
+    // Keeping it is only a saving: a full disk or a read-only cache costs
+    // the next training the distillation, nothing else.
+    if let Some(dir) = file.parent()
+        && std::fs::create_dir_all(dir).is_ok()
+    {
+        let _ = write_atomic(&file, &serde_json::to_vec(&kept)?);
+    }
+    Ok(mlp)
+}
+
+/// A student as [`student`] keeps it.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct KeptStudent {
+    key: String,
+    rounds: Vec<DaggerRound>,
+    /// The student as a float actor file.
+    actor: Vec<u8>,
+}
+
+/// What names the code of this binary: its commit when built from a
+/// committed tree, else the executable's size and modification time (so a
+/// rebuild from a changed tree is another binary).
+fn build_identity() -> String {
+    let commit = crate::run_dir::commit();
+    if commit != "unknown" && !commit.ends_with("-dirty") {
+        return commit;
+    }
+    let exe = std::env::current_exe().and_then(std::fs::metadata);
+    match exe {
+        Ok(m) => format!(
+            "{commit} {} {:?}",
+            m.len(),
+            m.modified()
+                .ok()
+                .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+        ),
+        Err(_) => format!("{commit} {}", std::process::id()),
+    }
 }
 
 /// Trains QMIX with `reward` and evaluates its greedy policy; the manifest,

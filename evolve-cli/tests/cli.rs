@@ -3,6 +3,8 @@
 mod common;
 
 use common::bin::{corral, corral_ok, temp_dir};
+use std::path::{Path, PathBuf};
+use std::process::Command;
 
 #[test]
 fn demo_traces_an_episode_and_summarises() {
@@ -28,10 +30,37 @@ fn an_unplayable_scenario_names_its_field() {
 
 /// `--init teacher`: the planner distilled first (`distill.jsonl`), the
 /// start and the direct command recorded in the manifest and the actor;
-/// against nonlinear evaders, the interceptor.
+/// against nonlinear evaders, the interceptor. The student is kept in the
+/// cache folder: the same training again reads it back (its rounds marked
+/// `cached`) and makes the same actor; a corrupt kept student is distilled
+/// again.
 #[test]
 fn train_from_the_teacher_records_its_rounds_and_its_start() {
     let dir = temp_dir("train-teacher");
+    let cache = dir.join("cache");
+    let train = |evader: &str, run: &Path| {
+        let out = Command::new(env!("CARGO_BIN_EXE_corral"))
+            .args(["train", "--scenario", "4v2", "--evader", evader])
+            .args(["--init", "teacher", "--trials", "20", "--json"])
+            .arg("--config")
+            .arg(dir.join("small.toml"))
+            .arg("--out")
+            .arg(run)
+            .env("CORRAL_CACHE_DIR", &cache)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let rounds = std::fs::read_to_string(run.join("distill.jsonl")).unwrap();
+        let rounds: Vec<serde_json::Value> = rounds
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        (rounds, std::fs::read(run.join("actor.crla")).unwrap())
+    };
     let config = dir.join("small.toml");
     std::fs::write(
         &config,
@@ -49,31 +78,41 @@ epochs = 2
     // nonlinear ones.
     for evader in ["greedy", "nonlinear"] {
         let run = dir.join(evader);
-        corral_ok(&[
-            "train",
-            "--scenario",
-            "4v2",
-            "--evader",
-            evader,
-            "--init",
-            "teacher",
-            "--trials",
-            "20",
-            "--config",
-            config.to_str().unwrap(),
-            "--out",
-            run.to_str().unwrap(),
-            "--json",
-        ]);
-        let rounds = std::fs::read_to_string(run.join("distill.jsonl")).unwrap();
-        assert_eq!(rounds.lines().count(), 2, "{evader}: {rounds}");
+        let (rounds, actor) = train(evader, &run);
+        assert_eq!(rounds.len(), 2, "{evader}: {rounds:?}");
+        assert!(rounds.iter().all(|r| r["cached"] == false));
         let manifest: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap())
                 .unwrap();
         assert_eq!(manifest["train"]["init"], "teacher");
         assert_eq!(manifest["train"]["base"], "none");
         assert_eq!(manifest["train"]["dagger"]["rounds"], 2);
+
+        let (again, same) = train(evader, &dir.join(format!("{evader}-again")));
+        assert!(again.iter().all(|r| r["cached"] == true), "{again:?}");
+        assert_eq!(again[1]["loss"], rounds[1]["loss"]);
+        assert_eq!(
+            same, actor,
+            "{evader}: the kept student trained another actor"
+        );
     }
+    let kept: Vec<PathBuf> = std::fs::read_dir(cache.join("students"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(kept.len(), 2, "{kept:?}");
+    for file in &kept {
+        let mut bytes = std::fs::read(file).unwrap();
+        let mid = bytes.len() / 2;
+        bytes[mid] ^= 0x01;
+        std::fs::write(file, bytes).unwrap();
+    }
+    let (rounds, actor) = train("nonlinear", &dir.join("nonlinear-corrupt"));
+    assert!(rounds.iter().all(|r| r["cached"] == false), "{rounds:?}");
+    assert_eq!(
+        actor,
+        std::fs::read(dir.join("nonlinear/actor.crla")).unwrap()
+    );
 }
 
 #[test]

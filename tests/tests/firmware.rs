@@ -23,7 +23,7 @@
 
 use corral_core::{
     Actor, BOARDS, Board, Fixed, Game, GreedyPursuit, MAX_PURSUERS, Real, Scenario, Vec2, Vector,
-    board, crc32, partition_len, write_partition,
+    WeightType, board, crc32, partition_len, write_partition,
 };
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -35,6 +35,13 @@ const INT8: &str = "3v1-greedy-int8";
 const RESIDUAL: &str = "3v1-greedy-residual-int8";
 const WIDE: &str = "3v1-greedy-wide";
 const F32: &str = "3v1-greedy";
+/// The game the 3v1 actors were trained for, and every board's build plays.
+const THREE_V_ONE: &str = "3v1-greedy";
+/// A 4v2 actor distilled from the interceptor and fine-tuned by MAPPO
+/// (`--init teacher`), and its int8 export; flown by a build for 4v2.
+const DISTILLED: &str = "4v2-nonlinear-distilled";
+const DISTILLED_INT8: &str = "4v2-nonlinear-distilled-int8";
+const FOUR_V_TWO: &str = "4v2-nonlinear";
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -53,7 +60,7 @@ fn fixed(board: &Board) -> bool {
 
 /// Builds the firmware for `board` (the qemu log) and returns its ELF.
 fn build(board: &Board) -> PathBuf {
-    build_at(board, "z")
+    build_at(board, "z", THREE_V_ONE)
 }
 
 /// Every firmware build shares one target directory, so the host's
@@ -62,11 +69,14 @@ fn build(board: &Board) -> PathBuf {
 /// board and opt-level before the next build of its target overwrites it.
 static BUILDS: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-/// [`build`] at an opt-level (the profile's is "z").
-fn build_at(board: &Board, opt: &str) -> PathBuf {
+/// [`build`] at an opt-level (the profile's is "z"), for a game
+/// (`CORRAL_SCENARIO`).
+fn build_at(board: &Board, opt: &str, game: &str) -> PathBuf {
     let number = if fixed(board) { ",fixed" } else { "" };
     let target = root().join("target/firmware/test");
-    let elf = target.join("elf").join(format!("{}-{opt}", board.name));
+    let elf = target
+        .join("elf")
+        .join(format!("{}-{opt}-{game}", board.name));
     let _turn = BUILDS
         .lock()
         .unwrap_or_else(|poisoned| poisoned.into_inner());
@@ -76,7 +86,7 @@ fn build_at(board: &Board, opt: &str) -> PathBuf {
         // Cargo reads firmware/.cargo/config.toml from the directory it runs in.
         .current_dir(root().join("firmware"))
         .env("CARGO_TARGET_DIR", &target)
-        .env_remove("CORRAL_SCENARIO")
+        .env("CORRAL_SCENARIO", game)
         .env("CARGO_PROFILE_RELEASE_OPT_LEVEL", opt)
         // Host flags from the outer build must not reach the Cortex-M build.
         .env_remove("RUSTFLAGS")
@@ -211,12 +221,21 @@ fn host_episode<S: Real>(pilot: &HostPilot<'_>, scenario: &Scenario<S>, seed: u6
 }
 
 /// The host's episodes for `seeds` in the board's number type.
-fn host(board: &Board, pilot: &HostPilot<'_>, seeds: impl Iterator<Item = u64>) -> Vec<Episode> {
-    let scenario = Scenario::new(
-        &corral_core::ScenarioParams::new(3, 1, corral_core::EvaderKind::Greedy),
-        &[],
-    )
-    .unwrap();
+fn host(
+    board: &Board,
+    game: &str,
+    pilot: &HostPilot<'_>,
+    seeds: impl Iterator<Item = u64>,
+) -> Vec<Episode> {
+    // `PvE-EVADER`, as the firmware's build script reads it.
+    let (teams, evader) = game.split_once('-').unwrap();
+    let (p, e) = teams.split_once('v').unwrap();
+    let kind = match evader {
+        "greedy" => corral_core::EvaderKind::Greedy,
+        _ => corral_core::EvaderKind::Nonlinear,
+    };
+    let params = corral_core::ScenarioParams::new(p.parse().unwrap(), e.parse().unwrap(), kind);
+    let scenario = Scenario::new(&params, &[]).unwrap();
     seeds
         .map(|seed| {
             if fixed(board) {
@@ -231,6 +250,11 @@ fn host(board: &Board, pilot: &HostPilot<'_>, seeds: impl Iterator<Item = u64>) 
 /// Boots `board`'s firmware with `actor` in its partition and checks every
 /// command against the host; returns the firmware's episodes.
 fn flies_like_the_host(board: &Board, elf: &Path, actor: &str) -> Vec<Episode> {
+    flies_like_the_host_in(board, elf, THREE_V_ONE, actor)
+}
+
+/// [`flies_like_the_host`] with a build for `game`.
+fn flies_like_the_host_in(board: &Board, elf: &Path, game: &str, actor: &str) -> Vec<Episode> {
     let bytes = actor_bytes(actor);
     let (text, ok) = boot(board, elf, Some(&image(&bytes, board)), actor);
     let (episodes, errors) = parse(&text);
@@ -243,11 +267,12 @@ fn flies_like_the_host(board: &Board, elf: &Path, actor: &str) -> Vec<Episode> {
     let parsed = Actor::parse(&bytes).unwrap();
     let expected = host(
         board,
+        game,
         &HostPilot::Actor(&parsed),
         episodes.iter().map(|e| e.seed),
     );
     for (fw, host) in episodes.iter().zip(&expected) {
-        if actor == F32 {
+        if parsed.weight_type() == WeightType::F32 {
             assert_eq!((fw.steps, fw.success), (host.steps, host.success));
             assert_eq!(fw.commands.len(), host.commands.len());
             for ((t, i, a), (_, _, b)) in fw.commands.iter().zip(&host.commands) {
@@ -269,7 +294,12 @@ fn refuses(board: &Board, elf: &Path, partition: Option<&[u8]>, tag: &str, reaso
     assert!(ok, "{} with a {tag} partition: {text}", board.name);
     assert_eq!(errors.len(), 1, "{text}");
     assert!(errors[0].contains(reason), "{tag}: {}", errors[0]);
-    let expected = host(board, &HostPilot::Greedy, episodes.iter().map(|e| e.seed));
+    let expected = host(
+        board,
+        THREE_V_ONE,
+        &HostPilot::Greedy,
+        episodes.iter().map(|e| e.seed),
+    );
     assert_eq!(episodes.len(), 3);
     assert_eq!(episodes, expected, "greedy fallback on {}", board.name);
 }
@@ -324,6 +354,20 @@ fn stm32f405_flies_every_actor_and_refuses_bad_partitions() {
     // Trained against the nonlinear evader (byte 13): another game.
     let other_game = image(&edited_actor(INT8, 13, 0), b);
     refuses(b, &elf, Some(&other_game), "other-game", "another game");
+}
+
+/// The distilled 4v2 actor (issue 37) on the STM32F405 built for its game:
+/// int8 bit for bit, f32 within the tolerance; and the 3v1 actor, trained
+/// for another game, refused there.
+#[test]
+fn stm32f405_flies_a_distilled_4v2_actor() {
+    let b = board("stm32f405").unwrap();
+    let elf = build_at(b, "z", FOUR_V_TWO);
+    let episodes = flies_like_the_host_in(b, &elf, FOUR_V_TWO, DISTILLED_INT8);
+    assert!(episodes.iter().all(|e| e.success), "{episodes:?}");
+    flies_like_the_host_in(b, &elf, FOUR_V_TWO, DISTILLED);
+    let (text, ok) = boot(b, &elf, Some(&image(&actor_bytes(INT8), b)), "3v1-in-4v2");
+    assert!(ok && text.contains("error:"), "{text}");
 }
 
 #[test]
@@ -479,7 +523,7 @@ fn reachable_panics(
 fn no_panic_is_reachable_from_the_step_path() {
     for b in BOARDS {
         for opt in ["z", "3"] {
-            let graph = call_graph(&build_at(&b, opt));
+            let graph = call_graph(&build_at(&b, opt, THREE_V_ONE));
             // Errors are logged through `log::error`, whose formatting may
             // check its own bounds; everything else the step calls is here.
             let found = reachable_panics(&graph, "play::step", Some("log::error"));

@@ -1,21 +1,26 @@
-//! int8 quantisation of a really trained actor (the firmware's committed
-//! 2x64 3v1 actor, made by `firmware/make-actors`): integer inference against
+//! int8 quantisation of really trained actors (the firmware's committed
+//! 2x64 actors, made by `firmware/make-actors`): integer inference against
 //! the float reference of the quantised model, and the evaluation loss; the
-//! same for its wide form (`corral export --quantize int8-wide`).
+//! same for the 3v1 actor's wide form (`corral export --quantize int8-wide`).
 
-use corral_core::{Actor, Game, Scenario, Vec2, WeightType, widen_int8_actor, widened_len};
+use corral_core::{
+    Actor, EvaderKind, Game, Scenario, Vec2, WeightType, widen_int8_actor, widened_len,
+};
 use corral_trainer::export::quantize::{
     calibrate, quantize_actor, quantize_int8, reference_forward,
 };
+use corral_trainer::scenario_file::load;
 use corral_trainer::sim::eval::{EVAL_SEED, evaluate};
 use corral_trainer::sim::rollout::Policy;
 
+/// A committed actor of the firmware's.
+fn committed(name: &str) -> Vec<u8> {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../firmware/actors");
+    std::fs::read(format!("{dir}/{name}.crla")).unwrap()
+}
+
 fn trained() -> Vec<u8> {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../firmware/actors/3v1-greedy.crla"
-    );
-    std::fs::read(path).unwrap()
+    committed("3v1-greedy")
 }
 
 fn widen(int8: &[u8]) -> Vec<u8> {
@@ -107,6 +112,26 @@ fn int8_evaluation_loses_under_a_point_and_five_percent_of_steps() {
             f.mean_capture_steps
         );
     }
+}
+
+/// The 4v2 actor distilled from the interceptor and fine-tuned (issue 37):
+/// its int8 form within half a point of the float form's success on the
+/// preset's 1000 evaluation trials, and within 2% of its steps.
+#[test]
+fn a_distilled_4v2_actor_keeps_its_success_in_int8() {
+    let blob = committed("4v2-nonlinear-distilled");
+    let float = Actor::parse(&blob).unwrap();
+    let sc = load("4v2", Some(EvaderKind::Nonlinear)).unwrap().scenario;
+    let q = quantize_int8(&float, &sc, 200).unwrap();
+    let eval = |a: Actor<'_>| evaluate(&sc, Policy::Actors(&[a]), 1000, EVAL_SEED, 2, &|_| {});
+    let f = eval(float).unwrap();
+    let i = eval(Actor::parse(&q).unwrap()).unwrap();
+    assert!(f.success_rate > 0.99, "the fixture is trained: {f:?}");
+    assert!(i.success_rate >= f.success_rate - 0.005, "{i:?} vs {f:?}");
+    assert!(
+        i.mean_capture_steps <= f.mean_capture_steps * 1.02,
+        "{i:?} vs {f:?}"
+    );
 }
 
 #[test]

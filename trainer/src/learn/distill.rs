@@ -111,7 +111,7 @@ pub fn teacher_for(scenario: &Scenario) -> Result<Box<dyn Pilot>> {
 }
 
 /// One round of [`dagger`].
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DaggerRound {
     /// Rows (one pursuer's observation and the teacher's command) gathered
     /// in all rounds so far.
@@ -128,6 +128,10 @@ pub struct DaggerRound {
     pub labels_per_s: f64,
     /// Wall seconds of this round (gathering and fitting).
     pub seconds: f64,
+    /// Whether the round was read back with a student an earlier training
+    /// distilled with the same settings (its seconds are that training's).
+    #[serde(default)]
+    pub cached: bool,
 }
 
 /// The rows one episode gives: every pursuer's observation at every step
@@ -239,6 +243,7 @@ pub fn dagger(
             loss,
             labels_per_s: states as f64 / labelled.max(1e-9),
             seconds: start.elapsed().as_secs_f64(),
+            cached: false,
         })?;
     }
     Ok(student)

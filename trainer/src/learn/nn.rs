@@ -6,7 +6,8 @@
 //! forward is `Y = X W + b`) followed by its biases: the layout of the core's
 //! actor files, so export is a copy.
 
-use corral_core::{Activation, Rng};
+use anyhow::{Result, ensure};
+use corral_core::{Activation, Actor, Rng, WeightType};
 
 /// A multilayer perceptron.
 #[derive(Clone, Debug, PartialEq)]
@@ -94,6 +95,35 @@ impl Mlp {
             activations: activations.to_vec(),
             params,
         }
+    }
+
+    /// The network of a float actor file (its weights exactly: the file
+    /// holds them in this layout); an int8 actor is refused.
+    pub fn from_actor(actor: &Actor<'_>) -> Result<Self> {
+        ensure!(
+            actor.weight_type() == WeightType::F32,
+            "only a float actor's weights can be read back exactly"
+        );
+        let (mut sizes, mut activations, mut params) = (Vec::new(), Vec::new(), Vec::new());
+        for k in 0..actor.layer_count() {
+            let layer = actor
+                .layer(k)
+                .ok_or_else(|| anyhow::anyhow!("the actor has no layer {k}"))?;
+            if k == 0 {
+                sizes.push(layer.inputs);
+            }
+            sizes.push(layer.outputs);
+            activations.push(layer.activation);
+            for i in 0..layer.inputs {
+                params.extend((0..layer.outputs).map(|o| layer.weight(i, o)));
+            }
+            params.extend((0..layer.outputs).map(|o| layer.bias(o)));
+        }
+        Ok(Self {
+            sizes,
+            activations,
+            params,
+        })
     }
 
     /// Layer widths, input first.

@@ -5,9 +5,10 @@
 //! [`crate::learn::qmix`].
 
 use crate::export::{Team, parse_team};
-use crate::learn::distill::{DaggerConfig, Init, dagger, teacher_for};
+use crate::learn::distill::{DaggerConfig, DaggerRound, Init, dagger, teacher_for};
 use crate::learn::maddpg::{Losses, Maddpg, MaddpgConfig};
 use crate::learn::mappo::{MappoConfig, train_mappo};
+use crate::learn::nn::Mlp;
 use crate::learn::replay::Replay;
 use crate::learn::run::{
     Base, Learner, TrainingLog, checkpoint_trials, gaussian, run, schedule_of,
@@ -363,6 +364,41 @@ pub fn train(
     cfg: &TrainConfig,
     log: &mut dyn TrainingLog,
 ) -> Result<Team> {
+    train_from(scenario, reward, cfg, log, None)
+}
+
+/// The student `init = "teacher"` starts from: the scenario's teacher
+/// distilled by DAgger with the run's settings, on every core. It depends
+/// on neither the reward nor the learner's other settings, so trainings
+/// that share these can distil once ([`train_from`]).
+pub fn distil(
+    scenario: &Scenario,
+    cfg: &TrainConfig,
+    round: &mut dyn FnMut(&DaggerRound) -> Result<()>,
+) -> Result<Mlp> {
+    cfg.validate()?;
+    let teacher = teacher_for(scenario)?;
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    dagger(
+        scenario,
+        teacher.as_ref(),
+        &cfg.dagger,
+        cfg.mappo.hidden,
+        cfg.seed,
+        threads,
+        round,
+    )
+}
+
+/// [`train`] with the student of `init = "teacher"` given, as [`distil`]
+/// made it for the same scenario and settings; `None` distils it here.
+pub fn train_from(
+    scenario: &Scenario,
+    reward: &mut dyn Reward,
+    cfg: &TrainConfig,
+    log: &mut dyn TrainingLog,
+    student: Option<Mlp>,
+) -> Result<Team> {
     cfg.validate()?;
     let mut schedule = schedule_of!(cfg);
     if cfg.algo == Algo::Mappo {
@@ -371,21 +407,10 @@ pub fn train(
         // A distilled start is checkpoint 0: fine-tuning keeps the student
         // unless it flies better.
         schedule.checkpoint_start = cfg.init == Init::Teacher;
-        let start = match cfg.init {
-            Init::Scratch => None,
-            Init::Teacher => {
-                let teacher = teacher_for(scenario)?;
-                let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-                Some(dagger(
-                    scenario,
-                    teacher.as_ref(),
-                    &cfg.dagger,
-                    cfg.mappo.hidden,
-                    cfg.seed,
-                    threads,
-                    &mut |round| log.distilled(round),
-                )?)
-            }
+        let start = match (cfg.init, student) {
+            (Init::Scratch, _) => None,
+            (Init::Teacher, Some(s)) => Some(s),
+            (Init::Teacher, None) => Some(distil(scenario, cfg, &mut |r| log.distilled(r))?),
         };
         return train_mappo(
             scenario, reward, &schedule, &cfg.mappo, cfg.base, start, log,
