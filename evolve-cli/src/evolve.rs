@@ -93,7 +93,16 @@ fn retrieve(cfg: &EvolveConfig, task: &Task) -> Result<(Vec<Knowledge>, Retrieva
     let defaults = rag::Options::default();
     let mut dirs = defaults.dirs.clone();
     dirs.extend(cfg.docs.iter().cloned());
-    let base = rag::KnowledgeBase::build(&rag::Options { dirs, ..defaults })?;
+    let leave_out = if cfg.paper_answers {
+        Vec::new()
+    } else {
+        rag::PAPER_ANSWERS.iter().map(|d| d.to_string()).collect()
+    };
+    let base = rag::KnowledgeBase::build(&rag::Options {
+        dirs,
+        leave_out,
+        ..defaults
+    })?;
     for w in base.warnings() {
         eprintln!("corral: {w}");
     }

@@ -557,6 +557,7 @@ fn evolve_unit(
         trials: cfg.trials,
         workers: 1,
         rag,
+        paper_answers: cfg.paper_answers,
         train: cfg.train.clone(),
         ..EvolveConfig::default()
     };

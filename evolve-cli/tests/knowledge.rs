@@ -26,6 +26,7 @@ fn options(docs: &Path, cache: &Path) -> Options {
         model: Some(model()),
         cache_dir: cache.to_path_buf(),
         embeddings: None,
+        leave_out: Vec::new(),
     }
 }
 
@@ -181,6 +182,7 @@ fn without_the_model_retrieval_is_lexical_and_says_so() {
         model: Some(docs.join("no-such-model")),
         cache_dir: docs.join("cache"),
         embeddings: None,
+        leave_out: Vec::new(),
     })
     .unwrap();
     assert!(!base.has_dense());
@@ -199,6 +201,7 @@ fn without_the_model_retrieval_is_lexical_and_says_so() {
         model: None,
         cache_dir: docs.join("cache"),
         embeddings: None,
+        leave_out: Vec::new(),
     })
     .unwrap();
     assert!(chosen.warnings().is_empty() && !chosen.has_dense());
@@ -236,6 +239,7 @@ fn related_sections_come_up_with_a_hit() {
         model: None,
         cache_dir: docs.join("cache"),
         embeddings: None,
+        leave_out: Vec::new(),
     })
     .unwrap();
     assert_eq!(
@@ -369,6 +373,47 @@ fn the_labelled_queries_are_answered() {
         fused.recall > unlinked.recall,
         "links {fused:?}, without {unlinked:?}"
     );
+}
+
+/// `--no-paper-answers`: the shipped documents that retell the paper's
+/// converged rewards are left out, so asking for the final 3v1 reward
+/// brings none of their sections (nor, through the links of other
+/// sections, which are not reported broken), while the full base answers
+/// with them.
+#[test]
+fn the_paper_answers_can_be_left_out() {
+    let cache = temp_dir("answers-cache");
+    let full = KnowledgeBase::build(&Options {
+        cache_dir: cache.clone(),
+        ..Options::default()
+    })
+    .unwrap();
+    let blind = KnowledgeBase::build(&Options {
+        cache_dir: cache,
+        leave_out: rag::PAPER_ANSWERS.iter().map(|d| d.to_string()).collect(),
+        ..Options::default()
+    })
+    .unwrap();
+    let answers = |base: &KnowledgeBase| {
+        let hits = base
+            .query(
+                "What is the paper's final 3v1 pursuer reward?",
+                6,
+                Mode::Fused,
+            )
+            .unwrap();
+        hits.iter()
+            .filter(|h| {
+                rag::PAPER_ANSWERS
+                    .iter()
+                    .any(|d| h.chunk.id.starts_with(&format!("{d}/")))
+            })
+            .count()
+    };
+    assert!(answers(&full) > 0);
+    assert_eq!(answers(&blind), 0);
+    assert!(blind.dangling.is_empty(), "{:?}", blind.dangling);
+    assert!(blind.chunks().len() < full.chunks().len());
 }
 
 /// Every reward example in the documents is a program that passes the

@@ -116,6 +116,10 @@ pub struct Args {
     /// Ablation: generation 0 only.
     #[arg(long)]
     no_evolution: bool,
+    /// Leave out the shipped documents that retell the paper's converged
+    /// rewards, so retrieval cannot hand the designer the known answer.
+    #[arg(long)]
+    no_paper_answers: bool,
     /// TOML file of evolve settings (fields of EvolveConfig, `[train]` for training).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -269,6 +273,9 @@ fn config(a: &Args) -> Result<EvolveConfig> {
     }
     if a.no_evolution {
         cfg.iterations = 1;
+    }
+    if a.no_paper_answers {
+        cfg.paper_answers = false;
     }
     cfg.prompts = a.prompts.clone().or(cfg.prompts);
     cfg.docs.extend(a.docs.iter().cloned());

@@ -59,6 +59,10 @@ pub struct Args {
     /// Units (method, cell, seed) run at once (default: the cores).
     #[arg(long, conflicts_with = "resume")]
     workers: Option<usize>,
+    /// Leave out, for the evolving rows, the shipped documents that retell
+    /// the paper's converged rewards.
+    #[arg(long, conflicts_with = "resume")]
+    no_paper_answers: bool,
     /// Reward designer of the evolving rows.
     #[arg(long, value_enum, conflicts_with = "resume")]
     designer: Option<DesignerKind>,
@@ -176,6 +180,9 @@ fn config(a: &Args) -> ExperimentConfig {
     }
     if let Some(v) = a.review {
         cfg.review = v;
+    }
+    if a.no_paper_answers {
+        cfg.paper_answers = false;
     }
     cfg
 }

@@ -95,6 +95,7 @@ impl BaseArgs {
                 .flatten(),
             cache_dir: self.cache_dir.clone().unwrap_or(defaults.cache_dir),
             embeddings: defaults.embeddings,
+            leave_out: Vec::new(),
         };
         let base = KnowledgeBase::build(&options)?;
         for w in base.warnings() {

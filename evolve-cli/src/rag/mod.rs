@@ -72,7 +72,16 @@ pub struct Options {
     /// chunk's text and the model match; a missing or unreadable table
     /// only means more to embed.
     pub embeddings: Option<PathBuf>,
+    /// Documents left out, by name (their path in a folder without the
+    /// extension, as chunk ids begin), such as [`PAPER_ANSWERS`].
+    pub leave_out: Vec<String>,
 }
+
+/// The shipped documents that retell the paper's converged reward programs
+/// (the final 3v1 reward with its weights): left out by `--no-paper-answers`,
+/// so a table's evolving rows do not partly measure the retrieval of a
+/// known answer.
+pub const PAPER_ANSWERS: &[&str] = &["paper-rewards"];
 
 impl Default for Options {
     fn default() -> Self {
@@ -81,6 +90,7 @@ impl Default for Options {
             model: Some(dense::default_model_dir()),
             cache_dir: default_cache_dir(),
             embeddings: Some(shipped_embeddings()),
+            leave_out: Vec::new(),
         }
     }
 }
@@ -275,7 +285,8 @@ impl KnowledgeBase {
     pub fn build(options: &Options) -> Result<Self> {
         let start = Instant::now();
         let mut rejected = Vec::new();
-        let docs = read_documents(&options.dirs, &mut rejected)?;
+        let mut docs = read_documents(&options.dirs, &mut rejected)?;
+        docs.retain(|(name, _, _)| !options.leave_out.contains(name));
         if docs.is_empty() {
             bail!("no documents (.md, .markdown, .txt) in {:?}", options.dirs);
         }
@@ -285,7 +296,14 @@ impl KnowledgeBase {
             .collect();
         let texts: Vec<String> = chunks.iter().map(indexed_text).collect();
         let lexical = lexical::Bm25::build(texts.iter().map(String::as_str));
-        let (links, dangling) = resolve_links(&chunks);
+        let (links, mut dangling) = resolve_links(&chunks);
+        // A link into a document left out on purpose is not a broken link.
+        dangling.retain(|(_, to)| {
+            !options
+                .leave_out
+                .iter()
+                .any(|d| to.split('/').next() == Some(d.as_str()))
+        });
         let mut base = Self {
             chunks,
             lexical,

@@ -519,6 +519,9 @@ pub struct EvolveConfig {
     pub workers: usize,
     /// Retrieve knowledge (off: the "evolution without retrieval" ablation).
     pub rag: bool,
+    /// Retrieve from the shipped documents that retell the paper's converged
+    /// rewards ([`crate::rag::PAPER_ANSWERS`]; off: `--no-paper-answers`).
+    pub paper_answers: bool,
     /// Chunks retrieved for the task.
     pub knowledge_k: usize,
     /// Extra knowledge folders.
@@ -550,6 +553,7 @@ impl Default for EvolveConfig {
             trials: 1000,
             workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
             rag: true,
+            paper_answers: true,
             knowledge_k: 6,
             docs: Vec::new(),
             prompts: None,

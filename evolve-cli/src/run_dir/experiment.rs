@@ -179,6 +179,11 @@ pub struct ExperimentConfig {
     pub review: ReviewerKind,
     /// QMIX's settings.
     pub qmix: QmixConfig,
+    /// Whether the evolving rows retrieve the shipped documents that retell
+    /// the paper's converged rewards (off: `--no-paper-answers`); recorded
+    /// before there was a choice, they did.
+    #[serde(default = "ExperimentConfig::recorded_with_answers")]
+    pub paper_answers: bool,
     /// Where the trainings ran (`--executor`); a resumed experiment may
     /// continue on another.
     #[serde(default)]
@@ -201,8 +206,13 @@ impl ExperimentConfig {
             designer: DesignerKind::Offline,
             review: ReviewerKind::Offline,
             qmix: QmixConfig::default(),
+            paper_answers: true,
             executor: ExecutorSettings::Local,
         }
+    }
+
+    fn recorded_with_answers() -> bool {
+        true
     }
 
     /// The whole pipeline in minutes: one seed, 50 trials, tiny budgets.
