@@ -19,6 +19,7 @@ use crate::run_dir::{commit, write_atomic, write_json};
 use anyhow::{Result, bail};
 use corral_core::{BasePolicy, EvaderKind, Scenario};
 use corral_trainer::baselines::reference::{Oracle, Planner};
+use corral_trainer::learn::distill::Init;
 use corral_trainer::learn::qmix::QmixConfig;
 use corral_trainer::learn::train::{Algo, TrainConfig};
 use corral_trainer::pool;
@@ -195,6 +196,7 @@ impl Table {
             learner: LearnerChoice {
                 algo: cfg.train.algo,
                 base: cfg.train.base,
+                init: cfg.train.init,
             },
             rows,
         }
@@ -329,6 +331,10 @@ pub struct LearnerChoice {
     pub algo: Algo,
     /// What its actors' outputs correct.
     pub base: BasePolicy,
+    /// How its actors start; tables made before it was recorded started
+    /// from scratch.
+    #[serde(default)]
+    pub init: Init,
 }
 
 /// Tables made before the learner was recorded: MADDPG, no base.
@@ -337,18 +343,21 @@ impl Default for LearnerChoice {
         Self {
             algo: Algo::recorded_before_choice(),
             base: BasePolicy::None,
+            init: Init::Scratch,
         }
     }
 }
 
 impl LearnerChoice {
-    /// `MADDPG`, or `MAPPO (residual on greedy pursuit)`.
+    /// `MADDPG`, `MAPPO (residual on greedy pursuit)` or `MAPPO (from the
+    /// teacher)`.
     #[must_use]
     pub fn label(&self) -> String {
         let algo = self.algo.name().to_uppercase();
-        match self.base {
-            BasePolicy::None => algo,
-            BasePolicy::Greedy => format!("{algo} (residual on greedy pursuit)"),
+        match (self.init, self.base) {
+            (Init::Teacher, _) => format!("{algo} (from the teacher)"),
+            (Init::Scratch, BasePolicy::None) => algo,
+            (Init::Scratch, BasePolicy::Greedy) => format!("{algo} (residual on greedy pursuit)"),
         }
     }
 }

@@ -121,7 +121,7 @@ fn train_then_eval_the_exported_actor() {
     let config = dir.join("small.toml");
     std::fs::write(
         &config,
-        "env_steps = 6000\n[mappo]\nenvs = 8\nhidden = 16\n",
+        "env_steps = 6000\n[mappo]\nenvs = 8\nhidden = 16\n[dagger]\nrounds = 2\nepisodes = 8\nepochs = 2\n",
     )
     .unwrap();
     let run = dir.join("run");
@@ -163,9 +163,10 @@ fn train_then_eval_the_exported_actor() {
         "{commit}"
     );
     assert_eq!(manifest["train"]["env_steps"], 6000);
-    // The default learner, recorded: MAPPO, residual on greedy pursuit.
+    // The default learner, recorded: MAPPO from the scenario's teacher.
     assert_eq!(manifest["train"]["algo"], "mappo");
-    assert_eq!(manifest["train"]["base"], "greedy");
+    assert_eq!(manifest["train"]["init"], "teacher");
+    assert_eq!(manifest["train"]["base"], "none");
     assert!(
         manifest["scenario_toml"]
             .as_str()

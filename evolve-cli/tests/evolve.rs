@@ -18,7 +18,7 @@ fn config(dir: &Path, env_steps: u64) -> PathBuf {
         &path,
         format!(
             "iterations = 2\ncandidates = 2\ntrials = 50\nworkers = 2\n\
-             [train]\nenv_steps = {env_steps}\n[train.mappo]\nenvs = 8\n"
+             [train]\ninit = \"scratch\"\nbase = \"greedy\"\nenv_steps = {env_steps}\n[train.mappo]\nenvs = 8\n"
         ),
     )
     .unwrap();

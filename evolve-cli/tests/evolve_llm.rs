@@ -102,7 +102,7 @@ fn config_toml(timeout_s: f64, max_retries: u32) -> String {
     format!(
         "max_repairs = 3\n\
          [llm]\nmodel = \"{MODEL}\"\ntimeout_s = {timeout_s:?}\nmax_retries = {max_retries}\n\
-         [train]\nenv_steps = 2000\n[train.mappo]\nenvs = 8\n"
+         [train]\ninit = \"scratch\"\nbase = \"greedy\"\nenv_steps = 2000\n[train.mappo]\nenvs = 8\n"
     )
 }
 

@@ -204,7 +204,7 @@ fn evolve_killed_anywhere_resumes_to_the_uninterrupted_bytes() {
     std::fs::write(
         &cfg,
         "iterations = 2\ncandidates = 2\ntrials = 30\nworkers = 1\n\
-         [train]\nenv_steps = 3000\n[train.mappo]\nenvs = 8\n",
+         [train]\ninit = \"scratch\"\nbase = \"greedy\"\nenv_steps = 3000\n[train.mappo]\nenvs = 8\n",
     )
     .unwrap();
     let start = |run: &Path| {
@@ -317,7 +317,7 @@ fn full_and_read_only_disks_are_named_keep_what_was_written_and_resume() {
     std::fs::write(
         &cfg,
         "iterations = 2\ncandidates = 2\ntrials = 50\nworkers = 1\n\
-         [train]\nenv_steps = 4000\n[train.mappo]\nenvs = 8\n",
+         [train]\ninit = \"scratch\"\nbase = \"greedy\"\nenv_steps = 4000\n[train.mappo]\nenvs = 8\n",
     )
     .unwrap();
     let evolve = |run: &Path| {
@@ -392,7 +392,8 @@ fn full_and_read_only_disks_are_named_keep_what_was_written_and_resume() {
     // Training alone: the file and what it is.
     let mut train = corral();
     train
-        .args(["train", "--env-steps", "4000", "--trials", "50", "--out"])
+        .args(["train", "--init", "scratch", "--env-steps", "4000"])
+        .args(["--trials", "50", "--out"])
         .arg(disk.0.join("train"));
     std::fs::remove_dir_all(&run).unwrap();
     disk.remount("size=16k");

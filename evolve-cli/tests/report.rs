@@ -20,7 +20,7 @@ fn run() -> &'static Path {
         std::fs::write(
             &cfg,
             "iterations = 2\ncandidates = 2\ntrials = 50\nworkers = 2\n\
-             [train]\nenv_steps = 3000\n[train.mappo]\nenvs = 8\n",
+             [train]\ninit = \"scratch\"\nbase = \"greedy\"\nenv_steps = 3000\n[train.mappo]\nenvs = 8\n",
         )
         .unwrap();
         let run = dir.join("run");

@@ -38,7 +38,7 @@ fn evolve(server: &Server, dir: &Path, extra: &[&str]) -> Output {
     std::fs::write(
         &cfg,
         "[llm]\nmodel = \"scripted\"\ntimeout_s = 5.0\nmax_retries = 2\nbackoff_s = 0.0\n\
-         [train]\nenv_steps = 2000\n[train.mappo]\nenvs = 8\n",
+         [train]\ninit = \"scratch\"\nbase = \"greedy\"\nenv_steps = 2000\n[train.mappo]\nenvs = 8\n",
     )
     .unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_corral"))

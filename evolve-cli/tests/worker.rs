@@ -9,6 +9,7 @@ use common::bin::temp_dir;
 use corral_evolve::executor::bundle;
 use corral_evolve::run_dir::commit;
 use corral_evolve::run_dir::job::{JOB_FORMAT, JobSpec, Learner};
+use corral_trainer::learn::distill::Init;
 use corral_trainer::learn::train::TrainConfig;
 use corral_trainer::scenario_file;
 use std::process::{Command, Output};
@@ -18,6 +19,7 @@ fn spec() -> JobSpec {
     let mut train = TrainConfig {
         env_steps: 2000,
         seed: 4,
+        init: Init::Scratch,
         ..TrainConfig::default()
     };
     train.mappo.envs = 8;

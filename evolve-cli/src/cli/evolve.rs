@@ -91,14 +91,14 @@ pub struct Args {
     #[arg(long, value_enum)]
     algo: Option<AlgoArg>,
     /// What the actors' outputs correct: `greedy` for residual policies on
-    /// greedy pursuit, `none` for the whole command (default: the config's,
-    /// else greedy).
+    /// greedy pursuit (implies `--init scratch`), `none` for the whole
+    /// command (default: the config's, else none).
     #[arg(long, value_enum)]
     base: Option<Base>,
-    /// How every candidate's actor starts: `scratch`, or `teacher`
-    /// (distilled from the scenario's teacher, then fine-tuned with the
-    /// candidate's reward; implies `--base none`) (default: the config's,
-    /// else scratch).
+    /// How every candidate's actor starts: `teacher` (distilled from the
+    /// scenario's teacher, then fine-tuned with the candidate's reward;
+    /// implies `--base none`) or `scratch` (default: the config's, else
+    /// teacher; scratch with `--algo maddpg` or `--base greedy`).
     #[arg(long, value_enum)]
     init: Option<InitArg>,
     /// Convergence threshold on the benchmark MSE (eq. 7).

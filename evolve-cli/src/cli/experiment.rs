@@ -41,13 +41,13 @@ pub struct Args {
     #[arg(long, value_enum, conflicts_with = "resume")]
     algo: Option<AlgoArg>,
     /// What those rows' actors' outputs correct: `greedy` for residual
-    /// policies on greedy pursuit, `none` for the whole command (default:
-    /// greedy).
+    /// policies on greedy pursuit (implies `--init scratch`), `none` for the
+    /// whole command (default: none).
     #[arg(long, value_enum, conflicts_with = "resume")]
     base: Option<Base>,
-    /// How those rows' actors start: `scratch`, or `teacher` (distilled
-    /// from the cell's teacher, then fine-tuned; implies `--base none`)
-    /// (default: scratch).
+    /// How those rows' actors start: `teacher` (distilled from the cell's
+    /// teacher, then fine-tuned; implies `--base none`) or `scratch`
+    /// (default: teacher; scratch with `--algo maddpg` or `--base greedy`).
     #[arg(long, value_enum, conflicts_with = "resume")]
     init: Option<InitArg>,
     /// Generations of the evolving rows.

@@ -82,7 +82,8 @@ pub enum InitArg {
 
 /// The learner flags over a training config. `--init teacher` implies
 /// `--base none` (the distilled actor commands the pursuer) unless `--base`
-/// says otherwise, which the config's check then refuses by name.
+/// says otherwise, which the config's check then refuses by name; without
+/// `--init`, `--algo maddpg` or `--base greedy` imply `--init scratch`.
 pub fn set_learner(
     cfg: &mut TrainConfig,
     algo: Option<AlgoArg>,
@@ -97,6 +98,10 @@ pub fn set_learner(
         if cfg.init == Init::Teacher {
             cfg.base = BasePolicy::None;
         }
+    } else if matches!(algo, Some(AlgoArg::Maddpg)) || matches!(base, Some(Base::Greedy)) {
+        // A teacher is fine-tuned by MAPPO commanding the pursuer, so asking
+        // for MADDPG or a residual policy asks for a start from scratch.
+        cfg.init = Init::Scratch;
     }
     if let Some(b) = base {
         cfg.base = b.into();
@@ -167,7 +172,10 @@ mod tests {
     fn a_settings_file_fills_in_todays_learner_and_a_record_the_old_one() {
         let f = file("env_steps = 5000\n[maddpg]\nbatch = 32\n");
         let cfg: TrainConfig = load_toml(f.path(), "training config").unwrap();
-        assert_eq!((cfg.algo, cfg.base), (Algo::Mappo, BasePolicy::Greedy));
+        assert_eq!(
+            (cfg.algo, cfg.base, cfg.init),
+            (Algo::Mappo, BasePolicy::None, Init::Teacher)
+        );
         assert_eq!((cfg.env_steps, cfg.maddpg.batch), (5000, 32));
         assert_eq!(cfg.maddpg.hidden, TrainConfig::default().maddpg.hidden);
 
@@ -181,8 +189,12 @@ mod tests {
         let fields = old.as_object_mut().unwrap();
         fields.remove("algo");
         fields.remove("base");
+        fields.remove("init");
         let cfg: TrainConfig = serde_json::from_value(old).unwrap();
-        assert_eq!((cfg.algo, cfg.base), (Algo::Maddpg, BasePolicy::None));
+        assert_eq!(
+            (cfg.algo, cfg.base, cfg.init),
+            (Algo::Maddpg, BasePolicy::None, Init::Scratch)
+        );
 
         let f = file("env_steps = 5000\nlearner = \"ppo\"\n");
         let err = format!(

@@ -26,13 +26,14 @@ pub struct Args {
     #[arg(long, value_enum)]
     algo: Option<AlgoArg>,
     /// What the actors' outputs correct: `greedy` for a residual policy on
-    /// greedy pursuit, `none` for the whole command (default: the config's,
-    /// else greedy).
+    /// greedy pursuit (implies `--init scratch`), `none` for the whole
+    /// command (default: the config's, else none).
     #[arg(long, value_enum)]
     base: Option<Base>,
-    /// How the actor starts: `scratch`, or `teacher` (distilled from the
-    /// scenario's teacher, then fine-tuned by MAPPO; implies `--base none`)
-    /// (default: the config's, else scratch).
+    /// How the actor starts: `teacher` (distilled from the scenario's
+    /// teacher, then fine-tuned by MAPPO; implies `--base none`) or
+    /// `scratch` (default: the config's, else teacher; scratch with `--algo
+    /// maddpg` or `--base greedy`).
     #[arg(long, value_enum)]
     init: Option<InitArg>,
     /// TOML file overriding training settings (fields of TrainConfig).

@@ -227,6 +227,9 @@ impl ExperimentConfig {
         cfg.train.maddpg.batch = 64;
         cfg.train.maddpg.replay = 8192;
         cfg.train.mappo.envs = 8;
+        cfg.train.dagger.rounds = 2;
+        cfg.train.dagger.episodes = 8;
+        cfg.train.dagger.epochs = 2;
         cfg.qmix.env_steps = 2_000;
         cfg.qmix.warmup = 500;
         cfg.qmix.envs = 8;

@@ -83,9 +83,11 @@ pub struct TrainConfig {
     /// residual policies: `none`.
     #[serde(default)]
     pub base: BasePolicy,
-    /// How the actor starts: `scratch` (random weights) or `teacher`
-    /// (distilled from the scenario's teacher by DAgger, then fine-tuned by
-    /// MAPPO with `base = "none"`). A record without it started from scratch.
+    /// How the actor starts: `teacher` (distilled from the scenario's
+    /// teacher by DAgger, then fine-tuned by MAPPO with `base = "none"`; the
+    /// default, which beat MAPPO residual on greedy pursuit in every cell of
+    /// Tables I and II) or `scratch` (random weights). A record without it
+    /// started from scratch.
     #[serde(default)]
     pub init: Init,
     /// DAgger's settings, with `init = "teacher"`.
@@ -111,8 +113,8 @@ impl Default for TrainConfig {
             noise_decay: 0.6,
             checkpoint_every: 25_000,
             checkpoint_trials: 200,
-            base: BasePolicy::Greedy,
-            init: Init::Scratch,
+            base: BasePolicy::None,
+            init: Init::Teacher,
             dagger: DaggerConfig::default(),
             maddpg: MaddpgConfig::default(),
             mappo: MappoConfig::default(),
@@ -209,13 +211,13 @@ impl TrainConfig {
             .or_else(|| {
                 (self.init == Init::Teacher && self.algo != Algo::Mappo).then_some((
                     "init",
-                    "\"teacher\" is fine-tuned by MAPPO: set algo = \"mappo\"",
+                    "\"teacher\" (the default) is fine-tuned by MAPPO: set algo = \"mappo\", or init = \"scratch\" to train MADDPG",
                 ))
             })
             .or_else(|| {
                 (self.init == Init::Teacher && self.base != BasePolicy::None).then_some((
                     "base",
-                    "init = \"teacher\" distils an actor that commands the pursuer: set base = \"none\"",
+                    "init = \"teacher\" (the default) distils an actor that commands the pursuer: set base = \"none\", or init = \"scratch\" for a residual policy",
                 ))
             })
             .or_else(|| {

@@ -1,6 +1,7 @@
 //! Pieces shared by the trainer's test files.
 
 use corral_core::BasePolicy;
+use corral_trainer::learn::distill::Init;
 use corral_trainer::learn::run::{Checkpoint, Progress, TrainingLog};
 use corral_trainer::learn::train::{Algo, TrainConfig};
 use corral_trainer::sim::batch::Episode;
@@ -37,6 +38,7 @@ pub fn small_config(seed: u64, env_steps: u64) -> TrainConfig {
         seed,
         algo: Algo::Maddpg,
         base: BasePolicy::None,
+        init: Init::Scratch,
         env_steps,
         warmup: 1_000,
         envs: 8,
