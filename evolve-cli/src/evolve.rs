@@ -999,6 +999,9 @@ pub fn evolve(
                     }
                     let mut tc = cfg.train.clone();
                     tc.seed = derive_seed(cfg.seed, &[it as u64, c as u64, 0x7a]);
+                    // One distilled student for the whole run (kept once,
+                    // read by every candidate after the first).
+                    tc.dagger.seed.get_or_insert(cfg.seed);
                     let spec = JobSpec {
                         format: JOB_FORMAT,
                         label,

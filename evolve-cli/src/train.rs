@@ -7,7 +7,7 @@ use crate::run_dir::{Provenance, write_atomic};
 use anyhow::{Context, Result};
 use corral_core::{Actor, BasePolicy};
 use corral_trainer::export::{actor_bytes, parse_team};
-use corral_trainer::learn::distill::{DaggerRound, Init};
+use corral_trainer::learn::distill::{DaggerConfig, DaggerRound, Init};
 use corral_trainer::learn::nn::Mlp;
 use corral_trainer::learn::qmix::{QmixConfig, train_qmix};
 use corral_trainer::learn::run::{Checkpoint, Progress, TrainingLog};
@@ -303,17 +303,21 @@ pub fn team(
 /// rest read it back with its rounds (marked `cached` in `distill.jsonl`).
 /// A student is known by the binary that made it (the commit, or for a
 /// build from a changed tree the executable's size and time), the scenario,
-/// the DAgger settings, the width and the seed; the actor file it is kept
+/// the DAgger settings with the seed it plays with, and the width; the actor file it is kept
 /// in is checksummed, so a corrupt, partial or foreign file only means
 /// distilling again.
 fn student(scenario: &NamedScenario, cfg: &TrainConfig, log: &mut Records) -> Result<Mlp> {
     let game = &scenario.scenario;
+    // The seed DAgger plays with, however it was given.
+    let dagger = DaggerConfig {
+        seed: Some(cfg.dagger.seed.unwrap_or(cfg.seed)),
+        ..cfg.dagger.clone()
+    };
     let key = fnv1a(&[
         build_identity().as_bytes(),
         format!("{:?}{:?}", game.params(), game.obstacles()).as_bytes(),
-        serde_json::to_string(&cfg.dagger)?.as_bytes(),
+        serde_json::to_string(&dagger)?.as_bytes(),
         &cfg.mappo.hidden.to_le_bytes(),
-        &cfg.seed.to_le_bytes(),
     ]);
     let file = default_cache_dir()
         .join("students")

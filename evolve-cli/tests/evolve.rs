@@ -55,7 +55,7 @@ fn an_offline_run_designs_trains_evaluates_and_evolves() {
     let manifest = json(&run.join("manifest.json"));
     assert_eq!(manifest["config"]["seed"], 5);
     assert_eq!(manifest["config"]["train"]["env_steps"], 3000);
-    // The config's learner, recorded: MAPPO residual on greedy pursuit.
+    // The default learner: MAPPO, residual on greedy pursuit.
     assert_eq!(manifest["config"]["train"]["algo"], "mappo");
     assert_eq!(manifest["config"]["train"]["base"], "greedy");
     let knowledge = json(&run.join("knowledge.json"));

@@ -105,16 +105,27 @@ fn check_table(dir: &Path, cells: &[(&str, &str)], methods: &[&str], learning: &
     assert_eq!(manifest["config"]["trials"], 50);
 }
 
+/// Every cell of Table I, its learned rows from the cell's teacher (the
+/// default): the rows and candidates of a cell and seed share one distilled
+/// student, kept once.
 #[test]
 fn quick_table1_computes_every_cell() {
     let dir = temp_dir("t1");
-    corral_ok(&[
-        "experiment",
-        "table1",
-        "--quick",
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
+    let cache = dir.join("cache");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_corral"))
+        .args(["experiment", "table1", "--quick", "--out"])
+        .arg(dir.join("table"))
+        .env("CORRAL_CACHE_DIR", &cache)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let students = std::fs::read_dir(cache.join("students")).unwrap().count();
+    assert_eq!(students, 4, "one student per cell");
+    let dir = dir.join("table");
     let cells = [
         ("3v1", "nonlinear"),
         ("3v1", "greedy"),

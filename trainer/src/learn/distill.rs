@@ -62,6 +62,11 @@ pub struct DaggerConfig {
     pub batch: usize,
     /// Adam's learning rate.
     pub lr: f32,
+    /// The seed of the student's weights and of the episodes; none: the
+    /// training's seed. An evolution gives every candidate the run's seed
+    /// here, so all of them start from one student and differ only by what
+    /// their reward makes of it.
+    pub seed: Option<u64>,
 }
 
 impl Default for DaggerConfig {
@@ -75,6 +80,7 @@ impl Default for DaggerConfig {
             epochs: 20,
             batch: 256,
             lr: 1e-3,
+            seed: None,
         }
     }
 }

@@ -386,7 +386,7 @@ pub fn distil(
         teacher.as_ref(),
         &cfg.dagger,
         cfg.mappo.hidden,
-        cfg.seed,
+        cfg.dagger.seed.unwrap_or(cfg.seed),
         threads,
         round,
     )
