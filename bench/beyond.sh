@@ -5,7 +5,9 @@
 # evaluation trials. Two runs at a time, one per core; finished runs are
 # kept, so rerunning goes on where it stopped. Writes results/beyond/.
 #
-#   ALGO=mappo BASE=greedy   the learner (default: the training defaults)
+#   ALGO=mappo BASE=greedy INIT=scratch   the learner (default: the
+#                            training defaults, MAPPO from the teacher,
+#                            named `mappo-teacher`)
 #   SEEDS="0 1 2"            training seeds
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -15,8 +17,9 @@ corral=$root/target/release/corral
 out=results/beyond
 runs=target/bench/beyond
 seeds=${SEEDS:-0 1 2}
-flags=${ALGO:+--algo $ALGO}${BASE:+ --base $BASE}
-method=${ALGO:-default}${BASE:+-$BASE}
+flags=${ALGO:+--algo $ALGO}${BASE:+ --base $BASE}${INIT:+ --init $INIT}
+method=${ALGO:-mappo}${BASE:+-$BASE}${INIT:+-$INIT}
+[ -n "${ALGO:-}${BASE:-}${INIT:-}" ] || method=mappo-teacher
 commit=$(git rev-parse --short HEAD)$(git diff --quiet HEAD || echo -dirty)
 mkdir -p "$out/units" "$runs"
 todo=()
@@ -53,7 +56,7 @@ def steps_all(e, limit=50):
 units = [f for f in sorted((out / "units").glob("*__*__*.json"))]
 commits = sorted({json.loads(f.read_text())["commit"] for f in units})
 print(f"Made by `bench/beyond.sh` on {machine}; runs from commit(s) {', '.join(commits)}.")
-print("Expert reward; 1000 evaluation trials per run; `default` is the training defaults.\n")
+print("Expert reward; 1000 evaluation trials per run; `mappo-teacher` is the training defaults.\n")
 print("| game | method | success (min over seeds) | steps over all trials | train s |")
 print("|---|---|---|---|---|")
 for g in sorted((out / "units").glob("*__greedy-pursuit.json")):
