@@ -5,12 +5,13 @@
 # committed in results/table1/figures/ at commit 648e854) and, in the 3v1
 # cells, the paper's final 3v1 reward (knowledge/rewards/final_3v1.rhai,
 # `paper`), each trained by every
-# method (learner and base policy) on three seeds at one budget, and
+# method (learner and base policy from scratch, or learner from the
+# cell's teacher: `mappo:teacher`) on three seeds at one budget, and
 # evaluated over the 1000 trials. Two units at a time, one per core; each
 # unit's figures go to results/learners/units/, so rerunning the script
 # goes on where it stopped (delete a unit's file to run it again).
 #
-#   METHODS="maddpg:none maddpg:greedy"  only these methods
+#   METHODS="maddpg:none mappo:teacher"  only these methods
 #   ENV_STEPS=300000 SEEDS="0 1 2"        the budget and seeds
 #   REWARDS="expert final paper"          only these rewards
 set -euo pipefail
@@ -20,7 +21,7 @@ cargo build --release --locked --quiet -p corral-evolve
 corral=$root/target/release/corral
 out=results/learners
 runs=target/bench/learners
-methods=${METHODS:-maddpg:none maddpg:greedy mappo:none mappo:greedy}
+methods=${METHODS:-maddpg:none maddpg:greedy mappo:none mappo:greedy maddpg:teacher mappo:teacher}
 steps=${ENV_STEPS:-300000}
 seeds=${SEEDS:-0 1 2}
 rewards=${REWARDS:-expert final paper}
@@ -54,8 +55,10 @@ unit() {
   local r=expert
   [ "$reward" = final ] && r="results/learners/rewards/$s-$e-final.rhai"
   [ "$reward" = paper ] && r=knowledge/rewards/final_3v1.rhai
+  local start=(--base "$base" --init scratch)
+  [ "$base" = teacher ] && start=(--init teacher)
   local cmd=(corral train --scenario "$s" --evader "$e" --reward "$r" --algo "$algo"
-    --base "$base" --seed "$seed" --env-steps "$steps")
+    "${start[@]}" --seed "$seed" --env-steps "$steps")
   local result
   # A unit without its figures file never finished: start its run afresh.
   rm -rf "${runs:?}/$name"

@@ -26,7 +26,7 @@ bindings/install >/dev/null
 
 rm -rf "$out" && mkdir -p "$out"
 corral_run() { # core algo base seed
-  taskset -c "$1" target/release/corral train --scenario 3v1 --evader greedy --algo "$2" --base "$3" \
+  taskset -c "$1" target/release/corral train --scenario 3v1 --evader greedy --algo "$2" --base "$3" --init scratch \
     --seed "$4" --env-steps "$steps" --trials 1000 --out "$out/corral-$2-$3-$4" --json > "$out/corral-$2-$3-$4.json"
 }
 (for s in $seeds; do corral_run 0 maddpg none "$s"; done; for s in $seeds; do corral_run 0 mappo greedy "$s"; done) &

@@ -69,7 +69,7 @@ def trained_run(corral_bin: Path, tmp_path_factory: pytest.TempPathFactory) -> P
     out = tmp_path_factory.mktemp("run") / "run"
     subprocess.run(
         [str(corral_bin), "train", "--scenario", "3v1", "--evader", "greedy",
-         "--algo", "maddpg", "--base", "none",
+         "--algo", "maddpg", "--base", "none", "--init", "scratch",
          "--env-steps", "10000", "--trials", "50", "--out", str(out)],
         check=True, capture_output=True, cwd=REPO,
     )

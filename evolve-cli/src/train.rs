@@ -11,7 +11,7 @@ use corral_trainer::learn::distill::{DaggerConfig, DaggerRound, Init};
 use corral_trainer::learn::nn::Mlp;
 use corral_trainer::learn::qmix::{QmixConfig, train_qmix};
 use corral_trainer::learn::run::{Checkpoint, Progress, TrainingLog};
-use corral_trainer::learn::train::{Algo, TrainConfig, distil, train_from};
+use corral_trainer::learn::train::{TrainConfig, distil, train_from};
 use corral_trainer::record::{About, Recording};
 use corral_trainer::reward::Reward;
 use corral_trainer::reward::expert::ExpertReward;
@@ -256,9 +256,9 @@ pub fn team(
     )?;
     let start = std::time::Instant::now();
     let trained = (|| {
-        let student = match (cfg.algo, cfg.init) {
-            (Algo::Mappo, Init::Teacher) => Some(student(scenario, cfg, &mut records)?),
-            _ => None,
+        let student = match cfg.init {
+            Init::Teacher => Some(student(scenario, cfg, &mut records)?),
+            Init::Scratch => None,
         };
         train_from(
             &scenario.scenario,
@@ -317,7 +317,7 @@ fn student(scenario: &NamedScenario, cfg: &TrainConfig, log: &mut Records) -> Re
         build_identity().as_bytes(),
         format!("{:?}{:?}", game.params(), game.obstacles()).as_bytes(),
         serde_json::to_string(&dagger)?.as_bytes(),
-        &cfg.mappo.hidden.to_le_bytes(),
+        &cfg.actor_hidden().to_le_bytes(),
     ]);
     let file = default_cache_dir()
         .join("students")

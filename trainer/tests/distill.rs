@@ -273,11 +273,26 @@ fn fine_tuning_starts_from_the_distilled_student_and_the_settings_are_checked() 
         "{}",
         refused(&residual)
     );
+    // MADDPG starts from the same student: its checkpoint 0 flies as
+    // MAPPO's did.
     let maddpg = TrainConfig {
         algo: Algo::Maddpg,
-        ..cfg.clone()
+        warmup: 200,
+        envs: 8,
+        ..checked.clone()
     };
-    assert!(refused(&maddpg).contains("`init`"), "{}", refused(&maddpg));
+    let mut maddpg_log = Rounds::default();
+    train(
+        &scenario,
+        &mut ExpertReward::default(),
+        &maddpg,
+        &mut maddpg_log,
+    )
+    .unwrap();
+    let fits = |l: &Rounds| l.0.iter().map(|r| (r.samples, r.loss)).collect::<Vec<_>>();
+    assert_eq!(fits(&maddpg_log), fits(&log), "the same distillation");
+    let first = |l: &Rounds| (l.1[0].env_steps, l.1[0].success_rate, l.1[0].steps_all);
+    assert_eq!(first(&maddpg_log), first(&log));
 }
 
 /// Keeps the distillation rounds and the checkpoints a training run reports.

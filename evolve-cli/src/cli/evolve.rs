@@ -98,7 +98,7 @@ pub struct Args {
     /// How every candidate's actor starts: `teacher` (distilled from the
     /// scenario's teacher, then fine-tuned with the candidate's reward;
     /// implies `--base none`) or `scratch` (default: the config's, else
-    /// teacher; scratch with `--algo maddpg` or `--base greedy`).
+    /// teacher; scratch with `--base greedy`).
     #[arg(long, value_enum)]
     init: Option<InitArg>,
     /// Convergence threshold on the benchmark MSE (eq. 7).

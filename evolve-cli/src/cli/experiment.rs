@@ -47,7 +47,7 @@ pub struct Args {
     base: Option<Base>,
     /// How those rows' actors start: `teacher` (distilled from the cell's
     /// teacher, then fine-tuned; implies `--base none`) or `scratch`
-    /// (default: teacher; scratch with `--algo maddpg` or `--base greedy`).
+    /// (default: teacher; scratch with `--base greedy`).
     #[arg(long, value_enum, conflicts_with = "resume")]
     init: Option<InitArg>,
     /// Generations of the evolving rows.

@@ -83,7 +83,7 @@ pub enum InitArg {
 /// The learner flags over a training config. `--init teacher` implies
 /// `--base none` (the distilled actor commands the pursuer) unless `--base`
 /// says otherwise, which the config's check then refuses by name; without
-/// `--init`, `--algo maddpg` or `--base greedy` imply `--init scratch`.
+/// `--init`, `--base greedy` implies `--init scratch`.
 pub fn set_learner(
     cfg: &mut TrainConfig,
     algo: Option<AlgoArg>,
@@ -98,9 +98,9 @@ pub fn set_learner(
         if cfg.init == Init::Teacher {
             cfg.base = BasePolicy::None;
         }
-    } else if matches!(algo, Some(AlgoArg::Maddpg)) || matches!(base, Some(Base::Greedy)) {
-        // A teacher is fine-tuned by MAPPO commanding the pursuer, so asking
-        // for MADDPG or a residual policy asks for a start from scratch.
+    } else if matches!(base, Some(Base::Greedy)) {
+        // A distilled student commands the pursuer, so asking for a
+        // residual policy asks for a start from scratch.
         cfg.init = Init::Scratch;
     }
     if let Some(b) = base {

@@ -32,8 +32,8 @@ pub struct Args {
     base: Option<Base>,
     /// How the actor starts: `teacher` (distilled from the scenario's
     /// teacher, then fine-tuned by MAPPO; implies `--base none`) or
-    /// `scratch` (default: the config's, else teacher; scratch with `--algo
-    /// maddpg` or `--base greedy`).
+    /// `scratch` (default: the config's, else teacher; scratch with `--base
+    /// greedy`).
     #[arg(long, value_enum)]
     init: Option<InitArg>,
     /// TOML file overriding training settings (fields of TrainConfig).

@@ -39,6 +39,14 @@ pub struct MaddpgConfig {
     /// return, so the critic's targets keep one scale whatever the reward
     /// program's weights (Engstrom et al. 2020, "reward scaling").
     pub scale_rewards: bool,
+    /// With an actor to start from (distilled from a teacher): the weight of
+    /// the squared distance between the actor's command and the starting
+    /// actor's on every sampled observation, added to the actor's loss, as
+    /// MAPPO's `anchor`. It falls linearly to zero over `anchor_decay` of
+    /// the run.
+    pub anchor: f32,
+    /// Share of the run over which `anchor` falls to zero.
+    pub anchor_decay: f32,
 }
 
 impl Default for MaddpgConfig {
@@ -55,6 +63,8 @@ impl Default for MaddpgConfig {
             action_reg: 1e-3,
             share_actor: true,
             scale_rewards: true,
+            anchor: 1.0,
+            anchor_decay: 0.5,
         }
     }
 }
@@ -115,6 +125,10 @@ pub struct Maddpg {
     dq: Vec<f32>,
     dx: Vec<f32>,
     da: Vec<f32>,
+    /// The actor training started from ([`Maddpg::start_from`]) and the
+    /// weight of the pull towards it now.
+    anchor: Option<(Mlp, f32)>,
+    anchor_tape: Tape,
 }
 
 /// Copies agent `i`'s `width` columns of every row into `out`, agent-major.
@@ -158,6 +172,25 @@ impl Maddpg {
             dq: Vec::new(),
             dx: Vec::new(),
             da: Vec::new(),
+            anchor: None,
+            anchor_tape: Tape::default(),
+        }
+    }
+
+    /// Starts every actor (and its target) from `actor`, which the actors'
+    /// updates are then pulled towards with [`Maddpg::set_anchor_weight`].
+    pub fn start_from(&mut self, actor: &Mlp) {
+        for a in &mut self.actors {
+            a.net = actor.clone();
+            a.target = actor.clone();
+        }
+        self.anchor = Some((actor.clone(), 0.0));
+    }
+
+    /// The weight of the pull towards the starting actor from now on.
+    pub fn set_anchor_weight(&mut self, weight: f32) {
+        if let Some((_, w)) = &mut self.anchor {
+            *w = weight;
         }
     }
 
@@ -331,6 +364,13 @@ impl Maddpg {
                 }
             }
             self.x_next = xi;
+        }
+        if let Some((start, w)) = self.anchor.as_ref().filter(|(_, w)| *w > 0.0) {
+            // d/da of w * |a - a0|^2, per pursuer's rows as the Q term's.
+            let a0 = start.forward(&agent_obs, n * bsz, &mut self.anchor_tape);
+            for ((g, a), b) in self.da.iter_mut().zip(&new_actions).zip(a0) {
+                *g += 2.0 * w * (a - b) / bsz as f32;
+            }
         }
         if self.cfg.share_actor {
             // The tape still holds the shared actor's forward pass over `agent_obs`.

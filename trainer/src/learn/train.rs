@@ -123,6 +123,15 @@ impl Default for TrainConfig {
 }
 
 impl TrainConfig {
+    /// Hidden width of the chosen learner's actor (the distilled student's).
+    #[must_use]
+    pub fn actor_hidden(&self) -> usize {
+        match self.algo {
+            Algo::Maddpg => self.maddpg.hidden,
+            Algo::Mappo => self.mappo.hidden,
+        }
+    }
+
     /// The chosen learner's discount.
     #[must_use]
     pub fn gamma(&self) -> f32 {
@@ -135,7 +144,7 @@ impl TrainConfig {
     /// Checks every setting, naming the first one that cannot work.
     pub fn validate(&self) -> Result<()> {
         let m = &self.maddpg;
-        let checks: [(bool, &str, &str); 15] = [
+        let checks: [(bool, &str, &str); 17] = [
             (self.envs >= 1, "envs", "must be at least 1"),
             (self.env_steps >= 1, "env_steps", "must be at least 1"),
             (self.update_every >= 1, "update_every", "must be at least 1"),
@@ -195,6 +204,16 @@ impl TrainConfig {
                 "must be positive",
             ),
             (
+                m.anchor.is_finite() && m.anchor >= 0.0,
+                "maddpg.anchor",
+                "must be zero or positive",
+            ),
+            (
+                m.anchor_decay > 0.0 && m.anchor_decay <= 1.0,
+                "maddpg.anchor_decay",
+                "must be in (0, 1]",
+            ),
+            (
                 m.action_reg.is_finite() && m.action_reg >= 0.0,
                 "maddpg.action_reg",
                 "must be zero or positive",
@@ -208,12 +227,6 @@ impl TrainConfig {
             .map(|(_, field, why)| (*field, *why))
             .or_else(|| mappo.invalid())
             .or_else(|| (self.init == Init::Teacher).then(|| self.dagger.invalid()).flatten())
-            .or_else(|| {
-                (self.init == Init::Teacher && self.algo != Algo::Mappo).then_some((
-                    "init",
-                    "\"teacher\" (the default) is fine-tuned by MAPPO: set algo = \"mappo\", or init = \"scratch\" to train MADDPG",
-                ))
-            })
             .or_else(|| {
                 (self.init == Init::Teacher && self.base != BasePolicy::None).then_some((
                     "base",
@@ -287,6 +300,8 @@ struct MaddpgLearner<'a> {
     d: usize,
     raw: Vec<f32>,
     flat: Vec<f32>,
+    /// Transitions so far, for the anchor's schedule.
+    steps: u64,
 }
 
 impl Learner for MaddpgLearner<'_> {
@@ -296,6 +311,7 @@ impl Learner for MaddpgLearner<'_> {
         let cfg = self.cfg;
         let frac = (steps as f32 / (cfg.noise_decay * cfg.env_steps as f32).max(1.0)).min(1.0);
         let noise = cfg.noise_start + (cfg.noise_end - cfg.noise_start) * frac;
+        self.steps = steps;
         self.net.act(obs, &mut self.raw);
         // Noise is clamped to the actor's output box [-1, 1]^2 and stored as
         // such; the game then limits the command to the unit disk. Storing
@@ -337,6 +353,9 @@ impl Learner for MaddpgLearner<'_> {
     }
 
     fn update(&mut self, rng: &mut Rng) -> Losses {
+        let m = &self.cfg.maddpg;
+        let held = self.steps as f32 / (m.anchor_decay * self.cfg.env_steps as f32).max(1.0);
+        self.net.set_anchor_weight(m.anchor * (1.0 - held).max(0.0));
         self.net.update(&self.replay, self.scale.scale(), rng)
     }
 
@@ -385,7 +404,7 @@ pub fn distil(
         scenario,
         teacher.as_ref(),
         &cfg.dagger,
-        cfg.mappo.hidden,
+        cfg.actor_hidden(),
         cfg.dagger.seed.unwrap_or(cfg.seed),
         threads,
         round,
@@ -403,17 +422,17 @@ pub fn train_from(
 ) -> Result<Team> {
     cfg.validate()?;
     let mut schedule = schedule_of!(cfg);
+    // A distilled start is checkpoint 0: fine-tuning keeps the student
+    // unless it flies better.
+    schedule.checkpoint_start = cfg.init == Init::Teacher;
+    let start = match (cfg.init, student) {
+        (Init::Scratch, _) => None,
+        (Init::Teacher, Some(s)) => Some(s),
+        (Init::Teacher, None) => Some(distil(scenario, cfg, &mut |r| log.distilled(r))?),
+    };
     if cfg.algo == Algo::Mappo {
         (schedule.envs, schedule.update_every) =
             (cfg.mappo.envs, cfg.mappo.envs * cfg.mappo.rollout);
-        // A distilled start is checkpoint 0: fine-tuning keeps the student
-        // unless it flies better.
-        schedule.checkpoint_start = cfg.init == Init::Teacher;
-        let start = match (cfg.init, student) {
-            (Init::Scratch, _) => None,
-            (Init::Teacher, Some(s)) => Some(s),
-            (Init::Teacher, None) => Some(distil(scenario, cfg, &mut |r| log.distilled(r))?),
-        };
         return train_mappo(
             scenario, reward, &schedule, &cfg.mappo, cfg.base, start, log,
         );
@@ -422,13 +441,20 @@ pub fn train_from(
     let learner = run(scenario, reward, &schedule, log, |d, rng| MaddpgLearner {
         cfg,
         base: Base::new(cfg.base, scenario),
-        net: Maddpg::new(cfg.maddpg.clone(), n, d, rng),
+        net: {
+            let mut net = Maddpg::new(cfg.maddpg.clone(), n, d, rng);
+            if let Some(s) = &start {
+                net.start_from(s);
+            }
+            net
+        },
         replay: Replay::new(cfg.maddpg.replay, n, d),
         scale: ReturnScale::new(cfg.envs * n),
         n,
         d,
         raw: Vec::new(),
         flat: Vec::new(),
+        steps: 0,
     })?;
     Team::new(learner.net.actors_now())
 }
