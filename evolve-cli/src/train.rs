@@ -303,9 +303,9 @@ pub fn team(
 /// rest read it back with its rounds (marked `cached` in `distill.jsonl`).
 /// A student is known by the binary that made it (the commit, or for a
 /// build from a changed tree the executable's size and time), the scenario,
-/// the DAgger settings with the seed it plays with, and the width; the actor file it is kept
-/// in is checksummed, so a corrupt, partial or foreign file only means
-/// distilling again.
+/// the DAgger settings with the seed it plays with, and the width; the
+/// actor file it is kept in is checksummed, so a corrupt, partial or
+/// foreign file only means distilling again.
 fn student(scenario: &NamedScenario, cfg: &TrainConfig, log: &mut Records) -> Result<Mlp> {
     let game = &scenario.scenario;
     // The seed DAgger plays with, however it was given.

@@ -7,7 +7,7 @@
 //! the student's own mistakes lead to. After every round the student is
 //! fitted again, by mean-squared regression, to everything gathered so far.
 //!
-//! The student is the actor MAPPO trains (the same layers and sizes), so
+//! The student is the actor MAPPO and MADDPG train (the same layers and sizes), so
 //! it can be fine-tuned from there and exported, quantised and flown like
 //! any other. It commands the pursuer directly (no base policy): a residual
 //! on greedy pursuit cannot turn a pursuer away from its nearest evader,
@@ -194,7 +194,7 @@ fn gather(
     Ok(out)
 }
 
-/// Distils `teacher` into a fresh actor of the layout MAPPO uses
+/// Distils `teacher` into a fresh actor of the layout the learners use
 /// (`hidden`-wide, two hidden layers, tanh outputs), seeded by `seed`;
 /// `round` sees every round as it ends. Deterministic for a seed, whatever
 /// `threads` plays the episodes.

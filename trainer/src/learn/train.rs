@@ -84,9 +84,9 @@ pub struct TrainConfig {
     #[serde(default)]
     pub base: BasePolicy,
     /// How the actor starts: `teacher` (distilled from the scenario's
-    /// teacher by DAgger, then fine-tuned by MAPPO with `base = "none"`; the
-    /// default, which beat MAPPO residual on greedy pursuit in every cell of
-    /// Tables I and II) or `scratch` (random weights). A record without it
+    /// teacher by DAgger, then fine-tuned by the learner with `base =
+    /// "none"`; the default, which beat MAPPO residual on greedy pursuit in
+    /// every cell of Tables I and II) or `scratch` (random weights). A record without it
     /// started from scratch.
     #[serde(default)]
     pub init: Init,
