@@ -9,9 +9,9 @@
 //!
 //! The student is the actor MAPPO and MADDPG train (the same layers and
 //! sizes), so it can be fine-tuned from there and exported, quantised and
-//! flown like any other. It commands the pursuer directly (no base policy): a residual
-//! on greedy pursuit cannot turn a pursuer away from its nearest evader,
-//! which is the decision the teacher is there to teach.
+//! flown like any other. It commands the pursuer directly (no base
+//! policy): a residual on greedy pursuit cannot turn a pursuer away from
+//! its nearest evader, which is the decision the teacher is there to teach.
 
 use crate::baselines::interceptor::Interceptor;
 use crate::baselines::reference::Planner;
