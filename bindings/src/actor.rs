@@ -7,8 +7,8 @@ use crate::arrays::{f32_array, shape_text, to_numpy};
 use crate::errors::ActorFileError;
 use crate::scenario::Scenario;
 use corral_core::{
-    Activation, ActorMeta, BasePolicy, LayerSpec, ObservationLayout, ScenarioSummary, encoded_len,
-    write_actor,
+    Activation, ActorMeta, BasePolicy, Init, LayerSpec, ObservationLayout, ScenarioSummary,
+    encoded_len, write_actor,
 };
 use pyo3::exceptions::{
     PyFileNotFoundError, PyOSError, PyPermissionError, PyTypeError, PyValueError,
@@ -207,6 +207,7 @@ impl Actor {
         d.set_item("agent", m.agent)?;
         d.set_item("run_id", m.run_id)?;
         d.set_item("base", m.base.name())?;
+        d.set_item("init", m.init.name())?;
         let s = PyDict::new(py);
         let sc = &m.scenario;
         s.set_item("evader", sc.evader.name())?;
@@ -261,13 +262,14 @@ impl Actor {
             .filter_map(|k| self.core().layer(k).map(|l| activation_name(l.activation)))
             .collect();
         format!(
-            "Actor(sizes={:?}, activations={acts:?}, layout={}v{}+{} obstacles, evader={}, agent={}, run_id={})",
+            "Actor(sizes={:?}, activations={acts:?}, layout={}v{}+{} obstacles, evader={}, agent={}, init={}, run_id={})",
             self.sizes(),
             m.layout.pursuers,
             m.layout.evaders,
             m.layout.obstacle_slots,
             m.scenario.evader.name(),
             m.agent.map_or("shared".to_string(), |a| a.to_string()),
+            m.init.name(),
             m.run_id
         )
     }
@@ -422,6 +424,8 @@ pub fn export_actor<'py>(
         scenario: ScenarioSummary::of(s),
         run_id,
         base,
+        // Weights from Python: nothing says they were distilled.
+        init: Init::Scratch,
     };
     let mut blob = vec![0u8; encoded_len(&specs)];
     let n = write_actor(&meta, &specs, &mut blob)

@@ -49,7 +49,7 @@ def test_trained_actor_metadata_and_layers(trained_actor: corral.Actor, trained_
         "version": corral.OBSERVATION_LAYOUT_VERSION, "pursuers": 3, "evaders": 1,
         "obstacle_slots": 0, "length": 11,
     }
-    assert m["agent"] is None and m["base"] == "none"
+    assert m["agent"] is None and m["base"] == "none" and m["init"] == "scratch"
     s = m["scenario"]
     assert s["evader"] == "greedy" and s["step_limit"] == 50
     assert s["capture_radius"] == pytest.approx(0.1) and s["dt"] == pytest.approx(0.1)

@@ -8,9 +8,9 @@
 //! `fixed` feature) steps one game in fixed point.
 
 use corral_core::{
-    Activation, Actor, ActorMeta, BasePolicy, EvaderKind, Evaders, LayerSpec, ObservationLayout,
-    Obstacle, Real, Rng, Scenario, ScenarioParams, ScenarioSummary, State, Vec2, encoded_len,
-    observe_team, step, write_actor,
+    Activation, Actor, ActorMeta, BasePolicy, EvaderKind, Evaders, Init, LayerSpec,
+    ObservationLayout, Obstacle, Real, Rng, Scenario, ScenarioParams, ScenarioSummary, State, Vec2,
+    encoded_len, observe_team, step, write_actor,
 };
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
@@ -162,6 +162,7 @@ fn actor_inference(c: &mut Criterion) {
             scenario: ScenarioSummary::of(&sc),
             run_id: 0,
             base: BasePolicy::None,
+            init: Init::Scratch,
         };
         let mut blob = vec![0u8; encoded_len(&specs)];
         write_actor(&meta, &specs, &mut blob).unwrap();

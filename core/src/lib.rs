@@ -47,8 +47,8 @@ pub use nn::format::f32::{LayerSpec, encoded_len};
 pub use nn::format::file::{widen_int8_actor, widened_len, write_actor, write_int8_actor};
 pub use nn::format::header::{
     ACTOR_FORMAT_VERSION, Activation, ActorError, ActorMeta, BASE_POLICY_FORMAT_VERSION,
-    BasePolicy, INT8_ACTOR_FORMAT_VERSION, LayerView, ScenarioSummary, WIDE_ACTOR_FORMAT_VERSION,
-    WeightType,
+    BasePolicy, INIT_FORMAT_VERSION, INT8_ACTOR_FORMAT_VERSION, Init, LayerView, ScenarioSummary,
+    WIDE_ACTOR_FORMAT_VERSION, WeightType,
 };
 pub use nn::format::int8::{Channel, Int8LayerSpec, TensorQuant, encoded_len_int8};
 pub use nn::partition::{

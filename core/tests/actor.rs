@@ -3,9 +3,9 @@
 
 use corral_core::{
     ACTOR_FORMAT_VERSION, Activation, Actor, ActorError, ActorMeta, BASE_POLICY_FORMAT_VERSION,
-    BasePolicy, EvaderKind, InferenceError, LayerSpec, ObservationLayout, Rng, Scenario,
-    ScenarioParams, ScenarioSummary, Vec2, WIDE_ACTOR_FORMAT_VERSION, encoded_len, greedy_command,
-    write_actor,
+    BasePolicy, EvaderKind, INIT_FORMAT_VERSION, InferenceError, Init, LayerSpec,
+    ObservationLayout, Rng, Scenario, ScenarioParams, ScenarioSummary, Vec2, encoded_len,
+    greedy_command, write_actor,
 };
 
 /// Weights and biases of one layer, input-major.
@@ -47,6 +47,7 @@ fn meta(sc: &Scenario) -> ActorMeta {
         scenario: ScenarioSummary::of(sc),
         run_id: 0x0123_4567_89AB_CDEF,
         base: BasePolicy::None,
+        init: Init::Scratch,
     }
 }
 
@@ -253,9 +254,9 @@ fn resealed_but_inconsistent_blobs_get_the_right_error() {
     magic[0] = b'X';
     assert_eq!(Actor::parse(&magic).unwrap_err(), ActorError::BadMagic);
     assert_eq!(
-        edit(4, &(WIDE_ACTOR_FORMAT_VERSION + 1).to_le_bytes()).unwrap_err(),
+        edit(4, &(INIT_FORMAT_VERSION + 1).to_le_bytes()).unwrap_err(),
         ActorError::UnsupportedVersion {
-            found: WIDE_ACTOR_FORMAT_VERSION + 1
+            found: INIT_FORMAT_VERSION + 1
         }
     );
     // Before version 3 the base-policy byte is reserved.
@@ -314,6 +315,45 @@ fn resealed_but_inconsistent_blobs_get_the_right_error() {
     ] {
         assert!(!e.to_string().is_empty());
     }
+}
+
+/// An actor distilled from a teacher says so (version 5, byte 53), with or
+/// without a base policy; the same layers from scratch keep the oldest
+/// version that holds them; an unknown start code is named.
+#[test]
+fn a_distilled_actor_records_its_start_in_version_5() {
+    let sc = scenario_3v1();
+    let layers = random_mlp(&[11, 16, 2], 6);
+    let specs = specs(&layers);
+    for base in [BasePolicy::None, BasePolicy::Greedy] {
+        let distilled = ActorMeta {
+            base,
+            init: Init::Teacher,
+            ..meta(&sc)
+        };
+        let mut blob = vec![0u8; encoded_len(&specs)];
+        write_actor(&distilled, &specs, &mut blob).unwrap();
+        assert_eq!(&blob[4..6], &INIT_FORMAT_VERSION.to_le_bytes());
+        assert_eq!((blob[52], blob[53]), (base as u8, 1));
+        let actor = Actor::parse(&blob).unwrap();
+        assert_eq!(actor.meta(), &distilled);
+        let mut bad = blob.clone();
+        bad[53] = 7;
+        let bad = reseal(bad);
+        assert_eq!(
+            Actor::parse(&bad).err(),
+            Some(ActorError::BadInit { code: 7 })
+        );
+        assert!(
+            ActorError::BadInit { code: 7 }
+                .to_string()
+                .contains("started")
+        );
+    }
+    let plain_blob = encode(&layers, &sc);
+    let plain = Actor::parse(&plain_blob).unwrap();
+    assert_eq!(plain.format_version(), ACTOR_FORMAT_VERSION);
+    assert_eq!(plain.meta().init, Init::Scratch);
 }
 
 #[test]

@@ -5,10 +5,10 @@
 
 use corral_core::{
     Activation, Actor, ActorError, ActorMeta, BasePolicy, Channel, EvaderKind,
-    INT8_ACTOR_FORMAT_VERSION, Int8LayerSpec, ObservationLayout, Rng, Scenario, ScenarioParams,
-    ScenarioSummary, TensorQuant, WIDE_ACTOR_FORMAT_VERSION, WeightType, encoded_len_int8,
-    quantize, quantize_multiplier, requantize_wide, widen_int8_actor, widened_len,
-    write_int8_actor,
+    INT8_ACTOR_FORMAT_VERSION, Init, Int8LayerSpec, ObservationLayout, Rng, Scenario,
+    ScenarioParams, ScenarioSummary, TensorQuant, WIDE_ACTOR_FORMAT_VERSION, WeightType,
+    encoded_len_int8, quantize, quantize_multiplier, requantize_wide, widen_int8_actor,
+    widened_len, write_int8_actor,
 };
 
 /// A random quantised MLP: weights, channels and tensors of each layer.
@@ -95,6 +95,7 @@ fn encode(m: &Model, last: Activation) -> Vec<u8> {
         scenario: ScenarioSummary::of(&sc),
         run_id: 5,
         base: BasePolicy::None,
+        init: Init::Scratch,
     };
     let specs = specs(m, last);
     let mut blob = vec![0; encoded_len_int8(&specs)];

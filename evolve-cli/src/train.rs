@@ -5,9 +5,9 @@ use crate::rag::{default_cache_dir, dense::fnv1a};
 use crate::run_dir::train::{EpisodeRecord, LearnerSettings, TrainDir, TrainManifest};
 use crate::run_dir::{Provenance, write_atomic};
 use anyhow::{Context, Result};
-use corral_core::{Actor, BasePolicy};
+use corral_core::{Actor, BasePolicy, Init};
 use corral_trainer::export::{actor_bytes, parse_team};
-use corral_trainer::learn::distill::{DaggerConfig, DaggerRound, Init};
+use corral_trainer::learn::distill::{DaggerConfig, DaggerRound};
 use corral_trainer::learn::nn::Mlp;
 use corral_trainer::learn::qmix::{QmixConfig, train_qmix};
 use corral_trainer::learn::run::{Checkpoint, Progress, TrainingLog};
@@ -346,7 +346,7 @@ fn student(scenario: &NamedScenario, cfg: &TrainConfig, log: &mut Records) -> Re
     let kept = KeptStudent {
         key: format!("{key:016x}"),
         rounds,
-        actor: actor_bytes(&mlp, game, None, BasePolicy::None, 0)?,
+        actor: actor_bytes(&mlp, game, None, BasePolicy::None, Init::Teacher, 0)?,
     };
     // Keeping it is only a saving: a full disk or a read-only cache costs
     // the next training the distillation, nothing else.

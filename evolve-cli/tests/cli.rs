@@ -81,6 +81,11 @@ epochs = 2
         let (rounds, actor) = train(evader, &run);
         assert_eq!(rounds.len(), 2, "{evader}: {rounds:?}");
         assert!(rounds.iter().all(|r| r["cached"] == false));
+        // The actor file says it was distilled (format version 5, byte 53).
+        assert_eq!(
+            (u16::from_le_bytes([actor[4], actor[5]]), actor[53]),
+            (5, 1)
+        );
         let manifest: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap())
                 .unwrap();
@@ -482,7 +487,7 @@ fn export_writes_a_wide_actor_and_partition_images() {
 
 /// A float 3v1 actor with 2 x 128 hidden units: about 70 KiB.
 fn write_wide_float_actor(path: &std::path::Path) {
-    use corral_core::{Activation, BasePolicy, EvaderKind, Rng, Scenario, ScenarioParams};
+    use corral_core::{Activation, BasePolicy, EvaderKind, Init, Rng, Scenario, ScenarioParams};
     use corral_trainer::{export::actor_bytes, learn::nn::Mlp};
     let sc = Scenario::new(&ScenarioParams::new(3, 1, EvaderKind::Greedy), &[]).unwrap();
     let relu = Activation::Relu;
@@ -493,7 +498,7 @@ fn write_wide_float_actor(path: &std::path::Path) {
     );
     std::fs::write(
         path,
-        actor_bytes(&net, &sc, None, BasePolicy::None, 0).unwrap(),
+        actor_bytes(&net, &sc, None, BasePolicy::None, Init::Scratch, 0).unwrap(),
     )
     .unwrap();
 }

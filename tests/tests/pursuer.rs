@@ -4,7 +4,7 @@
 //! baseline against the core played directly.
 
 use corral_core::{
-    Activation, Actor, BasePolicy, EvaderKind, Game, MAX_PURSUERS, ObservationLayout, Rng,
+    Activation, Actor, BasePolicy, EvaderKind, Game, Init, MAX_PURSUERS, ObservationLayout, Rng,
     Scenario, ScenarioParams, Vec2,
 };
 use corral_evolve::demo;
@@ -25,7 +25,7 @@ fn random_actor_file(sc: &Scenario, dir: &std::path::Path) -> std::path::PathBuf
     let path = dir.join("actor.bin");
     std::fs::write(
         &path,
-        actor_bytes(&net, sc, None, BasePolicy::None, 42).unwrap(),
+        actor_bytes(&net, sc, None, BasePolicy::None, Init::Scratch, 42).unwrap(),
     )
     .unwrap();
     path

@@ -3,7 +3,8 @@
 //! inference, determinism, and a short training run.
 
 use corral_core::{
-    Activation, Actor, BasePolicy, EvaderKind, Rng, Scenario, ScenarioParams, State, StepInfo, Vec2,
+    Activation, Actor, BasePolicy, EvaderKind, Init, Rng, Scenario, ScenarioParams, State,
+    StepInfo, Vec2,
 };
 use corral_trainer::export::actor_bytes;
 use corral_trainer::learn::nn::{Adam, Mlp, Tape, clip_grad_norm, soft_update};
@@ -165,7 +166,7 @@ fn trainer_and_core_agree_on_exported_actors() {
     for p in &mut net.params {
         *p *= 3.0; // away from the near-zero init, so tanh is not linear
     }
-    let blob = actor_bytes(&net, &sc, None, BasePolicy::None, 5).unwrap();
+    let blob = actor_bytes(&net, &sc, None, BasePolicy::None, Init::Scratch, 5).unwrap();
     let actor = Actor::parse(&blob).unwrap();
     let mut scratch = vec![0.0; actor.scratch_len()];
     let batch = 1000;
@@ -257,7 +258,15 @@ fn training_is_deterministic_and_records_everything() {
         )
         .unwrap();
         (
-            actor_bytes(learner.actor(0), &sc, None, BasePolicy::None, seed).unwrap(),
+            actor_bytes(
+                learner.actor(0),
+                &sc,
+                None,
+                BasePolicy::None,
+                Init::Scratch,
+                seed,
+            )
+            .unwrap(),
             rec,
         )
     };
@@ -300,7 +309,15 @@ fn training_returns_the_best_checkpoint() {
         lowest = lowest.min(c.steps_all);
     }
     // The returned actor plays the checkpoint trials as the best one did.
-    let blob = actor_bytes(learner.actor(0), &sc, None, BasePolicy::None, 0).unwrap();
+    let blob = actor_bytes(
+        learner.actor(0),
+        &sc,
+        None,
+        BasePolicy::None,
+        Init::Scratch,
+        0,
+    )
+    .unwrap();
     let actor = Actor::parse(&blob).unwrap();
     let r = evaluate(
         &sc,
@@ -325,7 +342,7 @@ fn evaluation_does_not_depend_on_threads_and_checks_actors() {
     let sc3 = Scenario::new(&ScenarioParams::new(3, 1, EvaderKind::Greedy), &[]).unwrap();
     let mut rng = Rng::new(1);
     let net = Mlp::new(&[11, 8, 2], &[Activation::Relu, Activation::Tanh], &mut rng);
-    let blob = actor_bytes(&net, &sc3, None, BasePolicy::None, 0).unwrap();
+    let blob = actor_bytes(&net, &sc3, None, BasePolicy::None, Init::Scratch, 0).unwrap();
     let actor = Actor::parse(&blob).unwrap();
     let err = evaluate(&sc, Policy::Actors(&[actor]), 10, 0, 1, &|_| {}).unwrap_err();
     assert!(
@@ -373,7 +390,15 @@ fn residual_training_corrects_greedy_pursuit_from_the_start() {
     cfg.checkpoint_trials = 100;
     let mut rec = Collect::default();
     let learner = train(&sc, &mut ExpertReward::default(), &cfg, &mut rec).unwrap();
-    let blob = actor_bytes(learner.actor(0), &sc, None, BasePolicy::Greedy, 0).unwrap();
+    let blob = actor_bytes(
+        learner.actor(0),
+        &sc,
+        None,
+        BasePolicy::Greedy,
+        Init::Scratch,
+        0,
+    )
+    .unwrap();
     let actor = Actor::parse(&blob).unwrap();
     assert_eq!(actor.meta().base, BasePolicy::Greedy);
     // After 20,000 transitions the residual policy still captures nearly

@@ -4,19 +4,21 @@
 use crate::learn::nn::Mlp;
 use anyhow::Result;
 use corral_core::{
-    Actor, ActorMeta, BasePolicy, LayerSpec, ObservationLayout, Scenario, ScenarioSummary,
+    Actor, ActorMeta, BasePolicy, Init, LayerSpec, ObservationLayout, Scenario, ScenarioSummary,
     encoded_len, write_actor,
 };
 
 pub mod quantize;
 
 /// Encodes `mlp` as an actor file for `scenario`; `agent` is `None` for an
-/// actor shared by the team, `base` what its output corrects.
+/// actor shared by the team, `base` what its output corrects, `init` how
+/// its weights started.
 pub fn actor_bytes(
     mlp: &Mlp,
     scenario: &Scenario,
     agent: Option<u8>,
     base: BasePolicy,
+    init: Init,
     run_id: u64,
 ) -> Result<Vec<u8>> {
     let specs: Vec<LayerSpec<'_>> = (0..mlp.activations().len())
@@ -38,6 +40,7 @@ pub fn actor_bytes(
         scenario: ScenarioSummary::of(scenario),
         run_id,
         base,
+        init,
     };
     let mut blob = vec![0u8; encoded_len(&specs)];
     write_actor(&meta, &specs, &mut blob)
@@ -50,20 +53,31 @@ pub fn actor_bytes(
 #[derive(Clone, Debug, PartialEq)]
 pub struct Team {
     actors: Vec<Mlp>,
+    init: Init,
 }
 
 impl Team {
-    /// A team of these actors (at least one).
+    /// A team of these actors (at least one), started from scratch.
     pub fn new(actors: Vec<Mlp>) -> Result<Self> {
         anyhow::ensure!(!actors.is_empty(), "a team needs at least one actor");
-        Ok(Self { actors })
+        Ok(Self {
+            actors,
+            init: Init::Scratch,
+        })
     }
 
-    /// A team whose pursuers share `actor`.
+    /// A team whose pursuers share `actor`, started from scratch.
     pub fn shared(actor: Mlp) -> Self {
         Self {
             actors: vec![actor],
+            init: Init::Scratch,
         }
+    }
+
+    /// The same team, its actor files saying how its weights started.
+    #[must_use]
+    pub fn started_from(self, init: Init) -> Self {
+        Self { init, ..self }
     }
 
     /// Actor `i` (the shared one is actor 0).
@@ -87,7 +101,10 @@ impl Team {
         self.actors
             .iter()
             .enumerate()
-            .map(|(i, a)| actor_bytes(a, scenario, (!shared).then_some(i as u8), base, run_id))
+            .map(|(i, a)| {
+                let agent = (!shared).then_some(i as u8);
+                actor_bytes(a, scenario, agent, base, self.init, run_id)
+            })
             .collect()
     }
 }

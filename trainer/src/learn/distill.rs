@@ -26,27 +26,10 @@ use corral_core::{
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
-/// How a training run's actor starts.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Init {
-    /// Random weights.
-    #[default]
-    Scratch,
-    /// Distilled from the scenario's teacher ([`teacher_for`]) by [`dagger`],
-    /// then fine-tuned.
-    Teacher,
-}
-
-impl Init {
-    /// The name in configs, manifests and on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Scratch => "scratch",
-            Self::Teacher => "teacher",
-        }
-    }
-}
+/// How a training run's actor starts (`teacher`: distilled from
+/// [`teacher_for`] by [`dagger`], then fine-tuned); the core's type, since
+/// the actor file records it.
+pub use corral_core::Init;
 
 /// DAgger's settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -433,9 +433,10 @@ pub fn train_from(
     if cfg.algo == Algo::Mappo {
         (schedule.envs, schedule.update_every) =
             (cfg.mappo.envs, cfg.mappo.envs * cfg.mappo.rollout);
-        return train_mappo(
+        return Ok(train_mappo(
             scenario, reward, &schedule, &cfg.mappo, cfg.base, start, log,
-        );
+        )?
+        .started_from(cfg.init));
     }
     let n = scenario.pursuers();
     let learner = run(scenario, reward, &schedule, log, |d, rng| MaddpgLearner {
@@ -456,7 +457,7 @@ pub fn train_from(
         flat: Vec::new(),
         steps: 0,
     })?;
-    Team::new(learner.net.actors_now())
+    Ok(Team::new(learner.net.actors_now())?.started_from(cfg.init))
 }
 
 #[cfg(test)]

@@ -3,7 +3,9 @@
 //! int8 layers (a quantised actor), version 3 layers of either type whose
 //! output corrects a base policy (byte 52; the layer table's weight type
 //! says which), version 4 wide int8 layers (the int8 values laid out for the
-//! DSP kernel, `wide.rs`), with or without a base policy. The header and layer table are otherwise the same. Writers
+//! DSP kernel, `wide.rs`), with or without a base policy, version 5 any of
+//! these with how the weights started recorded (byte 53: distilled from a
+//! teacher). The header and layer table are otherwise the same. Writers
 //! use the oldest version that holds the actor, so a core that predates
 //! version 3 still runs every actor without a base policy. Parsing never
 //! copies and never reads out of bounds; every malformed blob is an
@@ -12,7 +14,7 @@
 //! | offset | bytes | field |
 //! |---|---|---|
 //! | 0 | 4 | magic `CRLA` |
-//! | 4 | 2 | format version (1: f32, 2: int8, 3: on a base policy, 4: wide int8) |
+//! | 4 | 2 | format version (1: f32, 2: int8, 3: on a base policy, 4: wide int8, 5: with its start) |
 //! | 6 | 2 | layer count `L` (1 to 16) |
 //! | 8 | 1 | observation layout version |
 //! | 9 | 3 | layout: pursuers, evaders, obstacle slots |
@@ -22,8 +24,9 @@
 //! | 16 | 24 | f32: arena width, arena height, pursuer speed, evader speed, dt, capture radius |
 //! | 40 | 8 | training run id |
 //! | 48 | 4 | parameter bytes `P` |
-//! | 52 | 1 | base policy (version 3: 1 greedy pursuit; version 4: 0 none or 1; before: reserved, zero) |
-//! | 53 | 3 | reserved, zero |
+//! | 52 | 1 | base policy (version 3: 1 greedy pursuit; versions 4 and 5: 0 none or 1; before: reserved, zero) |
+//! | 53 | 1 | how the weights started (version 5: 0 from scratch, 1 distilled from a teacher; before: reserved, zero) |
+//! | 54 | 2 | reserved, zero |
 //! | 56 | 8 L | per layer: u16 inputs, u16 outputs, u8 activation, u8 weight type, u16 reserved (zero) |
 //! | 56 + 8 L | P | per layer: its parameters |
 //! | 60 + 8 L + P - 4 | 4 | CRC-32 of every byte before it |
@@ -47,6 +50,9 @@ pub const INT8_ACTOR_FORMAT_VERSION: u16 = 2;
 pub const BASE_POLICY_FORMAT_VERSION: u16 = 3;
 /// The format version of wide int8 actors, with or without a base policy.
 pub const WIDE_ACTOR_FORMAT_VERSION: u16 = 4;
+/// The format version of actors that record how their weights started
+/// (any weight type, with or without a base policy).
+pub const INIT_FORMAT_VERSION: u16 = 5;
 pub(super) const MAGIC: [u8; 4] = *b"CRLA";
 pub(super) const HEADER: usize = 56;
 pub(super) const LAYER_ENTRY: usize = 8;
@@ -123,6 +129,41 @@ impl BasePolicy {
     #[must_use]
     pub fn from_name(name: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|b| b.name() == name)
+    }
+}
+
+/// How an actor's weights started: random, or distilled from a teacher (a
+/// team policy that reads the whole state) and then fine-tuned.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "lowercase")
+)]
+#[repr(u8)]
+pub enum Init {
+    /// Random weights.
+    #[default]
+    Scratch = 0,
+    /// Distilled from the scenario's teacher, then fine-tuned.
+    Teacher = 1,
+}
+
+impl Init {
+    /// Every start, in code order.
+    pub const ALL: [Self; 2] = [Self::Scratch, Self::Teacher];
+
+    pub(super) fn from_code(code: u8) -> Option<Self> {
+        Self::ALL.into_iter().find(|i| *i as u8 == code)
+    }
+
+    /// The name in configs, manifests and on the command line.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Scratch => "scratch",
+            Self::Teacher => "teacher",
+        }
     }
 }
 
@@ -223,6 +264,9 @@ pub struct ActorMeta {
     pub run_id: u64,
     /// What the network's output corrects.
     pub base: BasePolicy,
+    /// How its weights started (recorded from version 5; older files read
+    /// as [`Init::Scratch`], which is what their writers made).
+    pub init: Init,
 }
 
 impl ActorMeta {
@@ -332,6 +376,11 @@ pub enum ActorError {
         /// The code in the file.
         code: u8,
     },
+    /// The byte that says how the weights started holds an unknown code.
+    BadInit {
+        /// The code in the file.
+        code: u8,
+    },
     /// The recorded scenario holds an unknown strategy, a step limit outside
     /// 1 to 512 or a non-finite value.
     BadScenario,
@@ -391,7 +440,7 @@ impl fmt::Display for ActorError {
             Self::BadMagic => f.write_str("not a Corral actor file (bad magic)"),
             Self::UnsupportedVersion { found } => write!(
                 f,
-                "actor format version {found} is not supported (this core reads {ACTOR_FORMAT_VERSION} to {WIDE_ACTOR_FORMAT_VERSION})"
+                "actor format version {found} is not supported (this core reads {ACTOR_FORMAT_VERSION} to {INIT_FORMAT_VERSION})"
             ),
             Self::TrailingBytes { expected, got } => {
                 write!(
@@ -440,6 +489,12 @@ impl fmt::Display for ActorError {
             }
             Self::BadBasePolicy { code } => {
                 write!(f, "actor file: unknown base policy code {code}")
+            }
+            Self::BadInit { code } => {
+                write!(
+                    f,
+                    "actor file: unknown code {code} for how the weights started"
+                )
             }
             Self::BadAgent { agent } => {
                 write!(
@@ -536,14 +591,16 @@ pub(super) fn weight_type_of(blob: &[u8], version: u16) -> Option<WeightType> {
             WeightType::from_code(*blob.get(HEADER + 5)?).filter(|w| *w != WeightType::Wide)
         }
         WIDE_ACTOR_FORMAT_VERSION => Some(WeightType::Wide),
+        INIT_FORMAT_VERSION => WeightType::from_code(*blob.get(HEADER + 5)?),
         _ => None,
     }
 }
 
-/// The version a writer gives a file of this weight type and base policy:
-/// the oldest that holds it.
-pub(super) fn version_for(weight_type: WeightType, base: BasePolicy) -> u16 {
+/// The version a writer gives a file of this weight type, base policy and
+/// start: the oldest that holds it.
+pub(super) fn version_for(weight_type: WeightType, base: BasePolicy, init: Init) -> u16 {
     match (base, weight_type) {
+        _ if init == Init::Teacher => INIT_FORMAT_VERSION,
         (_, WeightType::Wide) => WIDE_ACTOR_FORMAT_VERSION,
         (BasePolicy::None, WeightType::F32) => ACTOR_FORMAT_VERSION,
         (BasePolicy::None, WeightType::Int8) => INT8_ACTOR_FORMAT_VERSION,
@@ -597,7 +654,7 @@ pub(super) fn start_blob<'o>(
     let out = &mut out[..total];
     out.fill(0);
     out[..4].copy_from_slice(&MAGIC);
-    out[4..6].copy_from_slice(&version_for(weight_type, meta.base).to_le_bytes());
+    out[4..6].copy_from_slice(&version_for(weight_type, meta.base, meta.init).to_le_bytes());
     out[6..8].copy_from_slice(&(layers as u16).to_le_bytes());
     out[8] = ObservationLayout::VERSION;
     out[9] = meta.layout.pursuers;
@@ -616,6 +673,7 @@ pub(super) fn start_blob<'o>(
     let params = total - HEADER - LAYER_ENTRY * layers - CRC;
     out[48..52].copy_from_slice(&(params as u32).to_le_bytes());
     out[52] = meta.base as u8;
+    out[53] = meta.init as u8;
     Ok(out)
 }
 
