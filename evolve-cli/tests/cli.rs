@@ -2,9 +2,8 @@
 
 mod common;
 
-use common::bin::{corral, corral_ok, temp_dir};
+use common::bin::{corral, corral_ok, corral_ok_cached, temp_dir};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 #[test]
 fn demo_traces_an_episode_and_summarises() {
@@ -38,22 +37,25 @@ fn an_unplayable_scenario_names_its_field() {
 fn train_from_the_teacher_records_its_rounds_and_its_start() {
     let dir = temp_dir("train-teacher");
     let cache = dir.join("cache");
+    let config = dir.join("small.toml");
     let train = |evader: &str, run: &Path| {
-        let out = Command::new(env!("CARGO_BIN_EXE_corral"))
-            .args(["train", "--scenario", "4v2", "--evader", evader])
-            .args(["--init", "teacher", "--trials", "20", "--json"])
-            .arg("--config")
-            .arg(dir.join("small.toml"))
-            .arg("--out")
-            .arg(run)
-            .env("CORRAL_CACHE_DIR", &cache)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        let args = [
+            "train",
+            "--scenario",
+            "4v2",
+            "--evader",
+            evader,
+            "--init",
+            "teacher",
+            "--trials",
+            "20",
+            "--json",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            run.to_str().unwrap(),
+        ];
+        corral_ok_cached(&args, &cache);
         let rounds = std::fs::read_to_string(run.join("distill.jsonl")).unwrap();
         let rounds: Vec<serde_json::Value> = rounds
             .lines()
@@ -61,7 +63,6 @@ fn train_from_the_teacher_records_its_rounds_and_its_start() {
             .collect();
         (rounds, std::fs::read(run.join("actor.crla")).unwrap())
     };
-    let config = dir.join("small.toml");
     std::fs::write(
         &config,
         "env_steps = 400

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::bin::{corral, corral_ok, json, temp_dir};
+use common::bin::{corral, corral_ok, corral_ok_cached, json, temp_dir};
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -112,17 +112,15 @@ fn check_table(dir: &Path, cells: &[(&str, &str)], methods: &[&str], learning: &
 fn quick_table1_computes_every_cell() {
     let dir = temp_dir("t1");
     let cache = dir.join("cache");
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_corral"))
-        .args(["experiment", "table1", "--quick", "--out"])
-        .arg(dir.join("table"))
-        .env("CORRAL_CACHE_DIR", &cache)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let table = dir.join("table");
+    let args = [
+        "experiment",
+        "table1",
+        "--quick",
+        "--out",
+        table.to_str().unwrap(),
+    ];
+    corral_ok_cached(&args, &cache);
     let students = std::fs::read_dir(cache.join("students")).unwrap().count();
     assert_eq!(students, 4, "one student per cell");
     let dir = dir.join("table");

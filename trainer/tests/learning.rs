@@ -355,12 +355,13 @@ fn evaluation_does_not_depend_on_threads_and_checks_actors() {
 fn unusable_settings_are_refused_by_name() {
     let sc = Scenario::new(&ScenarioParams::new(3, 1, EvaderKind::Greedy), &[]).unwrap();
     type Change = fn(&mut TrainConfig);
-    let bad: [(Change, &str); 6] = [
+    let bad: [(Change, &str); 7] = [
         (|c| c.update_every = 0, "`update_every`"),
         (|c| c.maddpg.gamma = 1.5, "`maddpg.gamma`"),
         (|c| c.maddpg.replay = 10, "`maddpg.batch`"),
         (|c| c.mappo.clip = 0.0, "`mappo.clip`"),
         (|c| c.mappo.minibatches = 0, "`mappo.minibatches`"),
+        (|c| c.maddpg.anchor = f32::NAN, "`maddpg.anchor`"),
         // A MAPPO run shorter than one rollout would never update.
         (
             |c| {

@@ -31,6 +31,23 @@ pub fn corral_ok(args: &[&str]) -> Output {
     out
 }
 
+/// [`corral_ok`] with its cache folder (`CORRAL_CACHE_DIR`, where kept
+/// students go) at `cache`.
+pub fn corral_ok_cached(args: &[&str], cache: &Path) -> Output {
+    let out = Command::new(env!("CARGO_BIN_EXE_corral"))
+        .args(args)
+        .env("CORRAL_CACHE_DIR", cache)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "corral {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 /// The JSON file at `path`.
 pub fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
