@@ -198,7 +198,7 @@ impl Actor {
         let d = PyDict::new(py);
         d.set_item("format_version", self.core().format_version())?;
         let layout = PyDict::new(py);
-        layout.set_item("version", ObservationLayout::VERSION)?;
+        layout.set_item("version", m.layout.version())?;
         layout.set_item("pursuers", m.layout.pursuers)?;
         layout.set_item("evaders", m.layout.evaders)?;
         layout.set_item("obstacle_slots", m.layout.obstacle_slots)?;

@@ -46,7 +46,7 @@ def test_trained_actor_metadata_and_layers(trained_actor: corral.Actor, trained_
     m = trained_actor.metadata
     assert m["format_version"] == corral.ACTOR_FORMAT_VERSION == 1
     assert m["observation_layout"] == {
-        "version": corral.OBSERVATION_LAYOUT_VERSION, "pursuers": 3, "evaders": 1,
+        "version": 1, "pursuers": 3, "evaders": 1,
         "obstacle_slots": 0, "length": 11,
     }
     assert m["agent"] is None and m["base"] == "none" and m["init"] == "scratch"

@@ -40,6 +40,7 @@ pub use game::params::{
 };
 pub use game::placement::PlacementError;
 pub use game::pursuit::{Assignment, GreedyPursuit, PursuitError, greedy_command};
+pub use game::roadmap::{CORNERS_PER_OBSTACLE, Route};
 pub use game::scenario::{Scenario, ScenarioError};
 pub use game::state::State;
 pub use nn::actor::{Actor, InferenceError};

@@ -4,7 +4,7 @@
 use corral_core::{
     ACTOR_FORMAT_VERSION, Activation, Actor, ActorError, ActorMeta, BASE_POLICY_FORMAT_VERSION,
     BasePolicy, EvaderKind, INIT_FORMAT_VERSION, InferenceError, Init, LayerSpec,
-    ObservationLayout, Rng, Scenario, ScenarioParams, ScenarioSummary, Vec2, encoded_len,
+    ObservationLayout, Obstacle, Rng, Scenario, ScenarioParams, ScenarioSummary, Vec2, encoded_len,
     greedy_command, write_actor,
 };
 
@@ -320,6 +320,32 @@ fn resealed_but_inconsistent_blobs_get_the_right_error() {
 /// An actor distilled from a teacher says so (version 5, byte 53), with or
 /// without a base policy; the same layers from scratch keep the oldest
 /// version that holds them; an unknown start code is named.
+#[test]
+fn the_observation_layout_version_follows_the_game() {
+    // An open arena writes version 1 (its observations never changed) and
+    // reads both; among obstacles only version 2, with the routes, is read.
+    let open = scenario_3v1();
+    let blob = encode(&random_mlp(&[11, 8, 2], 3), &open);
+    assert_eq!(blob[8], 1);
+    let mut newer = blob.clone();
+    newer[8] = 2;
+    assert!(Actor::parse(&reseal(newer)).is_ok());
+    let wall = Obstacle::circle(Vec2::new(0.0, 0.0), 0.2).unwrap();
+    let walled = Scenario::new(&ScenarioParams::new(3, 1, EvaderKind::Greedy), &[wall]).unwrap();
+    let inputs = ObservationLayout::for_scenario(&walled).len();
+    assert_eq!(inputs, 11 + 2 + 3);
+    let blob = encode(&random_mlp(&[inputs, 8, 2], 3), &walled);
+    assert_eq!(blob[8], 2);
+    assert!(Actor::parse(&blob).is_ok());
+    for version in [1, 3] {
+        let mut b = blob.clone();
+        b[8] = version;
+        let err = Actor::parse(&reseal(b)).unwrap_err();
+        assert_eq!(err, ActorError::LayoutVersion { version });
+        assert!(err.to_string().contains("train it again"), "{err}");
+    }
+}
+
 #[test]
 fn a_distilled_actor_records_its_start_in_version_5() {
     let sc = scenario_3v1();

@@ -1,6 +1,6 @@
 //! The observation layout: exact values for a hand-made state, obstacle slot
-//! order, fixed length, and errors for bad calls; and greedy pursuit computed
-//! from an observation alone, as residual actors do.
+//! order, routes round a wall, fixed length, and errors for bad calls; and
+//! greedy pursuit computed from an observation alone, as residual actors do.
 
 use corral_core::{
     EvaderKind, Evaders, Game, GreedyPursuit, ObservationError, ObservationLayout, Obstacle,
@@ -68,7 +68,7 @@ fn obstacles_fill_slots_nearest_first() {
     let sc = Scenario::new(&ScenarioParams::new(1, 1, EvaderKind::Greedy), &obstacles).unwrap();
     assert_eq!(sc.obstacle_slots(), 4);
     let layout = ObservationLayout::for_scenario(&sc);
-    assert_eq!(layout.len(), 2 + 5 + 4 * 2);
+    assert_eq!(layout.len(), 2 + 5 + 4 * 2 + 3);
     // Right under obstacle 3 (x = 0.1): then 2 and 4 (equal distance, index order), then 1 or 5.
     let me = Vec2::new(0.1, 0.0);
     let state = State::from_positions(&sc, &[me], &[Vec2::new(-0.9, -0.9)]).unwrap();
@@ -111,6 +111,49 @@ fn with_a_slot_for_every_obstacle_ties_keep_index_order() {
 }
 
 #[test]
+fn an_evader_behind_a_wall_is_routed_round_it() {
+    // A wall across the middle from x = -0.8 to 0.5: the way round is by its
+    // right end, through the corners 0.03 off it.
+    let wall = Obstacle::polygon(&[
+        Vec2::new(-0.8, -0.05),
+        Vec2::new(0.5, -0.05),
+        Vec2::new(0.5, 0.05),
+        Vec2::new(-0.8, 0.05),
+    ])
+    .unwrap();
+    let sc = Scenario::new(&ScenarioParams::new(1, 2, EvaderKind::Greedy), &[wall]).unwrap();
+    assert_eq!(sc.corners().count(), 4);
+    let (me, hidden, open) = (
+        Vec2::new(0.0, -0.5),
+        Vec2::new(0.0, 0.5),
+        Vec2::new(0.6, -0.2),
+    );
+    let state = State::from_positions(&sc, &[me], &[hidden, open]).unwrap();
+    let layout = ObservationLayout::for_scenario(&sc);
+    assert_eq!(layout.len(), 2 + 2 * 5 + 2 + 2 * 3);
+    assert_eq!(layout.version(), 2);
+    let mut out = vec![0.0; layout.len()];
+    observe(&sc, &state, 0, &mut out).unwrap();
+    let route = |j: usize| (Vec2::new(out[14 + 3 * j], out[15 + 3 * j]), out[16 + 3 * j]);
+    // Behind the wall: first to the corner below its right end, (0.53, -0.08).
+    let (heading, length) = route(0);
+    let corner = Vec2::new(0.53, -0.08);
+    let want = (corner - me).normalize();
+    assert!((heading - want).length() < 1e-4, "{heading} against {want}");
+    let by_hand = (corner - me).length() + 0.16 + (hidden - Vec2::new(0.53, 0.08)).length();
+    assert!(
+        (length - by_hand).abs() < 1e-4,
+        "{length} against {by_hand}"
+    );
+    let core_route = sc.route(me, hidden);
+    assert!((core_route.length - by_hand).abs() < 1e-4 && core_route.toward == corner);
+    // In the open: the straight line, over the half width 1.
+    let (heading, length) = route(1);
+    assert!((heading - (open - me).normalize()).length() < 1e-6);
+    assert!((length - (open - me).length()).abs() < 1e-6);
+}
+
+#[test]
 fn bad_calls_are_errors() {
     let sc = Scenario::new(&ScenarioParams::new(3, 1, EvaderKind::Greedy), &[]).unwrap();
     let g = Game::new(&sc, 0).unwrap();
@@ -142,10 +185,16 @@ fn observations_stay_bounded_over_whole_games() {
             while !g.state().done() {
                 for i in 0..4 {
                     assert_eq!(g.observe(i, &mut out), Ok(len));
+                    let (core, routes) = out.split_at(len - 3 * 2);
                     assert!(
-                        out.iter().all(|v| v.is_finite() && v.abs() <= 2.0 + 1e-5),
+                        core.iter().all(|v| v.is_finite() && v.abs() <= 2.0 + 1e-5),
                         "{out:?}"
                     );
+                    for r in routes.chunks(3) {
+                        let heading = Vec2::new(r[0], r[1]).length();
+                        assert!((heading - 1.0).abs() < 1e-5 || heading == 0.0, "{out:?}");
+                        assert!((0.0..=8.0).contains(&r[2]), "{out:?}");
+                    }
                 }
                 let a: Vec<Vec2> = (0..4)
                     .map(|i| Vec2::new((k + i) as f32, 1.0).normalize())

@@ -8,6 +8,8 @@
 //! phase dropped 9 false contacts in this grid, where fixed point's rounding
 //! of a tiny motion's squared length stopped an agent 0.005 or more away
 //! from an obstacle (checked against the exact sweep when it was added).
+//! Both changed again when observation layout 2 added the routes round
+//! obstacles; without those entries the digests were still the old ones.
 
 use corral_core::{
     EvaderKind, Evaders, ObservationLayout, Obstacle, Real, Rng, Scenario, ScenarioParams, State,
@@ -85,7 +87,7 @@ fn digest<S: Real>(convert: impl Fn(&Scenario) -> Scenario<S>, bits: impl Fn(S) 
 
 #[test]
 fn f32_games_keep_their_bits() {
-    assert_eq!(digest(|sc| sc.clone(), f32::to_bits), 0x5e65_10f1_8958_ee7a);
+    assert_eq!(digest(|sc| sc.clone(), f32::to_bits), 0x26af_e32e_a32f_bce4);
 }
 
 #[cfg(feature = "fixed")]
@@ -93,5 +95,5 @@ fn f32_games_keep_their_bits() {
 fn fixed_point_games_keep_their_bits() {
     use corral_core::Fixed;
     let fixed = digest(|sc| sc.convert::<Fixed>().unwrap(), |v| v.to_bits() as u32);
-    assert_eq!(fixed, 0x2b40_e477_37a2_0407);
+    assert_eq!(fixed, 0xb814_ce8a_028f_79de);
 }

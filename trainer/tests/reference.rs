@@ -349,6 +349,41 @@ fn the_roadmap_goes_round_a_wall() {
     );
 }
 
+/// The host's roadmap answers as the core's routes (the ones in the
+/// observation) do, but where its grid of cells rounds what a point sees:
+/// over random pairs in the obstacle presets, at most one route round an
+/// obstacle in 20 differs (3% of them did when this was written).
+#[test]
+fn the_roadmap_agrees_with_the_cores_routes() {
+    let mut rng = corral_core::Rng::new(3);
+    for preset in ["4v2-obstacles", "4v2-corridors"] {
+        let s = load(preset, None).unwrap().scenario;
+        let map = Roadmap::new(&s);
+        assert_eq!(map.corners(), s.corners().collect::<Vec<_>>());
+        let (mut same, mut pairs, mut round) = (0, 0, 0);
+        while pairs < 2000 {
+            let mut point = || Vec2::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+            let (from, to) = (point(), point());
+            if s.obstacles()
+                .iter()
+                .any(|o| o.contains(from) || o.contains(to))
+            {
+                continue;
+            }
+            pairs += 1;
+            round += usize::from(s.blocked(from, to - from));
+            let (host, core) = (map.route(from, to), s.route(from, to));
+            same += usize::from((host.length - core.length).abs() < 1e-4);
+        }
+        assert!(round > 200, "{preset}: only {round} pairs are blocked");
+        assert!(
+            pairs - same <= round / 20,
+            "{preset}: {} of {round} routes round obstacles differ",
+            pairs - same
+        );
+    }
+}
+
 /// Both teachers, facing an evader straight across the wall, head for the
 /// wall's nearer end rather than into it; and the planner, made for the
 /// open arena, refuses the walled one.

@@ -13,7 +13,8 @@ ActivationName = Literal["identity", "relu", "tanh"]
 ACTOR_FORMAT_VERSION: int
 """The actor file format version this core reads and writes (1)."""
 OBSERVATION_LAYOUT_VERSION: int
-"""The observation layout version recorded in actor files (1)."""
+"""The newest observation layout version recorded in actor files (2: routes
+round obstacles; an open arena's actors record 1, the same layout)."""
 EVAL_SEED: int
 """Seed of the first trial of ``corral eval`` (2**40), the default of :func:`evaluate`."""
 

@@ -42,10 +42,16 @@ def _observation_bounds(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
         high += [2.0, 2.0, 1.0, 1.0, 1.0]
     high += [2.0, 2.0] * (scenario.pursuers - 1)
     high += [(ox + hx) / hx, (oy + hy) / hy] * scenario.obstacle_slots
+    if scenario.obstacle_slots:
+        # Each evader's route round the obstacles: a unit heading, a length
+        # over the half width capped at 8.
+        high += [1.0, 1.0, 8.0] * scenario.evaders
     hi = np.asarray(high, dtype=np.float32) * np.float32(_MARGIN)
     lo = -hi
     for j in range(scenario.evaders):
         lo[2 + 5 * j + 4] = 0.0  # captured flag
+    if scenario.obstacle_slots:
+        lo[len(high) - 3 * scenario.evaders + 2 :: 3] = 0.0  # route lengths
     return lo, hi
 
 

@@ -12,14 +12,18 @@
 //! | 6 + 5j | 1 | evader `j` captured (1) or free (0) |
 //! | 2 + 5M + 2k | 2 | teammate `k` relative to the pursuer (teammates in index order, self skipped) |
 //! | 2 + 5M + 2(N-1) + 2s | 2 | nearest surface point of the `s`-th closest obstacle, relative |
+//! | 2 + 5M + 2(N-1) + 2S + 3j | 3 | with obstacles: the shortest route to evader `j` round them, its first heading (a unit vector) and its length over the arena's half width (at most 8) |
 //!
-//! The length is fixed for a scenario: `2 + 5M + 2(N-1) + 2S` with
-//! `S = min(obstacles, 4)` slots.
+//! The length is fixed for a scenario: `2 + 5M + 2(N-1) + 2S`, plus `3M`
+//! among obstacles, with `S = min(obstacles, 4)` slots. The routes (layout
+//! version 2) tell an evader behind a wall from one in the open, which the
+//! straight-line vectors cannot; an open arena's layout is version 1's.
 
 use super::params::{MAX_EVADERS, MAX_OBSTACLE_SLOTS, MAX_PURSUERS};
+use super::roadmap::{CornerSet, Paths};
 use super::scenario::Scenario;
 use super::state::State;
-use crate::num::real::{Real, Vector};
+use crate::num::real::{Real, Vector, unit};
 use core::fmt;
 
 /// The shape of an observation: what an actor file records so it is only run
@@ -36,8 +40,28 @@ pub struct ObservationLayout {
 }
 
 impl ObservationLayout {
-    /// Version of the layout described in this module; stored in actor files.
-    pub const VERSION: u8 = 1;
+    /// Version of the layout described in this module, stored in actor
+    /// files: 2 added the routes among obstacles.
+    pub const VERSION: u8 = 2;
+
+    /// The oldest version whose observations are these: 1 in an open arena
+    /// (so its actor files stay readable by earlier builds), else 2.
+    #[must_use]
+    pub fn version(&self) -> u8 {
+        if self.obstacle_slots == 0 {
+            1
+        } else {
+            Self::VERSION
+        }
+    }
+
+    /// Whether observations of this layout built by version `version` are
+    /// the ones built now: version 1 had no routes, so only its open-arena
+    /// layouts still hold.
+    #[must_use]
+    pub fn reads_as(&self, version: u8) -> bool {
+        version == Self::VERSION || (version == 1 && self.obstacle_slots == 0)
+    }
 
     /// The layout a scenario's observations have.
     #[must_use]
@@ -65,7 +89,8 @@ impl ObservationLayout {
             usize::from(self.evaders),
             usize::from(self.obstacle_slots),
         );
-        2 + 5 * m + 2 * n.saturating_sub(1) + 2 * s
+        let routes = if s > 0 { 3 * m } else { 0 };
+        2 + 5 * m + 2 * n.saturating_sub(1) + 2 * s + routes
     }
 
     /// Whether an observation has no values (never, for a valid layout).
@@ -179,19 +204,40 @@ fn checked_len<S: Real, const N: usize>(
 }
 
 /// What every pursuer sees alike of each evader: its last displacement over
-/// its max step, and whether it is captured.
-struct Common<S: Real> {
+/// its max step, whether it is captured, which pursuers an obstacle hides it
+/// from, and (only when it is hidden from one) which corners it sees.
+struct Common<S: Real, const N: usize> {
     moved: [S::Vec; MAX_EVADERS],
     captured: [S; MAX_EVADERS],
+    /// Bit `i`: the straight line from pursuer `i` meets an obstacle.
+    hidden: [u8; MAX_EVADERS],
+    sight: [CornerSet<N>; MAX_EVADERS],
 }
 
-impl<S: Real> Common<S> {
-    fn of<const N: usize>(scenario: &Scenario<S, N>, state: &State<S>) -> Self {
+impl<S: Real, const N: usize> Common<S, N> {
+    fn of(scenario: &Scenario<S, N>, state: &State<S>) -> Self {
         let inv_step = scenario.inv_evader_step();
         let mut shared = Self {
             moved: [S::Vec::ZERO; MAX_EVADERS],
             captured: [S::ZERO; MAX_EVADERS],
+            hidden: [0; MAX_EVADERS],
+            sight: [[0; N]; MAX_EVADERS],
         };
+        let corners = scenario.corner_set();
+        if !corners.is_empty() {
+            // Most pairs see each other, so the corners are looked at only
+            // for an evader some pursuer cannot see.
+            let blocked = |p, m| scenario.blocked(p, m);
+            let mine = state.evaders().iter().zip(&mut shared.hidden);
+            for ((e, hidden), seen) in mine.zip(&mut shared.sight) {
+                for (i, p) in state.pursuers().iter().enumerate() {
+                    *hidden |= u8::from(blocked(*p, *e - *p)) << i;
+                }
+                if *hidden != 0 {
+                    *seen = corners.seen_from(*e, blocked);
+                }
+            }
+        }
         // The state fits the scenario: its slices hold exactly its agents.
         let now = state.evaders().iter().zip(state.prev_evaders());
         let to = shared.moved.iter_mut().zip(&mut shared.captured);
@@ -210,7 +256,7 @@ impl<S: Real> Common<S> {
 fn write_row<S: Real, const N: usize>(
     scenario: &Scenario<S, N>,
     state: &State<S>,
-    common: &Common<S>,
+    common: &Common<S, N>,
     i: usize,
     out: &mut [S],
 ) {
@@ -258,8 +304,45 @@ fn write_row<S: Real, const N: usize>(
                 }
             }
         }
-        for (pair, (_, rel)) in rest.chunks_exact_mut(2).zip(nearest.iter()) {
+        let Some((near, routes)) = rest.split_at_mut_checked(2 * slots) else {
+            return;
+        };
+        for (pair, (_, rel)) in near.chunks_exact_mut(2).zip(nearest.iter()) {
             put_pair(pair, *rel * inv_half);
+        }
+        write_routes(scenario, common, i, me, evaders, routes);
+    }
+}
+
+/// The route entries: from `me` to each evader, round the obstacles, with
+/// the paths to every corner found once.
+fn write_routes<S: Real, const N: usize>(
+    scenario: &Scenario<S, N>,
+    common: &Common<S, N>,
+    i: usize,
+    me: S::Vec,
+    evaders: &[S::Vec],
+    out: &mut [S],
+) {
+    let corners = scenario.corner_set();
+    let blocked = |p, m| scenario.blocked(p, m);
+    // Found when the first evader hides behind an obstacle (the same
+    // semantics as `Scenario::route`, with the paths shared by the evaders).
+    let mut paths: Option<Paths<S, N>> = None;
+    let (scale, cap) = (scenario.inv_half_extent().x(), S::from_f32(8.0));
+    let seen = common.hidden.iter().zip(&common.sight);
+    for ((block, e), (hidden, sight)) in out.chunks_exact_mut(3).zip(evaders).zip(seen) {
+        let route = if hidden & (1 << i) != 0 {
+            paths
+                .get_or_insert_with(|| Paths::new(corners, me, &corners.seen_from(me, blocked)))
+                .to(corners, *e, sight)
+        } else {
+            None
+        };
+        let (length, toward) = route.map_or(((*e - me).length(), *e), |r| (r.length, r.toward));
+        let heading = unit(toward - me).unwrap_or(S::Vec::ZERO);
+        if let [x, y, l] = block {
+            (*x, *y, *l) = (heading.x(), heading.y(), (length * scale).min(cap));
         }
     }
 }

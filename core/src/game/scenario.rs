@@ -9,6 +9,7 @@ use super::params::{
     ScenarioParams,
 };
 use super::placement::place_agents;
+use super::roadmap::{Corners, Paths, Route};
 use crate::num::real::{Real, Vec2, Vector};
 use crate::num::rng::Rng;
 use core::f32::consts::PI;
@@ -66,6 +67,8 @@ pub struct Scenario<S: Real = f32, const N: usize = MAX_OBSTACLES> {
     /// Reciprocals the observation builder multiplies by, computed once.
     inv_half_extent: S::Vec,
     inv_evader_step: S,
+    /// The corners that routes round the obstacles go through.
+    corners: Corners<S, N>,
     /// Eq. 8's rotation at each step before the step limit, computed once
     /// (the step's most expensive part otherwise: eight `libm` calls per
     /// evader). 4 KiB, so a firmware builds without it.
@@ -253,7 +256,6 @@ impl<const N: usize> Scenario<f32, N> {
             boxes[i] = (lo - Vec2::splat(BOX_MARGIN), hi + Vec2::splat(BOX_MARGIN));
         }
         let e_step = p.evader_speed * p.dt;
-        #[cfg_attr(not(feature = "path-table"), expect(unused_mut))]
         let mut scenario = Self {
             params: *p,
             obstacles: stored,
@@ -266,9 +268,12 @@ impl<const N: usize> Scenario<f32, N> {
             agent_radius: p.agent_radius,
             inv_half_extent: half.recip(),
             inv_evader_step: if e_step > 0.0 { 1.0 / e_step } else { 0.0 },
+            corners: Corners::EMPTY,
             #[cfg(feature = "path-table")]
             path: [Vec2::ZERO; MAX_STEPS],
         };
+        let corners = Corners::new(scenario.obstacles(), half, |a, m| scenario.blocked(a, m));
+        scenario.corners = corners;
         #[cfg(feature = "path-table")]
         for (step, r) in scenario.path.iter_mut().enumerate().take(p.step_limit) {
             *r = path_rotation_at(step, p.dt);
@@ -317,6 +322,7 @@ impl<const N: usize> Scenario<f32, N> {
             agent_radius: T::from_f32(self.agent_radius),
             inv_half_extent: v(self.inv_half_extent),
             inv_evader_step: T::from_f32(self.inv_evader_step),
+            corners: self.corners.convert(),
             #[cfg(feature = "path-table")]
             path: self.path.map(v),
         })
@@ -395,6 +401,44 @@ impl<S: Real, const N: usize> Scenario<S, N> {
             }
         }
         first
+    }
+
+    /// The corners, a little off the obstacles, that the shortest routes
+    /// round them go through (none in an open arena), obstacle by obstacle.
+    pub fn corners(&self) -> impl Iterator<Item = S::Vec> + '_ {
+        self.corners.slots().map(|slot| self.corners.at(slot))
+    }
+
+    /// Whether corners `u` and `v` (indices into [`Scenario::corners`]) see
+    /// each other: the straight leg between them is clear both ways.
+    #[must_use]
+    pub fn corners_see(&self, u: usize, v: usize) -> bool {
+        let (a, b) = (self.corners.slots().nth(u), self.corners.slots().nth(v));
+        a.zip(b).is_some_and(|(a, b)| self.corners.linked(a, b))
+    }
+
+    /// The shortest way from `from` to `to`: straight when nothing is in the
+    /// way, else through the corners, each leg clear; straight again (into
+    /// the obstacle, to slide along it) when no corner path is known.
+    #[must_use]
+    pub fn route(&self, from: S::Vec, to: S::Vec) -> Route<S> {
+        let straight = Route {
+            length: (to - from).length(),
+            toward: to,
+        };
+        if self.corners.is_empty() || !self.blocked(from, to - from) {
+            return straight;
+        }
+        let blocked = |p, m| self.blocked(p, m);
+        let paths = Paths::new(&self.corners, from, &self.corners.seen_from(from, blocked));
+        paths
+            .to(&self.corners, to, &self.corners.seen_from(to, blocked))
+            .unwrap_or(straight)
+    }
+
+    /// The corners of the roadmap, for the observation builder.
+    pub(crate) fn corner_set(&self) -> &Corners<S, N> {
+        &self.corners
     }
 
     /// Half the arena's width and height: the arena is `[-x, x] x [-y, y]`.

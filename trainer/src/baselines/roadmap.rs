@@ -1,8 +1,10 @@
-//! Shortest paths round a scenario's obstacles, for the teachers: a
-//! visibility graph on corners that stand a little off every obstacle,
-//! computed once per scenario. A pursuer heading for a point behind a wall
-//! flies to the first corner of the shortest path there, so a teacher cuts
-//! an evader off round the wall instead of pressing into it.
+//! Shortest paths round a scenario's obstacles for the teachers, which ask
+//! for many more of them than an observation does: the core's corners
+//! ([`Scenario::corners`], the ones the observation routes through) with the
+//! shortest path between every two computed once per scenario. A pursuer
+//! heading for a point behind a wall flies to the first corner of the
+//! shortest path there, so a teacher cuts an evader off round the wall
+//! instead of pressing into it.
 //!
 //! Whether a straight leg is clear is the game's own sweep
 //! ([`Scenario::blocked`]), so a leg the roadmap calls clear is one a
@@ -11,26 +13,10 @@
 //! query free of sweeps but the one along the straight line; a cell whose
 //! centre lies in an obstacle sweeps exactly.
 
-use corral_core::{Obstacle, Scenario, Vec2};
-
-/// How far the corners stand off the obstacles: more than a step's
-/// rounding, less than the narrowest gap of the presets (0.2).
-const MARGIN: f32 = 0.03;
+use corral_core::{Route, Scenario, Vec2};
 
 /// Side of the cells that remember which corners their centre sees.
 const CELL: f32 = 0.02;
-
-/// Corners placed round a disc (a circumscribed regular polygon).
-const DISC_CORNERS: usize = 8;
-
-/// The shortest way from one point to another, as far as the roadmap knows.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Route {
-    /// Length of the path.
-    pub length: f32,
-    /// Where to fly first: the goal itself when the straight line is clear.
-    pub toward: Vec2,
-}
 
 /// The roadmap of one scenario (see the module docs).
 #[derive(Clone, Debug)]
@@ -55,27 +41,13 @@ impl Roadmap {
     #[must_use]
     pub fn new(scenario: &Scenario) -> Self {
         let half = scenario.half_extent();
-        let inside = |c: Vec2| {
-            c.x.abs() < half.x
-                && c.y.abs() < half.y
-                && scenario
-                    .obstacles()
-                    .iter()
-                    .all(|o| o.distance(c) >= 0.5 * MARGIN)
-        };
-        let corners: Vec<Vec2> = scenario
-            .obstacles()
-            .iter()
-            .flat_map(corners_of)
-            .filter(|c| inside(*c))
-            .collect();
+        let corners: Vec<Vec2> = scenario.corners().collect();
         let n = corners.len();
-        let clear = |a: Vec2, b: Vec2| !scenario.blocked(a, b - a);
         let mut between = vec![f32::INFINITY; n * n];
         for u in 0..n {
             between[u * n + u] = 0.0;
             for v in u + 1..n {
-                if clear(corners[u], corners[v]) && clear(corners[v], corners[u]) {
+                if scenario.corners_see(u, v) {
                     let d = (corners[v] - corners[u]).length();
                     between[u * n + v] = d;
                     between[v * n + u] = d;
@@ -215,35 +187,4 @@ fn bits(words: &[u64]) -> impl Iterator<Item = usize> + '_ {
             })
         })
     })
-}
-
-/// An obstacle's corners, `MARGIN` off its surface: each polygon vertex
-/// pushed out along its two edges' normals, or a regular polygon round a
-/// disc.
-fn corners_of(obstacle: &Obstacle) -> Vec<Vec2> {
-    match obstacle {
-        Obstacle::Circle(c) => {
-            let step = std::f32::consts::TAU / DISC_CORNERS as f32;
-            let out = (c.radius + MARGIN) / (0.5 * step).cos();
-            (0..DISC_CORNERS)
-                .map(|k| c.center + Vec2::from_angle(k as f32 * step) * out)
-                .collect()
-        }
-        Obstacle::Polygon(p) => {
-            let v = p.vertices();
-            let m = v.len();
-            // Outward normal of the edge from vertex k (counter-clockwise).
-            let normal = |k: usize| {
-                let e = v[(k + 1) % m] - v[k];
-                Vec2::new(e.y, -e.x).normalize_or_zero()
-            };
-            (0..m)
-                .map(|k| {
-                    let (before, after) = (normal((k + m - 1) % m), normal(k));
-                    // The point MARGIN from both edges' lines.
-                    v[k] + (before + after) * (MARGIN / (1.0 + before.dot(after)))
-                })
-                .collect()
-        }
-    }
 }

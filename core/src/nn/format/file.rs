@@ -177,8 +177,11 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
         evaders: blob[10],
         obstacle_slots: blob[11],
     };
-    if blob[8] != ObservationLayout::VERSION || !layout.is_valid() {
+    if !layout.is_valid() {
         return Err(ActorError::BadLayout);
+    }
+    if !layout.reads_as(blob[8]) {
+        return Err(ActorError::LayoutVersion { version: blob[8] });
     }
     let evader = match blob[13] {
         0 => EvaderKind::Nonlinear,

@@ -371,6 +371,12 @@ pub enum ActorError {
     },
     /// The recorded observation layout is outside the core's limits.
     BadLayout,
+    /// The actor was trained on observations this build no longer makes: an
+    /// unknown layout version, or version 1 among obstacles (before routes).
+    LayoutVersion {
+        /// The version in the file.
+        version: u8,
+    },
     /// A version 3 file names a base policy this core does not know.
     BadBasePolicy {
         /// The code in the file.
@@ -487,6 +493,13 @@ impl fmt::Display for ActorError {
             Self::BadLayout => {
                 f.write_str("actor file: observation layout outside the core's limits")
             }
+            Self::LayoutVersion { version } => write!(
+                f,
+                "actor file: trained on observation layout version {version}, which this build \
+                 does not make for its game (version {} added routes round obstacles); train it \
+                 again",
+                ObservationLayout::VERSION
+            ),
             Self::BadBasePolicy { code } => {
                 write!(f, "actor file: unknown base policy code {code}")
             }
@@ -656,7 +669,7 @@ pub(super) fn start_blob<'o>(
     out[..4].copy_from_slice(&MAGIC);
     out[4..6].copy_from_slice(&version_for(weight_type, meta.base, meta.init).to_le_bytes());
     out[6..8].copy_from_slice(&(layers as u16).to_le_bytes());
-    out[8] = ObservationLayout::VERSION;
+    out[8] = meta.layout.version();
     out[9] = meta.layout.pursuers;
     out[10] = meta.layout.evaders;
     out[11] = meta.layout.obstacle_slots;
