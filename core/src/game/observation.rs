@@ -161,7 +161,15 @@ pub fn observe<S: Real, const N: usize>(
         });
     }
     let len = checked_len(scenario, state, 1, out.len())?;
-    write_row(scenario, state, &Common::of(scenario, state), i, out);
+    let sight = Sight::of(scenario, state);
+    write_row(
+        scenario,
+        state,
+        &Common::of(scenario, state),
+        sight.as_ref(),
+        i,
+        out,
+    );
     Ok(len)
 }
 
@@ -175,9 +183,9 @@ pub fn observe_team<S: Real, const N: usize>(
 ) -> Result<usize, ObservationError> {
     let n = scenario.pursuers();
     let len = checked_len(scenario, state, n, out.len())?;
-    let common = Common::of(scenario, state);
+    let (common, sight) = (Common::of(scenario, state), Sight::of(scenario, state));
     for (i, row) in out.chunks_exact_mut(len).take(n).enumerate() {
-        write_row(scenario, state, &common, i, row);
+        write_row(scenario, state, &common, sight.as_ref(), i, row);
     }
     Ok(len)
 }
@@ -204,40 +212,19 @@ fn checked_len<S: Real, const N: usize>(
 }
 
 /// What every pursuer sees alike of each evader: its last displacement over
-/// its max step, whether it is captured, which pursuers an obstacle hides it
-/// from, and (only when it is hidden from one) which corners it sees.
-struct Common<S: Real, const N: usize> {
+/// its max step, and whether it is captured.
+struct Common<S: Real> {
     moved: [S::Vec; MAX_EVADERS],
     captured: [S; MAX_EVADERS],
-    /// Bit `i`: the straight line from pursuer `i` meets an obstacle.
-    hidden: [u8; MAX_EVADERS],
-    sight: [CornerSet<N>; MAX_EVADERS],
 }
 
-impl<S: Real, const N: usize> Common<S, N> {
-    fn of(scenario: &Scenario<S, N>, state: &State<S>) -> Self {
+impl<S: Real> Common<S> {
+    fn of<const N: usize>(scenario: &Scenario<S, N>, state: &State<S>) -> Self {
         let inv_step = scenario.inv_evader_step();
         let mut shared = Self {
             moved: [S::Vec::ZERO; MAX_EVADERS],
             captured: [S::ZERO; MAX_EVADERS],
-            hidden: [0; MAX_EVADERS],
-            sight: [[0; N]; MAX_EVADERS],
         };
-        let corners = scenario.corner_set();
-        if !corners.is_empty() {
-            // Most pairs see each other, so the corners are looked at only
-            // for an evader some pursuer cannot see.
-            let blocked = |p, m| scenario.blocked(p, m);
-            let mine = state.evaders().iter().zip(&mut shared.hidden);
-            for ((e, hidden), seen) in mine.zip(&mut shared.sight) {
-                for (i, p) in state.pursuers().iter().enumerate() {
-                    *hidden |= u8::from(blocked(*p, *e - *p)) << i;
-                }
-                if *hidden != 0 {
-                    *seen = corners.seen_from(*e, blocked);
-                }
-            }
-        }
         // The state fits the scenario: its slices hold exactly its agents.
         let now = state.evaders().iter().zip(state.prev_evaders());
         let to = shared.moved.iter_mut().zip(&mut shared.captured);
@@ -249,6 +236,41 @@ impl<S: Real, const N: usize> Common<S, N> {
     }
 }
 
+/// Among obstacles, what the routes need of each evader: which pursuers an
+/// obstacle hides it from and, only when it is hidden from one, which
+/// corners it sees. Apart from [`Common`], so an open arena builds none.
+struct Sight<const N: usize> {
+    /// Bit `i`: the straight line from pursuer `i` meets an obstacle.
+    hidden: [u8; MAX_EVADERS],
+    corners: [CornerSet<N>; MAX_EVADERS],
+}
+
+impl<const N: usize> Sight<N> {
+    fn of<S: Real>(scenario: &Scenario<S, N>, state: &State<S>) -> Option<Self> {
+        let corners = scenario.corner_set();
+        if corners.is_empty() {
+            return None;
+        }
+        let mut sight = Self {
+            hidden: [0; MAX_EVADERS],
+            corners: [[0; N]; MAX_EVADERS],
+        };
+        // Most pairs see each other, so the corners are looked at only for
+        // an evader some pursuer cannot see.
+        let blocked = |p, m| scenario.blocked(p, m);
+        let each = state.evaders().iter().zip(&mut sight.hidden);
+        for ((e, hidden), seen) in each.zip(&mut sight.corners) {
+            for (i, p) in state.pursuers().iter().enumerate() {
+                *hidden |= u8::from(blocked(*p, *e - *p)) << i;
+            }
+            if *hidden != 0 {
+                *seen = corners.seen_from(*e, blocked);
+            }
+        }
+        Some(sight)
+    }
+}
+
 /// Writes pursuer `i`'s observation into the start of `out`, which holds at
 /// least one (see [`checked_len`]). Each part of the layout is written
 /// through a split-off slice in fixed-size chunks, so nothing can panic and
@@ -256,7 +278,8 @@ impl<S: Real, const N: usize> Common<S, N> {
 fn write_row<S: Real, const N: usize>(
     scenario: &Scenario<S, N>,
     state: &State<S>,
-    common: &Common<S, N>,
+    common: &Common<S>,
+    sight: Option<&Sight<N>>,
     i: usize,
     out: &mut [S],
 ) {
@@ -310,7 +333,9 @@ fn write_row<S: Real, const N: usize>(
         for (pair, (_, rel)) in near.chunks_exact_mut(2).zip(nearest.iter()) {
             put_pair(pair, *rel * inv_half);
         }
-        write_routes(scenario, common, i, me, evaders, routes);
+        if let Some(sight) = sight {
+            write_routes(scenario, sight, i, me, evaders, routes);
+        }
     }
 }
 
@@ -318,7 +343,7 @@ fn write_row<S: Real, const N: usize>(
 /// the paths to every corner found once.
 fn write_routes<S: Real, const N: usize>(
     scenario: &Scenario<S, N>,
-    common: &Common<S, N>,
+    sight: &Sight<N>,
     i: usize,
     me: S::Vec,
     evaders: &[S::Vec],
@@ -330,12 +355,12 @@ fn write_routes<S: Real, const N: usize>(
     // semantics as `Scenario::route`, with the paths shared by the evaders).
     let mut paths: Option<Paths<S, N>> = None;
     let (scale, cap) = (scenario.inv_half_extent().x(), S::from_f32(8.0));
-    let seen = common.hidden.iter().zip(&common.sight);
-    for ((block, e), (hidden, sight)) in out.chunks_exact_mut(3).zip(evaders).zip(seen) {
+    let each = sight.hidden.iter().zip(&sight.corners);
+    for ((block, e), (hidden, its_corners)) in out.chunks_exact_mut(3).zip(evaders).zip(each) {
         let route = if hidden & (1 << i) != 0 {
             paths
                 .get_or_insert_with(|| Paths::new(corners, me, &corners.seen_from(me, blocked)))
-                .to(corners, *e, sight)
+                .to(corners, *e, its_corners)
         } else {
             None
         };

@@ -41,6 +41,9 @@ pub(crate) struct Corners<S: Real, const N: usize> {
     present: CornerSet<N>,
     /// `links[k][c]`: the corners that corner `(k, c)` sees, both ways clear.
     links: [[CornerSet<N>; CORNERS_PER_OBSTACLE]; N],
+    /// Obstacles with corners: the sets' bytes past these are zero, so the
+    /// loops stop there.
+    used: usize,
 }
 
 impl<const N: usize> Corners<f32, N> {
@@ -49,6 +52,7 @@ impl<const N: usize> Corners<f32, N> {
         at: [[Vec2::ZERO; CORNERS_PER_OBSTACLE]; N],
         present: [0; N],
         links: [[[0; N]; CORNERS_PER_OBSTACLE]; N],
+        used: 0,
     };
 
     /// The corners of `obstacles` within the arena `[-half, half]`, linked
@@ -59,6 +63,7 @@ impl<const N: usize> Corners<f32, N> {
         blocked: impl Fn(Vec2, Vec2) -> bool,
     ) -> Self {
         let mut corners = Self::EMPTY;
+        corners.used = obstacles.len().min(N);
         let usable = |p: Vec2| {
             p.x.abs() < half.x
                 && p.y.abs() < half.y
@@ -95,6 +100,7 @@ impl<const N: usize> Corners<f32, N> {
             at: self.at.map(|row| row.map(<T::Vec as Vector>::from_vec2)),
             present: self.present,
             links: self.links,
+            used: self.used,
         }
     }
 }
@@ -102,12 +108,17 @@ impl<const N: usize> Corners<f32, N> {
 impl<S: Real, const N: usize> Corners<S, N> {
     /// Whether there are no corners (no obstacles).
     pub(crate) fn is_empty(&self) -> bool {
-        self.present.iter().all(|b| *b == 0)
+        self.used == 0 || self.present.iter().all(|b| *b == 0)
     }
 
     /// The slots in use, obstacle by obstacle.
     pub(crate) fn slots(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
-        members(&self.present)
+        self.members(&self.present)
+    }
+
+    /// The slots of a set, obstacle by obstacle.
+    fn members<'a>(&self, set: &'a CornerSet<N>) -> impl Iterator<Item = (usize, usize)> + 'a {
+        members(set.get(..self.used).unwrap_or(&[]))
     }
 
     /// The position of corner `(k, c)`.
@@ -158,33 +169,38 @@ impl<S: Real, const N: usize> Paths<S, N> {
             length: [[S::INFINITY; CORNERS_PER_OBSTACLE]; N],
             first: [[S::Vec::ZERO; CORNERS_PER_OBSTACLE]; N],
         };
-        for (k, c) in members(seen) {
+        for (k, c) in corners.members(seen) {
             let at = corners.at((k, c));
             paths.length[k][c] = (at - from).length();
             paths.first[k][c] = at;
         }
+        // Reached but not yet final; final ones leave it and never return,
+        // as a link's length is never negative.
+        let mut open = *seen;
         let mut done: CornerSet<N> = [0; N];
         loop {
             let mut next: Option<((usize, usize), S)> = None;
-            for (k, c) in corners.slots() {
+            for (k, c) in corners.members(&open) {
                 let d = paths.length[k][c];
-                if !contains(&done, (k, c))
-                    && d < S::INFINITY
-                    && next.is_none_or(|(_, best)| d < best)
-                {
+                if next.is_none_or(|(_, best)| d < best) {
                     next = Some(((k, c), d));
                 }
             }
             let Some(((k, c), d)) = next else {
                 break;
             };
+            open[k] &= !(1 << c);
             done[k] |= 1 << c;
             let (at, first) = (corners.at((k, c)), paths.first[k][c]);
-            for (k2, c2) in members(&corners.links[k][c]) {
+            for (k2, c2) in corners.members(&corners.links[k][c]) {
+                if contains(&done, (k2, c2)) {
+                    continue;
+                }
                 let through = d + (corners.at((k2, c2)) - at).length();
-                if !contains(&done, (k2, c2)) && through < paths.length[k2][c2] {
+                if through < paths.length[k2][c2] {
                     paths.length[k2][c2] = through;
                     paths.first[k2][c2] = first;
+                    open[k2] |= 1 << c2;
                 }
             }
         }
@@ -200,7 +216,7 @@ impl<S: Real, const N: usize> Paths<S, N> {
         seen: &CornerSet<N>,
     ) -> Option<Route<S>> {
         let mut best: Option<Route<S>> = None;
-        for (k, c) in members(seen) {
+        for (k, c) in corners.members(seen) {
             let before = self.length[k][c];
             if before < S::INFINITY {
                 let length = before + (to - corners.at((k, c))).length();
@@ -216,12 +232,17 @@ impl<S: Real, const N: usize> Paths<S, N> {
     }
 }
 
-/// The slots of a set, obstacle by obstacle.
-fn members<const N: usize>(set: &CornerSet<N>) -> impl Iterator<Item = (usize, usize)> + '_ {
+/// The slots of a set's bytes, obstacle by obstacle.
+fn members(set: &[u8]) -> impl Iterator<Item = (usize, usize)> + '_ {
     set.iter().enumerate().flat_map(|(k, byte)| {
-        (0..CORNERS_PER_OBSTACLE)
-            .filter(move |c| byte & (1 << c) != 0)
-            .map(move |c| (k, c))
+        let mut rest = *byte;
+        core::iter::from_fn(move || {
+            (rest != 0).then(|| {
+                let c = rest.trailing_zeros() as usize;
+                rest &= rest - 1;
+                (k, c)
+            })
+        })
     })
 }
 

@@ -67,13 +67,14 @@ pub struct Scenario<S: Real = f32, const N: usize = MAX_OBSTACLES> {
     /// Reciprocals the observation builder multiplies by, computed once.
     inv_half_extent: S::Vec,
     inv_evader_step: S,
-    /// The corners that routes round the obstacles go through.
-    corners: Corners<S, N>,
     /// Eq. 8's rotation at each step before the step limit, computed once
     /// (the step's most expensive part otherwise: eight `libm` calls per
     /// evader). 4 KiB, so a firmware builds without it.
     #[cfg(feature = "path-table")]
     path: [S::Vec; MAX_STEPS],
+    /// The corners that routes round the obstacles go through (last: the
+    /// step reads the fields above).
+    corners: Corners<S, N>,
 }
 
 const NO_OBSTACLE: Obstacle = Obstacle::Circle(Circle {
@@ -268,9 +269,9 @@ impl<const N: usize> Scenario<f32, N> {
             agent_radius: p.agent_radius,
             inv_half_extent: half.recip(),
             inv_evader_step: if e_step > 0.0 { 1.0 / e_step } else { 0.0 },
-            corners: Corners::EMPTY,
             #[cfg(feature = "path-table")]
             path: [Vec2::ZERO; MAX_STEPS],
+            corners: Corners::EMPTY,
         };
         let corners = Corners::new(scenario.obstacles(), half, |a, m| scenario.blocked(a, m));
         scenario.corners = corners;
@@ -322,9 +323,9 @@ impl<const N: usize> Scenario<f32, N> {
             agent_radius: T::from_f32(self.agent_radius),
             inv_half_extent: v(self.inv_half_extent),
             inv_evader_step: T::from_f32(self.inv_evader_step),
-            corners: self.corners.convert(),
             #[cfg(feature = "path-table")]
             path: self.path.map(v),
+            corners: self.corners.convert(),
         })
     }
 }
