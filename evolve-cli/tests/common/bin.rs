@@ -21,14 +21,7 @@ pub fn corral(args: &[&str]) -> Output {
 
 /// `corral` with `args`, which must succeed.
 pub fn corral_ok(args: &[&str]) -> Output {
-    let out = corral(args);
-    assert!(
-        out.status.success(),
-        "corral {}: {}",
-        args.join(" "),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
+    succeeded(corral(args), args)
 }
 
 /// [`corral_ok`] with its cache folder (`CORRAL_CACHE_DIR`, where kept
@@ -39,6 +32,11 @@ pub fn corral_ok_cached(args: &[&str], cache: &Path) -> Output {
         .env("CORRAL_CACHE_DIR", cache)
         .output()
         .unwrap();
+    succeeded(out, args)
+}
+
+/// `out`, once it is known to be a success of `corral args`.
+fn succeeded(out: Output, args: &[&str]) -> Output {
     assert!(
         out.status.success(),
         "corral {}: {}",
