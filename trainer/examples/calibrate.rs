@@ -6,7 +6,7 @@
 //! `cargo run --release -p corral-trainer --example calibrate -- [--trials N]
 //! [--threads T] [--ratios 0.7,0.8] [--placements uniform,ring] [--cells all|open|obstacles]
 //! [--layout preset|bars|pockets|corridors] [--no-planner] [--horizon H]
-//! [--passes K]`
+//! [--passes K] [--targets-only]`
 //!
 //! Placements: `uniform` is `ScenarioParams::new`'s (uniform over the arena);
 //! `ring` is the presets' `Placement::Ring` (evaders in the central 0.6 x 0.6
@@ -371,6 +371,7 @@ fn main() -> Result<()> {
                         if let Some(p) = arg(&args, "--passes") {
                             planner.passes = p.parse().context("--passes")?;
                         }
+                        planner.targets_only = args.iter().any(|a| a == "--targets-only");
                         let m = pilot_method(&scenario, &planner);
                         ("planner", run(&scenario, trials, threads, &m)?)
                     }

@@ -156,6 +156,42 @@ fn planner_captures_whenever_greedy_does_and_sooner() {
     }
 }
 
+/// Two pursuers both nearer one evader: greedy pursuit sends both after it,
+/// the planner over target choices alone sends one after each, and flies
+/// greedy pursuit's command at the evader it chose.
+#[test]
+fn the_planner_over_target_choices_splits_the_team() {
+    let v = Vec2::new;
+    let s = scenario(2, 2, EvaderKind::Greedy, 0.7);
+    let state = State::from_positions(
+        &s,
+        &[v(-0.05, 0.0), v(0.05, 0.0)],
+        &[v(-0.45, 0.6), v(0.6, -0.6)],
+    )
+    .unwrap();
+    let mut planner = Planner::new(&s);
+    planner.targets_only = true;
+    let mut targets = [None; 2];
+    planner.targets(&s, &state, &mut targets).unwrap();
+    let mut g = [Vec2::ZERO; 2];
+    corral_core::GreedyPursuit::default()
+        .act(&s, &state, &mut g)
+        .unwrap();
+    let toward = |i: usize, j: usize| (state.evaders()[j] - state.pursuers()[i]).normalize();
+    assert!(g[0].dot(toward(0, 0)) > 0.999 && g[1].dot(toward(1, 0)) > 0.999);
+    assert!(
+        targets[0].is_some() && targets[1].is_some() && targets[0] != targets[1],
+        "{targets:?}"
+    );
+    let mut a = [Vec2::ZERO; 2];
+    planner.act(&s, &state, &mut a).unwrap();
+    for (i, t) in targets.iter().enumerate() {
+        assert!(a[i].dot(toward(i, t.unwrap())) > 0.9999, "{a:?}");
+    }
+    // One slot per pursuer, or an error.
+    assert!(planner.targets(&s, &state, &mut [None; 3]).is_err());
+}
+
 #[test]
 fn planner_and_aapc_refuse_bad_calls_and_repeat_themselves() {
     let greedy = scenario(3, 1, EvaderKind::Greedy, 0.7);

@@ -323,6 +323,10 @@ pub struct Planner {
     pub horizon: usize,
     /// Rounds of coordinate descent over the pursuers.
     pub passes: usize,
+    /// Search only whom each pursuer chases, each flying greedy pursuit's
+    /// command at its target (no lead, no flanking turn): what a policy that
+    /// learns only the split of the team over that command could reach.
+    pub targets_only: bool,
     roadmap: Roadmap,
 }
 
@@ -336,6 +340,7 @@ impl Planner {
         Self {
             horizon: 20,
             passes: 2,
+            targets_only: false,
             roadmap: Roadmap::new(scenario),
         }
     }
@@ -366,13 +371,17 @@ fn intercept(p: Vec2, e: Vec2, v: Vec2, speed: f32) -> Vec2 {
 }
 
 impl Rule {
-    fn command(&self, scenario: &Scenario, roadmap: &Roadmap, state: &State, i: usize) -> Vec2 {
-        let p = state.pursuers()[i];
-        let target = match self.aim {
+    /// The evader pursuer `i` steers by under this rule, if any is free.
+    fn target(&self, scenario: &Scenario, state: &State, i: usize) -> Option<usize> {
+        match self.aim {
             Aim::Evader(j) if !state.captured()[j] => Some(j),
             _ => GreedyPursuit::default().target(scenario, state, i),
-        };
-        let Some(j) = target else {
+        }
+    }
+
+    fn command(&self, scenario: &Scenario, roadmap: &Roadmap, state: &State, i: usize) -> Vec2 {
+        let p = state.pursuers()[i];
+        let Some(j) = self.target(scenario, state, i) else {
             return Vec2::ZERO;
         };
         let e = state.evaders()[j];
@@ -388,19 +397,24 @@ impl Rule {
 
 impl Planner {
     /// The candidate rules of one pursuer.
-    fn rules(m: usize) -> Vec<Rule> {
+    fn rules(&self, m: usize) -> Vec<Rule> {
         let aims =
             std::iter::once(Aim::Nearest).chain((0..if m > 1 { m } else { 0 }).map(Aim::Evader));
+        let turns = if self.targets_only {
+            &TURNS_DEG[..1]
+        } else {
+            &TURNS_DEG[..]
+        };
         let mut out = Vec::new();
         for aim in aims {
-            for (k, deg) in TURNS_DEG.iter().enumerate() {
+            for (k, deg) in turns.iter().enumerate() {
                 let turn = Vec2::from_angle(deg.to_radians());
                 out.push(Rule {
                     aim,
                     lead: false,
                     turn,
                 });
-                if k == 0 {
+                if k == 0 && !self.targets_only {
                     out.push(Rule {
                         aim,
                         lead: true,
@@ -459,16 +473,36 @@ impl Planner {
     }
 }
 
-impl Pilot for Planner {
-    fn act(&self, scenario: &Scenario, state: &State, actions: &mut [Vec2]) -> Result<()> {
+impl Planner {
+    /// The evader each pursuer chases in the plan found for `state` (`None`
+    /// once every evader is captured), into one slot per pursuer.
+    pub fn targets(
+        &self,
+        scenario: &Scenario,
+        state: &State,
+        targets: &mut [Option<usize>],
+    ) -> Result<()> {
+        ensure!(
+            targets.len() == scenario.pursuers(),
+            "the planner needs one target slot per pursuer"
+        );
+        let plan = self.plan(scenario, state)?;
+        for (i, (t, rule)) in targets.iter_mut().zip(&plan).enumerate() {
+            *t = rule.target(scenario, state, i);
+        }
+        Ok(())
+    }
+
+    /// The best team plan from `state` (see [`Planner`]), a rule per pursuer.
+    fn plan(&self, scenario: &Scenario, state: &State) -> Result<Vec<Rule>> {
         ensure!(
             scenario.params().evader == EvaderKind::Greedy,
             "the planner models greedy evaders; this scenario's evaders are not greedy"
         );
         let n = scenario.pursuers();
         ensure!(
-            actions.len() == n && state.fits(scenario),
-            "the planner needs a state of this scenario and one action slot per pursuer"
+            state.fits(scenario),
+            "the planner needs a state of this scenario"
         );
         ensure!(
             self.roadmap.fits(scenario),
@@ -478,7 +512,7 @@ impl Pilot for Planner {
             self.horizon > 0,
             "the planner needs a horizon of at least one step"
         );
-        let rules = Self::rules(scenario.evaders());
+        let rules = self.rules(scenario.evaders());
         let mut plan = vec![rules[0]; n];
         let mut best = self.cost(scenario, state, &plan, f32::INFINITY)?;
         for _ in 0..self.passes {
@@ -504,6 +538,17 @@ impl Pilot for Planner {
                 break;
             }
         }
+        Ok(plan)
+    }
+}
+
+impl Pilot for Planner {
+    fn act(&self, scenario: &Scenario, state: &State, actions: &mut [Vec2]) -> Result<()> {
+        ensure!(
+            actions.len() == scenario.pursuers(),
+            "the planner needs one action slot per pursuer"
+        );
+        let plan = self.plan(scenario, state)?;
         for (i, a) in actions.iter_mut().enumerate() {
             *a = plan[i].command(scenario, &self.roadmap, state, i);
         }

@@ -317,7 +317,7 @@ impl Adam {
 }
 
 /// Fisher-Yates on a run's random stream: the order of a pass over rows.
-pub(crate) fn shuffle(v: &mut [usize], rng: &mut Rng) {
+pub fn shuffle(v: &mut [usize], rng: &mut Rng) {
     for i in (1..v.len()).rev() {
         let j = (rng.next_u64() % (i as u64 + 1)) as usize;
         v.swap(i, j);
