@@ -171,16 +171,19 @@ fn main() -> Result<()> {
         ObservationLayout::for_scenario(&scenario).len(),
         scenario.evaders(),
     );
+    let play = |pilot: &dyn Pilot| {
+        evaluate(
+            &scenario,
+            Policy::Pilot(pilot),
+            trials,
+            EVAL_SEED,
+            threads,
+            &|_| {},
+        )
+    };
     let mut teacher = Planner::new(&scenario);
     teacher.targets_only = true;
-    let teacher_row = evaluate(
-        &scenario,
-        Policy::Pilot(&teacher),
-        trials,
-        EVAL_SEED,
-        threads,
-        &|_| {},
-    )?;
+    let teacher_row = play(&teacher)?;
     println!(
         "{spec}: teacher (planner over target choices) {:.1}%, {:.2} steps over all trials",
         100.0 * teacher_row.success_rate,
@@ -261,15 +264,7 @@ fn main() -> Result<()> {
             start.elapsed().as_secs_f64()
         );
     }
-    let student = Chooser { mlp: &mlp };
-    let row = evaluate(
-        &scenario,
-        Policy::Pilot(&student),
-        trials,
-        EVAL_SEED,
-        threads,
-        &|_| {},
-    )?;
+    let row = play(&Chooser { mlp: &mlp })?;
     println!(
         "{spec}: target-choice student {:.1}% (95% interval {:.1}-{:.1}%), {:.2} steps over all trials",
         100.0 * row.success_rate,

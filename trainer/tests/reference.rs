@@ -156,29 +156,42 @@ fn planner_captures_whenever_greedy_does_and_sooner() {
     }
 }
 
+/// Two pursuers side by side and two evaders, the near one up and to the
+/// left of both, as the state of `s` (two pursuers, two evaders); checks
+/// that greedy pursuit sends both to that evader (0).
+fn both_nearer_evader_0(s: &Scenario) -> State {
+    let v = Vec2::new;
+    let state = State::from_positions(
+        s,
+        &[v(-0.05, 0.0), v(0.05, 0.0)],
+        &[v(-0.45, 0.6), v(0.6, -0.6)],
+    )
+    .unwrap();
+    greedy_sends_both_to_evader_0(s, &state);
+    state
+}
+
+fn greedy_sends_both_to_evader_0(s: &Scenario, state: &State) {
+    let mut g = [Vec2::ZERO; 2];
+    corral_core::GreedyPursuit::default()
+        .act(s, state, &mut g)
+        .unwrap();
+    let toward = |i: usize| (state.evaders()[0] - state.pursuers()[i]).normalize();
+    assert!(g[0].dot(toward(0)) > 0.999 && g[1].dot(toward(1)) > 0.999);
+}
+
 /// Two pursuers both nearer one evader: greedy pursuit sends both after it,
 /// the planner over target choices alone sends one after each, and flies
 /// greedy pursuit's command at the evader it chose.
 #[test]
 fn the_planner_over_target_choices_splits_the_team() {
-    let v = Vec2::new;
     let s = scenario(2, 2, EvaderKind::Greedy, 0.7);
-    let state = State::from_positions(
-        &s,
-        &[v(-0.05, 0.0), v(0.05, 0.0)],
-        &[v(-0.45, 0.6), v(0.6, -0.6)],
-    )
-    .unwrap();
+    let state = both_nearer_evader_0(&s);
     let mut planner = Planner::new(&s);
     planner.targets_only = true;
     let mut targets = [None; 2];
     planner.targets(&s, &state, &mut targets).unwrap();
-    let mut g = [Vec2::ZERO; 2];
-    corral_core::GreedyPursuit::default()
-        .act(&s, &state, &mut g)
-        .unwrap();
     let toward = |i: usize, j: usize| (state.evaders()[j] - state.pursuers()[i]).normalize();
-    assert!(g[0].dot(toward(0, 0)) > 0.999 && g[1].dot(toward(1, 0)) > 0.999);
     assert!(
         targets[0].is_some() && targets[1].is_some() && targets[0] != targets[1],
         "{targets:?}"
@@ -246,28 +259,17 @@ fn aapc_keeps_off_obstacles_and_beats_greedy_among_them() {
 /// both: greedy pursuit sends both left; the interceptor splits them.
 #[test]
 fn the_interceptor_leads_its_evader_and_splits_the_team() {
-    let v = Vec2::new;
     let s = scenario(2, 2, EvaderKind::Nonlinear, 0.7);
     // Step 1, reached from the start: the evaders' last move shows their path.
     let mut evaders = Evaders::for_scenario(&s);
-    let start = State::from_positions(
-        &s,
-        &[v(-0.05, 0.0), v(0.05, 0.0)],
-        &[v(-0.45, 0.6), v(0.6, -0.6)],
-    )
-    .unwrap();
-    let mut state = start.clone();
+    let mut state = both_nearer_evader_0(&s);
     corral_core::step(&s, &mut state, &mut evaders, &[Vec2::ZERO; 2]).unwrap();
     let interceptor = Interceptor::new(&s).unwrap();
     let mut a = [Vec2::ZERO; 2];
     interceptor.act(&s, &state, &mut a).unwrap();
-    let mut g = [Vec2::ZERO; 2];
-    corral_core::GreedyPursuit::default()
-        .act(&s, &state, &mut g)
-        .unwrap();
+    // Greedy pursuit still sends both to evader 0, the nearer to each.
+    greedy_sends_both_to_evader_0(&s, &state);
     let toward = |i: usize, j: usize| (state.evaders()[j] - state.pursuers()[i]).normalize();
-    // Greedy pursuit sends both to evader 0, the nearer to each.
-    assert!(g[0].dot(toward(0, 0)) > 0.999 && g[1].dot(toward(1, 0)) > 0.999);
     // The interceptor sends one pursuer to each evader.
     let goes_for = |i: usize| {
         if a[i].dot(toward(i, 0)) > a[i].dot(toward(i, 1)) {
