@@ -67,22 +67,28 @@ fn activation_name(a: Activation) -> &'static str {
     }
 }
 
-/// Runs `actor` on `rows` observations of `len` values each.
+/// Runs `actor` on `rows` observations of `len` values each: `width`
+/// values a row, the command (2) or the raw outputs.
 fn act_rows(actor: &CoreActor<'_>, data: &[f32], len: usize, raw: bool) -> PyResult<Vec<f32>> {
     let mut scratch = vec![0.0f32; actor.scratch_len()];
-    let mut out = Vec::with_capacity(data.len() / len.max(1) * 2);
+    let mut out = Vec::with_capacity(data.len() / len.max(1) * row_width(actor, raw));
     for (r, obs) in data.chunks_exact(len).enumerate() {
-        let v = if raw {
-            actor.forward(obs, &mut scratch)
+        let done = if raw {
+            actor
+                .forward(obs, &mut scratch)
+                .map(|v| out.extend_from_slice(&v))
         } else {
-            actor.act(obs, &mut scratch).map(|v| [v.x, v.y])
+            actor.act(obs, &mut scratch).map(|v| out.extend([v.x, v.y]))
         };
-        match v {
-            Ok([x, y]) => out.extend([x, y]),
-            Err(e) => return Err(PyValueError::new_err(format!("obs row {r}: {e}"))),
-        }
+        done.map_err(|e| PyValueError::new_err(format!("obs row {r}: {e}")))?;
     }
     Ok(out)
+}
+
+/// Values per row of `act` (a command: 2) or `forward` (the network's
+/// outputs: 2, or one score per evader for a target choice).
+fn row_width(actor: &CoreActor<'_>, raw: bool) -> usize {
+    if raw { actor.output_len() } else { 2 }
 }
 
 impl Actor {
@@ -110,9 +116,10 @@ impl Actor {
         } else {
             act_rows(actor, &arr.data, len, raw)?
         };
+        let width = row_width(actor, raw);
         Ok(match rows {
-            None => to_numpy(py, &[2], out).into_any(),
-            Some(b) => to_numpy(py, &[b, 2], out).into_any(),
+            None => to_numpy(py, &[width], out).into_any(),
+            Some(b) => to_numpy(py, &[b, width], out).into_any(),
         })
     }
 }
@@ -132,13 +139,14 @@ impl Actor {
     }
 
     /// The velocity command for one observation (shape `(obs_dim,)`, giving
-    /// `(2,)`) or a batch (shape `(N, obs_dim)`, giving `(N, 2)`): the
-    /// network's outputs limited to the unit disk, as the core computes them.
+    /// `(2,)`) or a batch (shape `(N, obs_dim)`, giving `(N, 2)`), as the
+    /// core computes it from the network's outputs and the base policy.
     fn act<'py>(&self, py: Python<'py>, obs: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         self.run(py, obs, false)
     }
 
-    /// The network's raw outputs (before the unit-disk limit), same shapes as `act`.
+    /// The network's raw outputs (before the unit-disk limit): shape `(k,)`
+    /// or `(N, k)`, `k` 2, or one score per evader for a target choice.
     fn forward<'py>(
         &self,
         py: Python<'py>,
@@ -368,10 +376,12 @@ fn parse_layer(item: &Bound<'_, PyAny>, k: usize) -> PyResult<LayerIn> {
 /// `Linear`'s weight goes in transposed), `biases` (float32, `(outputs,)`)
 /// and `activation`, or of `(weights, biases, activation)` tuples: the shape
 /// of `Actor.layers`. The first layer reads the scenario's observation, the
-/// last gives 2 outputs. `agent` is the pursuer the actor is for (`None`:
-/// shared by the team); `run_id` is recorded as the training run; `base`
-/// is what the outputs correct (`"greedy"`: a residual policy, whose command
-/// is greedy pursuit's plus the outputs, limited to the unit disk).
+/// last gives 2 outputs (one per evader for a target choice). `agent` is
+/// the pursuer the actor is for (`None`: shared by the team); `run_id` is
+/// recorded as the training run; `base` is what turns the outputs into a
+/// command (`"greedy"`: a residual policy, whose command is greedy
+/// pursuit's plus the outputs, limited to the unit disk; `"target-choice"`:
+/// the heading toward the free evader scored highest).
 #[pyfunction]
 #[pyo3(signature = (layers, scenario, *, agent=None, run_id=0, base="none"))]
 pub fn export_actor<'py>(

@@ -6,6 +6,7 @@ import json
 import subprocess
 
 import numpy as np
+import pytest
 
 import corral
 from conftest import random_layers
@@ -66,3 +67,29 @@ def test_exported_actor_runs_in_the_rust_binary(corral_bin, scenario, tmp_path) 
             assert np.all(np.isnan(py[k]))
         else:
             assert np.array_equal(np.asarray(py[k]), np.asarray(v)), k
+
+
+def test_a_target_choice_scores_each_evader_and_flies_at_the_best() -> None:
+    """A target-choice actor's forward gives one score per evader; act flies
+    the unit heading toward the free evader scored highest."""
+    scenario = corral.Scenario.from_toml(
+        'name = "3v3"\npursuers = 3\nevaders = 3\nevader = "greedy"\n'
+    )
+    obs_len = 2 + 5 * 3 + 2 * 2
+    layers = random_layers([obs_len, 8, 3], ["relu", "identity"], seed=5)
+    layers[-1]["weights"][:] = 0.0
+    layers[-1]["biases"][:] = np.array([0.2, -0.4, 0.7], dtype=np.float32)
+    actor = corral.Actor.from_bytes(corral.export_actor(layers, scenario, base="target-choice"))
+    assert actor.metadata["base"] == "target-choice"
+    obs = np.zeros((2, obs_len), dtype=np.float32)
+    obs[:, 2:17:5] = [[0.5, 0.0, -0.3]]  # evaders' x offsets
+    obs[:, 3:18:5] = [[0.0, 0.4, 0.4]]  # and y offsets
+    obs[1, 6 + 5 * 2] = 1.0  # row 1: evader 2 captured
+    np.testing.assert_allclose(actor.forward(obs), [[0.2, -0.4, 0.7]] * 2)
+    heading = actor.act(obs)
+    np.testing.assert_allclose(heading[0], np.array([-0.3, 0.4]) / 0.5, atol=1e-6)
+    np.testing.assert_allclose(heading[1], [1.0, 0.0], atol=1e-6)
+    # Two scores cannot choose among three evaders.
+    with pytest.raises(corral.ActorFileError, match="reads 3"):
+        corral.export_actor(random_layers([obs_len, 2], ["identity"], seed=1), scenario,
+                            base="target-choice")

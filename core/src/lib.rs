@@ -39,17 +39,17 @@ pub use game::params::{
     ScenarioParams,
 };
 pub use game::placement::PlacementError;
-pub use game::pursuit::{Assignment, GreedyPursuit, PursuitError, greedy_command};
+pub use game::pursuit::{Assignment, GreedyPursuit, PursuitError, chosen_command, greedy_command};
 pub use game::roadmap::{CORNERS_PER_OBSTACLE, Route};
 pub use game::scenario::{Scenario, ScenarioError};
 pub use game::state::State;
-pub use nn::actor::{Actor, InferenceError};
+pub use nn::actor::{Actor, InferenceError, Outputs};
 pub use nn::format::f32::{LayerSpec, encoded_len};
 pub use nn::format::file::{widen_int8_actor, widened_len, write_actor, write_int8_actor};
 pub use nn::format::header::{
     ACTOR_FORMAT_VERSION, Activation, ActorError, ActorMeta, BASE_POLICY_FORMAT_VERSION,
     BasePolicy, INIT_FORMAT_VERSION, INT8_ACTOR_FORMAT_VERSION, Init, LayerView, ScenarioSummary,
-    WIDE_ACTOR_FORMAT_VERSION, WeightType,
+    TARGET_CHOICE_FORMAT_VERSION, WIDE_ACTOR_FORMAT_VERSION, WeightType,
 };
 pub use nn::format::int8::{Channel, Int8LayerSpec, TensorQuant, encoded_len_int8};
 pub use nn::partition::{

@@ -4,8 +4,8 @@
 use corral_core::{
     ACTOR_FORMAT_VERSION, Activation, Actor, ActorError, ActorMeta, BASE_POLICY_FORMAT_VERSION,
     BasePolicy, EvaderKind, INIT_FORMAT_VERSION, InferenceError, Init, LayerSpec,
-    ObservationLayout, Obstacle, Rng, Scenario, ScenarioParams, ScenarioSummary, Vec2, encoded_len,
-    greedy_command, write_actor,
+    ObservationLayout, Obstacle, Rng, Scenario, ScenarioParams, ScenarioSummary,
+    TARGET_CHOICE_FORMAT_VERSION, Vec2, chosen_command, encoded_len, greedy_command, write_actor,
 };
 
 /// Weights and biases of one layer, input-major.
@@ -254,9 +254,9 @@ fn resealed_but_inconsistent_blobs_get_the_right_error() {
     magic[0] = b'X';
     assert_eq!(Actor::parse(&magic).unwrap_err(), ActorError::BadMagic);
     assert_eq!(
-        edit(4, &(INIT_FORMAT_VERSION + 1).to_le_bytes()).unwrap_err(),
+        edit(4, &(TARGET_CHOICE_FORMAT_VERSION + 1).to_le_bytes()).unwrap_err(),
         ActorError::UnsupportedVersion {
-            found: INIT_FORMAT_VERSION + 1
+            found: TARGET_CHOICE_FORMAT_VERSION + 1
         }
     );
     // Before version 3 the base-policy byte is reserved.
@@ -382,6 +382,120 @@ fn a_distilled_actor_records_its_start_in_version_5() {
     assert_eq!(plain.meta().init, Init::Scratch);
 }
 
+/// A target-choice actor for `sc` whose last layer scores evader `j` with
+/// bias `biases[j]` and no weights, so its choice is known.
+fn choosing(sc: &Scenario, biases: &[f32]) -> Vec<u8> {
+    let d = ObservationLayout::for_scenario(sc).len();
+    let mut layers = random_mlp(&[d, 8, biases.len()], 9);
+    let last = layers.last_mut().unwrap();
+    last.activation = Activation::Identity;
+    last.weights.fill(0.0);
+    last.biases = biases.to_vec();
+    let specs = specs(&layers);
+    let mut blob = vec![0u8; encoded_len(&specs)];
+    let m = ActorMeta {
+        base: BasePolicy::TargetChoice,
+        init: Init::Teacher,
+        ..meta(sc)
+    };
+    write_actor(&m, &specs, &mut blob).unwrap();
+    blob
+}
+
+#[test]
+fn a_target_choice_flies_at_the_free_evader_it_scores_highest() {
+    let params = ScenarioParams::new(3, 3, EvaderKind::Greedy);
+    let sc = Scenario::new(&params, &[]).unwrap();
+    let blob = choosing(&sc, &[0.1, 0.9, 0.5]);
+    assert_eq!(&blob[4..6], &TARGET_CHOICE_FORMAT_VERSION.to_le_bytes());
+    assert_eq!((blob[52], blob[53]), (2, 1));
+    let actor = Actor::parse(&blob).unwrap();
+    assert_eq!(
+        (actor.meta().base, actor.output_len()),
+        (BasePolicy::TargetChoice, 3)
+    );
+    let layout = ObservationLayout::for_scenario(&sc);
+    let half = Vec2::new(params.arena_width, params.arena_height) / 2.0;
+    let g = corral_core::Game::new(&sc, 4).unwrap();
+    let mut obs = vec![0.0; layout.len()];
+    g.observe(0, &mut obs).unwrap();
+    let mut scratch = vec![0.0; actor.scratch_len()];
+    assert_eq!(
+        &*actor.forward(&obs, &mut scratch).unwrap(),
+        &[0.1, 0.9, 0.5]
+    );
+    let toward = |j: usize| {
+        let (p, e) = (g.state().pursuers()[0], g.state().evaders()[j]);
+        (e - p).normalize()
+    };
+    let close = |a: Vec2, b: Vec2| (a - b).length() < 1e-5;
+    assert!(close(actor.act(&obs, &mut scratch).unwrap(), toward(1)));
+    // Evader 1 captured: the next best free one, 2.
+    obs[2 + 5 + 4] = 1.0;
+    assert!(close(actor.act(&obs, &mut scratch).unwrap(), toward(2)));
+    // Every evader captured: stay.
+    for j in 0..3 {
+        obs[6 + 5 * j] = 1.0;
+    }
+    assert_eq!(actor.act(&obs, &mut scratch).unwrap(), Vec2::ZERO);
+    // NaN scores never win; short scores count as absent evaders.
+    obs[6] = 0.0;
+    assert!(close(
+        chosen_command(&obs, &layout, half, &[0.3]),
+        toward(0)
+    ));
+    assert_eq!(chosen_command(&obs, &layout, half, &[f32::NAN]), Vec2::ZERO);
+    assert_eq!(chosen_command(&obs, &layout, half, &[]), Vec2::ZERO);
+
+    // Among obstacles the pursuer flies the observed route's first heading.
+    let walls = [Obstacle::circle(Vec2::new(0.3, -0.2), 0.2).unwrap()];
+    let sc = Scenario::new(&params, &walls).unwrap();
+    let layout = ObservationLayout::for_scenario(&sc);
+    let blob = choosing(&sc, &[0.0, 0.0, 1.0]);
+    let actor = Actor::parse(&blob).unwrap();
+    let g = corral_core::Game::new(&sc, 5).unwrap();
+    let mut obs = vec![0.0; layout.len()];
+    g.observe(1, &mut obs).unwrap();
+    let route = 2 + 5 * 3 + 2 * 2 + 2 * usize::from(layout.obstacle_slots) + 3 * 2;
+    let mut scratch = vec![0.0; actor.scratch_len()];
+    assert_eq!(
+        actor.act(&obs, &mut scratch).unwrap(),
+        Vec2::new(obs[route], obs[route + 1])
+    );
+}
+
+#[test]
+fn a_target_choice_needs_version_6_and_one_score_per_evader() {
+    let params = ScenarioParams::new(3, 3, EvaderKind::Greedy);
+    let sc = Scenario::new(&params, &[]).unwrap();
+    let blob = choosing(&sc, &[0.1, 0.9, 0.5]);
+    // An older version cannot hold a target choice.
+    let mut old = blob.clone();
+    old[4..6].copy_from_slice(&INIT_FORMAT_VERSION.to_le_bytes());
+    assert_eq!(
+        Actor::parse(&reseal(old)).unwrap_err(),
+        ActorError::BadBasePolicy { code: 2 }
+    );
+    // Two scores for three evaders are not a choice between them.
+    let d = ObservationLayout::for_scenario(&sc).len();
+    let layers = random_mlp(&[d, 8, 2], 9);
+    let specs = specs(&layers);
+    let mut blob = vec![0u8; encoded_len(&specs)];
+    let m = ActorMeta {
+        base: BasePolicy::TargetChoice,
+        ..meta(&sc)
+    };
+    let err = write_actor(&m, &specs, &mut blob).unwrap_err();
+    assert_eq!(
+        err,
+        ActorError::OutputCount {
+            outputs: 2,
+            expected: 3
+        }
+    );
+    assert!(err.to_string().contains("reads 3"), "{err}");
+}
+
 #[test]
 fn residual_actors_are_version_3_and_add_greedy_pursuit() {
     let sc = scenario_3v1();
@@ -414,8 +528,8 @@ fn residual_actors_are_version_3_and_add_greedy_pursuit() {
     let mut scratch = vec![0.0; actor.scratch_len()];
     g.observe(0, &mut obs).unwrap();
     let out = plain.act(&obs, &mut scratch).unwrap();
-    let [x, y] = plain.forward(&obs, &mut scratch).unwrap();
-    let sum = greedy_command(&obs, &layout, half) + Vec2::new(x, y);
+    let y = plain.forward(&obs, &mut scratch).unwrap();
+    let sum = greedy_command(&obs, &layout, half) + Vec2::new(y[0], y[1]);
     let want = if sum.length_squared() > 1.0 {
         sum / sum.length_squared().sqrt()
     } else {
@@ -473,7 +587,10 @@ fn writing_checks_its_inputs() {
     let mut buf = vec![0u8; encoded_len(&specs)];
     assert_eq!(
         write_actor(&meta(&sc), &specs, &mut buf),
-        Err(ActorError::OutputNotVelocity { outputs: 3 })
+        Err(ActorError::OutputCount {
+            outputs: 3,
+            expected: 2
+        })
     );
 }
 

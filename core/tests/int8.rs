@@ -190,7 +190,8 @@ fn a_final_tanh_is_applied_to_the_dequantised_output() {
     let obs = [0.3; 11];
     let y = lin.forward(&obs, &mut scratch).unwrap();
     let t = tanh.forward(&obs, &mut scratch).unwrap();
-    assert_eq!(t, y.map(libm::tanhf));
+    let want: Vec<f32> = y.iter().map(|v| libm::tanhf(*v)).collect();
+    assert_eq!(*t, *want);
     // Scratch: one widest layer rounded up to blocks of 4.
     assert_eq!(lin.scratch_len(), 16);
     assert!(lin.forward(&obs, &mut [0.0; 15]).is_err());

@@ -349,12 +349,16 @@ impl Default for LearnerChoice {
 }
 
 impl LearnerChoice {
-    /// `MADDPG`, `MAPPO (residual on greedy pursuit)` or `MAPPO (from the
-    /// teacher)`.
+    /// `MADDPG`, `MAPPO (residual on greedy pursuit)`, `MAPPO (from the
+    /// teacher)`, `MAPPO (target choice from the teacher)` or the like.
     #[must_use]
     pub fn label(&self) -> String {
         let algo = self.algo.name().to_uppercase();
         match (self.init, self.base) {
+            (Init::Teacher, BasePolicy::TargetChoice) => {
+                format!("{algo} (target choice from the teacher)")
+            }
+            (Init::Scratch, BasePolicy::TargetChoice) => format!("{algo} (target choice)"),
             (Init::Teacher, _) => format!("{algo} (from the teacher)"),
             (Init::Scratch, BasePolicy::None) => algo,
             (Init::Scratch, BasePolicy::Greedy) => format!("{algo} (residual on greedy pursuit)"),

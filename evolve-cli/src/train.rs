@@ -5,7 +5,7 @@ use crate::rag::{default_cache_dir, dense::fnv1a};
 use crate::run_dir::train::{EpisodeRecord, LearnerSettings, TrainDir, TrainManifest};
 use crate::run_dir::{Provenance, write_atomic};
 use anyhow::{Context, Result};
-use corral_core::{Actor, BasePolicy, Init};
+use corral_core::{Actor, Init};
 use corral_trainer::export::{actor_bytes, parse_team};
 use corral_trainer::learn::distill::{DaggerConfig, DaggerRound};
 use corral_trainer::learn::nn::Mlp;
@@ -303,7 +303,8 @@ pub fn team(
 /// rest read it back with its rounds (marked `cached` in `distill.jsonl`).
 /// A student is known by the binary that made it (the commit, or for a
 /// build from a changed tree the executable's size and time), the scenario,
-/// the DAgger settings with the seed it plays with, and the width; the
+/// the DAgger settings with the seed it plays with, the base policy (what
+/// it learns) and the width; the
 /// actor file it is kept in is checksummed, so a corrupt, partial or
 /// foreign file only means distilling again.
 fn student(scenario: &NamedScenario, cfg: &TrainConfig, log: &mut Records) -> Result<Mlp> {
@@ -318,6 +319,7 @@ fn student(scenario: &NamedScenario, cfg: &TrainConfig, log: &mut Records) -> Re
         format!("{:?}{:?}", game.params(), game.obstacles()).as_bytes(),
         serde_json::to_string(&dagger)?.as_bytes(),
         &cfg.actor_hidden().to_le_bytes(),
+        cfg.base.name().as_bytes(),
     ]);
     let file = default_cache_dir()
         .join("students")
@@ -346,7 +348,7 @@ fn student(scenario: &NamedScenario, cfg: &TrainConfig, log: &mut Records) -> Re
     let kept = KeptStudent {
         key: format!("{key:016x}"),
         rounds,
-        actor: actor_bytes(&mlp, game, None, BasePolicy::None, Init::Teacher, 0)?,
+        actor: actor_bytes(&mlp, game, None, cfg.base, Init::Teacher, 0)?,
     };
     // Keeping it is only a saving: a full disk or a read-only cache costs
     // the next training the distillation, nothing else.

@@ -4,10 +4,10 @@
 //! evaders sends pursuers after an evader other than their nearest, which
 //! greedy pursuit never does.
 
-use corral_core::{EvaderKind, Evaders, Game, Scenario, State, Vec2};
+use corral_core::{BasePolicy, EvaderKind, Evaders, Game, Scenario, State, Vec2};
 use corral_trainer::baselines::interceptor::Interceptor;
 use corral_trainer::baselines::reference::Planner;
-use corral_trainer::learn::distill::{DaggerConfig, DaggerRound, dagger, teacher_for};
+use corral_trainer::learn::distill::{DaggerConfig, DaggerRound, Teacher, dagger, teacher_for};
 use corral_trainer::learn::nn::{Mlp, Tape};
 use corral_trainer::scenario_file::load;
 use corral_trainer::sim::rollout::Pilot;
@@ -20,7 +20,7 @@ fn distil(cfg: &DaggerConfig, threads: usize) -> (Mlp, Vec<DaggerRound>) {
     let mut rounds = Vec::new();
     let mlp = dagger(
         &four_v_two(),
-        &Planner::new(&four_v_two()),
+        &Teacher::Commands(Box::new(Planner::new(&four_v_two()))),
         cfg,
         64,
         7,
@@ -95,7 +95,7 @@ fn a_setting_that_cannot_work_is_named() {
     ] {
         let err = dagger(
             &four_v_two(),
-            &Planner::new(&four_v_two()),
+            &Teacher::Commands(Box::new(Planner::new(&four_v_two()))),
             &cfg,
             8,
             0,
@@ -112,7 +112,9 @@ fn a_setting_that_cannot_work_is_named() {
 #[test]
 fn nonlinear_evaders_are_taught_by_the_interceptor() {
     let s = load("4v2", Some(EvaderKind::Nonlinear)).unwrap().scenario;
-    let teacher = teacher_for(&s).unwrap();
+    let Teacher::Commands(teacher) = teacher_for(&s, BasePolicy::None).unwrap() else {
+        panic!("the interceptor teaches commands");
+    };
     let direct = Interceptor::new(&s).unwrap();
     let mut evaders = Evaders::for_scenario(&s);
     let mut state = State::reset(&s, &mut evaders, 5).unwrap();
@@ -207,7 +209,6 @@ fn a_distilled_student_splits_the_team_where_greedy_pursuit_does_not() {
 
 #[test]
 fn fine_tuning_starts_from_the_distilled_student_and_the_settings_are_checked() {
-    use corral_core::BasePolicy;
     use corral_trainer::learn::distill::Init;
     use corral_trainer::learn::train::{Algo, TrainConfig, train};
     use corral_trainer::reward::expert::ExpertReward;
@@ -293,6 +294,96 @@ fn fine_tuning_starts_from_the_distilled_student_and_the_settings_are_checked() 
     assert_eq!(fits(&maddpg_log), fits(&log), "the same distillation");
     let first = |l: &Rounds| (l.1[0].env_steps, l.1[0].success_rate, l.1[0].steps_all);
     assert_eq!(first(&maddpg_log), first(&log));
+}
+
+#[test]
+fn a_target_choice_is_distilled_fine_tuned_and_flown_from_its_file() {
+    use corral_core::{Actor, TARGET_CHOICE_FORMAT_VERSION};
+    use corral_trainer::learn::distill::Init;
+    use corral_trainer::learn::train::{Algo, TrainConfig, train};
+    use corral_trainer::reward::expert::ExpertReward;
+    let scenario = four_v_two();
+    assert!(matches!(
+        teacher_for(&scenario, BasePolicy::TargetChoice),
+        Ok(Teacher::Targets(_))
+    ));
+    let nonlinear = load("4v2", Some(EvaderKind::Nonlinear)).unwrap().scenario;
+    let err = teacher_for(&nonlinear, BasePolicy::TargetChoice)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("greedy evaders"), "{err}");
+
+    let mut cfg = TrainConfig {
+        seed: 3,
+        init: Init::Teacher,
+        base: BasePolicy::TargetChoice,
+        env_steps: 400,
+        checkpoint_every: 200,
+        checkpoint_trials: 10,
+        ..TrainConfig::default()
+    };
+    cfg.mappo.envs = 8;
+    cfg.mappo.rollout = 25;
+    cfg.dagger = DaggerConfig {
+        rounds: 4,
+        episodes: 40,
+        epochs: 10,
+        ..DaggerConfig::default()
+    };
+    let mut log = Rounds::default();
+    let team = train(&scenario, &mut ExpertReward::default(), &cfg, &mut log).unwrap();
+    // DAgger: more rows every round, and each fit lowers the cross-entropy.
+    assert_eq!(log.0.len(), 4);
+    for w in log.0.windows(2) {
+        assert!(w[1].samples > w[0].samples, "{:?}", log.0);
+    }
+    for r in &log.0 {
+        assert!(r.loss < r.loss_before, "{:?}", log.0);
+    }
+    // Fine-tuning ran from the student, checkpoint 0.
+    assert!(log.1.len() >= 3 && log.1[0].env_steps == 0, "{:?}", log.1);
+
+    let blobs = team.bytes(&scenario, BasePolicy::TargetChoice, 0).unwrap();
+    let actor = Actor::parse(&blobs[0]).unwrap();
+    assert_eq!(actor.format_version(), TARGET_CHOICE_FORMAT_VERSION);
+    assert_eq!(
+        (actor.meta().base, actor.meta().init, actor.output_len()),
+        (BasePolicy::TargetChoice, Init::Teacher, 2)
+    );
+    let d = actor.observation_len();
+    let (mut obs, mut scratch) = (vec![0.0; d], vec![0.0; actor.scratch_len()]);
+    let (learned, success) = split_share(&scenario, &mut |game, actions| {
+        for (i, a) in actions.iter_mut().enumerate() {
+            game.observe(i, &mut obs).unwrap();
+            *a = actor.act(&obs, &mut scratch).unwrap();
+        }
+    });
+    eprintln!("target choice: heading for another evader {learned:.3}, success {success:.3}");
+    assert!(
+        learned > 0.05,
+        "the actor heads for another evader in only {learned:.3} of steps"
+    );
+    assert!(
+        success >= 0.8,
+        "the actor succeeds in {success:.3} of 40 episodes"
+    );
+
+    // MADDPG's deterministic actor cannot take a discrete choice.
+    let maddpg = TrainConfig {
+        algo: Algo::Maddpg,
+        ..cfg.clone()
+    };
+    let err = train(
+        &scenario,
+        &mut ExpertReward::default(),
+        &maddpg,
+        &mut Rounds::default(),
+    )
+    .err()
+    .unwrap()
+    .to_string();
+    assert!(err.contains("`base`") && err.contains("mappo"), "{err}");
 }
 
 /// Keeps the distillation rounds and the checkpoints a training run reports.

@@ -134,6 +134,58 @@ fn a_distilled_4v2_actor_keeps_its_success_in_int8() {
     );
 }
 
+/// A target choice among six evaders has two blocks of outputs: every score
+/// of the int8 and wide forms lies within one output step of the float
+/// reference of the quantised model, and the pursuer mostly flies at the
+/// evader the float actor chooses.
+#[test]
+fn a_target_choice_among_six_evaders_quantises_every_score() {
+    use corral_core::{Activation, BasePolicy, Init, ObservationLayout, Rng, ScenarioParams};
+    use corral_trainer::export::actor_bytes;
+    use corral_trainer::learn::nn::Mlp;
+    let params = ScenarioParams::new(3, 6, EvaderKind::Greedy);
+    let sc = Scenario::new(&params, &[]).unwrap();
+    let d = ObservationLayout::for_scenario(&sc).len();
+    let mut rng = Rng::new(11);
+    let acts = [Activation::Relu, Activation::Relu, Activation::Identity];
+    let mut mlp = Mlp::new(&[d, 16, 16, 6], &acts, &mut rng);
+    mlp.params
+        .iter_mut()
+        .for_each(|p| *p = rng.range(-0.5, 0.5));
+    let blob = actor_bytes(&mlp, &sc, None, BasePolicy::TargetChoice, Init::Teacher, 0).unwrap();
+    let float = Actor::parse(&blob).unwrap();
+    let q = quantize_int8(&float, &sc, 20).unwrap();
+    let wide = widen(&q);
+    for blob in [&q, &wide] {
+        let int8 = Actor::parse(blob).unwrap();
+        assert_eq!((int8.meta(), int8.output_len()), (float.meta(), 6));
+        let step = f64::from(int8.layer(2).unwrap().output_quant().unwrap().scale);
+        let mut scratch = vec![0.0; int8.scratch_len().max(float.scratch_len())];
+        let mut obs = vec![0.0; d];
+        let (mut states, mut same) = (0, 0);
+        for seed in 0..10 {
+            let mut game = Game::new(&sc, EVAL_SEED + seed).unwrap();
+            let mut actions = [Vec2::ZERO; 3];
+            while !game.state().done() {
+                for (i, a) in actions.iter_mut().enumerate() {
+                    game.observe(i, &mut obs).unwrap();
+                    let got = int8.forward(&obs, &mut scratch).unwrap();
+                    let want = reference_forward(&int8, &obs).unwrap();
+                    assert_eq!((got.len(), want.len()), (6, 6));
+                    for (g, w) in got.iter().zip(&want) {
+                        assert!((f64::from(*g) - w).abs() <= step * 1.0001, "{g} vs {w}");
+                    }
+                    *a = int8.act(&obs, &mut scratch).unwrap();
+                    same += usize::from(*a == float.act(&obs, &mut scratch).unwrap());
+                    states += 1;
+                }
+                game.step(&actions).unwrap();
+            }
+        }
+        assert!(same * 10 >= states * 9, "{same} of {states} choices agree");
+    }
+}
+
 #[test]
 fn calibration_records_every_tensor_and_refuses_misuse() {
     let blob = trained();

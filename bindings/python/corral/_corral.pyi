@@ -56,7 +56,7 @@ class ActorMetadata(TypedDict):
     agent: int | None
     """The pursuer the actor was trained for; ``None`` when shared by the team."""
     run_id: int
-    base: Literal["none", "greedy"]
+    base: Literal["none", "greedy", "target-choice"]
     """What the network's outputs correct: ``"greedy"`` for a residual policy."""
     scenario: ScenarioSummaryInfo
 
@@ -78,14 +78,16 @@ class Actor:
         """Velocity commands for one observation ``(obs_dim,) -> (2,)`` or a batch
         ``(N, obs_dim) -> (N, 2)``: the outputs (added to greedy pursuit's
         command for a residual actor, ``metadata["base"] == "greedy"``) limited
-        to the unit disk.
+        to the unit disk; for a target choice (``"target-choice"``), the unit
+        heading toward the free evader the outputs score highest.
 
         Raises TypeError unless ``obs`` is a float32 numpy array, ValueError on
         another shape or a NaN or infinite value. Batches of 64 or more run
         with the GIL released.
         """
     def forward(self, obs: F32) -> F32:
-        """The network's raw outputs (before the unit-disk limit); shapes as :meth:`act`."""
+        """The network's raw outputs (before the unit-disk limit): ``(k,)`` or
+        ``(N, k)``, ``k`` 2, or one score per evader for a target choice."""
     @property
     def observation_len(self) -> int:
         """Values in one observation."""
@@ -116,7 +118,7 @@ def export_actor(
     *,
     agent: int | None = None,
     run_id: int = 0,
-    base: Literal["none", "greedy"] = "none",
+    base: Literal["none", "greedy", "target-choice"] = "none",
 ) -> bytes:
     """Encodes numpy layers as an actor file for ``scenario`` and returns its bytes.
 

@@ -164,3 +164,44 @@ pub fn greedy_command(obs: &[f32], layout: &ObservationLayout, half_extent: Vec2
     }
     best.and_then(unit).unwrap_or(Vec2::ZERO)
 }
+
+/// A target choice's command from one pursuer's observation (see
+/// [`crate::observe`]) and a score per evader (an actor's outputs): the unit
+/// heading toward the free evader scored highest (ties: lowest index), along
+/// its route round the obstacles when the layout has routes, else straight
+/// at it; zero when every evader is captured or no score is given. NaN
+/// scores never win. Evaders past the end of a short `obs` or `scores`
+/// count as absent.
+#[must_use]
+pub fn chosen_command(
+    obs: &[f32],
+    layout: &ObservationLayout,
+    half_extent: Vec2,
+    scores: &[f32],
+) -> Vec2 {
+    let m = usize::from(layout.evaders);
+    let evaders = obs.get(2..).unwrap_or_default().chunks_exact(5).take(m);
+    // (evader, its score, its relative position)
+    let mut best: Option<(usize, f32, Vec2)> = None;
+    for (j, (e, score)) in evaders.zip(scores).enumerate() {
+        let beats = best.is_none_or(|(_, s, _)| *score > s);
+        if e[4] < 0.5 && !score.is_nan() && beats {
+            best = Some((j, *score, Vec2::new(e[0], e[1])));
+        }
+    }
+    let Some((j, _, rel)) = best else {
+        return Vec2::ZERO;
+    };
+    if layout.obstacle_slots == 0 {
+        return unit(Vec2::new(rel.x * half_extent.x, rel.y * half_extent.y)).unwrap_or(Vec2::ZERO);
+    }
+    let (n, slots) = (
+        usize::from(layout.pursuers),
+        usize::from(layout.obstacle_slots),
+    );
+    let at = 2 + 5 * m + 2 * n.saturating_sub(1) + 2 * slots + 3 * j;
+    match obs.get(at..at + 2) {
+        Some([x, y]) => Vec2::new(*x, *y),
+        _ => Vec2::ZERO,
+    }
+}

@@ -8,9 +8,10 @@
 //!
 //! int8 layers are integer-only: the observation is quantised once, each layer
 //! accumulates in int32 and requantises to int8, and only the last layer's
-//! two outputs are dequantised (then tanh, if the layer has it) into the f32
-//! command. Dequantising rather than a lookup table keeps the output at full
-//! resolution for two multiplies and two tanh per inference. The int8 path
+//! outputs are dequantised (then tanh, if the layer has it) into f32: a
+//! velocity, or a score per evader for a target choice. Dequantising rather
+//! than a lookup table keeps the output at full resolution for a multiply
+//! and a tanh per output. The int8 path
 //! keeps its inputs as packed pairs of int16 (value minus zero point, the
 //! operand of `SMLAD`) in the same 32-bit scratch cells an f32 actor uses,
 //! stored by bit pattern, so callers size one buffer for either kind.
@@ -24,10 +25,31 @@ use super::quant::{
     dot4, le_word, pack2, pack4, quantize, requantize, wide_layer, wide_layer_plain,
 };
 use crate::game::observation::ObservationLayout;
-use crate::game::pursuit::greedy_command;
+use crate::game::params::MAX_EVADERS;
+use crate::game::pursuit::{chosen_command, greedy_command};
 use crate::game::scenario::Scenario;
 use crate::num::real::{Real, Vec2, clamp_to_unit_disk};
 use core::fmt;
+use core::ops::Deref;
+
+/// Most outputs an actor gives: a score per evader.
+const MAX_OUTPUTS: usize = MAX_EVADERS;
+
+/// An actor's outputs ([`Actor::forward`]): its last layer's values, a
+/// velocity (two) or a score per evader (a target choice); read as a slice.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Outputs {
+    values: [f32; MAX_OUTPUTS],
+    len: usize,
+}
+
+impl Deref for Outputs {
+    type Target = [f32];
+
+    fn deref(&self) -> &[f32] {
+        self.values.get(..self.len).unwrap_or(&[])
+    }
+}
 
 /// A validated actor borrowing its bytes.
 #[derive(Clone, Copy, Debug)]
@@ -172,8 +194,15 @@ impl<'a> Actor<'a> {
         }
     }
 
-    /// The network's raw two outputs for `obs`.
-    pub fn forward(&self, obs: &[f32], scratch: &mut [f32]) -> Result<[f32; 2], InferenceError> {
+    /// Outputs the network gives: 2, or one per evader for a target choice.
+    #[must_use]
+    pub fn output_len(&self) -> usize {
+        let meta = &self.parsed.meta;
+        meta.base.outputs(&meta.layout)
+    }
+
+    /// The network's raw outputs for `obs`.
+    pub fn forward(&self, obs: &[f32], scratch: &mut [f32]) -> Result<Outputs, InferenceError> {
         let expected = self.observation_len();
         if obs.len() != expected {
             return Err(InferenceError::ObservationLength {
@@ -205,8 +234,14 @@ impl<'a> Actor<'a> {
             dense(&layer, input, b.get_mut(..layer.outputs).unwrap_or(&mut []));
             core::mem::swap(&mut a, &mut b);
         }
-        let out = |i: usize| a.get(i).copied().unwrap_or(0.0);
-        Ok([out(0), out(1)])
+        let mut out = Outputs {
+            values: [0.0; MAX_OUTPUTS],
+            len: self.output_len().min(MAX_OUTPUTS),
+        };
+        for (o, v) in out.values.iter_mut().zip(a.iter()).take(out.len) {
+            *o = *v;
+        }
+        Ok(out)
     }
 
     /// int8 or wide int8 inference on a checked observation; `scratch`
@@ -214,13 +249,13 @@ impl<'a> Actor<'a> {
     /// once and run integer layers; the wide kind packs its inputs in natural
     /// pairs and requantises as `format/wide.rs` says. Layers are walked once
     /// and read by `get`: no panic is reachable on this path.
-    fn forward_quantised(&self, obs: &[f32], scratch: &mut [f32]) -> [f32; 2] {
+    fn forward_quantised(&self, obs: &[f32], scratch: &mut [f32]) -> Outputs {
         let wide = self.parsed.weight_type == WeightType::Wide;
         // The DSP kernel reads whole words: a blob the caller did not align
         // takes the plain path, which gives the same bits.
         let aligned = self.blob.as_ptr().align_offset(4) == 0;
         let (mut a, mut b) = scratch.split_at_mut(scratch.len() / 2);
-        let (mut last, mut scale, mut activation) = ([0i32; 4], 1.0, Activation::Identity);
+        let (mut scale, mut activation) = (1.0, Activation::Identity);
         for (k, layer) in file::layers(self.blob, self.parsed.layers).enumerate() {
             let words = padded(layer.inputs) / 2;
             if k == 0 {
@@ -244,35 +279,58 @@ impl<'a> Actor<'a> {
                 }
             }
             let input = a.get(..words).unwrap_or(&[]);
-            last = if wide {
-                dense_wide(&layer, input, b, aligned)
+            if wide {
+                dense_wide(&layer, input, b, aligned);
             } else {
-                dense_int8(&layer, input, b)
-            };
+                dense_int8(&layer, input, b);
+            }
             core::mem::swap(&mut a, &mut b);
             (scale, activation) = (layer.output_tensor().scale, layer.activation);
         }
-        let real = |v: i32| {
-            let y = scale * v as f32;
-            match activation {
+        // The last layer's outputs, minus the zero point, packed in `a`: in
+        // natural pairs (wide), or per block of 4 as outputs 0 and 2, then 1
+        // and 3 (int8).
+        let packed = |o: usize| {
+            let (cell, half) = if wide {
+                (o / 2, o % 2)
+            } else {
+                (2 * (o / 4) + o % 2, (o % 4) / 2)
+            };
+            let bits = a.get(cell).map_or(0, |c| c.to_bits() >> (16 * half));
+            i32::from(bits as u16 as i16)
+        };
+        let mut out = Outputs {
+            values: [0.0; MAX_OUTPUTS],
+            len: self.output_len().min(MAX_OUTPUTS),
+        };
+        for (o, v) in out.values.iter_mut().enumerate().take(out.len) {
+            let y = scale * packed(o) as f32;
+            *v = match activation {
                 Activation::Tanh => libm::tanhf(y),
                 Activation::Relu => y.max(0.0),
                 Activation::Identity => y,
-            }
-        };
-        [real(last[0]), real(last[1])]
+            };
+        }
+        out
     }
 
     /// The velocity command for `obs`: the outputs, added to the base
-    /// policy's command if the actor has one, limited to the unit disk.
+    /// policy's command if the actor has one, limited to the unit disk; for
+    /// a target choice, the heading toward the free evader scored highest.
     pub fn act(&self, obs: &[f32], scratch: &mut [f32]) -> Result<Vec2, InferenceError> {
-        let [x, y] = self.forward(obs, scratch)?;
+        let out = self.forward(obs, scratch)?;
         let meta = &self.parsed.meta;
+        let half_extent = meta.scenario.half_extent();
+        let own = || {
+            Vec2::new(
+                out.first().copied().unwrap_or(0.0),
+                out.get(1).copied().unwrap_or(0.0),
+            )
+        };
         let command = match meta.base {
-            BasePolicy::None => Vec2::new(x, y),
-            BasePolicy::Greedy => {
-                greedy_command(obs, &meta.layout, meta.scenario.half_extent()) + Vec2::new(x, y)
-            }
+            BasePolicy::None => own(),
+            BasePolicy::Greedy => greedy_command(obs, &meta.layout, half_extent) + own(),
+            BasePolicy::TargetChoice => chosen_command(obs, &meta.layout, half_extent, &out),
         };
         Ok(clamp_to_unit_disk(command))
     }
@@ -280,9 +338,8 @@ impl<'a> Actor<'a> {
 
 /// One int8 layer: `input` holds the packed inputs minus their zero point
 /// (two cells per block of 4), `out` receives the outputs packed the same way
-/// for the next layer. Returns the outputs of the last block minus the zero
-/// point (the actor's outputs when this is the last layer).
-fn dense_int8(layer: &LayerView<'_>, input: &[f32], out: &mut [f32]) -> [i32; 4] {
+/// for the next layer.
+fn dense_int8(layer: &LayerView<'_>, input: &[f32], out: &mut [f32]) {
     let zero = layer.output_tensor().zero_point;
     // ReLU fused into the clamp: real zero is the zero point.
     let low = if layer.activation == Activation::Relu {
@@ -297,7 +354,6 @@ fn dense_int8(layer: &LayerView<'_>, input: &[f32], out: &mut [f32]) -> [i32; 4]
     let (channels, _) = p.get(16..start).unwrap_or(&[]).as_chunks::<64>();
     let (inputs, _) = input.as_chunks::<2>();
     let (cells, _) = out.as_chunks_mut::<2>();
-    let mut q = [0i32; 4];
     let size = 16 * inputs.len();
     let weights = p.get(start..).unwrap_or(&[]);
     for (block, (ch, cells)) in channels.iter().zip(cells).enumerate() {
@@ -318,24 +374,21 @@ fn dense_int8(layer: &LayerView<'_>, input: &[f32], out: &mut [f32]) -> [i32; 4]
             a3 = dot4(a3, word(3), xa, xb);
         }
         let mut v = [0i16; 4];
-        for (j, ((q, v), acc)) in q.iter_mut().zip(&mut v).zip([a0, a1, a2, a3]).enumerate() {
+        for (j, (v, acc)) in v.iter_mut().zip([a0, a1, a2, a3]).enumerate() {
             let y = requantize(acc, field(j, 1), field(j, 2));
-            *q = y.saturating_add(zero).max(low).min(127) - zero;
-            *v = *q as i16;
+            *v = (y.saturating_add(zero).max(low).min(127) - zero) as i16;
         }
         let (xa, xb) = pack4(v);
         cells[0] = f32::from_bits(xa);
         cells[1] = f32::from_bits(xb);
     }
-    q
 }
 
 /// One wide layer: `input` holds the packed input pairs minus their zero
 /// point, `out` receives the outputs packed the same way for the next layer.
-/// Returns the last block's outputs minus the zero point (the actor's
-/// outputs when this is the last layer). `aligned`: the parameters sit at
-/// word addresses, so the DSP kernel may read them.
-fn dense_wide(layer: &LayerView<'_>, input: &[f32], out: &mut [f32], aligned: bool) -> [i32; 4] {
+/// `aligned`: the parameters sit at word addresses, so the DSP kernel may
+/// read them.
+fn dense_wide(layer: &LayerView<'_>, input: &[f32], out: &mut [f32], aligned: bool) {
     let zero = layer.output_tensor().zero_point;
     // ReLU fused into the clamp, in zero-point-free terms.
     let floor = if layer.activation == Activation::Relu {
@@ -347,12 +400,11 @@ fn dense_wide(layer: &LayerView<'_>, input: &[f32], out: &mut [f32], aligned: bo
     let (zeros, floors) = (pack2(zero, zero), pack2(floor, floor));
     let cells = (padded(layer.outputs) / 2).min(out.len());
     let out = &mut out[..cells];
-    let (lo, hi) = if aligned {
-        wide_layer(blocks, input, out, zeros, floors)
+    if aligned {
+        wide_layer(blocks, input, out, zeros, floors);
     } else {
-        wide_layer_plain(blocks, input, out, zeros, floors)
-    };
-    [lo, lo >> 16, hi, hi >> 16].map(|h| i32::from(h as u16 as i16))
+        wide_layer_plain(blocks, input, out, zeros, floors);
+    }
 }
 
 /// `out = activation(W^T input + b)` for one f32 layer.

@@ -192,39 +192,31 @@ pub(crate) fn wide_block_plain(block: &[u8], input: &[f32], zeros: u32, floors: 
 
 /// A wide layer's blocks, one after another, in plain Rust: `blocks` holds
 /// them back to back (see [`wide_block_plain`]), `out` receives two words
-/// per block. Returns the last block's words.
+/// per block.
 pub(crate) fn wide_layer_plain(
     blocks: &[u8],
     input: &[f32],
     out: &mut [f32],
     zeros: u32,
     floors: u32,
-) -> (u32, u32) {
+) {
     // Each input word holds a pair of inputs.
     let size = block_bytes(2 * input.len());
-    let mut last = (0, 0);
     for (k, cells) in out.as_chunks_mut::<2>().0.iter_mut().enumerate() {
         let Some(block) = blocks.get(k * size..).and_then(|b| b.get(..size)) else {
             break;
         };
-        last = wide_block_plain(block, input, zeros, floors);
-        cells[0] = f32::from_bits(last.0);
-        cells[1] = f32::from_bits(last.1);
+        let (lo, hi) = wide_block_plain(block, input, zeros, floors);
+        cells[0] = f32::from_bits(lo);
+        cells[1] = f32::from_bits(hi);
     }
-    last
 }
 
 /// [`wide_layer_plain`] on a core without the DSP instructions.
 #[cfg(not(corral_arm_dsp))]
 #[inline(always)]
-pub(crate) fn wide_layer(
-    blocks: &[u8],
-    input: &[f32],
-    out: &mut [f32],
-    zeros: u32,
-    floors: u32,
-) -> (u32, u32) {
-    wide_layer_plain(blocks, input, out, zeros, floors)
+pub(crate) fn wide_layer(blocks: &[u8], input: &[f32], out: &mut [f32], zeros: u32, floors: u32) {
+    wide_layer_plain(blocks, input, out, zeros, floors);
 }
 
 /// [`wide_layer_plain`] as one DSP kernel: per block, `LDM` loads four
@@ -235,20 +227,13 @@ pub(crate) fn wide_layer(
 /// a stack frame of six words. `blocks` must be word-aligned; a layer
 /// the kernel cannot take goes to the plain path, which gives the same bits.
 #[cfg(corral_arm_dsp)]
-pub(crate) fn wide_layer(
-    blocks: &[u8],
-    input: &[f32],
-    out: &mut [f32],
-    zeros: u32,
-    floors: u32,
-) -> (u32, u32) {
+pub(crate) fn wide_layer(blocks: &[u8], input: &[f32], out: &mut [f32], zeros: u32, floors: u32) {
     let iters = input.len() / 2;
     let count = out.len() / 2;
     let fits = blocks.len() >= count * block_bytes(2 * input.len());
     if iters == 0 || input.len() % 2 != 0 || count == 0 || !fits {
         return wide_layer_plain(blocks, input, out, zeros, floors);
     }
-    let (lo, hi): (u32, u32);
     // SAFETY: `blocks` holds `count` whole blocks (16 bias bytes, 16 bytes
     // per input word, 64 requantisation bytes) at a word address (the
     // caller checks the blob's alignment; every field is a whole number of
@@ -312,8 +297,8 @@ pub(crate) fn wide_layer(
             "bne 3b",
             "add sp, sp, #16",
             "pop {{r10, r11}}",
-            inout("r0") input.as_ptr() => lo,
-            inout("r1") iters => hi,
+            inout("r0") input.as_ptr() => _,
+            inout("r1") iters => _,
             inout("r2") out.as_mut_ptr() => _,
             inout("r3") count => _,
             inout("r12") blocks.as_ptr() => _,
@@ -326,7 +311,6 @@ pub(crate) fn wide_layer(
             out("lr") _,
         );
     }
-    (lo, hi)
 }
 
 #[cfg(corral_arm_dsp)]

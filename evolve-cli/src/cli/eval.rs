@@ -114,9 +114,11 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
             train::cores(),
             bars(a.json),
         )?;
-        let residual = actors.iter().any(|a| a.meta().base == BasePolicy::Greedy);
-        let what = if residual {
+        let base = |b: BasePolicy| actors.iter().any(|a| a.meta().base == b);
+        let what = if base(BasePolicy::Greedy) {
             "actor (residual on greedy pursuit)"
+        } else if base(BasePolicy::TargetChoice) {
+            "actor (target choice)"
         } else {
             "actor"
         };

@@ -90,15 +90,17 @@ pub struct Args {
     /// mappo).
     #[arg(long, value_enum)]
     algo: Option<AlgoArg>,
-    /// What the actors' outputs correct: `greedy` for residual policies on
-    /// greedy pursuit (implies `--init scratch`), `none` for the whole
-    /// command (default: the config's, else none).
+    /// What turns the actors' outputs into a command: `greedy` for residual
+    /// policies on greedy pursuit (implies `--init scratch`), `none` for the
+    /// whole command, `target-choice` for a choice of which evader each
+    /// pursuer chases (MAPPO, greedy evaders) (default: the config's, else
+    /// none).
     #[arg(long, value_enum)]
     base: Option<Base>,
     /// How every candidate's actor starts: `teacher` (distilled from the
     /// scenario's teacher, then fine-tuned with the candidate's reward;
-    /// implies `--base none`) or `scratch` (default: the config's, else
-    /// teacher; scratch with `--base greedy`).
+    /// implies `--base none` unless `--base target-choice`) or `scratch`
+    /// (default: the config's, else teacher; scratch with `--base greedy`).
     #[arg(long, value_enum)]
     init: Option<InitArg>,
     /// Convergence threshold on the benchmark MSE (eq. 7).

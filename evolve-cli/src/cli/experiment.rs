@@ -40,13 +40,15 @@ pub struct Args {
     /// The learner of every learned row but QMIX's (default: mappo).
     #[arg(long, value_enum, conflicts_with = "resume")]
     algo: Option<AlgoArg>,
-    /// What those rows' actors' outputs correct: `greedy` for residual
-    /// policies on greedy pursuit (implies `--init scratch`), `none` for the
-    /// whole command (default: none).
+    /// What turns those rows' actors' outputs into a command: `greedy` for
+    /// residual policies on greedy pursuit (implies `--init scratch`), `none`
+    /// for the whole command, `target-choice` for a choice of which evader
+    /// each pursuer chases (MAPPO, greedy evaders) (default: none).
     #[arg(long, value_enum, conflicts_with = "resume")]
     base: Option<Base>,
     /// How those rows' actors start: `teacher` (distilled from the cell's
-    /// teacher, then fine-tuned; implies `--base none`) or `scratch`
+    /// teacher, then fine-tuned; implies `--base none` unless `--base
+    /// target-choice`) or `scratch`
     /// (default: teacher; scratch with `--base greedy`).
     #[arg(long, value_enum, conflicts_with = "resume")]
     init: Option<InitArg>,

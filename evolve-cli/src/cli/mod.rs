@@ -55,12 +55,14 @@ impl From<AlgoArg> for Algo {
     }
 }
 
-/// What trained actors' outputs correct (`--base`): `greedy` trains a
-/// residual policy on greedy pursuit.
+/// What turns trained actors' outputs into a command (`--base`): `greedy`
+/// trains a residual policy on greedy pursuit, `target-choice` an actor
+/// that only chooses which evader its pursuer chases.
 #[derive(Clone, Copy, ValueEnum)]
 pub enum Base {
     None,
     Greedy,
+    TargetChoice,
 }
 
 impl From<Base> for BasePolicy {
@@ -68,6 +70,7 @@ impl From<Base> for BasePolicy {
         match b {
             Base::None => BasePolicy::None,
             Base::Greedy => BasePolicy::Greedy,
+            Base::TargetChoice => BasePolicy::TargetChoice,
         }
     }
 }
@@ -82,7 +85,8 @@ pub enum InitArg {
 
 /// The learner flags over a training config. `--init teacher` implies
 /// `--base none` (the distilled actor commands the pursuer) unless `--base`
-/// says otherwise, which the config's check then refuses by name; without
+/// says otherwise (`target-choice` is distilled too; `greedy` the config's
+/// check refuses by name); without
 /// `--init`, `--base greedy` implies `--init scratch`.
 pub fn set_learner(
     cfg: &mut TrainConfig,
@@ -178,6 +182,12 @@ mod tests {
         );
         assert_eq!((cfg.env_steps, cfg.maddpg.batch), (5000, 32));
         assert_eq!(cfg.maddpg.hidden, TrainConfig::default().maddpg.hidden);
+        // Every base policy is spelled in settings as on the command line.
+        for b in BasePolicy::ALL {
+            let f = file(&format!("base = \"{}\"\n", b.name()));
+            let cfg: TrainConfig = load_toml(f.path(), "training config").unwrap();
+            assert_eq!(cfg.base, b);
+        }
 
         let f = file("iterations = 2\n[train]\nseed = 7\n[train.mappo]\nenvs = 8\n");
         let cfg: EvolveConfig = load_toml(f.path(), "evolve config").unwrap();

@@ -25,13 +25,16 @@ pub struct Args {
     /// The learner (default: the config's, else mappo).
     #[arg(long, value_enum)]
     algo: Option<AlgoArg>,
-    /// What the actors' outputs correct: `greedy` for a residual policy on
-    /// greedy pursuit (implies `--init scratch`), `none` for the whole
-    /// command (default: the config's, else none).
+    /// What turns the actors' outputs into a command: `greedy` for a
+    /// residual policy on greedy pursuit (implies `--init scratch`), `none`
+    /// for the whole command, `target-choice` for a choice of which evader
+    /// each pursuer chases (MAPPO; its teacher is the planner over target
+    /// choices, against greedy evaders) (default: the config's, else none).
     #[arg(long, value_enum)]
     base: Option<Base>,
     /// How the actor starts: `teacher` (distilled from the scenario's
-    /// teacher, then fine-tuned by MAPPO; implies `--base none`) or
+    /// teacher, then fine-tuned by MAPPO; implies `--base none` unless
+    /// `--base target-choice`) or
     /// `scratch` (default: the config's, else teacher; scratch with `--base
     /// greedy`).
     #[arg(long, value_enum)]

@@ -5,6 +5,9 @@
 //! estimation over rollouts of many games played together; the clipped
 //! surrogate objective with an entropy bonus; value normalisation; several
 //! epochs of minibatches per rollout. The exported actor is the mean action.
+//! On the target-choice base policy the actor is categorical instead: a
+//! softmax over the free evaders' scores, sampled while training, its
+//! favourite flown once exported.
 
 use crate::export::{Team, parse_team};
 use crate::learn::maddpg::Losses;
@@ -59,9 +62,11 @@ pub struct MappoConfig {
     pub log_std_init: f32,
     /// With an actor to start from (distilled from a teacher): the weight of
     /// the squared distance between the actor's mean command and the
-    /// starting actor's on every observation of a rollout, added to the
-    /// policy's loss, so fine-tuning cannot unlearn early what it started
-    /// with. It falls linearly to zero over `anchor_decay` of the run.
+    /// starting actor's (for a target choice, the KL divergence of its
+    /// choice from the starting actor's) on every observation of a rollout,
+    /// added to the policy's loss, so fine-tuning cannot unlearn early what
+    /// it started with. It falls linearly to zero over `anchor_decay` of the
+    /// run.
     pub anchor: f32,
     /// Share of the run over which `anchor` falls to zero.
     pub anchor_decay: f32,
@@ -316,8 +321,38 @@ pub fn log_prob(a: [f32; 2], mu: [f32; 2], log_std: [f32; 2]) -> f32 {
         .sum()
 }
 
+/// The probabilities of a target choice: the softmax of one row of
+/// `scores` over the evaders `obs` marks free (see [`corral_core::observe`]),
+/// zero for the captured; false when none is free.
+fn choice_probs(scores: &[f32], obs: &[f32], p: &mut [f32]) -> bool {
+    let free = |j: usize| obs.get(6 + 5 * j).is_some_and(|c| *c < 0.5);
+    let top = (0..scores.len())
+        .filter(|j| free(*j))
+        .map(|j| scores[j])
+        .fold(f32::NEG_INFINITY, f32::max);
+    if top == f32::NEG_INFINITY {
+        p.fill(0.0);
+        return false;
+    }
+    for (j, (p, s)) in p.iter_mut().zip(scores).enumerate() {
+        *p = if free(j) { (s - top).exp() } else { 0.0 };
+    }
+    let sum: f32 = p.iter().sum();
+    p.iter_mut().for_each(|v| *v /= sum);
+    true
+}
+
+/// `-sum p ln p` over the nonzero probabilities.
+fn entropy_of(p: &[f32]) -> f32 {
+    -p.iter()
+        .filter(|v| **v > 0.0)
+        .map(|v| v * v.ln())
+        .sum::<f32>()
+}
+
 /// One rollout of every game: what each pursuer saw, did and got, step-major
-/// then env then pursuer.
+/// then env then pursuer. An action is a sampled velocity (two values) or
+/// the index of the chosen evader (one; -1 when none was free).
 #[derive(Default)]
 struct Rollout {
     obs: Vec<f32>,
@@ -341,10 +376,79 @@ impl Rollout {
     }
 }
 
+/// A minibatch of a target choice's update: the actor's scores `out` (and
+/// the starting actor's, while the anchor holds), each row's observation,
+/// index into the rollout, sampled evader, old log-probability and advantage.
+struct ChoiceBatch<'a> {
+    out: &'a [f32],
+    start: Option<&'a [f32]>,
+    obs: &'a [f32],
+    idx: &'a [usize],
+    actions: &'a [f32],
+    logp: &'a [f32],
+    adv: &'a [f32],
+    k: usize,
+    cfg: &'a MappoConfig,
+    anchor_weight: f32,
+}
+
+/// The loss of a target choice's minibatch and its gradient with respect to
+/// the scores, written into `grad`: the clipped surrogate, minus the
+/// entropy bonus, plus the anchor's KL divergence of the starting actor's
+/// choice from this one's. Rows without a free evader add nothing.
+fn choice_gradients(batch: &ChoiceBatch<'_>, grad: &mut Vec<f32>) -> f64 {
+    let (k, m, cfg) = (batch.k, batch.idx.len(), batch.cfg);
+    let d = batch.obs.len() / m.max(1);
+    grad.clear();
+    grad.resize(m * k, 0.0);
+    let (mut p, mut p0) = (vec![0.0; k], vec![0.0; k]);
+    let inv = 1.0 / m as f32;
+    let mut loss = 0.0f64;
+    for (j, &row) in batch.idx.iter().enumerate() {
+        let obs = &batch.obs[j * d..(j + 1) * d];
+        let a = batch.actions[row];
+        if a < 0.0 || !choice_probs(&batch.out[j * k..(j + 1) * k], obs, &mut p) {
+            continue;
+        }
+        let a = a as usize;
+        let (l, dlogp) = surrogate(
+            p[a].max(1e-30).ln(),
+            batch.logp[row],
+            batch.adv[row],
+            cfg.clip,
+        );
+        let h = entropy_of(&p);
+        loss += f64::from((l - cfg.entropy * h) * inv);
+        let g = &mut grad[j * k..(j + 1) * k];
+        for (i, (g, pi)) in g.iter_mut().zip(&p).enumerate() {
+            if *pi > 0.0 {
+                let onehot = f32::from(u8::from(i == a));
+                // d(-H)/dz_i = p_i (ln p_i + H).
+                *g = inv * (dlogp * (onehot - pi) + cfg.entropy * pi * (pi.ln() + h));
+            }
+        }
+        if let Some(start) = batch.start
+            && choice_probs(&start[j * k..(j + 1) * k], obs, &mut p0)
+        {
+            let w = batch.anchor_weight;
+            for ((g, pi), qi) in g.iter_mut().zip(&p).zip(&p0) {
+                if *qi > 0.0 {
+                    loss += f64::from(w * inv * qi * (qi.ln() - pi.max(1e-30).ln()));
+                }
+                // d KL(p0 || p) / dz_i = p_i - p0_i.
+                *g += w * inv * (pi - qi);
+            }
+        }
+    }
+    loss
+}
+
 /// MAPPO in the shared loop.
 struct MappoLearner<'a> {
     cfg: &'a MappoConfig,
     base: Base,
+    /// The actor is a target choice (categorical), not a Gaussian velocity.
+    choice: bool,
     actor: Mlp,
     log_std: [f32; 2],
     value: Mlp,
@@ -392,17 +496,53 @@ impl MappoLearner<'_> {
 impl Learner for MappoLearner<'_> {
     type Snapshot = (Mlp, [f32; 2]);
 
+    /// The exploration reported is the actions' mean standard deviation, or
+    /// for a target choice the mean entropy of the choice in nats.
     fn explore(&mut self, obs: &[f32], steps: u64, rng: &mut Rng, commands: &mut [Vec2]) -> f32 {
         self.steps = steps;
         let rows = commands.len();
-        let mu = self.actor.forward(obs, rows, &mut self.tape);
+        let out = self.actor.forward(obs, rows, &mut self.tape);
         let (actions, logp) = &mut self.pending;
         actions.clear();
         logp.clear();
+        if self.choice {
+            let k = out.len() / rows.max(1);
+            let (mut p, mut onehot, mut entropy) = (vec![0.0; k], vec![0.0; k], 0.0);
+            for ((c, z), o) in commands
+                .iter_mut()
+                .zip(out.chunks_exact(k))
+                .zip(obs.chunks_exact(self.d))
+            {
+                if !choice_probs(z, o, &mut p) {
+                    actions.push(-1.0);
+                    logp.push(0.0);
+                    *c = Vec2::ZERO;
+                    continue;
+                }
+                entropy += entropy_of(&p);
+                let u = rng.unit_f32();
+                let mut j = p.iter().rposition(|v| *v > 0.0).unwrap_or(0);
+                let mut acc = 0.0;
+                for (i, v) in p.iter().enumerate() {
+                    acc += v;
+                    if *v > 0.0 && u < acc {
+                        j = i;
+                        break;
+                    }
+                }
+                actions.push(j as f32);
+                logp.push(p[j].ln());
+                // The sampled evader as the only score: the command flown.
+                onehot.fill(0.0);
+                onehot[j] = 1.0;
+                *c = self.base.command(o, &onehot);
+            }
+            return entropy / rows.max(1) as f32;
+        }
         let std = self.log_std.map(f32::exp);
         for ((c, m), o) in commands
             .iter_mut()
-            .zip(mu.chunks_exact(2))
+            .zip(out.chunks_exact(2))
             .zip(obs.chunks_exact(self.d))
         {
             let a = [m[0] + std[0] * gaussian(rng), m[1] + std[1] * gaussian(rng)];
@@ -410,7 +550,7 @@ impl Learner for MappoLearner<'_> {
             logp.push(log_prob(a, [m[0], m[1]], self.log_std));
             // Limited as the game will limit it, so reward programs see the
             // command flown; the log-density stays that of the raw sample.
-            *c = clamp_to_unit_disk(self.base.command(o, Vec2::from(a)));
+            *c = clamp_to_unit_disk(self.base.command(o, &a));
         }
         0.5 * (std[0] + std[1])
     }
@@ -479,40 +619,62 @@ impl Learner for MappoLearner<'_> {
                     mb_obs.extend_from_slice(&obs[k * d..(k + 1) * d]);
                     mb_vx.extend_from_slice(&value_x[k * vd..(k + 1) * vd]);
                 }
-                // The policy: surrogate through the mean and the log std.
-                let mu = self.actor.forward(&mb_obs, m, &mut self.tape);
-                grad_mu.clear();
+                let out = self.actor.forward(&mb_obs, m, &mut self.tape);
+                let anchored = self.anchor.as_mut().filter(|_| anchor_weight > 0.0);
                 let mut grad_std = [0.0f32; 2];
-                let inv_std = self.log_std.map(|l| (-l).exp());
-                let mut loss = 0.0;
-                for (j, &k) in idx.iter().enumerate() {
-                    let a = [b.actions[2 * k], b.actions[2 * k + 1]];
-                    let mu_j = [mu[2 * j], mu[2 * j + 1]];
-                    let logp = log_prob(a, mu_j, self.log_std);
-                    let (l, dlogp) = surrogate(logp, b.logp[k], adv[k], cfg.clip);
-                    loss += l;
-                    for axis in 0..2 {
-                        let z = (a[axis] - mu_j[axis]) * inv_std[axis];
-                        grad_mu.push(dlogp * z * inv_std[axis] / m as f32);
-                        grad_std[axis] += dlogp * (z * z - 1.0) / m as f32;
+                actor_loss += if self.choice {
+                    let k = out.len() / m;
+                    let start = anchored.map(|(start, tape)| start.forward(&mb_obs, m, tape));
+                    choice_gradients(
+                        &ChoiceBatch {
+                            out,
+                            start,
+                            obs: &mb_obs,
+                            idx,
+                            actions: &b.actions,
+                            logp: &b.logp,
+                            adv: &adv,
+                            k,
+                            cfg,
+                            anchor_weight,
+                        },
+                        &mut grad_mu,
+                    )
+                } else {
+                    // The policy: surrogate through the mean and the log std.
+                    grad_mu.clear();
+                    let inv_std = self.log_std.map(|l| (-l).exp());
+                    let mut loss = 0.0;
+                    for (j, &k) in idx.iter().enumerate() {
+                        let a = [b.actions[2 * k], b.actions[2 * k + 1]];
+                        let mu_j = [out[2 * j], out[2 * j + 1]];
+                        let logp = log_prob(a, mu_j, self.log_std);
+                        let (l, dlogp) = surrogate(logp, b.logp[k], adv[k], cfg.clip);
+                        loss += l;
+                        for axis in 0..2 {
+                            let z = (a[axis] - mu_j[axis]) * inv_std[axis];
+                            grad_mu.push(dlogp * z * inv_std[axis] / m as f32);
+                            grad_std[axis] += dlogp * (z * z - 1.0) / m as f32;
+                        }
                     }
-                }
-                // The entropy, sum(log_std) + const per sample, raises log std.
-                let entropy: f32 = self.log_std.iter().map(|l| l + 0.5 + HALF_LN_TAU).sum();
-                for g in &mut grad_std {
-                    *g -= cfg.entropy;
-                }
-                actor_loss += f64::from(loss / m as f32 - cfg.entropy * entropy);
-                // Held near the starting actor: w |mu - mu0|^2 per sample.
-                if let Some((start, tape)) = self.anchor.as_mut().filter(|_| anchor_weight > 0.0) {
-                    let mu0 = start.forward(&mb_obs, m, tape);
-                    let mut held = 0.0;
-                    for (g, (a, b)) in grad_mu.iter_mut().zip(mu.iter().zip(mu0)) {
-                        held += (a - b) * (a - b);
-                        *g += 2.0 * anchor_weight * (a - b) / m as f32;
+                    // The entropy, sum(log_std) + const per sample, raises log std.
+                    let entropy: f32 = self.log_std.iter().map(|l| l + 0.5 + HALF_LN_TAU).sum();
+                    for g in &mut grad_std {
+                        *g -= cfg.entropy;
                     }
-                    actor_loss += f64::from(anchor_weight * held / m as f32);
-                }
+                    let mut total = f64::from(loss / m as f32 - cfg.entropy * entropy);
+                    // Held near the starting actor: w |mu - mu0|^2 per sample.
+                    if let Some((start, tape)) = anchored {
+                        let mu0 = start.forward(&mb_obs, m, tape);
+                        let mut held = 0.0;
+                        for (g, (a, b)) in grad_mu.iter_mut().zip(out.iter().zip(mu0)) {
+                            held += (a - b) * (a - b);
+                            *g += 2.0 * anchor_weight * (a - b) / m as f32;
+                        }
+                        total += f64::from(anchor_weight * held / m as f32);
+                    }
+                    total
+                };
                 // One gradient-norm clip over the actor's weights and its log std.
                 let (weights, std_grads) = grads.split_at_mut(self.actor.params.len());
                 self.actor
@@ -593,7 +755,15 @@ pub(crate) fn train_mappo(
     let n = scenario.pursuers();
     let d = corral_core::ObservationLayout::for_scenario(scenario).len();
     let h = m.hidden;
-    let sizes = [d, h, h, 2];
+    let base = Base::new(base, scenario);
+    let choice = base.policy() == BasePolicy::TargetChoice;
+    let sizes = [d, h, h, base.outputs()];
+    // Scores of a target choice are unbounded; a velocity lies in [-1, 1]^2.
+    let last = if choice {
+        Activation::Identity
+    } else {
+        Activation::Tanh
+    };
     if let Some(s) = &start {
         anyhow::ensure!(
             s.sizes() == sizes,
@@ -602,11 +772,7 @@ pub(crate) fn train_mappo(
         );
     }
     let learner = run(scenario, reward, schedule, log, |d, rng| {
-        let fresh = Mlp::new(
-            &sizes,
-            &[Activation::Relu, Activation::Relu, Activation::Tanh],
-            rng,
-        );
+        let fresh = Mlp::new(&sizes, &[Activation::Relu, Activation::Relu, last], rng);
         let actor = start.clone().unwrap_or(fresh);
         let value = Mlp::new(
             &[d * (n + 1), h, h, 1],
@@ -615,7 +781,8 @@ pub(crate) fn train_mappo(
         );
         MappoLearner {
             cfg: m,
-            base: Base::new(base, scenario),
+            base: base.clone(),
+            choice,
             actor_opt: Adam::new(actor.params.len(), m.lr),
             std_opt: Adam::new(2, m.lr),
             value_opt: Adam::new(value.params.len(), m.lr),

@@ -13,8 +13,8 @@ use crate::sim::eval;
 use crate::sim::rollout::Policy;
 use anyhow::Result;
 use corral_core::{
-    BasePolicy, ObservationLayout, Rng, Scenario, ScenarioSummary, Vec2, clamp_to_unit_disk,
-    greedy_command,
+    BasePolicy, ObservationLayout, Rng, Scenario, ScenarioSummary, Vec2, chosen_command,
+    clamp_to_unit_disk, greedy_command,
 };
 use serde::Serialize;
 use std::time::Instant;
@@ -344,6 +344,7 @@ fn checkpoint<L: Learner>(
 /// A base policy as training applies it: the core's own function on the
 /// same observation, so the command matches what [`corral_core::Actor::act`]
 /// will compute from the exported file (the game limits it to the unit disk).
+#[derive(Clone)]
 pub(crate) struct Base {
     policy: BasePolicy,
     layout: ObservationLayout,
@@ -364,15 +365,26 @@ impl Base {
         self.policy
     }
 
-    /// The command for one pursuer's observation and its actor's output;
-    /// with a base policy, limited to the unit disk as `Actor::act` does, so
-    /// reward programs see the command the pursuer flies.
-    pub(crate) fn command(&self, obs: &[f32], output: Vec2) -> Vec2 {
+    /// Outputs the actor gives on this base policy.
+    pub(crate) fn outputs(&self) -> usize {
+        self.policy.outputs(&self.layout)
+    }
+
+    /// The command for one pursuer's observation and its actor's outputs
+    /// (a velocity, or a score per evader); with a base policy, limited to
+    /// the unit disk as `Actor::act` does, so reward programs see the
+    /// command the pursuer flies.
+    pub(crate) fn command(&self, obs: &[f32], output: &[f32]) -> Vec2 {
+        let own = || match output {
+            [x, y, ..] => Vec2::new(*x, *y),
+            _ => Vec2::ZERO,
+        };
         match self.policy {
-            BasePolicy::None => output,
+            BasePolicy::None => own(),
             BasePolicy::Greedy => {
-                clamp_to_unit_disk(greedy_command(obs, &self.layout, self.half_extent) + output)
+                clamp_to_unit_disk(greedy_command(obs, &self.layout, self.half_extent) + own())
             }
+            BasePolicy::TargetChoice => chosen_command(obs, &self.layout, self.half_extent, output),
         }
     }
 }

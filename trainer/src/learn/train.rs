@@ -228,9 +228,15 @@ impl TrainConfig {
             .or_else(|| mappo.invalid())
             .or_else(|| (self.init == Init::Teacher).then(|| self.dagger.invalid()).flatten())
             .or_else(|| {
-                (self.init == Init::Teacher && self.base != BasePolicy::None).then_some((
+                (self.init == Init::Teacher && self.base == BasePolicy::Greedy).then_some((
                     "base",
-                    "init = \"teacher\" (the default) distils an actor that commands the pursuer: set base = \"none\", or init = \"scratch\" for a residual policy",
+                    "init = \"teacher\" (the default) distils an actor that commands the pursuer or chooses its target: set base = \"none\" or \"target-choice\", or init = \"scratch\" for a residual policy",
+                ))
+            })
+            .or_else(|| {
+                (self.base == BasePolicy::TargetChoice && self.algo != Algo::Mappo).then_some((
+                    "base",
+                    "a target choice is a discrete action, which MADDPG's deterministic actor cannot take: set algo = \"mappo\"",
                 ))
             })
             .or_else(|| {
@@ -326,7 +332,7 @@ impl Learner for MaddpgLearner<'_> {
             .zip(self.flat.chunks_exact(2))
             .zip(obs.chunks_exact(self.d))
         {
-            *c = self.base.command(o, Vec2::new(f[0], f[1]));
+            *c = self.base.command(o, f);
         }
         noise
     }
@@ -398,11 +404,11 @@ pub fn distil(
     round: &mut dyn FnMut(&DaggerRound) -> Result<()>,
 ) -> Result<Mlp> {
     cfg.validate()?;
-    let teacher = teacher_for(scenario)?;
+    let teacher = teacher_for(scenario, cfg.base)?;
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     dagger(
         scenario,
-        teacher.as_ref(),
+        &teacher,
         &cfg.dagger,
         cfg.actor_hidden(),
         cfg.dagger.seed.unwrap_or(cfg.seed),

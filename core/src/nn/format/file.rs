@@ -7,8 +7,8 @@ use super::f32::{LayerSpec, encode_f32, f32_param_bytes, f32_params_finite};
 use super::header::{
     ACTOR_FORMAT_VERSION, ANY_AGENT, Activation, ActorError, ActorMeta, BASE_POLICY_FORMAT_VERSION,
     BasePolicy, CRC, HEADER, INIT_FORMAT_VERSION, Init, LAYER_ENTRY, LayerView, MAGIC, MAX_LAYERS,
-    MAX_WIDTH, ScenarioSummary, WIDE_ACTOR_FORMAT_VERSION, WeightType, read_f32, u16_at, u32_at,
-    weight_type_of,
+    MAX_WIDTH, ScenarioSummary, TARGET_CHOICE_FORMAT_VERSION, WIDE_ACTOR_FORMAT_VERSION,
+    WeightType, read_f32, u16_at, u32_at, weight_type_of,
 };
 use super::int8::{Int8LayerSpec, check_int8, encode_int8, int8_param_bytes, padded};
 use super::wide::{check_wide, encode_wide, wide_param_bytes};
@@ -120,7 +120,7 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
         return Err(ActorError::BadMagic);
     }
     let version = u16_at(blob, 4);
-    if !(ACTOR_FORMAT_VERSION..=INIT_FORMAT_VERSION).contains(&version) {
+    if !(ACTOR_FORMAT_VERSION..=TARGET_CHOICE_FORMAT_VERSION).contains(&version) {
         return Err(ActorError::UnsupportedVersion { found: version });
     }
     let layers = usize::from(u16_at(blob, 6));
@@ -154,17 +154,30 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
             code: blob[HEADER + 5],
         });
     };
+    // Each version reads the base policies that existed when it was made.
     let (base, reserved) = match (version, BasePolicy::from_code(blob[52])) {
+        (TARGET_CHOICE_FORMAT_VERSION, Some(base)) => (base, 53),
+        (_, Some(BasePolicy::TargetChoice)) => {
+            return Err(ActorError::BadBasePolicy { code: blob[52] });
+        }
         (BASE_POLICY_FORMAT_VERSION, Some(base)) if base != BasePolicy::None => (base, 53),
         (WIDE_ACTOR_FORMAT_VERSION | INIT_FORMAT_VERSION, Some(base)) => (base, 53),
-        (BASE_POLICY_FORMAT_VERSION | WIDE_ACTOR_FORMAT_VERSION | INIT_FORMAT_VERSION, _) => {
+        (
+            BASE_POLICY_FORMAT_VERSION
+            | WIDE_ACTOR_FORMAT_VERSION
+            | INIT_FORMAT_VERSION
+            | TARGET_CHOICE_FORMAT_VERSION,
+            _,
+        ) => {
             return Err(ActorError::BadBasePolicy { code: blob[52] });
         }
         _ => (BasePolicy::None, 52),
     };
     let (init, reserved) = match (version, Init::from_code(blob[53])) {
-        (INIT_FORMAT_VERSION, Some(init)) => (init, 54),
-        (INIT_FORMAT_VERSION, None) => return Err(ActorError::BadInit { code: blob[53] }),
+        (INIT_FORMAT_VERSION | TARGET_CHOICE_FORMAT_VERSION, Some(init)) => (init, 54),
+        (INIT_FORMAT_VERSION | TARGET_CHOICE_FORMAT_VERSION, None) => {
+            return Err(ActorError::BadInit { code: blob[53] });
+        }
         _ => (Init::Scratch, reserved),
     };
     if let Some(k) = blob[reserved..56].iter().position(|b| *b != 0) {
@@ -281,9 +294,11 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
     if implied != declared {
         return Err(ActorError::ParameterBytes { declared, implied });
     }
-    if prev_outputs != 2 {
-        return Err(ActorError::OutputNotVelocity {
+    let expected = base.outputs(&layout);
+    if prev_outputs != expected {
+        return Err(ActorError::OutputCount {
             outputs: prev_outputs,
+            expected,
         });
     }
     for k in 0..layers {

@@ -5,7 +5,9 @@
 //! says which), version 4 wide int8 layers (the int8 values laid out for the
 //! DSP kernel, `wide.rs`), with or without a base policy, version 5 any of
 //! these with how the weights started recorded (byte 53: distilled from a
-//! teacher). The header and layer table are otherwise the same. Writers
+//! teacher), version 6 any of these on the target-choice base policy (byte
+//! 52 = 2: the last layer scores each evader, and the pursuer flies at the
+//! free one scored highest). The header and layer table are otherwise the same. Writers
 //! use the oldest version that holds the actor, so a core that predates
 //! version 3 still runs every actor without a base policy. Parsing never
 //! copies and never reads out of bounds; every malformed blob is an
@@ -14,7 +16,7 @@
 //! | offset | bytes | field |
 //! |---|---|---|
 //! | 0 | 4 | magic `CRLA` |
-//! | 4 | 2 | format version (1: f32, 2: int8, 3: on a base policy, 4: wide int8, 5: with its start) |
+//! | 4 | 2 | format version (1: f32, 2: int8, 3: on a base policy, 4: wide int8, 5: with its start, 6: target choice) |
 //! | 6 | 2 | layer count `L` (1 to 16) |
 //! | 8 | 1 | observation layout version |
 //! | 9 | 3 | layout: pursuers, evaders, obstacle slots |
@@ -24,8 +26,8 @@
 //! | 16 | 24 | f32: arena width, arena height, pursuer speed, evader speed, dt, capture radius |
 //! | 40 | 8 | training run id |
 //! | 48 | 4 | parameter bytes `P` |
-//! | 52 | 1 | base policy (version 3: 1 greedy pursuit; versions 4 and 5: 0 none or 1; before: reserved, zero) |
-//! | 53 | 1 | how the weights started (version 5: 0 from scratch, 1 distilled from a teacher; before: reserved, zero) |
+//! | 52 | 1 | base policy (version 3: 1 greedy pursuit; versions 4 and 5: 0 none or 1; version 6: 2 target choice; before: reserved, zero) |
+//! | 53 | 1 | how the weights started (versions 5 and 6: 0 from scratch, 1 distilled from a teacher; before: reserved, zero) |
 //! | 54 | 2 | reserved, zero |
 //! | 56 | 8 L | per layer: u16 inputs, u16 outputs, u8 activation, u8 weight type, u16 reserved (zero) |
 //! | 56 + 8 L | P | per layer: its parameters |
@@ -53,6 +55,8 @@ pub const WIDE_ACTOR_FORMAT_VERSION: u16 = 4;
 /// The format version of actors that record how their weights started
 /// (any weight type, with or without a base policy).
 pub const INIT_FORMAT_VERSION: u16 = 5;
+/// The format version of target-choice actors (any weight type and start).
+pub const TARGET_CHOICE_FORMAT_VERSION: u16 = 6;
 pub(super) const MAGIC: [u8; 4] = *b"CRLA";
 pub(super) const HEADER: usize = 56;
 pub(super) const LAYER_ENTRY: usize = 8;
@@ -89,9 +93,12 @@ impl Activation {
     }
 }
 
-/// What an actor's output is added to before the sum is limited to the unit
-/// disk: nothing (the output is the whole command) or a policy computed from
-/// the same observation, so the network only learns a correction to it.
+/// What turns an actor's outputs into a command. Two outputs are added to
+/// nothing (they are the command) or to a policy computed from the same
+/// observation, so the network only learns a correction to it, and the sum
+/// is limited to the unit disk. With a target choice the network scores the
+/// evaders instead and the pursuer flies at full speed toward the free one
+/// scored highest: the network decides only who chases whom.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[cfg_attr(
     feature = "serde",
@@ -106,11 +113,16 @@ pub enum BasePolicy {
     /// Greedy pursuit of the nearest free evader (eq. 9), from the
     /// observation ([`crate::greedy_command`]).
     Greedy = 1,
+    /// One output per evader; the command is the unit heading toward the
+    /// free evader with the highest output, along its route round the
+    /// obstacles when there are any ([`crate::chosen_command`]).
+    #[cfg_attr(feature = "serde", serde(rename = "target-choice"))]
+    TargetChoice = 2,
 }
 
 impl BasePolicy {
     /// Every base policy, in code order.
-    pub const ALL: [Self; 2] = [Self::None, Self::Greedy];
+    pub const ALL: [Self; 3] = [Self::None, Self::Greedy, Self::TargetChoice];
 
     pub(super) fn from_code(code: u8) -> Option<Self> {
         Self::ALL.into_iter().find(|b| *b as u8 == code)
@@ -122,6 +134,17 @@ impl BasePolicy {
         match self {
             Self::None => "none",
             Self::Greedy => "greedy",
+            Self::TargetChoice => "target-choice",
+        }
+    }
+
+    /// Outputs the actor's last layer gives on this base policy for
+    /// observations of `layout`: a velocity, or a score per evader.
+    #[must_use]
+    pub fn outputs(self, layout: &ObservationLayout) -> usize {
+        match self {
+            Self::None | Self::Greedy => 2,
+            Self::TargetChoice => usize::from(layout.evaders),
         }
     }
 
@@ -402,10 +425,13 @@ pub enum ActorError {
         /// Inputs of the first layer.
         inputs: usize,
     },
-    /// The last layer does not give a 2-D velocity command.
-    OutputNotVelocity {
+    /// The last layer does not give the outputs the base policy reads (a
+    /// 2-D velocity, or one score per evader for a target choice).
+    OutputCount {
         /// Outputs of the last layer.
         outputs: usize,
+        /// Outputs the base policy reads.
+        expected: usize,
     },
     /// The actor was trained for another observation layout than the scenario's.
     LayoutMismatch {
@@ -446,7 +472,7 @@ impl fmt::Display for ActorError {
             Self::BadMagic => f.write_str("not a Corral actor file (bad magic)"),
             Self::UnsupportedVersion { found } => write!(
                 f,
-                "actor format version {found} is not supported (this core reads {ACTOR_FORMAT_VERSION} to {INIT_FORMAT_VERSION})"
+                "actor format version {found} is not supported (this core reads {ACTOR_FORMAT_VERSION} to {TARGET_CHOICE_FORMAT_VERSION})"
             ),
             Self::TrailingBytes { expected, got } => {
                 write!(
@@ -525,10 +551,10 @@ impl fmt::Display for ActorError {
                 f,
                 "actor file: first layer reads {inputs} inputs, the observation has {observation}"
             ),
-            Self::OutputNotVelocity { outputs } => {
+            Self::OutputCount { outputs, expected } => {
                 write!(
                     f,
-                    "actor file: last layer gives {outputs} outputs, a velocity needs 2"
+                    "actor file: last layer gives {outputs} outputs, its base policy reads {expected}"
                 )
             }
             Self::OtherGame => write!(
@@ -604,7 +630,9 @@ pub(super) fn weight_type_of(blob: &[u8], version: u16) -> Option<WeightType> {
             WeightType::from_code(*blob.get(HEADER + 5)?).filter(|w| *w != WeightType::Wide)
         }
         WIDE_ACTOR_FORMAT_VERSION => Some(WeightType::Wide),
-        INIT_FORMAT_VERSION => WeightType::from_code(*blob.get(HEADER + 5)?),
+        INIT_FORMAT_VERSION | TARGET_CHOICE_FORMAT_VERSION => {
+            WeightType::from_code(*blob.get(HEADER + 5)?)
+        }
         _ => None,
     }
 }
@@ -613,6 +641,7 @@ pub(super) fn weight_type_of(blob: &[u8], version: u16) -> Option<WeightType> {
 /// start: the oldest that holds it.
 pub(super) fn version_for(weight_type: WeightType, base: BasePolicy, init: Init) -> u16 {
     match (base, weight_type) {
+        (BasePolicy::TargetChoice, _) => TARGET_CHOICE_FORMAT_VERSION,
         _ if init == Init::Teacher => INIT_FORMAT_VERSION,
         (_, WeightType::Wide) => WIDE_ACTOR_FORMAT_VERSION,
         (BasePolicy::None, WeightType::F32) => ACTOR_FORMAT_VERSION,
