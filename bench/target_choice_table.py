@@ -1,5 +1,5 @@
-"""The target-choice table from bench/target_choice.sh's units: per game and
-seed, success and mean steps over all trials (a failed trial counts as the
+"""The target-choice table from bench/target_choice.sh's units: per game,
+fine-tuning reward and seed, success and mean steps over all trials (a failed trial counts as the
 step limit) of the distilled student, the fine-tuned actor and its int8
 form, then the mean over the seeds, and training wall time.
 
@@ -35,20 +35,20 @@ def cell(e: dict) -> str:
 def main() -> None:
     out, machine = pathlib.Path(sys.argv[1]), sys.argv[2]
     games = {}
-    for f in sorted((out / "units").glob("*__target-choice__*.json")):
-        game, _, seed = f.stem.split("__")
-        games.setdefault(game, []).append((int(seed), json.loads(f.read_text())))
+    for f in sorted((out / "units").glob("*__*__*.json")):
+        game, reward, seed = f.stem.split("__")
+        games.setdefault((game, reward), []).append((int(seed), json.loads(f.read_text())))
     commits = sorted({u["commit"] for us in games.values() for _, u in us})
     print(f"Made by `bench/target_choice.sh` on {machine}; units from commit(s) {', '.join(commits)}.")
     print("Each cell: success [95% interval], mean steps over all trials, on the 1000 evaluation trials.")
     print()
-    print("| game | seed | distilled student | fine-tuned | fine-tuned, int8 | train s |")
-    print("|---|---|---|---|---|---|")
-    for game, units in games.items():
+    print("| game | reward | seed | distilled student | fine-tuned | fine-tuned, int8 | train s |")
+    print("|---|---|---|---|---|---|---|")
+    for (game, reward), units in sorted(games.items()):
         units.sort(key=lambda u: u[0])
         for seed, u in units:
             cells = " | ".join(cell(evaluation(u, f)) for f in FORMS)
-            print(f"| {game} | {seed} | {cells} | {u['fine_tuned']['train_seconds']:.0f} |")
+            print(f"| {game} | {reward} | {seed} | {cells} | {u['fine_tuned']['train_seconds']:.0f} |")
         means = []
         for form in FORMS:
             es = [evaluation(u, form) for _, u in units]
@@ -56,7 +56,7 @@ def main() -> None:
             steps = statistics.mean(steps_all(e) for e in es)
             means.append(f"{100 * success:.2f}%, {steps:.2f}")
         seconds = statistics.mean(u["fine_tuned"]["train_seconds"] for _, u in units)
-        print(f"| {game} | mean of {len(units)} | {' | '.join(means)} | {seconds:.0f} |")
+        print(f"| {game} | {reward} | mean of {len(units)} | {' | '.join(means)} | {seconds:.0f} |")
 
 
 if __name__ == "__main__":

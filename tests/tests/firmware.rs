@@ -42,6 +42,11 @@ const THREE_V_ONE: &str = "3v1-greedy";
 const DISTILLED: &str = "4v2-nonlinear-distilled";
 const DISTILLED_INT8: &str = "4v2-nonlinear-distilled-int8";
 const FOUR_V_TWO: &str = "4v2-nonlinear";
+/// A 4v2 target-choice actor (`--base target-choice --init teacher`) and its
+/// int8 export; flown by a build for 4v2 against greedy evaders.
+const CHOOSER: &str = "4v2-greedy-target-choice";
+const CHOOSER_INT8: &str = "4v2-greedy-target-choice-int8";
+const FOUR_V_TWO_GREEDY: &str = "4v2-greedy";
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -368,6 +373,17 @@ fn stm32f405_flies_a_distilled_4v2_actor() {
     flies_like_the_host_in(b, &elf, FOUR_V_TWO, DISTILLED);
     let (text, ok) = boot(b, &elf, Some(&image(&actor_bytes(INT8), b)), "3v1-in-4v2");
     assert!(ok && text.contains("error:"), "{text}");
+}
+
+/// The core's target choice onboard: every command of the int8 form bit
+/// for bit, of the float form within the tolerance.
+#[test]
+fn stm32f405_flies_a_target_choice_4v2_actor() {
+    let b = board("stm32f405").unwrap();
+    let elf = build_at(b, "z", FOUR_V_TWO_GREEDY);
+    let episodes = flies_like_the_host_in(b, &elf, FOUR_V_TWO_GREEDY, CHOOSER_INT8);
+    assert!(episodes.iter().all(|e| e.success), "{episodes:?}");
+    flies_like_the_host_in(b, &elf, FOUR_V_TWO_GREEDY, CHOOSER);
 }
 
 #[test]

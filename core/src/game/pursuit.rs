@@ -180,13 +180,20 @@ pub fn chosen_command(
     scores: &[f32],
 ) -> Vec2 {
     let m = usize::from(layout.evaders);
-    let evaders = obs.get(2..).unwrap_or_default().chunks_exact(5).take(m);
+    // Whole arrays per evader, so the step path has no bounds check to fail.
+    let evaders = obs
+        .get(2..)
+        .unwrap_or_default()
+        .as_chunks::<5>()
+        .0
+        .iter()
+        .take(m);
     // (evader, its score, its relative position)
     let mut best: Option<(usize, f32, Vec2)> = None;
-    for (j, (e, score)) in evaders.zip(scores).enumerate() {
+    for (j, ([x, y, _, _, captured], score)) in evaders.zip(scores).enumerate() {
         let beats = best.is_none_or(|(_, s, _)| *score > s);
-        if e[4] < 0.5 && !score.is_nan() && beats {
-            best = Some((j, *score, Vec2::new(e[0], e[1])));
+        if *captured < 0.5 && !score.is_nan() && beats {
+            best = Some((j, *score, Vec2::new(*x, *y)));
         }
     }
     let Some((j, _, rel)) = best else {
