@@ -13,6 +13,8 @@
 #   SCENARIOS="4v2 4v2-corridors"   only these games
 #   ENV_STEPS=300000 SEEDS="0 1 2"  the budget and seeds
 #   CONFIG=file.toml                 training settings over the defaults
+#                                    (results/target-choice/configs/), named
+#                                    in the units after the reward
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -24,7 +26,7 @@ scenarios=${SCENARIOS:-4v2 4v2-corridors}
 steps=${ENV_STEPS:-300000}
 seeds=${SEEDS:-0 1 2}
 reward=${REWARD:-expert}
-label=$(basename "$reward" .rhai)
+label=$(basename "$reward" .rhai)${CONFIG:+-$(basename "$CONFIG" .toml)}
 config=()
 [ -n "${CONFIG:-}" ] && config=(--config "$CONFIG")
 mkdir -p "$out/units" "$runs"

@@ -77,15 +77,17 @@ pub struct TrainConfig {
     pub checkpoint_every: u64,
     /// Trials per checkpoint, on seeds of their own (`CHECKPOINT_SEED`).
     pub checkpoint_trials: usize,
-    /// What the actors' outputs correct: `none` (they are the command) or
-    /// `greedy` (a residual policy on greedy pursuit, recorded in the actor
-    /// files so every runner adds it back). A record without it predates
-    /// residual policies: `none`.
+    /// What turns the actors' outputs into a command: `none` (they are the
+    /// command), `greedy` (a residual policy on greedy pursuit) or
+    /// `target-choice` (a score per evader; the pursuer flies at the free
+    /// one scored highest: MAPPO only), recorded in the actor files so
+    /// every runner applies it. A record without it predates residual
+    /// policies: `none`.
     #[serde(default)]
     pub base: BasePolicy,
     /// How the actor starts: `teacher` (distilled from the scenario's
     /// teacher by DAgger, then fine-tuned by the learner with `base =
-    /// "none"`; the default, which beat MAPPO residual on greedy pursuit in
+    /// "none"` or `"target-choice"`; the default, which beat MAPPO residual on greedy pursuit in
     /// every cell of Tables I and II) or `scratch` (random weights). A record without it
     /// started from scratch.
     #[serde(default)]
