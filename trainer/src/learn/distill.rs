@@ -18,7 +18,7 @@
 
 use crate::baselines::interceptor::Interceptor;
 use crate::baselines::reference::Planner;
-use crate::learn::nn::{Adam, Mlp, Tape, shuffle};
+use crate::learn::nn::{Adam, Mlp, Tape, masked_softmax, shuffle};
 use crate::pool;
 use crate::sim::rollout::Pilot;
 use anyhow::{Context, Result, bail, ensure};
@@ -362,25 +362,14 @@ fn squared_error(out: &[f32], label: &[f32], scale: f32, grad: &mut [f32]) -> f6
 /// Softmax cross-entropy of the scores `out` over the free evaders against
 /// the teacher's choice (labels as [`Gathered`] holds them).
 fn cross_entropy(out: &[f32], label: &[f32], scale: f32, grad: &mut [f32]) -> f64 {
-    let free = |j: usize| label[j] >= 0.0;
-    let top = (0..out.len())
-        .filter(|j| free(*j))
-        .map(|j| out[j])
-        .fold(f32::NEG_INFINITY, f32::max);
-    let sum: f32 = (0..out.len())
-        .filter(|j| free(*j))
-        .map(|j| (out[j] - top).exp())
-        .sum();
+    masked_softmax(out, |j| label[j] >= 0.0, grad);
     let mut loss = 0.0;
-    for (j, g) in grad.iter_mut().enumerate() {
-        *g = if free(j) {
-            scale * ((out[j] - top).exp() / sum - label[j])
-        } else {
-            0.0
-        };
-        if label[j] == 1.0 {
-            loss = f64::from(sum.ln() + top - out[j]);
+    for (g, l) in grad.iter_mut().zip(label) {
+        if *l == 1.0 {
+            loss = -f64::from(g.max(f32::MIN_POSITIVE).ln());
         }
+        // d/dz_j of -ln p_choice is p_j - [j is the choice]; zero if captured.
+        *g = scale * (*g - l.max(0.0));
     }
     loss
 }

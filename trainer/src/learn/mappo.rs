@@ -11,7 +11,7 @@
 
 use crate::export::{Team, parse_team};
 use crate::learn::maddpg::Losses;
-use crate::learn::nn::{Adam, Mlp, Tape, clip_grad_norm, shuffle};
+use crate::learn::nn::{Adam, Mlp, Tape, clip_grad_norm, masked_softmax, shuffle};
 use crate::learn::run::{Base, Learner, Schedule, TrainingLog, checkpoint_trials, gaussian, run};
 use crate::reward::Reward;
 use crate::sim::batch::StepBatch;
@@ -325,21 +325,7 @@ pub fn log_prob(a: [f32; 2], mu: [f32; 2], log_std: [f32; 2]) -> f32 {
 /// `scores` over the evaders `obs` marks free (see [`corral_core::observe`]),
 /// zero for the captured; false when none is free.
 fn choice_probs(scores: &[f32], obs: &[f32], p: &mut [f32]) -> bool {
-    let free = |j: usize| obs.get(6 + 5 * j).is_some_and(|c| *c < 0.5);
-    let top = (0..scores.len())
-        .filter(|j| free(*j))
-        .map(|j| scores[j])
-        .fold(f32::NEG_INFINITY, f32::max);
-    if top == f32::NEG_INFINITY {
-        p.fill(0.0);
-        return false;
-    }
-    for (j, (p, s)) in p.iter_mut().zip(scores).enumerate() {
-        *p = if free(j) { (s - top).exp() } else { 0.0 };
-    }
-    let sum: f32 = p.iter().sum();
-    p.iter_mut().for_each(|v| *v /= sum);
-    true
+    masked_softmax(scores, |j| obs.get(6 + 5 * j).is_some_and(|c| *c < 0.5), p)
 }
 
 /// `-sum p ln p` over the nonzero probabilities.
@@ -603,7 +589,7 @@ impl Learner for MappoLearner<'_> {
         let mut order: Vec<usize> = (0..rows).collect();
         let size = rows.div_ceil(cfg.minibatches);
         let (mut mb_obs, mut mb_vx) = (Vec::new(), Vec::new());
-        let mut grad_mu = Vec::new();
+        let mut grad_out = Vec::new();
         let mut grads = vec![0.0; self.actor.params.len() + 2];
         let mut vgrads = vec![0.0; self.value.params.len()];
         let (mut actor_loss, mut value_loss, mut batches) = (0.0, 0.0, 0.0);
@@ -638,11 +624,11 @@ impl Learner for MappoLearner<'_> {
                             cfg,
                             anchor_weight,
                         },
-                        &mut grad_mu,
+                        &mut grad_out,
                     )
                 } else {
                     // The policy: surrogate through the mean and the log std.
-                    grad_mu.clear();
+                    grad_out.clear();
                     let inv_std = self.log_std.map(|l| (-l).exp());
                     let mut loss = 0.0;
                     for (j, &k) in idx.iter().enumerate() {
@@ -653,7 +639,7 @@ impl Learner for MappoLearner<'_> {
                         loss += l;
                         for axis in 0..2 {
                             let z = (a[axis] - mu_j[axis]) * inv_std[axis];
-                            grad_mu.push(dlogp * z * inv_std[axis] / m as f32);
+                            grad_out.push(dlogp * z * inv_std[axis] / m as f32);
                             grad_std[axis] += dlogp * (z * z - 1.0) / m as f32;
                         }
                     }
@@ -667,7 +653,7 @@ impl Learner for MappoLearner<'_> {
                     if let Some((start, tape)) = anchored {
                         let mu0 = start.forward(&mb_obs, m, tape);
                         let mut held = 0.0;
-                        for (g, (a, b)) in grad_mu.iter_mut().zip(out.iter().zip(mu0)) {
+                        for (g, (a, b)) in grad_out.iter_mut().zip(out.iter().zip(mu0)) {
                             held += (a - b) * (a - b);
                             *g += 2.0 * anchor_weight * (a - b) / m as f32;
                         }
@@ -678,7 +664,7 @@ impl Learner for MappoLearner<'_> {
                 // One gradient-norm clip over the actor's weights and its log std.
                 let (weights, std_grads) = grads.split_at_mut(self.actor.params.len());
                 self.actor
-                    .backward(&mb_obs, m, &mut self.tape, &grad_mu, Some(weights), None);
+                    .backward(&mb_obs, m, &mut self.tape, &grad_out, Some(weights), None);
                 std_grads.copy_from_slice(&grad_std);
                 clip_grad_norm(&mut grads, cfg.grad_clip);
                 let (weights, std_grads) = grads.split_at(self.actor.params.len());

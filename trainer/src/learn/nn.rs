@@ -340,3 +340,23 @@ pub fn soft_update(target: &mut [f32], source: &[f32], tau: f32) {
         *t = tau * s + (1.0 - tau) * *t;
     }
 }
+
+/// The softmax of `scores` over the entries `free` admits, into `p` (zero
+/// for the others): a target choice's probabilities. False, with `p` all
+/// zero, when none is free.
+pub fn masked_softmax(scores: &[f32], free: impl Fn(usize) -> bool, p: &mut [f32]) -> bool {
+    let top = (0..scores.len())
+        .filter(|j| free(*j))
+        .map(|j| scores[j])
+        .fold(f32::NEG_INFINITY, f32::max);
+    if top == f32::NEG_INFINITY {
+        p.fill(0.0);
+        return false;
+    }
+    for (j, (p, s)) in p.iter_mut().zip(scores).enumerate() {
+        *p = if free(j) { (s - top).exp() } else { 0.0 };
+    }
+    let sum: f32 = p.iter().sum();
+    p.iter_mut().for_each(|v| *v /= sum);
+    true
+}
