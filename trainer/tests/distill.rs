@@ -209,26 +209,18 @@ fn a_distilled_student_splits_the_team_where_greedy_pursuit_does_not() {
 
 #[test]
 fn fine_tuning_starts_from_the_distilled_student_and_the_settings_are_checked() {
-    use corral_trainer::learn::distill::Init;
     use corral_trainer::learn::train::{Algo, TrainConfig, train};
     use corral_trainer::reward::expert::ExpertReward;
     let scenario = four_v_two();
-    let mut cfg = TrainConfig {
-        seed: 3,
-        init: Init::Teacher,
-        base: BasePolicy::None,
-        env_steps: 400,
-        checkpoint_every: 0,
-        ..TrainConfig::default()
-    };
-    cfg.mappo.envs = 8;
-    cfg.mappo.rollout = 25;
-    cfg.dagger = DaggerConfig {
-        rounds: 2,
-        episodes: 6,
-        epochs: 2,
-        ..DaggerConfig::default()
-    };
+    let cfg = short_training(
+        BasePolicy::None,
+        DaggerConfig {
+            rounds: 2,
+            episodes: 6,
+            epochs: 2,
+            ..DaggerConfig::default()
+        },
+    );
     let mut log = Rounds::default();
     let team = train(&scenario, &mut ExpertReward::default(), &cfg, &mut log).unwrap();
     assert_eq!(log.0.len(), 2, "every round is logged before training");
@@ -314,22 +306,18 @@ fn a_target_choice_is_distilled_fine_tuned_and_flown_from_its_file() {
         .to_string();
     assert!(err.contains("greedy evaders"), "{err}");
 
-    let mut cfg = TrainConfig {
-        seed: 3,
-        init: Init::Teacher,
-        base: BasePolicy::TargetChoice,
-        env_steps: 400,
+    let cfg = TrainConfig {
         checkpoint_every: 200,
         checkpoint_trials: 10,
-        ..TrainConfig::default()
-    };
-    cfg.mappo.envs = 8;
-    cfg.mappo.rollout = 25;
-    cfg.dagger = DaggerConfig {
-        rounds: 4,
-        episodes: 40,
-        epochs: 10,
-        ..DaggerConfig::default()
+        ..short_training(
+            BasePolicy::TargetChoice,
+            DaggerConfig {
+                rounds: 4,
+                episodes: 40,
+                epochs: 10,
+                ..DaggerConfig::default()
+            },
+        )
     };
     let mut log = Rounds::default();
     let team = train(&scenario, &mut ExpertReward::default(), &cfg, &mut log).unwrap();
@@ -384,6 +372,26 @@ fn a_target_choice_is_distilled_fine_tuned_and_flown_from_its_file() {
     .unwrap()
     .to_string();
     assert!(err.contains("`base`") && err.contains("mappo"), "{err}");
+}
+
+/// 400 transitions of MAPPO (8 games of 25 steps) from a student distilled
+/// with `dagger`, on `base`, seed 3, without checkpoints.
+fn short_training(
+    base: BasePolicy,
+    dagger: DaggerConfig,
+) -> corral_trainer::learn::train::TrainConfig {
+    let mut cfg = corral_trainer::learn::train::TrainConfig {
+        seed: 3,
+        init: corral_trainer::learn::distill::Init::Teacher,
+        base,
+        env_steps: 400,
+        checkpoint_every: 0,
+        dagger,
+        ..Default::default()
+    };
+    cfg.mappo.envs = 8;
+    cfg.mappo.rollout = 25;
+    cfg
 }
 
 /// Keeps the distillation rounds and the checkpoints a training run reports.
