@@ -30,6 +30,7 @@ use crate::run_dir::job::{JOB_FORMAT, JobSpec, Learner};
 use crate::run_dir::{Provenance, commit, read_json, write_atomic, write_json};
 use crate::train::{Bars, RewardChoice, TrainOutcome};
 use anyhow::{Context, Result, bail};
+use corral_trainer::learn::train::TrainConfig;
 use corral_trainer::reward::program::{
     CheckedProgram, Limits, ProgramState, STATE_API, sample_states,
 };
@@ -347,6 +348,7 @@ fn compose(p: &Parts<'_>, fit: &Fit) -> Result<Rendered> {
     let ktext = knowledge_text(&knowledge[..fit.chunks], knowledge.len());
     let shared = [
         ("task", task_line.as_str()),
+        ("learner", task.learner()),
         ("state_api", STATE_API),
         ("knowledge", ktext.as_str()),
     ];
@@ -845,7 +847,16 @@ pub fn evolve(
     cfg.validate()?;
     let named: NamedScenario = scenario_file::load(&cfg.scenario, cfg.evader)?;
     let sc = &named.scenario;
-    let task = Task::of(&named);
+    // The manifest records the form this game's actors take, and the
+    // designer is told it.
+    let cfg = EvolveConfig {
+        train: TrainConfig {
+            base: Some(cfg.train.base_for(sc)),
+            ..cfg.train.clone()
+        },
+        ..cfg
+    };
+    let task = Task::of(&named, cfg.train.base_for(sc));
     if !resume {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let manifest = EvolveManifest {
@@ -899,7 +910,9 @@ pub fn evolve(
         ReviewerKind::Off => None,
     };
     let mut designer: Box<dyn Designer> = match cfg.designer {
-        DesignerKind::Offline => Box::new(designer::offline::Offline::new(sc)?),
+        DesignerKind::Offline => {
+            Box::new(designer::offline::Offline::new(sc, cfg.train.base_for(sc))?)
+        }
         DesignerKind::Llm => Box::new(designer::llm::LlmDesigner::new(llm_cfg)?),
         DesignerKind::Recorded => Box::new(designer::recorded::Recorded::open(
             cfg.recorded.as_deref().ok_or_else(|| {
@@ -1260,6 +1273,7 @@ pub fn summary(o: &Outcome) -> String {
 mod tests {
     use super::*;
     use crate::run_dir::evolve::{Analysis, ComponentStats};
+    use corral_core::BasePolicy;
     use corral_trainer::sim::eval::EVAL_SEED;
     use std::collections::HashSet;
 
@@ -1313,7 +1327,7 @@ mod tests {
             analysis,
         };
         let reply = format!("Here it is.\n```rhai\n{}\n```", "let x = 1;\n".repeat(270));
-        (Task::of(&named), knowledge, parent, reply)
+        (Task::of(&named, BasePolicy::None), knowledge, parent, reply)
     }
 
     #[test]

@@ -329,8 +329,10 @@ impl Table {
 pub struct LearnerChoice {
     /// The algorithm.
     pub algo: Algo,
-    /// What its actors' outputs correct.
-    pub base: BasePolicy,
+    /// What its actors' outputs become; `None`: each cell's form
+    /// (`TrainConfig::base_for`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub base: Option<BasePolicy>,
     /// How its actors start; tables made before it was recorded started
     /// from scratch.
     #[serde(default)]
@@ -342,7 +344,7 @@ impl Default for LearnerChoice {
     fn default() -> Self {
         Self {
             algo: Algo::recorded_before_choice(),
-            base: BasePolicy::None,
+            base: Some(BasePolicy::None),
             init: Init::Scratch,
         }
     }
@@ -355,13 +357,18 @@ impl LearnerChoice {
     pub fn label(&self) -> String {
         let algo = self.algo.name().to_uppercase();
         match (self.init, self.base) {
-            (Init::Teacher, BasePolicy::TargetChoice) => {
+            (Init::Teacher, Some(BasePolicy::TargetChoice)) => {
                 format!("{algo} (target choice from the teacher)")
             }
-            (Init::Scratch, BasePolicy::TargetChoice) => format!("{algo} (target choice)"),
+            (Init::Teacher, None) if self.algo == Algo::Mappo => format!(
+                "{algo} (from the teacher: a target choice against several greedy evaders, the command elsewhere)"
+            ),
+            (Init::Scratch, Some(BasePolicy::TargetChoice)) => format!("{algo} (target choice)"),
             (Init::Teacher, _) => format!("{algo} (from the teacher)"),
-            (Init::Scratch, BasePolicy::None) => algo,
-            (Init::Scratch, BasePolicy::Greedy) => format!("{algo} (residual on greedy pursuit)"),
+            (Init::Scratch, None | Some(BasePolicy::None)) => algo,
+            (Init::Scratch, Some(BasePolicy::Greedy)) => {
+                format!("{algo} (residual on greedy pursuit)")
+            }
         }
     }
 }

@@ -219,6 +219,7 @@ mod tests {
         let t = Templates::default();
         let names = [
             "task",
+            "learner",
             "state_api",
             "knowledge",
             "parent",

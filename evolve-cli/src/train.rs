@@ -246,6 +246,12 @@ pub fn team(
 ) -> Result<TrainOutcome> {
     let mut reward_fn = reward.build();
     anyhow::ensure!(trials >= 1, "evaluation needs at least one trial");
+    // The record and the student's key name the form this game gets.
+    let base = cfg.base_for(&scenario.scenario);
+    let cfg = &TrainConfig {
+        base: Some(base),
+        ..cfg.clone()
+    };
     let run = TrainDir::new(dir);
     let mut records = open_run(
         scenario,
@@ -277,7 +283,7 @@ pub fn team(
     records.bar.finish_and_clear();
 
     let run_id = cfg.seed;
-    let blobs = learner.bytes(&scenario.scenario, cfg.base, run_id)?;
+    let blobs = learner.bytes(&scenario.scenario, base, run_id)?;
     let mut actors = Vec::new();
     for (i, blob) in blobs.iter().enumerate() {
         let path = run.actor(i, blobs.len());
@@ -319,7 +325,7 @@ fn student(scenario: &NamedScenario, cfg: &TrainConfig, log: &mut Records) -> Re
         format!("{:?}{:?}", game.params(), game.obstacles()).as_bytes(),
         serde_json::to_string(&dagger)?.as_bytes(),
         &cfg.actor_hidden().to_le_bytes(),
-        cfg.base.name().as_bytes(),
+        cfg.base_for(game).name().as_bytes(),
     ]);
     let file = default_cache_dir()
         .join("students")
@@ -348,7 +354,7 @@ fn student(scenario: &NamedScenario, cfg: &TrainConfig, log: &mut Records) -> Re
     let kept = KeptStudent {
         key: format!("{key:016x}"),
         rounds,
-        actor: actor_bytes(&mlp, game, None, cfg.base, Init::Teacher, 0)?,
+        actor: actor_bytes(&mlp, game, None, cfg.base_for(game), Init::Teacher, 0)?,
     };
     // Keeping it is only a saving: a full disk or a read-only cache costs
     // the next training the distillation, nothing else.

@@ -75,23 +75,33 @@ epochs = 2
 ",
     )
     .unwrap();
-    // The planner teaches against greedy evaders, the interceptor against
-    // nonlinear ones.
-    for evader in ["greedy", "nonlinear"] {
+    // The planner over target choices teaches against greedy evaders (a
+    // target choice is the form the game gets), the interceptor against
+    // nonlinear ones (the command).
+    for (evader, base, version, base_byte) in [
+        ("greedy", "target-choice", 6, 2),
+        ("nonlinear", "none", 5, 0),
+    ] {
         let run = dir.join(evader);
         let (rounds, actor) = train(evader, &run);
         assert_eq!(rounds.len(), 2, "{evader}: {rounds:?}");
         assert!(rounds.iter().all(|r| r["cached"] == false));
-        // The actor file says it was distilled (format version 5, byte 53).
+        // The actor file says what it is (byte 52) and that it was
+        // distilled (byte 53).
         assert_eq!(
-            (u16::from_le_bytes([actor[4], actor[5]]), actor[53]),
-            (5, 1)
+            (
+                u16::from_le_bytes([actor[4], actor[5]]),
+                actor[52],
+                actor[53]
+            ),
+            (version, base_byte, 1),
+            "{evader}"
         );
         let manifest: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap())
                 .unwrap();
         assert_eq!(manifest["train"]["init"], "teacher");
-        assert_eq!(manifest["train"]["base"], "none");
+        assert_eq!(manifest["train"]["base"], base);
         assert_eq!(manifest["train"]["dagger"]["rounds"], 2);
 
         let (again, same) = train(evader, &dir.join(format!("{evader}-again")));

@@ -213,7 +213,7 @@ fn fine_tuning_starts_from_the_distilled_student_and_the_settings_are_checked() 
     use corral_trainer::reward::expert::ExpertReward;
     let scenario = four_v_two();
     let cfg = short_training(
-        BasePolicy::None,
+        Some(BasePolicy::None),
         DaggerConfig {
             rounds: 2,
             episodes: 6,
@@ -258,7 +258,7 @@ fn fine_tuning_starts_from_the_distilled_student_and_the_settings_are_checked() 
         .to_string()
     };
     let residual = TrainConfig {
-        base: BasePolicy::Greedy,
+        base: Some(BasePolicy::Greedy),
         ..cfg.clone()
     };
     assert!(
@@ -309,8 +309,10 @@ fn a_target_choice_is_distilled_fine_tuned_and_flown_from_its_file() {
     let cfg = TrainConfig {
         checkpoint_every: 200,
         checkpoint_trials: 10,
+        // Left out, the base policy of a game with two greedy evaders is
+        // the target choice.
         ..short_training(
-            BasePolicy::TargetChoice,
+            None,
             DaggerConfig {
                 rounds: 4,
                 episodes: 40,
@@ -360,6 +362,7 @@ fn a_target_choice_is_distilled_fine_tuned_and_flown_from_its_file() {
     // MADDPG's deterministic actor cannot take a discrete choice.
     let maddpg = TrainConfig {
         algo: Algo::Maddpg,
+        base: Some(BasePolicy::TargetChoice),
         ..cfg.clone()
     };
     let err = train(
@@ -377,7 +380,7 @@ fn a_target_choice_is_distilled_fine_tuned_and_flown_from_its_file() {
 /// 400 transitions of MAPPO (8 games of 25 steps) from a student distilled
 /// with `dagger`, on `base`, seed 3, without checkpoints.
 fn short_training(
-    base: BasePolicy,
+    base: Option<BasePolicy>,
     dagger: DaggerConfig,
 ) -> corral_trainer::learn::train::TrainConfig {
     let mut cfg = corral_trainer::learn::train::TrainConfig {

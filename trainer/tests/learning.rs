@@ -386,7 +386,7 @@ fn unusable_settings_are_refused_by_name() {
 fn residual_training_corrects_greedy_pursuit_from_the_start() {
     let sc = Scenario::new(&ScenarioParams::new(3, 1, EvaderKind::Greedy), &[]).unwrap();
     let mut cfg = small_config(3);
-    cfg.base = BasePolicy::Greedy;
+    cfg.base = Some(BasePolicy::Greedy);
     cfg.checkpoint_every = 10_000;
     cfg.checkpoint_trials = 100;
     let mut rec = Collect::default();

@@ -94,12 +94,13 @@ pub struct Args {
     /// policies on greedy pursuit (implies `--init scratch`), `none` for the
     /// whole command, `target-choice` for a choice of which evader each
     /// pursuer chases (MAPPO, greedy evaders) (default: the config's, else
-    /// none).
+    /// the game's: a target choice against two or more greedy evaders under
+    /// MAPPO from the teacher, none elsewhere).
     #[arg(long, value_enum)]
     base: Option<Base>,
     /// How every candidate's actor starts: `teacher` (distilled from the
     /// scenario's teacher, then fine-tuned with the candidate's reward;
-    /// implies `--base none` unless `--base target-choice`) or `scratch`
+    /// the base policy is the game's unless `--base` sets it) or `scratch`
     /// (default: the config's, else teacher; scratch with `--base greedy`).
     #[arg(long, value_enum)]
     init: Option<InitArg>,

@@ -43,13 +43,15 @@ pub struct Args {
     /// What turns those rows' actors' outputs into a command: `greedy` for
     /// residual policies on greedy pursuit (implies `--init scratch`), `none`
     /// for the whole command, `target-choice` for a choice of which evader
-    /// each pursuer chases (MAPPO, greedy evaders) (default: none).
+    /// each pursuer chases (MAPPO, greedy evaders) (default: each cell's: a
+    /// target choice against two or more greedy evaders under MAPPO from the
+    /// teacher, none elsewhere).
     #[arg(long, value_enum, conflicts_with = "resume")]
     base: Option<Base>,
     /// How those rows' actors start: `teacher` (distilled from the cell's
-    /// teacher, then fine-tuned; implies `--base none` unless `--base
-    /// target-choice`) or `scratch`
-    /// (default: teacher; scratch with `--base greedy`).
+    /// teacher, then fine-tuned; the base policy is each cell's unless
+    /// `--base` sets it) or `scratch` (default: teacher; scratch with
+    /// `--base greedy`).
     #[arg(long, value_enum, conflicts_with = "resume")]
     init: Option<InitArg>,
     /// Generations of the evolving rows.

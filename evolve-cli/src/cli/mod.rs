@@ -83,11 +83,11 @@ pub enum InitArg {
     Teacher,
 }
 
-/// The learner flags over a training config. `--init teacher` implies
-/// `--base none` (the distilled actor commands the pursuer) unless `--base`
-/// says otherwise (`target-choice` is distilled too; `greedy` the config's
-/// check refuses by name); without
-/// `--init`, `--base greedy` implies `--init scratch`.
+/// The learner flags over a training config. `--init teacher` leaves the
+/// base policy to the game (the form measured best there,
+/// `TrainConfig::base_for`) unless `--base` sets it (`greedy` the config's
+/// check refuses by name); without `--init`, `--base greedy` implies
+/// `--init scratch`.
 pub fn set_learner(
     cfg: &mut TrainConfig,
     algo: Option<AlgoArg>,
@@ -100,7 +100,7 @@ pub fn set_learner(
             InitArg::Teacher => Init::Teacher,
         };
         if cfg.init == Init::Teacher {
-            cfg.base = BasePolicy::None;
+            cfg.base = None;
         }
     } else if matches!(base, Some(Base::Greedy)) {
         // A distilled student commands the pursuer, so asking for a
@@ -108,7 +108,7 @@ pub fn set_learner(
         cfg.init = Init::Scratch;
     }
     if let Some(b) = base {
-        cfg.base = b.into();
+        cfg.base = Some(b.into());
     }
     if let Some(a) = algo {
         cfg.algo = a.into();
@@ -178,7 +178,35 @@ mod tests {
         let cfg: TrainConfig = load_toml(f.path(), "training config").unwrap();
         assert_eq!(
             (cfg.algo, cfg.base, cfg.init),
-            (Algo::Mappo, BasePolicy::None, Init::Teacher)
+            (Algo::Mappo, None, Init::Teacher)
+        );
+        // Left out, the base policy is each game's: a target choice only
+        // where several greedy evaders are to be split.
+        let game = |name: &str, evader| {
+            corral_trainer::scenario_file::load(name, Some(evader))
+                .unwrap()
+                .scenario
+        };
+        let forms = [
+            ("3v1", EvaderKind::Greedy, BasePolicy::None),
+            ("4v2", EvaderKind::Greedy, BasePolicy::TargetChoice),
+            (
+                "4v2-corridors",
+                EvaderKind::Greedy,
+                BasePolicy::TargetChoice,
+            ),
+            ("4v2", EvaderKind::Nonlinear, BasePolicy::None),
+        ];
+        for (name, evader, base) in forms {
+            assert_eq!(cfg.base_for(&game(name, evader)), base, "{name} {evader:?}");
+        }
+        let maddpg = TrainConfig {
+            algo: Algo::Maddpg,
+            ..cfg.clone()
+        };
+        assert_eq!(
+            maddpg.base_for(&game("4v2", EvaderKind::Greedy)),
+            BasePolicy::None
         );
         assert_eq!((cfg.env_steps, cfg.maddpg.batch), (5000, 32));
         assert_eq!(cfg.maddpg.hidden, TrainConfig::default().maddpg.hidden);
@@ -186,7 +214,7 @@ mod tests {
         for b in BasePolicy::ALL {
             let f = file(&format!("base = \"{}\"\n", b.name()));
             let cfg: TrainConfig = load_toml(f.path(), "training config").unwrap();
-            assert_eq!(cfg.base, b);
+            assert_eq!(cfg.base, Some(b));
         }
 
         let f = file("iterations = 2\n[train]\nseed = 7\n[train.mappo]\nenvs = 8\n");
@@ -202,7 +230,11 @@ mod tests {
         fields.remove("init");
         let cfg: TrainConfig = serde_json::from_value(old).unwrap();
         assert_eq!(
-            (cfg.algo, cfg.base, cfg.init),
+            (
+                cfg.algo,
+                cfg.base_for(&game("4v2", EvaderKind::Greedy)),
+                cfg.init
+            ),
             (Algo::Maddpg, BasePolicy::None, Init::Scratch)
         );
 

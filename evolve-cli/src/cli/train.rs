@@ -29,14 +29,15 @@ pub struct Args {
     /// residual policy on greedy pursuit (implies `--init scratch`), `none`
     /// for the whole command, `target-choice` for a choice of which evader
     /// each pursuer chases (MAPPO; its teacher is the planner over target
-    /// choices, against greedy evaders) (default: the config's, else none).
+    /// choices, against greedy evaders) (default: the config's, else the
+    /// game's: a target choice against two or more greedy evaders under
+    /// MAPPO from the teacher, none elsewhere).
     #[arg(long, value_enum)]
     base: Option<Base>,
     /// How the actor starts: `teacher` (distilled from the scenario's
-    /// teacher, then fine-tuned by MAPPO; implies `--base none` unless
-    /// `--base target-choice`) or
-    /// `scratch` (default: the config's, else teacher; scratch with `--base
-    /// greedy`).
+    /// teacher, then fine-tuned by MAPPO; the base policy is the game's
+    /// unless `--base` sets it) or `scratch` (default: the config's, else
+    /// teacher; scratch with `--base greedy`).
     #[arg(long, value_enum)]
     init: Option<InitArg>,
     /// TOML file overriding training settings (fields of TrainConfig).

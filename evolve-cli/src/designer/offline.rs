@@ -16,7 +16,7 @@
 use super::{Designer, Knowledge, Parent, Reply, Request, Stage};
 use crate::run_dir::evolve::Review;
 use anyhow::{Result, bail};
-use corral_core::{Rng, Scenario};
+use corral_core::{BasePolicy, Rng, Scenario};
 use corral_trainer::reward::program::{CheckedProgram, Limits, ProgramState, sample_states};
 use serde::{Deserialize, Serialize};
 
@@ -80,8 +80,8 @@ struct Component {
     kind: Kind,
 }
 
-/// Without retrieval (`--no-rag`) the designer knows only these two.
-const BASIC: [(&str, &str, &str); 2] = [
+/// Without retrieval (`--no-rag`) the designer knows only these.
+const BASIC: [(&str, &str, &str); 3] = [
     (
         "basic/distance",
         "distance to the nearest evader",
@@ -91,6 +91,11 @@ const BASIC: [(&str, &str, &str); 2] = [
         "basic/capture",
         "a bonus per capture",
         "fn reward(s) {\n    #{ capture: 10.0 * s.captures_now }\n}",
+    ),
+    (
+        "basic/time",
+        "a cost per step while an evader is free",
+        "fn reward(s) {\n    #{ time: -0.1 }\n}",
     ),
 ];
 
@@ -114,20 +119,55 @@ const BONUS_SHARE: f64 = 0.5;
 pub struct Offline {
     probe: Vec<ProgramState>,
     evaders: usize,
+    /// The actors choose their targets: rewards pay the team only.
+    team_only: bool,
 }
 
 impl Offline {
-    /// A designer for `scenario` (whose states it probes components on).
-    pub fn new(scenario: &Scenario) -> Result<Self> {
+    /// A designer for `scenario` (whose states it probes components on)
+    /// whose programs train actors of the form `actor`.
+    ///
+    /// Under a target choice it leaves out every term that pays a pursuer
+    /// for its distance to an evader (closing, proximity, lead, the pair
+    /// assignment): fine-tuning the planner's split with the expert reward,
+    /// which pays each pursuer for closing on its nearest evader, drifted
+    /// back to greedy pursuit's assignment (4v2: 26.9 to 29.9 steps over
+    /// 300k transitions), while a capture bonus and a time cost held it and
+    /// added a little (`results/README.md`, "The target-choice actor").
+    pub fn new(scenario: &Scenario, actor: BasePolicy) -> Result<Self> {
         Ok(Self {
             probe: sample_states(scenario, 2, 0)?,
             evaders: scenario.evaders(),
+            team_only: actor == BasePolicy::TargetChoice,
         })
     }
 
     /// The components a program can be built from: every retrieved chunk's
-    /// program that passes its checks, else the basic two.
+    /// program that passes its checks, else the basic ones; under a target
+    /// choice, the team's terms among them.
     fn library(&self, knowledge: &[Knowledge]) -> Vec<Component> {
+        let mut out = self.retrieved(knowledge);
+        if out.is_empty() {
+            for (id, title, code) in BASIC {
+                let names = self.names(code).unwrap_or_default();
+                out.push(Component {
+                    id: id.into(),
+                    title: title.into(),
+                    why: title.into(),
+                    code: code.into(),
+                    kind: kind_of(id),
+                    names,
+                });
+            }
+        }
+        if self.team_only {
+            out.retain(|c| !matches!(c.kind, Kind::Closing | Kind::Assignment));
+        }
+        out
+    }
+
+    /// Every retrieved chunk's program that passes its checks.
+    fn retrieved(&self, knowledge: &[Knowledge]) -> Vec<Component> {
         let mut out = Vec::new();
         for k in knowledge {
             let Ok(code) = super::extract_program(&k.text) else {
@@ -153,19 +193,6 @@ impl Offline {
                 kind,
             });
         }
-        if out.is_empty() {
-            for (id, title, code) in BASIC {
-                let names = self.names(code).unwrap_or_default();
-                out.push(Component {
-                    id: id.into(),
-                    title: title.into(),
-                    why: title.into(),
-                    code: code.into(),
-                    kind: kind_of(id),
-                    names,
-                });
-            }
-        }
         out
     }
 
@@ -182,7 +209,18 @@ impl Offline {
             tweak: None,
         };
         let mut genes: Vec<Gene> = Vec::new();
-        for kind in [Kind::Closing, Kind::Capture] {
+        let (first, mut note) = if self.team_only {
+            (
+                [Kind::Capture, Kind::Time],
+                "the team's capture and time terms (the actors choose their targets, so no term pays a pursuer for closing on one)".to_string(),
+            )
+        } else {
+            (
+                [Kind::Closing, Kind::Capture],
+                "the closing and capture terms the knowledge suggests first".to_string(),
+            )
+        };
+        for kind in first {
             if let Some(c) = lib.iter().find(|c| c.kind == kind) {
                 genes.push(gene(c));
             }
@@ -191,7 +229,6 @@ impl Offline {
             .iter()
             .filter(|c| !genes.iter().any(|g| g.id == c.id))
             .collect();
-        let mut note = "the closing and capture terms the knowledge suggests first".to_string();
         if candidate > 0 && !extras.is_empty() {
             let c = extras[(candidate - 1) % extras.len()];
             genes.push(gene(c));
@@ -249,8 +286,10 @@ impl Offline {
                 .sum()
         };
         let capture_share = share_of(Kind::Capture);
-        // The knowledge: keep time penalties below the closing term.
-        let time_outweighs = has(Kind::Time) && share_of(Kind::Time) >= share_of(Kind::Closing);
+        // The knowledge: keep time penalties below the closing term (where
+        // there is one).
+        let time_outweighs =
+            !self.team_only && has(Kind::Time) && share_of(Kind::Time) >= share_of(Kind::Closing);
         // A bonus holding most of the magnitude drowns the dense terms once
         // the learner scales returns by their spread. Measured in 4v2 with a
         // closing term: a bonus of 250 gave 58% success, 2.5 gave 90%, none
@@ -918,12 +957,58 @@ mod tests {
     }
 
     #[test]
+    fn under_a_target_choice_no_term_pays_a_pursuer_for_closing() {
+        let sc = corral_trainer::scenario_file::load("4v2", Some(corral_core::EvaderKind::Greedy))
+            .unwrap()
+            .scenario;
+        let d = Offline::new(&sc, BasePolicy::TargetChoice).unwrap();
+        let [closing, bonus] = closing_and_capture();
+        let time = chunk("t/time", "Time penalty", "fn reward(s) { #{ time: -0.1 } }");
+        let pair = chunk(
+            "t/pair",
+            "Balanced pair assignment",
+            "fn reward(s) { let out = []; for i in 0..s.n_pursuers { out.push(-s.distance(i, i % 2)); } #{ pair: out } }",
+        );
+        let lib = d.library(&[closing, bonus, time, pair]);
+        let ids: Vec<&str> = lib.iter().map(|c| c.id.as_str()).collect();
+        assert_eq!(ids, ["t/capture", "t/time"]);
+        let (genes, note) = d.first_generation(&lib, 0);
+        assert_eq!(genes, [gene("t/capture"), gene("t/time")], "{note}");
+        // A time cost holding most of the reward is not halved for
+        // outweighing a closing term there is none of, and no edit brings
+        // one in.
+        let p = parent(&genes, &lib, 0.9, &[("capture", 0.3), ("time", 0.7)]);
+        let props = d.proposals(&lib, &genes, &p, std::slice::from_ref(&genes));
+        assert!(
+            props.iter().all(|(_, why)| !why.contains("outweigh")),
+            "{props:?}"
+        );
+        let mut rng = Rng::new(5);
+        for _ in 0..50 {
+            let (g, _) = d.random_edit(&lib, &genes, &mut rng);
+            assert!(
+                g.iter().all(|x| x.id != "t/closing" && x.id != "t/pair"),
+                "{g:?}"
+            );
+        }
+        // Without retrieval: the basic capture bonus and time cost.
+        let basic = d.library(&[]);
+        let ids: Vec<&str> = basic.iter().map(|c| c.id.as_str()).collect();
+        assert_eq!(ids, ["basic/capture", "basic/time"]);
+        // The command-giving actor still starts from the closing term.
+        let command = Offline::new(&sc, BasePolicy::None).unwrap();
+        let lib = command.library(&closing_and_capture());
+        let (genes, _) = command.first_generation(&lib, 0);
+        assert_eq!(genes, [gene("t/closing"), gene("t/capture")]);
+    }
+
+    #[test]
     fn a_capture_bonus_that_drowns_the_dense_terms_is_shrunk_or_dropped() {
         let sc =
             corral_trainer::scenario_file::load("4v2", Some(corral_core::EvaderKind::Nonlinear))
                 .unwrap()
                 .scenario;
-        let d = Offline::new(&sc).unwrap();
+        let d = Offline::new(&sc, BasePolicy::None).unwrap();
         let closing = chunk(
             "t/closing",
             "Distance closing",
@@ -1013,7 +1098,7 @@ mod tests {
         let sc = corral_trainer::scenario_file::load("3v1", None)
             .unwrap()
             .scenario;
-        let d = Offline::new(&sc).unwrap();
+        let d = Offline::new(&sc, BasePolicy::None).unwrap();
         let lib = d.library(&knowledge);
         let review = Review {
             reviewer: "offline".into(),
@@ -1067,7 +1152,7 @@ mod tests {
                 .scenario
         };
         for (name, evaders) in [("3v1", 1), ("4v2", 2)] {
-            let d = Offline::new(&load(name)).unwrap();
+            let d = Offline::new(&load(name), BasePolicy::None).unwrap();
             let lib = d.library(&knowledge);
             assert_eq!(lib.len(), 4, "{name}");
             let genes = vec![gene("t/closing"), gene("t/capture"), gene("t/surround")];

@@ -295,7 +295,7 @@ fn task(h: &mut Page, run: &Run) {
     let _ = writeln!(
         h,
         "<h2 id=\"task\">Task</h2>\n<p>{}</p>",
-        esc(&Task::of(&run.scenario).describe())
+        esc(&Task::of(&run.scenario, c.train.base_for(&run.scenario.scenario)).describe())
     );
     h.push_str("<table class=\"settings\"><tr><th>setting</th><th>value</th></tr>\n");
     let rows: [(&str, String); 9] = [

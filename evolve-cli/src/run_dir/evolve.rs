@@ -9,7 +9,7 @@ use super::job::ExecutorSettings;
 use super::train::TrainDir;
 use crate::llm;
 use anyhow::{Result, bail};
-use corral_core::EvaderKind;
+use corral_core::{BasePolicy, EvaderKind};
 use corral_trainer::learn::train::TrainConfig;
 use corral_trainer::sim::eval::EvalResult;
 use serde::{Deserialize, Serialize};
@@ -674,12 +674,16 @@ pub struct Task {
     pub capture_radius: f32,
     /// Steps per episode.
     pub step_limit: usize,
+    /// What the trained actors' outputs become (runs recorded before it:
+    /// the command).
+    #[serde(default)]
+    pub actor: BasePolicy,
 }
 
 impl Task {
-    /// The task of playing `named`.
+    /// The task of training actors of the form `actor` to play `named`.
     #[must_use]
-    pub fn of(named: &corral_trainer::scenario_file::NamedScenario) -> Self {
+    pub fn of(named: &corral_trainer::scenario_file::NamedScenario, actor: BasePolicy) -> Self {
         let sc = &named.scenario;
         let p = sc.params();
         Self {
@@ -690,6 +694,34 @@ impl Task {
             obstacles: sc.obstacles().len(),
             capture_radius: p.capture_radius,
             step_limit: p.step_limit,
+            actor,
+        }
+    }
+
+    /// What the reward trains, for prompts: the actors' form, and under a
+    /// target choice why the reward should pay the team.
+    #[must_use]
+    pub fn learner(&self) -> &'static str {
+        match self.actor {
+            BasePolicy::None => {
+                "Each pursuer's actor outputs its velocity command; it is trained with \
+                 multi-agent reinforcement learning (MAPPO or MADDPG, one actor per pursuer or \
+                 shared)."
+            }
+            BasePolicy::Greedy => {
+                "Each pursuer's actor outputs a correction to greedy pursuit's command (a \
+                 residual policy); it is trained with multi-agent reinforcement learning (MAPPO \
+                 or MADDPG, one actor per pursuer or shared)."
+            }
+            BasePolicy::TargetChoice => {
+                "Each pursuer's actor chooses which free evader its pursuer chases; the pursuer \
+                 then flies at it at full speed, along the shortest route round any obstacle. \
+                 The actors start as a copy of a planner that splits the team between the \
+                 evaders, and MAPPO fine-tunes that choice with your reward. A term that pays \
+                 each pursuer for closing on its nearest evader teaches every pursuer to chase \
+                 the nearest one, which undoes the split: pay the team (captures, time, \
+                 spacing) rather than each pursuer's distance."
+            }
         }
     }
 

@@ -17,7 +17,7 @@ use crate::reward::Reward;
 use crate::sim::batch::StepBatch;
 use crate::sim::rollout::Policy;
 use anyhow::Result;
-use corral_core::{BasePolicy, Rng, Scenario, Vec2};
+use corral_core::{BasePolicy, EvaderKind, Rng, Scenario, Vec2};
 use serde::{Deserialize, Serialize};
 
 /// The learning algorithm of a run.
@@ -81,10 +81,11 @@ pub struct TrainConfig {
     /// command), `greedy` (a residual policy on greedy pursuit) or
     /// `target-choice` (a score per evader; the pursuer flies at the free
     /// one scored highest: MAPPO only), recorded in the actor files so
-    /// every runner applies it. A record without it predates residual
-    /// policies: `none`.
-    #[serde(default)]
-    pub base: BasePolicy,
+    /// every runner applies it. Left out, each game gets the form that won
+    /// there ([`TrainConfig::base_for`]); a record without it predates
+    /// residual policies and started from scratch, which resolves to `none`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub base: Option<BasePolicy>,
     /// How the actor starts: `teacher` (distilled from the scenario's
     /// teacher by DAgger, then fine-tuned by the learner with `base =
     /// "none"` or `"target-choice"`; the default, which beat MAPPO residual on greedy pursuit in
@@ -115,7 +116,7 @@ impl Default for TrainConfig {
             noise_decay: 0.6,
             checkpoint_every: 25_000,
             checkpoint_trials: 200,
-            base: BasePolicy::None,
+            base: None,
             init: Init::Teacher,
             dagger: DaggerConfig::default(),
             maddpg: MaddpgConfig::default(),
@@ -131,6 +132,27 @@ impl TrainConfig {
         match self.algo {
             Algo::Maddpg => self.maddpg.hidden,
             Algo::Mappo => self.mappo.hidden,
+        }
+    }
+
+    /// The base policy this run's actors get in `scenario`: the one set,
+    /// else the form measured best there (`results/README.md`, "The
+    /// target-choice actor"): a MAPPO student distilled from the teacher
+    /// chooses its target where several greedy evaders are to be split
+    /// among the team (4v2: 99.7% against the continuous student's 99.4%;
+    /// among the corridors 93.4% against 91.1%), and commands the pursuer
+    /// elsewhere: a lone evader leaves nothing to choose, and nonlinear
+    /// evaders have no planner over target choices to teach it.
+    #[must_use]
+    pub fn base_for(&self, scenario: &Scenario) -> BasePolicy {
+        let split = self.init == Init::Teacher
+            && self.algo == Algo::Mappo
+            && scenario.evaders() >= 2
+            && scenario.params().evader == EvaderKind::Greedy;
+        match self.base {
+            Some(b) => b,
+            None if split => BasePolicy::TargetChoice,
+            None => BasePolicy::None,
         }
     }
 
@@ -230,13 +252,13 @@ impl TrainConfig {
             .or_else(|| mappo.invalid())
             .or_else(|| (self.init == Init::Teacher).then(|| self.dagger.invalid()).flatten())
             .or_else(|| {
-                (self.init == Init::Teacher && self.base == BasePolicy::Greedy).then_some((
+                (self.init == Init::Teacher && self.base == Some(BasePolicy::Greedy)).then_some((
                     "base",
                     "init = \"teacher\" (the default) distils an actor that commands the pursuer or chooses its target: set base = \"none\" or \"target-choice\", or init = \"scratch\" for a residual policy",
                 ))
             })
             .or_else(|| {
-                (self.base == BasePolicy::TargetChoice && self.algo != Algo::Mappo).then_some((
+                (self.base == Some(BasePolicy::TargetChoice) && self.algo != Algo::Mappo).then_some((
                     "base",
                     "a target choice is a discrete action, which MADDPG's deterministic actor cannot take: set algo = \"mappo\"",
                 ))
@@ -406,7 +428,7 @@ pub fn distil(
     round: &mut dyn FnMut(&DaggerRound) -> Result<()>,
 ) -> Result<Mlp> {
     cfg.validate()?;
-    let teacher = teacher_for(scenario, cfg.base)?;
+    let teacher = teacher_for(scenario, cfg.base_for(scenario))?;
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     dagger(
         scenario,
@@ -429,6 +451,7 @@ pub fn train_from(
     student: Option<Mlp>,
 ) -> Result<Team> {
     cfg.validate()?;
+    let base = cfg.base_for(scenario);
     let mut schedule = schedule_of!(cfg);
     // A distilled start is checkpoint 0: fine-tuning keeps the student
     // unless it flies better.
@@ -441,15 +464,15 @@ pub fn train_from(
     if cfg.algo == Algo::Mappo {
         (schedule.envs, schedule.update_every) =
             (cfg.mappo.envs, cfg.mappo.envs * cfg.mappo.rollout);
-        return Ok(train_mappo(
-            scenario, reward, &schedule, &cfg.mappo, cfg.base, start, log,
-        )?
-        .started_from(cfg.init));
+        return Ok(
+            train_mappo(scenario, reward, &schedule, &cfg.mappo, base, start, log)?
+                .started_from(cfg.init),
+        );
     }
     let n = scenario.pursuers();
     let learner = run(scenario, reward, &schedule, log, |d, rng| MaddpgLearner {
         cfg,
-        base: Base::new(cfg.base, scenario),
+        base: Base::new(base, scenario),
         net: {
             let mut net = Maddpg::new(cfg.maddpg.clone(), n, d, rng);
             if let Some(s) = &start {

@@ -37,7 +37,7 @@ pub fn small_config(seed: u64, env_steps: u64) -> TrainConfig {
     let mut cfg = TrainConfig {
         seed,
         algo: Algo::Maddpg,
-        base: BasePolicy::None,
+        base: Some(BasePolicy::None),
         init: Init::Scratch,
         env_steps,
         warmup: 1_000,
