@@ -143,25 +143,33 @@ impl Offline {
     }
 
     /// The components a program can be built from: every retrieved chunk's
-    /// program that passes its checks, else the basic ones; under a target
-    /// choice, the team's terms among them.
+    /// program that passes its checks, else the basic ones. Under a target
+    /// choice only the team's terms, and the basic capture bonus and time
+    /// cost where retrieval gave none of their kind, so a first program
+    /// always has both.
     fn library(&self, knowledge: &[Knowledge]) -> Vec<Component> {
         let mut out = self.retrieved(knowledge);
-        if out.is_empty() {
-            for (id, title, code) in BASIC {
-                let names = self.names(code).unwrap_or_default();
-                out.push(Component {
-                    id: id.into(),
-                    title: title.into(),
-                    why: title.into(),
-                    code: code.into(),
-                    kind: kind_of(id),
-                    names,
-                });
-            }
-        }
         if self.team_only {
             out.retain(|c| !matches!(c.kind, Kind::Closing | Kind::Assignment));
+        }
+        let basic = BASIC.iter().map(|&(id, title, code)| Component {
+            id: id.into(),
+            title: title.into(),
+            why: title.into(),
+            code: code.into(),
+            kind: kind_of(id),
+            names: self.names(code).unwrap_or_default(),
+        });
+        if out.is_empty() && !self.team_only {
+            out.extend(basic);
+        } else if self.team_only {
+            for c in basic {
+                if matches!(c.kind, Kind::Capture | Kind::Time)
+                    && !out.iter().any(|x| x.kind == c.kind)
+                {
+                    out.push(c);
+                }
+            }
         }
         out
     }
@@ -991,10 +999,16 @@ mod tests {
                 "{g:?}"
             );
         }
-        // Without retrieval: the basic capture bonus and time cost.
-        let basic = d.library(&[]);
-        let ids: Vec<&str> = basic.iter().map(|c| c.id.as_str()).collect();
-        assert_eq!(ids, ["basic/capture", "basic/time"]);
+        // Without retrieval, or where it gave only terms for closing: the
+        // basic capture bonus and time cost.
+        for knowledge in [vec![], vec![closing_and_capture()[0].clone()]] {
+            let basic = d.library(&knowledge);
+            let ids: Vec<&str> = basic.iter().map(|c| c.id.as_str()).collect();
+            assert_eq!(ids, ["basic/capture", "basic/time"]);
+        }
+        let only_capture = d.library(&[closing_and_capture()[1].clone()]);
+        let ids: Vec<&str> = only_capture.iter().map(|c| c.id.as_str()).collect();
+        assert_eq!(ids, ["t/capture", "basic/time"]);
         // The command-giving actor still starts from the closing term.
         let command = Offline::new(&sc, BasePolicy::None).unwrap();
         let lib = command.library(&closing_and_capture());
