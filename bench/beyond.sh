@@ -40,8 +40,11 @@ unit() {
   # shellcheck disable=SC2086 # $flags holds whole flags
   result=$("$corral" train --scenario "$f" $flags --seed "$seed" --out "$runs/${name}__${method}__$seed" --json) ||
     { echo "failed $name $seed" >&2; return 1; }
-  printf '{"commit": "%s", "command": "corral train --scenario %s %s --seed %s", "result": %s}\n' \
-    "$commit" "$f" "$flags" "$seed" "$result" > "$unit.tmp"
+  # The form the game's actors took (the defaults choose it per game).
+  base=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["train"]["base"])' \
+    "$runs/${name}__${method}__$seed/manifest.json")
+  printf '{"commit": "%s", "command": "corral train --scenario %s %s --seed %s", "base": "%s", "result": %s}\n' \
+    "$commit" "$f" "$flags" "$seed" "$base" "$result" > "$unit.tmp"
   mv "$unit.tmp" "$unit"
   echo "done $name $seed"
 }
@@ -56,7 +59,8 @@ def steps_all(e, limit=50):
 units = [f for f in sorted((out / "units").glob("*__*__*.json"))]
 commits = sorted({json.loads(f.read_text())["commit"] for f in units})
 print(f"Made by `bench/beyond.sh` on {machine}; runs from commit(s) {', '.join(commits)}.")
-print("Expert reward; 1000 evaluation trials per run; `mappo-teacher` is the training defaults.\n")
+print("Expert reward; 1000 evaluation trials per run; `mappo-teacher` is the training defaults, "
+      "with the form each game's actors took (`none`: the command, `target-choice`).\n")
 print("| game | method | success (min over seeds) | steps over all trials | train s |")
 print("|---|---|---|---|---|")
 for g in sorted((out / "units").glob("*__greedy-pursuit.json")):
@@ -67,7 +71,10 @@ for g in sorted((out / "units").glob("*__greedy-pursuit.json")):
     for f in units:
         game, method, _seed = f.stem.split("__")
         if game == name:
-            methods.setdefault(method, []).append(json.loads(f.read_text())["result"])
+            unit = json.loads(f.read_text())
+            # Units made before the base was recorded ran the method's own.
+            label = f"{method}, {unit['base']}" if "base" in unit else method
+            methods.setdefault(label, []).append(unit["result"])
     for method, runs in sorted(methods.items()):
         ev = [r["eval"] for r in runs]
         s = [steps_all(e) for e in ev]
