@@ -15,6 +15,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --locked -p corral-evolve
+# The RAG rows retrieve with the embedding model; a resumed table refuses
+# to mix retrievals, so fetch it on a fresh machine.
+scripts/fetch-model
 corral=target/release/corral
 out=${OUT:-results}
 seeds=${SEEDS:-3}
