@@ -63,8 +63,12 @@ unit() {
   # A unit without its figures file never finished: start its run afresh.
   rm -rf "${runs:?}/$name"
   result=$("$corral" "${cmd[@]:1}" --out "$runs/$name" --json) || { echo "failed $name" >&2; return 1; }
-  printf '{"commit": "%s", "command": "%s", "result": %s}\n' \
-    "$commit" "${cmd[*]}" "$result" > "$out/units/$name.json.tmp"
+  # The form the actors took (from the teacher, the defaults choose it per cell).
+  local base
+  base=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["train"]["base"])' \
+    "$runs/$name/manifest.json")
+  printf '{"commit": "%s", "command": "%s", "base": "%s", "result": %s}\n' \
+    "$commit" "${cmd[*]}" "$base" "$result" > "$out/units/$name.json.tmp"
   mv "$out/units/$name.json.tmp" "$out/units/$name.json"
   echo "done $name"
 }

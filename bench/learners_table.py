@@ -30,7 +30,12 @@ def main() -> None:
     units = {}
     for f in sorted((out / "units").glob("*__*__*__*.json")):
         cell, reward, method, _seed = f.stem.split("__")
-        units.setdefault((cell, reward, method), []).append(json.loads(f.read_text()))
+        unit = json.loads(f.read_text())
+        # From the teacher the form is the cell's; units made before it
+        # was recorded name their base in the method.
+        if method.endswith("-teacher") and "base" in unit:
+            method = f"{method} ({unit['base']})"
+        units.setdefault((cell, reward, method), []).append(unit)
     commits = sorted({u["commit"] for us in units.values() for u in us})
     print(f"Made by `bench/learners.sh` on {machine}; units from commit(s) {', '.join(commits)}.")
     print("Each row: mean over the seeds (their number in brackets) of 1000 evaluation trials.")
