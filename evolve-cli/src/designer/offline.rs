@@ -160,9 +160,7 @@ impl Offline {
             kind: kind_of(id),
             names: self.names(code).unwrap_or_default(),
         });
-        if out.is_empty() && !self.team_only {
-            out.extend(basic);
-        } else if self.team_only {
+        if self.team_only {
             for c in basic {
                 if matches!(c.kind, Kind::Capture | Kind::Time)
                     && !out.iter().any(|x| x.kind == c.kind)
@@ -170,6 +168,8 @@ impl Offline {
                     out.push(c);
                 }
             }
+        } else if out.is_empty() {
+            out.extend(basic);
         }
         out
     }
