@@ -19,7 +19,7 @@ use crate::run_dir::{commit, write_atomic, write_json};
 use anyhow::{Result, bail};
 use corral_core::{BasePolicy, EvaderKind, Scenario};
 use corral_trainer::baselines::reference::{Oracle, Planner};
-use corral_trainer::learn::distill::Init;
+use corral_trainer::learn::distill::{Init, teacher_for};
 use corral_trainer::learn::qmix::QmixConfig;
 use corral_trainer::learn::train::{Algo, TrainConfig};
 use corral_trainer::pool;
@@ -155,9 +155,7 @@ impl Table {
     fn build(cfg: &ExperimentConfig, units: &[UnitResult], limits: &[usize]) -> Self {
         let cells = cfg.table.cells();
         let mut rows: Vec<(Method, Vec<Option<CellSummary>>)> = cfg
-            .table
             .methods()
-            .iter()
             .map(|m| {
                 let per_cell = cells
                     .iter()
@@ -165,12 +163,12 @@ impl Table {
                     .map(|((sc, ev), limit)| {
                         let mine: Vec<&UnitResult> = units
                             .iter()
-                            .filter(|u| u.method == *m && u.scenario == *sc && u.evader == *ev)
+                            .filter(|u| u.method == m && u.scenario == *sc && u.evader == *ev)
                             .collect();
                         CellSummary::of(&mine, *limit)
                     })
                     .collect();
-                (*m, per_cell)
+                (m, per_cell)
             })
             .collect();
         let find = |rows: &[(Method, Vec<Option<CellSummary>>)], m: Method, c: usize| {
@@ -523,7 +521,7 @@ fn resume(dir: &ExperimentDir, seeds: Option<usize>, rerun: &[Method]) -> Result
         dir.write_manifest(&m)?;
     }
     if !rerun.is_empty() {
-        if let Some(r) = rerun.iter().find(|r| !m.config.table.methods().contains(r)) {
+        if let Some(r) = rerun.iter().find(|r| !m.config.methods().any(|k| k == **r)) {
             bail!(
                 "{} has no `{}` row to rerun",
                 m.config.table.name(),
@@ -546,7 +544,7 @@ fn units(cfg: &ExperimentConfig) -> impl Iterator<Item = Unit> + '_ {
         .cells()
         .iter()
         .flat_map(move |&(scenario, evader)| {
-            cfg.table.methods().iter().flat_map(move |&method| {
+            cfg.methods().flat_map(move |method| {
                 let seeds = if method.learns() { cfg.seeds as u64 } else { 1 };
                 (0..seeds).map(move |seed| Unit {
                     scenario,
@@ -641,6 +639,25 @@ fn run_unit(
             } else {
                 evaluate(Policy::Pilot(&Planner::new(&named.scenario)))?
             }
+        }
+        Method::Teacher => {
+            // The teacher of the form the learned rows' actors take here;
+            // a residual on greedy pursuit has none, so its row shows the
+            // teacher of the command.
+            let base = match cfg.train.base_for(&named.scenario) {
+                BasePolicy::TargetChoice => BasePolicy::TargetChoice,
+                BasePolicy::None | BasePolicy::Greedy => BasePolicy::None,
+            };
+            let teacher = teacher_for(&named.scenario, base)?;
+            evaluate(Policy::Pilot(teacher.pilot()))?
+        }
+        Method::Student => {
+            executor::bundle::clear(&run_dir)?;
+            let train = TrainConfig {
+                seed,
+                ..cfg.train.clone()
+            };
+            crate::train::distilled(&named, &train, &run_dir, cfg.trials, threads)?
         }
         Method::ApolloniusQmix => train(Learner::Qmix(QmixConfig {
             seed,

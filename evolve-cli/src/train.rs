@@ -263,7 +263,7 @@ pub fn team(
     let start = std::time::Instant::now();
     let trained = (|| {
         let student = match cfg.init {
-            Init::Teacher => Some(student(scenario, cfg, &mut records)?),
+            Init::Teacher => Some(student(scenario, cfg, &mut |r| records.distilled(r))?),
             Init::Scratch => None,
         };
         train_from(
@@ -301,6 +301,50 @@ pub fn team(
     })
 }
 
+/// The student a training from the teacher (`cfg.init = teacher`) starts
+/// fine-tuning from, played as it is: the tables' row that shows what
+/// fine-tuning adds. Its distillation's rounds (`distill.jsonl`), its actor
+/// file and its evaluation on `trials` trials go to the new folder `dir`.
+pub fn distilled(
+    scenario: &NamedScenario,
+    cfg: &TrainConfig,
+    dir: &Path,
+    trials: usize,
+    threads: usize,
+) -> Result<EvalResult> {
+    anyhow::ensure!(
+        cfg.init == Init::Teacher,
+        "only a training from the teacher has a distilled student"
+    );
+    let run = TrainDir::new(dir);
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let mut rounds = None;
+    let path = run.distill();
+    let mlp = student(scenario, cfg, &mut |r| {
+        append(&mut rounds, &path, &serde_json::to_string(r)?)
+    })?;
+    let base = cfg.base_for(&scenario.scenario);
+    let blob = actor_bytes(
+        &mlp,
+        &scenario.scenario,
+        None,
+        base,
+        Init::Teacher,
+        cfg.seed,
+    )?;
+    write_atomic(&run.actor(0, 1), &blob)?;
+    let actor = Actor::parse(&blob)?;
+    let eval = evaluate(
+        scenario,
+        Policy::Actors(std::slice::from_ref(&actor)),
+        trials,
+        threads,
+        Bars::Hidden,
+    )?;
+    write_atomic(&run.eval(), serde_json::to_string_pretty(&eval)?.as_bytes())?;
+    Ok(eval)
+}
+
 /// The student `init = "teacher"` starts from, kept between trainings in
 /// `students/` of the cache folder (`$CORRAL_CACHE_DIR`, else
 /// `~/.cache/corral`): every candidate of an evolution and every learned
@@ -313,7 +357,11 @@ pub fn team(
 /// it learns) and the width; the
 /// actor file it is kept in is checksummed, so a corrupt, partial or
 /// foreign file only means distilling again.
-fn student(scenario: &NamedScenario, cfg: &TrainConfig, log: &mut Records) -> Result<Mlp> {
+fn student(
+    scenario: &NamedScenario,
+    cfg: &TrainConfig,
+    log: &mut dyn FnMut(&DaggerRound) -> Result<()>,
+) -> Result<Mlp> {
     let game = &scenario.scenario;
     // The seed DAgger plays with, however it was given.
     let dagger = DaggerConfig {
@@ -339,7 +387,7 @@ fn student(scenario: &NamedScenario, cfg: &TrainConfig, log: &mut Records) -> Re
             .and_then(|a| Mlp::from_actor(&a).ok())
     {
         for round in &kept.rounds {
-            log.distilled(&DaggerRound {
+            log(&DaggerRound {
                 cached: true,
                 ..*round
             })?;
@@ -349,7 +397,7 @@ fn student(scenario: &NamedScenario, cfg: &TrainConfig, log: &mut Records) -> Re
     let mut rounds = Vec::new();
     let mlp = distil(game, cfg, &mut |r| {
         rounds.push(*r);
-        log.distilled(r)
+        log(r)
     })?;
     let kept = KeptStudent {
         key: format!("{key:016x}"),

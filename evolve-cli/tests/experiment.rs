@@ -37,8 +37,9 @@ fn check_table(dir: &Path, cells: &[(&str, &str)], methods: &[&str], learning: &
             if learning.contains(m) {
                 // Really trained: its run directory holds the training record.
                 let run = PathBuf::from(u["run_dir"].as_str().unwrap());
-                let trained =
-                    run.join("episodes.jsonl").exists() || run.join("outcome.json").exists();
+                let trained = ["episodes.jsonl", "outcome.json", "distill.jsonl"]
+                    .iter()
+                    .any(|f| run.join(f).exists());
                 assert!(
                     trained,
                     "{m} in {sc} {ev} left no training in {}",
@@ -137,6 +138,8 @@ fn quick_table1_computes_every_cell() {
         "full",
         "rag-only",
         "evolution-only",
+        "teacher",
+        "student",
         "reference",
     ];
     check_table(
@@ -149,6 +152,7 @@ fn quick_table1_computes_every_cell() {
             "full",
             "rag-only",
             "evolution-only",
+            "student",
         ],
     );
     let md = std::fs::read_to_string(dir.join("table.md")).unwrap();
@@ -186,13 +190,15 @@ fn quick_table2_computes_every_cell_and_resumes() {
         "rag-only",
         "evolution-only",
         "aapc-apf",
+        "teacher",
+        "student",
         "reference",
     ];
     check_table(
         &dir,
         &cells,
         &methods,
-        &["full", "rag-only", "evolution-only"],
+        &["full", "rag-only", "evolution-only", "student"],
     );
 
     // Resume: one lost unit is recomputed, the rest are read back untouched.
@@ -228,8 +234,8 @@ fn quick_table2_computes_every_cell_and_resumes() {
         "2",
     ]);
     let log = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(log.matches(" seed 1: ").count(), 6, "{log}");
-    assert_eq!(log.matches("] 4v2-corridors").count(), 6, "{log}");
+    assert_eq!(log.matches(" seed 1: ").count(), 8, "{log}");
+    assert_eq!(log.matches("] 4v2-corridors").count(), 8, "{log}");
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest["config"]["seeds"], 2);

@@ -13,7 +13,7 @@ use super::evolve::{DesignerKind, ReviewerKind};
 use super::job::ExecutorSettings;
 use super::{commit, read_json, write_json};
 use anyhow::{Context, Result, bail};
-use corral_core::EvaderKind;
+use corral_core::{EvaderKind, Init};
 use corral_trainer::learn::qmix::QmixConfig;
 use corral_trainer::learn::train::TrainConfig;
 use corral_trainer::sim::eval::{EVAL_SEED, EvalResult};
@@ -66,9 +66,20 @@ impl TableId {
                 Full,
                 RagOnly,
                 EvolutionOnly,
+                Teacher,
+                Student,
                 Reference,
             ],
-            Self::Table2 => &[Greedy, Full, RagOnly, EvolutionOnly, AapcApf, Reference],
+            Self::Table2 => &[
+                Greedy,
+                Full,
+                RagOnly,
+                EvolutionOnly,
+                AapcApf,
+                Teacher,
+                Student,
+                Reference,
+            ],
         }
     }
 }
@@ -91,6 +102,14 @@ pub enum Method {
     RagOnly,
     /// Ablation: evolution without retrieval.
     EvolutionOnly,
+    /// The team policy the learned rows' actors are distilled from: the
+    /// planner (greedy evaders), the interceptor (nonlinear ones) or the
+    /// planner over target choices where the actors choose targets.
+    Teacher,
+    /// The distilled student before fine-tuning, where the learned rows
+    /// start from the teacher: what the designer's reward adds is the full
+    /// method's distance from it.
+    Student,
     /// What is possible: the oracle bound (nonlinear evaders) or the
     /// receding-horizon planner (greedy evaders).
     Reference,
@@ -98,7 +117,7 @@ pub enum Method {
 
 impl Method {
     /// Every method, in table order.
-    pub const ALL: [Method; 8] = [
+    pub const ALL: [Method; 10] = [
         Self::Greedy,
         Self::ApolloniusMaddpg,
         Self::ApolloniusQmix,
@@ -106,6 +125,8 @@ impl Method {
         Self::Full,
         Self::RagOnly,
         Self::EvolutionOnly,
+        Self::Teacher,
+        Self::Student,
         Self::Reference,
     ];
 
@@ -126,6 +147,8 @@ impl Method {
             Self::Full => "full",
             Self::RagOnly => "rag-only",
             Self::EvolutionOnly => "evolution-only",
+            Self::Teacher => "teacher",
+            Self::Student => "student",
             Self::Reference => "reference",
         }
     }
@@ -142,6 +165,8 @@ impl Method {
             Self::Full => format!("RAG+{designer}+Evolution"),
             Self::RagOnly => format!("RAG+{designer}"),
             Self::EvolutionOnly => format!("{designer}+Evolution"),
+            Self::Teacher => "Teacher (planner / interceptor / planner over target choices)".into(),
+            Self::Student => "Distilled student, before fine-tuning".into(),
             Self::Reference => "Reference (oracle bound / planner)".into(),
         }
     }
@@ -149,7 +174,10 @@ impl Method {
     /// Whether the result depends on a training seed.
     #[must_use]
     pub fn learns(self) -> bool {
-        !matches!(self, Self::Greedy | Self::AapcApf | Self::Reference)
+        !matches!(
+            self,
+            Self::Greedy | Self::AapcApf | Self::Teacher | Self::Reference
+        )
     }
 }
 
@@ -191,6 +219,16 @@ pub struct ExperimentConfig {
 }
 
 impl ExperimentConfig {
+    /// The table's rows this experiment makes: a distilled student only
+    /// where the learned rows start from the teacher.
+    pub fn methods(&self) -> impl Iterator<Item = Method> + '_ {
+        self.table
+            .methods()
+            .iter()
+            .copied()
+            .filter(|m| *m != Method::Student || self.train.init == Init::Teacher)
+    }
+
     /// The full experiment: 3 training seeds, 1000 trials, the default
     /// training budget and evolution of 4 x 4 candidates.
     #[must_use]

@@ -109,6 +109,16 @@ impl Teacher {
             Self::Targets(_) => (scenario.evaders(), Activation::Identity),
         }
     }
+
+    /// The teacher as a team policy that plays the game (the tables' teacher
+    /// row): a target choice's planner flies at the evaders it chooses.
+    #[must_use]
+    pub fn pilot(&self) -> &dyn Pilot {
+        match self {
+            Self::Commands(pilot) => pilot.as_ref(),
+            Self::Targets(planner) => planner.as_ref(),
+        }
+    }
 }
 
 /// The teacher of a scenario for an actor on `base`. Commands: the
