@@ -563,4 +563,23 @@ mod tests {
             assert_eq!(again.other["by_hand"], 1);
         }
     }
+
+    /// A table from the teacher has the student row; one from scratch has
+    /// none, since there is no student, but keeps the teacher's.
+    #[test]
+    fn the_student_row_is_there_only_from_the_teacher() {
+        for table in [TableId::Table1, TableId::Table2] {
+            let mut cfg = ExperimentConfig::full(table);
+            assert_eq!(cfg.train.init, Init::Teacher);
+            assert_eq!(cfg.methods().count(), table.methods().len());
+            cfg.train.init = Init::Scratch;
+            let rows: Vec<Method> = cfg.methods().collect();
+            assert_eq!(rows.len(), table.methods().len() - 1);
+            assert!(!rows.contains(&Method::Student) && rows.contains(&Method::Teacher));
+        }
+        // Every row is named by its key, for --rerun.
+        for m in Method::ALL {
+            assert_eq!(Method::from_key(m.key()), Some(m));
+        }
+    }
 }
