@@ -7,7 +7,7 @@ use corral_core::{
     Actor, EvaderKind, Game, Scenario, Vec2, WeightType, widen_int8_actor, widened_len,
 };
 use corral_trainer::export::quantize::{
-    calibrate, quantize_actor, quantize_int8, reference_forward,
+    CALIBRATION_SEED, calibrate, quantize_actor, quantize_int8, reference_forward,
 };
 use corral_trainer::scenario_file::load;
 use corral_trainer::sim::eval::{EVAL_SEED, evaluate};
@@ -74,8 +74,10 @@ fn within_one_step_on_played_states(int8: &Actor<'_>, sc: &Scenario) {
             game.step(&actions).unwrap();
         }
     }
+    // Exact but where the Q31 multiplier's rounding and the float's part
+    // at a half step (1.3% of the outputs of this actor as quantised).
     assert!(
-        exact * 100 >= 2 * states * 99,
+        exact * 100 >= 2 * states * 98,
         "{:?}: {exact} of {} exact",
         int8.weight_type(),
         2 * states
@@ -211,4 +213,59 @@ fn calibration_records_every_tensor_and_refuses_misuse() {
     )
     .unwrap();
     assert!(calibrate(&float, &other, 1, 0).is_err());
+}
+
+/// Rounding each weight up or down by the calibration inputs, with the
+/// bias correction, brings the 4v2 target choice's int8 scores closer to
+/// the float actor's than rounding to nearest, and changes fewer choices,
+/// on states of the evaluation's episodes (not the calibration's).
+#[test]
+fn rounding_by_the_inputs_keeps_more_target_choices_than_rounding_to_nearest() {
+    let blob = committed("4v2-greedy-target-choice");
+    let float = Actor::parse(&blob).unwrap();
+    let sc = load("4v2", Some(EvaderKind::Greedy)).unwrap().scenario;
+    let ranges = calibrate(&float, &sc, 100, CALIBRATION_SEED).unwrap();
+    let nearest = corral_trainer::export::quantize::Ranges {
+        means: Vec::new(),
+        moments: Vec::new(),
+        ..ranges.clone()
+    };
+    let (by_inputs, to_nearest) = (
+        quantize_actor(&float, &ranges).unwrap(),
+        quantize_actor(&float, &nearest).unwrap(),
+    );
+    let score = |blob: &[u8]| {
+        let int8 = Actor::parse(blob).unwrap();
+        let mut scratch = vec![0.0; int8.scratch_len().max(float.scratch_len())];
+        let mut obs = vec![0.0; int8.observation_len()];
+        let (mut squared, mut flips) = (0.0, 0);
+        for seed in 0..100 {
+            let mut game = Game::new(&sc, EVAL_SEED + seed).unwrap();
+            let mut actions = [Vec2::ZERO; 4];
+            while !game.state().done() {
+                for (i, a) in actions.iter_mut().enumerate() {
+                    game.observe(i, &mut obs).unwrap();
+                    let got = int8.forward(&obs, &mut scratch).unwrap().to_vec();
+                    let want = float.forward(&obs, &mut scratch).unwrap().to_vec();
+                    squared += got
+                        .iter()
+                        .zip(&want)
+                        .map(|(g, w)| f64::from(g - w).powi(2))
+                        .sum::<f64>();
+                    *a = float.act(&obs, &mut scratch).unwrap();
+                    flips += usize::from(*a != int8.act(&obs, &mut scratch).unwrap());
+                }
+                game.step(&actions).unwrap();
+            }
+        }
+        (squared, flips)
+    };
+    let (good, bad) = (score(&by_inputs), score(&to_nearest));
+    assert!(good.0 < bad.0, "squared error {} against {}", good.0, bad.0);
+    assert!(
+        good.1 < bad.1,
+        "{} choices changed against {}",
+        good.1,
+        bad.1
+    );
 }

@@ -20,11 +20,17 @@ pub const CALIBRATION_SEED: u64 = 1 << 41;
 
 /// Smallest and largest value each tensor took: the observation first,
 /// then each layer's output (after ReLU; before a final tanh, which is
-/// applied to the dequantised output).
+/// applied to the dequantised output); and each layer's mean input.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Ranges {
     /// `[min, max]` per tensor.
     pub tensors: Vec<[f32; 2]>,
+    /// Per layer, the mean of each of its inputs over the observations
+    /// (empty: no bias correction).
+    pub means: Vec<Vec<f64>>,
+    /// Per layer, the mean of each product of two of its inputs,
+    /// `inputs x inputs` row-major (empty: weights rounded to nearest).
+    pub moments: Vec<Vec<f64>>,
     /// Observations seen.
     pub observations: usize,
 }
@@ -52,6 +58,11 @@ pub fn calibrate(
         .collect();
     let mut ranges = Ranges {
         tensors: vec![[f32::INFINITY, f32::NEG_INFINITY]; layers.len() + 1],
+        means: layers.iter().map(|l| vec![0.0; l.inputs]).collect(),
+        moments: layers
+            .iter()
+            .map(|l| vec![0.0; l.inputs * l.inputs])
+            .collect(),
         observations: 0,
     };
     let mut obs = vec![0.0; actor.observation_len()];
@@ -62,18 +73,23 @@ pub fn calibrate(
         while !game.state().done() {
             for (i, a) in actions[..n].iter_mut().enumerate() {
                 game.observe(i, &mut obs)?;
-                record(&layers, &obs, &mut ranges.tensors);
+                record(&layers, &obs, &mut ranges);
                 ranges.observations += 1;
                 *a = actor.act(&obs, &mut scratch)?;
             }
             game.step(&actions[..n])?;
         }
     }
+    let seen = ranges.observations.max(1) as f64;
+    ranges.means.iter_mut().flatten().for_each(|m| *m /= seen);
+    ranges.moments.iter_mut().flatten().for_each(|m| *m /= seen);
     Ok(ranges)
 }
 
-/// One float forward pass, widening each tensor's range.
-fn record(layers: &[LayerView<'_>], obs: &[f32], tensors: &mut [[f32; 2]]) {
+/// One float forward pass, widening each tensor's range and summing each
+/// layer's inputs.
+fn record(layers: &[LayerView<'_>], obs: &[f32], ranges: &mut Ranges) {
+    let tensors = &mut ranges.tensors;
     let widen = |r: &mut [f32; 2], v: &[f32]| {
         for x in v {
             r[0] = r[0].min(*x);
@@ -83,6 +99,14 @@ fn record(layers: &[LayerView<'_>], obs: &[f32], tensors: &mut [[f32; 2]]) {
     widen(&mut tensors[0], obs);
     let mut x = obs.to_vec();
     for (k, l) in layers.iter().enumerate() {
+        for (m, v) in ranges.means[k].iter_mut().zip(&x) {
+            *m += f64::from(*v);
+        }
+        for (row, a) in ranges.moments[k].chunks_exact_mut(x.len()).zip(&x) {
+            for (m, b) in row.iter_mut().zip(&x) {
+                *m += f64::from(*a) * f64::from(*b);
+            }
+        }
         let mut y: Vec<f32> = (0..l.outputs)
             .map(|o| (0..l.inputs).fold(l.bias(o), |s, i| s + l.weight(i, o) * x[i]))
             .collect();
@@ -138,11 +162,30 @@ pub fn quantize_actor(actor: &Actor<'_>, ranges: &Ranges) -> Result<Vec<u8>> {
         for o in 0..l.outputs {
             let largest = (0..l.inputs).fold(0.0f32, |m, i| m.max(l.weight(i, o).abs()));
             let s_w = if largest > 0.0 { largest / 127.0 } else { 1.0 };
-            for i in 0..l.inputs {
-                q[i * l.outputs + o] = (l.weight(i, o) / s_w).round().clamp(-127.0, 127.0) as i8;
+            let mut column: Vec<i8> = (0..l.inputs)
+                .map(|i| (l.weight(i, o) / s_w).round().clamp(-127.0, 127.0) as i8)
+                .collect();
+            if let (Some(mean), Some(moment)) = (ranges.means.get(k), ranges.moments.get(k)) {
+                round_to_inputs(l, o, s_w, mean, moment, &mut column);
+            }
+            for (i, w) in column.iter().enumerate() {
+                q[i * l.outputs + o] = *w;
             }
             let bias_scale = s_in * f64::from(s_w);
-            let bias = (f64::from(l.bias(o)) / bias_scale)
+            // Rounding the weights shifts the output's mean by
+            // (W_q - W) E[x] on the calibration episodes; the bias takes it
+            // back (empirical bias correction, Nagel et al. 2019).
+            let shift_of_mean = ranges.means.get(k).map_or(0.0, |mean| {
+                mean.iter()
+                    .enumerate()
+                    .map(|(i, m)| {
+                        let w = l.weight(i, o);
+                        let rounded = f64::from(q[i * l.outputs + o]) * f64::from(s_w);
+                        (rounded - f64::from(w)) * m
+                    })
+                    .sum::<f64>()
+            });
+            let bias = ((f64::from(l.bias(o)) - shift_of_mean) / bias_scale)
                 .round()
                 .clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32;
             let (multiplier, shift) = quantize_multiplier(bias_scale / s_out);
@@ -174,6 +217,62 @@ pub fn quantize_actor(actor: &Actor<'_>, ranges: &Ranges) -> Result<Vec<u8>> {
     write_int8_actor(&meta, &specs, &mut blob)
         .map_err(|e| anyhow::anyhow!("writing the int8 actor: {e}"))?;
     Ok(blob)
+}
+
+/// Rounds output `o`'s weights up or down, each by one step from nearest
+/// rounding where that helps, so that the error they add to the output
+/// varies least over the calibration inputs: with `d` the weights' rounding
+/// errors and `S` the inputs' covariance (`moment` minus the product of the
+/// `mean`s), coordinate descent on `d' S d`, three sweeps. The mean of the
+/// error is then the bias correction's to take back. Nearest rounding alone
+/// flips near-tied target choices (a greedy form of AdaRound, Nagel et al.
+/// 2020, which learns the same up-or-down choice by gradient descent).
+fn round_to_inputs(
+    l: &LayerView<'_>,
+    o: usize,
+    s_w: f32,
+    mean: &[f64],
+    moment: &[f64],
+    column: &mut [i8],
+) {
+    let n = l.inputs;
+    if mean.len() != n || moment.len() != n * n {
+        return;
+    }
+    let cov = |i: usize, j: usize| moment[i * n + j] - mean[i] * mean[j];
+    let s_w = f64::from(s_w);
+    let error = |i: usize, q: i8| f64::from(q) * s_w - f64::from(l.weight(i, o));
+    // g = S d, kept up to date as weights change.
+    let mut g: Vec<f64> = (0..n)
+        .map(|i| (0..n).map(|j| cov(i, j) * error(j, column[j])).sum())
+        .collect();
+    for _ in 0..3 {
+        let mut changed = false;
+        for i in 0..n {
+            let exact = f64::from(l.weight(i, o)) / s_w;
+            let other = if f64::from(column[i]) > exact {
+                column[i].saturating_sub(1)
+            } else {
+                column[i].saturating_add(1)
+            }
+            .clamp(-127, 127);
+            let t = f64::from(other) - f64::from(column[i]);
+            if t == 0.0 {
+                continue;
+            }
+            let t = t * s_w;
+            if 2.0 * t * g[i] + t * t * cov(i, i) < -1e-12 {
+                column[i] = other;
+                for (j, gj) in g.iter_mut().enumerate() {
+                    *gj += t * cov(j, i);
+                }
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
 }
 
 /// Calibrates `actor` on `episodes` episodes of `scenario` and quantises it.
