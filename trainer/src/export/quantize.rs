@@ -1,7 +1,8 @@
 //! int8 quantisation of exported actors, the TensorFlow Lite Micro scheme:
 //! activation ranges calibrated on observations recorded while the float
-//! actor plays real episodes, symmetric per-channel weights, int32 biases and
-//! Q31 requantisation multipliers; written as an actor file of format
+//! actor plays real episodes, symmetric per-channel weights (each rounded up
+//! or down by those episodes' inputs, then the bias corrected), int32 biases
+//! and Q31 requantisation multipliers; written as an actor file of format
 //! version 2. Also the float reference of a quantised actor, for tests.
 
 use crate::scenario_file;
