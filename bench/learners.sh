@@ -14,6 +14,7 @@
 #   METHODS="maddpg:none mappo:teacher"  only these methods
 #   ENV_STEPS=300000 SEEDS="0 1 2"        the budget and seeds
 #   REWARDS="expert final paper"          only these rewards
+#   CELLS="3v1:nonlinear 3v1:greedy"       only these cells
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -26,7 +27,7 @@ steps=${ENV_STEPS:-300000}
 seeds=${SEEDS:-0 1 2}
 rewards=${REWARDS:-expert final paper}
 mkdir -p "$out/units" "$runs"
-cells="3v1:nonlinear 3v1:greedy 4v2:nonlinear 4v2:greedy"
+cells=${CELLS:-3v1:nonlinear 3v1:greedy 4v2:nonlinear 4v2:greedy}
 
 for cell in $cells; do
   s=${cell%%:*} e=${cell##*:}
