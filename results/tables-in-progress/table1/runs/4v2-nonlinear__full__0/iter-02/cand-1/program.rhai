@@ -1,0 +1,41 @@
+// Reward for 4 pursuers against 2 nonlinear evaders (0 obstacles); capture within 0.1 in 50 steps.
+// Offline designer, generation 2, candidate 1: 1 components from 7 retrieved ones.
+// Change from iter-01/cand-2 (success 100.0%, 18.13 steps): component removed: the capture bonus, it holds 99% of the reward's magnitude and drowns the dense terms.
+//
+// Components (weight x the example's own scale):
+// - `assigned` (weight 1.0, from reward-components/balanced-pair-assignment-for-4v2): Splits a 4v2 team into two pairs, one per evader, so all four do not chase the same target. While two are free, the cheapest halving by prior distance sets targets, paying 5 * closing on one's own; then all chase the survivor.
+fn c0_reward(s) {
+  let n = s.n_pursuers;
+  let free = [];
+  for j in 0..s.n_evaders {
+    if !s.captured(j) || s.captured_now(j) { free.push(j); }
+  }
+  if free.len() == 0 { return #{ assigned: 0.0 }; }
+  let pick = -1;
+  if free.len() == 2 {
+    let best = 1e9;
+    for mask in 0..(1 << n) {
+      let cost = 0.0;
+      let count = 0;
+      for i in 0..n {
+        let bit = (mask >> i) & 1;
+        count += bit;
+        cost += s.prev_distance(i, free[1 - bit]);
+      }
+      if count == n / 2 && cost < best { best = cost; pick = mask; }
+    }
+  }
+  let out = [];
+  for i in 0..n {
+    let j = if pick < 0 { free[0] } else { free[1 - ((pick >> i) & 1)] };
+    out.push(5.0 * s.closing(i, j));
+  }
+  #{ assigned: out }
+}
+
+fn reward(s) {
+    let out = #{};
+    let m0 = c0_reward(s);
+    out["assigned"] = 1.0 * m0["assigned"];
+    out
+}

@@ -1,0 +1,55 @@
+// Reward for 4 pursuers against 2 nonlinear evaders (0 obstacles); capture within 0.1 in 50 steps.
+// Offline designer, generation 2, candidate 2: 2 components from 7 retrieved ones.
+// Change from iter-01/cand-1 (success 100.0%, 18.00 steps): new component: a time penalty, mean capture steps 18.00: capture sooner.
+//
+// Components (weight x the example's own scale):
+// - `distance` (weight 1.0, from reward-components/distance-closing-per-pursuer): Pays each pursuer for the distance it cut this step towards the free evader that was nearest before the step: the basic dense signal for chasing and catching. Reach for it first, in 3v1 or 4v2, when pursuers wander or learning is slow; weight 1 to 20 (5 in the paper, so a full-speed step earns at most about 0.4).
+// - `idle`, `time`, `timeout` (weight 1.0, from reward-components/time-timeout-and-idling-penalties): Makes slow captures cost more: -0.1 per step for the team, -2 per evader still free when the episode ends, and -0.05 for a pursuer that moved less than a fifth of its maximum step. Use it when captures are slow, pursuers hover near the evader, or one pursuer parks while teammates work.
+// Individual credit: each pursuer is paid for its own approach.
+// Targets use prev_distance so they do not flip mid-step.
+fn c0_reward(s) {
+  let out = [];
+  for i in 0..s.n_pursuers {
+    let best = -1;
+    let best_d = 1e9;
+    for j in 0..s.n_evaders {
+      let free = !s.captured(j) || s.captured_now(j);
+      if free && s.prev_distance(i, j) < best_d {
+        best_d = s.prev_distance(i, j);
+        best = j;
+      }
+    }
+    out.push(if best < 0 { 0.0 } else { 5.0 * s.closing(i, best) });
+  }
+  #{ distance: out }
+}
+
+// Step cost for speed, timeout cost for failure, idle cost for parking.
+fn c1_reward(s) {
+  let idle = [];
+  let step_max = s.pursuer_speed * s.dt;
+  for i in 0..s.n_pursuers {
+    let moved = length(s.pursuer(i) - s.prev_pursuer(i));
+    idle.push(if moved < 0.2 * step_max { -0.05 } else { 0.0 });
+  }
+  let left = 0;
+  for j in 0..s.n_evaders {
+    if !s.captured(j) { left += 1; }
+  }
+  #{
+    time: -0.1,
+    timeout: if s.done && left > 0 { -2.0 * left } else { 0.0 },
+    idle: idle,
+  }
+}
+
+fn reward(s) {
+    let out = #{};
+    let m0 = c0_reward(s);
+    out["distance"] = 1.0 * m0["distance"];
+    let m1 = c1_reward(s);
+    out["idle"] = 1.0 * m1["idle"];
+    out["time"] = 1.0 * m1["time"];
+    out["timeout"] = 1.0 * m1["timeout"];
+    out
+}

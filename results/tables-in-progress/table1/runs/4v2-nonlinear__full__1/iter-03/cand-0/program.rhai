@@ -1,0 +1,65 @@
+// Reward for 4 pursuers against 2 nonlinear evaders (0 obstacles); capture within 0.1 in 50 steps.
+// Offline designer, generation 3, candidate 0: 2 components from 7 retrieved ones.
+// Change from iter-02/cand-2 (success 100.0%, 17.89 steps): new component: `Balanced pair assignment for 4v2` in place of the closing term, 2 evaders and closing on the nearest sends every pursuer after the same one.
+//
+// Components (weight x the example's own scale):
+// - `idle`, `time`, `timeout` (weight 1.0, from reward-components/time-timeout-and-idling-penalties): Makes slow captures cost more: -0.1 per step for the team, -2 per evader still free when the episode ends, and -0.05 for a pursuer that moved less than a fifth of its maximum step. Use it when captures are slow, pursuers hover near the evader, or one pursuer parks while teammates work.
+// - `assigned` (weight 1.0, from reward-components/balanced-pair-assignment-for-4v2): Splits a 4v2 team into two pairs, one per evader, so all four do not chase the same target. While two are free, the cheapest halving by prior distance sets targets, paying 5 * closing on one's own; then all chase the survivor.
+// Step cost for speed, timeout cost for failure, idle cost for parking.
+fn c0_reward(s) {
+  let idle = [];
+  let step_max = s.pursuer_speed * s.dt;
+  for i in 0..s.n_pursuers {
+    let moved = length(s.pursuer(i) - s.prev_pursuer(i));
+    idle.push(if moved < 0.2 * step_max { -0.05 } else { 0.0 });
+  }
+  let left = 0;
+  for j in 0..s.n_evaders {
+    if !s.captured(j) { left += 1; }
+  }
+  #{
+    time: -0.1,
+    timeout: if s.done && left > 0 { -2.0 * left } else { 0.0 },
+    idle: idle,
+  }
+}
+
+fn c1_reward(s) {
+  let n = s.n_pursuers;
+  let free = [];
+  for j in 0..s.n_evaders {
+    if !s.captured(j) || s.captured_now(j) { free.push(j); }
+  }
+  if free.len() == 0 { return #{ assigned: 0.0 }; }
+  let pick = -1;
+  if free.len() == 2 {
+    let best = 1e9;
+    for mask in 0..(1 << n) {
+      let cost = 0.0;
+      let count = 0;
+      for i in 0..n {
+        let bit = (mask >> i) & 1;
+        count += bit;
+        cost += s.prev_distance(i, free[1 - bit]);
+      }
+      if count == n / 2 && cost < best { best = cost; pick = mask; }
+    }
+  }
+  let out = [];
+  for i in 0..n {
+    let j = if pick < 0 { free[0] } else { free[1 - ((pick >> i) & 1)] };
+    out.push(5.0 * s.closing(i, j));
+  }
+  #{ assigned: out }
+}
+
+fn reward(s) {
+    let out = #{};
+    let m0 = c0_reward(s);
+    out["idle"] = 1.0 * m0["idle"];
+    out["time"] = 1.0 * m0["time"];
+    out["timeout"] = 1.0 * m0["timeout"];
+    let m1 = c1_reward(s);
+    out["assigned"] = 1.0 * m1["assigned"];
+    out
+}
