@@ -1,0 +1,33 @@
+// Reward for 4 pursuers against 2 greedy evaders (0 obstacles); capture within 0.1 in 50 steps.
+// Offline designer, generation 3, candidate 2: 1 components from 4 retrieved ones.
+// Change from iter-02/cand-1 (success 99.8%, 26.49 steps): component removed after the review: `reward-components/even-spacing-at-2-pi-over-n-for-any-team` (step 3 (the task): hovering pays more than catching: holding an even ring 0.15 from the evaders to step 50 earns 21.58 against 0.46 for switching to greedy pursuit to capture (from the hover and 10 and 20 steps later, discounted at gamma 0.990, mean of 43 branch points).), then weight adjustment: `reward-components/time-timeout-and-idling-penalties` x0.7, as that was tried already, then component adjustment: constant 0 of `reward-components/time-timeout-and-idling-penalties` x1.25, as that was tried already.
+//
+// Components (weight x the example's own scale):
+// - `idle`, `time`, `timeout` (weight 0.7, from reward-components/time-timeout-and-idling-penalties): Makes slow captures cost more: -0.1 per step for the team, -2 per evader still free when the episode ends, and -0.05 for a pursuer that moved less than a fifth of its maximum step. Use it when captures are slow, pursuers hover near the evader, or one pursuer parks while teammates work.
+// Step cost for speed, timeout cost for failure, idle cost for parking.
+fn c0_reward(s) {
+  let idle = [];
+  let step_max = s.pursuer_speed * s.dt;
+  for i in 0..s.n_pursuers {
+    let moved = length(s.pursuer(i) - s.prev_pursuer(i));
+    idle.push(if moved < 0.25 * step_max { -0.05 } else { 0.0 });
+  }
+  let left = 0;
+  for j in 0..s.n_evaders {
+    if !s.captured(j) { left += 1; }
+  }
+  #{
+    time: -0.1,
+    timeout: if s.done && left > 0 { -2.0 * left } else { 0.0 },
+    idle: idle,
+  }
+}
+
+fn reward(s) {
+    let out = #{};
+    let m0 = c0_reward(s);
+    out["idle"] = 0.7 * m0["idle"];
+    out["time"] = 0.7 * m0["time"];
+    out["timeout"] = 0.7 * m0["timeout"];
+    out
+}
