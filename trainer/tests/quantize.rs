@@ -260,6 +260,15 @@ fn rounding_by_the_inputs_keeps_more_target_choices_than_rounding_to_nearest() {
         }
         (squared, flips)
     };
+    // Statistics of another actor's layers are refused by name.
+    let mut foreign = ranges.clone();
+    foreign.moments[1].pop();
+    let err = quantize_actor(&float, &foreign).unwrap_err().to_string();
+    assert!(err.contains("moments") && err.contains("layer 1"), "{err}");
+    foreign.moments.clear();
+    foreign.means.truncate(1);
+    let err = quantize_actor(&float, &foreign).unwrap_err().to_string();
+    assert!(err.contains("means"), "{err}");
     let (good, bad) = (score(&by_inputs), score(&to_nearest));
     assert!(good.0 < bad.0, "squared error {} against {}", good.0, bad.0);
     assert!(

@@ -147,6 +147,20 @@ pub fn quantize_actor(actor: &Actor<'_>, ranges: &Ranges) -> Result<Vec<u8>> {
             layers.len()
         );
     }
+    // The input statistics are optional (empty), else one per layer of its
+    // inputs' size: a mismatch is named, never read past.
+    for (what, stats, per_input) in [("means", &ranges.means, 1), ("moments", &ranges.moments, 2)] {
+        let wrong = layers
+            .iter()
+            .zip(stats)
+            .position(|(l, v)| v.len() != l.inputs.pow(per_input));
+        if !stats.is_empty() && (stats.len() != layers.len() || wrong.is_some()) {
+            bail!(
+                "the calibration's {what} do not fit the actor (layer {}): calibrate this actor again",
+                wrong.unwrap_or(stats.len().min(layers.len()))
+            );
+        }
+    }
     if let Some(k) = layers[..layers.len() - 1]
         .iter()
         .position(|l| l.activation == Activation::Tanh)
