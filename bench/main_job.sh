@@ -4,7 +4,7 @@
 # the commit and the winner's line. Extra arguments go to `scripts/run`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-scripts/setup
+scripts/setup run
 cargo build --release --locked --quiet -p corral-evolve
 commit=$(git rev-parse --short HEAD)$(git diff --quiet HEAD || echo -dirty)
 log=$(mktemp)

@@ -11,7 +11,7 @@
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
-scripts/setup
+scripts/setup run
 cargo build --release --locked --quiet -p corral-evolve
 corral=$root/target/release/corral
 out=results/review

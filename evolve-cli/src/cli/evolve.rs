@@ -141,6 +141,10 @@ pub struct Args {
     /// Print the outcome as JSON.
     #[arg(long)]
     json: bool,
+    /// Print the settings the run would use (the config file's, the flags
+    /// over them) as a config file, and run nothing.
+    #[arg(long, conflicts_with = "resume")]
+    print_config: bool,
     #[command(flatten)]
     executor: ExecutorArgs,
 }
@@ -167,6 +171,10 @@ pub fn run(a: &Args) -> Result<()> {
         .map_err(|e| resumable(e, dir))?
     } else {
         let cfg = config(a)?;
+        if a.print_config {
+            print!("{}", toml::to_string(&cfg)?);
+            return Ok(());
+        }
         let dir = a.out.clone().unwrap_or_else(|| {
             let name = cfg.scenario.replace(['/', '.'], "_");
             naming::timestamped_run(&format!("evolve__{name}__{}", cfg.seed))

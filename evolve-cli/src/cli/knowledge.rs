@@ -43,9 +43,10 @@ enum KnowledgeCommand {
     },
     /// Recall@k and MRR of every ranking on a labelled query set.
     Eval {
-        /// The query set (TOML).
-        #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/../knowledge/queries.toml"))]
-        queries: PathBuf,
+        /// The query set (TOML; default: the one shipped with the knowledge
+        /// base, `knowledge/queries.toml`).
+        #[arg(long)]
+        queries: Option<PathBuf>,
         /// The cut-off for recall.
         #[arg(short, default_value_t = 5)]
         k: usize,
@@ -146,7 +147,7 @@ pub fn run(a: Args) -> Result<()> {
             k,
             json,
             misses,
-        } => eval(&mut base, &queries, k, json, misses),
+        } => eval(&mut base, queries.as_deref(), k, json, misses),
     }
 }
 
@@ -223,12 +224,15 @@ fn query(base: &KnowledgeBase, text: &str, k: usize, mode: RankMode, json: bool)
 
 fn eval(
     base: &mut KnowledgeBase,
-    path: &std::path::Path,
+    path: Option<&std::path::Path>,
     k: usize,
     json: bool,
     misses: bool,
 ) -> Result<()> {
-    let set = queries::load(path)?;
+    let set = match path {
+        Some(path) => queries::load(path)?,
+        None => queries::parse(queries::SHIPPED, "the shipped query set")?,
+    };
     let rows = queries::evaluate_rankings(base, &set, k)?;
     if json {
         let v: serde_json::Map<_, _> = rows

@@ -52,6 +52,10 @@ pub struct Args {
     /// Print the result as JSON.
     #[arg(long)]
     json: bool,
+    /// Print the training settings (the config file's, the flags over them)
+    /// as a config file, and run nothing.
+    #[arg(long)]
+    print_config: bool,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -68,6 +72,10 @@ pub fn run(a: Args) -> Result<()> {
         cfg.env_steps = s;
     }
     set_learner(&mut cfg, a.algo, a.base, a.init);
+    if a.print_config {
+        print!("{}", toml::to_string(&cfg)?);
+        return Ok(());
+    }
     let dir = a.out.unwrap_or_else(|| {
         naming::timestamped_run(&format!(
             "{}__{}__{}",

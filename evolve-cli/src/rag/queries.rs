@@ -24,16 +24,23 @@ struct File {
     query: Vec<LabelledQuery>,
 }
 
-/// Reads a query set (`[[query]] text = ".." relevant = [..]`).
+/// The query set shipped with the knowledge base (`knowledge/queries.toml`).
+pub const SHIPPED: &str = include_str!("../../../knowledge/queries.toml");
+
+/// Reads a query set file (`[[query]] text = ".." relevant = [..]`).
 pub fn load(path: &Path) -> Result<Vec<LabelledQuery>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let file: File = toml::from_str(&text).with_context(|| format!("{}", path.display()))?;
+    parse(&text, &path.display().to_string())
+}
+
+/// Parses a query set; `origin` names the text in errors.
+pub fn parse(text: &str, origin: &str) -> Result<Vec<LabelledQuery>> {
+    let file: File = toml::from_str(text).with_context(|| origin.to_string())?;
     for (i, q) in file.query.iter().enumerate() {
         if q.text.trim().is_empty() || q.relevant.is_empty() {
             bail!(
-                "{}: query {} needs a text and at least one relevant id",
-                path.display(),
+                "{origin}: query {} needs a text and at least one relevant id",
                 i + 1
             );
         }

@@ -35,7 +35,7 @@ pub(super) fn thread_cpu_nanos() -> u64 {
 }
 
 /// [`Limits::operations_per_pursuer`] by default: about 70 us per pursuer
-/// on the machine of docs/reward-programs.md, so a 3v1 training of the
+/// on the machine of docs/reference/reward-api.md, so a 3v1 training of the
 /// default 300k transitions spends at most about a minute in its reward. The
 /// paper's programs and the offline designer's take a fifth of it or less.
 pub const OPERATIONS_PER_PURSUER: u64 = 1_000;
