@@ -22,7 +22,7 @@ scripts/slurm-cluster start
 trap 'scripts/ray-cluster stop; scripts/slurm-cluster stop' EXIT
 eval "$(scripts/ray-cluster env | tr ' ' '\n' | sed 's/^/export /')"
 eval "$(scripts/slurm-cluster env | sed 's/^/export /')"
-printf 'iterations = 1\ncandidates = 2\ntrials = 200\nworkers = 2\n[train]\nenv_steps = %s\n[train.mappo]\nenvs = 8\n' \
+printf 'generations = 1\ncandidates = 2\ntrials = 200\nworkers = 2\n[train]\nenv_steps = %s\n[train.mappo]\nenvs = 8\n' \
   "$STEPS" >"$out/evolve.toml"
 for r in $(seq 1 "$REPEATS"); do
   seed=$((SEED_BASE * 100 + r))

@@ -22,14 +22,14 @@ corral=target/release/corral
 out=${OUT:-results}
 seeds=${SEEDS:-3}
 steps=${ENV_STEPS:-300000}
-iterations=${ITERATIONS:-4}
+generations=${GENERATIONS:-4}
 candidates=${CANDIDATES:-4}
 for table in ${TABLES:-table1 table2}; do
   if [ -f "$out/$table/manifest.json" ]; then
     $corral experiment --resume "$out/$table" ${SEEDS:+--seeds "$SEEDS"}
   else
     $corral experiment "$table" --seeds "$seeds" --env-steps "$steps" \
-      --iterations "$iterations" --candidates "$candidates" --no-paper-answers --out "$out/$table"
+      --generations "$generations" --candidates "$candidates" --no-paper-answers --out "$out/$table"
   fi
 done
 for cell in "3v1 greedy" "4v2-corridors nonlinear"; do
@@ -41,7 +41,7 @@ for cell in "3v1 greedy" "4v2-corridors nonlinear"; do
       $corral evolve --resume "$run"
     else
       $corral evolve --scenario "$scenario" --evader "$evader" --seed "$seed" --trials 1000 \
-        --env-steps "$steps" --iterations "$iterations" --candidates "$candidates" --out "$run"
+        --env-steps "$steps" --generations "$generations" --candidates "$candidates" --out "$run"
     fi
   done
 done

@@ -35,7 +35,7 @@ finish() {
 }
 start=$(date +%s)
 finish "$bin" evolve --llm-preset llama-cpp --llm-url "$LLM_URL" --llm-timeout 900 \
-  --iterations 1 --candidates 2 --trials 20 --seed 1 --config "$out/evolve.toml" \
+  --generations 1 --candidates 2 --trials 20 --seed 1 --config "$out/evolve.toml" \
   --out "$out/run" --json
 echo "$(( $(date +%s) - start ))" >"$out/seconds"
 cp "$out/run/ledger.json" "$out/ledger-run.json"

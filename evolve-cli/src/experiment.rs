@@ -561,7 +561,7 @@ fn evolve_unit(
     dir: &Path,
     unit: &Unit,
     rag: bool,
-    iterations: usize,
+    generations: usize,
     executor: &dyn Executor,
 ) -> Result<EvalResult> {
     let ec = EvolveConfig {
@@ -569,7 +569,7 @@ fn evolve_unit(
         evader: Some(unit.evader),
         designer: cfg.designer,
         review: cfg.review,
-        iterations,
+        generations,
         candidates: cfg.candidates,
         seed: unit.seed,
         trials: cfg.trials,
@@ -667,9 +667,11 @@ fn run_unit(
             seed,
             ..cfg.train.clone()
         }))?,
-        Method::Full => evolve_unit(cfg, &run_dir, unit, true, cfg.iterations, executor)?,
+        Method::Full => evolve_unit(cfg, &run_dir, unit, true, cfg.generations, executor)?,
         Method::RagOnly => evolve_unit(cfg, &run_dir, unit, true, 1, executor)?,
-        Method::EvolutionOnly => evolve_unit(cfg, &run_dir, unit, false, cfg.iterations, executor)?,
+        Method::EvolutionOnly => {
+            evolve_unit(cfg, &run_dir, unit, false, cfg.generations, executor)?
+        }
     };
     let result = UnitResult {
         scenario: unit.scenario.into(),

@@ -69,7 +69,7 @@ fn config(dir: &Path, env_steps: u64) -> PathBuf {
     std::fs::write(
         &path,
         format!(
-            "iterations = 2\ncandidates = 2\ntrials = 20\nworkers = 2\nreview = \"off\"\n\
+            "generations = 2\ncandidates = 2\ntrials = 20\nworkers = 2\nreview = \"off\"\n\
              [train]\ninit = \"scratch\"\nbase = \"greedy\"\nenv_steps = {env_steps}\n[train.mappo]\nenvs = 8\n"
         ),
     )
@@ -474,7 +474,7 @@ fn a_worker_that_fails_costs_its_candidate_not_the_run() {
             &server.base_url,
             "--llm-key-env",
             "CORRAL_TEST_CLUSTER_KEY_NEVER_SET",
-            "--iterations",
+            "--generations",
             "1",
             "--review",
             "off",

@@ -17,7 +17,7 @@ fn config(dir: &Path, env_steps: u64) -> PathBuf {
     std::fs::write(
         &path,
         format!(
-            "iterations = 2\ncandidates = 2\ntrials = 50\nworkers = 2\n\
+            "generations = 2\ncandidates = 2\ntrials = 50\nworkers = 2\n\
              [train]\ninit = \"scratch\"\nbase = \"greedy\"\nenv_steps = {env_steps}\n[train.mappo]\nenvs = 8\n"
         ),
     )
@@ -125,7 +125,7 @@ fn an_offline_run_designs_trains_evaluates_and_evolves() {
         "evolve",
         "--seed",
         "5",
-        "--iterations",
+        "--generations",
         "1",
         "--designer",
         "recorded",

@@ -115,7 +115,7 @@ fn evolve(server: &Server, dir: &Path, config: &str, extra: &[&str]) -> Output {
         Command::new(env!("CARGO_BIN_EXE_corral"))
             .args(["evolve", "--designer", "llm", "--llm-url", &server.base_url])
             .args(["--llm-key-env", KEY_ENV])
-            .args(["--iterations", "1", "--candidates", "2", "--trials", "20"])
+            .args(["--generations", "1", "--candidates", "2", "--trials", "20"])
             .args(["--workers", "1", "--seed", "3"])
             .arg("--out")
             .arg(dir.join("run"))

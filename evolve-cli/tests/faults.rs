@@ -203,7 +203,7 @@ fn evolve_killed_anywhere_resumes_to_the_uninterrupted_bytes() {
     let cfg = dir.join("evolve.toml");
     std::fs::write(
         &cfg,
-        "iterations = 2\ncandidates = 2\ntrials = 30\nworkers = 1\n\
+        "generations = 2\ncandidates = 2\ntrials = 30\nworkers = 1\n\
          [train]\ninit = \"scratch\"\nbase = \"greedy\"\nenv_steps = 3000\n[train.mappo]\nenvs = 8\n",
     )
     .unwrap();
@@ -267,23 +267,28 @@ fn an_experiment_killed_anywhere_resumes_to_the_uninterrupted_bytes() {
     sweep.kill_anywhere(&dir, &whole, &["unit", "train", "design", "table"], 2);
 }
 
-/// A tmpfs of `size` mounted on `dir` (this machine lets root mount one),
-/// unmounted when dropped; `None` where mounting is not allowed.
+/// A tmpfs of `size` mounted on `dir`, unmounted when dropped. Mounting
+/// needs root, so the tests that use one are `#[ignore]`d: a plain `cargo
+/// test` reports them as ignored, never as passed, and `scripts/test` runs
+/// them when it is root (the CI machine's user).
 struct Tmpfs(PathBuf);
 
 impl Tmpfs {
-    fn mount(dir: &Path, options: &str) -> Option<Self> {
+    #[track_caller]
+    fn mount(dir: &Path, options: &str) -> Self {
         std::fs::create_dir_all(dir).unwrap();
-        let ok = Command::new("mount")
+        let out = Command::new("mount")
             .args(["-t", "tmpfs", "-o", options, "tmpfs"])
             .arg(dir)
-            .stderr(Stdio::null())
-            .status()
-            .is_ok_and(|s| s.success());
-        if !ok {
-            eprintln!("skipped: mounting a tmpfs needs root (the CI machine's user)");
-        }
-        ok.then(|| Self(dir.to_path_buf()))
+            .output()
+            .expect("running mount");
+        assert!(
+            out.status.success(),
+            "mounting a tmpfs on {} failed (it needs root): {}",
+            dir.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        Self(dir.to_path_buf())
     }
 
     fn remount(&self, options: &str) {
@@ -311,12 +316,13 @@ fn failure(mut command: Command) -> String {
 }
 
 #[test]
+#[ignore = "mounts a tmpfs, which needs root"]
 fn full_and_read_only_disks_are_named_keep_what_was_written_and_resume() {
     let dir = temp_dir("disks");
     let cfg = dir.join("evolve.toml");
     std::fs::write(
         &cfg,
-        "iterations = 2\ncandidates = 2\ntrials = 50\nworkers = 1\n\
+        "generations = 2\ncandidates = 2\ntrials = 50\nworkers = 1\n\
          [train]\ninit = \"scratch\"\nbase = \"greedy\"\nenv_steps = 4000\n[train.mappo]\nenvs = 8\n",
     )
     .unwrap();
@@ -335,9 +341,7 @@ fn full_and_read_only_disks_are_named_keep_what_was_written_and_resume() {
     };
     let whole = dir.join("whole");
     finish(evolve(&whole));
-    let Some(disk) = Tmpfs::mount(&dir.join("disk"), "size=400k") else {
-        return;
-    };
+    let disk = Tmpfs::mount(&dir.join("disk"), "size=400k");
 
     // Full: a whole run takes about 1 MB. The error names the file, what
     // was kept and the command that goes on; nothing left is partial.
@@ -406,6 +410,7 @@ fn full_and_read_only_disks_are_named_keep_what_was_written_and_resume() {
 }
 
 #[test]
+#[ignore = "mounts a tmpfs, which needs root"]
 fn an_experiment_on_a_full_disk_resumes_once_there_is_room() {
     let dir = temp_dir("disk-experiment");
     let start = |out: &Path| {
@@ -417,9 +422,7 @@ fn an_experiment_on_a_full_disk_resumes_once_there_is_room() {
     let whole = dir.join("whole");
     finish(start(&whole));
     // A whole quick table takes about 4 MB.
-    let Some(disk) = Tmpfs::mount(&dir.join("disk"), "size=1m") else {
-        return;
-    };
+    let disk = Tmpfs::mount(&dir.join("disk"), "size=1m");
     let out = disk.0.join("t2");
     let err = failure(start(&out));
     assert!(err.contains("No space left on device"), "{err}");

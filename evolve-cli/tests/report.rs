@@ -19,7 +19,7 @@ fn run() -> &'static Path {
         let cfg = dir.join("evolve.toml");
         std::fs::write(
             &cfg,
-            "iterations = 2\ncandidates = 2\ntrials = 50\nworkers = 2\n\
+            "generations = 2\ncandidates = 2\ntrials = 50\nworkers = 2\n\
              [train]\ninit = \"scratch\"\nbase = \"greedy\"\nenv_steps = 3000\n[train.mappo]\nenvs = 8\n",
         )
         .unwrap();
@@ -54,7 +54,7 @@ fn the_report_is_self_contained_complete_and_reproducible() {
     for id in [
         "task",
         "knowledge",
-        "iterations",
+        "generations",
         "analyzer",
         "training",
         "trajectories",

@@ -44,7 +44,7 @@ fn evolve(server: &Server, dir: &Path, extra: &[&str]) -> Output {
     let out = Command::new(env!("CARGO_BIN_EXE_corral"))
         .args(["evolve", "--designer", "llm", "--llm-url", &server.base_url])
         .args(["--llm-key-env", KEY_ENV, "--no-rag"])
-        .args(["--iterations", "1", "--trials", "20", "--workers", "1"])
+        .args(["--generations", "1", "--trials", "20", "--workers", "1"])
         .arg("--out")
         .arg(dir.join("run"))
         .arg("--config")

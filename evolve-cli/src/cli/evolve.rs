@@ -74,9 +74,9 @@ pub struct Args {
     /// The recorded run whose replies `--designer recorded` reuses.
     #[arg(long, alias = "replay")]
     recorded: Option<PathBuf>,
-    /// Generations at most.
-    #[arg(long)]
-    iterations: Option<usize>,
+    /// Generations at most (`--iterations`, the old name, is still read).
+    #[arg(long, alias = "iterations")]
+    generations: Option<usize>,
     /// Candidates per generation.
     #[arg(long)]
     candidates: Option<usize>,
@@ -264,7 +264,7 @@ fn config(a: &Args) -> Result<EvolveConfig> {
             *slot = v;
         }
     };
-    set(&mut cfg.iterations, a.iterations);
+    set(&mut cfg.generations, a.generations);
     set(&mut cfg.candidates, a.candidates);
     set(&mut cfg.trials, a.trials);
     set(&mut cfg.workers, a.workers);
@@ -283,7 +283,7 @@ fn config(a: &Args) -> Result<EvolveConfig> {
         cfg.rag = false;
     }
     if a.no_evolution {
-        cfg.iterations = 1;
+        cfg.generations = 1;
     }
     if a.no_paper_answers {
         cfg.paper_answers = false;

@@ -54,9 +54,10 @@ pub struct Args {
     /// `--base greedy`).
     #[arg(long, value_enum, conflicts_with = "resume")]
     init: Option<InitArg>,
-    /// Generations of the evolving rows.
-    #[arg(long, conflicts_with = "resume")]
-    iterations: Option<usize>,
+    /// Generations of the evolving rows (`--iterations`, the old name, is
+    /// still read).
+    #[arg(long, alias = "iterations", conflicts_with = "resume")]
+    generations: Option<usize>,
     /// Candidates per generation.
     #[arg(long, conflicts_with = "resume")]
     candidates: Option<usize>,
@@ -170,8 +171,8 @@ fn config(a: &Args) -> ExperimentConfig {
         cfg.qmix.env_steps = v;
     }
     set_learner(&mut cfg.train, a.algo, a.base, a.init);
-    if let Some(v) = a.iterations {
-        cfg.iterations = v;
+    if let Some(v) = a.generations {
+        cfg.generations = v;
     }
     if let Some(v) = a.candidates {
         cfg.candidates = v;

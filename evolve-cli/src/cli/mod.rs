@@ -217,9 +217,13 @@ mod tests {
             assert_eq!(cfg.base, Some(b));
         }
 
-        let f = file("iterations = 2\n[train]\nseed = 7\n[train.mappo]\nenvs = 8\n");
+        let f = file("generations = 2\n[train]\nseed = 7\n[train.mappo]\nenvs = 8\n");
         let cfg: EvolveConfig = load_toml(f.path(), "evolve config").unwrap();
-        assert_eq!((cfg.iterations, cfg.train.seed), (2, 7));
+        assert_eq!((cfg.generations, cfg.train.seed), (2, 7));
+        // The old name, in files and runs written before it changed.
+        let f = file("iterations = 3\n");
+        let cfg: EvolveConfig = load_toml(f.path(), "evolve config").unwrap();
+        assert_eq!(cfg.generations, 3);
         assert_eq!((cfg.train.algo, cfg.train.mappo.envs), (Algo::Mappo, 8));
 
         // A manifest written before the learner was recorded.

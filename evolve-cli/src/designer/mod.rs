@@ -12,9 +12,8 @@ pub mod recorded;
 
 use crate::llm::Ledger;
 use crate::prompts::Rendered;
-use crate::run_dir::evolve::{Analysis, Knowledge, Reply, Review, Task};
+use crate::run_dir::evolve::{Knowledge, Parent, Reply, Review, Task};
 use anyhow::Result;
-use corral_trainer::sim::eval::EvalResult;
 use serde::{Deserialize, Serialize};
 
 /// Why the designer is asked.
@@ -29,22 +28,6 @@ pub enum Stage {
     Repair,
     /// The last program failed its review.
     Revise,
-}
-
-/// The best program so far and what became of it.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Parent {
-    /// Where it came from (`iter-01/cand-2`).
-    pub label: String,
-    /// Its source.
-    pub source: String,
-    /// Its genome, from designers that keep one.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub genome: Option<serde_json::Value>,
-    /// Its evaluation.
-    pub eval: EvalResult,
-    /// The analyzer's report on its training.
-    pub analysis: Analysis,
 }
 
 /// A program tried earlier in the run.

@@ -226,7 +226,7 @@ pub fn render(run_dir: &Path) -> Result<Page> {
     headline(&mut h, &run);
     task(&mut h, &run);
     knowledge(&mut h, &run);
-    iterations(&mut h, &run);
+    generations(&mut h, &run);
     evolution(&mut h, &run);
     analyzer_figures(&mut h, &run);
     training(&mut h, &run);
@@ -300,7 +300,7 @@ fn task(h: &mut Page, run: &Run) {
     h.push_str("<table class=\"settings\"><tr><th>setting</th><th>value</th></tr>\n");
     let rows: [(&str, String); 9] = [
         ("designer", c.designer.to_string()),
-        ("generations at most", c.iterations.to_string()),
+        ("generations at most", c.generations.to_string()),
         ("candidates per generation", c.candidates.to_string()),
         ("epsilon (eq. 7)", format!("{}", c.epsilon)),
         ("seed", c.seed.to_string()),
@@ -381,8 +381,8 @@ fn design_comments(program: &str) -> String {
         .to_string()
 }
 
-fn iterations(h: &mut Page, run: &Run) {
-    h.push_str("<h2 id=\"iterations\">Reward programs, generation by generation</h2>\n");
+fn generations(h: &mut Page, run: &Run) {
+    h.push_str("<h2 id=\"generations\">Reward programs, generation by generation</h2>\n");
     let mut parent: Option<&str> = None;
     for (g, cands) in &run.generations {
         let _ = write!(

@@ -496,8 +496,10 @@ pub struct EvolveConfig {
     /// The recorded run, for the `recorded` designer.
     #[serde(alias = "replay")]
     pub recorded: Option<PathBuf>,
-    /// Generations at most.
-    pub iterations: usize,
+    /// Generations at most (`iterations` in runs and files written before
+    /// the name was made one).
+    #[serde(alias = "iterations")]
+    pub generations: usize,
     /// Candidates per generation.
     pub candidates: usize,
     /// Repair requests per candidate at most.
@@ -543,7 +545,7 @@ impl Default for EvolveConfig {
             designer: DesignerKind::Offline,
             llm: LlmSettings::default(),
             recorded: None,
-            iterations: 4,
+            generations: 4,
             candidates: 4,
             max_repairs: 3,
             review: ReviewerKind::Offline,
@@ -567,7 +569,7 @@ impl EvolveConfig {
     /// Checks the settings, naming the first that cannot work.
     pub fn validate(&self) -> Result<()> {
         let checks = [
-            (self.iterations >= 1, "iterations", "must be at least 1"),
+            (self.generations >= 1, "generations", "must be at least 1"),
             (self.candidates >= 1, "candidates", "must be at least 1"),
             (self.trials >= 1, "trials", "must be at least 1"),
             (self.workers >= 1, "workers", "must be at least 1"),
@@ -738,6 +740,22 @@ impl Task {
             self.step_limit
         )
     }
+}
+
+/// The best program so far and what became of it.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Parent {
+    /// Where it came from (`iter-01/cand-2`).
+    pub label: String,
+    /// Its source.
+    pub source: String,
+    /// Its genome, from designers that keep one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub genome: Option<serde_json::Value>,
+    /// Its evaluation.
+    pub eval: EvalResult,
+    /// The analyzer's report on its training.
+    pub analysis: Analysis,
 }
 
 /// A retrieved knowledge chunk as the designer sees it.

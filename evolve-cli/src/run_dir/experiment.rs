@@ -195,8 +195,10 @@ pub struct ExperimentConfig {
     pub workers: usize,
     /// Training of MADDPG baselines and of every evolved candidate.
     pub train: TrainConfig,
-    /// Generations of the evolving methods.
-    pub iterations: usize,
+    /// Generations of the evolving methods (`iterations` in tables written
+    /// before the name was made one).
+    #[serde(alias = "iterations")]
+    pub generations: usize,
     /// Candidates per generation.
     pub candidates: usize,
     /// Who designs the reward programs.
@@ -239,7 +241,7 @@ impl ExperimentConfig {
             trials: 1000,
             workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
             train: TrainConfig::default(),
-            iterations: 4,
+            generations: 4,
             candidates: 4,
             designer: DesignerKind::Offline,
             review: ReviewerKind::Offline,
@@ -274,7 +276,7 @@ impl ExperimentConfig {
         cfg.qmix.batch = 64;
         cfg.qmix.replay = 8192;
         cfg.qmix.epsilon_steps = 1_000;
-        cfg.iterations = 2;
+        cfg.generations = 2;
         cfg.candidates = 1;
         cfg
     }
@@ -286,8 +288,8 @@ impl ExperimentConfig {
             (self.trials >= 1, "trials", "must be at least 1"),
             (self.workers >= 1, "workers", "must be at least 1"),
             (
-                self.iterations >= 2,
-                "iterations",
+                self.generations >= 2,
+                "generations",
                 "must be at least 2 (evolution needs a second generation)",
             ),
             (self.candidates >= 1, "candidates", "must be at least 1"),
@@ -529,12 +531,14 @@ mod tests {
     use serde_json::Value;
 
     /// Whether every key of `old` is in `new` with the same value: settings
-    /// added since (defaulted) may be new.
+    /// added since (defaulted) may be new, and a renamed one is under its
+    /// new name.
     fn covers(new: &Value, old: &Value) -> bool {
+        let renamed = |k: &str| if k == "iterations" { "generations" } else { k }.to_string();
         match (new, old) {
             (Value::Object(n), Value::Object(o)) => o
                 .iter()
-                .all(|(k, v)| n.get(k).is_some_and(|x| covers(x, v))),
+                .all(|(k, v)| n.get(&renamed(k)).is_some_and(|x| covers(x, v))),
             // An f32 setting reads back widened (0.05000000074505806) or in
             // its shortest form (0.05), depending on who wrote the file.
             (Value::Number(n), Value::Number(o)) if n.is_f64() || o.is_f64() => {
