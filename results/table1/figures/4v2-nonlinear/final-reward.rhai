@@ -1,12 +1,11 @@
 // Reward for 4 pursuers against 2 nonlinear evaders (0 obstacles); capture within 0.1 in 50 steps.
-// Offline designer, generation 2, candidate 0: 4 components from 6 retrieved ones.
-// Change from iter-00/cand-2 (success 99.9%, 19.69 steps): new component: a formation term, pursuers bunched at 40% of steps.
+// Offline designer, generation 1, candidate 3: 3 components from 7 retrieved ones.
+// Change from iter-00/cand-0 (success 100.0%, 18.12 steps): new component: a collision penalty, 1.0 teammate contacts per trial.
 //
 // Components (weight x the example's own scale):
 // - `distance` (weight 1.0, from reward-components/distance-closing-per-pursuer): Pays each pursuer for the distance it cut this step towards the free evader that was nearest before the step: the basic dense signal for chasing and catching. Reach for it first, in 3v1 or 4v2, when pursuers wander or learning is slow; weight 1 to 20 (5 in the paper, so a full-speed step earns at most about 0.4).
 // - `capture`, `finisher` (weight 1.0, from reward-components/capture-bonus-with-a-finisher-share): Defines success: 250 to the whole team per evader caught this step, plus 25 to each pursuer within the capture radius of it, so the one making the catch gets extra credit. It is the usual definition of success; size the team bonus (10 to 300) above ten times the largest per-step dense reward, or pursuers hover instead of finishing, but if it then holds most of the reward's magnitude it drowns the dense terms: shrink or drop it.
-// - `idle`, `time`, `timeout` (weight 1.0, from reward-components/time-timeout-and-idling-penalties): Makes slow captures cost more: -0.1 per step for the team, -2 per evader still free when the episode ends, and -0.05 for a pursuer that moved less than a fifth of its maximum step. Use it when captures are slow, pursuers hover near the evader, or one pursuer parks while teammates work.
-// - `spacing` (weight 1.0, from reward-components/even-spacing-at-2-pi-over-n-for-any-team): Rewards the k pursuers nearest each free evader for spreading evenly around it: (2 pi / k) over the widest gap between bearings, 1 when even, times 2, team-shared. The widest gap is where the evader breaks out, so this extends eq. 10 to 4v2 and any team size.
+// - `collision` (weight 1.0, from reward-components/collision-penalty-per-pursuer): Penalises a pursuer's own contacts: -0.2 for the arena wall, -0.5 for an obstacle and -0.3 for a teammate closer than 0.05. Add it in the obstacle scenario, or whenever trajectories show pursuers crashing into each other.
 // Individual credit: each pursuer is paid for its own approach.
 // Targets use prev_distance so they do not flip mid-step.
 fn c0_reward(s) {
@@ -45,47 +44,17 @@ fn c1_reward(s) {
   }
 }
 
-// Step cost for speed, timeout cost for failure, idle cost for parking.
+// Only the pursuer at fault pays; obstacles cost most, walls least.
 fn c2_reward(s) {
-  let idle = [];
-  let step_max = s.pursuer_speed * s.dt;
+  let out = [];
   for i in 0..s.n_pursuers {
-    let moved = length(s.pursuer(i) - s.prev_pursuer(i));
-    idle.push(if moved < 0.2 * step_max { -0.05 } else { 0.0 });
+    let c = 0.0;
+    if s.hit_wall(i) { c -= 0.2; }
+    if s.hit_obstacle(i) { c -= 0.5; }
+    if s.teammate_contact(i) { c -= 0.3; }
+    out.push(c);
   }
-  let left = 0;
-  for j in 0..s.n_evaders {
-    if !s.captured(j) { left += 1; }
-  }
-  #{
-    time: -0.1,
-    timeout: if s.done && left > 0 { -2.0 * left } else { 0.0 },
-    idle: idle,
-  }
-}
-
-fn c3_reward(s) {
-  let total = 0.0;
-  let groups = 0;
-  for j in 0..s.n_evaders {
-    if s.captured(j) { continue; }
-    let angles = [];
-    for i in 0..s.n_pursuers {
-      let mine = true;
-      for o in 0..s.n_evaders {
-        if o != j && !s.captured(o) && s.distance(i, o) < s.distance(i, j) { mine = false; }
-      }
-      if mine { angles.push(s.angle_around(j, i)); }
-    }
-    let k = angles.len();
-    if k < 2 { continue; }
-    angles.sort();
-    let widest = angles[0] + 2.0 * PI() - angles[k - 1];
-    for a in 1..k { widest = max(widest, angles[a] - angles[a - 1]); }
-    total += 2.0 * PI() / k / widest;
-    groups += 1;
-  }
-  #{ spacing: if groups > 0 { 2.0 * total / groups } else { 0.0 } }
+  #{ collision: out }
 }
 
 fn reward(s) {
@@ -96,10 +65,6 @@ fn reward(s) {
     out["capture"] = 1.0 * m1["capture"];
     out["finisher"] = 1.0 * m1["finisher"];
     let m2 = c2_reward(s);
-    out["idle"] = 1.0 * m2["idle"];
-    out["time"] = 1.0 * m2["time"];
-    out["timeout"] = 1.0 * m2["timeout"];
-    let m3 = c3_reward(s);
-    out["spacing"] = 1.0 * m3["spacing"];
+    out["collision"] = 1.0 * m2["collision"];
     out
 }
