@@ -499,7 +499,7 @@ fn export_writes_a_wide_actor_and_partition_images() {
 /// A float 3v1 actor with 2 x 128 hidden units: about 70 KiB.
 fn write_wide_float_actor(path: &std::path::Path) {
     use corral_core::{Activation, BasePolicy, EvaderKind, Init, Rng, Scenario, ScenarioParams};
-    use corral_trainer::{export::actor_bytes, learn::nn::Mlp};
+    use corral_trainer::{export::actor_bytes, nn::Mlp};
     let sc = Scenario::new(&ScenarioParams::new(3, 1, EvaderKind::Greedy), &[]).unwrap();
     let relu = Activation::Relu;
     let net = Mlp::new(

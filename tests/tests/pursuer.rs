@@ -9,7 +9,7 @@ use corral_core::{
 };
 use corral_evolve::demo;
 use corral_trainer::export::actor_bytes;
-use corral_trainer::learn::nn::Mlp;
+use corral_trainer::nn::Mlp;
 
 /// An untrained (random) actor written by the trainer's exporter.
 fn random_actor_file(sc: &Scenario, dir: &std::path::Path) -> std::path::PathBuf {

@@ -8,7 +8,7 @@ use corral_core::{BasePolicy, EvaderKind, Evaders, Game, Scenario, State, Vec2};
 use corral_trainer::baselines::interceptor::Interceptor;
 use corral_trainer::baselines::reference::Planner;
 use corral_trainer::learn::distill::{DaggerConfig, DaggerRound, Teacher, dagger, teacher_for};
-use corral_trainer::learn::nn::{Mlp, Tape};
+use corral_trainer::nn::{Mlp, Tape};
 use corral_trainer::scenario_file::load;
 use corral_trainer::sim::rollout::Pilot;
 

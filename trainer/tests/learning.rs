@@ -7,10 +7,10 @@ use corral_core::{
     StepInfo, Vec2,
 };
 use corral_trainer::export::actor_bytes;
-use corral_trainer::learn::nn::{Adam, Mlp, Tape, clip_grad_norm, soft_update};
 use corral_trainer::learn::replay::{Replay, Transitions};
 use corral_trainer::learn::run::CHECKPOINT_SEED;
 use corral_trainer::learn::train::{Algo, TrainConfig, train};
+use corral_trainer::nn::{Adam, Mlp, Tape, clip_grad_norm, soft_update};
 use corral_trainer::reward::expert::ExpertReward;
 use corral_trainer::reward::{Reward, RewardInput};
 use corral_trainer::sim::eval::{EVAL_SEED, evaluate};

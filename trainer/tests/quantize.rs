@@ -144,7 +144,7 @@ fn a_distilled_4v2_actor_keeps_its_success_in_int8() {
 fn a_target_choice_among_six_evaders_quantises_every_score() {
     use corral_core::{Activation, BasePolicy, Init, ObservationLayout, Rng, ScenarioParams};
     use corral_trainer::export::actor_bytes;
-    use corral_trainer::learn::nn::Mlp;
+    use corral_trainer::nn::Mlp;
     let params = ScenarioParams::new(3, 6, EvaderKind::Greedy);
     let sc = Scenario::new(&params, &[]).unwrap();
     let d = ObservationLayout::for_scenario(&sc).len();

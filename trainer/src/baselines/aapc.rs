@@ -34,7 +34,7 @@
 //!    away from each teammate closer than `teammate_range`. The pursuer flies
 //!    that heading at full speed.
 
-use crate::baselines::apollonius::apollonius_disk;
+use crate::apollonius::apollonius_disk;
 use crate::sim::rollout::Pilot;
 use anyhow::{Result, ensure};
 use corral_core::{MAX_EVADERS, MAX_PURSUERS, Obstacle, Scenario, State, Vec2};

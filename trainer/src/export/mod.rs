@@ -1,7 +1,7 @@
 //! Trained actors written in the core's actor format, as f32 files here and
 //! as int8 files calibrated on played episodes (`quantize`).
 
-use crate::learn::nn::Mlp;
+use crate::nn::Mlp;
 use anyhow::Result;
 use corral_core::{
     Actor, ActorMeta, BasePolicy, Init, LayerSpec, ObservationLayout, Scenario, ScenarioSummary,

@@ -18,7 +18,7 @@
 
 use crate::baselines::interceptor::Interceptor;
 use crate::baselines::reference::Planner;
-use crate::learn::nn::{Adam, Mlp, Tape, masked_softmax, shuffle};
+use crate::nn::{Adam, Mlp, Tape, masked_softmax, shuffle};
 use crate::pool;
 use crate::sim::rollout::Pilot;
 use anyhow::{Context, Result, bail, ensure};

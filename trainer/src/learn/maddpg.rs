@@ -4,8 +4,8 @@
 //! gradients. With `share_actor`, identical pursuers share one actor (its
 //! gradient is the sum of every pursuer's policy gradient).
 
-use crate::learn::nn::{Adam, Mlp, Tape, clip_grad_norm, soft_update};
 use crate::learn::replay::{Replay, Transitions};
+use crate::nn::{Adam, Mlp, Tape, clip_grad_norm, soft_update};
 use corral_core::{Activation, Rng};
 use serde::{Deserialize, Serialize};
 

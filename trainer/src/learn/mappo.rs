@@ -11,8 +11,8 @@
 
 use crate::export::{Team, parse_team};
 use crate::learn::maddpg::Losses;
-use crate::learn::nn::{Adam, Mlp, Tape, clip_grad_norm, masked_softmax, shuffle};
 use crate::learn::run::{Base, Learner, Schedule, TrainingLog, checkpoint_trials, gaussian, run};
+use crate::nn::{Adam, Mlp, Tape, clip_grad_norm, masked_softmax, shuffle};
 use crate::reward::Reward;
 use crate::sim::batch::StepBatch;
 use crate::sim::rollout::Policy;

@@ -1,5 +1,4 @@
-//! Learning: small MLPs with an explicit backward pass (`nn`), the replay
-//! ring (`replay`), the one training loop behind the `Learner` trait
+//! Learning, over the MLPs of [`crate::nn`]: the replay ring (`replay`), the one training loop behind the `Learner` trait
 //! (`run`), a run's settings and its entry point (`train`), the learners
 //! MADDPG (`maddpg`) and MAPPO (`mappo`), the QMIX baseline (`qmix`), and
 //! distillation of a teacher into an actor (`distill`).
@@ -7,7 +6,6 @@
 pub mod distill;
 pub mod maddpg;
 pub mod mappo;
-pub mod nn;
 pub mod qmix;
 pub mod replay;
 pub mod run;

@@ -20,9 +20,9 @@
 //!   the measure, and 16 headings cost at most cos(11.25 deg) = 2% of speed.
 
 use crate::learn::maddpg::Losses;
-use crate::learn::nn::{Adam, Mlp, Tape};
 use crate::learn::replay::{Replay, Transitions, Widths};
 use crate::learn::run::{Learner, TrainingLog, checkpoint_trials, run, schedule_of};
+use crate::nn::{Adam, Mlp, Tape};
 use crate::reward::Reward;
 use crate::sim::batch::StepBatch;
 use crate::sim::rollout::{Pilot, Policy};

@@ -8,11 +8,11 @@ use crate::export::{Team, parse_team};
 use crate::learn::distill::{DaggerConfig, DaggerRound, Init, dagger, teacher_for};
 use crate::learn::maddpg::{Losses, Maddpg, MaddpgConfig};
 use crate::learn::mappo::{MappoConfig, train_mappo};
-use crate::learn::nn::Mlp;
 use crate::learn::replay::Replay;
 use crate::learn::run::{
     Base, Learner, TrainingLog, checkpoint_trials, gaussian, run, schedule_of,
 };
+use crate::nn::Mlp;
 use crate::reward::Reward;
 use crate::sim::batch::StepBatch;
 use crate::sim::rollout::Policy;
@@ -335,7 +335,7 @@ struct MaddpgLearner<'a> {
 }
 
 impl Learner for MaddpgLearner<'_> {
-    type Snapshot = Vec<crate::learn::nn::Mlp>;
+    type Snapshot = Vec<crate::nn::Mlp>;
 
     fn explore(&mut self, obs: &[f32], steps: u64, rng: &mut Rng, commands: &mut [Vec2]) -> f32 {
         let cfg = self.cfg;

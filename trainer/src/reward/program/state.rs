@@ -1,7 +1,7 @@
 //! What a program sees of the game: a snapshot of one step, passed to the
 //! script as a native type.
 
-use crate::baselines::apollonius::{apollonius_disk, intersection_area};
+use crate::apollonius::{apollonius_disk, intersection_area};
 use crate::reward::RewardInput;
 use corral_core::{MAX_PURSUERS, StepInfo, Vec2};
 use rhai::{Dynamic, EvalAltResult, FLOAT, INT};
