@@ -81,6 +81,17 @@ pub(super) enum Designed {
     },
 }
 
+impl Designed {
+    fn failed(status: CandidateStatus, error: String, attempts: usize, reviews: usize) -> Self {
+        Self::Failed {
+            status,
+            error,
+            attempts,
+            review_failures: reviews,
+        }
+    }
+}
+
 impl Session<'_> {
     /// Asks for one candidate, sending failed replies back for repair and
     /// programs the review stops back for revision, each up to its limit.
@@ -108,12 +119,7 @@ impl Session<'_> {
                 _ => Stage::Repair,
             };
             let f = failure.as_ref().map(|(r, e)| (r.as_str(), e.as_str()));
-            let failed = |status, error: String| Designed::Failed {
-                status,
-                error,
-                attempts: attempt,
-                review_failures,
-            };
+            let failed = |status, error| Designed::failed(status, error, attempt, review_failures);
             let parts = Parts {
                 templates: self.templates,
                 task: self.task,
@@ -183,33 +189,17 @@ impl Session<'_> {
                             review_failures,
                         });
                     };
-                    let review_file = cand.review(attempt);
-                    let review: Review = if review_file.exists() {
-                        read_json(&review_file)?
-                    } else {
-                        let req = ReviewRequest {
-                            task: self.task,
-                            source: checked.source(),
-                            seed: derive_seed(
-                                self.cfg.seed,
-                                &[it as u64, c as u64, attempt as u64, 0x7e],
-                            ),
-                        };
-                        hold::at("review", &candidate_label(it, c))?;
-                        match r.review(&req) {
-                            Ok(v) => v,
-                            Err(e) => {
-                                return Ok(Designed::Failed {
-                                    status: CandidateStatus::Unanswered,
-                                    error: format!("the reviewer could not answer: {e:#}"),
-                                    attempts,
-                                    review_failures,
-                                });
-                            }
+                    let review = match self.review(designer, r, a, attempt, checked.source())? {
+                        Ok(review) => review,
+                        Err(error) => {
+                            return Ok(Designed::failed(
+                                CandidateStatus::Unanswered,
+                                error,
+                                attempts,
+                                review_failures,
+                            ));
                         }
                     };
-                    write_json(&review_file, &review)?;
-                    self.record_spending(designer, Some(&*r))?;
                     if review.passed {
                         return Ok(Designed::Program {
                             program: candidate(checked, reply.genome),
@@ -220,12 +210,12 @@ impl Session<'_> {
                     review_failures += 1;
                     let reasons = review.reasons();
                     if review_failures > self.cfg.max_reviews {
-                        return Ok(Designed::Failed {
-                            status: CandidateStatus::Rejected,
-                            error: format!("the review stopped it: {reasons}"),
+                        return Ok(Designed::failed(
+                            CandidateStatus::Rejected,
+                            format!("the review stopped it: {reasons}"),
                             attempts,
                             review_failures,
-                        });
+                        ));
                     }
                     last_review = Some((review, reply.genome.clone()));
                     format!(
@@ -236,12 +226,12 @@ impl Session<'_> {
                     last_review = None;
                     repairs += 1;
                     if repairs > self.cfg.max_repairs {
-                        return Ok(Designed::Failed {
-                            status: CandidateStatus::Invalid,
-                            error: e,
+                        return Ok(Designed::failed(
+                            CandidateStatus::Invalid,
+                            e,
                             attempts,
                             review_failures,
-                        });
+                        ));
                     }
                     if reply.truncated {
                         format!(
@@ -255,6 +245,37 @@ impl Session<'_> {
             failure = Some((reply.text.clone(), error));
             attempt += 1;
         }
+    }
+
+    /// The review of reply `attempt`'s program: recorded, or asked for and
+    /// recorded; `Err` says why a reviewer could not answer.
+    fn review(
+        &self,
+        designer: &dyn Designer,
+        reviewer: &mut dyn Reviewer,
+        a: &Asked<'_>,
+        attempt: usize,
+        source: &str,
+    ) -> Result<Result<Review, String>> {
+        let (it, c) = (a.iteration, a.candidate);
+        let file = self.run.candidate(it, c).review(attempt);
+        let review: Review = if file.exists() {
+            read_json(&file)?
+        } else {
+            let req = ReviewRequest {
+                task: self.task,
+                source,
+                seed: derive_seed(self.cfg.seed, &[it as u64, c as u64, attempt as u64, 0x7e]),
+            };
+            hold::at("review", &candidate_label(it, c))?;
+            match reviewer.review(&req) {
+                Ok(v) => v,
+                Err(e) => return Ok(Err(format!("the reviewer could not answer: {e:#}"))),
+            }
+        };
+        write_json(&file, &review)?;
+        self.record_spending(designer, Some(&*reviewer))?;
+        Ok(Ok(review))
     }
 
     /// Keeps `ledger.json` up to date when a model is called.

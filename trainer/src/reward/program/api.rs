@@ -16,6 +16,14 @@ fn heading(d: V2) -> FLOAT {
 }
 
 pub(super) fn register_api(engine: &mut Engine) {
+    register_vectors(engine);
+    register_properties(engine);
+    register_per_agent(engine);
+    register_team(engine);
+}
+
+/// `Vec2` and its arithmetic, and arrays of numbers scaled elementwise.
+fn register_vectors(engine: &mut Engine) {
     engine.register_type_with_name::<V2>("Vec2");
     engine.register_get("x", |v: &mut V2| v.x);
     engine.register_get("y", |v: &mut V2| v.y);
@@ -67,7 +75,11 @@ pub(super) fn register_api(engine: &mut Engine) {
     }
     engine.register_fn("*", scale);
     engine.register_fn("*", |k: FLOAT, a: rhai::Array| scale(a, k));
+}
 
+/// The state's properties: team sizes, the step, the game's constants and
+/// this step's captures.
+fn register_properties(engine: &mut Engine) {
     engine.register_type_with_name::<ProgramState>("State");
     engine.register_get("n_pursuers", |s: &mut ProgramState| s.n as INT);
     engine.register_get("n_evaders", |s: &mut ProgramState| s.m as INT);
@@ -84,6 +96,11 @@ pub(super) fn register_api(engine: &mut Engine) {
         INT::from(s.info.captured_now.count_ones())
     });
     engine.register_get("done", |s: &mut ProgramState| s.info.done);
+}
+
+/// Per-agent queries: positions, commands, distances and angles of one
+/// pursuer or evader, checked indices.
+fn register_per_agent(engine: &mut Engine) {
     engine.register_fn("pursuer", |s: &mut ProgramState, i: INT| -> Res<V2> {
         Ok(s.pursuers[s.pursuer_index(i)?])
     });
@@ -210,8 +227,11 @@ pub(super) fn register_api(engine: &mut Engine) {
             Ok(s.angle_around(j, i))
         },
     );
-    // Whole-team forms: one call instead of one per pursuer (calls into the
-    // host are the dearest thing a script does).
+}
+
+/// Whole-team forms: one call instead of one per pursuer (calls into the
+/// host are the dearest thing a script does).
+fn register_team(engine: &mut Engine) {
     engine.register_fn(
         "angles_around",
         |s: &mut ProgramState, j: INT| -> Res<rhai::Array> {
