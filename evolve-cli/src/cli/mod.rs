@@ -142,11 +142,21 @@ pub fn load_toml<T: DeserializeOwned + Serialize + Default>(path: &Path, what: &
     let context = || format!("reading {what} {}", path.display());
     // Parsed as it stands first, for errors that point into the file.
     toml::from_str::<T>(&text).with_context(context)?;
-    let over: toml::Table = toml::from_str(&text).with_context(context)?;
+    let mut over: toml::Table = toml::from_str(&text).with_context(context)?;
+    // A key under its old name would sit beside the default under the new.
+    for (old, new) in OLD_NAMES {
+        if let Some(v) = over.remove(old) {
+            over.insert(new.into(), v);
+        }
+    }
     let mut merged = toml::Table::try_from(T::default()).context("serializing the defaults")?;
     merge(&mut merged, over);
     T::deserialize(merged).with_context(context)
 }
+
+/// Settings files' keys that were renamed, old name first; serde reads
+/// both (its aliases), and `load_toml` lays the old one over the new.
+const OLD_NAMES: [(&str, &str); 2] = [("iterations", "generations"), ("replay", "recorded")];
 
 /// Lays `over` onto `base`, table by table.
 fn merge(base: &mut toml::Table, over: toml::Table) {
@@ -220,11 +230,12 @@ mod tests {
         let f = file("generations = 2\n[train]\nseed = 7\n[train.mappo]\nenvs = 8\n");
         let cfg: EvolveConfig = load_toml(f.path(), "evolve config").unwrap();
         assert_eq!((cfg.generations, cfg.train.seed), (2, 7));
-        // The old name, in files and runs written before it changed.
-        let f = file("iterations = 3\n");
+        assert_eq!((cfg.train.algo, cfg.train.mappo.envs), (Algo::Mappo, 8));
+        // The old names, in files written before they changed.
+        let f = file("iterations = 3\nreplay = \"runs/old\"\n");
         let cfg: EvolveConfig = load_toml(f.path(), "evolve config").unwrap();
         assert_eq!(cfg.generations, 3);
-        assert_eq!((cfg.train.algo, cfg.train.mappo.envs), (Algo::Mappo, 8));
+        assert_eq!(cfg.recorded, Some("runs/old".into()));
 
         // A manifest written before the learner was recorded.
         let mut old = serde_json::to_value(TrainConfig::default()).unwrap();
