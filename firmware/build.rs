@@ -1,10 +1,10 @@
 //! Generates memory.x for the board chosen by feature, from the core's board
 //! table (so the linker and `corral export --partition` agree on the actor
-//! partition's address), and fixes the game from `CORRAL_SCENARIO`
-//! (`PxE-EVADER`, default `3v1-greedy`): the team sizes and the evader
-//! strategy, the only one compiled in.
+//! partition's address), and fixes the game from `CORRAL_SCENARIO`: a
+//! preset without obstacles from the core's table, the host's presets
+//! (default `3v1-greedy`), whose evader strategy is the only one compiled in.
 
-use corral_core::{BOARDS, Board};
+use corral_core::{BOARDS, Board, PRESETS};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -75,21 +75,28 @@ fn main() {
 
     println!("cargo:rerun-if-env-changed=CORRAL_SCENARIO");
     let scenario = std::env::var("CORRAL_SCENARIO").unwrap_or_else(|_| "3v1-greedy".into());
-    let parsed = scenario.split_once('-').and_then(|(teams, evader)| {
-        let (p, e) = teams.split_once('v')?;
-        Some((p.parse::<u8>().ok()?, e.parse::<u8>().ok()?, evader))
-    });
-    let Some((pursuers, evaders, evader @ ("greedy" | "nonlinear"))) = parsed else {
+    // The firmware keeps no room for obstacles (config.rs).
+    let open: Vec<&str> = PRESETS
+        .iter()
+        .filter(|p| p.obstacles.is_empty())
+        .map(|p| p.name)
+        .collect();
+    let Some(preset) = PRESETS
+        .iter()
+        .position(|p| p.name == scenario && p.obstacles.is_empty())
+    else {
         panic!(
-            "CORRAL_SCENARIO={scenario:?}: expected PURSUERSvEVADERS-greedy or -nonlinear, e.g. 3v1-greedy"
+            "CORRAL_SCENARIO={scenario:?}: expected a preset without obstacles: {}",
+            open.join(", ")
         );
     };
+    let evader = PRESETS[preset].params.evader.name();
     let build = format!(
         "/// Index of the build's board in `corral_core::BOARDS`.\n\
          pub const BOARD_INDEX: usize = {index};\n\
          /// Device interrupts of the build's chip.\npub const INTERRUPTS: usize = {};\n\
-         /// Pursuers in the build's game.\npub const PURSUERS: usize = {pursuers};\n\
-         /// Evaders in the build's game.\npub const EVADERS: usize = {evaders};\n",
+         /// Index of the build's game in `corral_core::PRESETS`.\n\
+         pub const PRESET_INDEX: usize = {preset};\n",
         b.interrupts
     );
     std::fs::write(out.join("build_config.rs"), build).expect("writing build_config.rs");

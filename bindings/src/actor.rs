@@ -7,7 +7,7 @@ use crate::arrays::{f32_array, shape_text, to_numpy};
 use crate::errors::ActorFileError;
 use crate::scenario::Scenario;
 use corral_core::{
-    Activation, ActorMeta, BasePolicy, Init, LayerSpec, ObservationLayout, ScenarioSummary,
+    Activation, ActorMeta, BasePolicy, Init, LayerSpec, ObservationLayout, Placement, ScenarioSummary,
     encoded_len, write_actor,
 };
 use pyo3::exceptions::{
@@ -199,7 +199,8 @@ impl Actor {
     /// `agent` (the pursuer it was trained for, `None` when shared by the
     /// team), `run_id` (the training run), `base` (what the network's output
     /// corrects: `"none"` or `"greedy"`) and `scenario` (evader strategy,
-    /// step limit, arena, speeds, dt, capture radius).
+    /// step limit, arena, speeds, dt, capture radius, and `starts`: how
+    /// agents start, `None` in files older than format version 7).
     #[getter]
     fn metadata<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let m = self.core().meta();
@@ -226,6 +227,31 @@ impl Actor {
         s.set_item("evader_speed", sc.evader_speed)?;
         s.set_item("dt", sc.dt)?;
         s.set_item("capture_radius", sc.capture_radius)?;
+        let starts = sc
+            .starts
+            .map(|st| -> PyResult<Bound<'py, PyDict>> {
+                let t = PyDict::new(py);
+                match st.placement {
+                    Placement::Uniform => t.set_item("placement", "uniform")?,
+                    Placement::Ring {
+                        evader_half_width,
+                        pursuer_band,
+                    } => {
+                        let ring = PyDict::new(py);
+                        ring.set_item("evader_half_width", evader_half_width)?;
+                        ring.set_item("pursuer_band", pursuer_band)?;
+                        let placement = PyDict::new(py);
+                        placement.set_item("ring", ring)?;
+                        t.set_item("placement", placement)?;
+                    }
+                }
+                t.set_item("min_separation", st.min_separation)?;
+                t.set_item("min_start_distance", st.min_start_distance)?;
+                t.set_item("agent_radius", st.agent_radius)?;
+                Ok(t)
+            })
+            .transpose()?;
+        s.set_item("starts", starts)?;
         d.set_item("scenario", s)?;
         Ok(d)
     }
@@ -437,7 +463,7 @@ pub fn export_actor<'py>(
         // Weights from Python: nothing says they were distilled.
         init: Init::Scratch,
     };
-    let mut blob = vec![0u8; encoded_len(&specs)];
+    let mut blob = vec![0u8; encoded_len(&meta, &specs)];
     let n = write_actor(&meta, &specs, &mut blob)
         .map_err(|e| ActorFileError::new_err(format!("cannot export the layers: {e}")))?;
     Ok(PyBytes::new(py, &blob[..n]))

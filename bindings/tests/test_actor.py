@@ -44,7 +44,8 @@ def numpy_reference(layers: list[dict], obs: np.ndarray) -> np.ndarray:
 
 def test_trained_actor_metadata_and_layers(trained_actor: corral.Actor, trained_run) -> None:
     m = trained_actor.metadata
-    assert m["format_version"] == corral.ACTOR_FORMAT_VERSION == 1
+    # A float actor that records its game's starts: format version 7.
+    assert corral.ACTOR_FORMAT_VERSION == 1 and m["format_version"] == 7
     assert m["observation_layout"] == {
         "version": 1, "pursuers": 3, "evaders": 1,
         "obstacle_slots": 0, "length": 11,
@@ -53,6 +54,9 @@ def test_trained_actor_metadata_and_layers(trained_actor: corral.Actor, trained_
     s = m["scenario"]
     assert s["evader"] == "greedy" and s["step_limit"] == 50
     assert s["capture_radius"] == pytest.approx(0.1) and s["dt"] == pytest.approx(0.1)
+    ring = s["starts"]["placement"]["ring"]
+    assert ring["evader_half_width"] == pytest.approx(0.3)
+    assert s["starts"]["min_separation"] == pytest.approx(0.2)
     assert isinstance(m["run_id"], int)
     assert trained_actor.sizes == [11, 64, 64, 2]
     layers = trained_actor.layers

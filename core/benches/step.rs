@@ -164,7 +164,7 @@ fn actor_inference(c: &mut Criterion) {
             base: BasePolicy::None,
             init: Init::Scratch,
         };
-        let mut blob = vec![0u8; encoded_len(&specs)];
+        let mut blob = vec![0u8; encoded_len(&meta, &specs)];
         write_actor(&meta, &specs, &mut blob).unwrap();
         let actor = Actor::parse(&blob).unwrap();
         let mut scratch = vec![0.0f32; actor.scratch_len()];

@@ -39,6 +39,7 @@ pub use game::params::{
     ScenarioParams,
 };
 pub use game::placement::PlacementError;
+pub use game::presets::{PRESETS, Preset, Shape, preset};
 pub use game::pursuit::{Assignment, GreedyPursuit, PursuitError, chosen_command, greedy_command};
 pub use game::roadmap::{CORNERS_PER_OBSTACLE, Route};
 pub use game::scenario::{Scenario, ScenarioError};
@@ -48,8 +49,9 @@ pub use nn::format::f32::{LayerSpec, encoded_len};
 pub use nn::format::file::{widen_int8_actor, widened_len, write_actor, write_int8_actor};
 pub use nn::format::header::{
     ACTOR_FORMAT_VERSION, Activation, ActorError, ActorMeta, BASE_POLICY_FORMAT_VERSION,
-    BasePolicy, INIT_FORMAT_VERSION, INT8_ACTOR_FORMAT_VERSION, Init, LayerView, ScenarioSummary,
-    TARGET_CHOICE_FORMAT_VERSION, WIDE_ACTOR_FORMAT_VERSION, WeightType,
+    BasePolicy, INIT_FORMAT_VERSION, INT8_ACTOR_FORMAT_VERSION, Init, LayerView,
+    STARTS_FORMAT_VERSION, ScenarioSummary, Starts, TARGET_CHOICE_FORMAT_VERSION,
+    WIDE_ACTOR_FORMAT_VERSION, WeightType,
 };
 pub use nn::format::int8::{Channel, Int8LayerSpec, TensorQuant, encoded_len_int8};
 pub use nn::partition::{

@@ -4,8 +4,9 @@
 use corral_core::{
     ACTOR_FORMAT_VERSION, Activation, Actor, ActorError, ActorMeta, BASE_POLICY_FORMAT_VERSION,
     BasePolicy, EvaderKind, INIT_FORMAT_VERSION, InferenceError, Init, LayerSpec,
-    ObservationLayout, Obstacle, Rng, Scenario, ScenarioParams, ScenarioSummary,
-    TARGET_CHOICE_FORMAT_VERSION, Vec2, chosen_command, encoded_len, greedy_command, write_actor,
+    ObservationLayout, Obstacle, Placement, Rng, STARTS_FORMAT_VERSION, Scenario, ScenarioParams,
+    ScenarioSummary, Starts, TARGET_CHOICE_FORMAT_VERSION, Vec2, chosen_command, encoded_len,
+    greedy_command, write_actor,
 };
 
 /// Weights and biases of one layer, input-major.
@@ -40,11 +41,17 @@ fn scenario_3v1() -> Scenario {
     Scenario::new(&ScenarioParams::new(3, 1, EvaderKind::Greedy), &[]).unwrap()
 }
 
+/// An actor's meta as writers before format version 7 made it (no starts),
+/// so each version's own test sees its version; `starts_are_recorded` tests
+/// version 7.
 fn meta(sc: &Scenario) -> ActorMeta {
     ActorMeta {
         layout: ObservationLayout::for_scenario(sc),
         agent: Some(1),
-        scenario: ScenarioSummary::of(sc),
+        scenario: ScenarioSummary {
+            starts: None,
+            ..ScenarioSummary::of(sc)
+        },
         run_id: 0x0123_4567_89AB_CDEF,
         base: BasePolicy::None,
         init: Init::Scratch,
@@ -66,7 +73,7 @@ fn specs(layers: &[Dense]) -> Vec<LayerSpec<'_>> {
 
 fn encode(layers: &[Dense], sc: &Scenario) -> Vec<u8> {
     let specs = specs(layers);
-    let mut blob = vec![0u8; encoded_len(&specs)];
+    let mut blob = vec![0u8; encoded_len(&meta(sc), &specs)];
     let n = write_actor(&meta(sc), &specs, &mut blob).unwrap();
     assert_eq!(n, blob.len());
     blob
@@ -254,9 +261,9 @@ fn resealed_but_inconsistent_blobs_get_the_right_error() {
     magic[0] = b'X';
     assert_eq!(Actor::parse(&magic).unwrap_err(), ActorError::BadMagic);
     assert_eq!(
-        edit(4, &(TARGET_CHOICE_FORMAT_VERSION + 1).to_le_bytes()).unwrap_err(),
+        edit(4, &(STARTS_FORMAT_VERSION + 1).to_le_bytes()).unwrap_err(),
         ActorError::UnsupportedVersion {
-            found: TARGET_CHOICE_FORMAT_VERSION + 1
+            found: STARTS_FORMAT_VERSION + 1
         }
     );
     // Before version 3 the base-policy byte is reserved.
@@ -357,7 +364,7 @@ fn a_distilled_actor_records_its_start_in_version_5() {
             init: Init::Teacher,
             ..meta(&sc)
         };
-        let mut blob = vec![0u8; encoded_len(&specs)];
+        let mut blob = vec![0u8; encoded_len(&meta(&sc), &specs)];
         write_actor(&distilled, &specs, &mut blob).unwrap();
         assert_eq!(&blob[4..6], &INIT_FORMAT_VERSION.to_le_bytes());
         assert_eq!((blob[52], blob[53]), (base as u8, 1));
@@ -392,7 +399,7 @@ fn choosing(sc: &Scenario, biases: &[f32]) -> Vec<u8> {
     last.weights.fill(0.0);
     last.biases = biases.to_vec();
     let specs = specs(&layers);
-    let mut blob = vec![0u8; encoded_len(&specs)];
+    let mut blob = vec![0u8; encoded_len(&meta(sc), &specs)];
     let m = ActorMeta {
         base: BasePolicy::TargetChoice,
         init: Init::Teacher,
@@ -480,7 +487,7 @@ fn a_target_choice_needs_version_6_and_one_score_per_evader() {
     let d = ObservationLayout::for_scenario(&sc).len();
     let layers = random_mlp(&[d, 8, 2], 9);
     let specs = specs(&layers);
-    let mut blob = vec![0u8; encoded_len(&specs)];
+    let mut blob = vec![0u8; encoded_len(&meta(&sc), &specs)];
     let m = ActorMeta {
         base: BasePolicy::TargetChoice,
         ..meta(&sc)
@@ -505,7 +512,7 @@ fn residual_actors_are_version_3_and_add_greedy_pursuit() {
         base: BasePolicy::Greedy,
         ..meta(&sc)
     };
-    let mut blob = vec![0u8; encoded_len(&specs)];
+    let mut blob = vec![0u8; encoded_len(&meta(&sc), &specs)];
     write_actor(&residual, &specs, &mut blob).unwrap();
     assert_eq!(&blob[4..6], &BASE_POLICY_FORMAT_VERSION.to_le_bytes());
     assert_eq!(blob[52], 1);
@@ -575,7 +582,7 @@ fn writing_checks_its_inputs() {
         write_actor(&meta(&sc), &specs, &mut small),
         Err(ActorError::BufferTooSmall { .. })
     ));
-    let mut buf = vec![0u8; encoded_len(&specs)];
+    let mut buf = vec![0u8; encoded_len(&meta(&sc), &specs)];
     specs[0].biases = &layers[0].biases[..3];
     assert!(matches!(
         write_actor(&meta(&sc), &specs, &mut buf),
@@ -584,7 +591,7 @@ fn writing_checks_its_inputs() {
     // A network whose output is not a velocity.
     let three = random_mlp(&[11, 8, 3], 10);
     let specs = self::specs(&three);
-    let mut buf = vec![0u8; encoded_len(&specs)];
+    let mut buf = vec![0u8; encoded_len(&meta(&sc), &specs)];
     assert_eq!(
         write_actor(&meta(&sc), &specs, &mut buf),
         Err(ActorError::OutputCount {
@@ -624,4 +631,88 @@ fn inputs_the_fuzzer_crashed_on_are_errors() {
         seen += 1;
     }
     assert!(seen > 0);
+}
+
+#[test]
+fn starts_are_recorded_in_version_7_and_checked_by_name() {
+    let ring = Placement::Ring {
+        evader_half_width: 0.3,
+        pursuer_band: 0.2,
+    };
+    let mut params = ScenarioParams::new(3, 1, EvaderKind::Greedy);
+    params.placement = ring;
+    params.min_separation = 0.2;
+    let trained = Scenario::new(&params, &[]).unwrap();
+    let layers = random_mlp(&[ObservationLayout::for_scenario(&trained).len(), 8, 2], 11);
+    let specs = specs(&layers);
+    let m = ActorMeta {
+        scenario: ScenarioSummary::of(&trained),
+        ..meta(&trained)
+    };
+    let mut blob = vec![0u8; encoded_len(&m, &specs)];
+    let n = write_actor(&m, &specs, &mut blob).unwrap();
+    assert_eq!(n, encoded_len(&meta(&trained), &specs) + 24);
+    assert_eq!(&blob[4..6], &STARTS_FORMAT_VERSION.to_le_bytes());
+    let actor = Actor::parse(&blob).unwrap();
+    let starts = actor.meta().scenario.starts.unwrap();
+    assert_eq!(starts, Starts::of(&params));
+    assert_eq!(actor.meta().scenario_params(), params);
+    actor.check_game(&trained).unwrap();
+
+    // The same game with uniform starts, or other distances: refused by name.
+    let mut uniform = params;
+    uniform.placement = Placement::Uniform;
+    let other = Scenario::new(&uniform, &[]).unwrap();
+    assert_eq!(
+        actor.check_game(&other),
+        Err(ActorError::OtherGame { field: "placement" })
+    );
+    assert!(
+        ActorError::OtherGame { field: "placement" }
+            .to_string()
+            .contains("`placement`")
+    );
+    let mut apart = params;
+    apart.min_separation = 0.1;
+    assert_eq!(
+        actor.check_game(&Scenario::new(&apart, &[]).unwrap()),
+        Err(ActorError::OtherGame {
+            field: "min_separation"
+        })
+    );
+    // A file from before version 7 says nothing of starts: either game runs it.
+    let old = encode(&layers, &trained);
+    let old = Actor::parse(&old).unwrap();
+    assert_eq!(old.meta().scenario.starts, None);
+    old.check_game(&other).unwrap();
+    let mut faster = uniform;
+    faster.pursuer_speed = 0.6;
+    assert_eq!(
+        old.check_game(&Scenario::new(&faster, &[]).unwrap()),
+        Err(ActorError::OtherGame {
+            field: "pursuer_speed"
+        })
+    );
+
+    // The block: an unknown placement, a ring value in a uniform start, a
+    // non-finite distance and a reserved byte are each refused.
+    let block = n - 4 - 24;
+    let nan = f32::NAN.to_le_bytes();
+    for (at, bytes) in [(block, &[2u8][..]), (block + 1, &[1]), (block + 16, &nan)] {
+        let mut bad = blob.clone();
+        bad[at..at + bytes.len()].copy_from_slice(bytes);
+        let bad = reseal(bad);
+        assert_eq!(Actor::parse(&bad).unwrap_err(), ActorError::BadStarts);
+    }
+    let mut ring_in_uniform = blob.clone();
+    ring_in_uniform[block] = 0;
+    assert_eq!(
+        Actor::parse(&reseal(ring_in_uniform)).unwrap_err(),
+        ActorError::BadStarts
+    );
+    // A version 7 file cut before its block is truncated, not misread.
+    assert!(matches!(
+        Actor::parse(&reseal(blob[..n - 24].to_vec())).unwrap_err(),
+        ActorError::Truncated { .. }
+    ));
 }

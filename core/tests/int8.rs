@@ -92,13 +92,17 @@ fn encode(m: &Model, last: Activation) -> Vec<u8> {
     let meta = ActorMeta {
         layout: ObservationLayout::for_scenario(&sc),
         agent: None,
-        scenario: ScenarioSummary::of(&sc),
+        // As before format version 7: the int8 versions' own layout.
+        scenario: ScenarioSummary {
+            starts: None,
+            ..ScenarioSummary::of(&sc)
+        },
         run_id: 5,
         base: BasePolicy::None,
         init: Init::Scratch,
     };
     let specs = specs(m, last);
-    let mut blob = vec![0; encoded_len_int8(&specs)];
+    let mut blob = vec![0; encoded_len_int8(&meta, &specs)];
     let n = write_int8_actor(&meta, &specs, &mut blob).unwrap();
     assert_eq!(n, blob.len());
     blob

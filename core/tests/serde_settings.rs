@@ -97,7 +97,7 @@ fn settings_round_trip() {
 }
 
 #[test]
-fn scenario_params_read_with_every_field_and_no_other() {
+fn scenario_params_read_with_every_field_no_other_and_defaults() {
     // Values of no preset, so that every field is read, not defaulted; as
     // an inline table, the form of a scenario nested in a host's file.
     let fields = [
@@ -139,6 +139,34 @@ fn scenario_params_read_with_every_field_and_no_other() {
     assert_eq!(read::<ScenarioParams>(&table(&fields)).unwrap(), want);
     let unknown = [&fields[..], &["name = \"3v1-greedy\""]].concat();
     assert!(read::<ScenarioParams>(&table(&unknown)).is_err());
-    let missing: Vec<&str> = fields.into_iter().filter(|f| *f != "dt = 0.05").collect();
-    assert!(read::<ScenarioParams>(&table(&missing)).is_err());
+    // Left out, a value is the core's default; the team sizes and the
+    // evaders' kind have none.
+    let without = |field: &str| -> Vec<&str> {
+        fields
+            .into_iter()
+            .filter(|f| !f.starts_with(field))
+            .collect()
+    };
+    let defaults = ScenarioParams::new(4, 2, EvaderKind::Nonlinear);
+    assert_eq!(
+        read::<ScenarioParams>(&table(&without("dt ="))).unwrap(),
+        ScenarioParams {
+            dt: defaults.dt,
+            ..want
+        }
+    );
+    assert_eq!(
+        read::<ScenarioParams>(&table(&without("placement ="))).unwrap(),
+        ScenarioParams {
+            placement: Placement::Uniform,
+            ..want
+        }
+    );
+    for required in ["pursuers =", "evaders =", "evader ="] {
+        let e = read::<ScenarioParams>(&table(&without(required))).unwrap_err();
+        assert!(
+            e.to_string().contains(required.trim_end_matches(" =")),
+            "{e}"
+        );
+    }
 }

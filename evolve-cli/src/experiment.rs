@@ -601,7 +601,7 @@ fn run_unit(
             format: JOB_FORMAT,
             label: unit.label(),
             scenario_name: named.name.clone(),
-            scenario_toml: named.source.clone(),
+            scenario_toml: named.to_toml()?,
             reward_name: APOLLONIUS_PATH.into(),
             reward_source: APOLLONIUS.into(),
             learner,

@@ -34,6 +34,8 @@ enum Command {
     Knowledge(cli::knowledge::Args),
     /// Evaluate exported actors or the greedy baseline over many seeded trials.
     Eval(cli::eval::EvalArgs),
+    /// Print a scenario (a preset or a file) as the TOML file that plays it, or list the presets.
+    Scenario(cli::scenario::Args),
     /// Summarise an MCAP recording: scenario, agents, steps and captures per episode.
     #[command(alias = "replay")]
     Inspect(cli::inspect::Args),
@@ -56,6 +58,7 @@ fn run() -> Result<()> {
         Command::Experiment(a) => cli::experiment::run(&a),
         Command::Knowledge(a) => cli::knowledge::run(a),
         Command::Eval(a) => cli::eval::eval(&a),
+        Command::Scenario(a) => cli::scenario::run(&a),
         Command::Inspect(a) => cli::inspect::run(&a),
         Command::Report(a) => cli::report::run(&a),
         Command::Export(a) => cli::eval::export(&a),

@@ -208,7 +208,7 @@ fn open_run(
         write_atomic(&run.reward_program(), program.source().as_bytes())?;
     }
     let manifest = TrainManifest {
-        provenance: Provenance::of(scenario),
+        provenance: Provenance::of(scenario)?,
         reward: reward.name(),
         learner,
     };

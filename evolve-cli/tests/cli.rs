@@ -77,10 +77,11 @@ epochs = 2
     .unwrap();
     // The planner over target choices teaches against greedy evaders (a
     // target choice is the form the game gets), the interceptor against
-    // nonlinear ones (the command).
+    // nonlinear ones (the command). Both files record the game's starts:
+    // format version 7.
     for (evader, base, version, base_byte) in [
-        ("greedy", "target-choice", 6, 2),
-        ("nonlinear", "none", 5, 0),
+        ("greedy", "target-choice", 7, 2),
+        ("nonlinear", "none", 7, 0),
     ] {
         let run = dir.join(evader);
         let (rounds, actor) = train(evader, &run);

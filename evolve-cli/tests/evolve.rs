@@ -1,6 +1,6 @@
 //! `corral evolve` with the offline designer, run as a user runs it: the
 //! whole loop on a small budget, and a run killed mid-generation that
-//! resumes to the same result.
+//! resumes to the same result, playing the game it recorded.
 
 mod common;
 
@@ -158,10 +158,16 @@ fn an_offline_run_designs_trains_evaluates_and_evolves() {
     assert!(String::from_utf8_lossy(&again.stderr).contains("--resume"));
 }
 
+/// 3v1 against a greedy evader, as a scenario file.
+const GAME: &str = "pursuers = 3\nevaders = 1\nevader = \"greedy\"\nmin_separation = 0.2\n\
+                    placement = { ring = { evader_half_width = 0.3, pursuer_band = 0.2 } }\n";
+
 #[test]
 fn a_killed_run_resumes_to_the_same_result() {
     let dir = temp_dir("resume");
     let cfg = config(&dir, 6000);
+    let game = dir.join("game.toml");
+    std::fs::write(&game, GAME).unwrap();
     let args = |run: &Path| {
         // One worker: generation 1's second candidate trains after the first.
         let mut c = corral(&[
@@ -174,6 +180,8 @@ fn a_killed_run_resumes_to_the_same_result() {
             "--config",
         ]);
         c.arg(&cfg)
+            .arg("--scenario")
+            .arg(&game)
             .arg("--out")
             .arg(run)
             .stdout(Stdio::null())
@@ -196,6 +204,10 @@ fn a_killed_run_resumes_to_the_same_result() {
     let done = killed.join("iter-01/cand-0/result.json");
     let recorded = std::fs::read_to_string(&done).unwrap();
     let g0 = std::fs::read_to_string(killed.join("iter-00/summary.json")).unwrap();
+    // The file the run was started on now holds another game (one step
+    // per episode: nothing could be caught); the resumed run plays the
+    // game its manifest recorded.
+    std::fs::write(&game, format!("{GAME}step_limit = 1\n")).unwrap();
     let out = corral(&["evolve", "--resume"])
         .arg(&killed)
         .output()
@@ -227,6 +239,10 @@ fn a_killed_run_resumes_to_the_same_result() {
         std::fs::read(whole.join("final/actor.crla")).unwrap(),
         std::fs::read(killed.join("final/actor.crla")).unwrap()
     );
+    let recorded = json(&killed.join("manifest.json"))["scenario_toml"].clone();
+    assert!(recorded.as_str().unwrap().contains("step_limit = 50"));
+    let resumed = json(&killed.join("iter-01/cand-1/train/manifest.json"));
+    assert_eq!(resumed["scenario_toml"], recorded);
 }
 
 #[test]

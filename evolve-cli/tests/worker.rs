@@ -27,7 +27,7 @@ fn spec() -> JobSpec {
         format: JOB_FORMAT,
         label: "iter-00/cand-0".into(),
         scenario_name: named.name.clone(),
-        scenario_toml: named.source.clone(),
+        scenario_toml: named.to_toml().unwrap(),
         reward_name: "reward.rhai".into(),
         reward_source: "// Closing.\nfn reward(s) { #{ distance: s.closings(0) } }".into(),
         learner: Learner::Team(train),

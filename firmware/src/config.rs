@@ -1,7 +1,7 @@
 //! What this build is: its board (from the core's table) and the one game it
 //! plays, fixed at build time (see build.rs), in the number type it plays in.
 
-use corral_core::{BOARDS, Board, EvaderKind, Game, Scenario, ScenarioError, ScenarioParams};
+use corral_core::{BOARDS, Board, Game, PRESETS, Preset, Scenario, ScenarioError};
 
 include!(concat!(env!("OUT_DIR"), "/build_config.rs"));
 
@@ -23,11 +23,6 @@ pub type Strategy = corral_core::GreedyEscape;
 #[cfg(corral_evader = "nonlinear")]
 pub type Strategy = corral_core::NonlinearPath<Num>;
 
-#[cfg(corral_evader = "greedy")]
-const EVADER: EvaderKind = EvaderKind::Greedy;
-#[cfg(corral_evader = "nonlinear")]
-const EVADER: EvaderKind = EvaderKind::Nonlinear;
-
 /// The build's game has an open arena: no room for obstacles.
 pub const OBSTACLES: usize = 0;
 
@@ -36,11 +31,13 @@ pub type BuildScenario<S> = Scenario<S, OBSTACLES>;
 /// A game of the build's scenario.
 pub type NumGame<'s> = Game<'s, Strategy, Num, OBSTACLES>;
 
-/// The build's game with the core's default values, checked, in f32 (what an
-/// actor file is compared with) and in the number type played.
+/// This build's game: the host's preset of the same name.
+pub const PRESET: &Preset = &PRESETS[PRESET_INDEX];
+
+/// The build's game, checked, in f32 (what an actor file is compared with)
+/// and in the number type played.
 pub fn scenario() -> Result<(BuildScenario<f32>, BuildScenario<Num>), ScenarioError> {
-    let params = ScenarioParams::new(PURSUERS, EVADERS, EVADER);
-    let f = Scenario::with_room(&params, &[])?;
+    let f = PRESET.scenario::<OBSTACLES>()?;
     let played = f.convert::<Num>()?;
     Ok((f, played))
 }

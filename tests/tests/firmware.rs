@@ -12,8 +12,10 @@
 //! int8, residual int8 and wide int8 actors must give the same command bits
 //! at every step; the f32 actor the same outcome with every command within
 //! `F32_TOLERANCE` (so far bit-identical too). A corrupt, erased, overlong,
-//! foreign or other-game partition must be reported by name, and the greedy
-//! pursuit flown instead must match the host's bit for bit.
+//! foreign or other-game partition (another evader, other starts) must be
+//! reported by name, and the greedy pursuit flown instead must match the
+//! host's bit for bit. Every build plays a preset from the core's table, the
+//! host's presets, so both play the same game.
 //!
 //! And no panic is reachable from the step path of any board's firmware, at
 //! opt-levels "z" and 3, as read from its code.
@@ -22,8 +24,9 @@
 //! qemu-system-arm (`scripts/setup`).
 
 use corral_core::{
-    Actor, BOARDS, Board, Fixed, Game, GreedyPursuit, MAX_PURSUERS, Real, Scenario, Vec2, Vector,
-    WeightType, board, crc32, partition_len, write_partition,
+    Actor, ActorMeta, BOARDS, Board, Fixed, Game, GreedyPursuit, LayerSpec, MAX_PURSUERS,
+    Placement, Real, Scenario, ScenarioSummary, Starts, Vec2, Vector, WeightType, board, crc32,
+    encoded_len, partition_len, preset, write_actor, write_partition,
 };
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -232,15 +235,8 @@ fn host(
     pilot: &HostPilot<'_>,
     seeds: impl Iterator<Item = u64>,
 ) -> Vec<Episode> {
-    // `PvE-EVADER`, as the firmware's build script reads it.
-    let (teams, evader) = game.split_once('-').unwrap();
-    let (p, e) = teams.split_once('v').unwrap();
-    let kind = match evader {
-        "greedy" => corral_core::EvaderKind::Greedy,
-        _ => corral_core::EvaderKind::Nonlinear,
-    };
-    let params = corral_core::ScenarioParams::new(p.parse().unwrap(), e.parse().unwrap(), kind);
-    let scenario = Scenario::new(&params, &[]).unwrap();
+    // The preset the firmware's build script builds.
+    let scenario: Scenario = preset(game).unwrap().scenario().unwrap();
     seeds
         .map(|seed| {
             if fixed(board) {
@@ -358,7 +354,57 @@ fn stm32f405_flies_every_actor_and_refuses_bad_partitions() {
     refuses(b, &elf, Some(&foreign), "foreign", "written for board id 2");
     // Trained against the nonlinear evader (byte 13): another game.
     let other_game = image(&edited_actor(INT8, 13, 0), b);
-    refuses(b, &elf, Some(&other_game), "other-game", "another game");
+    refuses(b, &elf, Some(&other_game), "other-game", "`evader`");
+    // Recorded as trained on uniform starts: the build's preset starts on a
+    // ring, so the actor is refused by name; recorded with the ring, it flies.
+    let uniform = image(&with_starts(F32, Placement::Uniform), b);
+    refuses(b, &elf, Some(&uniform), "uniform-starts", "`placement`");
+    let ring = with_starts(F32, preset(THREE_V_ONE).unwrap().params.placement);
+    let (text, ok) = boot(b, &elf, Some(&image(&ring, b)), "ring-starts");
+    assert!(ok && !text.contains("error:"), "{text}");
+}
+
+/// The float actor `name` written again as a format version 7 file that
+/// records the 3v1 preset's starts with `placement`.
+fn with_starts(name: &str, placement: Placement) -> Vec<u8> {
+    let bytes = actor_bytes(name);
+    let actor = Actor::parse(&bytes).unwrap();
+    assert_eq!(actor.weight_type(), WeightType::F32);
+    let mut params = preset(THREE_V_ONE).unwrap().params;
+    params.placement = placement;
+    let meta = ActorMeta {
+        scenario: ScenarioSummary {
+            starts: Some(Starts::of(&params)),
+            ..actor.meta().scenario
+        },
+        ..*actor.meta()
+    };
+    let layers: Vec<_> = (0..actor.layer_count())
+        .map(|k| actor.layer(k).unwrap())
+        .collect();
+    let params: Vec<(Vec<f32>, Vec<f32>)> = layers
+        .iter()
+        .map(|l| {
+            let weights = (0..l.inputs)
+                .flat_map(|i| (0..l.outputs).map(move |o| l.weight(i, o)))
+                .collect();
+            (weights, (0..l.outputs).map(|o| l.bias(o)).collect())
+        })
+        .collect();
+    let specs: Vec<LayerSpec<'_>> = layers
+        .iter()
+        .zip(&params)
+        .map(|(l, (weights, biases))| LayerSpec {
+            inputs: l.inputs,
+            outputs: l.outputs,
+            activation: l.activation,
+            weights,
+            biases,
+        })
+        .collect();
+    let mut out = vec![0; encoded_len(&meta, &specs)];
+    write_actor(&meta, &specs, &mut out).unwrap();
+    out
 }
 
 /// The distilled 4v2 actor (issue 37) on the STM32F405 built for its game:

@@ -1,122 +1,125 @@
-//! Scenario files (TOML) and the shipped presets. Every field is optional
-//! and defaults to the core's values; unknown fields are errors, and so is any
-//! value the core rejects, naming the field.
+//! Scenarios at the edge: the one place a scenario is read from TOML (a
+//! file, a manifest, a job, a recording) and written back, and the lookup
+//! of `--scenario` among the core's presets. In a file every field but the
+//! team sizes and the evaders' kind is optional and defaults to the core's
+//! values; unknown fields are errors, and so is any value the core rejects,
+//! naming the field. Past this module a scenario travels as the checked
+//! [`Scenario`] with its name.
 
 use anyhow::{Context, Result, bail};
-use corral_core::{EvaderKind, Obstacle, Placement, Scenario, ScenarioParams, Vec2};
-use serde::Deserialize;
+use corral_core::{
+    EvaderKind, MAX_OBSTACLES, Obstacle, PRESETS, Preset, Scenario, ScenarioParams, Vec2,
+};
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// The presets shipped with Corral, by name.
-pub const PRESETS: [(&str, &str); 6] = [
-    ("3v1-greedy", include_str!("../scenarios/3v1-greedy.toml")),
-    (
-        "3v1-nonlinear",
-        include_str!("../scenarios/3v1-nonlinear.toml"),
-    ),
-    ("4v2-greedy", include_str!("../scenarios/4v2-greedy.toml")),
-    (
-        "4v2-nonlinear",
-        include_str!("../scenarios/4v2-nonlinear.toml"),
-    ),
-    (
-        "4v2-obstacles",
-        include_str!("../scenarios/4v2-obstacles.toml"),
-    ),
-    (
-        "4v2-corridors",
-        include_str!("../scenarios/4v2-corridors.toml"),
-    ),
-];
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct CircleField {
-    center: [f32; 2],
-    radius: f32,
-}
-
-#[derive(Debug, Deserialize)]
+/// An obstacle as a scenario file writes it.
+#[derive(Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, rename_all = "lowercase")]
 enum ObstacleField {
-    Circle(CircleField),
+    Circle { center: [f32; 2], radius: f32 },
     Polygon(Vec<[f32; 2]>),
 }
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct ScenarioFile {
-    name: Option<String>,
-    pursuers: usize,
-    evaders: usize,
-    evader: EvaderKind,
-    arena_width: Option<f32>,
-    arena_height: Option<f32>,
-    pursuer_speed: Option<f32>,
-    evader_speed: Option<f32>,
-    dt: Option<f32>,
-    capture_radius: Option<f32>,
-    step_limit: Option<usize>,
-    min_separation: Option<f32>,
-    min_start_distance: Option<f32>,
-    agent_radius: Option<f32>,
-    placement: Option<Placement>,
-    #[serde(default)]
-    obstacles: Vec<ObstacleField>,
+impl ObstacleField {
+    fn of(o: &Obstacle) -> Self {
+        match o {
+            Obstacle::Circle(c) => Self::Circle {
+                center: c.center.into(),
+                radius: c.radius,
+            },
+            Obstacle::Polygon(p) => {
+                Self::Polygon(p.vertices().iter().map(|v| (*v).into()).collect())
+            }
+        }
+    }
+
+    fn obstacle(&self) -> Result<Obstacle, corral_core::GeometryError> {
+        match self {
+            Self::Circle { center, radius } => Obstacle::circle(Vec2::from(*center), *radius),
+            Self::Polygon(v) => {
+                Obstacle::polygon(&v.iter().map(|p| Vec2::from(*p)).collect::<Vec<_>>())
+            }
+        }
+    }
 }
 
-/// A scenario with the name and text it was loaded from (recorded in runs).
-#[derive(Clone, Debug)]
+/// A checked scenario with its name: what runs, manifests and recordings
+/// carry.
+#[derive(Clone, Debug, PartialEq)]
 pub struct NamedScenario {
     /// Preset name or file stem.
     pub name: String,
-    /// The TOML text.
-    pub source: String,
-    /// The validated scenario.
+    /// The checked scenario.
     pub scenario: Scenario,
 }
 
-/// Parses scenario TOML; `origin` names the text in errors.
-pub fn parse(text: &str, origin: &str) -> Result<NamedScenario> {
-    let file: ScenarioFile =
-        toml::from_str(text).with_context(|| format!("reading scenario {origin}"))?;
-    let mut p = ScenarioParams::new(file.pursuers, file.evaders, file.evader);
-    macro_rules! take {
-        ($($f:ident),*) => { $(if let Some(v) = file.$f { p.$f = v; })* };
-    }
-    take!(
-        arena_width,
-        arena_height,
-        pursuer_speed,
-        evader_speed,
-        dt,
-        capture_radius,
-        step_limit,
-        min_separation,
-        min_start_distance,
-        agent_radius
-    );
-    p.placement = file.placement.unwrap_or(Placement::Uniform);
-    let mut obstacles = Vec::with_capacity(file.obstacles.len());
-    for (i, o) in file.obstacles.iter().enumerate() {
-        let built = match o {
-            ObstacleField::Circle(c) => Obstacle::circle(Vec2::from(c.center), c.radius),
-            ObstacleField::Polygon(v) => {
-                Obstacle::polygon(&v.iter().map(|p| Vec2::from(*p)).collect::<Vec<_>>())
-            }
+/// A scenario file's fields in the order the reference lists them.
+#[derive(Serialize)]
+struct Document<'a> {
+    name: &'a str,
+    #[serde(flatten)]
+    params: &'a ScenarioParams,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    obstacles: Vec<ObstacleField>,
+}
+
+impl NamedScenario {
+    /// The scenario as a scenario file: read back by [`parse`], it is the
+    /// same game (every float is written as the shortest decimal that reads
+    /// back to the same f32).
+    pub fn to_toml(&self) -> Result<String> {
+        let doc = Document {
+            name: &self.name,
+            params: self.scenario.params(),
+            obstacles: self
+                .scenario
+                .obstacles()
+                .iter()
+                .map(ObstacleField::of)
+                .collect(),
         };
-        obstacles.push(
-            built.map_err(|e| anyhow::anyhow!("scenario {origin}: field `obstacles[{i}]`: {e}"))?,
+        toml::to_string(&doc).context("writing the scenario as TOML")
+    }
+}
+
+/// Parses scenario TOML; `origin` names the text in errors. The one place a
+/// scenario is read from text.
+pub fn parse(text: &str, origin: &str) -> Result<NamedScenario> {
+    let mut table: toml::Table =
+        toml::from_str(text).with_context(|| format!("reading scenario {origin}"))?;
+    let name = match table.remove("name") {
+        None => origin.to_string(),
+        Some(toml::Value::String(s)) => s,
+        Some(other) => bail!(
+            "scenario {origin}: field `name` must be a string, not {}",
+            other.type_str()
+        ),
+    };
+    let fields: Vec<ObstacleField> = match table.remove("obstacles") {
+        None => Vec::new(),
+        Some(v) => v
+            .try_into()
+            .with_context(|| format!("scenario {origin}: field `obstacles`"))?,
+    };
+    let params = ScenarioParams::deserialize(toml::Value::Table(table))
+        .with_context(|| format!("scenario {origin}"))?;
+    if fields.len() > MAX_OBSTACLES {
+        bail!(
+            "scenario {origin}: field `obstacles`: at most {MAX_OBSTACLES} obstacles are supported"
         );
     }
-    let scenario =
-        Scenario::new(&p, &obstacles).map_err(|e| anyhow::anyhow!("scenario {origin}: {e}"))?;
-    let name = file.name.unwrap_or_else(|| origin.to_string());
-    Ok(NamedScenario {
-        name,
-        source: text.to_string(),
-        scenario,
-    })
+    let obstacles = fields
+        .iter()
+        .enumerate()
+        .map(|(i, o)| {
+            o.obstacle()
+                .map_err(|e| anyhow::anyhow!("scenario {origin}: field `obstacles[{i}]`: {e}"))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let scenario = Scenario::new(&params, &obstacles)
+        .map_err(|e| anyhow::anyhow!("scenario {origin}: {e}"))?;
+    Ok(NamedScenario { name, scenario })
 }
 
 /// A preset by name (`3v1-greedy`), the short form `3v1` with `evader`
@@ -128,12 +131,11 @@ pub fn load(spec: &str, evader: Option<EvaderKind>) -> Result<NamedScenario> {
         Some(e) if is_short(spec) => format!("{spec}-{}", e.name()),
         _ => spec.to_string(),
     };
-    if let Some((_, text)) = PRESETS.iter().find(|(n, _)| *n == preset_name) {
-        let named = parse(text, &preset_name)?;
+    if let Some(preset) = corral_core::preset(&preset_name) {
         return match evader {
             // A full preset name with another evader: the same game, that evader.
-            Some(e) if e != named.scenario.params().evader => with_evader(text, &preset_name, e),
-            _ => Ok(named),
+            Some(e) if e != preset.params.evader => with_evader(preset, e),
+            _ => from_preset(preset, preset.params, preset.name.to_string()),
         };
     }
     let path = Path::new(spec);
@@ -155,7 +157,7 @@ pub fn load(spec: &str, evader: Option<EvaderKind>) -> Result<NamedScenario> {
             .map_or(named.name, |s| s.to_string_lossy().into_owned());
         return Ok(named);
     }
-    let names: Vec<&str> = PRESETS.iter().map(|(n, _)| *n).collect();
+    let names: Vec<&str> = PRESETS.iter().map(|p| p.name).collect();
     bail!(
         "unknown scenario `{preset_name}`: use a TOML file or one of {}",
         names.join(", ")
@@ -181,17 +183,20 @@ pub fn parse_evader(name: &str) -> Result<EvaderKind> {
         .with_context(|| format!("unknown evader strategy `{name}`: use greedy or nonlinear"))
 }
 
-/// Preset `name` with its evader strategy replaced by `evader`, recorded as
-/// the TOML that was played.
-fn with_evader(text: &str, name: &str, evader: EvaderKind) -> Result<NamedScenario> {
-    let evader = evader.name();
-    let mut table: toml::Table = toml::from_str(text).with_context(|| format!("preset {name}"))?;
-    let renamed = format!("{name}-{evader}");
-    table.insert("evader".into(), evader.into());
-    table.insert("name".into(), renamed.clone().into());
-    let source = format!(
-        "# The {name} preset with {evader} evaders.\n{}",
-        toml::to_string(&table)?
-    );
-    parse(&source, &renamed)
+/// `preset` with `params` (its own, or with another evader) under `name`.
+fn from_preset(preset: &Preset, params: ScenarioParams, name: String) -> Result<NamedScenario> {
+    let preset = Preset { params, ..*preset };
+    let scenario = preset
+        .scenario()
+        .map_err(|e| anyhow::anyhow!("preset {}: {e}", preset.name))?;
+    Ok(NamedScenario { name, scenario })
+}
+
+/// `preset` with its evader strategy replaced by `evader`, named for both.
+fn with_evader(preset: &Preset, evader: EvaderKind) -> Result<NamedScenario> {
+    let params = ScenarioParams {
+        evader,
+        ..preset.params
+    };
+    from_preset(preset, params, format!("{}-{}", preset.name, evader.name()))
 }

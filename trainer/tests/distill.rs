@@ -290,7 +290,7 @@ fn fine_tuning_starts_from_the_distilled_student_and_the_settings_are_checked() 
 
 #[test]
 fn a_target_choice_is_distilled_fine_tuned_and_flown_from_its_file() {
-    use corral_core::{Actor, TARGET_CHOICE_FORMAT_VERSION};
+    use corral_core::{Actor, STARTS_FORMAT_VERSION, Starts};
     use corral_trainer::learn::distill::Init;
     use corral_trainer::learn::train::{Algo, TrainConfig, train};
     use corral_trainer::reward::expert::ExpertReward;
@@ -336,7 +336,12 @@ fn a_target_choice_is_distilled_fine_tuned_and_flown_from_its_file() {
 
     let blobs = team.bytes(&scenario, BasePolicy::TargetChoice, 0).unwrap();
     let actor = Actor::parse(&blobs[0]).unwrap();
-    assert_eq!(actor.format_version(), TARGET_CHOICE_FORMAT_VERSION);
+    // The host records the game's starts, so the file is version 7.
+    assert_eq!(actor.format_version(), STARTS_FORMAT_VERSION);
+    assert_eq!(
+        actor.meta().scenario.starts,
+        Some(Starts::of(scenario.params()))
+    );
     assert_eq!(
         (actor.meta().base, actor.meta().init, actor.output_len()),
         (BasePolicy::TargetChoice, Init::Teacher, 2)

@@ -1,14 +1,22 @@
-//! Scenario files: presets load, and every bad file names what is wrong.
+//! Scenario files: presets load, a scenario written out reads back as the
+//! same game, and every bad file names what is wrong.
 
-use corral_core::EvaderKind;
-use corral_trainer::scenario_file::{PRESETS, load, parse, parse_evader};
+use corral_core::{EvaderKind, PRESETS, Placement};
+use corral_trainer::scenario_file::{load, parse, parse_evader};
 
 #[test]
-fn every_preset_loads() {
-    for (name, _) in PRESETS {
-        let s = load(name, None).unwrap();
-        assert_eq!(s.name, name);
+fn every_preset_loads_and_reads_back_from_its_toml() {
+    for preset in PRESETS {
+        let s = load(preset.name, None).unwrap();
+        assert_eq!(s.name, preset.name);
+        assert_eq!(*s.scenario.params(), preset.params);
+        assert_eq!(s.scenario.obstacles().len(), preset.obstacles.len());
+        assert_eq!(parse(&s.to_toml().unwrap(), "again").unwrap(), s);
     }
+    // Written out, values keep their shortest form.
+    let text = load("3v1", None).unwrap().to_toml().unwrap();
+    assert!(text.contains("evader_speed = 0.35\n"), "{text}");
+    assert!(text.contains("name = \"3v1-greedy\""), "{text}");
     assert_eq!(
         load("3v1", Some(EvaderKind::Nonlinear)).unwrap().name,
         "3v1-nonlinear"
@@ -18,8 +26,8 @@ fn every_preset_loads() {
     assert_eq!(swapped.scenario.params().evader, EvaderKind::Nonlinear);
     assert_eq!(swapped.scenario.obstacles().len(), 4);
     assert_eq!(
-        parse(&swapped.source, "again").unwrap().scenario,
-        swapped.scenario
+        parse(&swapped.to_toml().unwrap(), "again").unwrap(),
+        swapped
     );
     assert!(format!("{:#}", parse_evader("sneaky").unwrap_err()).contains("sneaky"));
     // A short name alone plays greedy evaders.
@@ -49,8 +57,23 @@ fn bad_files_name_the_field() {
     let bowtie = "[[obstacles]]\npolygon = [[0.0, 0.0], [0.5, 0.5], [0.5, 0.0], [0.0, 0.5]]\n";
     assert!(error(&format!("{base}{bowtie}")).contains("`obstacles[0]`"));
     assert!(error("pursuers = 3\nevaders = [").contains("test.toml"));
+    assert!(error(&format!("{base}name = 3\n")).contains("`name`"));
+    assert!(error(&format!("{base}[[obstacles]]\nsquare = 1.0\n")).contains("obstacles"));
     assert!(
         format!("{:#}", load("5v5", Some(EvaderKind::Greedy)).unwrap_err())
             .contains("unknown scenario")
     );
+}
+
+#[test]
+fn a_file_may_leave_out_every_default() {
+    let s = parse(
+        "pursuers = 2\nevaders = 1\nevader = \"nonlinear\"\n",
+        "short.toml",
+    )
+    .unwrap();
+    assert_eq!(s.name, "short.toml");
+    let p = s.scenario.params();
+    assert_eq!((p.step_limit, p.placement), (50, Placement::Uniform));
+    assert_eq!(p.evader, EvaderKind::Nonlinear);
 }

@@ -4,7 +4,7 @@
 //!
 //! The files depend on each other in one direction only, each importing from
 //! the file that defines an item: `params` (plain values and limits), then
-//! `geometry`, `roadmap`, `placement`, `scenario`, `state`, then `evader`, `dynamics`,
+//! `geometry`, `roadmap`, `placement`, `scenario`, `presets`, `state`, then `evader`, `dynamics`,
 //! `observation` and `pursuit`, and this file last.
 
 pub(crate) mod dynamics;
@@ -13,6 +13,7 @@ pub(crate) mod geometry;
 pub(crate) mod observation;
 pub(crate) mod params;
 pub(crate) mod placement;
+pub(crate) mod presets;
 pub(crate) mod pursuit;
 pub(crate) mod roadmap;
 pub(crate) mod scenario;

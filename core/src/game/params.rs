@@ -76,7 +76,9 @@ pub enum Placement {
     },
 }
 
-/// The scenario's values before validation. Units: the arena is centred on the
+/// The scenario's values before validation: in a scenario file or manifest
+/// every field but the team sizes and the evaders' kind may be left out, for
+/// its value in [`ScenarioParams::new`]. Units: the arena is centred on the
 /// origin; lengths are arena units, speeds are arena units per second and
 /// `dt` is seconds per step.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -91,29 +93,40 @@ pub struct ScenarioParams {
     /// Number of evaders, 1 to [`MAX_EVADERS`].
     pub evaders: usize,
     /// Arena width (x extent).
+    #[cfg_attr(feature = "serde", serde(default = "defaults::arena_width"))]
     pub arena_width: f32,
     /// Arena height (y extent).
+    #[cfg_attr(feature = "serde", serde(default = "defaults::arena_height"))]
     pub arena_height: f32,
     /// Pursuers' maximum speed.
+    #[cfg_attr(feature = "serde", serde(default = "defaults::pursuer_speed"))]
     pub pursuer_speed: f32,
     /// Evaders' maximum speed (zero gives static targets).
+    #[cfg_attr(feature = "serde", serde(default = "defaults::evader_speed"))]
     pub evader_speed: f32,
     /// Length of one step in seconds.
+    #[cfg_attr(feature = "serde", serde(default = "defaults::dt"))]
     pub dt: f32,
     /// An evader is captured when a pursuer ends a step within this distance.
+    #[cfg_attr(feature = "serde", serde(default = "defaults::capture_radius"))]
     pub capture_radius: f32,
     /// The episode ends after this many steps.
+    #[cfg_attr(feature = "serde", serde(default = "defaults::step_limit"))]
     pub step_limit: usize,
     /// How the evaders move.
     pub evader: EvaderKind,
     /// Smallest distance between any two agents at the start.
+    #[cfg_attr(feature = "serde", serde(default = "defaults::min_separation"))]
     pub min_separation: f32,
     /// Smallest distance between an evader and any pursuer at the start.
+    #[cfg_attr(feature = "serde", serde(default = "defaults::min_start_distance"))]
     pub min_start_distance: f32,
     /// Two pursuers closer than twice this are reported as colliding; agents
     /// also start at least this far from obstacles.
+    #[cfg_attr(feature = "serde", serde(default = "defaults::agent_radius"))]
     pub agent_radius: f32,
     /// Where agents start.
+    #[cfg_attr(feature = "serde", serde(default = "defaults::placement"))]
     pub placement: Placement,
 }
 
@@ -140,4 +153,32 @@ impl ScenarioParams {
             placement: Placement::Uniform,
         }
     }
+}
+
+/// The values a scenario file leaves out: those of [`ScenarioParams::new`].
+#[cfg(feature = "serde")]
+mod defaults {
+    use super::{EvaderKind, Placement, ScenarioParams};
+
+    const DEFAULT: ScenarioParams = ScenarioParams::new(1, 1, EvaderKind::Greedy);
+
+    macro_rules! defaults {
+        ($($field:ident: $ty:ty),*) => {
+            $(pub(super) fn $field() -> $ty { DEFAULT.$field })*
+        };
+    }
+
+    defaults!(
+        arena_width: f32,
+        arena_height: f32,
+        pursuer_speed: f32,
+        evader_speed: f32,
+        dt: f32,
+        capture_radius: f32,
+        step_limit: usize,
+        min_separation: f32,
+        min_start_distance: f32,
+        agent_radius: f32,
+        placement: Placement
+    );
 }

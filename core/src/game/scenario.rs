@@ -77,7 +77,7 @@ pub struct Scenario<S: Real = f32, const N: usize = MAX_OBSTACLES> {
     corners: Corners<S, N>,
 }
 
-const NO_OBSTACLE: Obstacle = Obstacle::Circle(Circle {
+pub(crate) const NO_OBSTACLE: Obstacle = Obstacle::Circle(Circle {
     center: Vec2::ZERO,
     radius: 0.0,
 });

@@ -181,16 +181,22 @@ impl<'a> Actor<'a> {
 
     /// Checks that the actor was trained for this game: its observations
     /// ([`Actor::check_scenario`]) and the values it records (evader
-    /// strategy, step limit, arena, speeds, time step, capture radius).
+    /// strategy, step limit, arena, speeds, time step, capture radius and,
+    /// from format version 7, how agents start), naming the first that
+    /// differs.
     pub fn check_game<S: Real, const N: usize>(
         &self,
         scenario: &Scenario<S, N>,
     ) -> Result<(), ActorError> {
         self.check_scenario(scenario)?;
-        if ScenarioSummary::of(scenario) == self.parsed.meta.scenario {
-            Ok(())
-        } else {
-            Err(ActorError::OtherGame)
+        match self
+            .parsed
+            .meta
+            .scenario
+            .first_difference(&ScenarioSummary::of(scenario))
+        {
+            None => Ok(()),
+            Some(field) => Err(ActorError::OtherGame { field }),
         }
     }
 

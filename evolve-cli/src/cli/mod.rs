@@ -11,6 +11,7 @@ pub mod inspect;
 pub mod knowledge;
 pub mod report;
 pub mod reward;
+pub mod scenario;
 pub mod train;
 
 use anyhow::{Context, Result};

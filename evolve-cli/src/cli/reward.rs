@@ -91,7 +91,7 @@ pub fn run(a: &Args) -> Result<()> {
         train.algo = (*algo).into();
     }
     let gamma = f64::from(train.gamma());
-    let r = OfflineReviewer::new(&named.scenario, gamma, *seed)?.check(&source);
+    let r = OfflineReviewer::new(&named.scenario, gamma, *seed)?.review_program(&checked);
     if *json {
         println!("{}", serde_json::to_string_pretty(&r)?);
     } else {

@@ -189,7 +189,7 @@ impl Session<'_> {
                             review_failures,
                         });
                     };
-                    let review = match self.review(designer, r, a, attempt, checked.source())? {
+                    let review = match self.review(designer, r, a, attempt, &checked)? {
                         Ok(review) => review,
                         Err(error) => {
                             return Ok(Designed::failed(
@@ -255,7 +255,7 @@ impl Session<'_> {
         reviewer: &mut dyn Reviewer,
         a: &Asked<'_>,
         attempt: usize,
-        source: &str,
+        program: &CheckedProgram,
     ) -> Result<Result<Review, String>> {
         let (it, c) = (a.iteration, a.candidate);
         let file = self.run.candidate(it, c).review(attempt);
@@ -264,7 +264,7 @@ impl Session<'_> {
         } else {
             let req = ReviewRequest {
                 task: self.task,
-                source,
+                program,
                 seed: derive_seed(self.cfg.seed, &[it as u64, c as u64, attempt as u64, 0x7e]),
             };
             hold::at("review", &candidate_label(it, c))?;

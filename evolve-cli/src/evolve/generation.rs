@@ -163,7 +163,7 @@ impl Runner<'_> {
                         format: JOB_FORMAT,
                         label,
                         scenario_name: self.named.name.clone(),
-                        scenario_toml: self.named.source.clone(),
+                        scenario_toml: self.named.to_toml()?,
                         reward_name: "reward.rhai".into(),
                         reward_source: program.tried.source.clone(),
                         learner: Learner::Team(tc),

@@ -198,10 +198,17 @@ fn open(
 ) -> Result<(EvolveConfig, NamedScenario)> {
     let dir = run.path();
     let manifest_path = run.manifest();
-    let cfg: EvolveConfig = if resume {
+    // A resumed run plays the game its manifest recorded, not what its
+    // `--scenario` names today (a preset may have changed, a file been edited).
+    let (cfg, recorded): (EvolveConfig, Option<NamedScenario>) = if resume {
         let m: EvolveManifest = read_json(&manifest_path)
             .with_context(|| format!("{} is not a run to resume", dir.display()))?;
-        m.config
+        let mut named = scenario_file::parse(
+            &m.provenance.scenario_toml,
+            &format!("recorded in {}", manifest_path.display()),
+        )?;
+        named.name = m.provenance.scenario_name;
+        (m.config, Some(named))
     } else {
         if manifest_path.exists() {
             bail!(
@@ -221,10 +228,13 @@ fn open(
             cfg.llm.context_tokens =
                 Some(reported.unwrap_or_else(|| llm::fallback_context(&cfg.llm.base_url)));
         }
-        cfg
+        (cfg, None)
     };
     cfg.validate()?;
-    let named: NamedScenario = scenario_file::load(&cfg.scenario, cfg.evader)?;
+    let named: NamedScenario = match recorded {
+        Some(named) => named,
+        None => scenario_file::load(&cfg.scenario, cfg.evader)?,
+    };
     let cfg = EvolveConfig {
         train: TrainConfig {
             base: Some(cfg.train.base_for(&named.scenario)),
@@ -235,7 +245,7 @@ fn open(
     if !resume {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let manifest = EvolveManifest {
-            provenance: Provenance::of(&named),
+            provenance: Provenance::of(&named)?,
             config: cfg.clone(),
         };
         write_json(&manifest_path, &manifest)?;

@@ -187,7 +187,7 @@ fn task(h: &mut Page, run: &Run) {
     let _ = writeln!(
         h,
         "</table>\n<details><summary>Scenario TOML</summary><pre>{}</pre></details>",
-        esc(&run.scenario.source)
+        esc(&run.scenario.to_toml().unwrap_or_else(|e| format!("{e:#}")))
     );
 }
 

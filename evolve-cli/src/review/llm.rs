@@ -154,7 +154,7 @@ impl Reviewer for LlmReviewer {
             &[
                 ("task", &task),
                 ("state_api", STATE_API),
-                ("program", request.source.trim()),
+                ("program", request.program.source().trim()),
             ],
         )?;
         let mut messages = vec![ChatMessage {
@@ -166,7 +166,7 @@ impl Reviewer for LlmReviewer {
             let c = self
                 .client
                 .complete(&messages, request.seed.wrapping_add(attempt as u64))?;
-            match parse(&c.text, request.source) {
+            match parse(&c.text, request.program.source()) {
                 Ok((steps, passed)) => {
                     return Ok(Review {
                         reviewer: self.label.clone(),

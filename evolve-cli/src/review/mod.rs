@@ -13,14 +13,16 @@ pub mod offline;
 use crate::llm::Ledger;
 use crate::run_dir::evolve::{Review, Task};
 use anyhow::Result;
+use corral_trainer::reward::program::CheckedProgram;
 
 /// What a reviewer is asked about.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy)]
 pub struct ReviewRequest<'a> {
     /// The game.
     pub task: &'a Task,
-    /// The program, design comments and all.
-    pub source: &'a str,
+    /// The program as checked after design, comments and all: reviewed
+    /// without compiling it again.
+    pub program: &'a CheckedProgram,
     /// Seed for this request (the LLM's sampling).
     pub seed: u64,
 }

@@ -14,7 +14,7 @@ use anyhow::Result;
 use corral_core::{Evaders, Scenario, State, Vec2};
 use corral_trainer::reward::RewardInput;
 use corral_trainer::reward::program::{
-    CheckedProgram, Components, Limits, ProgramState, SampledStep, sample_steps,
+    CheckedProgram, Components, ProgramError, ProgramState, SampledStep, sample_steps,
 };
 
 /// Episodes the states come from: greedy and random pursuers in turn.
@@ -50,13 +50,31 @@ impl OfflineReviewer {
         })
     }
 
-    /// The three steps on `source`; a step after a failed one is not run.
-    #[must_use]
+    /// The three steps on `source`, compiled here: for a program no stage
+    /// has compiled yet.
+    #[cfg(test)]
     pub fn check(&self, source: &str) -> Review {
+        self.steps(CheckedProgram::check(
+            source,
+            corral_trainer::reward::program::Limits::default(),
+            &self.states,
+        ))
+    }
+
+    /// The three steps on a program another stage compiled and checked:
+    /// the format check runs it on the review's own states.
+    #[must_use]
+    pub fn review_program(&self, program: &CheckedProgram) -> Review {
+        self.steps(program.on_states(&self.states))
+    }
+
+    /// The three steps, the format check's outcome on the review's own
+    /// states given; a step after a failed one is not run.
+    fn steps(&self, format: Result<CheckedProgram, ProgramError>) -> Review {
         let mut steps = Vec::new();
         let mut incentive = None;
         let checked =
-            match CheckedProgram::check(source, Limits::default(), &self.states) {
+            match format {
                 Ok(c) => {
                     steps.push(verdict(ReviewStep::Format, vec![format!(
                     "compiles and returns the same finite components at {} states of the game.",
@@ -313,7 +331,7 @@ impl Reviewer for OfflineReviewer {
     }
 
     fn review(&mut self, request: &ReviewRequest<'_>) -> Result<Review> {
-        Ok(self.check(request.source))
+        Ok(self.review_program(request.program))
     }
 }
 

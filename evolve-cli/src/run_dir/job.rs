@@ -208,7 +208,7 @@ mod tests {
             format: JOB_FORMAT,
             label: "iter-00/cand-0".into(),
             scenario_name: named.name.clone(),
-            scenario_toml: named.source.clone(),
+            scenario_toml: named.to_toml().unwrap(),
             reward_name: "reward.rhai".into(),
             reward_source: "fn reward(s) { #{ d: s.closings(0) } }".into(),
             learner: Learner::Team(TrainConfig::default()),

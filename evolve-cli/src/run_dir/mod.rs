@@ -131,17 +131,16 @@ pub struct Provenance {
 
 impl Provenance {
     /// This process's provenance for a run of `scenario`.
-    #[must_use]
-    pub fn of(scenario: &corral_trainer::scenario_file::NamedScenario) -> Self {
-        Self {
+    pub fn of(scenario: &corral_trainer::scenario_file::NamedScenario) -> anyhow::Result<Self> {
+        Ok(Self {
             command: std::env::args().collect(),
             commit: commit(),
             corral_version: env!("CARGO_PKG_VERSION").into(),
             rustc: env!("CORRAL_RUSTC_VERSION").into(),
             scenario_name: scenario.name.clone(),
-            scenario_toml: scenario.source.clone(),
+            scenario_toml: scenario.to_toml()?,
             target: std::env::consts::ARCH.into(),
-        }
+        })
     }
 }
 

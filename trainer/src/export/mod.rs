@@ -42,7 +42,7 @@ pub fn actor_bytes(
         base,
         init,
     };
-    let mut blob = vec![0u8; encoded_len(&specs)];
+    let mut blob = vec![0u8; encoded_len(&meta, &specs)];
     write_actor(&meta, &specs, &mut blob)
         .map_err(|e| anyhow::anyhow!("exporting the actor: {e}"))?;
     Ok(blob)

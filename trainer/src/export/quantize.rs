@@ -228,7 +228,7 @@ pub fn quantize_actor(actor: &Actor<'_>, ranges: &Ranges) -> Result<Vec<u8>> {
         })
         .collect();
     let meta: ActorMeta = *actor.meta();
-    let mut blob = vec![0u8; encoded_len_int8(&specs)];
+    let mut blob = vec![0u8; encoded_len_int8(&meta, &specs)];
     write_int8_actor(&meta, &specs, &mut blob)
         .map_err(|e| anyhow::anyhow!("writing the int8 actor: {e}"))?;
     Ok(blob)

@@ -175,7 +175,7 @@ impl Recording {
             .transpose()?;
         m.write_metadata(&mcap::records::Metadata {
             name: METADATA_NAME.into(),
-            metadata: self.metadata(),
+            metadata: self.metadata()?,
         })?;
         let sc = &self.scenario.scenario;
         let dt_ns = (f64::from(sc.params().dt) * 1e9).round() as u64;
@@ -209,22 +209,23 @@ impl Recording {
         Ok(())
     }
 
-    fn metadata(&self) -> BTreeMap<String, String> {
+    fn metadata(&self) -> Result<BTreeMap<String, String>> {
         let a = &self.about;
         let seeds: Vec<u64> = self.episodes.iter().map(|e| e.seed).collect();
-        [
+        let fields: [(&str, String); 8] = [
             ("scenario", self.scenario.name.clone()),
-            ("scenario_toml", self.scenario.source.clone()),
+            ("scenario_toml", self.scenario.to_toml()?),
             ("seeds", json!(seeds).to_string()),
             ("actor", a.actor.clone()),
             ("reward", a.reward.clone()),
             ("reward_program", a.reward_program.clone()),
             ("components", json!(a.components).to_string()),
             ("corral_version", env!("CARGO_PKG_VERSION").to_string()),
-        ]
-        .into_iter()
-        .map(|(k, v)| (k.to_string(), v))
-        .collect()
+        ];
+        Ok(fields
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect())
     }
 
     /// Reads a recording written by [`Recording::write`] back; `origin`

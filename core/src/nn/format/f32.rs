@@ -6,8 +6,8 @@
 //! then `outputs` biases.
 
 use super::header::{
-    Activation, ActorError, ActorMeta, CRC, HEADER, LAYER_ENTRY, LayerView, WeightType,
-    check_layers, start_blob, write_layer_entry,
+    Activation, ActorError, ActorMeta, HEADER, LAYER_ENTRY, LayerView, WeightType, check_layers,
+    file_len, start_blob, write_layer_entry,
 };
 
 /// One layer to write: `weights[i * outputs + o]` connects input `i` to output `o`.
@@ -43,14 +43,17 @@ impl LayerView<'_> {
     }
 }
 
-/// Bytes an actor with these layers takes.
+/// Bytes an actor of `meta` with these layers takes.
 #[must_use]
-pub fn encoded_len(layers: &[LayerSpec<'_>]) -> usize {
-    let params = layers.iter().fold(0usize, |sum, l| {
+pub fn encoded_len(meta: &ActorMeta, layers: &[LayerSpec<'_>]) -> usize {
+    file_len(meta, layers.len(), param_bytes(layers))
+}
+
+fn param_bytes(layers: &[LayerSpec<'_>]) -> usize {
+    layers.iter().fold(0usize, |sum, l| {
         let weights = l.inputs.saturating_mul(l.outputs).saturating_add(l.outputs);
         sum.saturating_add(weights.saturating_mul(4))
-    });
-    (HEADER + LAYER_ENTRY * layers.len() + CRC).saturating_add(params)
+    })
 }
 
 /// Parameter bytes of an f32 layer: weights, then biases.
@@ -80,8 +83,13 @@ pub(super) fn encode_f32<'o>(
         }),
         "has a weight or bias count that does not match its sizes",
     )?;
-    let total = encoded_len(layers);
-    let out = start_blob(meta, WeightType::F32, layers.len(), total, out)?;
+    let out = start_blob(
+        meta,
+        WeightType::F32,
+        layers.len(),
+        param_bytes(layers),
+        out,
+    )?;
     let mut at = HEADER + LAYER_ENTRY * layers.len();
     for (k, l) in layers.iter().enumerate() {
         write_layer_entry(out, k, l.inputs, l.outputs, l.activation, WeightType::F32);

@@ -6,9 +6,10 @@
 use super::f32::{LayerSpec, encode_f32, f32_param_bytes, f32_params_finite};
 use super::header::{
     ACTOR_FORMAT_VERSION, ANY_AGENT, Activation, ActorError, ActorMeta, BASE_POLICY_FORMAT_VERSION,
-    BasePolicy, CRC, HEADER, INIT_FORMAT_VERSION, Init, LAYER_ENTRY, LayerView, MAGIC, MAX_LAYERS,
-    MAX_WIDTH, ScenarioSummary, TARGET_CHOICE_FORMAT_VERSION, WIDE_ACTOR_FORMAT_VERSION,
-    WeightType, read_f32, u16_at, u32_at, weight_type_of,
+    BasePolicy, CRC, HEADER, INIT_FORMAT_VERSION, INT8_ACTOR_FORMAT_VERSION, Init, LAYER_ENTRY,
+    LayerView, MAGIC, MAX_LAYERS, MAX_WIDTH, STARTS, STARTS_FORMAT_VERSION, ScenarioSummary,
+    TARGET_CHOICE_FORMAT_VERSION, WIDE_ACTOR_FORMAT_VERSION, WeightType, file_len, read_f32,
+    read_starts, u16_at, u32_at, weight_type_of,
 };
 use super::int8::{Int8LayerSpec, check_int8, encode_int8, int8_param_bytes, padded};
 use super::wide::{check_wide, encode_wide, wide_param_bytes};
@@ -108,8 +109,65 @@ fn view_at(blob: &[u8], k: usize, offset: usize, weight_type: WeightType) -> Lay
     }
 }
 
-/// Checks every byte of `blob` and returns its header values.
+/// Checks every byte of `blob` and returns its header values: the frame
+/// (length and checksum) first, then what the header says, then each layer.
 pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
+    let (version, layers, declared) = check_frame(blob)?;
+    // From here the content is what its writer wrote: check that it makes sense.
+    let Some(weight_type) = weight_type_of(blob, version) else {
+        return Err(ActorError::UnsupportedWeightType {
+            layer: 0,
+            code: blob[HEADER + 5],
+        });
+    };
+    let (base, init) = read_codes(blob, version)?;
+    let layout = ObservationLayout {
+        pursuers: blob[9],
+        evaders: blob[10],
+        obstacle_slots: blob[11],
+    };
+    if !layout.is_valid() {
+        return Err(ActorError::BadLayout);
+    }
+    if !layout.reads_as(blob[8]) {
+        return Err(ActorError::LayoutVersion { version: blob[8] });
+    }
+    let scenario = read_summary(blob, version)?;
+    if blob[12] != ANY_AGENT && blob[12] >= layout.pursuers {
+        return Err(ActorError::BadAgent { agent: blob[12] });
+    }
+    let max_width = check_layer_table(blob, layers, layout, weight_type, declared)?;
+    let expected = base.outputs(&layout);
+    let last = layer(blob, layers, layers - 1).outputs;
+    if last != expected {
+        return Err(ActorError::OutputCount {
+            outputs: last,
+            expected,
+        });
+    }
+    check_parameters(blob, layers, weight_type)?;
+    let agent = (blob[12] != ANY_AGENT).then_some(blob[12]);
+    let run_id = u64::from_le_bytes([
+        blob[40], blob[41], blob[42], blob[43], blob[44], blob[45], blob[46], blob[47],
+    ]);
+    Ok(Parsed {
+        meta: ActorMeta {
+            layout,
+            agent,
+            scenario,
+            run_id,
+            base,
+            init,
+        },
+        layers,
+        max_width,
+        weight_type,
+    })
+}
+
+/// The blob's magic, version, layer count, length and checksum; returns the
+/// version, the layer count and the declared parameter bytes.
+fn check_frame(blob: &[u8]) -> Result<(u16, usize, usize), ActorError> {
     if blob.len() < HEADER + CRC {
         return Err(ActorError::Truncated {
             needed: HEADER + CRC,
@@ -120,7 +178,7 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
         return Err(ActorError::BadMagic);
     }
     let version = u16_at(blob, 4);
-    if !(ACTOR_FORMAT_VERSION..=TARGET_CHOICE_FORMAT_VERSION).contains(&version) {
+    if !(ACTOR_FORMAT_VERSION..=STARTS_FORMAT_VERSION).contains(&version) {
         return Err(ActorError::UnsupportedVersion { found: version });
     }
     let layers = usize::from(u16_at(blob, 6));
@@ -128,8 +186,13 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
         return Err(ActorError::LayerCount { count: layers });
     }
     let declared = u32_at(blob, 48) as usize;
+    let starts = if version == STARTS_FORMAT_VERSION {
+        STARTS
+    } else {
+        0
+    };
     // Checked: on a 32-bit target a forged size must not wrap round.
-    let total = (HEADER + LAYER_ENTRY * layers + CRC).saturating_add(declared);
+    let total = (HEADER + LAYER_ENTRY * layers + starts + CRC).saturating_add(declared);
     if blob.len() < total {
         return Err(ActorError::Truncated {
             needed: total,
@@ -147,67 +210,53 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
     if stored != computed {
         return Err(ActorError::ChecksumMismatch { stored, computed });
     }
-    // From here the content is what its writer wrote: check that it makes sense.
-    let Some(weight_type) = weight_type_of(blob, version) else {
-        return Err(ActorError::UnsupportedWeightType {
-            layer: 0,
-            code: blob[HEADER + 5],
-        });
-    };
-    // Each version reads the base policies that existed when it was made.
-    let (base, reserved) = match (version, BasePolicy::from_code(blob[52])) {
-        (TARGET_CHOICE_FORMAT_VERSION, Some(base)) => (base, 53),
+    Ok((version, layers, declared))
+}
+
+/// The base policy and how the weights started (bytes 52 and 53), each read
+/// as the versions that have it define it, and the reserved bytes after them.
+fn read_codes(blob: &[u8], version: u16) -> Result<(BasePolicy, Init), ActorError> {
+    let base = BasePolicy::from_code(blob[52]);
+    let (base, reserved) = match (version, base) {
+        (TARGET_CHOICE_FORMAT_VERSION | STARTS_FORMAT_VERSION, Some(base)) => (base, 53),
         (_, Some(BasePolicy::TargetChoice)) => {
             return Err(ActorError::BadBasePolicy { code: blob[52] });
         }
         (BASE_POLICY_FORMAT_VERSION, Some(base)) if base != BasePolicy::None => (base, 53),
         (WIDE_ACTOR_FORMAT_VERSION | INIT_FORMAT_VERSION, Some(base)) => (base, 53),
-        (
-            BASE_POLICY_FORMAT_VERSION
-            | WIDE_ACTOR_FORMAT_VERSION
-            | INIT_FORMAT_VERSION
-            | TARGET_CHOICE_FORMAT_VERSION,
-            _,
-        ) => {
-            return Err(ActorError::BadBasePolicy { code: blob[52] });
-        }
-        _ => (BasePolicy::None, 52),
+        (ACTOR_FORMAT_VERSION | INT8_ACTOR_FORMAT_VERSION, _) => (BasePolicy::None, 52),
+        _ => return Err(ActorError::BadBasePolicy { code: blob[52] }),
     };
-    let (init, reserved) = match (version, Init::from_code(blob[53])) {
-        (INIT_FORMAT_VERSION | TARGET_CHOICE_FORMAT_VERSION, Some(init)) => (init, 54),
-        (INIT_FORMAT_VERSION | TARGET_CHOICE_FORMAT_VERSION, None) => {
-            return Err(ActorError::BadInit { code: blob[53] });
-        }
-        _ => (Init::Scratch, reserved),
+    let records_init = matches!(
+        version,
+        INIT_FORMAT_VERSION | TARGET_CHOICE_FORMAT_VERSION | STARTS_FORMAT_VERSION
+    );
+    let (init, reserved) = match (records_init, Init::from_code(blob[53])) {
+        (true, Some(init)) => (init, 54),
+        (true, None) => return Err(ActorError::BadInit { code: blob[53] }),
+        (false, _) => (Init::Scratch, reserved),
     };
-    if let Some(k) = blob[reserved..56].iter().position(|b| *b != 0) {
+    if let Some(k) = blob[reserved..HEADER].iter().position(|b| *b != 0) {
         return Err(ActorError::ReservedNotZero {
             offset: reserved + k,
         });
     }
-    let layout = ObservationLayout {
-        pursuers: blob[9],
-        evaders: blob[10],
-        obstacle_slots: blob[11],
-    };
-    if !layout.is_valid() {
-        return Err(ActorError::BadLayout);
-    }
-    if !layout.reads_as(blob[8]) {
-        return Err(ActorError::LayoutVersion { version: blob[8] });
-    }
+    Ok((base, init))
+}
+
+/// The game the header records, with the starts' block of version 7.
+fn read_summary(blob: &[u8], version: u16) -> Result<ScenarioSummary, ActorError> {
     let evader = match blob[13] {
         0 => EvaderKind::Nonlinear,
         1 => EvaderKind::Greedy,
         _ => return Err(ActorError::BadScenario),
     };
-    let f = |k: usize| {
-        f32::from_le_bytes([
-            blob[16 + 4 * k],
-            blob[17 + 4 * k],
-            blob[18 + 4 * k],
-            blob[19 + 4 * k],
-        ])
+    let f = |k: usize| f32::from_bits(u32_at(blob, 16 + 4 * k));
+    let starts = if version == STARTS_FORMAT_VERSION {
+        let at = blob.len() - CRC - STARTS;
+        Some(read_starts(&blob[at..blob.len() - CRC])?)
+    } else {
+        None
     };
     let scenario = ScenarioSummary {
         evader,
@@ -218,14 +267,25 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
         evader_speed: f(3),
         dt: f(4),
         capture_radius: f(5),
+        starts,
     };
     let steps_ok = (1..=MAX_STEPS).contains(&usize::from(scenario.step_limit));
     if !steps_ok || scenario.floats().iter().any(|v| !v.is_finite()) {
         return Err(ActorError::BadScenario);
     }
-    if blob[12] != ANY_AGENT && blob[12] >= layout.pursuers {
-        return Err(ActorError::BadAgent { agent: blob[12] });
-    }
+    Ok(scenario)
+}
+
+/// Each entry of the layer table: known codes, sizes that chain from the
+/// observation and add up to the declared parameter bytes; returns the
+/// widest activation inference needs room for.
+fn check_layer_table(
+    blob: &[u8],
+    layers: usize,
+    layout: ObservationLayout,
+    weight_type: WeightType,
+    declared: usize,
+) -> Result<usize, ActorError> {
     let mut implied = 0usize;
     let mut max_width = 0usize;
     let mut prev_outputs = layout.len();
@@ -250,30 +310,7 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
         if blob[e + 6] != 0 || blob[e + 7] != 0 {
             return Err(ActorError::ReservedNotZero { offset: e + 6 });
         }
-        if inputs == 0 || outputs == 0 {
-            return Err(ActorError::LayerShape {
-                layer: k,
-                reason: "has zero inputs or outputs",
-            });
-        }
-        if inputs > MAX_WIDTH || outputs > MAX_WIDTH {
-            return Err(ActorError::LayerShape {
-                layer: k,
-                reason: "is wider than 1024",
-            });
-        }
-        if k == 0 && inputs != layout.len() {
-            return Err(ActorError::InputMismatch {
-                observation: layout.len(),
-                inputs,
-            });
-        }
-        if k > 0 && inputs != prev_outputs {
-            return Err(ActorError::LayerShape {
-                layer: k,
-                reason: "has a different number of inputs than the previous layer's outputs",
-            });
-        }
+        check_shape(k, inputs, outputs, layout.len(), prev_outputs)?;
         if weight_type != WeightType::F32 && blob[e + 4] == Activation::Tanh as u8 && k + 1 < layers
         {
             return Err(ActorError::BadQuantisation {
@@ -294,50 +331,63 @@ pub(crate) fn parse(blob: &[u8]) -> Result<Parsed, ActorError> {
     if implied != declared {
         return Err(ActorError::ParameterBytes { declared, implied });
     }
-    let expected = base.outputs(&layout);
-    if prev_outputs != expected {
-        return Err(ActorError::OutputCount {
-            outputs: prev_outputs,
-            expected,
+    Ok(max_width)
+}
+
+/// Layer `k`'s sizes: non-zero, at most [`MAX_WIDTH`], reading the
+/// observation (the first) or the previous layer's outputs.
+fn check_shape(
+    k: usize,
+    inputs: usize,
+    outputs: usize,
+    observation: usize,
+    prev_outputs: usize,
+) -> Result<(), ActorError> {
+    if inputs == 0 || outputs == 0 {
+        return Err(ActorError::LayerShape {
+            layer: k,
+            reason: "has zero inputs or outputs",
         });
     }
+    if inputs > MAX_WIDTH || outputs > MAX_WIDTH {
+        return Err(ActorError::LayerShape {
+            layer: k,
+            reason: "is wider than 1024",
+        });
+    }
+    if k == 0 && inputs != observation {
+        return Err(ActorError::InputMismatch {
+            observation,
+            inputs,
+        });
+    }
+    if k > 0 && inputs != prev_outputs {
+        return Err(ActorError::LayerShape {
+            layer: k,
+            reason: "has a different number of inputs than the previous layer's outputs",
+        });
+    }
+    Ok(())
+}
+
+/// Every layer's parameters: finite floats, or int8 quantisation that chains.
+fn check_parameters(blob: &[u8], layers: usize, weight_type: WeightType) -> Result<(), ActorError> {
     for k in 0..layers {
         let view = layer(blob, layers, k);
+        let previous = (k > 0).then(|| layer(blob, layers, k - 1).output_tensor());
         match weight_type {
             WeightType::F32 => {
                 if !f32_params_finite(&view) {
                     return Err(ActorError::NonFiniteParameter { layer: k });
                 }
             }
-            WeightType::Int8 => {
-                let previous = (k > 0).then(|| layer(blob, layers, k - 1).output_tensor());
-                check_int8(&view, previous)
-                    .map_err(|reason| ActorError::BadQuantisation { layer: k, reason })?;
-            }
-            WeightType::Wide => {
-                let previous = (k > 0).then(|| layer(blob, layers, k - 1).output_tensor());
-                check_wide(&view, previous)
-                    .map_err(|reason| ActorError::BadQuantisation { layer: k, reason })?;
-            }
+            WeightType::Int8 => check_int8(&view, previous)
+                .map_err(|reason| ActorError::BadQuantisation { layer: k, reason })?,
+            WeightType::Wide => check_wide(&view, previous)
+                .map_err(|reason| ActorError::BadQuantisation { layer: k, reason })?,
         }
     }
-    let agent = (blob[12] != ANY_AGENT).then_some(blob[12]);
-    let run_id = u64::from_le_bytes([
-        blob[40], blob[41], blob[42], blob[43], blob[44], blob[45], blob[46], blob[47],
-    ]);
-    Ok(Parsed {
-        meta: ActorMeta {
-            layout,
-            agent,
-            scenario,
-            run_id,
-            base,
-            init,
-        },
-        layers,
-        max_width,
-        weight_type,
-    })
+    Ok(())
 }
 
 /// Encodes an actor into the start of `out` and returns its length. The result
@@ -386,7 +436,7 @@ pub fn widened_len(int8: &[u8]) -> Result<usize, ActorError> {
         let l = layer(int8, parsed.layers, k);
         sum.saturating_add(wide_param_bytes(l.inputs, l.outputs))
     });
-    Ok((HEADER + LAYER_ENTRY * parsed.layers + CRC).saturating_add(params))
+    Ok(file_len(&parsed.meta, parsed.layers, params))
 }
 
 /// Writes the checksum of a filled blob and parses it back.

@@ -7,16 +7,19 @@
 //! these with how the weights started recorded (byte 53: distilled from a
 //! teacher), version 6 any of these on the target-choice base policy (byte
 //! 52 = 2: the last layer scores each evader, and the pursuer flies at the
-//! free one scored highest). The header and layer table are otherwise the same. Writers
-//! use the oldest version that holds the actor, so a core that predates
-//! version 3 still runs every actor without a base policy. Parsing never
-//! copies and never reads out of bounds; every malformed blob is an
-//! [`ActorError`].
+//! free one scored highest), version 7 any of these with how agents start
+//! recorded (a block of 24 bytes between the parameters and the checksum:
+//! the placement and the start distances, so a game with other starts
+//! refuses the actor). The header and layer table are otherwise the same.
+//! Writers use the oldest version that holds the actor, so a core that
+//! predates version 3 still runs every actor without a base policy that
+//! records no start. Parsing never copies and never reads out of bounds;
+//! every malformed blob is an [`ActorError`].
 //!
 //! | offset | bytes | field |
 //! |---|---|---|
 //! | 0 | 4 | magic `CRLA` |
-//! | 4 | 2 | format version (1: f32, 2: int8, 3: on a base policy, 4: wide int8, 5: with its start, 6: target choice) |
+//! | 4 | 2 | format version (1: f32, 2: int8, 3: on a base policy, 4: wide int8, 5: with how its weights started, 6: target choice, 7: with how agents start) |
 //! | 6 | 2 | layer count `L` (1 to 16) |
 //! | 8 | 1 | observation layout version |
 //! | 9 | 3 | layout: pursuers, evaders, obstacle slots |
@@ -26,12 +29,13 @@
 //! | 16 | 24 | f32: arena width, arena height, pursuer speed, evader speed, dt, capture radius |
 //! | 40 | 8 | training run id |
 //! | 48 | 4 | parameter bytes `P` |
-//! | 52 | 1 | base policy (version 3: 1 greedy pursuit; versions 4 and 5: 0 none or 1; version 6: 2 target choice; before: reserved, zero) |
-//! | 53 | 1 | how the weights started (versions 5 and 6: 0 from scratch, 1 distilled from a teacher; before: reserved, zero) |
+//! | 52 | 1 | base policy (version 3: 1 greedy pursuit; versions 4 and 5: 0 none or 1; versions 6 and 7: 2 target choice; before: reserved, zero) |
+//! | 53 | 1 | how the weights started (versions 5 to 7: 0 from scratch, 1 distilled from a teacher; before: reserved, zero) |
 //! | 54 | 2 | reserved, zero |
 //! | 56 | 8 L | per layer: u16 inputs, u16 outputs, u8 activation, u8 weight type, u16 reserved (zero) |
 //! | 56 + 8 L | P | per layer: its parameters |
-//! | 60 + 8 L + P - 4 | 4 | CRC-32 of every byte before it |
+//! | 56 + 8 L + P | 24 | version 7 only, how agents start: u8 placement (0 uniform, 1 ring), 3 reserved (zero), f32: the ring's evader half width and pursuer band (zero when uniform), min separation, min start distance, agent radius |
+//! | end - 4 | 4 | CRC-32 of every byte before it |
 //!
 //! This file holds the header, the layer table, what a file says about
 //! itself ([`ActorMeta`]), the errors, and the byte helpers the parser and
@@ -39,7 +43,7 @@
 //! `file.rs` checks and writes whole files.
 
 use crate::game::observation::ObservationLayout;
-use crate::game::params::{EvaderKind, ScenarioParams};
+use crate::game::params::{EvaderKind, Placement, ScenarioParams};
 use crate::game::scenario::Scenario;
 use crate::num::real::Real;
 use core::fmt;
@@ -57,6 +61,11 @@ pub const WIDE_ACTOR_FORMAT_VERSION: u16 = 4;
 pub const INIT_FORMAT_VERSION: u16 = 5;
 /// The format version of target-choice actors (any weight type and start).
 pub const TARGET_CHOICE_FORMAT_VERSION: u16 = 6;
+/// The format version of actors that record how agents start (any weight
+/// type, base policy and start of the weights).
+pub const STARTS_FORMAT_VERSION: u16 = 7;
+/// Bytes of the block that records how agents start (version 7).
+pub(super) const STARTS: usize = 24;
 pub(super) const MAGIC: [u8; 4] = *b"CRLA";
 pub(super) const HEADER: usize = 56;
 pub(super) const LAYER_ENTRY: usize = 8;
@@ -235,10 +244,56 @@ pub struct ScenarioSummary {
     pub dt: f32,
     /// Capture radius.
     pub capture_radius: f32,
+    /// How agents start; `None` in files older than version 7, which did
+    /// not record it.
+    pub starts: Option<Starts>,
+}
+
+/// How agents start, as an actor file records it (version 7).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Starts {
+    /// Where agents start.
+    pub placement: Placement,
+    /// Smallest distance between any two agents.
+    pub min_separation: f32,
+    /// Smallest distance between an evader and any pursuer.
+    pub min_start_distance: f32,
+    /// Agents' size against obstacles.
+    pub agent_radius: f32,
+}
+
+impl Starts {
+    /// The starts of `params`.
+    #[must_use]
+    pub fn of(params: &ScenarioParams) -> Self {
+        Self {
+            placement: params.placement,
+            min_separation: params.min_separation,
+            min_start_distance: params.min_start_distance,
+            agent_radius: params.agent_radius,
+        }
+    }
+
+    pub(super) fn floats(&self) -> [f32; 5] {
+        let (w, b) = match self.placement {
+            Placement::Uniform => (0.0, 0.0),
+            Placement::Ring {
+                evader_half_width,
+                pursuer_band,
+            } => (evader_half_width, pursuer_band),
+        };
+        [
+            w,
+            b,
+            self.min_separation,
+            self.min_start_distance,
+            self.agent_radius,
+        ]
+    }
 }
 
 impl ScenarioSummary {
-    /// The summary of `scenario`.
+    /// The summary of `scenario`, with its starts.
     #[must_use]
     pub fn of<S: Real, const N: usize>(scenario: &Scenario<S, N>) -> Self {
         let p = scenario.params();
@@ -251,7 +306,45 @@ impl ScenarioSummary {
             evader_speed: p.evader_speed,
             dt: p.dt,
             capture_radius: p.capture_radius,
+            starts: Some(Starts::of(p)),
         }
+    }
+
+    /// The first value this summary records that `other` holds otherwise,
+    /// by its name in [`ScenarioParams`]; starts are compared only when both
+    /// record them.
+    #[must_use]
+    pub fn first_difference(&self, other: &Self) -> Option<&'static str> {
+        let values = [
+            ("evader", self.evader == other.evader),
+            ("step_limit", self.step_limit == other.step_limit),
+            ("arena_width", self.arena_width == other.arena_width),
+            ("arena_height", self.arena_height == other.arena_height),
+            ("pursuer_speed", self.pursuer_speed == other.pursuer_speed),
+            ("evader_speed", self.evader_speed == other.evader_speed),
+            ("dt", self.dt == other.dt),
+            (
+                "capture_radius",
+                self.capture_radius == other.capture_radius,
+            ),
+        ];
+        let starts = match (self.starts, other.starts) {
+            (Some(a), Some(b)) => [
+                ("placement", a.placement == b.placement),
+                ("min_separation", a.min_separation == b.min_separation),
+                (
+                    "min_start_distance",
+                    a.min_start_distance == b.min_start_distance,
+                ),
+                ("agent_radius", a.agent_radius == b.agent_radius),
+            ],
+            _ => [("", true); 4],
+        };
+        values
+            .into_iter()
+            .chain(starts)
+            .find(|(_, same)| !same)
+            .map(|(name, _)| name)
     }
 
     /// Half the arena's width and height: what the observation divides
@@ -294,9 +387,10 @@ pub struct ActorMeta {
 
 impl ActorMeta {
     /// The parameters of the obstacle-free scenario this file records: team
-    /// sizes from the layout, the rest from the summary, other values at
-    /// their defaults. Obstacles are not recorded, so an actor with obstacle
-    /// slots needs its scenario from elsewhere.
+    /// sizes from the layout, the rest from the summary, the starts (when
+    /// recorded: version 7) from theirs, other values at their defaults.
+    /// Obstacles are not recorded, so an actor with obstacle slots needs its
+    /// scenario from elsewhere.
     #[must_use]
     pub fn scenario_params(&self) -> ScenarioParams {
         let s = &self.scenario;
@@ -312,6 +406,12 @@ impl ActorMeta {
         p.evader_speed = s.evader_speed;
         p.dt = s.dt;
         p.capture_radius = s.capture_radius;
+        if let Some(starts) = s.starts {
+            p.placement = starts.placement;
+            p.min_separation = starts.min_separation;
+            p.min_start_distance = starts.min_start_distance;
+            p.agent_radius = starts.agent_radius;
+        }
         p
     }
 }
@@ -440,10 +540,17 @@ pub enum ActorError {
         /// Layout in the actor file.
         actor: ObservationLayout,
     },
-    /// The actor was trained for another game: its evader strategy, step
-    /// limit, arena, speeds, time step or capture radius differ from the
-    /// scenario's ([`crate::Actor::check_game`]).
-    OtherGame,
+    /// The actor was trained for another game: a value it records (evader
+    /// strategy, step limit, arena, speeds, time step, capture radius or,
+    /// from version 7, how agents start) differs from the scenario's
+    /// ([`crate::Actor::check_game`]).
+    OtherGame {
+        /// The first value that differs, by its name in [`ScenarioParams`].
+        field: &'static str,
+    },
+    /// The block that records how agents start is malformed: an unknown
+    /// placement code or a value that is not finite.
+    BadStarts,
     /// The output buffer is too small for the encoded actor.
     BufferTooSmall {
         /// Bytes needed.
@@ -472,7 +579,7 @@ impl fmt::Display for ActorError {
             Self::BadMagic => f.write_str("not a Corral actor file (bad magic)"),
             Self::UnsupportedVersion { found } => write!(
                 f,
-                "actor format version {found} is not supported (this core reads {ACTOR_FORMAT_VERSION} to {TARGET_CHOICE_FORMAT_VERSION})"
+                "actor format version {found} is not supported (this core reads {ACTOR_FORMAT_VERSION} to {STARTS_FORMAT_VERSION})"
             ),
             Self::TrailingBytes { expected, got } => {
                 write!(
@@ -557,10 +664,12 @@ impl fmt::Display for ActorError {
                     "actor file: last layer gives {outputs} outputs, its base policy reads {expected}"
                 )
             }
-            Self::OtherGame => write!(
+            Self::OtherGame { field } => write!(
                 f,
-                "actor trained for another game: its evader strategy, step limit, arena, speeds, \
-                 time step or capture radius differ from the scenario's"
+                "actor trained for another game: its `{field}` differs from the scenario's"
+            ),
+            Self::BadStarts => f.write_str(
+                "actor file: the recorded starts hold an unknown placement or a non-finite value",
             ),
             Self::LayoutMismatch { scenario, actor } => write!(
                 f,
@@ -630,17 +739,20 @@ pub(super) fn weight_type_of(blob: &[u8], version: u16) -> Option<WeightType> {
             WeightType::from_code(*blob.get(HEADER + 5)?).filter(|w| *w != WeightType::Wide)
         }
         WIDE_ACTOR_FORMAT_VERSION => Some(WeightType::Wide),
-        INIT_FORMAT_VERSION | TARGET_CHOICE_FORMAT_VERSION => {
+        INIT_FORMAT_VERSION | TARGET_CHOICE_FORMAT_VERSION | STARTS_FORMAT_VERSION => {
             WeightType::from_code(*blob.get(HEADER + 5)?)
         }
         _ => None,
     }
 }
 
-/// The version a writer gives a file of this weight type, base policy and
-/// start: the oldest that holds it.
-pub(super) fn version_for(weight_type: WeightType, base: BasePolicy, init: Init) -> u16 {
+/// The version a writer gives a file of this weight type, base policy,
+/// start of the weights and record of the agents' starts: the oldest that
+/// holds it.
+pub(super) fn version_for(meta: &ActorMeta, weight_type: WeightType) -> u16 {
+    let (base, init) = (meta.base, meta.init);
     match (base, weight_type) {
+        _ if meta.scenario.starts.is_some() => STARTS_FORMAT_VERSION,
         (BasePolicy::TargetChoice, _) => TARGET_CHOICE_FORMAT_VERSION,
         _ if init == Init::Teacher => INIT_FORMAT_VERSION,
         (_, WeightType::Wide) => WIDE_ACTOR_FORMAT_VERSION,
@@ -679,14 +791,29 @@ pub(super) fn check_layers(
     Ok(())
 }
 
-/// Checks the buffer, zeroes it and writes the header of an actor blob.
+/// Bytes a file of `meta` with `layers` layers of `params` parameter bytes
+/// takes: header, layer table, parameters, the starts' block when `meta`
+/// records them, checksum.
+pub(super) fn file_len(meta: &ActorMeta, layers: usize, params: usize) -> usize {
+    let starts = if meta.scenario.starts.is_some() {
+        STARTS
+    } else {
+        0
+    };
+    (HEADER + LAYER_ENTRY * layers + starts + CRC).saturating_add(params)
+}
+
+/// Checks the buffer, zeroes it and writes the header of an actor blob of
+/// `params` parameter bytes and, when `meta` records them, the agents'
+/// starts after them; returns the blob.
 pub(super) fn start_blob<'o>(
     meta: &ActorMeta,
     weight_type: WeightType,
     layers: usize,
-    total: usize,
+    params: usize,
     out: &'o mut [u8],
 ) -> Result<&'o mut [u8], ActorError> {
+    let total = file_len(meta, layers, params);
     if out.len() < total {
         return Err(ActorError::BufferTooSmall {
             needed: total,
@@ -696,7 +823,7 @@ pub(super) fn start_blob<'o>(
     let out = &mut out[..total];
     out.fill(0);
     out[..4].copy_from_slice(&MAGIC);
-    out[4..6].copy_from_slice(&version_for(weight_type, meta.base, meta.init).to_le_bytes());
+    out[4..6].copy_from_slice(&version_for(meta, weight_type).to_le_bytes());
     out[6..8].copy_from_slice(&(layers as u16).to_le_bytes());
     out[8] = meta.layout.version();
     out[9] = meta.layout.pursuers;
@@ -712,11 +839,47 @@ pub(super) fn start_blob<'o>(
         out[16 + 4 * k..20 + 4 * k].copy_from_slice(&v.to_le_bytes());
     }
     out[40..48].copy_from_slice(&meta.run_id.to_le_bytes());
-    let params = total - HEADER - LAYER_ENTRY * layers - CRC;
     out[48..52].copy_from_slice(&(params as u32).to_le_bytes());
     out[52] = meta.base as u8;
     out[53] = meta.init as u8;
+    if let Some(starts) = meta.scenario.starts {
+        let at = total - CRC - STARTS;
+        out[at] = match starts.placement {
+            Placement::Uniform => 0,
+            Placement::Ring { .. } => 1,
+        };
+        for (k, v) in starts.floats().iter().enumerate() {
+            out[at + 4 + 4 * k..at + 8 + 4 * k].copy_from_slice(&v.to_le_bytes());
+        }
+    }
     Ok(out)
+}
+
+/// The starts' block of a version 7 file, `block` its [`STARTS`] bytes.
+pub(super) fn read_starts(block: &[u8]) -> Result<Starts, ActorError> {
+    if block.get(1..4).is_none_or(|r| r.iter().any(|b| *b != 0)) {
+        return Err(ActorError::BadStarts);
+    }
+    let f = |k: usize| f32::from_bits(u32_at(block, 4 + 4 * k));
+    let placement = match block.first() {
+        Some(0) if f(0) == 0.0 && f(1) == 0.0 => Placement::Uniform,
+        Some(1) => Placement::Ring {
+            evader_half_width: f(0),
+            pursuer_band: f(1),
+        },
+        _ => return Err(ActorError::BadStarts),
+    };
+    let starts = Starts {
+        placement,
+        min_separation: f(2),
+        min_start_distance: f(3),
+        agent_radius: f(4),
+    };
+    if starts.floats().iter().all(|v| v.is_finite()) {
+        Ok(starts)
+    } else {
+        Err(ActorError::BadStarts)
+    }
 }
 
 pub(super) fn write_layer_entry(

@@ -19,8 +19,8 @@
 //! applied to its dequantised output).
 
 use super::header::{
-    Activation, ActorError, ActorMeta, CRC, HEADER, LAYER_ENTRY, LayerView, MAX_WIDTH, WeightType,
-    check_layers, read_f32, start_blob, u32_at, write_layer_entry,
+    Activation, ActorError, ActorMeta, HEADER, LAYER_ENTRY, LayerView, MAX_WIDTH, WeightType,
+    check_layers, file_len, read_f32, start_blob, u32_at, write_layer_entry,
 };
 
 /// How real values map to the int8 values of one tensor:
@@ -242,17 +242,20 @@ pub(super) fn check_tensors(
     Ok(())
 }
 
-/// Bytes an int8 actor with these layers takes.
+/// Bytes an int8 actor of `meta` with these layers takes.
 #[must_use]
-pub fn encoded_len_int8(layers: &[Int8LayerSpec<'_>]) -> usize {
-    let params = layers.iter().fold(0usize, |sum, l| {
+pub fn encoded_len_int8(meta: &ActorMeta, layers: &[Int8LayerSpec<'_>]) -> usize {
+    file_len(meta, layers.len(), param_bytes(layers))
+}
+
+fn param_bytes(layers: &[Int8LayerSpec<'_>]) -> usize {
+    layers.iter().fold(0usize, |sum, l| {
         let (i, o) = (
             padded(l.inputs.min(MAX_WIDTH)),
             padded(l.outputs.min(MAX_WIDTH)),
         );
         sum.saturating_add(TENSORS + CHANNEL * o + i * o)
-    });
-    (HEADER + LAYER_ENTRY * layers.len() + CRC).saturating_add(params)
+    })
 }
 
 /// Checks `layers` and writes an int8 actor into the start of `out`,
@@ -269,8 +272,13 @@ pub(super) fn encode_int8<'o>(
         }),
         "has a weight or channel count that does not match its sizes",
     )?;
-    let total = encoded_len_int8(layers);
-    let out = start_blob(meta, WeightType::Int8, layers.len(), total, out)?;
+    let out = start_blob(
+        meta,
+        WeightType::Int8,
+        layers.len(),
+        param_bytes(layers),
+        out,
+    )?;
     let mut at = HEADER + LAYER_ENTRY * layers.len();
     for (k, l) in layers.iter().enumerate() {
         write_layer_entry(out, k, l.inputs, l.outputs, l.activation, WeightType::Int8);

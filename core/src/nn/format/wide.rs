@@ -25,7 +25,7 @@
 //! come from the int8 channel's multiplier and shift: `l - r = shift + 1`.
 
 use super::header::{
-    ActorError, ActorMeta, CRC, HEADER, LAYER_ENTRY, LayerView, WeightType, read_f32, start_blob,
+    ActorError, ActorMeta, HEADER, LAYER_ENTRY, LayerView, WeightType, read_f32, start_blob,
     u32_at, write_layer_entry,
 };
 use super::int8::{Channel, TensorQuant, padded};
@@ -190,8 +190,7 @@ pub(super) fn encode_wide<'o>(
     let params = layers.iter().fold(0usize, |sum, l| {
         sum.saturating_add(wide_param_bytes(l.inputs, l.outputs))
     });
-    let total = (HEADER + LAYER_ENTRY * layers.len() + CRC).saturating_add(params);
-    let out = start_blob(meta, WeightType::Wide, layers.len(), total, out)?;
+    let out = start_blob(meta, WeightType::Wide, layers.len(), params, out)?;
     let mut at = HEADER + LAYER_ENTRY * layers.len();
     for (k, l) in layers.iter().enumerate() {
         write_layer_entry(out, k, l.inputs, l.outputs, l.activation, WeightType::Wide);

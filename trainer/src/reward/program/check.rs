@@ -7,7 +7,8 @@ use super::sandbox::{Limits, Program, ProgramError, thread_cpu_nanos};
 use super::state::ProgramState;
 use crate::reward::RewardInput;
 use corral_core::{Evaders, GreedyPursuit, Rng, Scenario, State, StepInfo, Vec2};
-use std::sync::Arc;
+use std::collections::VecDeque;
+use std::sync::{Arc, Mutex};
 
 /// One step of a sampled episode: the game before it (state and evader
 /// strategy), the commands played, and what the step did.
@@ -94,8 +95,47 @@ impl SampledStep {
 pub struct CheckedProgram {
     source: Arc<str>,
     program: Arc<Program>,
+    limits: Limits,
     components: Vec<ComponentRange>,
     cost: Cost,
+}
+
+/// The programs this process compiled last, by source and limits: a program
+/// crosses stages as text where it must (a job spec, a run directory read
+/// back, the report), and each stage finds it compiled here instead of
+/// compiling it again. Bounded, as every compiled program holds an engine;
+/// a program still in use lives on in its holders.
+static COMPILED: Mutex<VecDeque<Compiled>> = Mutex::new(VecDeque::new());
+
+/// A kept program: its source, its limits and the program.
+type Compiled = (Arc<str>, Limits, Arc<Program>);
+
+/// Programs [`COMPILED`] keeps.
+const KEPT: usize = 64;
+
+/// `source` compiled under `limits`: the program this process compiled
+/// before, or a new one.
+fn compiled(source: &str, limits: Limits) -> Result<(Arc<str>, Arc<Program>), ProgramError> {
+    let mut kept = COMPILED
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    if let Some(k) = kept
+        .iter()
+        .position(|(s, l, _)| &**s == source && *l == limits)
+        && let Some(hit) = kept.remove(k)
+    {
+        let found = (Arc::clone(&hit.0), Arc::clone(&hit.2));
+        kept.push_back(hit);
+        return Ok(found);
+    }
+    // Compiled under the lock, so two threads never compile one program.
+    let program = Arc::new(Program::compile(source, limits)?);
+    let source: Arc<str> = source.into();
+    if kept.len() == KEPT {
+        kept.pop_front();
+    }
+    kept.push_back((Arc::clone(&source), limits, Arc::clone(&program)));
+    Ok((source, program))
 }
 
 /// What a call of a program cost over the checked states, on average.
@@ -130,7 +170,27 @@ impl CheckedProgram {
         limits: Limits,
         states: &[ProgramState],
     ) -> Result<Self, ProgramError> {
-        let program = Program::compile(source, limits)?;
+        let (source, program) = compiled(source, limits)?;
+        Self::checked(source, program, limits, states)
+    }
+
+    /// The same compiled program through the contract checks on other
+    /// states (a reviewer's own), compiled no more.
+    pub fn on_states(&self, states: &[ProgramState]) -> Result<Self, ProgramError> {
+        Self::checked(
+            Arc::clone(&self.source),
+            Arc::clone(&self.program),
+            self.limits,
+            states,
+        )
+    }
+
+    fn checked(
+        source: Arc<str>,
+        program: Arc<Program>,
+        limits: Limits,
+        states: &[ProgramState],
+    ) -> Result<Self, ProgramError> {
         let start = thread_cpu_nanos();
         let (components, operations) = ranges(&program, states)?;
         let calls = states.len().max(1) as f64;
@@ -153,8 +213,9 @@ impl CheckedProgram {
             )));
         }
         Ok(Self {
-            source: source.into(),
-            program: Arc::new(program),
+            source,
+            program,
+            limits,
             components,
             cost,
         })

@@ -27,6 +27,6 @@ pub use api::STATE_API;
 pub use check::{CheckedProgram, ComponentRange, Cost, SampledStep, sample_states, sample_steps};
 pub use reward::ProgramReward;
 pub use sandbox::{
-    Components, Limits, MAX_MAGNITUDE, OPERATIONS_PER_PURSUER, Program, ProgramError,
+    Components, Limits, MAX_MAGNITUDE, OPERATIONS_PER_PURSUER, Program, ProgramError, compilations,
 };
 pub use state::{ProgramState, V2};

@@ -8,6 +8,7 @@ use rhai::{
     AST, CallFnOptions, Dynamic, Engine, EvalAltResult, OptimizationLevel, Position, Scope,
 };
 use std::cell::Cell;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 /// CPU time the calling thread has used, in nanoseconds.
@@ -164,6 +165,16 @@ thread_local! {
     static OPERATIONS: Cell<u64> = const { Cell::new(0) };
 }
 
+/// Programs this process has compiled, for the test that a program is
+/// compiled once per process however many stages read it.
+static COMPILATIONS: AtomicU64 = AtomicU64::new(0);
+
+/// How many times this process has compiled a program ([`Program::compile`]).
+#[must_use]
+pub fn compilations() -> u64 {
+    COMPILATIONS.load(Ordering::Relaxed)
+}
+
 /// A compiled reward program with its sandbox. It is `Sync`: threads share
 /// one compiled program, each call timed on its own thread's clock.
 pub struct Program {
@@ -185,6 +196,7 @@ pub struct Components {
 impl Program {
     /// Compiles `source`, checking that it defines `fn reward(s)`.
     pub fn compile(source: &str, limits: Limits) -> Result<Self, ProgramError> {
+        COMPILATIONS.fetch_add(1, Ordering::Relaxed);
         // Only the packages a reward needs: arithmetic, logic, maths, ranges,
         // arrays, maps and strings (for error-free string building).
         let mut engine = Engine::new_raw();
