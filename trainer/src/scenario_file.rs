@@ -56,7 +56,7 @@ pub struct NamedScenario {
 
 /// A scenario file's fields in the order the reference lists them.
 #[derive(Serialize)]
-struct Document<'a> {
+struct Written<'a> {
     name: &'a str,
     #[serde(flatten)]
     params: &'a ScenarioParams,
@@ -69,7 +69,7 @@ impl NamedScenario {
     /// same game (every float is written as the shortest decimal that reads
     /// back to the same f32).
     pub fn to_toml(&self) -> Result<String> {
-        let doc = Document {
+        let doc = Written {
             name: &self.name,
             params: self.scenario.params(),
             obstacles: self
@@ -83,26 +83,118 @@ impl NamedScenario {
     }
 }
 
+/// A scenario file as read: its name, its obstacles and the values of
+/// [`ScenarioParams`], which the core's `serde` reads (and defaults).
+struct Document {
+    name: Option<String>,
+    obstacles: Vec<ObstacleField>,
+    params: toml::Table,
+}
+
+/// Every key a scenario file may hold: `name`, `obstacles` and the fields
+/// of [`ScenarioParams`] as its derived `Deserialize` lists them.
+fn keys() -> &'static [&'static str] {
+    static KEYS: std::sync::OnceLock<&'static [&'static str]> = std::sync::OnceLock::new();
+    KEYS.get_or_init(|| {
+        let mut fields: &'static [&'static str] = &[];
+        // Fails on purpose once the field names are read.
+        let _ = ScenarioParams::deserialize(FieldNames(&mut fields));
+        let all: Vec<&'static str> = ["name", "obstacles"]
+            .into_iter()
+            .chain(fields.iter().copied())
+            .collect();
+        Box::leak(all.into_boxed_slice())
+    })
+}
+
+/// A deserializer that only learns the field names a struct asks for.
+struct FieldNames<'a>(&'a mut &'static [&'static str]);
+
+impl<'de> serde::Deserializer<'de> for FieldNames<'_> {
+    type Error = serde::de::value::Error;
+
+    fn deserialize_struct<V: serde::de::Visitor<'de>>(
+        self,
+        _: &'static str,
+        fields: &'static [&'static str],
+        _: V,
+    ) -> Result<V::Value, Self::Error> {
+        *self.0 = fields;
+        Err(serde::de::Error::custom("field names only"))
+    }
+
+    fn deserialize_any<V: serde::de::Visitor<'de>>(self, _: V) -> Result<V::Value, Self::Error> {
+        Err(serde::de::Error::custom("field names only"))
+    }
+
+    serde::forward_to_deserialize_any! {
+        bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes byte_buf
+        option unit unit_struct newtype_struct seq tuple tuple_struct map enum identifier
+        ignored_any
+    }
+}
+
+/// A key of a scenario file, refused while it is read when unknown, so the
+/// error points at it in the file.
+struct Key(String);
+
+impl<'de> Deserialize<'de> for Key {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let key = String::deserialize(d)?;
+        if keys().contains(&key.as_str()) {
+            Ok(Self(key))
+        } else {
+            Err(serde::de::Error::unknown_field(&key, keys()))
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Document {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Visitor;
+        impl<'de> serde::de::Visitor<'de> for Visitor {
+            type Value = Document;
+
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a scenario table")
+            }
+
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut map: A,
+            ) -> Result<Document, A::Error> {
+                let mut doc = Document {
+                    name: None,
+                    obstacles: Vec::new(),
+                    params: toml::Table::new(),
+                };
+                while let Some(Key(key)) = map.next_key()? {
+                    match key.as_str() {
+                        "name" => doc.name = Some(map.next_value()?),
+                        "obstacles" => doc.obstacles = map.next_value()?,
+                        _ => {
+                            let value: toml::Value = map.next_value()?;
+                            doc.params.insert(key, value);
+                        }
+                    }
+                }
+                Ok(doc)
+            }
+        }
+        d.deserialize_map(Visitor)
+    }
+}
+
 /// Parses scenario TOML; `origin` names the text in errors. The one place a
 /// scenario is read from text.
 pub fn parse(text: &str, origin: &str) -> Result<NamedScenario> {
-    let mut table: toml::Table =
+    let doc: Document =
         toml::from_str(text).with_context(|| format!("reading scenario {origin}"))?;
-    let name = match table.remove("name") {
-        None => origin.to_string(),
-        Some(toml::Value::String(s)) => s,
-        Some(other) => bail!(
-            "scenario {origin}: field `name` must be a string, not {}",
-            other.type_str()
-        ),
-    };
-    let fields: Vec<ObstacleField> = match table.remove("obstacles") {
-        None => Vec::new(),
-        Some(v) => v
-            .try_into()
-            .with_context(|| format!("scenario {origin}: field `obstacles`"))?,
-    };
-    let params = ScenarioParams::deserialize(toml::Value::Table(table))
+    let (name, fields) = (
+        doc.name.unwrap_or_else(|| origin.to_string()),
+        doc.obstacles,
+    );
+    let params = ScenarioParams::deserialize(toml::Value::Table(doc.params))
         .with_context(|| format!("scenario {origin}"))?;
     if fields.len() > MAX_OBSTACLES {
         bail!(

@@ -57,8 +57,12 @@ fn bad_files_name_the_field() {
     let bowtie = "[[obstacles]]\npolygon = [[0.0, 0.0], [0.5, 0.5], [0.5, 0.0], [0.0, 0.5]]\n";
     assert!(error(&format!("{base}{bowtie}")).contains("`obstacles[0]`"));
     assert!(error("pursuers = 3\nevaders = [").contains("test.toml"));
-    assert!(error(&format!("{base}name = 3\n")).contains("`name`"));
-    assert!(error(&format!("{base}[[obstacles]]\nsquare = 1.0\n")).contains("obstacles"));
+    // Positions in the file: the misspelt key, the malformed obstacle.
+    assert!(error(&format!("{base}speed = 2.0\n")).contains("line 4"));
+    assert!(error(&format!("{base}name = 3\n")).contains("line 4"));
+    let short = "[[obstacles]]\ncircle = { center = [0.0], radius = 0.2 }\n";
+    assert!(error(&format!("{base}{short}")).contains("line 5"));
+    assert!(error(&format!("{base}[[obstacles]]\nsquare = 1.0\n")).contains("`square`"));
     assert!(
         format!("{:#}", load("5v5", Some(EvaderKind::Greedy)).unwrap_err())
             .contains("unknown scenario")

@@ -103,6 +103,101 @@ fn check(ok: bool, field: &'static str, reason: &'static str) -> Result<(), Scen
     }
 }
 
+/// Every value of `p` on its own and against the others (the obstacles are
+/// checked as the scenario is built), naming the first unplayable one.
+fn check_values(p: &ScenarioParams) -> Result<(), ScenarioError> {
+    let pos = |v: f32| v.is_finite() && v > 0.0;
+    check(
+        (1..=MAX_PURSUERS).contains(&p.pursuers),
+        "pursuers",
+        "must be between 1 and 8",
+    )?;
+    check(
+        (1..=MAX_EVADERS).contains(&p.evaders),
+        "evaders",
+        "must be between 1 and 8",
+    )?;
+    check(
+        pos(p.arena_width),
+        "arena_width",
+        "must be a positive number",
+    )?;
+    check(
+        pos(p.arena_height),
+        "arena_height",
+        "must be a positive number",
+    )?;
+    check(
+        pos(p.pursuer_speed),
+        "pursuer_speed",
+        "must be a positive number",
+    )?;
+    check(
+        p.evader_speed.is_finite() && p.evader_speed >= 0.0,
+        "evader_speed",
+        "must be zero or a positive number",
+    )?;
+    check(pos(p.dt), "dt", "must be a positive number of seconds")?;
+    check(
+        (p.pursuer_speed * p.dt).is_finite() && (p.evader_speed * p.dt).is_finite(),
+        "dt",
+        "times the speeds must give a finite step length",
+    )?;
+    check(
+        (2.0 / p.arena_width).is_finite() && (2.0 / p.arena_height).is_finite(),
+        "arena_width",
+        "the arena is too small to normalise observations",
+    )?;
+    let short_side = p.arena_width.min(p.arena_height);
+    check(
+        pos(p.capture_radius),
+        "capture_radius",
+        "must be a positive number",
+    )?;
+    check(
+        p.capture_radius < short_side / 2.0,
+        "capture_radius",
+        "must be smaller than half the arena's shorter side",
+    )?;
+    check(
+        (1..=MAX_STEPS).contains(&p.step_limit),
+        "step_limit",
+        "must be between 1 and 512",
+    )?;
+    check(
+        p.min_separation.is_finite() && p.min_separation >= 0.0,
+        "min_separation",
+        "must be zero or a positive number",
+    )?;
+    check(
+        p.min_start_distance.is_finite() && p.min_start_distance >= p.capture_radius,
+        "min_start_distance",
+        "must be at least the capture radius, or evaders would start captured",
+    )?;
+    check(
+        p.agent_radius.is_finite() && p.agent_radius >= 0.0,
+        "agent_radius",
+        "must be zero or a positive number",
+    )?;
+    if let Placement::Ring {
+        evader_half_width,
+        pursuer_band,
+    } = p.placement
+    {
+        check(
+            pos(evader_half_width) && pos(pursuer_band),
+            "placement",
+            "a ring needs a positive evader half width and pursuer band",
+        )?;
+        check(
+            pursuer_band < short_side / 2.0,
+            "placement",
+            "the pursuers' band must be narrower than half the arena's shorter side",
+        )?;
+    }
+    Ok(())
+}
+
 /// Eq. 8's heading offset at time `t`: pi/4 * delta(t) + Phi(t).
 #[must_use]
 pub fn path_offset(t: f32) -> f32 {
@@ -127,96 +222,8 @@ impl<const N: usize> Scenario<f32, N> {
         params: &ScenarioParams,
         obstacles: &[Obstacle],
     ) -> Result<Self, ScenarioError> {
+        check_values(params)?;
         let p = params;
-        let pos = |v: f32| v.is_finite() && v > 0.0;
-        check(
-            (1..=MAX_PURSUERS).contains(&p.pursuers),
-            "pursuers",
-            "must be between 1 and 8",
-        )?;
-        check(
-            (1..=MAX_EVADERS).contains(&p.evaders),
-            "evaders",
-            "must be between 1 and 8",
-        )?;
-        check(
-            pos(p.arena_width),
-            "arena_width",
-            "must be a positive number",
-        )?;
-        check(
-            pos(p.arena_height),
-            "arena_height",
-            "must be a positive number",
-        )?;
-        check(
-            pos(p.pursuer_speed),
-            "pursuer_speed",
-            "must be a positive number",
-        )?;
-        check(
-            p.evader_speed.is_finite() && p.evader_speed >= 0.0,
-            "evader_speed",
-            "must be zero or a positive number",
-        )?;
-        check(pos(p.dt), "dt", "must be a positive number of seconds")?;
-        check(
-            (p.pursuer_speed * p.dt).is_finite() && (p.evader_speed * p.dt).is_finite(),
-            "dt",
-            "times the speeds must give a finite step length",
-        )?;
-        check(
-            (2.0 / p.arena_width).is_finite() && (2.0 / p.arena_height).is_finite(),
-            "arena_width",
-            "the arena is too small to normalise observations",
-        )?;
-        let short_side = p.arena_width.min(p.arena_height);
-        check(
-            pos(p.capture_radius),
-            "capture_radius",
-            "must be a positive number",
-        )?;
-        check(
-            p.capture_radius < short_side / 2.0,
-            "capture_radius",
-            "must be smaller than half the arena's shorter side",
-        )?;
-        check(
-            (1..=MAX_STEPS).contains(&p.step_limit),
-            "step_limit",
-            "must be between 1 and 512",
-        )?;
-        check(
-            p.min_separation.is_finite() && p.min_separation >= 0.0,
-            "min_separation",
-            "must be zero or a positive number",
-        )?;
-        check(
-            p.min_start_distance.is_finite() && p.min_start_distance >= p.capture_radius,
-            "min_start_distance",
-            "must be at least the capture radius, or evaders would start captured",
-        )?;
-        check(
-            p.agent_radius.is_finite() && p.agent_radius >= 0.0,
-            "agent_radius",
-            "must be zero or a positive number",
-        )?;
-        if let Placement::Ring {
-            evader_half_width,
-            pursuer_band,
-        } = p.placement
-        {
-            check(
-                pos(evader_half_width) && pos(pursuer_band),
-                "placement",
-                "a ring needs a positive evader half width and pursuer band",
-            )?;
-            check(
-                pursuer_band < short_side / 2.0,
-                "placement",
-                "the pursuers' band must be narrower than half the arena's shorter side",
-            )?;
-        }
         if obstacles.len() > MAX_OBSTACLES {
             return Err(ScenarioError {
                 field: "obstacles",
