@@ -7,8 +7,8 @@ use crate::arrays::{f32_array, shape_text, to_numpy};
 use crate::errors::ActorFileError;
 use crate::scenario::Scenario;
 use corral_core::{
-    Activation, ActorMeta, BasePolicy, Init, LayerSpec, ObservationLayout, Placement, ScenarioSummary,
-    encoded_len, write_actor,
+    Activation, ActorMeta, BasePolicy, Init, LayerSpec, ObservationLayout, Placement,
+    ScenarioSummary, encoded_len, write_actor,
 };
 use pyo3::exceptions::{
     PyFileNotFoundError, PyOSError, PyPermissionError, PyTypeError, PyValueError,

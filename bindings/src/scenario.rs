@@ -2,8 +2,8 @@
 //! field readable.
 
 use crate::errors::ScenarioError;
-use corral_core::{EvaderKind, ObservationLayout, Obstacle};
-use corral_trainer::scenario_file::{self, NamedScenario, PRESETS};
+use corral_core::{EvaderKind, ObservationLayout, Obstacle, PRESETS};
+use corral_trainer::scenario_file::{self, NamedScenario};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 use std::path::PathBuf;
@@ -61,7 +61,7 @@ impl Scenario {
     /// The names of the shipped presets.
     #[staticmethod]
     fn presets() -> Vec<&'static str> {
-        PRESETS.iter().map(|(n, _)| *n).collect()
+        PRESETS.iter().map(|p| p.name).collect()
     }
 
     /// Preset name or file stem.
@@ -70,10 +70,11 @@ impl Scenario {
         &self.named.name
     }
 
-    /// The TOML text the scenario was loaded from.
+    /// The scenario as TOML text, every key written out: `from_toml` reads
+    /// it back as the same game.
     #[getter]
-    fn source(&self) -> &str {
-        &self.named.source
+    fn source(&self) -> PyResult<String> {
+        self.named.to_toml().map_err(|e| load_error(&e))
     }
 
     /// Number of pursuers.
@@ -194,7 +195,8 @@ impl Scenario {
         let py = slf.py();
         let ctor = py.get_type::<Self>().getattr("from_toml")?;
         let s = slf.get();
-        let args = PyTuple::new(py, [s.named.source.as_str(), s.named.name.as_str()])?;
+        let text = s.named.to_toml().map_err(|e| load_error(&e))?;
+        let args = PyTuple::new(py, [text.as_str(), s.named.name.as_str()])?;
         PyTuple::new(py, [ctor, args.into_any()])
     }
 

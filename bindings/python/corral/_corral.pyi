@@ -152,7 +152,7 @@ class Scenario:
     def name(self) -> str: ...
     @property
     def source(self) -> str:
-        """The TOML text the scenario was loaded from."""
+        """The scenario as TOML text, every key written out (``from_toml`` reads it back as the same game)."""
     @property
     def pursuers(self) -> int: ...
     @property
