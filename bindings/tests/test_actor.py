@@ -116,7 +116,8 @@ def test_a_residual_actor_corrects_greedy_pursuit_from_its_observation(scenario)
     zero = [{"weights": np.zeros((11, 2), np.float32), "biases": np.zeros(2, np.float32),
              "activation": "identity"}]
     actor = corral.Actor.from_bytes(corral.export_actor(zero, scenario, base="greedy"))
-    assert actor.metadata["base"] == "greedy" and actor.metadata["format_version"] == 3
+    # It records the game's starts too: format version 7.
+    assert actor.metadata["base"] == "greedy" and actor.metadata["format_version"] == 7
     # With nothing to add it plays greedy pursuit's games (which act on the state).
     for seed in range(5):
         greedy, residual = corral.rollout(None, scenario, seed), corral.rollout(actor, scenario, seed)

@@ -58,7 +58,7 @@ def test_corrupt_files_name_what_is_wrong(random_actor, tmp_path) -> None:
         blob[:-1]: "truncated",
         blob + b"\0": "header implies",
         blob[:200] + bytes([blob[200] ^ 1]) + blob[201:]: "corrupt: checksum",
-        blob[:4] + b"\x07\x00" + blob[6:]: "version 7 is not supported",
+        blob[:4] + b"\x08\x00" + blob[6:]: "version 8 is not supported",
     }
     for data, words in cases.items():
         path = tmp_path / "bad.crla"
