@@ -32,8 +32,8 @@ fn sample(values: &[f64]) -> Vec<f64> {
 
 /// Reads a training run's episode records and reports on its reward.
 pub fn analyse(train: &TrainDir, names: &[String], pursuers: usize) -> Result<Analysis> {
-    let episodes = train.episodes();
-    let eps = train.read_episodes()?;
+    let episodes = train.episode_stats();
+    let eps = train.read_episode_stats()?;
     for (k, e) in eps.iter().enumerate() {
         if e.components.len() != names.len() || e.nonzero.len() != names.len() {
             bail!(

@@ -2,7 +2,7 @@
 //! its manifest, records, exported actor and evaluation.
 
 use crate::rag::{default_cache_dir, dense::fnv1a};
-use crate::run_dir::train::{EpisodeRecord, LearnerSettings, TrainDir, TrainManifest};
+use crate::run_dir::train::{EpisodeStats, LearnerSettings, TrainDir, TrainManifest};
 use crate::run_dir::{Provenance, write_atomic};
 use anyhow::{Context, Result};
 use corral_core::{Actor, Init};
@@ -97,8 +97,8 @@ fn append(file: &mut Option<BufWriter<File>>, path: &Path, line: &str) -> Result
 
 impl TrainingLog for Records {
     fn episode(&mut self, env_steps: u64, e: &Episode) -> Result<()> {
-        let line = serde_json::to_string(&EpisodeRecord::of(env_steps, e))?;
-        writeln!(self.episodes, "{line}").with_context(|| writing(&self.dir.episodes()))
+        let line = serde_json::to_string(&EpisodeStats::of(env_steps, e))?;
+        writeln!(self.episodes, "{line}").with_context(|| writing(&self.dir.episode_stats()))
     }
 
     fn progress(&mut self, p: &Progress) -> Result<()> {
@@ -224,7 +224,7 @@ fn open_run(
         Ok(BufWriter::new(file))
     };
     Ok(Records {
-        episodes: open(run.episodes())?,
+        episodes: open(run.episode_stats())?,
         progress: open(run.progress())?,
         checkpoints: None,
         distill: None,

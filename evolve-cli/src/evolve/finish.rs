@@ -107,7 +107,7 @@ fn record_candidate(
         &reward,
         &format!("{label} (train/actor.crla)"),
         RECORDED_EPISODES,
-        &cand.episodes(),
+        &cand.recording(),
     )
     .with_context(|| format!("recording {label}"))?;
     Ok(())

@@ -303,7 +303,7 @@ fn conclude(run: &EvolveDir, best: &Parent, outcome: &Outcome) -> Result<()> {
     let actor = std::fs::read(winner.train().actor(0, 1)).context("the best candidate's actor")?;
     write_atomic(&run.final_actor(), &actor)?;
     // Runs made before recordings existed have none to copy.
-    if let Ok(episodes) = std::fs::read(winner.episodes()) {
+    if let Ok(episodes) = std::fs::read(winner.recording()) {
         write_atomic(&run.final_episodes(), &episodes)?;
     }
     write_json(&run.outcome(), outcome)?;

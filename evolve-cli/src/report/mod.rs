@@ -544,7 +544,7 @@ fn trajectories(h: &mut Page, dir: &Path, run: &Run) -> Result<()> {
         h.push_str("<p class=\"note\">No trained candidate.</p>\n");
     }
     for (what, label) in shown {
-        let path = EvolveDir::new(dir).candidate_at(label).episodes();
+        let path = EvolveDir::new(dir).candidate_at(label).recording();
         if !path.exists() {
             let _ = writeln!(
                 h,

@@ -36,11 +36,11 @@ pub(super) const CURVE_BINS: usize = 40;
 
 pub(super) fn curve(train: &TrainDir) -> Result<Vec<(f64, f64, f64)>> {
     // A candidate that never trained has no records.
-    if !train.episodes().exists() {
+    if !train.episode_stats().exists() {
         return Ok(Vec::new());
     }
     let eps: Vec<(f64, f64, f64)> = train
-        .read_episodes()?
+        .read_episode_stats()?
         .iter()
         .map(|e| {
             let team = e.returns.iter().sum::<f64>() / e.returns.len().max(1) as f64;

@@ -29,9 +29,9 @@ impl TrainDir {
         self.0.join("reward.rhai")
     }
 
-    /// `episodes.jsonl`: one [`EpisodeRecord`] per line.
+    /// `episodes.jsonl`: one [`EpisodeStats`] per line.
     #[must_use]
-    pub fn episodes(&self) -> PathBuf {
+    pub fn episode_stats(&self) -> PathBuf {
         self.0.join("episodes.jsonl")
     }
 
@@ -72,9 +72,9 @@ impl TrainDir {
     }
 
     /// The episode records, in training order; an error names the file and
-    /// the line that is not an [`EpisodeRecord`].
-    pub fn read_episodes(&self) -> Result<Vec<EpisodeRecord>> {
-        let path = self.episodes();
+    /// the line that is not an [`EpisodeStats`].
+    pub fn read_episode_stats(&self) -> Result<Vec<EpisodeStats>> {
+        let path = self.episode_stats();
         let text = std::fs::read_to_string(&path)
             .with_context(|| format!("reading {}", path.display()))?;
         text.lines()
@@ -114,7 +114,7 @@ pub enum LearnerSettings {
 /// One training episode, a line of `episodes.jsonl`. Fields in alphabetical
 /// order and values widened to f64, as the file has always been written.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct EpisodeRecord {
+pub struct EpisodeStats {
     /// Evaders captured.
     pub captures: usize,
     /// Each reward component's sum over the episode and the pursuers.
@@ -139,7 +139,7 @@ pub struct EpisodeRecord {
     pub total_nonzero: u64,
 }
 
-impl EpisodeRecord {
+impl EpisodeStats {
     /// The record of `e`, which ended after `env_steps` transitions.
     #[must_use]
     pub fn of(env_steps: u64, e: &Episode) -> Self {

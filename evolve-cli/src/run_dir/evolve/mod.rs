@@ -178,9 +178,9 @@ impl CandidateDir {
         TrainDir::new(self.0.join("train"))
     }
 
-    /// `episodes.mcap`: the first evaluation episodes, recorded.
+    /// `episodes.mcap`: the recording of the first evaluation episodes.
     #[must_use]
-    pub fn episodes(&self) -> PathBuf {
+    pub fn recording(&self) -> PathBuf {
         self.0.join("episodes.mcap")
     }
 }
