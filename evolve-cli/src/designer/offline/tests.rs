@@ -1,5 +1,6 @@
 use super::genes::prefix_functions;
 use super::*;
+use crate::run_dir::evolve::Parent;
 
 #[test]
 fn literals_and_renames() {
