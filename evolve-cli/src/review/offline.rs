@@ -14,7 +14,7 @@ use anyhow::Result;
 use corral_core::{Evaders, Scenario, State, Vec2};
 use corral_trainer::reward::RewardInput;
 use corral_trainer::reward::program::{
-    CheckedProgram, Components, Limits, ProgramState, SampledStep, sample_steps,
+    CheckedProgram, ComponentRange, Components, Limits, ProgramState, SampledStep, sample_steps,
 };
 
 /// Episodes the states come from: greedy and random pursuers in turn.
@@ -126,150 +126,31 @@ impl OfflineReviewer {
             .ok()
     }
 
-    /// Step 2.
+    /// Step 2: every component reads something this game varies, and the
+    /// pursuers can move it (the module's rules, one function each).
     fn game(&self, c: &CheckedProgram) -> StepVerdict {
-        let names = c.names();
-        let (n, m) = (self.scenario.pursuers(), self.scenario.evaders());
-        let mut notes = Vec::new();
-        let mut blamed = Vec::new();
-        let mut fail = |name: &str, why: String| {
-            notes.push(format!("`{name}` {why}."));
-            blamed.push(name.to_string());
-        };
-        // Sparse terms speak at captures: those states are always probed.
-        let every = (self.before.len() / PROBES).max(1);
-        let probes: Vec<&SampledStep> = self
-            .before
-            .iter()
-            .enumerate()
-            .filter(|(k, b)| k % every == 0 || b.info.captured_now != 0)
-            .map(|(_, b)| b)
-            .collect();
-        // What changes when one pursuer's command changes.
-        let k = names.len();
-        let (mut moves, mut own, mut others) = (vec![false; k], vec![false; k], vec![false; k]);
-        let mut per_pursuer = vec![false; k];
-        let mut nonzero = vec![0usize; k];
-        let mut based = 0usize;
-        let turns = [Vec2::X, Vec2::Y, -Vec2::X, -Vec2::Y, Vec2::ZERO];
-        for b in &probes {
-            let Some(base) = self.call(c, b, &b.actions, None) else {
-                continue;
-            };
-            based += 1;
-            for (ci, flag) in per_pursuer.iter_mut().enumerate() {
-                let v = &base.values[ci * n..(ci + 1) * n];
-                *flag |= v.iter().any(|x| *x != v[0]);
-                nonzero[ci] += usize::from(v.iter().any(|x| *x != 0.0));
-            }
-            for i in 0..n {
-                for t in turns {
-                    let mut actions = b.actions.clone();
-                    actions[i] = t;
-                    let Some(other) = self.call(c, b, &actions, None) else {
-                        continue;
-                    };
-                    for ci in 0..k {
-                        for q in 0..n {
-                            if other.values[ci * n + q] != base.values[ci * n + q] {
-                                moves[ci] = true;
-                                if q == i {
-                                    own[ci] = true;
-                                } else {
-                                    others[ci] = true;
-                                }
-                            }
-                        }
-                    }
-                }
-            }
-        }
-        // Which evaders each component reads, with every evader free.
-        let mut reads = vec![vec![0usize; m]; k];
-        let mut tried = vec![0usize; m];
-        if m > 1 {
-            for b in probes
-                .iter()
-                .filter(|b| !b.before.captured().contains(&true))
-            {
-                let Some(base) = self.call(c, b, &b.actions, Some(b.before.evaders())) else {
-                    continue;
-                };
-                for j in 0..m {
-                    for t in [Vec2::X, Vec2::Y, -Vec2::X, -Vec2::Y] {
-                        let mut e = b.before.evaders().to_vec();
-                        e[j] += t * 0.1;
-                        let Some(other) = self.call(c, b, &b.actions, Some(&e)) else {
-                            continue;
-                        };
-                        tried[j] += 1;
-                        for (ci, r) in reads.iter_mut().enumerate() {
-                            let range = ci * n..(ci + 1) * n;
-                            if other.values[range.clone()] != base.values[range] {
-                                r[j] += 1;
-                            }
-                        }
-                    }
-                }
-            }
-        }
-        let mut ok_notes = Vec::new();
+        let m = self.scenario.evaders();
+        let probes = self.probes();
+        let commands = self.commands(c, &probes);
+        let evaders = self.evader_reads(c, &probes);
+        let (mut notes, mut ok_notes, mut blamed) = (Vec::new(), Vec::new(), Vec::new());
         for (ci, range) in c.components().iter().enumerate() {
             let name = &range.name;
-            let constant = range.min == range.max;
-            if constant && range.min >= 0.0 {
-                let what = if range.min == 0.0 {
-                    "is 0 at every state of this game: it reads nothing that happens here".into()
-                } else {
-                    format!(
-                        "pays {} at every step whatever the pursuers do: a constant reward pays for lasting, not for catching",
-                        range.min
-                    )
-                };
-                fail(name, what);
-                continue;
-            }
-            if constant {
-                ok_notes.push(format!(
-                    "`{name}` is a constant {} per step: a time cost, which a capture ends.",
-                    range.min
-                ));
-                continue;
-            }
-            if !moves[ci] && 2 * nonzero[ci] > based {
-                fail(
-                    name,
-                    format!(
-                        "never changes with the pursuers' commands (tried at {} states): it pays for what the evaders or the clock do, which pursuers cannot learn from",
-                        probes.len()
-                    ),
-                );
-                continue;
-            }
-            if per_pursuer[ci] && others[ci] && !own[ci] {
-                fail(name, "pays each pursuer for its teammates' moves but never for its own: check the pursuer index it reads".into());
-                continue;
-            }
-            let read: Vec<usize> = (0..m)
-                .filter(|j| tried[*j] > 0 && reads[ci][*j] as f64 >= READS * tried[*j] as f64)
-                .collect();
-            let ignored: Vec<usize> = (0..m)
-                .filter(|j| tried[*j] > 0 && reads[ci][*j] == 0)
-                .collect();
-            if !read.is_empty() && !ignored.is_empty() {
-                fail(
-                    name,
-                    format!(
-                        "reads evader {} but never evader {} of this game's {m}: it pays nothing for chasing {}",
-                        list(&read),
-                        list(&ignored),
-                        if ignored.len() == 1 {
-                            "that one"
-                        } else {
-                            "those"
-                        }
-                    ),
-                );
+            let finding = if range.min == range.max {
+                Some(constant(range))
+            } else {
+                ignores_commands(ci, &commands, probes.len())
+                    .or_else(|| teammates_only(ci, &commands))
+                    .or_else(|| ignored_evaders(ci, &evaders, m))
+                    .map(Finding::Fails)
+            };
+            match finding {
+                Some(Finding::Fails(why)) => {
+                    notes.push(format!("`{name}` {why}."));
+                    blamed.push(name.clone());
+                }
+                Some(Finding::Note(what)) => ok_notes.push(format!("`{name}` {what}.")),
+                None => {}
             }
         }
         let passed = blamed.is_empty();
@@ -289,6 +170,197 @@ impl OfflineReviewer {
         }
         verdict(ReviewStep::Game, notes, blamed, passed)
     }
+
+    /// The states step 2 perturbs: every `PROBES`th, and every state a
+    /// capture was made from, as sparse terms speak at captures.
+    fn probes(&self) -> Vec<&SampledStep> {
+        let every = (self.before.len() / PROBES).max(1);
+        self.before
+            .iter()
+            .enumerate()
+            .filter(|(k, b)| k % every == 0 || b.info.captured_now != 0)
+            .map(|(_, b)| b)
+            .collect()
+    }
+
+    /// What changes in each component when one pursuer's command changes.
+    fn commands(&self, c: &CheckedProgram, probes: &[&SampledStep]) -> CommandResponse {
+        let n = self.scenario.pursuers();
+        let k = c.names().len();
+        let mut r = CommandResponse {
+            moves: vec![false; k],
+            own: vec![false; k],
+            others: vec![false; k],
+            per_pursuer: vec![false; k],
+            nonzero: vec![0; k],
+            based: 0,
+        };
+        let turns = [Vec2::X, Vec2::Y, -Vec2::X, -Vec2::Y, Vec2::ZERO];
+        for b in probes {
+            let Some(base) = self.call(c, b, &b.actions, None) else {
+                continue;
+            };
+            r.based += 1;
+            for (ci, flag) in r.per_pursuer.iter_mut().enumerate() {
+                let v = &base.values[ci * n..(ci + 1) * n];
+                *flag |= v.iter().any(|x| *x != v[0]);
+                r.nonzero[ci] += usize::from(v.iter().any(|x| *x != 0.0));
+            }
+            for i in 0..n {
+                for t in turns {
+                    let mut actions = b.actions.clone();
+                    actions[i] = t;
+                    let Some(other) = self.call(c, b, &actions, None) else {
+                        continue;
+                    };
+                    for ci in 0..k {
+                        for q in 0..n {
+                            if other.values[ci * n + q] != base.values[ci * n + q] {
+                                r.moves[ci] = true;
+                                if q == i {
+                                    r.own[ci] = true;
+                                } else {
+                                    r.others[ci] = true;
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        r
+    }
+
+    /// Which evaders each component reads: how often nudging one evader
+    /// (every evader free) changes it. Only asked with several evaders.
+    fn evader_reads(&self, c: &CheckedProgram, probes: &[&SampledStep]) -> EvaderReads {
+        let (n, m) = (self.scenario.pursuers(), self.scenario.evaders());
+        let mut r = EvaderReads {
+            reads: vec![vec![0; m]; c.names().len()],
+            tried: vec![0; m],
+        };
+        if m <= 1 {
+            return r;
+        }
+        for b in probes
+            .iter()
+            .filter(|b| !b.before.captured().contains(&true))
+        {
+            let Some(base) = self.call(c, b, &b.actions, Some(b.before.evaders())) else {
+                continue;
+            };
+            for j in 0..m {
+                for t in [Vec2::X, Vec2::Y, -Vec2::X, -Vec2::Y] {
+                    let mut e = b.before.evaders().to_vec();
+                    e[j] += t * 0.1;
+                    let Some(other) = self.call(c, b, &b.actions, Some(&e)) else {
+                        continue;
+                    };
+                    r.tried[j] += 1;
+                    for (ci, reads) in r.reads.iter_mut().enumerate() {
+                        let range = ci * n..(ci + 1) * n;
+                        if other.values[range.clone()] != base.values[range] {
+                            reads[j] += 1;
+                        }
+                    }
+                }
+            }
+        }
+        r
+    }
+}
+
+/// How each component (by index) answered changes of one pursuer's command.
+struct CommandResponse {
+    /// It changed.
+    moves: Vec<bool>,
+    /// It changed for the pursuer whose command changed.
+    own: Vec<bool>,
+    /// It changed for a teammate of that pursuer.
+    others: Vec<bool>,
+    /// It differed between pursuers at some state.
+    per_pursuer: Vec<bool>,
+    /// States at which it was non-zero for some pursuer.
+    nonzero: Vec<usize>,
+    /// States the program could be called at.
+    based: usize,
+}
+
+/// Per component, per evader: nudges of that evader that changed it
+/// (`reads`), out of the nudges tried (`tried`, per evader).
+struct EvaderReads {
+    reads: Vec<Vec<usize>>,
+    tried: Vec<usize>,
+}
+
+/// What step 2 says of one component: why it fails, or a note on why it
+/// passes although it looks odd.
+enum Finding {
+    Fails(String),
+    Note(String),
+}
+
+/// A component that is the same at every state. A non-negative one pays
+/// nothing or pays for lasting; a negative one is a time cost, which a
+/// capture ends.
+fn constant(range: &ComponentRange) -> Finding {
+    if range.min >= 0.0 {
+        Finding::Fails(if range.min == 0.0 {
+            "is 0 at every state of this game: it reads nothing that happens here".into()
+        } else {
+            format!(
+                "pays {} at every step whatever the pursuers do: a constant reward pays for lasting, not for catching",
+                range.min
+            )
+        })
+    } else {
+        Finding::Note(format!(
+            "is a constant {} per step: a time cost, which a capture ends",
+            range.min
+        ))
+    }
+}
+
+/// A component that speaks at most states but never answers the pursuers'
+/// commands pays for what the evaders or the clock do. Event terms (a
+/// penalty at the step limit) speak at few states and answer to the whole
+/// episode instead, so they pass.
+fn ignores_commands(ci: usize, r: &CommandResponse, probes: usize) -> Option<String> {
+    (!r.moves[ci] && 2 * r.nonzero[ci] > r.based).then(|| {
+        format!(
+            "never changes with the pursuers' commands (tried at {probes} states): it pays for what the evaders or the clock do, which pursuers cannot learn from"
+        )
+    })
+}
+
+/// A per-pursuer component that answers teammates' commands but never the
+/// pursuer's own reads the wrong pursuer index.
+fn teammates_only(ci: usize, r: &CommandResponse) -> Option<String> {
+    (r.per_pursuer[ci] && r.others[ci] && !r.own[ci]).then(|| {
+        "pays each pursuer for its teammates' moves but never for its own: check the pursuer index it reads".into()
+    })
+}
+
+/// A component that reads one evader (at `READS` of the nudges at least)
+/// and never another pays nothing for chasing the ones it ignores.
+fn ignored_evaders(ci: usize, r: &EvaderReads, m: usize) -> Option<String> {
+    let (reads, tried) = (&r.reads[ci], &r.tried);
+    let read: Vec<usize> = (0..m)
+        .filter(|j| tried[*j] > 0 && reads[*j] as f64 >= READS * tried[*j] as f64)
+        .collect();
+    let ignored: Vec<usize> = (0..m).filter(|j| tried[*j] > 0 && reads[*j] == 0).collect();
+    (!read.is_empty() && !ignored.is_empty()).then(|| {
+        format!(
+            "reads evader {} but never evader {} of this game's {m}: it pays nothing for chasing {}",
+            list(&read),
+            list(&ignored),
+            if ignored.len() == 1 {
+                "that one"
+            } else {
+                "those"
+            }
+        )
+    })
 }
 
 fn list(v: &[usize]) -> String {
