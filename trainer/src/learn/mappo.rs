@@ -11,7 +11,7 @@
 
 use crate::export::{Team, parse_team};
 use crate::learn::maddpg::Losses;
-use crate::learn::run::{Base, Learner, Schedule, TrainingLog, checkpoint_trials, gaussian, run};
+use crate::learn::run::{Base, Schedule, Trainable, TrainingLog, checkpoint_trials, gaussian, run};
 use crate::nn::{Adam, Mlp, Tape, clip_grad_norm, masked_softmax, shuffle};
 use crate::reward::Reward;
 use crate::sim::batch::StepBatch;
@@ -479,7 +479,7 @@ impl MappoLearner<'_> {
     }
 }
 
-impl Learner for MappoLearner<'_> {
+impl Trainable for MappoLearner<'_> {
     type Snapshot = (Mlp, [f32; 2]);
 
     /// The exploration reported is the actions' mean standard deviation, or

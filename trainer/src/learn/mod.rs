@@ -1,4 +1,4 @@
-//! Learning, over the MLPs of [`crate::nn`]: the replay ring (`replay`), the one training loop behind the `Learner` trait
+//! Learning, over the MLPs of [`crate::nn`]: the replay ring (`replay`), the one training loop behind the `Trainable` trait
 //! (`run`), a run's settings and its entry point (`train`), the learners
 //! MADDPG (`maddpg`) and MAPPO (`mappo`), the QMIX baseline (`qmix`), and
 //! distillation of a teacher into an actor (`distill`).

@@ -21,7 +21,7 @@
 
 use crate::learn::maddpg::Losses;
 use crate::learn::replay::{Replay, Transitions, Widths};
-use crate::learn::run::{Learner, TrainingLog, checkpoint_trials, run, schedule_of};
+use crate::learn::run::{Trainable, TrainingLog, checkpoint_trials, run, schedule_of};
 use crate::nn::{Adam, Mlp, Tape};
 use crate::reward::Reward;
 use crate::sim::batch::StepBatch;
@@ -633,7 +633,7 @@ impl QmixLearner<'_> {
     }
 }
 
-impl Learner for QmixLearner<'_> {
+impl Trainable for QmixLearner<'_> {
     type Snapshot = Mlp;
 
     fn explore(&mut self, obs: &[f32], steps: u64, rng: &mut Rng, commands: &mut [Vec2]) -> f32 {

@@ -1,4 +1,4 @@
-//! The one training loop every learner shares ([`Learner`], [`run`]):
+//! The one training loop every learner shares ([`Trainable`], [`run`]):
 //! batched games, exploration, update rounds on schedule, progress and
 //! per-episode records, best-checkpoint keeping; and what learners share
 //! inside it (the base policy's commands, Gaussian samples). MADDPG's place in
@@ -242,10 +242,12 @@ macro_rules! schedule_of {
 }
 pub(crate) use schedule_of;
 
-/// What the shared loop needs of a learning algorithm. The loop owns the
-/// games, the random stream, the update schedule, the log and the
-/// checkpoints; the learner owns its networks and its replay buffer.
-pub(crate) trait Learner {
+/// A learning algorithm as the shared loop trains it (MADDPG, MAPPO, QMIX):
+/// what [`run`] asks of it each step (explore, remember, update) and at
+/// checkpoints. The loop owns the games, the random stream, the update
+/// schedule, the log and the checkpoints; the learner owns its networks and
+/// its replay buffer.
+pub(crate) trait Trainable {
     /// What a checkpoint keeps of the policy.
     type Snapshot;
     /// Chooses every pursuer's command in every game from `obs` (env-major,
@@ -263,7 +265,7 @@ pub(crate) trait Learner {
     fn trials(&self, scenario: &Scenario, trials: usize) -> Result<(f64, f64)>;
     /// The policy now.
     fn snapshot(&self) -> Self::Snapshot;
-    /// Puts back a policy from [`Learner::snapshot`].
+    /// Puts back a policy from [`Trainable::snapshot`].
     fn restore(&mut self, snapshot: Self::Snapshot);
 }
 
@@ -273,7 +275,7 @@ pub(crate) trait Learner {
 /// best checkpoint (fewest mean steps over all trials) kept at the end.
 /// `make` builds the learner from the observation width and the random
 /// stream, after the games are made.
-pub(crate) fn run<L: Learner>(
+pub(crate) fn run<L: Trainable>(
     scenario: &Scenario,
     reward: &mut dyn Reward,
     schedule: &Schedule,
@@ -319,7 +321,7 @@ pub(crate) fn run<L: Learner>(
 
 /// Plays the checkpoint trials with the learner's policy now and logs them;
 /// the policy becomes `best` if it flies fewer mean steps than the best so far.
-fn checkpoint<L: Learner>(
+fn checkpoint<L: Trainable>(
     learner: &L,
     scenario: &Scenario,
     schedule: &Schedule,

@@ -10,7 +10,7 @@ use crate::learn::maddpg::{Losses, Maddpg, MaddpgConfig};
 use crate::learn::mappo::{MappoConfig, train_mappo};
 use crate::learn::replay::Replay;
 use crate::learn::run::{
-    Base, Learner, TrainingLog, checkpoint_trials, gaussian, run, schedule_of,
+    Base, Trainable, TrainingLog, checkpoint_trials, gaussian, run, schedule_of,
 };
 use crate::nn::Mlp;
 use crate::reward::Reward;
@@ -334,7 +334,7 @@ struct MaddpgLearner<'a> {
     steps: u64,
 }
 
-impl Learner for MaddpgLearner<'_> {
+impl Trainable for MaddpgLearner<'_> {
     type Snapshot = Vec<crate::nn::Mlp>;
 
     fn explore(&mut self, obs: &[f32], steps: u64, rng: &mut Rng, commands: &mut [Vec2]) -> f32 {
