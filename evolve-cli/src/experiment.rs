@@ -14,7 +14,8 @@ use crate::run_dir::evolve::{DesignerKind, EvolveConfig};
 use crate::run_dir::experiment::{
     ExperimentConfig, ExperimentDir, ExperimentManifest, Method, TableId, Unit, UnitResult,
 };
-use crate::run_dir::job::{JOB_FORMAT, JobSpec, Learner};
+use crate::run_dir::job::{JOB_FORMAT, JobSpec};
+use crate::run_dir::train::LearnerSettings;
 use crate::run_dir::{commit, write_atomic, write_json};
 use anyhow::{Result, bail};
 use corral_core::{BasePolicy, EvaderKind, Scenario};
@@ -595,7 +596,7 @@ fn run_unit(
     let named: NamedScenario = scenario_file::load(unit.scenario, Some(unit.evader))?;
     let run_dir = root.runs(unit);
     // A training unit that was stopped starts again from nothing.
-    let train = |learner: Learner| -> Result<EvalResult> {
+    let train = |learner: LearnerSettings| -> Result<EvalResult> {
         executor::bundle::clear(&run_dir)?;
         let spec = JobSpec {
             format: JOB_FORMAT,
@@ -659,11 +660,11 @@ fn run_unit(
             };
             crate::train::distilled(&named, &train, &run_dir, cfg.trials, threads)?
         }
-        Method::ApolloniusQmix => train(Learner::Qmix(QmixConfig {
+        Method::ApolloniusQmix => train(LearnerSettings::Qmix(QmixConfig {
             seed,
             ..cfg.qmix.clone()
         }))?,
-        Method::ApolloniusMaddpg => train(Learner::Team(TrainConfig {
+        Method::ApolloniusMaddpg => train(LearnerSettings::Team(TrainConfig {
             seed,
             ..cfg.train.clone()
         }))?,

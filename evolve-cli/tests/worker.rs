@@ -8,7 +8,8 @@ mod common;
 use common::bin::temp_dir;
 use corral_evolve::executor::bundle;
 use corral_evolve::run_dir::commit;
-use corral_evolve::run_dir::job::{JOB_FORMAT, JobSpec, Learner};
+use corral_evolve::run_dir::job::{JOB_FORMAT, JobSpec};
+use corral_evolve::run_dir::train::LearnerSettings;
 use corral_trainer::learn::distill::Init;
 use corral_trainer::learn::train::TrainConfig;
 use corral_trainer::scenario_file;
@@ -30,7 +31,7 @@ fn spec() -> JobSpec {
         scenario_toml: named.source.clone(),
         reward_name: "reward.rhai".into(),
         reward_source: "// Closing.\nfn reward(s) { #{ distance: s.closings(0) } }".into(),
-        learner: Learner::Team(train),
+        learner: LearnerSettings::Team(train),
         trials: 20,
         threads: 64,
         commit: commit(),

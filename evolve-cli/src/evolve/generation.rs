@@ -13,7 +13,8 @@ use crate::review::Reviewer;
 use crate::run_dir::evolve::{
     CandidateResult, CandidateStatus, Generation, Parent, candidate_label,
 };
-use crate::run_dir::job::{JOB_FORMAT, JobSpec, Learner};
+use crate::run_dir::job::{JOB_FORMAT, JobSpec};
+use crate::run_dir::train::LearnerSettings;
 use crate::run_dir::{commit, read_json, write_atomic, write_json};
 use crate::train::{Bars, TrainOutcome};
 use anyhow::{Context, Result};
@@ -166,7 +167,7 @@ impl Runner<'_> {
                         scenario_toml: self.named.source.clone(),
                         reward_name: "reward.rhai".into(),
                         reward_source: program.tried.source.clone(),
-                        learner: Learner::Team(tc),
+                        learner: LearnerSettings::Team(tc),
                         trials: cfg.trials,
                         threads: self.executor.threads_per_job(),
                         commit: commit(),

@@ -3,8 +3,9 @@
 
 use super::binary::WorkerBinary;
 use super::worker;
-use crate::run_dir::job::{ExecutorSettings, JobSpec, Learner, WorkerRecord};
+use crate::run_dir::job::{ExecutorSettings, JobSpec, WorkerRecord};
 use crate::run_dir::read_json;
+use crate::run_dir::train::LearnerSettings;
 use crate::run_dir::train::TrainDir;
 use crate::train::{Bars, TrainOutcome};
 use anyhow::{Context, Result};
@@ -56,8 +57,8 @@ pub fn outcome(job: &Job) -> Result<TrainOutcome> {
     let worker: WorkerRecord = read_json(&job.dir.join(worker::RECORD))?;
     let eval: EvalResult = read_json(&dir.eval())?;
     let actors: Vec<PathBuf> = match job.spec.learner {
-        Learner::Qmix(_) => Vec::new(),
-        Learner::Team(_) => {
+        LearnerSettings::Qmix(_) => Vec::new(),
+        LearnerSettings::Team(_) => {
             // One shared actor, or one per pursuer.
             let shared = dir.actor(0, 1);
             let actors: Vec<PathBuf> = if shared.exists() {

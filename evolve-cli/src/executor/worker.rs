@@ -4,7 +4,8 @@
 //! bundle in its log or in a directory the coordinator also sees.
 
 use super::bundle;
-use crate::run_dir::job::{JobSpec, Learner, WorkerRecord};
+use crate::run_dir::job::{JobSpec, WorkerRecord};
+use crate::run_dir::train::LearnerSettings;
 use crate::run_dir::{commit, write_json};
 use crate::train::{self, Bars, RewardChoice, TrainOutcome};
 use anyhow::{Context, Result, bail};
@@ -35,8 +36,10 @@ pub fn train(spec: &JobSpec, dir: &Path, bars: Bars<'_>) -> Result<TrainOutcome>
     let threads = spec.threads.clamp(1, cores);
     let start = Instant::now();
     let outcome = match &spec.learner {
-        Learner::Team(cfg) => train::team(&named, &reward, cfg, dir, spec.trials, threads, bars)?,
-        Learner::Qmix(cfg) => {
+        LearnerSettings::Team(cfg) => {
+            train::team(&named, &reward, cfg, dir, spec.trials, threads, bars)?
+        }
+        LearnerSettings::Qmix(cfg) => {
             let eval = train::qmix(&named, &reward, cfg, dir, spec.trials, threads)?;
             TrainOutcome {
                 dir: dir.to_path_buf(),

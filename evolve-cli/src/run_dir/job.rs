@@ -2,9 +2,8 @@
 //! train), the worker's record of how it ran (`worker.json` in the training
 //! directory), and the executor settings a run records in its manifest.
 
+use super::train::LearnerSettings;
 use anyhow::{Context, Result, bail};
-use corral_trainer::learn::qmix::QmixConfig;
-use corral_trainer::learn::train::TrainConfig;
 use corral_trainer::scenario_file::{self, NamedScenario};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -12,16 +11,6 @@ use std::path::PathBuf;
 
 /// The job spec's format; a worker refuses any other.
 pub const JOB_FORMAT: u32 = 1;
-
-/// Which learner a job trains, with its settings (seed included).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Learner {
-    /// MADDPG, MAPPO or IPPO: exported actors.
-    Team(TrainConfig),
-    /// QMIX: evaluated on the host, no actor files.
-    Qmix(QmixConfig),
-}
 
 /// One training and its evaluation, complete: a worker needs nothing else
 /// (no files of the coordinator, no network), so the same spec trains the
@@ -42,8 +31,10 @@ pub struct JobSpec {
     pub reward_name: String,
     /// The reward program's source.
     pub reward_source: String,
-    /// The learner and its settings.
-    pub learner: Learner,
+    /// The learner and its settings (seed included), spelt as job specs
+    /// always have been ([`spelt_for_jobs`]).
+    #[serde(with = "spelt_for_jobs")]
+    pub learner: LearnerSettings,
     /// Evaluation trials.
     pub trials: usize,
     /// Threads the worker may use (evaluation); it uses no more than its
@@ -51,6 +42,46 @@ pub struct JobSpec {
     pub threads: usize,
     /// The coordinator's commit ([`super::commit`]).
     pub commit: String,
+}
+
+/// A job spec's spelling of its learner, `{"team": ...}` or `{"qmix": ...}`
+/// (a training manifest's is `train` or `qmix`, flattened). Kept, as a
+/// job's id is the hash of its spec: a cluster job left by an earlier
+/// process is found again only under the same bytes.
+mod spelt_for_jobs {
+    use super::LearnerSettings;
+    use corral_trainer::learn::qmix::QmixConfig;
+    use corral_trainer::learn::train::TrainConfig;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    #[derive(Serialize)]
+    #[serde(rename_all = "lowercase")]
+    enum Out<'a> {
+        Team(&'a TrainConfig),
+        Qmix(&'a QmixConfig),
+    }
+
+    #[derive(Deserialize)]
+    #[serde(rename_all = "lowercase")]
+    enum In {
+        Team(TrainConfig),
+        Qmix(QmixConfig),
+    }
+
+    pub fn serialize<S: Serializer>(learner: &LearnerSettings, s: S) -> Result<S::Ok, S::Error> {
+        match learner {
+            LearnerSettings::Team(c) => Out::Team(c),
+            LearnerSettings::Qmix(c) => Out::Qmix(c),
+        }
+        .serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<LearnerSettings, D::Error> {
+        Ok(match In::deserialize(d)? {
+            In::Team(c) => LearnerSettings::Team(c),
+            In::Qmix(c) => LearnerSettings::Qmix(c),
+        })
+    }
 }
 
 impl JobSpec {
@@ -201,6 +232,8 @@ pub struct SlurmSettings {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use corral_trainer::learn::qmix::QmixConfig;
+    use corral_trainer::learn::train::TrainConfig;
 
     fn spec() -> JobSpec {
         let named = scenario_file::load("3v1", None).unwrap();
@@ -211,7 +244,7 @@ mod tests {
             scenario_toml: named.source.clone(),
             reward_name: "reward.rhai".into(),
             reward_source: "fn reward(s) { #{ d: s.closings(0) } }".into(),
-            learner: Learner::Team(TrainConfig::default()),
+            learner: LearnerSettings::Team(TrainConfig::default()),
             trials: 10,
             threads: 1,
             commit: "abc".into(),
@@ -232,6 +265,26 @@ mod tests {
             s.scenario().unwrap().scenario,
             scenario_file::load("3v1", None).unwrap().scenario
         );
+    }
+
+    /// The bytes a job's id hashes spell the learner as specs always have.
+    #[test]
+    fn a_spec_spells_its_learner_team_or_qmix() {
+        let mut s = spec();
+        let team = serde_json::to_string(&TrainConfig::default()).unwrap();
+        let json = s.to_json().unwrap();
+        assert!(
+            json.contains(&format!(r#","learner":{{"team":{team}}},"trials":"#)),
+            "{json}"
+        );
+        s.learner = LearnerSettings::Qmix(QmixConfig::default());
+        let qmix = serde_json::to_string(&QmixConfig::default()).unwrap();
+        let json = s.to_json().unwrap();
+        assert!(
+            json.contains(&format!(r#""learner":{{"qmix":{qmix}}}"#)),
+            "{json}"
+        );
+        assert_eq!(JobSpec::parse(&json, "job.json").unwrap(), s);
     }
 
     #[test]

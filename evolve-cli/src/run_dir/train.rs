@@ -100,13 +100,15 @@ pub struct TrainManifest {
     pub learner: LearnerSettings,
 }
 
-/// A learner's settings, under the learner's key.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+/// What a training runs: a team learner or QMIX, with all its settings
+/// (seed included). A training manifest holds it under the learner's key,
+/// flattened; a job spec under `learner`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum LearnerSettings {
-    /// MADDPG or MAPPO, as `algo` says (`train`).
+    /// MADDPG or MAPPO, as `algo` says (`train`): exported actors.
     #[serde(rename = "train")]
     Team(TrainConfig),
-    /// QMIX (`qmix`).
+    /// QMIX (`qmix`): evaluated on the host, no actor files.
     #[serde(rename = "qmix")]
     Qmix(QmixConfig),
 }
