@@ -22,7 +22,7 @@ use corral_core::{BasePolicy, EvaderKind, Scenario};
 use corral_trainer::baselines::reference::{Oracle, Planner};
 use corral_trainer::learn::distill::{Init, teacher_for};
 use corral_trainer::learn::qmix::QmixConfig;
-use corral_trainer::learn::train::{Algo, TrainConfig};
+use corral_trainer::learn::train::{Learner, TrainConfig};
 use corral_trainer::pool;
 use corral_trainer::scenario_file::{self, NamedScenario};
 use corral_trainer::sim::eval::{self, EVAL_SEED, EvalResult};
@@ -323,11 +323,12 @@ impl Table {
     }
 }
 
-/// The learner of a table's learned rows.
+/// How a table's learned rows were trained: the learner and the form of
+/// its actors (the `--algo`, `--base` and `--init` flags).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct LearnerChoice {
-    /// The algorithm.
-    pub algo: Algo,
+    /// The learner.
+    pub algo: Learner,
     /// What its actors' outputs become; `None`: each cell's form
     /// (`TrainConfig::base_for`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -342,7 +343,7 @@ pub struct LearnerChoice {
 impl Default for LearnerChoice {
     fn default() -> Self {
         Self {
-            algo: Algo::recorded_before_choice(),
+            algo: Learner::recorded_before_choice(),
             base: Some(BasePolicy::None),
             init: Init::Scratch,
         }
@@ -359,7 +360,7 @@ impl LearnerChoice {
             (Init::Teacher, Some(BasePolicy::TargetChoice)) => {
                 format!("{algo} (target choice from the teacher)")
             }
-            (Init::Teacher, None) if self.algo == Algo::Mappo => format!(
+            (Init::Teacher, None) if self.algo == Learner::Mappo => format!(
                 "{algo} (from the teacher: a target choice against several greedy evaders, the command elsewhere)"
             ),
             (Init::Scratch, Some(BasePolicy::TargetChoice)) => format!("{algo} (target choice)"),

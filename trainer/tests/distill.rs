@@ -209,7 +209,7 @@ fn a_distilled_student_splits_the_team_where_greedy_pursuit_does_not() {
 
 #[test]
 fn fine_tuning_starts_from_the_distilled_student_and_the_settings_are_checked() {
-    use corral_trainer::learn::train::{Algo, TrainConfig, train};
+    use corral_trainer::learn::train::{Learner, TrainConfig, train};
     use corral_trainer::reward::expert::ExpertReward;
     let scenario = four_v_two();
     let cfg = short_training(
@@ -269,7 +269,7 @@ fn fine_tuning_starts_from_the_distilled_student_and_the_settings_are_checked() 
     // MADDPG starts from the same student: its checkpoint 0 flies as
     // MAPPO's did.
     let maddpg = TrainConfig {
-        algo: Algo::Maddpg,
+        algo: Learner::Maddpg,
         warmup: 200,
         envs: 8,
         ..checked.clone()
@@ -292,7 +292,7 @@ fn fine_tuning_starts_from_the_distilled_student_and_the_settings_are_checked() 
 fn a_target_choice_is_distilled_fine_tuned_and_flown_from_its_file() {
     use corral_core::{Actor, TARGET_CHOICE_FORMAT_VERSION};
     use corral_trainer::learn::distill::Init;
-    use corral_trainer::learn::train::{Algo, TrainConfig, train};
+    use corral_trainer::learn::train::{Learner, TrainConfig, train};
     use corral_trainer::reward::expert::ExpertReward;
     let scenario = four_v_two();
     assert!(matches!(
@@ -361,7 +361,7 @@ fn a_target_choice_is_distilled_fine_tuned_and_flown_from_its_file() {
 
     // MADDPG's deterministic actor cannot take a discrete choice.
     let maddpg = TrainConfig {
-        algo: Algo::Maddpg,
+        algo: Learner::Maddpg,
         base: Some(BasePolicy::TargetChoice),
         ..cfg.clone()
     };

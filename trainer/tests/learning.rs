@@ -9,7 +9,7 @@ use corral_core::{
 use corral_trainer::export::actor_bytes;
 use corral_trainer::learn::replay::{Replay, Transitions};
 use corral_trainer::learn::run::CHECKPOINT_SEED;
-use corral_trainer::learn::train::{Algo, TrainConfig, train};
+use corral_trainer::learn::train::{Learner, TrainConfig, train};
 use corral_trainer::nn::{Adam, Mlp, Tape, clip_grad_norm, soft_update};
 use corral_trainer::reward::expert::ExpertReward;
 use corral_trainer::reward::{Reward, RewardInput};
@@ -365,7 +365,7 @@ fn unusable_settings_are_refused_by_name() {
         // A MAPPO run shorter than one rollout would never update.
         (
             |c| {
-                c.algo = Algo::Mappo;
+                c.algo = Learner::Mappo;
                 c.env_steps = 3_000;
             },
             "`env_steps`: must hold at least one MAPPO rollout",

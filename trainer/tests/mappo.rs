@@ -7,7 +7,7 @@ mod common;
 use common::Collect;
 use corral_core::{BasePolicy, EvaderKind, Scenario, ScenarioParams};
 use corral_trainer::learn::mappo::{Steps, ValueNorm, gae, log_prob, surrogate};
-use corral_trainer::learn::train::{Algo, TrainConfig, train};
+use corral_trainer::learn::train::{Learner, TrainConfig, train};
 use corral_trainer::reward::expert::ExpertReward;
 use corral_trainer::sim::eval::{EVAL_SEED, evaluate};
 use corral_trainer::sim::rollout::Policy;
@@ -136,7 +136,7 @@ fn value_normalisation_learns_the_targets_scale() {
 fn mappo_learns_the_3v1_game() {
     let sc = Scenario::new(&ScenarioParams::new(3, 1, EvaderKind::Greedy), &[]).unwrap();
     let mut cfg = TrainConfig {
-        algo: Algo::Mappo,
+        algo: Learner::Mappo,
         checkpoint_every: 0,
         ..common::small_config(0, 100_000)
     };

@@ -1,7 +1,7 @@
 //! `corral evolve`: the flags merged over the config file, then the loop.
 
 use super::executor::ExecutorArgs;
-use super::{AlgoArg, Base, Evader, InitArg, load_toml, set_learner};
+use super::{Base, Evader, InitArg, LearnerArg, load_toml, set_learner};
 use anyhow::{Context, Result};
 use corral_evolve::evolve::{evolve, summary};
 use corral_evolve::run_dir::evolve::{
@@ -89,7 +89,7 @@ pub struct Args {
     /// The learner that trains every candidate (default: the config's, else
     /// mappo).
     #[arg(long, value_enum)]
-    algo: Option<AlgoArg>,
+    algo: Option<LearnerArg>,
     /// What turns the actors' outputs into a command: `greedy` for residual
     /// policies on greedy pursuit (implies `--init scratch`), `none` for the
     /// whole command, `target-choice` for a choice of which evader each

@@ -1,7 +1,7 @@
 //! `corral experiment`: the paper's tables, new or resumed.
 
 use super::executor::ExecutorArgs;
-use super::{AlgoArg, Base, InitArg, set_learner};
+use super::{Base, InitArg, LearnerArg, set_learner};
 use anyhow::Result;
 use clap::ValueEnum;
 use corral_evolve::experiment::{self, Start};
@@ -39,7 +39,7 @@ pub struct Args {
     env_steps: Option<u64>,
     /// The learner of every learned row but QMIX's (default: mappo).
     #[arg(long, value_enum, conflicts_with = "resume")]
-    algo: Option<AlgoArg>,
+    algo: Option<LearnerArg>,
     /// What turns those rows' actors' outputs into a command: `greedy` for
     /// residual policies on greedy pursuit (implies `--init scratch`), `none`
     /// for the whole command, `target-choice` for a choice of which evader

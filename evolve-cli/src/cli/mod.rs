@@ -17,7 +17,7 @@ use anyhow::{Context, Result};
 use clap::ValueEnum;
 use corral_core::{BasePolicy, EvaderKind};
 use corral_trainer::learn::distill::Init;
-use corral_trainer::learn::train::{Algo, TrainConfig};
+use corral_trainer::learn::train::{Learner, TrainConfig};
 use corral_trainer::scenario_file::{self, NamedScenario};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -39,18 +39,18 @@ impl From<Evader> for EvaderKind {
     }
 }
 
-/// The learner (`--algo`).
+/// The learner (`--algo`), as clap reads it.
 #[derive(Clone, Copy, ValueEnum)]
-pub enum AlgoArg {
+pub enum LearnerArg {
     Maddpg,
     Mappo,
 }
 
-impl From<AlgoArg> for Algo {
-    fn from(a: AlgoArg) -> Self {
+impl From<LearnerArg> for Learner {
+    fn from(a: LearnerArg) -> Self {
         match a {
-            AlgoArg::Maddpg => Algo::Maddpg,
-            AlgoArg::Mappo => Algo::Mappo,
+            LearnerArg::Maddpg => Learner::Maddpg,
+            LearnerArg::Mappo => Learner::Mappo,
         }
     }
 }
@@ -90,7 +90,7 @@ pub enum InitArg {
 /// `--init scratch`.
 pub fn set_learner(
     cfg: &mut TrainConfig,
-    algo: Option<AlgoArg>,
+    algo: Option<LearnerArg>,
     base: Option<Base>,
     init: Option<InitArg>,
 ) {
@@ -188,7 +188,7 @@ mod tests {
         let cfg: TrainConfig = load_toml(f.path(), "training config").unwrap();
         assert_eq!(
             (cfg.algo, cfg.base, cfg.init),
-            (Algo::Mappo, None, Init::Teacher)
+            (Learner::Mappo, None, Init::Teacher)
         );
         // Left out, the base policy is each game's: a target choice only
         // where several greedy evaders are to be split.
@@ -211,7 +211,7 @@ mod tests {
             assert_eq!(cfg.base_for(&game(name, evader)), base, "{name} {evader:?}");
         }
         let maddpg = TrainConfig {
-            algo: Algo::Maddpg,
+            algo: Learner::Maddpg,
             ..cfg.clone()
         };
         assert_eq!(
@@ -230,7 +230,7 @@ mod tests {
         let f = file("generations = 2\n[train]\nseed = 7\n[train.mappo]\nenvs = 8\n");
         let cfg: EvolveConfig = load_toml(f.path(), "evolve config").unwrap();
         assert_eq!((cfg.generations, cfg.train.seed), (2, 7));
-        assert_eq!((cfg.train.algo, cfg.train.mappo.envs), (Algo::Mappo, 8));
+        assert_eq!((cfg.train.algo, cfg.train.mappo.envs), (Learner::Mappo, 8));
         // The old names, in files written before they changed.
         let f = file("iterations = 3\nreplay = \"runs/old\"\n");
         let cfg: EvolveConfig = load_toml(f.path(), "evolve config").unwrap();
@@ -250,7 +250,7 @@ mod tests {
                 cfg.base_for(&game("4v2", EvaderKind::Greedy)),
                 cfg.init
             ),
-            (Algo::Maddpg, BasePolicy::None, Init::Scratch)
+            (Learner::Maddpg, BasePolicy::None, Init::Scratch)
         );
 
         let f = file("env_steps = 5000\nlearner = \"ppo\"\n");

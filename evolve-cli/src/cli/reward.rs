@@ -1,7 +1,7 @@
 //! `corral reward check`: a reward program's contract checks and ranges,
 //! and with `--review` the offline review of it.
 
-use super::{AlgoArg, ScenarioArgs};
+use super::{LearnerArg, ScenarioArgs};
 use anyhow::{Context, Result, bail};
 use clap::Subcommand;
 use corral_evolve::review::offline::OfflineReviewer;
@@ -37,7 +37,7 @@ enum RewardCommand {
         /// The learner whose discount the incentive test uses (default:
         /// the default learner's).
         #[arg(long, value_enum)]
-        algo: Option<AlgoArg>,
+        algo: Option<LearnerArg>,
         /// Seed of the review's states and games.
         #[arg(long, default_value_t = 0)]
         seed: u64,

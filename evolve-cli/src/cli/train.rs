@@ -2,7 +2,7 @@
 //! exported team evaluated.
 
 use super::eval::{bars, print_eval};
-use super::{AlgoArg, Base, InitArg, ScenarioArgs, load_toml, set_learner};
+use super::{Base, InitArg, LearnerArg, ScenarioArgs, load_toml, set_learner};
 use anyhow::Result;
 use corral_evolve::naming;
 use corral_evolve::train::{self, RewardChoice};
@@ -24,7 +24,7 @@ pub struct Args {
     env_steps: Option<u64>,
     /// The learner (default: the config's, else mappo).
     #[arg(long, value_enum)]
-    algo: Option<AlgoArg>,
+    algo: Option<LearnerArg>,
     /// What turns the actors' outputs into a command: `greedy` for a
     /// residual policy on greedy pursuit (implies `--init scratch`), `none`
     /// for the whole command, `target-choice` for a choice of which evader

@@ -20,17 +20,18 @@ use anyhow::Result;
 use corral_core::{BasePolicy, EvaderKind, Rng, Scenario, Vec2};
 use serde::{Deserialize, Serialize};
 
-/// The learning algorithm of a run.
+/// The learner a run trains its team with: `algo` in configs and
+/// manifests, `--algo` on the command line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
-pub enum Algo {
+pub enum Learner {
     /// MADDPG (off-policy, deterministic actors, centralised critics).
     Maddpg,
     /// MAPPO (on-policy, one shared Gaussian actor, centralised value).
     Mappo,
 }
 
-impl Algo {
+impl Learner {
     /// The name in configs, manifests and on the command line.
     pub fn name(self) -> &'static str {
         match self {
@@ -57,8 +58,8 @@ pub struct TrainConfig {
     /// The learner. A record without it was written before MAPPO existed,
     /// so it means MADDPG; settings files are read over
     /// [`TrainConfig::default`] instead, which is MAPPO.
-    #[serde(default = "Algo::recorded_before_choice")]
-    pub algo: Algo,
+    #[serde(default = "Learner::recorded_before_choice")]
+    pub algo: Learner,
     /// Games stepped together (MADDPG; MAPPO's are `mappo.envs`).
     pub envs: usize,
     /// Transitions (env steps) to train for.
@@ -106,7 +107,7 @@ impl Default for TrainConfig {
     fn default() -> Self {
         Self {
             seed: 0,
-            algo: Algo::Mappo,
+            algo: Learner::Mappo,
             envs: 32,
             env_steps: 300_000,
             warmup: 5_000,
@@ -130,8 +131,8 @@ impl TrainConfig {
     #[must_use]
     pub fn actor_hidden(&self) -> usize {
         match self.algo {
-            Algo::Maddpg => self.maddpg.hidden,
-            Algo::Mappo => self.mappo.hidden,
+            Learner::Maddpg => self.maddpg.hidden,
+            Learner::Mappo => self.mappo.hidden,
         }
     }
 
@@ -146,7 +147,7 @@ impl TrainConfig {
     #[must_use]
     pub fn base_for(&self, scenario: &Scenario) -> BasePolicy {
         let split = self.init == Init::Teacher
-            && self.algo == Algo::Mappo
+            && self.algo == Learner::Mappo
             && scenario.evaders() >= 2
             && scenario.params().evader == EvaderKind::Greedy;
         match self.base {
@@ -160,8 +161,8 @@ impl TrainConfig {
     #[must_use]
     pub fn gamma(&self) -> f32 {
         match self.algo {
-            Algo::Maddpg => self.maddpg.gamma,
-            Algo::Mappo => self.mappo.gamma,
+            Learner::Maddpg => self.maddpg.gamma,
+            Learner::Mappo => self.mappo.gamma,
         }
     }
 
@@ -258,13 +259,13 @@ impl TrainConfig {
                 ))
             })
             .or_else(|| {
-                (self.base == Some(BasePolicy::TargetChoice) && self.algo != Algo::Mappo).then_some((
+                (self.base == Some(BasePolicy::TargetChoice) && self.algo != Learner::Mappo).then_some((
                     "base",
                     "a target choice is a discrete action, which MADDPG's deterministic actor cannot take: set algo = \"mappo\"",
                 ))
             })
             .or_else(|| {
-                (self.algo == Algo::Mappo && self.env_steps < one_rollout).then_some((
+                (self.algo == Learner::Mappo && self.env_steps < one_rollout).then_some((
                     "env_steps",
                     "must hold at least one MAPPO rollout (mappo.envs x mappo.rollout)",
                 ))
@@ -461,7 +462,7 @@ pub fn train_from(
         (Init::Teacher, Some(s)) => Some(s),
         (Init::Teacher, None) => Some(distil(scenario, cfg, &mut |r| log.distilled(r))?),
     };
-    if cfg.algo == Algo::Mappo {
+    if cfg.algo == Learner::Mappo {
         (schedule.envs, schedule.update_every) =
             (cfg.mappo.envs, cfg.mappo.envs * cfg.mappo.rollout);
         return Ok(

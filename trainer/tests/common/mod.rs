@@ -3,7 +3,7 @@
 use corral_core::BasePolicy;
 use corral_trainer::learn::distill::Init;
 use corral_trainer::learn::run::{Checkpoint, Progress, TrainingLog};
-use corral_trainer::learn::train::{Algo, TrainConfig};
+use corral_trainer::learn::train::{Learner, TrainConfig};
 use corral_trainer::sim::batch::Episode;
 
 /// Keeps everything training reports.
@@ -36,7 +36,7 @@ impl TrainingLog for Collect {
 pub fn small_config(seed: u64, env_steps: u64) -> TrainConfig {
     let mut cfg = TrainConfig {
         seed,
-        algo: Algo::Maddpg,
+        algo: Learner::Maddpg,
         base: Some(BasePolicy::None),
         init: Init::Scratch,
         env_steps,
