@@ -14,14 +14,15 @@ use crate::run_dir::evolve::{DesignerKind, EvolveConfig};
 use crate::run_dir::experiment::{
     ExperimentConfig, ExperimentDir, ExperimentManifest, Method, TableId, Unit, UnitResult,
 };
-use crate::run_dir::job::{JOB_FORMAT, JobSpec, Learner};
+use crate::run_dir::job::{JOB_FORMAT, JobSpec};
+use crate::run_dir::train::LearnerSettings;
 use crate::run_dir::{commit, write_atomic, write_json};
 use anyhow::{Result, bail};
 use corral_core::{BasePolicy, EvaderKind, Scenario};
 use corral_trainer::baselines::reference::{Oracle, Planner};
 use corral_trainer::learn::distill::{Init, teacher_for};
 use corral_trainer::learn::qmix::QmixConfig;
-use corral_trainer::learn::train::{Algo, TrainConfig};
+use corral_trainer::learn::train::{Learner, TrainConfig};
 use corral_trainer::pool;
 use corral_trainer::scenario_file::{self, NamedScenario};
 use corral_trainer::sim::eval::{self, EVAL_SEED, EvalResult};
@@ -322,11 +323,12 @@ impl Table {
     }
 }
 
-/// The learner of a table's learned rows.
+/// How a table's learned rows were trained: the learner and the form of
+/// its actors (the `--algo`, `--base` and `--init` flags).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct LearnerChoice {
-    /// The algorithm.
-    pub algo: Algo,
+    /// The learner.
+    pub algo: Learner,
     /// What its actors' outputs become; `None`: each cell's form
     /// (`TrainConfig::base_for`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -341,7 +343,7 @@ pub struct LearnerChoice {
 impl Default for LearnerChoice {
     fn default() -> Self {
         Self {
-            algo: Algo::recorded_before_choice(),
+            algo: Learner::recorded_before_choice(),
             base: Some(BasePolicy::None),
             init: Init::Scratch,
         }
@@ -358,7 +360,7 @@ impl LearnerChoice {
             (Init::Teacher, Some(BasePolicy::TargetChoice)) => {
                 format!("{algo} (target choice from the teacher)")
             }
-            (Init::Teacher, None) if self.algo == Algo::Mappo => format!(
+            (Init::Teacher, None) if self.algo == Learner::Mappo => format!(
                 "{algo} (from the teacher: a target choice against several greedy evaders, the command elsewhere)"
             ),
             (Init::Scratch, Some(BasePolicy::TargetChoice)) => format!("{algo} (target choice)"),
@@ -595,7 +597,7 @@ fn run_unit(
     let named: NamedScenario = scenario_file::load(unit.scenario, Some(unit.evader))?;
     let run_dir = root.runs(unit);
     // A training unit that was stopped starts again from nothing.
-    let train = |learner: Learner| -> Result<EvalResult> {
+    let train = |learner: LearnerSettings| -> Result<EvalResult> {
         executor::bundle::clear(&run_dir)?;
         let spec = JobSpec {
             format: JOB_FORMAT,
@@ -659,11 +661,11 @@ fn run_unit(
             };
             crate::train::distilled(&named, &train, &run_dir, cfg.trials, threads)?
         }
-        Method::ApolloniusQmix => train(Learner::Qmix(QmixConfig {
+        Method::ApolloniusQmix => train(LearnerSettings::Qmix(QmixConfig {
             seed,
             ..cfg.qmix.clone()
         }))?,
-        Method::ApolloniusMaddpg => train(Learner::Team(TrainConfig {
+        Method::ApolloniusMaddpg => train(LearnerSettings::Team(TrainConfig {
             seed,
             ..cfg.train.clone()
         }))?,
