@@ -5,7 +5,7 @@
 # of scripts/ray-cluster and scripts/slurm-cluster. Per job, the time from
 # submission to the directory back (cluster.json) minus the worker's own
 # time (worker.json); per run, the wall time. Each repeat has seeds of its
-# own, since a cluster adopts any job it has seen.
+# own (a run adopts only its own jobs, so this is for variety, not needed).
 #   REPEATS=5 STEPS=3000 bench/cluster.sh   -> results/cluster/overhead.md
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -62,8 +62,8 @@ fn scratch(name: &str) -> PathBuf {
 /// Settings of the small runs: 2 generations of 2 candidates. The review is
 /// off: these tests are about where candidates train, and the offline review
 /// turns a candidate away for good when it sends its program back a third
-/// time, which the time-based seeds hit by chance (of 189 seeds of this run,
-/// 99 sent a second-generation program back once and 12 twice).
+/// time, which some seeds hit (of 189 seeds of this run, 99 sent a
+/// second-generation program back once and 12 twice).
 fn config(dir: &Path, env_steps: u64) -> PathBuf {
     let path = dir.join(format!("evolve-{env_steps}.toml"));
     std::fs::write(
@@ -78,8 +78,9 @@ fn config(dir: &Path, env_steps: u64) -> PathBuf {
 }
 
 /// `corral evolve` of the small run into `dir/name` with `extra` flags.
-/// Equal runs make equal jobs, which a cluster shares: the tests that count
-/// submissions each have a seed of their own.
+/// Each run names its cluster jobs with an id of its own, so runs of equal
+/// seeds (of this process, or of an earlier one on the same Ray head) never
+/// share a job.
 fn evolve(dir: &Path, name: &str, (env_steps, seed): Budget, extra: &[&str]) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_corral"));
     c.args(["evolve", "--seed", &seed.to_string(), "--config"])
@@ -180,22 +181,9 @@ fn results(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
 /// Transitions per candidate and the run's seed.
 type Budget = (u64, u64);
 
-/// The Ray head outlives a test process and adopts any job it has seen:
-/// this process's seeds are its own.
-fn seed(k: u64) -> u64 {
-    static BASE: OnceLock<u64> = OnceLock::new();
-    let base = BASE.get_or_init(|| {
-        let t = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .unwrap();
-        (t.as_secs() % 1_000_000) * 1000 + u64::from(std::process::id() % 1000)
-    });
-    base * 16 + k
-}
-
-/// A run whose candidates train in about a second each.
-fn small(k: u64) -> Budget {
-    (3000, seed(k))
+/// A run of seed `seed` whose candidates train in about a second each.
+fn small(seed: u64) -> Budget {
+    (3000, seed)
 }
 
 /// The same run on this machine's threads, beside `run`.
@@ -269,17 +257,22 @@ fn candidates(run: &Path) -> Vec<PathBuf> {
         .collect()
 }
 
-/// The spec ids of a finished run's trained candidates (from `worker.json`).
+/// The cluster names of a finished run's trained candidates' jobs (from
+/// the submission id in `cluster.json`, less `corral-` and the attempt).
 fn job_ids(run: &Path) -> Vec<String> {
     candidates(run)
         .iter()
-        .map(|c| c.join("train/worker.json"))
+        .map(|c| c.join("train/cluster.json"))
         .filter(|w| w.exists())
-        .map(|w| read_json(&w)["job"].as_str().unwrap().to_string())
+        .map(|w| {
+            let sid = read_json(&w)["job"].as_str().unwrap().to_string();
+            let key = sid.strip_prefix("corral-").unwrap();
+            key.rsplit_once('-').unwrap().0.to_string()
+        })
         .collect()
 }
 
-/// The attempt numbers of Ray's jobs for the spec id `id`.
+/// The attempt numbers of Ray's jobs named `id`.
 fn attempts(id: &str) -> Vec<String> {
     let jobs = ray_get("/api/jobs/");
     let mut out: Vec<String> = jobs
@@ -390,13 +383,21 @@ fn a_run_on_ray_leaves_the_bytes_of_the_local_run() {
         .output()
         .unwrap());
     assert_same_as_local(&dir.join("logs"), small(0));
+    // The same run again, its jobs equal to the first's: submitted anew,
+    // not adopted (the run's id tells them apart).
     let shared = dir.join("shared");
     let mut f = ray_flags();
     f.extend(["--shared-dir".into(), shared.display().to_string()]);
-    ok(&evolve(&dir, "shared", small(1), &flags(&f))
+    ok(&evolve(&dir, "shared", small(0), &flags(&f))
         .output()
         .unwrap());
-    assert_same_as_local(&dir.join("shared"), small(1));
+    assert_same_as_local(&dir.join("shared"), small(0));
+    for run in ["logs", "shared"] {
+        for c in candidates(&dir.join(run)) {
+            let record = read_json(&c.join("train/cluster.json"));
+            assert_eq!(record["adopted"], false, "{}: {record}", c.display());
+        }
+    }
 
     let m = read_json(&dir.join("logs/manifest.json"));
     assert_eq!(m["config"]["executor"]["kind"], "ray", "{m}");

@@ -4,7 +4,9 @@
 use anyhow::{Context, Result, bail};
 use clap::ValueEnum;
 use corral_evolve::executor::worker::{self, Output};
-use corral_evolve::run_dir::job::{ExecutorSettings, JobSpec, RaySettings, SlurmSettings};
+use corral_evolve::run_dir::job::{
+    ExecutorSettings, JobSpec, RaySettings, SlurmSettings, new_run_id,
+};
 use std::path::PathBuf;
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -59,10 +61,18 @@ pub struct ExecutorArgs {
 
 impl ExecutorArgs {
     /// The settings the flags ask for, `recorded` when `--executor` is not
-    /// given (a resumed run's), else local.
+    /// given (a resumed run's), else local. A cluster gets the run's id:
+    /// the recorded cluster's (so a resumed run adopts its own jobs, even
+    /// on flags of its own), else a new one.
     pub fn settings(&self, recorded: Option<ExecutorSettings>) -> Result<ExecutorSettings> {
         let Some(kind) = self.executor else {
             return Ok(recorded.unwrap_or_default());
+        };
+        let run_id = match &recorded {
+            Some(r @ (ExecutorSettings::Ray(_) | ExecutorSettings::Slurm(_))) => {
+                r.run_id().map(str::to_string)
+            }
+            Some(ExecutorSettings::Local) | None => Some(new_run_id()),
         };
         Ok(match kind {
             Kind::Local => ExecutorSettings::Local,
@@ -74,6 +84,7 @@ impl ExecutorArgs {
                 retries: self.retries,
                 shared_dir: self.shared_dir.clone(),
                 worker_binary: self.worker_binary.clone(),
+                run_id,
             }),
             Kind::Slurm => ExecutorSettings::Slurm(SlurmSettings {
                 dir: self
@@ -85,6 +96,7 @@ impl ExecutorArgs {
                 time_minutes: self.slurm_time,
                 retries: self.retries,
                 worker_binary: self.worker_binary.clone(),
+                run_id,
             }),
         })
     }

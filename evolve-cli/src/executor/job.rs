@@ -85,9 +85,20 @@ pub fn outcome(job: &Job) -> Result<TrainOutcome> {
     })
 }
 
-/// A job's name on a cluster: its spec's content address and the worker
-/// binary's, so a job found under it (left by an earlier process) trains the
-/// same bits and is adopted, never submitted again.
-pub fn cluster_key(job: &Job, binary: &WorkerBinary) -> Result<String> {
-    Ok(format!("{}-{}", job.spec.id()?, &binary.hash[..8]))
+/// A job's name on a cluster: its spec's content address, the worker
+/// binary's and the run's id (`run_id`, see [`RaySettings::run_id`]). A job
+/// found under it was submitted by an earlier process of the same run and
+/// trains the same bits: it is adopted, never submitted again. Equal jobs of
+/// one run are one job; a job of another run, which a cluster keeps (Ray
+/// lists every job it has run, a Slurm spool may serve many runs), is never
+/// adopted. Without a run id (a run recorded before they existed) the name
+/// is the content alone, as that run's jobs were named.
+///
+/// [`RaySettings::run_id`]: crate::run_dir::job::RaySettings::run_id
+pub fn cluster_key(job: &Job, binary: &WorkerBinary, run_id: Option<&str>) -> Result<String> {
+    let key = format!("{}-{}", job.spec.id()?, &binary.hash[..8]);
+    Ok(match run_id {
+        Some(run) => format!("{key}-{run}"),
+        None => key,
+    })
 }

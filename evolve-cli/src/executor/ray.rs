@@ -5,9 +5,11 @@
 //! in an environment variable and prints its training directory as a
 //! bundle into its log (or writes it to a shared directory).
 //!
-//! Submission ids are `corral-{spec id}-{attempt}`: a process that finds a
-//! job under the id it would submit (an earlier process's, still running or
-//! done) adopts it, so a resumed run submits nothing twice. Corral keeps at
+//! Submission ids are `corral-{spec id}-{binary}-{run id}-{attempt}`
+//! ([`job::cluster_key`]): a process that finds a job under the id it would
+//! submit (an earlier process's of the same run, still running or done)
+//! adopts it, so a resumed run submits nothing twice, and no run adopts
+//! another's job however long the head keeps it. Corral keeps at
 //! most `max_in_flight` jobs submitted, since Ray fails jobs left pending
 //! too long.
 
@@ -282,7 +284,7 @@ impl Ray {
 
     /// One job, through as many attempts as it takes.
     fn run_one(&self, job: &Job) -> Result<TrainOutcome> {
-        let id = job::cluster_key(job, &self.binary)?;
+        let id = job::cluster_key(job, &self.binary, self.settings.run_id.as_deref())?;
         let mut reasons = Vec::new();
         for attempt in 1..=self.settings.retries + 1 {
             let sid = format!("corral-{id}-{attempt}");

@@ -3,13 +3,16 @@
 //! directory the coordinator and the nodes share:
 //!
 //! - `bin/corral-{hash}`: the worker binary, content-addressed;
-//! - `jobs/{spec id}/`: `job.json`, `task` (the array task and attempt of the
-//!   last submission), the worker's `worker.log`, its `exit` code, written
-//!   last, and `train/`, the training directory, renamed into place whole;
+//! - `jobs/{name}/` ([`job::cluster_key`]: the spec's and the binary's
+//!   content addresses and the run's id): `job.json`, `task` (the array
+//!   task and attempt of the last submission), the worker's `worker.log`,
+//!   its `exit` code, written last, and `train/`, the training directory,
+//!   renamed into place whole;
 //! - `arrays/`: each submission's list of job folders and its script.
 //!
-//! A job is known by its spec's content address, so a resumed run finds
-//! what an earlier process submitted: a task still queued or running is
+//! A job is known by its spec's content address and its run's id, so a
+//! resumed run finds what an earlier process of it submitted (and never what
+//! another run sharing the spool did): a task still queued or running is
 //! waited for, a finished one collected, and only a task that vanished
 //! without an exit code (stopped from outside, or lost) is submitted again.
 
@@ -110,11 +113,11 @@ impl Slurm {
     }
 
     fn job_dir(&self, job: &Job) -> Result<PathBuf> {
-        Ok(self
-            .settings
-            .dir
-            .join("jobs")
-            .join(job::cluster_key(job, &self.binary)?))
+        Ok(self.settings.dir.join("jobs").join(job::cluster_key(
+            job,
+            &self.binary,
+            self.settings.run_id.as_deref(),
+        )?))
     }
 
     /// Where the job stands; `alive` is every queued task.

@@ -73,8 +73,9 @@ impl JobSpec {
     }
 
     /// The job's content address: 16 hex digits of the spec's SHA-256. Two
-    /// equal specs train the same bits, so a cluster job found under this
-    /// id (left by an earlier process) is adopted, never submitted again.
+    /// equal specs train the same bits, so a cluster job of the same run
+    /// found under this id (left by an earlier process) is adopted, never
+    /// submitted again.
     pub fn id(&self) -> Result<String> {
         let digest = Sha256::digest(self.to_json()?.as_bytes());
         Ok(digest[..8].iter().map(|b| format!("{b:02x}")).collect())
@@ -156,6 +157,33 @@ impl ExecutorSettings {
             Self::Slurm(_) => "slurm",
         }
     }
+
+    /// The run's id on its cluster ([`RaySettings::run_id`],
+    /// [`SlurmSettings::run_id`]); `None` on local threads, and for a
+    /// cluster run recorded before runs had one.
+    #[must_use]
+    pub fn run_id(&self) -> Option<&str> {
+        match self {
+            Self::Local => None,
+            Self::Ray(s) => s.run_id.as_deref(),
+            Self::Slurm(s) => s.run_id.as_deref(),
+        }
+    }
+}
+
+/// An id for a new run's cluster jobs: 16 hex digits, different for every
+/// run (a randomly keyed hash of the process and the time), so no run
+/// adopts the jobs of another.
+#[must_use]
+pub fn new_run_id() -> String {
+    use std::hash::{BuildHasher, RandomState};
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default();
+    format!(
+        "{:016x}",
+        RandomState::new().hash_one((std::process::id(), now))
+    )
 }
 
 /// A Ray cluster's address and how Corral uses it.
@@ -177,6 +205,12 @@ pub struct RaySettings {
     pub shared_dir: Option<PathBuf>,
     /// The `corral` binary the workers run (default: this one).
     pub worker_binary: Option<PathBuf>,
+    /// Unique to the run ([`new_run_id`], recorded, kept on `--resume`):
+    /// part of every job's name on the cluster, so a run adopts its own
+    /// jobs and never another run's. Runs recorded without one name their
+    /// jobs by content alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run_id: Option<String>,
 }
 
 /// A Slurm cluster's spool directory and the tasks' resources.
@@ -196,6 +230,12 @@ pub struct SlurmSettings {
     pub retries: usize,
     /// The `corral` binary the workers run (default: this one).
     pub worker_binary: Option<PathBuf>,
+    /// Unique to the run ([`new_run_id`], recorded, kept on `--resume`):
+    /// part of every job's name on the cluster, so a run adopts its own
+    /// jobs and never another run's. Runs recorded without one name their
+    /// jobs by content alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run_id: Option<String>,
 }
 
 #[cfg(test)]
@@ -232,6 +272,31 @@ mod tests {
             s.scenario().unwrap().scenario,
             scenario_file::load("3v1", None).unwrap().scenario
         );
+    }
+
+    /// Settings recorded before runs had an id still read (their jobs keep
+    /// the names they had); a new run's id is its own.
+    #[test]
+    fn the_run_id_is_new_for_each_run_and_optional_in_old_manifests() {
+        let old = r#"{"kind":"ray","address":"http://127.0.0.1:8265","token_file":null,"cpus_per_job":1,"max_in_flight":4,"retries":2,"shared_dir":null,"worker_binary":null}"#;
+        let settings: ExecutorSettings = serde_json::from_str(old).unwrap();
+        assert_eq!(settings.run_id(), None);
+        assert_eq!(serde_json::to_string(&settings).unwrap(), old);
+        let (a, b) = (new_run_id(), new_run_id());
+        assert_ne!(a, b);
+        assert!(
+            a.len() == 16 && a.bytes().all(|c| c.is_ascii_hexdigit()),
+            "{a}"
+        );
+        let ExecutorSettings::Ray(mut ray) = settings else {
+            unreachable!()
+        };
+        ray.run_id = Some(a.clone());
+        let back: ExecutorSettings =
+            serde_json::from_str(&serde_json::to_string(&ExecutorSettings::Ray(ray)).unwrap())
+                .unwrap();
+        assert_eq!(back.run_id(), Some(a.as_str()));
+        assert_eq!(ExecutorSettings::Local.run_id(), None);
     }
 
     #[test]
