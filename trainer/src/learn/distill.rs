@@ -18,6 +18,7 @@
 
 use crate::baselines::interceptor::Interceptor;
 use crate::baselines::reference::Planner;
+use crate::learn::check::{first_failed, positive};
 use crate::nn::{Adam, Mlp, Tape, masked_softmax, shuffle};
 use crate::pool;
 use crate::sim::rollout::Pilot;
@@ -79,16 +80,9 @@ impl DaggerConfig {
             (self.episodes >= 1, "dagger.episodes", "must be at least 1"),
             (self.epochs >= 1, "dagger.epochs", "must be at least 1"),
             (self.batch >= 1, "dagger.batch", "must be at least 1"),
-            (
-                self.lr.is_finite() && self.lr > 0.0,
-                "dagger.lr",
-                "must be positive",
-            ),
+            positive(self.lr, "dagger.lr"),
         ];
-        checks
-            .iter()
-            .find(|(ok, _, _)| !ok)
-            .map(|(_, field, why)| (*field, *why))
+        first_failed(&checks)
     }
 }
 

@@ -4,6 +4,7 @@
 //! gradients. With `share_actor`, identical pursuers share one actor (its
 //! gradient is the sum of every pursuer's policy gradient).
 
+use crate::learn::check::{Check, decay, first_failed, non_negative, positive, unit, width};
 use crate::learn::replay::{Replay, Transitions};
 use crate::nn::{Adam, Mlp, Tape, clip_grad_norm, soft_update};
 use corral_core::{Activation, Rng};
@@ -47,6 +48,29 @@ pub struct MaddpgConfig {
     pub anchor: f32,
     /// Share of the run over which `anchor` falls to zero.
     pub anchor_decay: f32,
+}
+
+impl MaddpgConfig {
+    /// The first setting that cannot work, as (field, why).
+    pub(crate) fn invalid(&self) -> Option<(&'static str, &'static str)> {
+        let checks: [Check; 10] = [
+            width(self.hidden, "maddpg.hidden"),
+            positive(self.actor_lr, "maddpg.actor_lr"),
+            positive(self.critic_lr, "maddpg.critic_lr"),
+            unit(self.gamma, "maddpg.gamma"),
+            decay(self.tau, "maddpg.tau"),
+            (
+                self.batch >= 1 && self.replay >= self.batch,
+                "maddpg.batch",
+                "must be at least 1 and at most maddpg.replay",
+            ),
+            positive(self.grad_clip, "maddpg.grad_clip"),
+            non_negative(self.anchor, "maddpg.anchor"),
+            decay(self.anchor_decay, "maddpg.anchor_decay"),
+            non_negative(self.action_reg, "maddpg.action_reg"),
+        ];
+        first_failed(&checks)
+    }
 }
 
 impl Default for MaddpgConfig {

@@ -10,6 +10,7 @@
 //! favourite flown once exported.
 
 use crate::export::{Team, parse_team};
+use crate::learn::check::{Check, decay, first_failed, non_negative, positive, width};
 use crate::learn::maddpg::Losses;
 use crate::learn::run::{Base, Learner, Schedule, TrainingLog, checkpoint_trials, gaussian, run};
 use crate::nn::{Adam, Mlp, Tape, clip_grad_norm, masked_softmax, shuffle};
@@ -97,19 +98,11 @@ impl Default for MappoConfig {
 impl MappoConfig {
     /// The first setting that cannot work, as (field, why).
     pub(crate) fn invalid(&self) -> Option<(&'static str, &'static str)> {
-        let checks: [(bool, &str, &str); 13] = [
+        let checks: [Check; 13] = [
             (self.envs >= 1, "mappo.envs", "must be at least 1"),
             (self.rollout >= 1, "mappo.rollout", "must be at least 1"),
-            (
-                (1..=1024).contains(&self.hidden),
-                "mappo.hidden",
-                "must be between 1 and 1024",
-            ),
-            (
-                self.lr.is_finite() && self.lr > 0.0,
-                "mappo.lr",
-                "must be positive",
-            ),
+            width(self.hidden, "mappo.hidden"),
+            positive(self.lr, "mappo.lr"),
             (self.epochs >= 1, "mappo.epochs", "must be at least 1"),
             (
                 self.minibatches >= 1 && self.minibatches <= self.envs * self.rollout,
@@ -126,11 +119,7 @@ impl MappoConfig {
                 "mappo.gamma",
                 "gamma and gae_lambda must be in [0, 1]",
             ),
-            (
-                self.entropy.is_finite() && self.entropy >= 0.0,
-                "mappo.entropy",
-                "must be zero or positive",
-            ),
+            non_negative(self.entropy, "mappo.entropy"),
             (
                 self.huber_delta > 0.0 && self.grad_clip > 0.0,
                 "mappo.huber_delta",
@@ -141,21 +130,10 @@ impl MappoConfig {
                 "mappo.log_std_init",
                 "must be finite",
             ),
-            (
-                self.anchor.is_finite() && self.anchor >= 0.0,
-                "mappo.anchor",
-                "must be zero or positive",
-            ),
-            (
-                self.anchor_decay > 0.0 && self.anchor_decay <= 1.0,
-                "mappo.anchor_decay",
-                "must be in (0, 1]",
-            ),
+            non_negative(self.anchor, "mappo.anchor"),
+            decay(self.anchor_decay, "mappo.anchor_decay"),
         ];
-        checks
-            .iter()
-            .find(|(ok, _, _)| !ok)
-            .map(|(_, field, why)| (*field, *why))
+        first_failed(&checks)
     }
 }
 

@@ -3,6 +3,7 @@
 //! MADDPG (`maddpg`) and MAPPO (`mappo`), the QMIX baseline (`qmix`), and
 //! distillation of a teacher into an actor (`distill`).
 
+mod check;
 pub mod distill;
 pub mod maddpg;
 pub mod mappo;

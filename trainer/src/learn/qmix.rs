@@ -19,6 +19,7 @@
 //!   Slower commands only help where braking matters; here capture time is
 //!   the measure, and 16 headings cost at most cos(11.25 deg) = 2% of speed.
 
+use crate::learn::check::{Check, first_failed, positive, unit};
 use crate::learn::maddpg::Losses;
 use crate::learn::replay::{Replay, Transitions, Widths};
 use crate::learn::run::{Learner, TrainingLog, checkpoint_trials, run, schedule_of};
@@ -116,9 +117,8 @@ impl Default for QmixConfig {
 impl QmixConfig {
     /// Checks every setting, naming the first one that cannot work.
     pub fn validate(&self) -> Result<()> {
-        let unit = |x: f32| (0.0..=1.0).contains(&x);
         let width = |w: usize| (1..=1024).contains(&w);
-        let checks: [(bool, &str, &str); 18] = [
+        let checks: [Check; 18] = [
             (self.envs >= 1, "envs", "must be at least 1"),
             (self.env_steps >= 1, "env_steps", "must be at least 1"),
             (self.update_every >= 1, "update_every", "must be at least 1"),
@@ -130,12 +130,8 @@ impl QmixConfig {
             (width(self.hidden), "hidden", "must be 1 to 1024"),
             (width(self.embed), "embed", "must be 1 to 1024"),
             (width(self.hypernet), "hypernet", "must be 1 to 1024"),
-            (
-                self.lr.is_finite() && self.lr > 0.0,
-                "lr",
-                "must be positive",
-            ),
-            (unit(self.gamma), "gamma", "must be in [0, 1]"),
+            positive(self.lr, "lr"),
+            unit(self.gamma, "gamma"),
             (self.replay >= 1, "replay", "must be at least 1"),
             (
                 self.batch >= 1 && self.batch <= self.replay,
@@ -147,22 +143,14 @@ impl QmixConfig {
                 "target_update_every",
                 "must be at least 1",
             ),
-            (
-                unit(self.epsilon_start),
-                "epsilon_start",
-                "must be in [0, 1]",
-            ),
-            (unit(self.epsilon_end), "epsilon_end", "must be in [0, 1]"),
+            unit(self.epsilon_start, "epsilon_start"),
+            unit(self.epsilon_end, "epsilon_end"),
             (
                 self.epsilon_steps >= 1,
                 "epsilon_steps",
                 "must be at least 1",
             ),
-            (
-                self.grad_clip.is_finite() && self.grad_clip > 0.0,
-                "grad_clip",
-                "must be positive",
-            ),
+            positive(self.grad_clip, "grad_clip"),
             (
                 self.warmup <= self.replay,
                 "warmup",
@@ -174,8 +162,8 @@ impl QmixConfig {
                 "must be at least 1 while checkpoint_every is set",
             ),
         ];
-        match checks.iter().find(|(ok, _, _)| !ok) {
-            Some((_, field, why)) => bail!("invalid QMIX setting `{field}`: {why}"),
+        match first_failed(&checks) {
+            Some((field, why)) => bail!("invalid QMIX setting `{field}`: {why}"),
             None => Ok(()),
         }
     }

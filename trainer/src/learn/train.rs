@@ -5,6 +5,7 @@
 //! [`crate::learn::qmix`].
 
 use crate::export::{Team, parse_team};
+use crate::learn::check::{Check, decay, first_failed, non_negative};
 use crate::learn::distill::{DaggerConfig, DaggerRound, Init, dagger, teacher_for};
 use crate::learn::maddpg::{Losses, Maddpg, MaddpgConfig};
 use crate::learn::mappo::{MappoConfig, train_mappo};
@@ -167,8 +168,7 @@ impl TrainConfig {
 
     /// Checks every setting, naming the first one that cannot work.
     pub fn validate(&self) -> Result<()> {
-        let m = &self.maddpg;
-        let checks: [(bool, &str, &str); 17] = [
+        let checks: [Check; 7] = [
             (self.envs >= 1, "envs", "must be at least 1"),
             (self.env_steps >= 1, "env_steps", "must be at least 1"),
             (self.update_every >= 1, "update_every", "must be at least 1"),
@@ -177,78 +177,14 @@ impl TrainConfig {
                 "checkpoint_trials",
                 "must be at least 1 while checkpoint_every is set",
             ),
-            (
-                self.noise_start.is_finite() && self.noise_start >= 0.0,
-                "noise_start",
-                "must be zero or positive",
-            ),
-            (
-                self.noise_end.is_finite() && self.noise_end >= 0.0,
-                "noise_end",
-                "must be zero or positive",
-            ),
-            (
-                self.noise_decay > 0.0 && self.noise_decay <= 1.0,
-                "noise_decay",
-                "must be in (0, 1]",
-            ),
-            (
-                m.hidden >= 1 && m.hidden <= 1024,
-                "maddpg.hidden",
-                "must be between 1 and 1024",
-            ),
-            (
-                m.actor_lr.is_finite() && m.actor_lr > 0.0,
-                "maddpg.actor_lr",
-                "must be positive",
-            ),
-            (
-                m.critic_lr.is_finite() && m.critic_lr > 0.0,
-                "maddpg.critic_lr",
-                "must be positive",
-            ),
-            (
-                (0.0..=1.0).contains(&m.gamma),
-                "maddpg.gamma",
-                "must be in [0, 1]",
-            ),
-            (
-                m.tau > 0.0 && m.tau <= 1.0,
-                "maddpg.tau",
-                "must be in (0, 1]",
-            ),
-            (
-                m.batch >= 1 && m.replay >= m.batch,
-                "maddpg.batch",
-                "must be at least 1 and at most maddpg.replay",
-            ),
-            (
-                m.grad_clip.is_finite() && m.grad_clip > 0.0,
-                "maddpg.grad_clip",
-                "must be positive",
-            ),
-            (
-                m.anchor.is_finite() && m.anchor >= 0.0,
-                "maddpg.anchor",
-                "must be zero or positive",
-            ),
-            (
-                m.anchor_decay > 0.0 && m.anchor_decay <= 1.0,
-                "maddpg.anchor_decay",
-                "must be in (0, 1]",
-            ),
-            (
-                m.action_reg.is_finite() && m.action_reg >= 0.0,
-                "maddpg.action_reg",
-                "must be zero or positive",
-            ),
+            non_negative(self.noise_start, "noise_start"),
+            non_negative(self.noise_end, "noise_end"),
+            decay(self.noise_decay, "noise_decay"),
         ];
         let mappo = &self.mappo;
         let one_rollout = (mappo.envs * mappo.rollout) as u64;
-        let bad = checks
-            .iter()
-            .find(|(ok, _, _)| !ok)
-            .map(|(_, field, why)| (*field, *why))
+        let bad = first_failed(&checks)
+            .or_else(|| self.maddpg.invalid())
             .or_else(|| mappo.invalid())
             .or_else(|| (self.init == Init::Teacher).then(|| self.dagger.invalid()).flatten())
             .or_else(|| {
