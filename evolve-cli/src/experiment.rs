@@ -14,8 +14,8 @@ use crate::run_dir::evolve::{DesignerKind, EvolveConfig};
 use crate::run_dir::experiment::{
     ExperimentConfig, ExperimentDir, ExperimentManifest, Method, TableId, Unit, UnitResult,
 };
-use crate::run_dir::job::{JOB_FORMAT, JobSpec, Learner};
-use crate::run_dir::{commit, write_atomic, write_json};
+use crate::run_dir::job::{JobSpec, Learner};
+use crate::run_dir::{write_atomic, write_json};
 use anyhow::{Result, bail};
 use corral_core::{BasePolicy, EvaderKind, Scenario};
 use corral_trainer::baselines::reference::{Oracle, Planner};
@@ -206,21 +206,24 @@ impl Table {
     pub fn markdown(&self) -> String {
         let cells = self.table.cells();
         let learner = self.learner.label();
+        // The rest of a header row: per cell, its name with `after` (the
+        // names of its further columns, `columns` in all), then the rule.
+        let header = |s: &mut String, after: &str, columns: usize| {
+            for (sc, ev) in cells {
+                let _ = write!(s, " {sc} {ev}{after} |");
+            }
+            s.push_str("\n|---|");
+            s.push_str(&"---|".repeat(cells.len() * columns));
+            s.push('\n');
+        };
+        let label =
+            |m: &Method| format!("| {} |", m.label(designer_name(&self.designer), &learner));
         let mut s = format!(
             "Learned rows but QMIX's trained by {learner}; in brackets, the paper's figures.\n\n| Method |"
         );
-        for (sc, ev) in cells {
-            let _ = write!(s, " {sc} {ev}: success | steps |");
-        }
-        s.push_str("\n|---|");
-        s.push_str(&"---|---|".repeat(cells.len()));
-        s.push('\n');
+        header(&mut s, ": success | steps", 2);
         for (m, per_cell) in &self.rows {
-            let _ = write!(
-                s,
-                "| {} |",
-                m.label(designer_name(&self.designer), &learner)
-            );
+            s.push_str(&label(m));
             for (c, cell) in per_cell.iter().enumerate() {
                 let p = paper(self.table, *m, c);
                 let (ps, pt) = p.map_or((String::new(), String::new()), |(r, t)| {
@@ -247,18 +250,9 @@ impl Table {
             s.push('\n');
         }
         s.push_str("\nShare of the gap between greedy pursuit and the reference row closed, in mean steps over all trials (a failed trial counts as the step limit), with those means:\n\n| Method |");
-        for (sc, ev) in cells {
-            let _ = write!(s, " {sc} {ev} |");
-        }
-        s.push_str("\n|---|");
-        s.push_str(&"---|".repeat(cells.len()));
-        s.push('\n');
+        header(&mut s, "", 1);
         for (m, per_cell) in &self.rows {
-            let _ = write!(
-                s,
-                "| {} |",
-                m.label(designer_name(&self.designer), &learner)
-            );
+            s.push_str(&label(m));
             for cell in per_cell {
                 match cell {
                     Some(c) => {
@@ -597,18 +591,14 @@ fn run_unit(
     // A training unit that was stopped starts again from nothing.
     let train = |learner: Learner| -> Result<EvalResult> {
         executor::bundle::clear(&run_dir)?;
-        let spec = JobSpec {
-            format: JOB_FORMAT,
-            label: unit.label(),
-            scenario_name: named.name.clone(),
-            scenario_toml: named.source.clone(),
-            reward_name: APOLLONIUS_PATH.into(),
-            reward_source: APOLLONIUS.into(),
+        let spec = JobSpec::new(
+            unit.label(),
+            &named,
+            (APOLLONIUS_PATH, APOLLONIUS),
             learner,
-            trials: cfg.trials,
-            threads: executor.threads_per_job(),
-            commit: commit(),
-        };
+            cfg.trials,
+            executor.threads_per_job(),
+        );
         let job = Job {
             spec,
             dir: run_dir.clone(),

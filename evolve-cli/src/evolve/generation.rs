@@ -13,8 +13,8 @@ use crate::review::Reviewer;
 use crate::run_dir::evolve::{
     CandidateResult, CandidateStatus, Generation, Parent, candidate_label,
 };
-use crate::run_dir::job::{JOB_FORMAT, JobSpec, Learner};
-use crate::run_dir::{commit, read_json, write_atomic, write_json};
+use crate::run_dir::job::{JobSpec, Learner};
+use crate::run_dir::{read_json, write_atomic, write_json};
 use crate::train::{Bars, TrainOutcome};
 use anyhow::{Context, Result};
 use corral_trainer::reward::program::{CheckedProgram, Limits, ProgramState};
@@ -159,18 +159,14 @@ impl Runner<'_> {
                     // One distilled student for the whole run (kept once,
                     // read by every candidate after the first).
                     tc.dagger.seed.get_or_insert(cfg.seed);
-                    let spec = JobSpec {
-                        format: JOB_FORMAT,
+                    let spec = JobSpec::new(
                         label,
-                        scenario_name: self.named.name.clone(),
-                        scenario_toml: self.named.source.clone(),
-                        reward_name: "reward.rhai".into(),
-                        reward_source: program.tried.source.clone(),
-                        learner: Learner::Team(tc),
-                        trials: cfg.trials,
-                        threads: self.executor.threads_per_job(),
-                        commit: commit(),
-                    };
+                        self.named,
+                        ("reward.rhai", &program.tried.source),
+                        Learner::Team(tc),
+                        cfg.trials,
+                        self.executor.threads_per_job(),
+                    );
                     d.pending.push(Pending {
                         slot: c,
                         attempts,

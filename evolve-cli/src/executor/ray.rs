@@ -480,7 +480,15 @@ impl Http {
         }
     }
 
-    fn read(&self, mut r: ureq::http::Response<ureq::Body>) -> Result<(u16, Vec<u8>)> {
+    /// The status and body of the answer to `method url` (`sent`, as the
+    /// agent sent it), no longer than [`LOG_LIMIT`].
+    fn answer(
+        &self,
+        method: &str,
+        url: &str,
+        sent: Result<ureq::http::Response<ureq::Body>, ureq::Error>,
+    ) -> Result<(u16, Vec<u8>)> {
+        let mut r = sent.with_context(|| format!("{method} {url}"))?;
         let status = r.status().as_u16();
         let body = r.body_mut().with_config().limit(LOG_LIMIT).read_to_vec()?;
         Ok((status, body))
@@ -488,30 +496,22 @@ impl Http {
 
     fn get(&self, path: &str) -> Result<(u16, Vec<u8>)> {
         let url = format!("{}{path}", self.base);
-        let r = self
-            .auth(self.agent.get(&url))
-            .call()
-            .with_context(|| format!("GET {url}"))?;
-        self.read(r)
+        self.answer("GET", &url, self.auth(self.agent.get(&url)).call())
     }
 
     fn post(&self, path: &str, body: &[u8]) -> Result<(u16, Vec<u8>)> {
         let url = format!("{}{path}", self.base);
-        let r = self
-            .auth(self.agent.post(&url))
-            .header("Content-Type", "application/json")
-            .send(body)
-            .with_context(|| format!("POST {url}"))?;
-        self.read(r)
+        let r = self.auth(self.agent.post(&url));
+        self.answer(
+            "POST",
+            &url,
+            r.header("Content-Type", "application/json").send(body),
+        )
     }
 
     fn put(&self, path: &str, body: &[u8]) -> Result<(u16, Vec<u8>)> {
         let url = format!("{}{path}", self.base);
-        let r = self
-            .auth(self.agent.put(&url))
-            .send(body)
-            .with_context(|| format!("PUT {url}"))?;
-        self.read(r)
+        self.answer("PUT", &url, self.auth(self.agent.put(&url)).send(body))
     }
 }
 

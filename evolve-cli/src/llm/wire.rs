@@ -230,19 +230,27 @@ pub enum LlmError {
     },
 }
 
+/// The `attempts` field of the error `$e` (every variant has one), borrowed
+/// as `$e` is.
+macro_rules! attempts_of {
+    ($e:expr) => {
+        match $e {
+            LlmError::Timeout { attempts, .. }
+            | LlmError::Connection { attempts, .. }
+            | LlmError::Status { attempts, .. }
+            | LlmError::Truncated { attempts, .. }
+            | LlmError::NotJson { attempts, .. }
+            | LlmError::NoContent { attempts, .. }
+            | LlmError::Request { attempts, .. } => attempts,
+        }
+    };
+}
+
 impl LlmError {
     /// How many HTTP attempts were made before giving up.
     #[must_use]
     pub fn attempts(&self) -> u32 {
-        match self {
-            Self::Timeout { attempts, .. }
-            | Self::Connection { attempts, .. }
-            | Self::Status { attempts, .. }
-            | Self::Truncated { attempts, .. }
-            | Self::NotJson { attempts, .. }
-            | Self::NoContent { attempts, .. }
-            | Self::Request { attempts, .. } => *attempts,
-        }
+        *attempts_of!(self)
     }
 
     /// Whether another attempt might succeed (see the module docs).
@@ -280,15 +288,7 @@ impl LlmError {
     }
 
     pub(super) fn attempts_mut(&mut self) -> &mut u32 {
-        match self {
-            Self::Timeout { attempts, .. }
-            | Self::Connection { attempts, .. }
-            | Self::Status { attempts, .. }
-            | Self::Truncated { attempts, .. }
-            | Self::NotJson { attempts, .. }
-            | Self::NoContent { attempts, .. }
-            | Self::Request { attempts, .. } => attempts,
-        }
+        attempts_of!(self)
     }
 }
 

@@ -502,32 +502,34 @@ fn training(h: &mut Page, run: &Run) {
             })
             .collect()
     };
-    let chart = |title, y_label| Chart {
-        title,
-        x_label: "env steps",
-        y_label,
-        log_y: false,
-    };
-    figure(
-        h,
-        "training-success",
-        &svg::line_chart(
-            &chart("Training success", "success rate"),
-            &series(&|p| p.1),
-            &[],
+    // Each figure's id, title, y axis, point (of a curve's (steps, success,
+    // return)) and caption.
+    type Pick<'a> = &'a dyn Fn(&(f64, f64, f64)) -> f64;
+    let figures: [(&str, &str, &str, Pick<'_>, &str); 2] = [
+        (
+            "training-success",
+            "Training success",
+            "success rate",
+            &|p| p.1,
+            "Share of training episodes (with exploration noise) that captured every evader, in bins over training.",
         ),
-        "Share of training episodes (with exploration noise) that captured every evader, in bins over training.",
-    );
-    figure(
-        h,
-        "training-return",
-        &svg::line_chart(
-            &chart("Training return", "team return"),
-            &series(&|p| p.2),
-            &[],
+        (
+            "training-return",
+            "Training return",
+            "team return",
+            &|p| p.2,
+            "The pursuers' mean undiscounted episode return under each candidate's own reward (scales differ between rewards).",
         ),
-        "The pursuers' mean undiscounted episode return under each candidate's own reward (scales differ between rewards).",
-    );
+    ];
+    for (id, title, y_label, pick, caption) in figures {
+        let chart = Chart {
+            title,
+            x_label: "env steps",
+            y_label,
+            log_y: false,
+        };
+        figure(h, id, &svg::line_chart(&chart, &series(pick), &[]), caption);
+    }
 }
 
 fn trajectories(h: &mut Page, dir: &Path, run: &Run) -> Result<()> {

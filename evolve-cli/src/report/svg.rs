@@ -372,26 +372,33 @@ pub fn episode_picture(sc: &Scenario, ep: &EpisodeLog, title: &str) -> String {
             pts.join(" ")
         )
     };
-    for i in 0..last.pursuers.len() {
-        let color = PALETTE[0];
-        s.push_str(&path(&|f| f.pursuers[i], color));
-        let (x0, y0) = px(ep.frames[0].pursuers[i]);
-        let (x1, y1) = px(last.pursuers[i]);
+    // An agent's trajectory in `color` from a ring at its start; where it
+    // ends, in pixels.
+    let track = |s: &mut String, pick: &dyn Fn(&corral_trainer::record::Frame) -> Vec2, color| {
+        s.push_str(&path(pick, color));
+        let (x0, y0) = px(pick(&ep.frames[0]));
         let _ = write!(
             s,
-            r#"<circle cx="{x0:.1}" cy="{y0:.1}" r="4" fill="none" stroke="{color}"/><circle cx="{x1:.1}" cy="{y1:.1}" r="4" fill="{color}"/><circle cx="{x1:.1}" cy="{y1:.1}" r="{radius:.1}" fill="none" stroke="{color}" stroke-opacity="0.4"/><text x="{:.1}" y="{:.1}">P{i}</text>"#,
+            r#"<circle cx="{x0:.1}" cy="{y0:.1}" r="4" fill="none" stroke="{color}"/>"#
+        );
+        px(pick(last))
+    };
+    for i in 0..last.pursuers.len() {
+        let color = PALETTE[0];
+        let (x1, y1) = track(&mut s, &|f| f.pursuers[i], color);
+        let _ = write!(
+            s,
+            r#"<circle cx="{x1:.1}" cy="{y1:.1}" r="4" fill="{color}"/><circle cx="{x1:.1}" cy="{y1:.1}" r="{radius:.1}" fill="none" stroke="{color}" stroke-opacity="0.4"/><text x="{:.1}" y="{:.1}">P{i}</text>"#,
             x1 + 5.0,
             y1 - 5.0
         );
     }
     for j in 0..last.evaders.len() {
         let color = PALETTE[3];
-        s.push_str(&path(&|f| f.evaders[j], color));
-        let (x0, y0) = px(ep.frames[0].evaders[j]);
-        let (x1, y1) = px(last.evaders[j]);
+        let (x1, y1) = track(&mut s, &|f| f.evaders[j], color);
         let _ = write!(
             s,
-            r#"<circle cx="{x0:.1}" cy="{y0:.1}" r="4" fill="none" stroke="{color}"/><text x="{:.1}" y="{:.1}">E{j}</text>"#,
+            r#"<text x="{:.1}" y="{:.1}">E{j}</text>"#,
             x1 + 5.0,
             y1 + 12.0
         );

@@ -54,6 +54,33 @@ pub struct JobSpec {
 }
 
 impl JobSpec {
+    /// The job `label` of this build ([`JOB_FORMAT`], [`super::commit`]):
+    /// training `learner` on the scenario `named` with the reward program
+    /// `reward` (its name and source), then `trials` evaluation trials on
+    /// up to `threads` threads.
+    #[must_use]
+    pub fn new(
+        label: String,
+        named: &NamedScenario,
+        (reward_name, reward_source): (&str, &str),
+        learner: Learner,
+        trials: usize,
+        threads: usize,
+    ) -> Self {
+        Self {
+            format: JOB_FORMAT,
+            label,
+            scenario_name: named.name.clone(),
+            scenario_toml: named.source.clone(),
+            reward_name: reward_name.into(),
+            reward_source: reward_source.into(),
+            learner,
+            trials,
+            threads,
+            commit: super::commit(),
+        }
+    }
+
     /// The spec as the worker reads it.
     pub fn to_json(&self) -> Result<String> {
         Ok(serde_json::to_string(self)?)
@@ -243,19 +270,14 @@ mod tests {
     use super::*;
 
     fn spec() -> JobSpec {
-        let named = scenario_file::load("3v1", None).unwrap();
-        JobSpec {
-            format: JOB_FORMAT,
-            label: "iter-00/cand-0".into(),
-            scenario_name: named.name.clone(),
-            scenario_toml: named.source.clone(),
-            reward_name: "reward.rhai".into(),
-            reward_source: "fn reward(s) { #{ d: s.closings(0) } }".into(),
-            learner: Learner::Team(TrainConfig::default()),
-            trials: 10,
-            threads: 1,
-            commit: "abc".into(),
-        }
+        JobSpec::new(
+            "iter-00/cand-0".into(),
+            &scenario_file::load("3v1", None).unwrap(),
+            ("reward.rhai", "fn reward(s) { #{ d: s.closings(0) } }"),
+            Learner::Team(TrainConfig::default()),
+            10,
+            1,
+        )
     }
 
     #[test]
