@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::bin::{corral, corral_ok, corral_ok_cached, temp_dir};
+use common::bin::{corral, corral_fails, corral_ok, corral_ok_cached, json, temp_dir, with_config};
 use std::path::{Path, PathBuf};
 
 #[test]
@@ -17,11 +17,25 @@ fn demo_traces_an_episode_and_summarises() {
     assert_eq!(String::from_utf8(again.stdout).unwrap(), text);
 }
 
+/// `corral eval --actor actor` with `rest` after.
+fn eval_actor<'a>(actor: &'a Path, rest: &[&'a str]) -> Vec<&'a str> {
+    [&["eval", "--actor", actor.to_str().unwrap()][..], rest].concat()
+}
+
+/// `corral export input` with the option `how` (`--quantize int8-wide`) and
+/// `-o out`.
+fn export<'a>(input: &'a str, how: [&'a str; 2], out: &'a Path) -> Vec<&'a str> {
+    vec!["export", input, how[0], how[1], "-o", out.to_str().unwrap()]
+}
+
+/// `corral train --config config --out run`, which must fail: what it said.
+fn train_fails(config: &Path, run: &Path) -> String {
+    corral_fails(&with_config("train", config, run))
+}
+
 #[test]
 fn an_unplayable_scenario_names_its_field() {
-    let out = corral(&["demo", "--pursuers", "0"]);
-    assert!(!out.status.success());
-    let err = String::from_utf8(out.stderr).unwrap();
+    let err = corral_fails(&["demo", "--pursuers", "0"]);
     assert!(err.contains("`pursuers`"), "{err}");
     let out = corral(&["demo", "--evaders", "9"]);
     assert!(String::from_utf8(out.stderr).unwrap().contains("`evaders`"));
@@ -39,23 +53,9 @@ fn train_from_the_teacher_records_its_rounds_and_its_start() {
     let cache = dir.join("cache");
     let config = dir.join("small.toml");
     let train = |evader: &str, run: &Path| {
-        let args = [
-            "train",
-            "--scenario",
-            "4v2",
-            "--evader",
-            evader,
-            "--init",
-            "teacher",
-            "--trials",
-            "20",
-            "--json",
-            "--config",
-            config.to_str().unwrap(),
-            "--out",
-            run.to_str().unwrap(),
-        ];
-        corral_ok_cached(&args, &cache);
+        let words =
+            format!("train --scenario 4v2 --evader {evader} --init teacher --trials 20 --json");
+        corral_ok_cached(&with_config(&words, &config, run), &cache);
         let rounds = std::fs::read_to_string(run.join("distill.jsonl")).unwrap();
         let rounds: Vec<serde_json::Value> = rounds
             .lines()
@@ -97,9 +97,7 @@ epochs = 2
             (version, base_byte, 1),
             "{evader}"
         );
-        let manifest: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap())
-                .unwrap();
+        let manifest = json(&run.join("manifest.json"));
         assert_eq!(manifest["train"]["init"], "teacher");
         assert_eq!(manifest["train"]["base"], base);
         assert_eq!(manifest["train"]["dagger"]["rounds"], 2);
@@ -141,22 +139,8 @@ fn train_then_eval_the_exported_actor() {
     )
     .unwrap();
     let run = dir.join("run");
-    let out = corral_ok(&[
-        "train",
-        "--scenario",
-        "3v1",
-        "--evader",
-        "nonlinear",
-        "--seed",
-        "3",
-        "--trials",
-        "40",
-        "--config",
-        config.to_str().unwrap(),
-        "--out",
-        run.to_str().unwrap(),
-        "--json",
-    ]);
+    let words = "train --scenario 3v1 --evader nonlinear --seed 3 --trials 40 --json";
+    let out = corral_ok(&with_config(words, &config, &run));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["eval"]["trials"], 40);
     for file in [
@@ -168,8 +152,7 @@ fn train_then_eval_the_exported_actor() {
     ] {
         assert!(run.join(file).exists(), "{file} missing");
     }
-    let manifest: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap()).unwrap();
+    let manifest = json(&run.join("manifest.json"));
     assert_eq!(manifest["train"]["seed"], 3);
     assert!(manifest["rustc"].as_str().unwrap().starts_with("rustc "));
     // Tests run in a checkout, so the run names the commit it was built from.
@@ -194,61 +177,38 @@ fn train_then_eval_the_exported_actor() {
     assert_eq!(first["returns"].as_array().unwrap().len(), 3);
 
     // A second run into the same directory is refused, not mixed in.
-    let again = corral(&[
-        "train",
-        "--config",
-        config.to_str().unwrap(),
-        "--out",
-        run.to_str().unwrap(),
-    ]);
-    assert!(!again.status.success());
-    assert!(String::from_utf8_lossy(&again.stderr).contains("already holds a run"));
+    let again = train_fails(&config, &run);
+    assert!(again.contains("already holds a run"));
 
     // The same actor evaluated on its own gives the same figures.
     let actor = run.join("actor.crla");
-    let eval = corral_ok(&[
-        "eval",
-        "--actor",
-        actor.to_str().unwrap(),
-        "--scenario",
-        "3v1",
-        "--evader",
-        "nonlinear",
-        "--trials",
-        "40",
-        "--json",
-    ]);
+    let eval = corral_ok(&eval_actor(
+        &actor,
+        &[
+            "--scenario",
+            "3v1",
+            "--evader",
+            "nonlinear",
+            "--trials",
+            "40",
+            "--json",
+        ],
+    ));
     let e: serde_json::Value = serde_json::from_slice(&eval.stdout).unwrap();
     assert_eq!(e, v["eval"]);
 
     // In a scenario it was not trained for, the error says why.
-    let wrong = corral(&[
-        "eval",
-        "--actor",
-        actor.to_str().unwrap(),
-        "--scenario",
-        "4v2",
-        "--trials",
-        "5",
-    ]);
-    assert!(!wrong.status.success());
-    assert!(String::from_utf8_lossy(&wrong.stderr).contains("cannot run in a 4v2"));
+    let wrong = corral_fails(&eval_actor(&actor, &["--scenario", "4v2", "--trials", "5"]));
+    assert!(wrong.contains("cannot run in a 4v2"));
 
     // A corrupt actor file is named and explained.
     let mut bytes = std::fs::read(&actor).unwrap();
     bytes[100] ^= 0x20;
     let corrupt = dir.join("corrupt.crla");
     std::fs::write(&corrupt, &bytes).unwrap();
-    let bad = corral(&[
-        "eval",
-        "--actor",
-        corrupt.to_str().unwrap(),
-        "--trials",
-        "5",
-    ]);
-    let err = String::from_utf8_lossy(&bad.stderr);
+    let err = corral_fails(&eval_actor(&corrupt, &["--trials", "5"]));
     assert!(
-        !bad.status.success() && err.contains("corrupt.crla") && err.contains("checksum"),
+        err.contains("corrupt.crla") && err.contains("checksum"),
         "{err}"
     );
     std::fs::remove_dir_all(&dir).unwrap();
@@ -284,7 +244,7 @@ fn a_bad_scenario_file_names_its_field() {
     ] {
         std::fs::write(&file, format!("{base}{line}\n")).unwrap();
         let path = file.to_str().unwrap();
-        let out = corral(&[
+        let err = corral_fails(&[
             "eval",
             "--baseline",
             "greedy",
@@ -293,11 +253,7 @@ fn a_bad_scenario_file_names_its_field() {
             "--trials",
             "5",
         ]);
-        assert!(!out.status.success());
-        assert!(
-            String::from_utf8_lossy(&out.stderr).contains(named),
-            "{line}"
-        );
+        assert!(err.contains(named), "{line}");
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -324,30 +280,27 @@ fn reward_check_prints_ranges_or_the_error() {
     let dir = temp_dir("reward");
     let bad = dir.join("bad.rhai");
     std::fs::write(&bad, "fn reward(s) {\n  #{x: s.evader(3).x}\n}\n").unwrap();
-    let out = corral(&[
+    let err = corral_fails(&[
         "reward",
         "check",
         bad.to_str().unwrap(),
         "--scenario",
         "3v1",
     ]);
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         err.contains("line 2, column") && err.contains("evader index 3 is out of range"),
         "{err}"
     );
     // Training refuses a broken program before it starts, naming it.
     let run = dir.join("run");
-    let out = corral(&[
+    let err = corral_fails(&[
         "train",
         "--reward",
         bad.to_str().unwrap(),
         "--out",
         run.to_str().unwrap(),
     ]);
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("bad.rhai"));
+    assert!(err.contains("bad.rhai"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -361,18 +314,7 @@ fn a_bad_training_config_names_its_field() {
     ] {
         std::fs::write(&file, text).unwrap();
         let run = dir.join("run");
-        let out = corral(&[
-            "train",
-            "--config",
-            file.to_str().unwrap(),
-            "--out",
-            run.to_str().unwrap(),
-        ]);
-        assert!(!out.status.success());
-        assert!(
-            String::from_utf8_lossy(&out.stderr).contains(named),
-            "{text}"
-        );
+        assert!(train_fails(&file, &run).contains(named), "{text}");
         assert!(!run.join("actor.crla").exists());
     }
     std::fs::remove_dir_all(&dir).unwrap();
@@ -392,15 +334,7 @@ fn an_unknown_learner_or_base_policy_is_refused_by_name() {
         let config = dir.join("bad.toml");
         std::fs::write(&config, text).unwrap();
         let run = dir.join("run");
-        let out = corral(&[
-            "train",
-            "--config",
-            config.to_str().unwrap(),
-            "--out",
-            run.to_str().unwrap(),
-        ]);
-        assert!(!out.status.success());
-        let err = String::from_utf8_lossy(&out.stderr);
+        let err = train_fails(&config, &run);
         assert!(err.contains(names), "{text}: {err}");
         // Nothing was trained or written.
         assert!(!run.join("actor.crla").exists(), "{text}");
@@ -416,14 +350,7 @@ fn export_writes_a_wide_actor_and_partition_images() {
     let actors = concat!(env!("CARGO_MANIFEST_DIR"), "/../firmware/actors");
     let int8 = format!("{actors}/3v1-greedy-int8.crla");
     let wide = dir.join("wide.crla");
-    let out = corral_ok(&[
-        "export",
-        &int8,
-        "--quantize",
-        "int8-wide",
-        "-o",
-        wide.to_str().unwrap(),
-    ]);
+    let out = corral_ok(&export(&int8, ["--quantize", "int8-wide"], &wide));
     assert!(
         String::from_utf8(out.stdout)
             .unwrap()
@@ -439,14 +366,11 @@ fn export_writes_a_wide_actor_and_partition_images() {
     );
 
     let image = dir.join("stm32f405.bin");
-    let out = corral_ok(&[
-        "export",
+    let out = corral_ok(&export(
         wide.to_str().unwrap(),
-        "--partition",
-        "stm32f405",
-        "-o",
-        image.to_str().unwrap(),
-    ]);
+        ["--partition", "stm32f405"],
+        &image,
+    ));
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(
         text.contains(
@@ -462,16 +386,8 @@ fn export_writes_a_wide_actor_and_partition_images() {
         &bytes[..]
     );
 
-    let out = corral(&[
-        "export",
-        &int8,
-        "--partition",
-        "esp32",
-        "-o",
-        dir.join("x").to_str().unwrap(),
-    ]);
-    let err = String::from_utf8(out.stderr).unwrap();
-    assert!(!out.status.success());
+    let x = dir.join("x");
+    let err = corral_fails(&export(&int8, ["--partition", "esp32"], &x));
     assert!(
         err.contains("--partition esp32: unknown board") && err.contains("nrf51822"),
         "{err}"
@@ -479,16 +395,12 @@ fn export_writes_a_wide_actor_and_partition_images() {
     // A float actor does not fit the nRF51822's 32 KiB partition.
     let big = dir.join("big.crla");
     write_wide_float_actor(&big);
-    let out = corral(&[
-        "export",
+    let y = dir.join("y");
+    let err = corral_fails(&export(
         big.to_str().unwrap(),
-        "--partition",
-        "nrf51822",
-        "-o",
-        dir.join("y").to_str().unwrap(),
-    ]);
-    let err = String::from_utf8(out.stderr).unwrap();
-    assert!(!out.status.success());
+        ["--partition", "nrf51822"],
+        &y,
+    ));
     assert!(
         err.contains("--partition nrf51822") && err.contains("room for 32752"),
         "{err}"

@@ -9,6 +9,7 @@
 
 mod common;
 
+use common::bin::fails;
 use common::watch::Hold;
 use common::{Reply, Server};
 use serde_json::Value;
@@ -65,16 +66,11 @@ fn scratch(name: &str) -> PathBuf {
 /// time, which some seeds hit (of 189 seeds of this run, 99 sent a
 /// second-generation program back once and 12 twice).
 fn config(dir: &Path, env_steps: u64) -> PathBuf {
-    let path = dir.join(format!("evolve-{env_steps}.toml"));
-    std::fs::write(
-        &path,
-        format!(
-            "generations = 2\ncandidates = 2\ntrials = 20\nworkers = 2\nreview = \"off\"\n\
-             [train]\ninit = \"scratch\"\nbase = \"greedy\"\nenv_steps = {env_steps}\n[train.mappo]\nenvs = 8\n"
-        ),
+    common::bin::evolve_config(
+        &dir.join(format!("evolve-{env_steps}.toml")),
+        "trials = 20\nworkers = 2\nreview = \"off\"\n",
+        env_steps,
     )
-    .unwrap();
-    path
 }
 
 /// `corral evolve` of the small run into `dir/name` with `extra` flags.
@@ -550,19 +546,24 @@ fn a_killed_coordinator_resumes_without_submitting_anything_twice() {
             .env_remove("RAY_AUTH_TOKEN");
         ok(&c.output().unwrap());
     };
+    // The coordinator `child` killed while its job is held at `hold`, the
+    // job let go on, and the run resumed with the recorded executor (no
+    // flags) to the local run's bytes.
+    let kill_and_resume = |mut child: Child, hold: &Hold, run: &Path| {
+        child.kill().unwrap();
+        child.wait().unwrap();
+        hold.release();
+        resume(run);
+        assert_same_as_local(run, budget);
+    };
 
     // Killed while a job is held at its training's start, which then goes
     // on: the resumed coordinator adopts it.
     let run = dir.join("ray");
     let hold = Hold::new(&dir.join("hold-ray"), "train");
-    let mut child = spawn(hold.on(evolve(&dir, "ray", budget, &flags(&ray_flags()))));
+    let child = spawn(hold.on(evolve(&dir, "ray", budget, &flags(&ray_flags()))));
     held_ray_job(&run, &hold);
-    child.kill().unwrap();
-    child.wait().unwrap();
-    hold.release();
-    // The recorded executor is used again: no flags.
-    resume(&run);
-    assert_same_as_local(&run, budget);
+    kill_and_resume(child, &hold, &run);
     let ids = job_ids(&run);
     assert_eq!(ids.len(), 4);
     for id in ids {
@@ -572,13 +573,9 @@ fn a_killed_coordinator_resumes_without_submitting_anything_twice() {
     let spool = dir.join("spool");
     let run = dir.join("slurm");
     let hold = Hold::new(&dir.join("hold-slurm"), "train");
-    let mut child = spawn(hold.on(evolve(&dir, "slurm", budget, &flags(&slurm_flags(&spool)))));
+    let child = spawn(hold.on(evolve(&dir, "slurm", budget, &flags(&slurm_flags(&spool)))));
     held_slurm_task(&spool, &hold);
-    child.kill().unwrap();
-    child.wait().unwrap();
-    hold.release();
-    resume(&run);
-    assert_same_as_local(&run, budget);
+    kill_and_resume(child, &hold, &run);
     let subs = slurm_submissions(&spool);
     assert_eq!(subs.len(), 4, "{subs:?}");
     assert!(subs.values().all(|&n| n == 1), "{subs:?}");
@@ -655,20 +652,10 @@ fn aarch64_binary(dir: &Path) -> PathBuf {
     path
 }
 
-fn fails(c: &mut Command) -> String {
-    let out = c.output().unwrap();
-    assert!(
-        !out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stdout)
-    );
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
 #[test]
 fn a_cluster_that_cannot_be_used_is_an_error_before_any_work() {
     let dir = scratch("refused");
-    let (address, token) = ray();
+    let address = &ray().0;
     let before_any_work = |name: &str| {
         assert!(
             !dir.join(name).join("manifest.json").exists(),
@@ -715,21 +702,9 @@ fn a_cluster_that_cannot_be_used_is_an_error_before_any_work() {
     // A worker binary for another platform.
     let foreign = aarch64_binary(&dir);
     let foreign = foreign.display().to_string();
-    let err = fails(&mut evolve(
-        &dir,
-        "foreign",
-        small(5),
-        &[
-            "--executor",
-            "ray",
-            "--ray-address",
-            address,
-            "--ray-token-file",
-            token,
-            "--worker-binary",
-            &foreign,
-        ],
-    ));
+    let mut f = ray_flags();
+    f.extend(["--worker-binary".into(), foreign.clone()]);
+    let err = fails(&mut evolve(&dir, "foreign", small(5), &flags(&f)));
     assert!(
         err.contains(&foreign) && err.contains("built for aarch64") && err.contains("runs x86_64"),
         "{err}"

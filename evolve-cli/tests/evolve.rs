@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::bin::{json, temp_dir};
+use common::bin::{evolve_config, fails, json, succeeds, temp_dir};
 use common::watch::Hold;
 
 use std::path::{Path, PathBuf};
@@ -13,16 +13,11 @@ use std::time::Duration;
 
 /// A small budget: short trainings, few trials.
 fn config(dir: &Path, env_steps: u64) -> PathBuf {
-    let path = dir.join("evolve.toml");
-    std::fs::write(
-        &path,
-        format!(
-            "generations = 2\ncandidates = 2\ntrials = 50\nworkers = 2\n\
-             [train]\ninit = \"scratch\"\nbase = \"greedy\"\nenv_steps = {env_steps}\n[train.mappo]\nenvs = 8\n"
-        ),
+    evolve_config(
+        &dir.join("evolve.toml"),
+        "trials = 50\nworkers = 2\n",
+        env_steps,
     )
-    .unwrap();
-    path
 }
 
 fn corral(args: &[&str]) -> Command {
@@ -36,14 +31,12 @@ fn an_offline_run_designs_trains_evaluates_and_evolves() {
     let dir = temp_dir("offline");
     let run = dir.join("run");
     let cfg = config(&dir, 3000);
-    let out = corral(&["evolve", "--seed", "5", "--config"])
-        .arg(&cfg)
-        .arg("--out")
-        .arg(&run)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
+    let out = succeeds(
+        corral(&["evolve", "--seed", "5", "--config"])
+            .arg(&cfg)
+            .arg("--out")
+            .arg(&run),
+    );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         stdout.contains("iter-01/cand-1") && stdout.contains("(best)"),
@@ -121,41 +114,35 @@ fn an_offline_run_designs_trains_evaluates_and_evolves() {
     );
     // The recorded designer gives back the recorded replies exactly.
     let replayed = dir.join("replayed");
-    let out = corral(&[
-        "evolve",
-        "--seed",
-        "5",
-        "--generations",
-        "1",
-        "--designer",
-        "recorded",
-        "--config",
-    ])
-    .arg(&cfg)
-    .arg("--recorded")
-    .arg(&run)
-    .arg("--out")
-    .arg(&replayed)
-    .output()
-    .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeeds(
+        corral(&[
+            "evolve",
+            "--seed",
+            "5",
+            "--generations",
+            "1",
+            "--designer",
+            "recorded",
+            "--config",
+        ])
+        .arg(&cfg)
+        .arg("--recorded")
+        .arg(&run)
+        .arg("--out")
+        .arg(&replayed),
     );
     for label in ["iter-00/cand-0", "iter-00/cand-1"] {
         let read = |d: &Path| std::fs::read_to_string(d.join(label).join("program.rhai")).unwrap();
         assert_eq!(read(&replayed), read(&run), "{label}");
     }
     // The same directory is not overwritten.
-    let again = corral(&["evolve", "--config"])
-        .arg(&cfg)
-        .arg("--out")
-        .arg(&run)
-        .output()
-        .unwrap();
-    assert!(!again.status.success());
-    assert!(String::from_utf8_lossy(&again.stderr).contains("--resume"));
+    let again = fails(
+        corral(&["evolve", "--config"])
+            .arg(&cfg)
+            .arg("--out")
+            .arg(&run),
+    );
+    assert!(again.contains("--resume"));
 }
 
 #[test]
@@ -196,15 +183,7 @@ fn a_killed_run_resumes_to_the_same_result() {
     let done = killed.join("iter-01/cand-0/result.json");
     let recorded = std::fs::read_to_string(&done).unwrap();
     let g0 = std::fs::read_to_string(killed.join("iter-00/summary.json")).unwrap();
-    let out = corral(&["evolve", "--resume"])
-        .arg(&killed)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeds(corral(&["evolve", "--resume"]).arg(&killed));
     // Finished work is kept as it was, not redone.
     assert_eq!(std::fs::read_to_string(&done).unwrap(), recorded);
     assert_eq!(
@@ -234,14 +213,13 @@ fn bad_settings_are_named() {
     let dir = temp_dir("bad");
     let cfg = dir.join("bad.toml");
     std::fs::write(&cfg, "candidates = 0\n").unwrap();
-    let out = corral(&["evolve", "--config"])
-        .arg(&cfg)
-        .arg("--out")
-        .arg(dir.join("r"))
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("`candidates`"));
+    let err = fails(
+        corral(&["evolve", "--config"])
+            .arg(&cfg)
+            .arg("--out")
+            .arg(dir.join("r")),
+    );
+    assert!(err.contains("`candidates`"));
     std::fs::write(&cfg, "candidatez = 2\n").unwrap();
     let out = corral(&["evolve", "--config"]).arg(&cfg).output().unwrap();
     assert!(String::from_utf8_lossy(&out.stderr).contains("candidatez"));
@@ -254,15 +232,8 @@ fn bad_settings_are_named() {
     let broken = dir.join("broken");
     std::fs::create_dir_all(&broken).unwrap();
     std::fs::write(broken.join("manifest.json"), "{\"config\": ").unwrap();
-    let out = corral(&["evolve", "--resume"])
-        .arg(&broken)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        !out.status.success() && err.contains("manifest.json is corrupt"),
-        "{err}"
-    );
+    let err = fails(corral(&["evolve", "--resume"]).arg(&broken));
+    assert!(err.contains("manifest.json is corrupt"), "{err}");
     assert_eq!(
         std::fs::read_to_string(broken.join("manifest.json")).unwrap(),
         "{\"config\": "

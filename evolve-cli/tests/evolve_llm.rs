@@ -9,7 +9,7 @@
 
 mod common;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
@@ -137,18 +137,7 @@ fn resume(dir: &Path) -> Output {
 /// Runs `command` without a key or an endpoint from the environment and
 /// checks that it succeeds.
 fn corral(command: &mut Command) -> Output {
-    let out = command
-        .env_remove(KEY_ENV)
-        .env_remove("CORRAL_LLM_URL")
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "corral failed ({}):\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
+    common::bin::succeeds(command.env_remove(KEY_ENV).env_remove("CORRAL_LLM_URL"))
 }
 
 fn read_json(path: &Path) -> Value {
@@ -225,6 +214,19 @@ fn assert_well_formed(seen: &[Seen]) {
     }
 }
 
+/// The requests `server` saw, which must be `n`, each well formed.
+fn requests(server: &Server, n: usize) -> Vec<Seen> {
+    let seen = server.seen();
+    assert_eq!(seen.len(), n, "{:#?}", digest(&seen));
+    assert_well_formed(&seen);
+    seen
+}
+
+/// The folders of generation 0's two candidates in `run`.
+fn candidates(run: &Path) -> [PathBuf; 2] {
+    ["cand-0", "cand-1"].map(|c| run.join("iter-00").join(c))
+}
+
 fn assert_ledger(outcome: &Value, requests: u64, retries: u64, tokens: (u64, u64)) {
     let l = &outcome["ledger"];
     assert_eq!(l["requests"], requests, "{l}");
@@ -264,14 +266,11 @@ fn repairs_quote_each_error_and_faults_are_retried_until_a_program_comes() {
     let out = evolve(&server, tmp.path(), &config_toml(5.0, 3), &[]);
     let took = started.elapsed();
     let run = tmp.path().join("run");
-    let cand0 = run.join("iter-00/cand-0");
-    let cand1 = run.join("iter-00/cand-1");
+    let [cand0, cand1] = candidates(&run);
 
     // Every reply was recorded, and every request the run made was sent as
     // recorded, in order.
-    let seen = server.seen();
-    assert_eq!(seen.len(), 8, "{:#?}", digest(&seen));
-    assert_well_formed(&seen);
+    let seen = requests(&server, 8);
     for attempt in 0..4 {
         let reply = read_json(&cand0.join(format!("reply-{attempt}.json")));
         let scripted = [PROSE, NOT_COMPILING, ENDLESS, GOOD][attempt];
@@ -411,12 +410,8 @@ fn an_endpoint_that_keeps_failing_loses_its_candidate_not_the_run() {
     evolve(&server, tmp.path(), &config_toml(1.0, 1), &["--no-rag"]);
     let took = started.elapsed();
     let run = tmp.path().join("run");
-    let cand0 = run.join("iter-00/cand-0");
-    let cand1 = run.join("iter-00/cand-1");
-
-    let seen = server.seen();
-    assert_eq!(seen.len(), 4, "{:#?}", digest(&seen));
-    assert_well_formed(&seen);
+    let [cand0, cand1] = candidates(&run);
+    let seen = requests(&server, 4);
     assert_eq!(seen[3].body, seen[2].body);
     assert!(took >= Duration::from_secs(3), "took {took:?}");
 
@@ -518,8 +513,7 @@ fn resuming_asks_nothing_twice() {
     // Both candidates redone: candidate 0's reply is gone from the run and
     // comes from the LLM cache, candidate 1's is reread; trained again from
     // the same seeds, they come to the same results.
-    let cand0 = run.join("iter-00/cand-0");
-    let cand1 = run.join("iter-00/cand-1");
+    let [cand0, cand1] = candidates(&run);
     for file in [
         cand0.join("result.json"),
         cand0.join("reply-0.json"),

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::bin::{corral, corral_ok, corral_ok_cached, json, temp_dir};
+use common::bin::{corral_fails, corral_ok, corral_ok_cached, fails, json, succeeds, temp_dir};
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -19,7 +19,27 @@ fn csv(dir: &Path) -> Vec<Vec<String>> {
         .collect()
 }
 
+/// The rows every table ends with: the teacher, its distilled student
+/// (learned) and the reference.
+const TAUGHT: [&str; 3] = ["teacher", "student", "reference"];
+
+/// `corral experiment --resume dir` with `extra` flags, which must succeed:
+/// what it logged.
+fn resume(dir: &Path, extra: &[&str]) -> String {
+    let out = corral_ok(&[&["experiment", "--resume", dir.to_str().unwrap()], extra].concat());
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// The same, which must fail: what it said.
+fn resume_fails(dir: &Path, extra: &[&str]) -> String {
+    corral_fails(&[&["experiment", "--resume", dir.to_str().unwrap()], extra].concat())
+}
+
+/// Checks every cell of the table in `dir`: the rows `methods` and then
+/// [`TAUGHT`], those of `learning` and the student really trained.
 fn check_table(dir: &Path, cells: &[(&str, &str)], methods: &[&str], learning: &[&str]) {
+    let methods = &[methods, &TAUGHT[..]].concat();
+    let learning = &[learning, &["student"][..]].concat();
     let rows = csv(dir);
     assert_eq!(rows.len(), cells.len() * methods.len(), "{rows:?}");
     for (sc, ev) in cells {
@@ -138,9 +158,6 @@ fn quick_table1_computes_every_cell() {
         "full",
         "rag-only",
         "evolution-only",
-        "teacher",
-        "student",
-        "reference",
     ];
     check_table(
         &dir,
@@ -152,7 +169,6 @@ fn quick_table1_computes_every_cell() {
             "full",
             "rag-only",
             "evolution-only",
-            "student",
         ],
     );
     let md = std::fs::read_to_string(dir.join("table.md")).unwrap();
@@ -184,21 +200,12 @@ fn quick_table2_computes_every_cell_and_resumes() {
         dir.to_str().unwrap(),
     ]);
     let cells = [("4v2-corridors", "nonlinear"), ("4v2-corridors", "greedy")];
-    let methods = [
-        "greedy",
-        "full",
-        "rag-only",
-        "evolution-only",
-        "aapc-apf",
-        "teacher",
-        "student",
-        "reference",
-    ];
+    let methods = ["greedy", "full", "rag-only", "evolution-only", "aapc-apf"];
     check_table(
         &dir,
         &cells,
         &methods,
-        &["full", "rag-only", "evolution-only", "student"],
+        &["full", "rag-only", "evolution-only"],
     );
 
     // Resume: one lost unit is recomputed, the rest are read back untouched.
@@ -208,11 +215,9 @@ fn quick_table2_computes_every_cell_and_resumes() {
     let kept_time = std::fs::metadata(&kept).unwrap().modified().unwrap();
     std::fs::remove_file(&lost).unwrap();
     std::fs::remove_file(dir.join("table.md")).unwrap();
-    let out = corral_ok(&["experiment", "--resume", dir.to_str().unwrap()]);
-    let log = String::from_utf8_lossy(&out.stderr);
+    let log = resume(&dir, &[]);
     assert_eq!(log.matches("] 4v2-corridors").count(), 1, "{log}");
-    let again: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&lost).unwrap()).unwrap();
+    let again = json(&lost);
     let first: serde_json::Value = serde_json::from_str(&before).unwrap();
     assert_eq!(
         again["eval"], first["eval"],
@@ -226,46 +231,22 @@ fn quick_table2_computes_every_cell_and_resumes() {
 
     // More training seeds: only the new seeds' learning units run, and the
     // manifest records the change; fewer seeds are refused.
-    let out = corral_ok(&[
-        "experiment",
-        "--resume",
-        dir.to_str().unwrap(),
-        "--seeds",
-        "2",
-    ]);
-    let log = String::from_utf8_lossy(&out.stderr);
+    let log = resume(&dir, &["--seeds", "2"]);
     assert_eq!(log.matches(" seed 1: ").count(), 8, "{log}");
     assert_eq!(log.matches("] 4v2-corridors").count(), 8, "{log}");
-    let manifest: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap();
+    let manifest = json(&dir.join("manifest.json"));
     assert_eq!(manifest["config"]["seeds"], 2);
     assert_eq!(manifest["extended"][0]["seeds"], 2);
     let csv = std::fs::read_to_string(dir.join("table.csv")).unwrap();
     assert!(csv.contains(",full,2,"), "{csv}");
-    let out = corral(&[
-        "experiment",
-        "--resume",
-        dir.to_str().unwrap(),
-        "--seeds",
-        "1",
-    ]);
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("not lower"));
+    assert!(resume_fails(&dir, &["--seeds", "1"]).contains("not lower"));
 
     // A rerun of one row: its units (both seeds, both cells) run again and
     // the manifest records it; the other rows are left alone. Unknown or
     // absent rows are refused by name.
     let other = dir.join("units/4v2-corridors-greedy__rag-only__1.json");
     let other_time = std::fs::metadata(&other).unwrap().modified().unwrap();
-    let out = corral(&[
-        "experiment",
-        "--resume",
-        dir.to_str().unwrap(),
-        "--rerun",
-        "full",
-    ]);
-    let log = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{log}");
+    let log = resume(&dir, &["--rerun", "full"]);
     assert_eq!(log.matches("] 4v2-corridors").count(), 4, "{log}");
     assert_eq!(log.matches(" full seed ").count(), 4, "{log}");
     let manifest = json(&dir.join("manifest.json"));
@@ -278,15 +259,7 @@ fn quick_table2_computes_every_cell_and_resumes() {
         ("fool", "no method `fool`"),
         ("apollonius-qmix", "no `apollonius-qmix` row"),
     ] {
-        let out = corral(&[
-            "experiment",
-            "--resume",
-            dir.to_str().unwrap(),
-            "--rerun",
-            bad,
-        ]);
-        assert!(!out.status.success());
-        let err = String::from_utf8_lossy(&out.stderr);
+        let err = resume_fails(&dir, &["--rerun", bad]);
         assert!(err.contains(says), "{err}");
     }
     assert_eq!(
@@ -300,45 +273,39 @@ fn quick_table2_computes_every_cell_and_resumes() {
     // Resuming where retrieval would differ is refused. The model is pointed
     // at an empty folder: a table made with it cannot go on without it,
     // while one made without it (no model on this machine) goes on as it was.
-    let manifest: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap();
+    let manifest = json(&dir.join("manifest.json"));
     let was = manifest["retrieval"].as_str().unwrap().to_string();
     let empty = dir.join("no-model");
     std::fs::create_dir_all(&empty).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_corral"))
+    let mut without_model = Command::new(env!("CARGO_BIN_EXE_corral"));
+    without_model
         .args(["experiment", "--resume", dir.to_str().unwrap()])
-        .env("CORRAL_MODEL_DIR", &empty)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
+        .env("CORRAL_MODEL_DIR", &empty);
     if was.starts_with("fused") {
-        assert!(!out.status.success());
+        let err = fails(&mut without_model);
         assert!(
             err.contains("would mix") && err.contains("no-model"),
             "{err}"
         );
     } else {
-        assert!(out.status.success(), "{err}");
+        succeeds(&mut without_model);
     }
 
     // A corrupt unit is named, not silently redone.
     std::fs::write(&kept, "{ not json").unwrap();
-    let out = corral(&["experiment", "--resume", dir.to_str().unwrap()]);
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = resume_fails(&dir, &[]);
     assert!(
         err.contains("full__0.json") && err.contains("corrupt"),
         "{err}"
     );
     // And a finished folder is not overwritten by a new run.
-    let out = corral(&[
+    let err = corral_fails(&[
         "experiment",
         "table2",
         "--quick",
         "--out",
         dir.to_str().unwrap(),
     ]);
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--resume"));
+    assert!(err.contains("--resume"));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::bin::temp_dir;
+use common::bin::{evolve_config, fails, succeeds, temp_dir};
 use common::watch::{Hold, files, live_files};
 use corral_core::Actor;
 use corral_trainer::record::Recording;
@@ -54,13 +54,57 @@ fn partial_files(run: &Path, finished: bool) -> Vec<String> {
 
 /// Runs `command` to its end and checks that it succeeded.
 fn finish(mut command: Command) {
-    let out = command.output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeds(&mut command);
 }
+
+/// `corral evolve` of seed 11 with the settings `cfg`, into `run`.
+fn evolve(cfg: &Path, run: &Path) -> Command {
+    let mut c = corral();
+    c.args(["evolve", "--seed", "11", "--config"])
+        .arg(cfg)
+        .arg("--out")
+        .arg(run);
+    c
+}
+
+/// `corral evolve --resume run`.
+fn evolve_resume(run: &Path) -> Command {
+    let mut c = corral();
+    c.args(["evolve", "--resume"]).arg(run);
+    c
+}
+
+/// `corral experiment table2 --quick` of 20 trials, into `out`.
+fn table2(out: &Path) -> Command {
+    let mut c = corral();
+    c.args(["experiment", "table2", "--quick", "--trials", "20", "--out"])
+        .arg(out);
+    c
+}
+
+/// `corral experiment --resume out`.
+fn experiment_resume(out: &Path) -> Command {
+    let mut c = corral();
+    c.args(["experiment", "--resume"]).arg(out);
+    c
+}
+
+/// Checks that each of `keys` holds the same bytes in `run` as in `whole`.
+fn assert_same_keys(whole: &Path, run: &Path, keys: &[&str], what: &str) {
+    for key in keys {
+        assert!(
+            std::fs::read(whole.join(key)).unwrap() == std::fs::read(run.join(key)).unwrap(),
+            "{what}{key} differs from the uninterrupted run's"
+        );
+    }
+}
+
+/// The files of a finished evolution that a resumed run must share with the
+/// uninterrupted one.
+const EVOLVE_KEYS: [&str; 3] = ["final/actor.crla", "final/reward.rhai", "summary.md"];
+
+/// The same for an experiment.
+const TABLE_KEYS: [&str; 3] = ["table.md", "table.csv", "table.json"];
 
 /// How a run is started and resumed, and the files a resumed run must
 /// share with the uninterrupted one.
@@ -85,21 +129,20 @@ impl Sweep<'_> {
         }
         let bad = partial_files(run, true);
         assert!(bad.is_empty(), "{what}, after resuming: {bad:?}");
-        for key in self.keys {
-            assert!(
-                std::fs::read(whole.join(key)).unwrap() == std::fs::read(run.join(key)).unwrap(),
-                "{what}: {key} differs from the uninterrupted run's"
-            );
-        }
+        assert_same_keys(whole, run, self.keys, &format!("{what}: "));
     }
 
-    /// Kills the run at each of `stages` (held there, `corral_evolve::hold`,
+    /// Runs the whole run (`dir/whole`, which must leave no partial file),
+    /// then kills the run at each of `stages` (held there, `corral_evolve::hold`,
     /// so the kill lands in that stage however fast the machine is), then at
     /// `points` shares of the files the whole run writes, plus a few
     /// milliseconds, so kills also land part-way through writes and in
     /// every kind of work; every other file point's resume is killed again
     /// half-way. After each, the run finishes to `whole`'s bytes.
-    fn kill_anywhere(&self, dir: &Path, whole: &Path, stages: &[&str], points: u32) {
+    fn kill_anywhere(&self, dir: &Path, stages: &[&str], points: u32) {
+        let whole = &dir.join("whole");
+        finish((self.start)(whole));
+        assert!(partial_files(whole, true).is_empty());
         for stage in stages {
             let run = dir.join(format!("held-{stage}"));
             let hold = Hold::new(&dir.join(format!("hold-{stage}")), stage);
@@ -200,33 +243,12 @@ fn a_live_walk_survives_folders_renamed_and_removed_beside_it() {
 #[test]
 fn evolve_killed_anywhere_resumes_to_the_uninterrupted_bytes() {
     let dir = temp_dir("kill-evolve");
-    let cfg = dir.join("evolve.toml");
-    std::fs::write(
-        &cfg,
-        "generations = 2\ncandidates = 2\ntrials = 30\nworkers = 1\n\
-         [train]\ninit = \"scratch\"\nbase = \"greedy\"\nenv_steps = 3000\n[train.mappo]\nenvs = 8\n",
-    )
-    .unwrap();
-    let start = |run: &Path| {
-        let mut c = corral();
-        c.args(["evolve", "--seed", "11", "--config"])
-            .arg(&cfg)
-            .arg("--out")
-            .arg(run);
-        c
-    };
-    let resume = |run: &Path| {
-        let mut c = corral();
-        c.args(["evolve", "--resume"]).arg(run);
-        c
-    };
-    let whole = dir.join("whole");
-    finish(start(&whole));
-    assert!(partial_files(&whole, true).is_empty());
+    let cfg = evolve_config(&dir.join("evolve.toml"), "trials = 30\nworkers = 1\n", 3000);
+    let start = |run: &Path| evolve(&cfg, run);
     let sweep = Sweep {
         start: &start,
-        resume: &resume,
-        keys: &["final/actor.crla", "final/reward.rhai", "summary.md"],
+        resume: &evolve_resume,
+        keys: &EVOLVE_KEYS,
     };
     // Every stage of the loop, the second generation's design among them.
     let stages = [
@@ -239,32 +261,18 @@ fn evolve_killed_anywhere_resumes_to_the_uninterrupted_bytes() {
         "final",
         "report",
     ];
-    sweep.kill_anywhere(&dir, &whole, &stages, 4);
+    sweep.kill_anywhere(&dir, &stages, 4);
 }
 
 #[test]
 fn an_experiment_killed_anywhere_resumes_to_the_uninterrupted_bytes() {
     let dir = temp_dir("kill-experiment");
-    let start = |out: &Path| {
-        let mut c = corral();
-        c.args(["experiment", "table2", "--quick", "--trials", "20", "--out"])
-            .arg(out);
-        c
-    };
-    let resume = |out: &Path| {
-        let mut c = corral();
-        c.args(["experiment", "--resume"]).arg(out);
-        c
-    };
-    let whole = dir.join("whole");
-    finish(start(&whole));
-    assert!(partial_files(&whole, true).is_empty());
     let sweep = Sweep {
-        start: &start,
-        resume: &resume,
-        keys: &["table.md", "table.csv", "table.json"],
+        start: &table2,
+        resume: &experiment_resume,
+        keys: &TABLE_KEYS,
     };
-    sweep.kill_anywhere(&dir, &whole, &["unit", "train", "design", "table"], 2);
+    sweep.kill_anywhere(&dir, &["unit", "train", "design", "table"], 2);
 }
 
 /// A tmpfs of `size` mounted on `dir`, unmounted when dropped. Mounting
@@ -310,44 +318,39 @@ impl Drop for Tmpfs {
 /// Runs `command`, which must fail, and returns what it said.
 #[track_caller]
 fn failure(mut command: Command) -> String {
-    let out = command.output().unwrap();
-    assert!(!out.status.success());
-    String::from_utf8_lossy(&out.stderr).into_owned()
+    fails(&mut command)
+}
+
+/// `start` run whole into `dir/whole`, then again into `name` on a tmpfs
+/// of `size` (too small for it) mounted on `dir/disk`: it must fail for
+/// want of room and leave no partial file. The disk, the whole run, the
+/// cut one and what it said.
+fn on_a_full_disk(
+    dir: &Path,
+    start: &dyn Fn(&Path) -> Command,
+    size: &str,
+    name: &str,
+) -> (Tmpfs, PathBuf, PathBuf, String) {
+    let whole = dir.join("whole");
+    finish(start(&whole));
+    let disk = Tmpfs::mount(&dir.join("disk"), &format!("size={size}"));
+    let run = disk.0.join(name);
+    let err = failure(start(&run));
+    assert!(err.contains("No space left on device"), "{err}");
+    let bad = partial_files(&run, true);
+    assert!(bad.is_empty(), "a full disk left {bad:?}");
+    (disk, whole, run, err)
 }
 
 #[test]
 #[ignore = "mounts a tmpfs, which needs root"]
 fn full_and_read_only_disks_are_named_keep_what_was_written_and_resume() {
     let dir = temp_dir("disks");
-    let cfg = dir.join("evolve.toml");
-    std::fs::write(
-        &cfg,
-        "generations = 2\ncandidates = 2\ntrials = 50\nworkers = 1\n\
-         [train]\ninit = \"scratch\"\nbase = \"greedy\"\nenv_steps = 4000\n[train.mappo]\nenvs = 8\n",
-    )
-    .unwrap();
-    let evolve = |run: &Path| {
-        let mut c = corral();
-        c.args(["evolve", "--seed", "11", "--config"])
-            .arg(&cfg)
-            .arg("--out")
-            .arg(run);
-        c
-    };
-    let resume = |run: &Path| {
-        let mut c = corral();
-        c.args(["evolve", "--resume"]).arg(run);
-        c
-    };
-    let whole = dir.join("whole");
-    finish(evolve(&whole));
-    let disk = Tmpfs::mount(&dir.join("disk"), "size=400k");
-
+    let cfg = evolve_config(&dir.join("evolve.toml"), "trials = 50\nworkers = 1\n", 4000);
+    let start = |run: &Path| evolve(&cfg, run);
     // Full: a whole run takes about 1 MB. The error names the file, what
     // was kept and the command that goes on; nothing left is partial.
-    let run = disk.0.join("run");
-    let err = failure(evolve(&run));
-    assert!(err.contains("No space left on device"), "{err}");
+    let (disk, whole, run, err) = on_a_full_disk(&dir, &start, "400k", "run");
     assert!(
         err.contains("writing ") && err.contains(&format!(" {}/", run.display())),
         "{err}"
@@ -357,36 +360,28 @@ fn full_and_read_only_disks_are_named_keep_what_was_written_and_resume() {
         err.contains(&format!("`corral evolve --resume {}`", run.display())),
         "{err}"
     );
-    let bad = partial_files(&run, true);
-    assert!(bad.is_empty(), "a full disk left {bad:?}");
     // Room again: the run goes on to the uninterrupted run's bytes.
     disk.remount("size=8m");
     // Read-only first: refused, named, nothing changed.
-    let before: Vec<Vec<u8>> = files(&run)
-        .iter()
-        .map(|f| std::fs::read(f).unwrap())
-        .collect();
+    let contents = |run: &Path| -> Vec<Vec<u8>> {
+        files(run)
+            .iter()
+            .map(|f| std::fs::read(f).unwrap())
+            .collect()
+    };
+    let before = contents(&run);
     disk.remount("ro");
-    let err = failure(resume(&run));
+    let err = failure(evolve_resume(&run));
     assert!(err.contains("Read-only file system"), "{err}");
     assert!(err.contains(&run.display().to_string()), "{err}");
-    let after: Vec<Vec<u8>> = files(&run)
-        .iter()
-        .map(|f| std::fs::read(f).unwrap())
-        .collect();
-    assert!(before == after, "a refused resume changed the run");
+    assert!(before == contents(&run), "a refused resume changed the run");
     disk.remount("rw");
-    finish(resume(&run));
+    finish(evolve_resume(&run));
     assert!(partial_files(&run, true).is_empty());
-    for key in ["final/actor.crla", "final/reward.rhai", "summary.md"] {
-        assert!(
-            std::fs::read(whole.join(key)).unwrap() == std::fs::read(run.join(key)).unwrap(),
-            "{key} differs from the uninterrupted run's"
-        );
-    }
+    assert_same_keys(&whole, &run, &EVOLVE_KEYS, "");
     // A run that cannot start says so.
     disk.remount("ro");
-    let err = failure(evolve(&disk.0.join("other")));
+    let err = failure(start(&disk.0.join("other")));
     assert!(
         err.contains("Read-only file system") && err.contains("start it again"),
         "{err}"
@@ -413,33 +408,13 @@ fn full_and_read_only_disks_are_named_keep_what_was_written_and_resume() {
 #[ignore = "mounts a tmpfs, which needs root"]
 fn an_experiment_on_a_full_disk_resumes_once_there_is_room() {
     let dir = temp_dir("disk-experiment");
-    let start = |out: &Path| {
-        let mut c = corral();
-        c.args(["experiment", "table2", "--quick", "--trials", "20", "--out"])
-            .arg(out);
-        c
-    };
-    let whole = dir.join("whole");
-    finish(start(&whole));
     // A whole quick table takes about 4 MB.
-    let disk = Tmpfs::mount(&dir.join("disk"), "size=1m");
-    let out = disk.0.join("t2");
-    let err = failure(start(&out));
-    assert!(err.contains("No space left on device"), "{err}");
+    let (disk, whole, out, err) = on_a_full_disk(&dir, &table2, "1m", "t2");
     assert!(
         err.contains(&format!("`corral experiment --resume {}`", out.display())),
         "{err}"
     );
-    let bad = partial_files(&out, true);
-    assert!(bad.is_empty(), "a full disk left {bad:?}");
     disk.remount("size=16m");
-    let mut resume = corral();
-    resume.args(["experiment", "--resume"]).arg(&out);
-    finish(resume);
-    for key in ["table.md", "table.csv", "table.json"] {
-        assert!(
-            std::fs::read(whole.join(key)).unwrap() == std::fs::read(out.join(key)).unwrap(),
-            "{key} differs from the uninterrupted run's"
-        );
-    }
+    finish(experiment_resume(&out));
+    assert_same_keys(&whole, &out, &TABLE_KEYS, "");
 }

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::bin::temp_dir;
+use common::bin::{fails, succeeds, temp_dir};
 
 use corral_evolve::rag::{self, Dense, KnowledgeBase, Mode, Options, dense::Embedder};
 use std::path::{Path, PathBuf};
@@ -18,6 +18,35 @@ fn model() -> PathBuf {
         dir.display()
     );
     dir
+}
+
+/// A fresh folder `name` holding `files` (name, text).
+fn docs(name: &str, files: &[(&str, &str)]) -> PathBuf {
+    let dir = temp_dir(name);
+    for (file, text) in files {
+        std::fs::write(dir.join(file), text).unwrap();
+    }
+    dir
+}
+
+/// The base of `docs` alone, without the model (or with the one at
+/// `model`), caching in `docs/cache`.
+fn without_model(docs: &Path, model: Option<PathBuf>) -> KnowledgeBase {
+    KnowledgeBase::build(&Options {
+        dirs: vec![docs.to_path_buf()],
+        model,
+        cache_dir: docs.join("cache"),
+        embeddings: None,
+        leave_out: Vec::new(),
+    })
+    .unwrap()
+}
+
+/// `corral knowledge --no-shipped --docs docs` with `args` after.
+fn knowledge(docs: &Path) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_corral"));
+    c.args(["knowledge", "--no-shipped", "--docs"]).arg(docs);
+    c
 }
 
 fn options(docs: &Path, cache: &Path) -> Options {
@@ -70,14 +99,17 @@ fn embeddings_match_sentence_transformers() {
 
 #[test]
 fn the_cache_is_reused_until_a_document_changes() {
-    let docs = temp_dir("cache-docs");
+    let docs = docs(
+        "cache-docs",
+        &[
+            (
+                "a.md",
+                "# A\n\n## Ring\n\nSpace the pursuers evenly around the evader.\n",
+            ),
+            ("b.txt", "Capture bonuses end the episode.\n"),
+        ],
+    );
     let cache = temp_dir("cache");
-    std::fs::write(
-        docs.join("a.md"),
-        "# A\n\n## Ring\n\nSpace the pursuers evenly around the evader.\n",
-    )
-    .unwrap();
-    std::fs::write(docs.join("b.txt"), "Capture bonuses end the episode.\n").unwrap();
     let first = KnowledgeBase::build(&options(&docs, &cache)).unwrap();
     let Dense::Built {
         file: first_file,
@@ -116,13 +148,14 @@ fn the_cache_is_reused_until_a_document_changes() {
 
 #[test]
 fn bad_files_are_named_and_left_out() {
-    let docs = temp_dir("bad-docs");
+    let docs = docs(
+        "bad-docs",
+        &[(
+            "good.md",
+            "# Good\n\nPure pursuit heads straight at the evader.\n",
+        )],
+    );
     let cache = temp_dir("bad-cache");
-    std::fs::write(
-        docs.join("good.md"),
-        "# Good\n\nPure pursuit heads straight at the evader.\n",
-    )
-    .unwrap();
     let clean = KnowledgeBase::build(&options(&docs, &cache)).unwrap();
     std::fs::write(docs.join("empty.md"), "  \n\n").unwrap();
     std::fs::write(docs.join("binary.txt"), [0x89, b'P', b'N', b'G', 0, 0xff]).unwrap();
@@ -153,16 +186,7 @@ fn bad_files_are_named_and_left_out() {
     };
     assert_eq!(base.dense, Dense::Cached(f.clone()));
     // The command line names them and fails the build.
-    let out = Command::new(env!("CARGO_BIN_EXE_corral"))
-        .args(["knowledge", "--no-shipped", "--docs"])
-        .arg(&docs)
-        .arg("--cache-dir")
-        .arg(&cache)
-        .arg("build")
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success());
+    let err = fails(knowledge(&docs).arg("--cache-dir").arg(&cache).arg("build"));
     assert!(
         err.contains("empty.md") && err.contains("binary.txt"),
         "{err}"
@@ -171,20 +195,11 @@ fn bad_files_are_named_and_left_out() {
 
 #[test]
 fn without_the_model_retrieval_is_lexical_and_says_so() {
-    let docs = temp_dir("lexical-docs");
-    std::fs::write(
-        docs.join("a.md"),
-        "# A\n\n## Ring\n\nSpace the pursuers evenly.\n",
-    )
-    .unwrap();
-    let base = KnowledgeBase::build(&Options {
-        dirs: vec![docs.clone()],
-        model: Some(docs.join("no-such-model")),
-        cache_dir: docs.join("cache"),
-        embeddings: None,
-        leave_out: Vec::new(),
-    })
-    .unwrap();
+    let docs = docs(
+        "lexical-docs",
+        &[("a.md", "# A\n\n## Ring\n\nSpace the pursuers evenly.\n")],
+    );
+    let base = without_model(&docs, Some(docs.join("no-such-model")));
     assert!(!base.has_dense());
     let warnings = base.warnings();
     assert_eq!(warnings.len(), 1, "{warnings:?}");
@@ -196,24 +211,14 @@ fn without_the_model_retrieval_is_lexical_and_says_so() {
     let hits = base.query("pursuers evenly", 5, Mode::Fused).unwrap();
     assert_eq!(hits[0].chunk.id, "a/ring");
     // Lexical by choice (no model asked for) is not worth a warning.
-    let chosen = KnowledgeBase::build(&Options {
-        dirs: vec![docs.clone()],
-        model: None,
-        cache_dir: docs.join("cache"),
-        embeddings: None,
-        leave_out: Vec::new(),
-    })
-    .unwrap();
+    let chosen = without_model(&docs, None);
     assert!(chosen.warnings().is_empty() && !chosen.has_dense());
-    let out = Command::new(env!("CARGO_BIN_EXE_corral"))
-        .args(["knowledge", "--no-shipped", "--docs"])
-        .arg(&docs)
-        .arg("--model")
-        .arg(docs.join("no-such-model"))
-        .args(["query", "ring", "-k", "1"])
-        .output()
-        .unwrap();
-    assert!(out.status.success());
+    let out = succeeds(
+        knowledge(&docs)
+            .arg("--model")
+            .arg(docs.join("no-such-model"))
+            .args(["query", "ring", "-k", "1"]),
+    );
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(err.matches("lexical only").count(), 1, "{err}");
     assert!(String::from_utf8_lossy(&out.stdout).starts_with("1. a/ring"));
@@ -223,25 +228,20 @@ fn without_the_model_retrieval_is_lexical_and_says_so() {
 /// ways, and a link to nothing is named once and otherwise ignored.
 #[test]
 fn related_sections_come_up_with_a_hit() {
-    let docs = temp_dir("links-docs");
-    std::fs::write(
-        docs.join("a.md"),
-        "# A\n\n## Ring\n<!-- related: b/spacing | b/nowhere -->\n\nSpace the pursuers evenly around the evader.\n\n## Walls\n\nKeep off the arena edge.\n",
-    )
-    .unwrap();
-    std::fs::write(
-        docs.join("b.md"),
-        "# B\n\n## Spacing\n\nPenalise teammates that crowd one another.\n",
-    )
-    .unwrap();
-    let mut base = KnowledgeBase::build(&Options {
-        dirs: vec![docs.clone()],
-        model: None,
-        cache_dir: docs.join("cache"),
-        embeddings: None,
-        leave_out: Vec::new(),
-    })
-    .unwrap();
+    let docs = docs(
+        "links-docs",
+        &[
+            (
+                "a.md",
+                "# A\n\n## Ring\n<!-- related: b/spacing | b/nowhere -->\n\nSpace the pursuers evenly around the evader.\n\n## Walls\n\nKeep off the arena edge.\n",
+            ),
+            (
+                "b.md",
+                "# B\n\n## Spacing\n\nPenalise teammates that crowd one another.\n",
+            ),
+        ],
+    );
+    let mut base = without_model(&docs, None);
     assert_eq!(
         base.dangling,
         [("a/ring".to_string(), "b/nowhere".to_string())]
@@ -305,12 +305,13 @@ fn the_shipped_embeddings_are_current() {
 /// chunk embedded again), never an error.
 #[test]
 fn an_embeddings_table_is_reused_and_a_corrupt_one_only_costs_time() {
-    let docs = temp_dir("table-own-docs");
-    std::fs::write(
-        docs.join("a.md"),
-        "# A\n\n## Ring\n\nSpace the pursuers evenly.\n\n## Walls\n\nKeep off the edge.\n",
-    )
-    .unwrap();
+    let docs = docs(
+        "table-own-docs",
+        &[(
+            "a.md",
+            "# A\n\n## Ring\n\nSpace the pursuers evenly.\n\n## Walls\n\nKeep off the edge.\n",
+        )],
+    );
     let table = docs.join("table.bin");
     let first = KnowledgeBase::build(&options(&docs, &temp_dir("table-own-1"))).unwrap();
     first.write_embeddings(&table).unwrap();

@@ -36,6 +36,14 @@ fn messages() -> Vec<ChatMessage> {
     ]
 }
 
+/// The error of a request to `server` that may be retried once.
+fn error_after_one_retry(server: &Server) -> LlmError {
+    let mut config = config_for(&server.base_url);
+    config.max_retries = 1;
+    let mut client = LlmClient::new(config).unwrap();
+    client.complete(&messages(), 7).unwrap_err()
+}
+
 #[test]
 fn a_good_reply_is_read_billed_and_was_asked_for_properly() {
     let server = Server::start(vec![Reply::ok("reward = -distance", 1000, 500)]);
@@ -159,10 +167,7 @@ fn a_reply_that_is_not_json_is_retried_then_reported() {
         Reply::status(200, "{\"choices\": ["),
         Reply::status(200, "{\"choices\": ["),
     ]);
-    let mut config = config_for(&server.base_url);
-    config.max_retries = 1;
-    let mut client = LlmClient::new(config).unwrap();
-    let error = client.complete(&messages(), 7).unwrap_err();
+    let error = error_after_one_retry(&server);
     assert!(
         matches!(error, LlmError::NotJson { attempts: 2, .. }),
         "{error:?}"
@@ -183,10 +188,7 @@ fn a_truncated_body_is_retried() {
     assert_eq!(reply.attempts, 2);
 
     let server = Server::start(vec![truncated.clone(), truncated]);
-    let mut config = config_for(&server.base_url);
-    config.max_retries = 1;
-    let mut client = LlmClient::new(config).unwrap();
-    let error = client.complete(&messages(), 7).unwrap_err();
+    let error = error_after_one_retry(&server);
     assert!(
         matches!(error, LlmError::Truncated { attempts: 2, .. }),
         "{error:?}"

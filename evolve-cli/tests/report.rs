@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::bin::{corral_ok, temp_dir};
+use common::bin::{corral_ok, evolve_config, temp_dir, with_config};
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -16,23 +16,9 @@ fn run() -> &'static Path {
     static RUN: OnceLock<PathBuf> = OnceLock::new();
     RUN.get_or_init(|| {
         let dir = temp_dir("run");
-        let cfg = dir.join("evolve.toml");
-        std::fs::write(
-            &cfg,
-            "generations = 2\ncandidates = 2\ntrials = 50\nworkers = 2\n\
-             [train]\ninit = \"scratch\"\nbase = \"greedy\"\nenv_steps = 3000\n[train.mappo]\nenvs = 8\n",
-        )
-        .unwrap();
+        let cfg = evolve_config(&dir.join("evolve.toml"), "trials = 50\nworkers = 2\n", 3000);
         let run = dir.join("run");
-        corral_ok(&[
-            "evolve",
-            "--seed",
-            "5",
-            "--config",
-            cfg.to_str().unwrap(),
-            "--out",
-            run.to_str().unwrap(),
-        ]);
+        corral_ok(&with_config("evolve --seed 5", &cfg, &run));
         run
     })
 }

@@ -7,9 +7,10 @@
 
 mod common;
 
-use std::path::Path;
-use std::process::{Command, Output};
+use std::path::{Path, PathBuf};
+use std::process::Command;
 
+use common::bin::succeeds;
 use common::{Reply, Server};
 use serde_json::Value;
 
@@ -33,7 +34,11 @@ const STOPPED: &str = "STEP 1 (format): PASS - it compiles.\n\
 const PASSED: &str = "**STEP 1 (format):** PASS - fine.\n**STEP 2 (game):** PASS - fine.\n\
                       **STEP 3 (task):** PASS - catching pays most.\n**VERDICT:** PASS";
 
-fn evolve(server: &Server, dir: &Path, extra: &[&str]) -> Output {
+/// A run of generation 0 against `server`, with `extra` flags, in a
+/// temporary folder (kept while the first value lives): its directory.
+fn evolve(server: &Server, extra: &[&str]) -> (tempfile::TempDir, PathBuf) {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
     let cfg = dir.join("evolve.toml");
     std::fs::write(
         &cfg,
@@ -41,24 +46,20 @@ fn evolve(server: &Server, dir: &Path, extra: &[&str]) -> Output {
          [train]\ninit = \"scratch\"\nbase = \"greedy\"\nenv_steps = 2000\n[train.mappo]\nenvs = 8\n",
     )
     .unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_corral"))
-        .args(["evolve", "--designer", "llm", "--llm-url", &server.base_url])
-        .args(["--llm-key-env", KEY_ENV, "--no-rag"])
-        .args(["--generations", "1", "--trials", "20", "--workers", "1"])
-        .arg("--out")
-        .arg(dir.join("run"))
-        .arg("--config")
-        .arg(&cfg)
-        .args(extra)
-        .env_remove("CORRAL_LLM_URL")
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "corral failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeeds(
+        Command::new(env!("CARGO_BIN_EXE_corral"))
+            .args(["evolve", "--designer", "llm", "--llm-url", &server.base_url])
+            .args(["--llm-key-env", KEY_ENV, "--no-rag"])
+            .args(["--generations", "1", "--trials", "20", "--workers", "1"])
+            .arg("--out")
+            .arg(dir.join("run"))
+            .arg("--config")
+            .arg(&cfg)
+            .args(extra)
+            .env_remove("CORRAL_LLM_URL"),
     );
-    out
+    let run = dir.join("run");
+    (tmp, run)
 }
 
 fn json(path: &Path) -> Value {
@@ -78,13 +79,7 @@ fn the_llm_review_is_read_repaired_and_sends_a_stopped_program_back() {
         Reply::status(500, "{\"error\": \"overloaded\"}").header("Retry-After", "0"),
         Reply::ok(PASSED, 800, 30),
     ]);
-    let tmp = tempfile::tempdir().unwrap();
-    evolve(
-        &server,
-        tmp.path(),
-        &["--candidates", "1", "--review", "llm"],
-    );
-    let run = tmp.path().join("run");
+    let (_tmp, run) = evolve(&server, &["--candidates", "1", "--review", "llm"]);
     let cand = run.join("iter-00/cand-0");
     let seen = server.seen();
     assert_eq!(seen.len(), 6, "{seen:#?}");
@@ -148,13 +143,7 @@ fn the_offline_review_rejects_a_candidate_that_keeps_paying_for_lasting() {
         Reply::ok(HOVER, 950, 60),
         Reply::ok(GOOD, 1000, 60),
     ]);
-    let tmp = tempfile::tempdir().unwrap();
-    evolve(
-        &server,
-        tmp.path(),
-        &["--candidates", "2", "--max-reviews", "1"],
-    );
-    let run = tmp.path().join("run");
+    let (_tmp, run) = evolve(&server, &["--candidates", "2", "--max-reviews", "1"]);
     let (c0, c1) = (run.join("iter-00/cand-0"), run.join("iter-00/cand-1"));
     assert_eq!(server.seen().len(), 3);
 
@@ -195,13 +184,8 @@ fn a_review_that_stays_unreadable_lets_the_program_train_and_says_so() {
             20,
         ),
     ]);
-    let tmp = tempfile::tempdir().unwrap();
-    evolve(
-        &server,
-        tmp.path(),
-        &["--candidates", "1", "--review", "llm"],
-    );
-    let cand = tmp.path().join("run/iter-00/cand-0");
+    let (_tmp, run) = evolve(&server, &["--candidates", "1", "--review", "llm"]);
+    let cand = run.join("iter-00/cand-0");
     assert_eq!(server.seen().len(), 4);
     // The last repair quotes the inconsistency it was sent back for.
     let asked = server.seen()[3].body["messages"][4]["content"].clone();

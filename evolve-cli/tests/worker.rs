@@ -5,14 +5,14 @@
 
 mod common;
 
-use common::bin::temp_dir;
+use common::bin::{fails, json, succeeds, temp_dir};
 use corral_evolve::executor::bundle;
-use corral_evolve::run_dir::commit;
-use corral_evolve::run_dir::job::{JOB_FORMAT, JobSpec, Learner};
+use corral_evolve::run_dir::job::{JobSpec, Learner};
 use corral_trainer::learn::distill::Init;
 use corral_trainer::learn::train::TrainConfig;
 use corral_trainer::scenario_file;
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Command;
 
 fn spec() -> JobSpec {
     let named = scenario_file::load("3v1", None).unwrap();
@@ -23,18 +23,17 @@ fn spec() -> JobSpec {
         ..TrainConfig::default()
     };
     train.mappo.envs = 8;
-    JobSpec {
-        format: JOB_FORMAT,
-        label: "iter-00/cand-0".into(),
-        scenario_name: named.name.clone(),
-        scenario_toml: named.source.clone(),
-        reward_name: "reward.rhai".into(),
-        reward_source: "// Closing.\nfn reward(s) { #{ distance: s.closings(0) } }".into(),
-        learner: Learner::Team(train),
-        trials: 20,
-        threads: 64,
-        commit: commit(),
-    }
+    JobSpec::new(
+        "iter-00/cand-0".into(),
+        &named,
+        (
+            "reward.rhai",
+            "// Closing.\nfn reward(s) { #{ distance: s.closings(0) } }",
+        ),
+        Learner::Team(train),
+        20,
+        64,
+    )
 }
 
 fn worker(args: &[&str]) -> Command {
@@ -43,13 +42,24 @@ fn worker(args: &[&str]) -> Command {
     c
 }
 
-fn ok(out: Output) -> Output {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
+/// `corral worker --job job --out out`, which must succeed.
+fn train_into(job: &Path, out: &Path) -> std::process::Output {
+    succeeds(&mut worker(&[
+        "--job",
+        job.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]))
+}
+
+/// `corral worker --job job --bundle x`, which must fail: what it said.
+fn job_fails(job: &Path) -> String {
+    fails(&mut worker(&[
+        "--job",
+        job.to_str().unwrap(),
+        "--bundle",
+        "x",
+    ]))
 }
 
 #[test]
@@ -58,14 +68,7 @@ fn a_spec_trains_into_place_and_into_a_bundle_with_the_same_bytes() {
     let file = dir.join("job.json");
     std::fs::write(&file, spec().to_json().unwrap()).unwrap();
     let out = dir.join("train");
-    ok(worker(&[
-        "--job",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ])
-    .output()
-    .unwrap());
+    train_into(&file, &out);
     for f in [
         "manifest.json",
         "episodes.jsonl",
@@ -76,28 +79,20 @@ fn a_spec_trains_into_place_and_into_a_bundle_with_the_same_bytes() {
         assert!(out.join(f).exists(), "no {f}");
     }
     assert!(!dir.join("train.partial").exists());
-    let record: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("worker.json")).unwrap()).unwrap();
+    let record = json(&out.join("worker.json"));
     assert_eq!(record["job"], spec().id().unwrap().as_str());
     // Threads are capped at the machine's.
     let cores = std::thread::available_parallelism().unwrap().get();
     assert_eq!(record["threads"], cores as u64);
     // A directory already there is a job done before: left alone.
-    let again = ok(worker(&[
-        "--job",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ])
-    .output()
-    .unwrap());
+    let again = train_into(&file, &out);
     assert!(String::from_utf8_lossy(&again.stderr).contains("done before"));
 
     // The same job from the environment, back as a bundle.
-    let printed = ok(worker(&["--job-env", "CORRAL_TEST_JOB", "--bundle", "n0"])
-        .env("CORRAL_TEST_JOB", spec().to_json().unwrap())
-        .output()
-        .unwrap());
+    let printed = succeeds(
+        worker(&["--job-env", "CORRAL_TEST_JOB", "--bundle", "n0"])
+            .env("CORRAL_TEST_JOB", spec().to_json().unwrap()),
+    );
     let log = String::from_utf8(printed.stdout).unwrap();
     let bytes = bundle::decode(&log, "n0").unwrap().unwrap();
     let back = dir.join("back");
@@ -114,18 +109,7 @@ fn a_spec_trains_into_place_and_into_a_bundle_with_the_same_bytes() {
 #[test]
 fn a_spec_that_cannot_be_used_is_named() {
     let dir = temp_dir("worker-bad");
-    let fails = |c: &mut Command| {
-        let out = c.output().unwrap();
-        assert!(!out.status.success());
-        String::from_utf8_lossy(&out.stderr).into_owned()
-    };
-    let missing = dir.join("nope.json");
-    let err = fails(&mut worker(&[
-        "--job",
-        missing.to_str().unwrap(),
-        "--bundle",
-        "x",
-    ]));
+    let err = job_fails(&dir.join("nope.json"));
     assert!(
         err.contains("reading the job spec") && err.contains("nope.json"),
         "{err}"
@@ -139,34 +123,19 @@ fn a_spec_that_cannot_be_used_is_named() {
     assert!(err.contains("$CORRAL_TEST_NO_SUCH_VAR"), "{err}");
     let torn = dir.join("torn.json");
     std::fs::write(&torn, &spec().to_json().unwrap()[..100]).unwrap();
-    let err = fails(&mut worker(&[
-        "--job",
-        torn.to_str().unwrap(),
-        "--bundle",
-        "x",
-    ]));
+    let err = job_fails(&torn);
     assert!(err.contains("torn.json is not a Corral job spec"), "{err}");
     // A program that does not compile, and a spec from another commit.
     let mut bad = spec();
     bad.reward_source = "fn reward(s) { #{ d: s.closings(0) +, } }".into();
     let file = dir.join("bad.json");
     std::fs::write(&file, bad.to_json().unwrap()).unwrap();
-    let err = fails(&mut worker(&[
-        "--job",
-        file.to_str().unwrap(),
-        "--bundle",
-        "x",
-    ]));
+    let err = job_fails(&file);
     assert!(err.contains("reward program reward.rhai"), "{err}");
     let mut other = spec();
     other.commit = "0123456789abcdef".into();
     std::fs::write(&file, other.to_json().unwrap()).unwrap();
-    let err = fails(&mut worker(&[
-        "--job",
-        file.to_str().unwrap(),
-        "--bundle",
-        "x",
-    ]));
+    let err = job_fails(&file);
     assert!(
         err.contains("made by commit 0123456789abcdef") && err.contains("coordinator's binary"),
         "{err}"
