@@ -65,9 +65,14 @@ fn specs(layers: &[Dense]) -> Vec<LayerSpec<'_>> {
 }
 
 fn encode(layers: &[Dense], sc: &Scenario) -> Vec<u8> {
+    encode_as(&meta(sc), layers)
+}
+
+/// `layers` as an actor file that says `meta`, filling its whole length.
+fn encode_as(meta: &ActorMeta, layers: &[Dense]) -> Vec<u8> {
     let specs = specs(layers);
     let mut blob = vec![0u8; encoded_len(&specs)];
-    let n = write_actor(&meta(sc), &specs, &mut blob).unwrap();
+    let n = write_actor(meta, &specs, &mut blob).unwrap();
     assert_eq!(n, blob.len());
     blob
 }
@@ -117,11 +122,18 @@ fn reseal(mut blob: Vec<u8>) -> Vec<u8> {
     blob
 }
 
+/// A 3v1 actor of two hidden layers of 64, random from `seed`: the
+/// scenario, the layers and the file.
+fn deep_3v1(seed: u64) -> (Scenario, Vec<Dense>, Vec<u8>) {
+    let sc = scenario_3v1();
+    let layers = random_mlp(&[11, 64, 64, 2], seed);
+    let blob = encode(&layers, &sc);
+    (sc, layers, blob)
+}
+
 #[test]
 fn round_trip_keeps_meta_and_every_parameter() {
-    let sc = scenario_3v1();
-    let layers = random_mlp(&[11, 64, 64, 2], 1);
-    let blob = encode(&layers, &sc);
+    let (sc, layers, blob) = deep_3v1(1);
     let actor = Actor::parse(&blob).unwrap();
     assert_eq!(actor.meta(), &meta(&sc));
     assert_eq!(actor.layer_count(), 3);
@@ -149,9 +161,7 @@ fn round_trip_keeps_meta_and_every_parameter() {
 
 #[test]
 fn inference_matches_the_reference_bit_for_bit() {
-    let sc = scenario_3v1();
-    let layers = random_mlp(&[11, 64, 64, 2], 2);
-    let blob = encode(&layers, &sc);
+    let (_, layers, blob) = deep_3v1(2);
     let actor = Actor::parse(&blob).unwrap();
     let mut scratch = vec![0.0; actor.scratch_len()];
     let mut rng = Rng::new(3);
@@ -350,15 +360,13 @@ fn the_observation_layout_version_follows_the_game() {
 fn a_distilled_actor_records_its_start_in_version_5() {
     let sc = scenario_3v1();
     let layers = random_mlp(&[11, 16, 2], 6);
-    let specs = specs(&layers);
     for base in [BasePolicy::None, BasePolicy::Greedy] {
         let distilled = ActorMeta {
             base,
             init: Init::Teacher,
             ..meta(&sc)
         };
-        let mut blob = vec![0u8; encoded_len(&specs)];
-        write_actor(&distilled, &specs, &mut blob).unwrap();
+        let blob = encode_as(&distilled, &layers);
         assert_eq!(&blob[4..6], &INIT_FORMAT_VERSION.to_le_bytes());
         assert_eq!((blob[52], blob[53]), (base as u8, 1));
         let actor = Actor::parse(&blob).unwrap();
@@ -391,15 +399,12 @@ fn choosing(sc: &Scenario, biases: &[f32]) -> Vec<u8> {
     last.activation = Activation::Identity;
     last.weights.fill(0.0);
     last.biases = biases.to_vec();
-    let specs = specs(&layers);
-    let mut blob = vec![0u8; encoded_len(&specs)];
     let m = ActorMeta {
         base: BasePolicy::TargetChoice,
         init: Init::Teacher,
         ..meta(sc)
     };
-    write_actor(&m, &specs, &mut blob).unwrap();
-    blob
+    encode_as(&m, &layers)
 }
 
 #[test]
@@ -500,13 +505,11 @@ fn a_target_choice_needs_version_6_and_one_score_per_evader() {
 fn residual_actors_are_version_3_and_add_greedy_pursuit() {
     let sc = scenario_3v1();
     let layers = random_mlp(&[11, 16, 2], 4);
-    let specs = specs(&layers);
     let residual = ActorMeta {
         base: BasePolicy::Greedy,
         ..meta(&sc)
     };
-    let mut blob = vec![0u8; encoded_len(&specs)];
-    write_actor(&residual, &specs, &mut blob).unwrap();
+    let blob = encode_as(&residual, &layers);
     assert_eq!(&blob[4..6], &BASE_POLICY_FORMAT_VERSION.to_le_bytes());
     assert_eq!(blob[52], 1);
     let actor = Actor::parse(&blob).unwrap();

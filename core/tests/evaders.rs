@@ -149,15 +149,21 @@ fn greedy_evader_leaves_a_corner() {
     assert!(d.x < 0.0 && d.y.abs() < 1e-6, "{d}");
 }
 
+/// The axis-aligned rectangle from corner `(x0, y0)` to corner `(x1, y1)`,
+/// its corners counter-clockwise from the first.
+fn rectangle((x0, y0): (f32, f32), (x1, y1): (f32, f32)) -> Obstacle {
+    Obstacle::polygon(&[
+        Vec2::new(x0, y0),
+        Vec2::new(x1, y0),
+        Vec2::new(x1, y1),
+        Vec2::new(x0, y1),
+    ])
+    .unwrap()
+}
+
 #[test]
 fn greedy_evader_slides_round_an_obstacle() {
-    let square = Obstacle::polygon(&[
-        Vec2::new(0.2, -0.3),
-        Vec2::new(0.6, -0.3),
-        Vec2::new(0.6, 0.3),
-        Vec2::new(0.2, 0.3),
-    ])
-    .unwrap();
+    let square = rectangle((0.2, -0.3), (0.6, 0.3));
     let sc = Scenario::new(&params(EvaderKind::Greedy), &[square]).unwrap();
     // The pursuer is straight behind; the obstacle is straight ahead.
     let e = Vec2::new(0.19, 0.05);
@@ -172,13 +178,7 @@ fn greedy_evader_slides_round_an_obstacle() {
 
 #[test]
 fn fast_agents_do_not_tunnel_through_thin_obstacles() {
-    let wall = Obstacle::polygon(&[
-        Vec2::new(0.0, -0.9),
-        Vec2::new(0.01, -0.9),
-        Vec2::new(0.01, 0.9),
-        Vec2::new(0.0, 0.9),
-    ])
-    .unwrap();
+    let wall = rectangle((0.0, -0.9), (0.01, 0.9));
     let mut p = ScenarioParams::new(1, 1, EvaderKind::Greedy);
     p.pursuer_speed = 5.0; // 0.5 per step, fifty times the wall's thickness
     p.evader_speed = 0.0;

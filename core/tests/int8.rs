@@ -136,14 +136,13 @@ fn reference(m: &Model, obs: &[f32]) -> Vec<f64> {
     x
 }
 
+/// The models the inference tests run, by seed and layer sizes.
+const MODELS: [(u64, &[usize]); 3] = [(1, &[11, 64, 64, 2]), (2, &[11, 7, 2]), (3, &[11, 2])];
+
 #[test]
 fn integer_inference_is_within_one_step_of_the_float_reference() {
-    for (seed, sizes) in [
-        (1, vec![11, 64, 64, 2]),
-        (2, vec![11, 7, 2]),
-        (3, vec![11, 2]),
-    ] {
-        let m = random_model(&sizes, seed);
+    for &(seed, sizes) in &MODELS {
+        let m = random_model(sizes, seed);
         let blob = encode(&m, Activation::Identity);
         let actor = Actor::parse(&blob).unwrap();
         assert_eq!(actor.weight_type(), WeightType::Int8);
@@ -309,13 +308,9 @@ fn widen(int8: &[u8]) -> Vec<u8> {
 
 #[test]
 fn wide_inference_is_within_one_step_of_the_float_reference() {
-    for (seed, sizes) in [
-        (1, vec![11, 64, 64, 2]),
-        (2, vec![11, 7, 2]),
-        (3, vec![11, 2]),
-        (5, vec![11, 9, 5, 2]),
-    ] {
-        let m = random_model(&sizes, seed);
+    let deeper: (u64, &[usize]) = (5, &[11, 9, 5, 2]);
+    for &(seed, sizes) in MODELS.iter().chain([&deeper]) {
+        let m = random_model(sizes, seed);
         let int8_blob = encode(&m, Activation::Tanh);
         let blob = widen(&int8_blob);
         let (int8, wide) = (

@@ -42,33 +42,26 @@ fn per_call(c: &mut Criterion) {
         let sc = Scenario::new(&ScenarioParams::new(n, m, EvaderKind::Greedy), &[]).unwrap();
         let samples = states(&sc);
         let program = Program::compile(&example(file), Limits::default()).unwrap();
+        // The samples in turn, as reward inputs.
         let mut k = 0;
+        let mut next = || {
+            let (state, info, actions) = &samples[k % samples.len()];
+            k += 1;
+            RewardInput {
+                scenario: &sc,
+                state,
+                info,
+                actions,
+            }
+        };
         group.bench_function(format!("program/{label}"), |b| {
-            b.iter(|| {
-                let (s, info, a) = &samples[k % samples.len()];
-                k += 1;
-                let input = RewardInput {
-                    scenario: &sc,
-                    state: s,
-                    info,
-                    actions: a,
-                };
-                black_box(program.call(&ProgramState::of(&input)).unwrap());
-            });
+            b.iter(|| black_box(program.call(&ProgramState::of(&next())).unwrap()));
         });
         let mut expert = ExpertReward::default();
         let mut values = vec![0.0f32; 3 * n];
         group.bench_function(format!("rust_expert/{n}v{m}"), |b| {
             b.iter(|| {
-                let (s, info, a) = &samples[k % samples.len()];
-                k += 1;
-                let input = RewardInput {
-                    scenario: &sc,
-                    state: s,
-                    info,
-                    actions: a,
-                };
-                expert.evaluate(&input, &mut values).unwrap();
+                expert.evaluate(&next(), &mut values).unwrap();
                 black_box(&values);
             });
         });

@@ -36,12 +36,7 @@ fn distil(cfg: &DaggerConfig, threads: usize) -> (Mlp, Vec<DaggerRound>) {
 
 #[test]
 fn each_round_gathers_more_and_each_fit_lowers_the_error() {
-    let cfg = DaggerConfig {
-        rounds: 3,
-        episodes: 8,
-        epochs: 5,
-        ..DaggerConfig::default()
-    };
+    let cfg = dagger_of(3, 8, 5);
     let (_, rounds) = distil(&cfg, 2);
     assert_eq!(rounds.len(), 3);
     for w in rounds.windows(2) {
@@ -57,12 +52,7 @@ fn each_round_gathers_more_and_each_fit_lowers_the_error() {
 
 #[test]
 fn the_student_does_not_depend_on_the_threads() {
-    let cfg = DaggerConfig {
-        rounds: 2,
-        episodes: 6,
-        epochs: 2,
-        ..DaggerConfig::default()
-    };
+    let cfg = dagger_of(2, 6, 2);
     let (one, _) = distil(&cfg, 1);
     let (two, _) = distil(&cfg, 2);
     assert_eq!(one.params, two.params);
@@ -166,12 +156,7 @@ fn split_share(scenario: &Scenario, fly: &mut dyn FnMut(&Game<'_>, &mut [Vec2]))
 #[test]
 fn a_distilled_student_splits_the_team_where_greedy_pursuit_does_not() {
     let scenario = four_v_two();
-    let cfg = DaggerConfig {
-        rounds: 6,
-        episodes: 60,
-        epochs: 10,
-        ..DaggerConfig::default()
-    };
+    let cfg = dagger_of(6, 60, 10);
     let (student, _) = distil(&cfg, 2);
     let (greedy, _) = split_share(&scenario, &mut |game, actions| {
         corral_core::GreedyPursuit::default()
@@ -209,28 +194,14 @@ fn a_distilled_student_splits_the_team_where_greedy_pursuit_does_not() {
 
 #[test]
 fn fine_tuning_starts_from_the_distilled_student_and_the_settings_are_checked() {
-    use corral_trainer::learn::train::{Algo, TrainConfig, train};
-    use corral_trainer::reward::expert::ExpertReward;
+    use corral_trainer::learn::train::{Algo, TrainConfig};
     let scenario = four_v_two();
-    let cfg = short_training(
-        Some(BasePolicy::None),
-        DaggerConfig {
-            rounds: 2,
-            episodes: 6,
-            epochs: 2,
-            ..DaggerConfig::default()
-        },
-    );
-    let mut log = Rounds::default();
-    let team = train(&scenario, &mut ExpertReward::default(), &cfg, &mut log).unwrap();
+    let cfg = short_training(Some(BasePolicy::None), dagger_of(2, 6, 2));
+    let (team, log) = train_expert(&scenario, &cfg);
+    let team = team.unwrap();
     assert_eq!(log.0.len(), 2, "every round is logged before training");
     // The same run again gives the same actor.
-    let again = train(
-        &scenario,
-        &mut ExpertReward::default(),
-        &cfg,
-        &mut Rounds::default(),
-    );
+    let again = train_expert(&scenario, &cfg).0;
     let bytes = |t: &corral_trainer::export::Team| t.bytes(&scenario, BasePolicy::None, 0).unwrap();
     assert_eq!(bytes(&team), bytes(&again.unwrap()));
     // With checkpoints, the distilled student is the first, before any
@@ -240,23 +211,13 @@ fn fine_tuning_starts_from_the_distilled_student_and_the_settings_are_checked() 
         checkpoint_trials: 10,
         ..cfg.clone()
     };
-    let mut log = Rounds::default();
-    train(&scenario, &mut ExpertReward::default(), &checked, &mut log).unwrap();
+    let (trained, log) = train_expert(&scenario, &checked);
+    trained.unwrap();
     let at: Vec<u64> = log.1.iter().map(|c| c.env_steps).collect();
     assert!(at.len() >= 3 && at[0] == 0 && at[1] > 0, "{at:?}");
     assert!(log.1[0].best);
 
-    let refused = |cfg: &TrainConfig| {
-        train(
-            &scenario,
-            &mut ExpertReward::default(),
-            cfg,
-            &mut Rounds::default(),
-        )
-        .err()
-        .unwrap()
-        .to_string()
-    };
+    let refused = |cfg: &TrainConfig| train_expert(&scenario, cfg).0.err().unwrap().to_string();
     let residual = TrainConfig {
         base: Some(BasePolicy::Greedy),
         ..cfg.clone()
@@ -274,14 +235,8 @@ fn fine_tuning_starts_from_the_distilled_student_and_the_settings_are_checked() 
         envs: 8,
         ..checked.clone()
     };
-    let mut maddpg_log = Rounds::default();
-    train(
-        &scenario,
-        &mut ExpertReward::default(),
-        &maddpg,
-        &mut maddpg_log,
-    )
-    .unwrap();
+    let (trained, maddpg_log) = train_expert(&scenario, &maddpg);
+    trained.unwrap();
     let fits = |l: &Rounds| l.0.iter().map(|r| (r.samples, r.loss)).collect::<Vec<_>>();
     assert_eq!(fits(&maddpg_log), fits(&log), "the same distillation");
     let first = |l: &Rounds| (l.1[0].env_steps, l.1[0].success_rate, l.1[0].steps_all);
@@ -292,8 +247,7 @@ fn fine_tuning_starts_from_the_distilled_student_and_the_settings_are_checked() 
 fn a_target_choice_is_distilled_fine_tuned_and_flown_from_its_file() {
     use corral_core::{Actor, TARGET_CHOICE_FORMAT_VERSION};
     use corral_trainer::learn::distill::Init;
-    use corral_trainer::learn::train::{Algo, TrainConfig, train};
-    use corral_trainer::reward::expert::ExpertReward;
+    use corral_trainer::learn::train::{Algo, TrainConfig};
     let scenario = four_v_two();
     assert!(matches!(
         teacher_for(&scenario, BasePolicy::TargetChoice),
@@ -311,18 +265,10 @@ fn a_target_choice_is_distilled_fine_tuned_and_flown_from_its_file() {
         checkpoint_trials: 10,
         // Left out, the base policy of a game with two greedy evaders is
         // the target choice.
-        ..short_training(
-            None,
-            DaggerConfig {
-                rounds: 4,
-                episodes: 40,
-                epochs: 10,
-                ..DaggerConfig::default()
-            },
-        )
+        ..short_training(None, dagger_of(4, 40, 10))
     };
-    let mut log = Rounds::default();
-    let team = train(&scenario, &mut ExpertReward::default(), &cfg, &mut log).unwrap();
+    let (team, log) = train_expert(&scenario, &cfg);
+    let team = team.unwrap();
     // DAgger: more rows every round, and each fit lowers the cross-entropy.
     assert_eq!(log.0.len(), 4);
     for w in log.0.windows(2) {
@@ -365,16 +311,23 @@ fn a_target_choice_is_distilled_fine_tuned_and_flown_from_its_file() {
         base: Some(BasePolicy::TargetChoice),
         ..cfg.clone()
     };
-    let err = train(
-        &scenario,
-        &mut ExpertReward::default(),
-        &maddpg,
-        &mut Rounds::default(),
-    )
-    .err()
-    .unwrap()
-    .to_string();
+    let err = train_expert(&scenario, &maddpg)
+        .0
+        .err()
+        .unwrap()
+        .to_string();
     assert!(err.contains("`base`") && err.contains("mappo"), "{err}");
+}
+
+/// DAgger's defaults but for `rounds` rounds of `episodes` episodes, each
+/// fitted over `epochs` epochs.
+fn dagger_of(rounds: usize, episodes: usize, epochs: usize) -> DaggerConfig {
+    DaggerConfig {
+        rounds,
+        episodes,
+        epochs,
+        ..DaggerConfig::default()
+    }
 }
 
 /// 400 transitions of MAPPO (8 games of 25 steps) from a student distilled
@@ -395,6 +348,22 @@ fn short_training(
     cfg.mappo.envs = 8;
     cfg.mappo.rollout = 25;
     cfg
+}
+
+/// Trains `cfg` on `scenario` with the expert reward: the team (or why
+/// not), and what the run reported.
+fn train_expert(
+    scenario: &Scenario,
+    cfg: &corral_trainer::learn::train::TrainConfig,
+) -> (anyhow::Result<corral_trainer::export::Team>, Rounds) {
+    let mut log = Rounds::default();
+    let team = corral_trainer::learn::train::train(
+        scenario,
+        &mut corral_trainer::reward::expert::ExpertReward::default(),
+        cfg,
+        &mut log,
+    );
+    (team, log)
 }
 
 /// Keeps the distillation rounds and the checkpoints a training run reports.

@@ -163,27 +163,19 @@ fn a_target_choice_among_six_evaders_quantises_every_score() {
         assert_eq!((int8.meta(), int8.output_len()), (float.meta(), 6));
         let step = f64::from(int8.layer(2).unwrap().output_quant().unwrap().scale);
         let mut scratch = vec![0.0; int8.scratch_len().max(float.scratch_len())];
-        let mut obs = vec![0.0; d];
         let (mut states, mut same) = (0, 0);
-        for seed in 0..10 {
-            let mut game = Game::new(&sc, EVAL_SEED + seed).unwrap();
-            let mut actions = [Vec2::ZERO; 3];
-            while !game.state().done() {
-                for (i, a) in actions.iter_mut().enumerate() {
-                    game.observe(i, &mut obs).unwrap();
-                    let got = int8.forward(&obs, &mut scratch).unwrap();
-                    let want = reference_forward(&int8, &obs).unwrap();
-                    assert_eq!((got.len(), want.len()), (6, 6));
-                    for (g, w) in got.iter().zip(&want) {
-                        assert!((f64::from(*g) - w).abs() <= step * 1.0001, "{g} vs {w}");
-                    }
-                    *a = int8.act(&obs, &mut scratch).unwrap();
-                    same += usize::from(*a == float.act(&obs, &mut scratch).unwrap());
-                    states += 1;
-                }
-                game.step(&actions).unwrap();
+        fly(&sc, 10, |obs| {
+            let got = int8.forward(obs, &mut scratch).unwrap();
+            let want = reference_forward(&int8, obs).unwrap();
+            assert_eq!((got.len(), want.len()), (6, 6));
+            for (g, w) in got.iter().zip(&want) {
+                assert!((f64::from(*g) - w).abs() <= step * 1.0001, "{g} vs {w}");
             }
-        }
+            let a = int8.act(obs, &mut scratch).unwrap();
+            same += usize::from(a == float.act(obs, &mut scratch).unwrap());
+            states += 1;
+            a
+        });
         assert!(same * 10 >= states * 9, "{same} of {states} choices agree");
     }
 }
@@ -237,27 +229,19 @@ fn rounding_by_the_inputs_keeps_more_target_choices_than_rounding_to_nearest() {
     let score = |blob: &[u8]| {
         let int8 = Actor::parse(blob).unwrap();
         let mut scratch = vec![0.0; int8.scratch_len().max(float.scratch_len())];
-        let mut obs = vec![0.0; int8.observation_len()];
         let (mut squared, mut flips) = (0.0, 0);
-        for seed in 0..100 {
-            let mut game = Game::new(&sc, EVAL_SEED + seed).unwrap();
-            let mut actions = [Vec2::ZERO; 4];
-            while !game.state().done() {
-                for (i, a) in actions.iter_mut().enumerate() {
-                    game.observe(i, &mut obs).unwrap();
-                    let got = int8.forward(&obs, &mut scratch).unwrap().to_vec();
-                    let want = float.forward(&obs, &mut scratch).unwrap().to_vec();
-                    squared += got
-                        .iter()
-                        .zip(&want)
-                        .map(|(g, w)| f64::from(g - w).powi(2))
-                        .sum::<f64>();
-                    *a = float.act(&obs, &mut scratch).unwrap();
-                    flips += usize::from(*a != int8.act(&obs, &mut scratch).unwrap());
-                }
-                game.step(&actions).unwrap();
-            }
-        }
+        fly(&sc, 100, |obs| {
+            let got = int8.forward(obs, &mut scratch).unwrap().to_vec();
+            let want = float.forward(obs, &mut scratch).unwrap().to_vec();
+            squared += got
+                .iter()
+                .zip(&want)
+                .map(|(g, w)| f64::from(g - w).powi(2))
+                .sum::<f64>();
+            let a = float.act(obs, &mut scratch).unwrap();
+            flips += usize::from(a != int8.act(obs, &mut scratch).unwrap());
+            a
+        });
         (squared, flips)
     };
     // Statistics of another actor's layers are refused by name.
@@ -277,4 +261,21 @@ fn rounding_by_the_inputs_keeps_more_target_choices_than_rounding_to_nearest() {
         good.1,
         bad.1
     );
+}
+
+/// Plays the evaluation episodes of the first `episodes` seeds, each
+/// pursuer in turn flying `act(its observation)`.
+fn fly(sc: &Scenario, episodes: u64, mut act: impl FnMut(&[f32]) -> Vec2) {
+    let mut obs = vec![0.0; corral_core::ObservationLayout::for_scenario(sc).len()];
+    for seed in 0..episodes {
+        let mut game = Game::new(sc, EVAL_SEED + seed).unwrap();
+        let mut actions = vec![Vec2::ZERO; sc.pursuers()];
+        while !game.state().done() {
+            for (i, a) in actions.iter_mut().enumerate() {
+                game.observe(i, &mut obs).unwrap();
+                *a = act(&obs);
+            }
+            game.step(&actions).unwrap();
+        }
+    }
 }
