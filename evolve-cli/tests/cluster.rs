@@ -9,6 +9,7 @@
 
 mod common;
 
+use common::bin::fails;
 use common::watch::Hold;
 use common::{Reply, Server};
 use serde_json::Value;
@@ -62,24 +63,20 @@ fn scratch(name: &str) -> PathBuf {
 /// Settings of the small runs: 2 generations of 2 candidates. The review is
 /// off: these tests are about where candidates train, and the offline review
 /// turns a candidate away for good when it sends its program back a third
-/// time, which the time-based seeds hit by chance (of 189 seeds of this run,
-/// 99 sent a second-generation program back once and 12 twice).
+/// time, which some seeds hit (of 189 seeds of this run, 99 sent a
+/// second-generation program back once and 12 twice).
 fn config(dir: &Path, env_steps: u64) -> PathBuf {
-    let path = dir.join(format!("evolve-{env_steps}.toml"));
-    std::fs::write(
-        &path,
-        format!(
-            "generations = 2\ncandidates = 2\ntrials = 20\nworkers = 2\nreview = \"off\"\n\
-             [train]\ninit = \"scratch\"\nbase = \"greedy\"\nenv_steps = {env_steps}\n[train.mappo]\nenvs = 8\n"
-        ),
+    common::bin::evolve_config(
+        &dir.join(format!("evolve-{env_steps}.toml")),
+        "trials = 20\nworkers = 2\nreview = \"off\"\n",
+        env_steps,
     )
-    .unwrap();
-    path
 }
 
 /// `corral evolve` of the small run into `dir/name` with `extra` flags.
-/// Equal runs make equal jobs, which a cluster shares: the tests that count
-/// submissions each have a seed of their own.
+/// Each run names its cluster jobs with an id of its own, so runs of equal
+/// seeds (of this process, or of an earlier one on the same Ray head) never
+/// share a job.
 fn evolve(dir: &Path, name: &str, (env_steps, seed): Budget, extra: &[&str]) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_corral"));
     c.args(["evolve", "--seed", &seed.to_string(), "--config"])
@@ -180,22 +177,9 @@ fn results(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
 /// Transitions per candidate and the run's seed.
 type Budget = (u64, u64);
 
-/// The Ray head outlives a test process and adopts any job it has seen:
-/// this process's seeds are its own.
-fn seed(k: u64) -> u64 {
-    static BASE: OnceLock<u64> = OnceLock::new();
-    let base = BASE.get_or_init(|| {
-        let t = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .unwrap();
-        (t.as_secs() % 1_000_000) * 1000 + u64::from(std::process::id() % 1000)
-    });
-    base * 16 + k
-}
-
-/// A run whose candidates train in about a second each.
-fn small(k: u64) -> Budget {
-    (3000, seed(k))
+/// A run of seed `seed` whose candidates train in about a second each.
+fn small(seed: u64) -> Budget {
+    (3000, seed)
 }
 
 /// The same run on this machine's threads, beside `run`.
@@ -269,17 +253,22 @@ fn candidates(run: &Path) -> Vec<PathBuf> {
         .collect()
 }
 
-/// The spec ids of a finished run's trained candidates (from `worker.json`).
+/// The cluster names of a finished run's trained candidates' jobs (from
+/// the submission id in `cluster.json`, less `corral-` and the attempt).
 fn job_ids(run: &Path) -> Vec<String> {
     candidates(run)
         .iter()
-        .map(|c| c.join("train/worker.json"))
+        .map(|c| c.join("train/cluster.json"))
         .filter(|w| w.exists())
-        .map(|w| read_json(&w)["job"].as_str().unwrap().to_string())
+        .map(|w| {
+            let sid = read_json(&w)["job"].as_str().unwrap().to_string();
+            let key = sid.strip_prefix("corral-").unwrap();
+            key.rsplit_once('-').unwrap().0.to_string()
+        })
         .collect()
 }
 
-/// The attempt numbers of Ray's jobs for the spec id `id`.
+/// The attempt numbers of Ray's jobs named `id`.
 fn attempts(id: &str) -> Vec<String> {
     let jobs = ray_get("/api/jobs/");
     let mut out: Vec<String> = jobs
@@ -390,13 +379,21 @@ fn a_run_on_ray_leaves_the_bytes_of_the_local_run() {
         .output()
         .unwrap());
     assert_same_as_local(&dir.join("logs"), small(0));
+    // The same run again, its jobs equal to the first's: submitted anew,
+    // not adopted (the run's id tells them apart).
     let shared = dir.join("shared");
     let mut f = ray_flags();
     f.extend(["--shared-dir".into(), shared.display().to_string()]);
-    ok(&evolve(&dir, "shared", small(1), &flags(&f))
+    ok(&evolve(&dir, "shared", small(0), &flags(&f))
         .output()
         .unwrap());
-    assert_same_as_local(&dir.join("shared"), small(1));
+    assert_same_as_local(&dir.join("shared"), small(0));
+    for run in ["logs", "shared"] {
+        for c in candidates(&dir.join(run)) {
+            let record = read_json(&c.join("train/cluster.json"));
+            assert_eq!(record["adopted"], false, "{}: {record}", c.display());
+        }
+    }
 
     let m = read_json(&dir.join("logs/manifest.json"));
     assert_eq!(m["config"]["executor"]["kind"], "ray", "{m}");
@@ -549,19 +546,24 @@ fn a_killed_coordinator_resumes_without_submitting_anything_twice() {
             .env_remove("RAY_AUTH_TOKEN");
         ok(&c.output().unwrap());
     };
+    // The coordinator `child` killed while its job is held at `hold`, the
+    // job let go on, and the run resumed with the recorded executor (no
+    // flags) to the local run's bytes.
+    let kill_and_resume = |mut child: Child, hold: &Hold, run: &Path| {
+        child.kill().unwrap();
+        child.wait().unwrap();
+        hold.release();
+        resume(run);
+        assert_same_as_local(run, budget);
+    };
 
     // Killed while a job is held at its training's start, which then goes
     // on: the resumed coordinator adopts it.
     let run = dir.join("ray");
     let hold = Hold::new(&dir.join("hold-ray"), "train");
-    let mut child = spawn(hold.on(evolve(&dir, "ray", budget, &flags(&ray_flags()))));
+    let child = spawn(hold.on(evolve(&dir, "ray", budget, &flags(&ray_flags()))));
     held_ray_job(&run, &hold);
-    child.kill().unwrap();
-    child.wait().unwrap();
-    hold.release();
-    // The recorded executor is used again: no flags.
-    resume(&run);
-    assert_same_as_local(&run, budget);
+    kill_and_resume(child, &hold, &run);
     let ids = job_ids(&run);
     assert_eq!(ids.len(), 4);
     for id in ids {
@@ -571,13 +573,9 @@ fn a_killed_coordinator_resumes_without_submitting_anything_twice() {
     let spool = dir.join("spool");
     let run = dir.join("slurm");
     let hold = Hold::new(&dir.join("hold-slurm"), "train");
-    let mut child = spawn(hold.on(evolve(&dir, "slurm", budget, &flags(&slurm_flags(&spool)))));
+    let child = spawn(hold.on(evolve(&dir, "slurm", budget, &flags(&slurm_flags(&spool)))));
     held_slurm_task(&spool, &hold);
-    child.kill().unwrap();
-    child.wait().unwrap();
-    hold.release();
-    resume(&run);
-    assert_same_as_local(&run, budget);
+    kill_and_resume(child, &hold, &run);
     let subs = slurm_submissions(&spool);
     assert_eq!(subs.len(), 4, "{subs:?}");
     assert!(subs.values().all(|&n| n == 1), "{subs:?}");
@@ -654,20 +652,10 @@ fn aarch64_binary(dir: &Path) -> PathBuf {
     path
 }
 
-fn fails(c: &mut Command) -> String {
-    let out = c.output().unwrap();
-    assert!(
-        !out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stdout)
-    );
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
 #[test]
 fn a_cluster_that_cannot_be_used_is_an_error_before_any_work() {
     let dir = scratch("refused");
-    let (address, token) = ray();
+    let address = &ray().0;
     let before_any_work = |name: &str| {
         assert!(
             !dir.join(name).join("manifest.json").exists(),
@@ -714,21 +702,9 @@ fn a_cluster_that_cannot_be_used_is_an_error_before_any_work() {
     // A worker binary for another platform.
     let foreign = aarch64_binary(&dir);
     let foreign = foreign.display().to_string();
-    let err = fails(&mut evolve(
-        &dir,
-        "foreign",
-        small(5),
-        &[
-            "--executor",
-            "ray",
-            "--ray-address",
-            address,
-            "--ray-token-file",
-            token,
-            "--worker-binary",
-            &foreign,
-        ],
-    ));
+    let mut f = ray_flags();
+    f.extend(["--worker-binary".into(), foreign.clone()]);
+    let err = fails(&mut evolve(&dir, "foreign", small(5), &flags(&f)));
     assert!(
         err.contains(&foreign) && err.contains("built for aarch64") && err.contains("runs x86_64"),
         "{err}"

@@ -5,9 +5,11 @@
 //! in an environment variable and prints its training directory as a
 //! bundle into its log (or writes it to a shared directory).
 //!
-//! Submission ids are `corral-{spec id}-{attempt}`: a process that finds a
-//! job under the id it would submit (an earlier process's, still running or
-//! done) adopts it, so a resumed run submits nothing twice. Corral keeps at
+//! Submission ids are `corral-{spec id}-{binary}-{run id}-{attempt}`
+//! ([`job::cluster_key`]): a process that finds a job under the id it would
+//! submit (an earlier process's of the same run, still running or done)
+//! adopts it, so a resumed run submits nothing twice, and no run adopts
+//! another's job however long the head keeps it. Corral keeps at
 //! most `max_in_flight` jobs submitted, since Ray fails jobs left pending
 //! too long.
 
@@ -282,7 +284,7 @@ impl Ray {
 
     /// One job, through as many attempts as it takes.
     fn run_one(&self, job: &Job) -> Result<TrainOutcome> {
-        let id = job::cluster_key(job, &self.binary)?;
+        let id = job::cluster_key(job, &self.binary, self.settings.run_id.as_deref())?;
         let mut reasons = Vec::new();
         for attempt in 1..=self.settings.retries + 1 {
             let sid = format!("corral-{id}-{attempt}");
@@ -478,7 +480,15 @@ impl Http {
         }
     }
 
-    fn read(&self, mut r: ureq::http::Response<ureq::Body>) -> Result<(u16, Vec<u8>)> {
+    /// The status and body of the answer to `method url` (`sent`, as the
+    /// agent sent it), no longer than [`LOG_LIMIT`].
+    fn answer(
+        &self,
+        method: &str,
+        url: &str,
+        sent: Result<ureq::http::Response<ureq::Body>, ureq::Error>,
+    ) -> Result<(u16, Vec<u8>)> {
+        let mut r = sent.with_context(|| format!("{method} {url}"))?;
         let status = r.status().as_u16();
         let body = r.body_mut().with_config().limit(LOG_LIMIT).read_to_vec()?;
         Ok((status, body))
@@ -486,30 +496,22 @@ impl Http {
 
     fn get(&self, path: &str) -> Result<(u16, Vec<u8>)> {
         let url = format!("{}{path}", self.base);
-        let r = self
-            .auth(self.agent.get(&url))
-            .call()
-            .with_context(|| format!("GET {url}"))?;
-        self.read(r)
+        self.answer("GET", &url, self.auth(self.agent.get(&url)).call())
     }
 
     fn post(&self, path: &str, body: &[u8]) -> Result<(u16, Vec<u8>)> {
         let url = format!("{}{path}", self.base);
-        let r = self
-            .auth(self.agent.post(&url))
-            .header("Content-Type", "application/json")
-            .send(body)
-            .with_context(|| format!("POST {url}"))?;
-        self.read(r)
+        let r = self.auth(self.agent.post(&url));
+        self.answer(
+            "POST",
+            &url,
+            r.header("Content-Type", "application/json").send(body),
+        )
     }
 
     fn put(&self, path: &str, body: &[u8]) -> Result<(u16, Vec<u8>)> {
         let url = format!("{}{path}", self.base);
-        let r = self
-            .auth(self.agent.put(&url))
-            .send(body)
-            .with_context(|| format!("PUT {url}"))?;
-        self.read(r)
+        self.answer("PUT", &url, self.auth(self.agent.put(&url)).send(body))
     }
 }
 
