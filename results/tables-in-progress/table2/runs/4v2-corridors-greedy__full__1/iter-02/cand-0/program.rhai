@@ -1,0 +1,32 @@
+// Reward for 4 pursuers against 2 greedy evaders (3 obstacles); capture within 0.1 in 50 steps.
+// Offline designer, generation 2, candidate 0: 1 components from 5 retrieved ones.
+// Change from iter-00/cand-0 (success 93.6%, 32.16 steps): component removed: `reward-components/time-timeout-and-idling-penalties`.
+//
+// Components (weight x the example's own scale):
+// - `capture`, `finisher` (weight 1.0, from reward-components/capture-bonus-with-a-finisher-share): Defines success: 250 to the whole team per evader caught this step, plus 25 to each pursuer within the capture radius of it, so the one making the catch gets extra credit. It is the usual definition of success; size the team bonus (10 to 300) above ten times the largest per-step dense reward, or pursuers hover instead of finishing, but if it then holds most of the reward's magnitude it drowns the dense terms: shrink or drop it.
+// Sparse terminal signal: the team share drives cooperation, the
+// per-pursuer finisher share gives credit to whoever closes the gap.
+fn c0_reward(s) {
+  let finisher = [];
+  for i in 0..s.n_pursuers {
+    let hits = 0.0;
+    for j in 0..s.n_evaders {
+      if s.captured_now(j) && s.distance(i, j) <= s.capture_radius + 1e-6 {
+        hits += 1.0;
+      }
+    }
+    finisher.push(25.0 * hits);
+  }
+  #{
+    capture: 250.0 * s.captures_now,
+    finisher: finisher,
+  }
+}
+
+fn reward(s) {
+    let out = #{};
+    let m0 = c0_reward(s);
+    out["capture"] = 1.0 * m0["capture"];
+    out["finisher"] = 1.0 * m0["finisher"];
+    out
+}

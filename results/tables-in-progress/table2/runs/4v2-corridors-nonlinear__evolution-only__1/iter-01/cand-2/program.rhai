@@ -1,0 +1,31 @@
+// Reward for 4 pursuers against 2 nonlinear evaders (3 obstacles); capture within 0.1 in 50 steps.
+// Offline designer, generation 1, candidate 2: 2 components from 3 retrieved ones.
+// Change from iter-00/cand-0 (success 99.6%, 22.99 steps): weight adjustment: closing term x1.5, mean capture steps 22.99: capture sooner.
+//
+// Components (weight x the example's own scale):
+// - `distance` (weight 1.5, from basic/distance): distance to the nearest evader
+// - `capture` (weight 1.0, from basic/capture): a bonus per capture
+fn c0_reward(s) {
+    let out = [];
+    for i in 0..s.n_pursuers {
+        let d = 1e9;
+        for j in 0..s.n_evaders {
+            if !s.captured(j) { d = min(d, s.distance(i, j)); }
+        }
+        out.push(if d < 1e9 { -d } else { 0.0 });
+    }
+    #{ distance: out }
+}
+
+fn c1_reward(s) {
+    #{ capture: 10.0 * s.captures_now }
+}
+
+fn reward(s) {
+    let out = #{};
+    let m0 = c0_reward(s);
+    out["distance"] = 1.5 * m0["distance"];
+    let m1 = c1_reward(s);
+    out["capture"] = 1.0 * m1["capture"];
+    out
+}
