@@ -198,9 +198,21 @@ fn train_then_eval_the_exported_actor() {
     let e: serde_json::Value = serde_json::from_slice(&eval.stdout).unwrap();
     assert_eq!(e, v["eval"]);
 
-    // In a scenario it was not trained for, the error says why.
+    // In a scenario it was not trained for, the error says why: other team
+    // sizes, or the same teams starting anywhere instead of on a ring.
     let wrong = corral_fails(&eval_actor(&actor, &["--scenario", "4v2", "--trials", "5"]));
     assert!(wrong.contains("cannot run in a 4v2"));
+    let uniform = dir.join("uniform.toml");
+    std::fs::write(
+        &uniform,
+        "pursuers = 3\nevaders = 1\nevader = \"nonlinear\"\nmin_separation = 0.2\n",
+    )
+    .unwrap();
+    let other = corral_fails(&eval_actor(
+        &actor,
+        &["--scenario", uniform.to_str().unwrap(), "--trials", "5"],
+    ));
+    assert!(other.contains("`placement` differs"), "{other}");
 
     // A corrupt actor file is named and explained.
     let mut bytes = std::fs::read(&actor).unwrap();

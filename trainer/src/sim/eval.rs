@@ -121,7 +121,9 @@ fn bunched(evader: Vec2, pursuers: &[Vec2]) -> bool {
     widest >= 4.0 * std::f32::consts::FRAC_PI_3
 }
 
-/// Checks that `actors` fit `scenario`: one shared, or one per pursuer in order.
+/// Checks that `actors` fit `scenario`: one shared, or one per pursuer in
+/// order, each trained for this game (its observations and every value its
+/// file records, the starts among them: [`Actor::check_game`]).
 pub fn check_actors(scenario: &Scenario, actors: &[Actor<'_>]) -> Result<()> {
     if actors.len() != 1 && actors.len() != scenario.pursuers() {
         bail!(
@@ -131,7 +133,7 @@ pub fn check_actors(scenario: &Scenario, actors: &[Actor<'_>]) -> Result<()> {
         );
     }
     for (i, a) in actors.iter().enumerate() {
-        a.check_scenario(scenario)
+        a.check_game(scenario)
             .context("the actor does not fit the scenario")?;
         match (actors.len(), a.meta().agent) {
             (1, Some(k)) if scenario.pursuers() > 1 => bail!(
