@@ -2,7 +2,7 @@
 //! `--scenario` names and the firmware's `CORRAL_SCENARIO` builds from, so a
 //! preset is the same game on both.
 
-use super::geometry::{GeometryError, Obstacle};
+use super::geometry::{GeometryError, MAX_POLYGON_VERTICES, Obstacle};
 use super::params::{EvaderKind, Placement, ScenarioParams};
 use super::scenario::{NO_OBSTACLE, Scenario, ScenarioError};
 use crate::num::real::Vec2;
@@ -28,7 +28,7 @@ impl Shape {
         match *self {
             Self::Circle { center, radius } => Obstacle::circle(Vec2::from(center), radius),
             Self::Polygon(points) => {
-                let mut vertices = [Vec2::ZERO; crate::MAX_POLYGON_VERTICES];
+                let mut vertices = [Vec2::ZERO; MAX_POLYGON_VERTICES];
                 let Some(slots) = vertices.get_mut(..points.len()) else {
                     return Err(GeometryError::VertexCount);
                 };
