@@ -268,17 +268,7 @@ fn bunching(g: &Genome<'_>, e: &EvalResult) -> Option<Proposal> {
             "pursuers bunched at {:.0}% of steps",
             100.0 * e.bunched_share
         );
-        if g.has(Kind::Formation) {
-            (
-                g.scale(Kind::Formation, 1.5),
-                format!("weight adjustment: formation term x1.5, {why}"),
-            )
-        } else {
-            (
-                g.add(Kind::Formation),
-                format!("new component: a formation term, {why}"),
-            )
-        }
+        strengthen(g, Kind::Formation, 1.5, "formation term", &why)
     })
 }
 
@@ -286,18 +276,21 @@ fn bunching(g: &Genome<'_>, e: &EvalResult) -> Option<Proposal> {
 fn collisions(g: &Genome<'_>, e: &EvalResult) -> Option<Proposal> {
     (e.contacts_per_trial > 0.5).then(|| {
         let why = format!("{:.1} teammate contacts per trial", e.contacts_per_trial);
-        if g.has(Kind::Collision) {
-            (
-                g.scale(Kind::Collision, 2.0),
-                format!("weight adjustment: collision penalty x2, {why}"),
-            )
-        } else {
-            (
-                g.add(Kind::Collision),
-                format!("new component: a collision penalty, {why}"),
-            )
-        }
+        strengthen(g, Kind::Collision, 2.0, "collision penalty", &why)
     })
+}
+
+/// The term of kind `k` (named `term`) weighted `factor` times more, or
+/// added when the genome has none, `why` in its note.
+fn strengthen(g: &Genome<'_>, k: Kind, factor: f64, term: &str, why: &str) -> Proposal {
+    if g.has(k) {
+        (
+            g.scale(k, factor),
+            format!("weight adjustment: {term} x{factor}, {why}"),
+        )
+    } else {
+        (g.add(k), format!("new component: a {term}, {why}"))
+    }
 }
 
 /// Always on offer, last: what speeds up captures (a formation term beside
